@@ -1,0 +1,228 @@
+//! Planar geometry of bearing formations: bearings, projections, the bearing Laplacian and
+//! its follower block, and the rigidity measures derived from it.
+
+use nalgebra::{DMatrix, Matrix2, Vector2};
+
+/// A planar vector (metres, metres per second, ...), in the common orientation frame.
+pub type Vec2 = Vector2<f64>;
+
+/// Floor for `log10|det B_ff|` in outputs: an exactly singular matrix would give `-inf`.
+pub const LOG10_DET_FLOOR: f64 = -16.0;
+
+/// A matrix whose smallest LU pivot is below this fraction of its largest one is treated as
+/// numerically singular (rank deficient). Partial pivoting puts a rank deficiency at the
+/// round-off level (~1e-16 relative), far below any pivot of a rigid formation.
+pub const SINGULAR_PIVOT_RATIO: f64 = 1e-9;
+
+/// The 2-D cross product `a x b` (the z component of the 3-D one).
+pub fn cross(a: &Vec2, b: &Vec2) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// `a` turned by +90 degrees.
+pub fn perp(a: &Vec2) -> Vec2 {
+    Vec2::new(-a.y, a.x)
+}
+
+/// The unit bearing from the origin towards `relative`, or `None` for a zero vector.
+pub fn bearing(relative: &Vec2) -> Option<Vec2> {
+    let norm = relative.norm();
+    (norm > 0.0 && norm.is_finite()).then(|| relative / norm)
+}
+
+/// The orthogonal projection `P_g = I - g g^T` onto the line orthogonal to the unit vector `g`.
+pub fn projection(g: &Vec2) -> Matrix2<f64> {
+    Matrix2::identity() - g * g.transpose()
+}
+
+/// Edges `(i, j)`, `i < j`, of the sensing graph on `positions`: pairs no farther than `range`.
+pub fn sensed_edges(positions: &[Vec2], range: f64) -> Vec<(usize, usize)> {
+    let mut edges = Vec::new();
+    for i in 0..positions.len() {
+        for j in i + 1..positions.len() {
+            if (positions[j] - positions[i]).norm() <= range {
+                edges.push((i, j));
+            }
+        }
+    }
+    edges
+}
+
+/// The bearing Laplacian (paper eq. 2) of the graph `edges` on `positions`, `2n x 2n`.
+/// Coincident endpoints have no bearing; such an edge contributes nothing.
+pub fn bearing_laplacian(positions: &[Vec2], edges: &[(usize, usize)]) -> DMatrix<f64> {
+    let n = positions.len();
+    let mut b = DMatrix::zeros(2 * n, 2 * n);
+    for &(i, j) in edges {
+        let Some(g) = bearing(&(positions[j] - positions[i])) else {
+            continue;
+        };
+        let p = projection(&g);
+        for r in 0..2 {
+            for c in 0..2 {
+                b[(2 * i + r, 2 * i + c)] += p[(r, c)];
+                b[(2 * j + r, 2 * j + c)] += p[(r, c)];
+                b[(2 * i + r, 2 * j + c)] -= p[(r, c)];
+                b[(2 * j + r, 2 * i + c)] -= p[(r, c)];
+            }
+        }
+    }
+    b
+}
+
+/// The rows and columns of `laplacian` that belong to `followers` (agent indices): `B_ff`.
+pub fn follower_block(laplacian: &DMatrix<f64>, followers: &[usize]) -> DMatrix<f64> {
+    let m = 2 * followers.len();
+    DMatrix::from_fn(m, m, |r, c| {
+        laplacian[(2 * followers[r / 2] + r % 2, 2 * followers[c / 2] + c % 2)]
+    })
+}
+
+/// How far a square matrix is from singular, from one LU factorisation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Determinant {
+    /// `log10|det|`, `-inf` for an exactly singular matrix (0 for an empty one).
+    pub log10_abs: f64,
+    /// Whether the smallest pivot is below [`SINGULAR_PIVOT_RATIO`] of the largest.
+    pub numerically_singular: bool,
+}
+
+impl Determinant {
+    /// `log10|det|` clamped to [`LOG10_DET_FLOOR`] for outputs and plots.
+    pub fn log10_for_output(&self) -> f64 {
+        self.log10_abs.max(LOG10_DET_FLOOR)
+    }
+}
+
+/// `log10|det|` of a square matrix as the sum of the logs of its LU pivots, so that large
+/// swarms neither underflow nor overflow.
+pub fn determinant(matrix: DMatrix<f64>) -> Determinant {
+    if matrix.nrows() == 0 {
+        return Determinant {
+            log10_abs: 0.0,
+            numerically_singular: false,
+        };
+    }
+    let lu = matrix.lu();
+    let u = lu.u();
+    let pivots = u.diagonal().map(f64::abs);
+    let largest = pivots.max();
+    let smallest = pivots.min();
+    Determinant {
+        log10_abs: pivots.iter().map(|p| p.log10()).sum(),
+        numerically_singular: !(smallest > SINGULAR_PIVOT_RATIO * largest),
+    }
+}
+
+/// Numerical rank of a symmetric positive semi-definite matrix, relative to its largest
+/// eigenvalue.
+pub fn psd_rank(matrix: &DMatrix<f64>) -> usize {
+    if matrix.nrows() == 0 {
+        return 0;
+    }
+    let eig = matrix.clone().symmetric_eigenvalues();
+    let largest = eig.iter().copied().fold(0.0, f64::max);
+    eig.iter()
+        .filter(|&&e| e > SINGULAR_PIVOT_RATIO * largest.max(f64::MIN_POSITIVE))
+        .count()
+}
+
+/// Whether `n >= 2` points with bearings on `edges` are infinitesimally bearing rigid in the
+/// plane: the bearing Laplacian has rank `2n - 3` (its kernel is translations and scaling).
+pub fn is_bearing_rigid(positions: &[Vec2], edges: &[(usize, usize)]) -> bool {
+    let n = positions.len();
+    n >= 2 && psd_rank(&bearing_laplacian(positions, edges)) == 2 * n - 3
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn unit(angle: f64) -> Vec2 {
+        Vec2::new(angle.cos(), angle.sin())
+    }
+
+    proptest! {
+        #[test]
+        fn det_of_two_projections_is_sin_squared(a in -3.2f64..3.2, theta in 0.01f64..3.13) {
+            let sum = projection(&unit(a)) + projection(&unit(a + theta));
+            prop_assert!((sum.determinant() - theta.sin().powi(2)).abs() < 1e-12);
+        }
+
+        #[test]
+        fn projection_is_symmetric_idempotent_and_kills_its_bearing(a in -3.2f64..3.2) {
+            let g = unit(a);
+            let p = projection(&g);
+            prop_assert!((p * p - p).norm() < 1e-12);
+            prop_assert!((p - p.transpose()).norm() < 1e-15);
+            prop_assert!((p * g).norm() < 1e-15);
+        }
+
+        /// Followers that each sense only two earlier agents give a block lower-triangular
+        /// B_ff, whose determinant is the product of sin^2 of the angles they subtend.
+        #[test]
+        fn chain_of_two_reference_followers_has_product_of_sines(
+            offsets in proptest::collection::vec((-2.0f64..2.0, 0.5f64..2.0), 3..7)
+        ) {
+            // Two leaders, then each follower placed above the previous two agents.
+            let mut pos = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0)];
+            let mut edges = vec![(0, 1)];
+            let mut expected = 0.0;
+            for (dx, dy) in offsets {
+                let k = pos.len();
+                let (a, b) = (pos[k - 2], pos[k - 1]);
+                let e = bearing(&(b - a)).unwrap();
+                let p = (a + b) / 2.0 + e * (0.3 * dx) + perp(&e) * dy;
+                let s = cross(&bearing(&(a - p)).unwrap(), &bearing(&(b - p)).unwrap());
+                expected += (s * s).log10();
+                pos.push(p);
+                edges.push((k - 2, k));
+                edges.push((k - 1, k));
+            }
+            let followers: Vec<usize> = (2..pos.len()).collect();
+            let bff = follower_block(&bearing_laplacian(&pos, &edges), &followers);
+            let det = determinant(bff);
+            prop_assert!((det.log10_abs - expected).abs() < 1e-8, "{} vs {}", det.log10_abs, expected);
+        }
+    }
+
+    #[test]
+    fn triangle_is_rigid_square_cycle_and_collinear_points_are_not() {
+        let tri = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.3, 0.8)];
+        assert!(is_bearing_rigid(&tri, &[(0, 1), (1, 2), (0, 2)]));
+        let square = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(0.0, 1.0),
+        ];
+        assert!(!is_bearing_rigid(&square, &[(0, 1), (1, 2), (2, 3), (3, 0)]));
+        // A diagonal makes the square rigid.
+        assert!(is_bearing_rigid(&square, &[(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)]));
+        let line = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(2.0, 0.0)];
+        assert!(!is_bearing_rigid(&line, &[(0, 1), (1, 2), (0, 2)]));
+    }
+
+    #[test]
+    fn follower_with_one_neighbour_makes_bff_singular() {
+        let pos = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.5, 1.0)];
+        let bff = follower_block(&bearing_laplacian(&pos, &[(0, 1), (0, 2)]), &[2]);
+        let det = determinant(bff);
+        assert!(det.numerically_singular);
+        assert_eq!(det.log10_for_output(), LOG10_DET_FLOOR);
+    }
+
+    #[test]
+    fn laplacian_rows_sum_to_zero_and_sensing_respects_range() {
+        let pos = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 2.0)];
+        let edges = sensed_edges(&pos, 2.0);
+        assert_eq!(edges, vec![(0, 1), (0, 2)]);
+        let b = bearing_laplacian(&pos, &edges);
+        for r in 0..6 {
+            let row_x: f64 = (0..3).map(|j| b[(r, 2 * j)]).sum();
+            let row_y: f64 = (0..3).map(|j| b[(r, 2 * j + 1)]).sum();
+            assert!(row_x.abs() < 1e-15 && row_y.abs() < 1e-15);
+        }
+    }
+}

@@ -1,0 +1,151 @@
+//! What an agent receives and sends each control tick. Plain `#[repr(C)]` data of fixed size
+//! (no pointers, no heap), so the same types can travel through shared memory unchanged.
+
+/// Raised whenever the layout or meaning of a message changes.
+pub const MESSAGE_FORMAT_VERSION: u32 = 1;
+
+/// Most neighbours one measurement can carry. Scenarios whose agents could sense more at the
+/// start are rejected at load; at run time the nearest ones are kept and the rest counted.
+pub const MAX_NEIGHBOURS: usize = 32;
+
+/// One neighbour within sensing range, seen from the measuring agent (paper Assumption 2).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct NeighbourMeasurement {
+    /// The neighbour's agent id (sensing is labelled).
+    pub id: u32,
+    pub _reserved: u32,
+    /// `p_j - p_i` (m).
+    pub relative_position: [f64; 2],
+    /// `v_j - v_i` (m/s).
+    pub relative_velocity: [f64; 2],
+    /// The neighbour's last applied input `u_j`.
+    pub last_input: [f64; 2],
+}
+
+/// Everything an agent knows at one control tick.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement {
+    pub format_version: u32,
+    pub agent_id: u32,
+    /// Control tick this measurement belongs to; the command must answer the same tick.
+    pub tick: u64,
+    /// Mission time (s) at which the state was sensed.
+    pub time: f64,
+    /// Own velocity from odometry (m/s).
+    pub own_velocity: [f64; 2],
+    /// Own heading (rad): the orientation of a differential-drive robot, the direction of
+    /// motion of a double integrator.
+    pub own_heading: f64,
+    /// Own signed forward speed `beta` of a differential-drive robot; `|v|` otherwise.
+    pub own_speed: f64,
+    /// Absolute position (GPS); only leaders have one, see `has_own_position`.
+    pub own_position: [f64; 2],
+    /// 1 when `own_position` is valid (leaders), 0 otherwise.
+    pub has_own_position: u32,
+    /// How many entries of `neighbours` are valid.
+    pub neighbour_count: u32,
+    /// Neighbours that were in range but did not fit in `neighbours`.
+    pub neighbours_dropped: u32,
+    pub _reserved: u32,
+    pub neighbours: [NeighbourMeasurement; MAX_NEIGHBOURS],
+}
+
+impl Default for Measurement {
+    fn default() -> Self {
+        Measurement {
+            format_version: MESSAGE_FORMAT_VERSION,
+            agent_id: 0,
+            tick: 0,
+            time: 0.0,
+            own_velocity: [0.0; 2],
+            own_heading: 0.0,
+            own_speed: 0.0,
+            own_position: [0.0; 2],
+            has_own_position: 0,
+            neighbour_count: 0,
+            neighbours_dropped: 0,
+            _reserved: 0,
+            neighbours: [NeighbourMeasurement::default(); MAX_NEIGHBOURS],
+        }
+    }
+}
+
+impl Measurement {
+    /// The valid neighbour entries.
+    pub fn neighbours(&self) -> &[NeighbourMeasurement] {
+        &self.neighbours[..(self.neighbour_count as usize).min(MAX_NEIGHBOURS)]
+    }
+
+    /// The entry for neighbour `id`, if it is in range.
+    pub fn neighbour(&self, id: u32) -> Option<&NeighbourMeasurement> {
+        self.neighbours().iter().find(|n| n.id == id)
+    }
+}
+
+/// Which target a follower tracks (paper eq. 15).
+#[repr(u8)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Mode {
+    /// Bearing-guided target: formation tracking.
+    #[default]
+    Bearing = 0,
+    /// Rigidity-critical target: keeping the reference links.
+    Rigidity = 1,
+    /// Leaders track their plan; they have no formation mode.
+    Leader = 2,
+}
+
+/// Phase of the reach-CBF constraint within the current interval between switches.
+#[repr(u8)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CbfPhase {
+    /// Directions undefined at the interval's start (speed or target distance ~0); the
+    /// interval starts at the first tick where both exist.
+    #[default]
+    Pending = 0,
+    /// Steering the velocity towards the target direction (`b < mu`).
+    Active = 1,
+    /// Target set reached (or nothing to reach): no constraint until the next switch.
+    Reached = 2,
+}
+
+/// How the follower's step went, reported with every command.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Diagnostics {
+    /// The target `p_T` in the agent's frame (m).
+    pub target: [f64; 2],
+    /// The nominal input before the QP.
+    pub nominal_input: [f64; 2],
+    /// Reach-CBF value `b` (0 when no interval is running).
+    pub barrier: f64,
+    pub mode: Mode,
+    pub cbf_phase: CbfPhase,
+    /// 1 when a QP was solved this tick.
+    pub qp_solved: u8,
+    /// 1 when the QP's constraints moved the input away from the nominal one.
+    pub qp_active: u8,
+    /// 1 when the constraint could not steer (`||K_h|| ~ 0`) or could not be met in the bounds.
+    pub degenerate: u8,
+    /// Bit k set: reference k is out of range and dead-reckoned.
+    pub stale_references: u8,
+    /// 1 when the target geometry fell back (apex with `d >= 2 eta`, parallel bearing lines).
+    pub target_fallback: u8,
+    pub _reserved: u8,
+}
+
+/// An agent's answer to one measurement.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Command {
+    pub format_version: u32,
+    pub agent_id: u32,
+    /// The tick of the measurement this command answers.
+    pub tick: u64,
+    /// The input `u`: acceleration (double integrator) or (forward acceleration, turn rate)
+    /// (differential drive).
+    pub input: [f64; 2],
+    pub diagnostics: Diagnostics,
+}

@@ -1,0 +1,156 @@
+//! Scenarios: parsed from TOML (`spec`), checked against every assumption of the paper
+//! (`validate`), and resolved into the form the runtime uses ([`Scenario`]).
+
+mod spec;
+mod validate;
+
+pub use spec::*;
+
+use crate::geometry::Vec2;
+use crate::plan::Plan;
+use std::fmt;
+use std::path::Path;
+
+/// One broken rule: which field, what it holds, and what it should satisfy.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Violation {
+    pub field: String,
+    pub value: String,
+    pub rule: String,
+}
+
+impl fmt::Display for Violation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} = {}: {}", self.field, self.value, self.rule)
+    }
+}
+
+/// Why a scenario cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    /// Not valid TOML, a field of the wrong type, a missing or unknown field. The message
+    /// carries the line and column.
+    #[error("scenario {origin} does not parse: {message}")]
+    Parse { origin: String, message: String },
+    /// Parsed, but breaks one or more rules; every violation is listed.
+    #[error("scenario {origin} is invalid ({} problem{}):\n{}", .violations.len(),
+        if .violations.len() == 1 { "" } else { "s" },
+        .violations.iter().map(|v| format!("  - {v}")).collect::<Vec<_>>().join("\n"))]
+    Invalid {
+        origin: String,
+        violations: Vec<Violation>,
+    },
+}
+
+/// A follower's reference pair, resolved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct References {
+    /// Agent ids of `j1`, `j2`.
+    pub ids: [u32; 2],
+    /// Agent indices of `j1`, `j2`.
+    pub indices: [usize; 2],
+    /// Level in the leader-rooted assignment (leaders are 0).
+    pub level: u32,
+    /// Desired bearings `g^d_ij1`, `g^d_ij2`.
+    pub desired_bearings: [Vec2; 2],
+    /// Whether the scenario pinned the pair rather than the assignment choosing it.
+    pub pinned: bool,
+}
+
+/// One agent, resolved.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Agent {
+    pub id: u32,
+    pub role: Role,
+    pub dynamics: DynamicsKind,
+    /// Desired position at `t = 0`.
+    pub desired: Vec2,
+    pub initial_position: Vec2,
+    pub initial_velocity: Vec2,
+    /// Followers only.
+    pub references: Option<References>,
+}
+
+impl Agent {
+    pub fn is_leader(&self) -> bool {
+        self.role == Role::Leader
+    }
+}
+
+/// A validated scenario. Agents are sorted by id; an agent's index is its place in `agents`.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    pub name: String,
+    pub description: String,
+    pub simulation: SimulationSpec,
+    pub sensing: SensingSpec,
+    pub gains: Gains,
+    pub reach_cbf: ReachCbfSpec,
+    pub controller: ControllerSpec,
+    pub input_bounds: InputBounds,
+    pub leader_tracking: LeaderTracking,
+    pub plan: Plan,
+    pub agents: Vec<Agent>,
+    pub disturbances: Vec<DisturbanceSpec>,
+}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file.
+    pub fn from_path(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Scenario::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Parses and validates scenario text; `origin` names it in messages.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        validate::resolve(file).map_err(|violations| ScenarioError::Invalid {
+            origin: origin.to_string(),
+            violations,
+        })
+    }
+
+    /// Number of integration steps in the mission.
+    pub fn steps(&self) -> u64 {
+        (self.simulation.duration / self.simulation.dt).round() as u64
+    }
+
+    /// Steps between rows of the time series.
+    pub fn record_every(&self) -> u64 {
+        let period = self.simulation.record_period.unwrap_or(0.01);
+        ((period / self.simulation.dt).round() as u64).max(1)
+    }
+
+    pub fn index_of(&self, id: u32) -> Option<usize> {
+        self.agents.iter().position(|a| a.id == id)
+    }
+
+    /// Indices of the followers, in id order.
+    pub fn follower_indices(&self) -> Vec<usize> {
+        (0..self.agents.len())
+            .filter(|&i| !self.agents[i].is_leader())
+            .collect()
+    }
+
+    /// Desired positions at `t = 0`, by agent index.
+    pub fn desired_positions(&self) -> Vec<Vec2> {
+        self.agents.iter().map(|a| a.desired).collect()
+    }
+
+    /// Agent ids, by index.
+    pub fn ids(&self) -> Vec<u32> {
+        self.agents.iter().map(|a| a.id).collect()
+    }
+}

@@ -1,0 +1,58 @@
+//! `orchestrator sim`: the in-process simulation and its outputs.
+
+use crate::cli::SimArgs;
+use anyhow::{Context, Result};
+use orchestrator::{plots, report, sim, timeseries};
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+pub fn run(args: &SimArgs) -> Result<()> {
+    let scenario = super::load(args.scenario.as_deref())?;
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+
+    let terminal = std::io::stderr().is_terminal();
+    let started = Instant::now();
+    let mut last_print = Instant::now();
+    let duration = scenario.simulation.duration;
+    let quiet = args.quiet;
+    let output = sim::simulate(&scenario, |fraction| {
+        // Long runs show progress: in place on a terminal, every 5 s in a log.
+        let every = if terminal { Duration::from_millis(200) } else { Duration::from_secs(5) };
+        if quiet || started.elapsed() < Duration::from_secs(1) || last_print.elapsed() < every {
+            return;
+        }
+        last_print = Instant::now();
+        let line = format!("simulating {}: {:5.1} % (t = {:.1} of {:.1} s)", scenario.name, 100.0 * fraction, fraction * duration, duration);
+        if terminal {
+            eprint!("\r{line}");
+            let _ = std::io::stderr().flush();
+        } else {
+            eprintln!("{line}");
+        }
+    })?;
+    if terminal && !quiet && started.elapsed() >= Duration::from_secs(1) {
+        eprintln!();
+    }
+    let wall = output.elapsed.as_secs_f64();
+
+    let json = report::report_json(&scenario, &output.summary, "sim", wall);
+    let report_path = out.join("report.json");
+    std::fs::write(&report_path, serde_json::to_string_pretty(&json)? + "\n")
+        .with_context(|| format!("cannot write {}", report_path.display()))?;
+    let csv_path = out.join("timeseries.csv");
+    timeseries::write_csv(&output.series, &csv_path).with_context(|| format!("cannot write {}", csv_path.display()))?;
+    let mut written = vec!["report.json", "timeseries.csv"];
+    if !args.no_plots {
+        plots::plot_trajectories(&scenario, &output.series, &output.summary, &out.join("trajectories.png"))
+            .context("cannot draw trajectories.png")?;
+        plots::plot_errors(&scenario, &output.series, &output.summary, &out.join("errors.png")).context("cannot draw errors.png")?;
+        written.extend(["trajectories.png", "errors.png"]);
+    }
+    if !args.quiet {
+        print!("{}", report::summary_table(&scenario, &output.summary, wall));
+        println!("  wrote {} in {}", written.join(", "), out.display());
+    }
+    Ok(())
+}

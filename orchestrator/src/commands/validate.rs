@@ -1,0 +1,29 @@
+//! `orchestrator validate`: every rule checked, the reference assignment shown.
+
+use anyhow::Result;
+use std::path::Path;
+
+pub fn run(path: &Path) -> Result<()> {
+    let scenario = super::load(Some(path))?;
+    println!(
+        "{} is valid: {} agents, {} steps of {} s",
+        path.display(),
+        scenario.agents.len(),
+        scenario.steps(),
+        scenario.simulation.dt
+    );
+    for a in &scenario.agents {
+        match a.references {
+            Some(r) => println!(
+                "  agent {:>3} follower  level {}  references {} and {}{}",
+                a.id,
+                r.level,
+                r.ids[0],
+                r.ids[1],
+                if r.pinned { " (pinned)" } else { "" }
+            ),
+            None => println!("  agent {:>3} leader", a.id),
+        }
+    }
+    Ok(())
+}

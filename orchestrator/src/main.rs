@@ -1,0 +1,22 @@
+mod cli;
+mod commands;
+
+use clap::Parser;
+use cli::{Cli, Command, SimArgs};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        None => commands::sim::run(&SimArgs::default()),
+        Some(Command::Sim(args)) => commands::sim::run(args),
+        Some(Command::Validate { scenario }) => commands::validate::run(scenario),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

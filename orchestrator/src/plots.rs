@@ -1,0 +1,249 @@
+//! `trajectories.png` and `errors.png`, the analogues of the paper's Fig. 2 (a)-(d): a
+//! reader sees the paths, the formation and its sensing links at a few instants, and the
+//! errors and rigidity against time, without reading numbers.
+
+use anyhow::{anyhow, bail, Context, Result};
+use physics::{RunSummary, TimeSeries};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::OnceLock;
+use swarm_model::geometry::LOG10_DET_FLOOR;
+use swarm_model::Scenario;
+
+const FONT: &str = "sans-serif";
+const FONT_PATHS: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+];
+
+/// Plots draw text with a TrueType font from the system, registered once per process.
+fn ensure_font() -> Result<()> {
+    static FONT_READY: OnceLock<Result<(), String>> = OnceLock::new();
+    FONT_READY
+        .get_or_init(|| {
+            let path = FONT_PATHS.iter().find(|p| Path::new(p).exists()).ok_or_else(|| {
+                format!("no TrueType font found (looked for {}); install fonts-dejavu-core", FONT_PATHS.join(", "))
+            })?;
+            let bytes = std::fs::read(path).map_err(|e| format!("cannot read font {path}: {e}"))?;
+            // The font lives as long as the process: plotters keeps a 'static reference.
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font(FONT, FontStyle::Normal, bytes)
+                .map_err(|_| format!("{path} is not a usable TrueType font"))
+        })
+        .clone()
+        .map_err(|e| anyhow!(e))
+}
+
+fn agent_colour(k: usize, leader: bool, leader_rank: usize) -> RGBColor {
+    if leader {
+        return [RGBColor(214, 39, 40), RGBColor(31, 119, 180)][leader_rank % 2];
+    }
+    let palette = [
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+        RGBColor(255, 127, 14),
+        RGBColor(127, 127, 127),
+    ];
+    palette[k % palette.len()]
+}
+
+struct Columns {
+    t: usize,
+    xy: Vec<(usize, usize)>,
+}
+
+fn columns(scenario: &Scenario, series: &TimeSeries) -> Result<Columns> {
+    let col = |name: &str| series.column(name).with_context(|| format!("time series has no column {name}"));
+    let mut xy = Vec::new();
+    for a in &scenario.agents {
+        xy.push((col(&format!("x_{}", a.id))?, col(&format!("y_{}", a.id))?));
+    }
+    Ok(Columns { t: col("t")?, xy })
+}
+
+/// Row closest to time `t`.
+fn row_at(series: &TimeSeries, tcol: usize, t: f64) -> usize {
+    let mut best = 0;
+    for (k, r) in series.rows.iter().enumerate() {
+        if (r[tcol] - t).abs() < (series.rows[best][tcol] - t).abs() {
+            best = k;
+        }
+    }
+    best
+}
+
+pub fn plot_trajectories(scenario: &Scenario, series: &TimeSeries, summary: &RunSummary, path: &Path) -> Result<()> {
+    ensure_font()?;
+    if series.rows.is_empty() {
+        bail!("no time series rows to plot");
+    }
+    let c = columns(scenario, series)?;
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for r in &series.rows {
+        for &(xc, yc) in &c.xy {
+            x0 = x0.min(r[xc]);
+            x1 = x1.max(r[xc]);
+            y0 = y0.min(r[yc]);
+            y1 = y1.max(r[yc]);
+        }
+    }
+    let pad = 0.08 * (x1 - x0).max(y1 - y0).max(1e-3);
+    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
+    // Equal scales on both axes, so bearings look like bearings.
+    let width = 1600u32;
+    let plot_h = ((y1 - y0) / (x1 - x0) * (width as f64 - 120.0)).clamp(300.0, 1400.0);
+    let height = plot_h as u32 + 140;
+    let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let end = series.rows.last().expect("rows")[c.t];
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: paths, formation and sensing links at marked instants (rigidity maintenance {})",
+                scenario.name,
+                if scenario.controller.rigidity_maintenance { "on" } else { "off" }
+            ),
+            (FONT, 24),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").label_style((FONT, 16)).draw()?;
+
+    // Instants: start, thirds, end, and the first reference-link break if there was one.
+    let mut instants = vec![0.0, end / 3.0, 2.0 * end / 3.0, end];
+    if let Some(b) = summary.reference_link_breaks.first() {
+        instants.push(b.t);
+    }
+    instants.sort_by(f64::total_cmp);
+    instants.dedup_by(|a, b| (*a - *b).abs() < 0.05 * end);
+    let lambda = scenario.sensing.lambda;
+    for &t in &instants {
+        let r = &series.rows[row_at(series, c.t, t)];
+        let pos: Vec<(f64, f64)> = c.xy.iter().map(|&(xc, yc)| (r[xc], r[yc])).collect();
+        let dist = |i: usize, j: usize| ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2)).sqrt();
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                if dist(i, j) <= lambda {
+                    chart.draw_series(LineSeries::new([pos[i], pos[j]], RGBColor(200, 200, 200).stroke_width(1)))?;
+                }
+            }
+        }
+        for (i, a) in scenario.agents.iter().enumerate() {
+            if let Some(refs) = a.references {
+                for j in refs.indices {
+                    let broken = dist(i, j) > lambda;
+                    let style = if broken { RED.stroke_width(3) } else { BLACK.mix(0.6).stroke_width(2) };
+                    chart.draw_series(LineSeries::new([pos[i], pos[j]], style))?;
+                }
+            }
+        }
+        let label_y = pos.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+        let label_x = pos.iter().map(|p| p.0).sum::<f64>() / pos.len() as f64;
+        chart.draw_series([Text::new(format!("t = {t:.1} s"), (label_x - 0.25, label_y + 0.6 * pad), (FONT, 18))])?;
+    }
+
+    let mut leader_rank = 0;
+    for (k, a) in scenario.agents.iter().enumerate() {
+        let colour = agent_colour(k, a.is_leader(), leader_rank);
+        leader_rank += usize::from(a.is_leader());
+        let (xc, yc) = c.xy[k];
+        let width = if a.is_leader() { 4 } else { 2 };
+        let line = chart.draw_series(LineSeries::new(series.rows.iter().map(|r| (r[xc], r[yc])), colour.stroke_width(width)))?;
+        let kind = if a.is_leader() { "leader" } else { "follower" };
+        line.label(format!("{} {}", kind, a.id))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(width)));
+        for &t in &instants {
+            let r = &series.rows[row_at(series, c.t, t)];
+            let p = (r[xc], r[yc]);
+            if a.is_leader() {
+                chart.draw_series([Rectangle::new([(p.0 - 0.04, p.1 - 0.04), (p.0 + 0.04, p.1 + 0.04)], colour.filled())])?;
+            } else {
+                chart.draw_series([Circle::new(p, 5, colour.filled())])?;
+            }
+        }
+        let last = series.rows.last().expect("rows");
+        chart.draw_series([Text::new(a.id.to_string(), (last[xc] + 0.05, last[yc] + 0.05), (FONT, 16))])?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 15))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+    root.present().context("writing trajectories plot")?;
+    Ok(())
+}
+
+pub fn plot_errors(scenario: &Scenario, series: &TimeSeries, summary: &RunSummary, path: &Path) -> Result<()> {
+    ensure_font()?;
+    if series.rows.is_empty() {
+        bail!("no time series rows to plot");
+    }
+    let t_end = series.rows.last().expect("rows")[0].max(1e-9);
+    let root = BitMapBackend::new(path, (1400, 1100)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (title, body) = root.split_vertically(40);
+    title.draw(&Text::new(
+        format!(
+            "{}: errors and rigidity (shaded: B_ff numerically singular; rigidity maintenance {})",
+            scenario.name,
+            if scenario.controller.rigidity_maintenance { "on" } else { "off" }
+        ),
+        (20, 10),
+        (FONT, 22),
+    ))?;
+    let panels = body.split_evenly((3, 1));
+    let specs: [(&str, usize, &str); 3] = [
+        ("formation error, mean (m)", 1, "formation error"),
+        ("bearing error, mean", 2, "bearing error"),
+        ("log10 |det B_ff|", 3, "log10 |det B_ff|"),
+    ];
+    for (panel, (ylabel, col, name)) in panels.iter().zip(specs) {
+        let values: Vec<(f64, f64)> = series.rows.iter().map(|r| (r[0], r[col])).collect();
+        let (mut lo, mut hi) = values.iter().fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(v.1), h.max(v.1)));
+        if col == 3 {
+            lo -= 0.5;
+            hi += 0.5;
+        } else {
+            lo = 0.0;
+            hi = (hi * 1.1).max(1e-6);
+        }
+        let mut chart = ChartBuilder::on(panel)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0.0..t_end, lo..hi)?;
+        chart.configure_mesh().x_desc("t (s)").y_desc(ylabel).label_style((FONT, 15)).draw()?;
+        for [a, b] in &summary.rigidity_lost_intervals {
+            chart.draw_series([Rectangle::new([(*a, lo), (*b, hi)], RGBColor(255, 200, 200).filled())])?;
+        }
+        chart
+            .draw_series(LineSeries::new(values, BLUE.stroke_width(2)))?
+            .label(name)
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+        if col == 3 {
+            chart
+                .draw_series(LineSeries::new([(0.0, LOG10_DET_FLOOR), (t_end, LOG10_DET_FLOOR)], BLACK.mix(0.5)))?
+                .label(format!("floor ({LOG10_DET_FLOOR}): numerically zero"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 15))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+    }
+    root.present().context("writing errors plot")?;
+    Ok(())
+}

@@ -1,0 +1,89 @@
+//! Swarm-level measures of one instant, from true positions: formation error, bearing error
+//! and rigidity of the sensed graph (`det B_ff`).
+
+use swarm_model::geometry::{bearing, bearing_laplacian, determinant, follower_block, Determinant, Vec2};
+use swarm_model::scenario::Scenario;
+
+/// The fixed facts the measures compare against.
+#[derive(Clone, Debug)]
+pub struct FormationGeometry {
+    desired: Vec<Vec2>,
+    followers: Vec<usize>,
+    range: f64,
+}
+
+impl FormationGeometry {
+    pub fn new(scenario: &Scenario) -> Self {
+        FormationGeometry {
+            desired: scenario.desired_positions(),
+            followers: scenario.follower_indices(),
+            range: scenario.sensing.lambda,
+        }
+    }
+
+    pub fn range(&self) -> f64 {
+        self.range
+    }
+
+    pub fn followers(&self) -> &[usize] {
+        &self.followers
+    }
+
+    /// Mean and largest `||p_i - p_i^d(t)||` over followers, with the plan's `offset` at `t`.
+    pub fn formation_error(&self, positions: &[Vec2], offset: Vec2) -> (f64, f64) {
+        let errors = self.followers.iter().map(|&i| (positions[i] - self.desired[i] - offset).norm());
+        let (sum, max) = errors.fold((0.0, 0.0f64), |(s, m), e| (s + e, m.max(e)));
+        (sum / self.followers.len().max(1) as f64, max)
+    }
+
+    /// Mean `||g_ij - g^d_ij||` over the sensed edges (0 with no edge).
+    pub fn bearing_error(&self, positions: &[Vec2], edges: &[(usize, usize)]) -> f64 {
+        let mut sum = 0.0;
+        for &(i, j) in edges {
+            let g = bearing(&(positions[j] - positions[i]));
+            let gd = bearing(&(self.desired[j] - self.desired[i]));
+            if let (Some(g), Some(gd)) = (g, gd) {
+                sum += (g - gd).norm();
+            }
+        }
+        sum / edges.len().max(1) as f64
+    }
+
+    /// `det B_ff` of the sensed graph `edges` on `positions`.
+    pub fn rigidity(&self, positions: &[Vec2], edges: &[(usize, usize)]) -> Determinant {
+        determinant(follower_block(&bearing_laplacian(positions, edges), &self.followers))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarm_model::geometry::sensed_edges;
+
+    const CASE_III: &str = include_str!("../../scenarios/paper-case-iii.toml");
+
+    #[test]
+    fn desired_formation_has_zero_errors_and_is_rigid() {
+        let s = Scenario::from_toml(CASE_III, "t").unwrap();
+        let g = FormationGeometry::new(&s);
+        let offset = Vec2::new(1.3, -0.4);
+        let pos: Vec<Vec2> = s.desired_positions().iter().map(|p| p + offset).collect();
+        let edges = sensed_edges(&pos, g.range());
+        let (mean, max) = g.formation_error(&pos, offset);
+        assert!(mean < 1e-15 && max < 1e-15);
+        assert!(g.bearing_error(&pos, &edges) < 1e-15);
+        let det = g.rigidity(&pos, &edges);
+        assert!(!det.numerically_singular);
+        assert!(det.log10_abs > -3.0);
+    }
+
+    #[test]
+    fn scaled_formation_keeps_bearings_but_not_positions() {
+        let s = Scenario::from_toml(CASE_III, "t").unwrap();
+        let g = FormationGeometry::new(&s);
+        let pos: Vec<Vec2> = s.desired_positions().iter().map(|p| p * 1.1).collect();
+        let edges = sensed_edges(&s.desired_positions(), g.range());
+        assert!(g.bearing_error(&pos, &edges) < 1e-15);
+        assert!(g.formation_error(&pos, Vec2::zeros()).0 > 0.05);
+    }
+}

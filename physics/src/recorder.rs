@@ -1,0 +1,267 @@
+//! Follows a run tick by tick and condenses it: the time series (one row every
+//! `record_every` ticks) and the summary figures of the report. The same code serves the
+//! in-process simulator and the physics process, so their outputs compare exactly.
+
+use crate::metrics::FormationGeometry;
+use crate::world::World;
+use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
+use swarm_model::messages::{Command, Mode};
+use swarm_model::plan::Plan;
+use swarm_model::scenario::Scenario;
+
+/// A reference link that left sensing range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkBreak {
+    pub follower: u32,
+    pub reference: u32,
+    pub t: f64,
+}
+
+/// QP activity, summed over followers and ticks.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct QpCounts {
+    pub solves: u64,
+    pub active: u64,
+    pub degenerate: u64,
+}
+
+/// Per-follower counts.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FollowerCounts {
+    pub id: u32,
+    pub mode_switches: u64,
+    pub rigidity_mode_ticks: u64,
+    pub stale_reference_ticks: u64,
+    pub target_fallback_ticks: u64,
+    pub qp: QpCounts,
+}
+
+/// The figures of a run's report.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunSummary {
+    pub ticks: u64,
+    pub final_time: f64,
+    pub final_formation_error_mean: f64,
+    pub final_bearing_error_mean: f64,
+    /// Largest mean formation error over the run.
+    pub max_formation_error: f64,
+    /// Largest single follower's formation error over the run.
+    pub max_agent_formation_error: f64,
+    /// Smallest `log10|det B_ff|`, floored at [`LOG10_DET_FLOOR`].
+    pub min_log10_det_bff: f64,
+    /// `[t0, t1]` while `B_ff` was numerically singular.
+    pub rigidity_lost_intervals: Vec<[f64; 2]>,
+    pub reference_link_breaks: Vec<LinkBreak>,
+    pub max_reference_distance: f64,
+    pub followers: Vec<FollowerCounts>,
+    pub qp: QpCounts,
+}
+
+/// The time series: `t, formation_error_mean, bearing_error_mean, log10_det_bff`, then
+/// `x_<id>, y_<id>` per agent and `mode_<id>` per follower (0 bearing, 1 rigidity).
+#[derive(Clone, Debug, Default)]
+pub struct TimeSeries {
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl TimeSeries {
+    pub fn column(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+}
+
+pub struct Recorder {
+    geometry: FormationGeometry,
+    plan: Plan,
+    ids: Vec<u32>,
+    references: Vec<(usize, [usize; 2])>,
+    record_every: u64,
+    positions: Vec<Vec2>,
+    adjacency: Vec<bool>,
+    edges: Vec<(usize, usize)>,
+    links_up: Vec<[bool; 2]>,
+    modes: Vec<Mode>,
+    last_log10_det: f64,
+    lost_since: Option<f64>,
+    /// Ticks observed so far.
+    observed: u64,
+    summary: RunSummary,
+    series: TimeSeries,
+}
+
+impl Recorder {
+    pub fn new(scenario: &Scenario) -> Self {
+        let followers = scenario.follower_indices();
+        let mut columns: Vec<String> = ["t", "formation_error_mean", "bearing_error_mean", "log10_det_bff"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        for a in &scenario.agents {
+            columns.push(format!("x_{}", a.id));
+            columns.push(format!("y_{}", a.id));
+        }
+        for &f in &followers {
+            columns.push(format!("mode_{}", scenario.agents[f].id));
+        }
+        let n = scenario.agents.len();
+        Recorder {
+            geometry: FormationGeometry::new(scenario),
+            plan: scenario.plan.clone(),
+            ids: scenario.ids(),
+            references: followers
+                .iter()
+                .map(|&f| (f, scenario.agents[f].references.expect("validated").indices))
+                .collect(),
+            record_every: scenario.record_every(),
+            positions: vec![Vec2::zeros(); n],
+            adjacency: vec![false; n * n],
+            edges: Vec::new(),
+            links_up: vec![[true; 2]; followers.len()],
+            modes: vec![Mode::Bearing; followers.len()],
+            last_log10_det: 0.0,
+            lost_since: None,
+            observed: 0,
+            summary: RunSummary {
+                min_log10_det_bff: f64::INFINITY,
+                followers: followers
+                    .iter()
+                    .map(|&f| FollowerCounts { id: scenario.agents[f].id, ..Default::default() })
+                    .collect(),
+                ..Default::default()
+            },
+            series: TimeSeries { columns, rows: Vec::new() },
+        }
+    }
+
+    /// Observes the world at one tick, with the commands computed for it (`None` for the
+    /// final state after the last step). `commands` are by agent index.
+    pub fn observe(&mut self, world: &World, commands: Option<&[Command]>) {
+        let t = world.time();
+        for (i, p) in self.positions.iter_mut().enumerate() {
+            *p = world.position(i);
+        }
+        let topology_changed = self.update_edges() || self.observed == 0;
+        let (fe_mean, fe_max) = self.geometry.formation_error(&self.positions, self.plan.sample(t).offset);
+        let s = &mut self.summary;
+        s.max_formation_error = s.max_formation_error.max(fe_mean);
+        s.max_agent_formation_error = s.max_agent_formation_error.max(fe_max);
+        self.track_links(t);
+        if let Some(cmds) = commands {
+            self.count_commands(cmds);
+        }
+        let is_row = commands.is_none() || world.tick() % self.record_every == 0;
+        if is_row || topology_changed {
+            self.evaluate_rigidity(t);
+        }
+        if is_row {
+            let be = self.geometry.bearing_error(&self.positions, &self.edges);
+            let mut row = Vec::with_capacity(self.series.columns.len());
+            row.extend([t, fe_mean, be, self.last_log10_det]);
+            for p in &self.positions {
+                row.extend([p.x, p.y]);
+            }
+            row.extend(self.modes.iter().map(|&m| f64::from(m as u8)));
+            self.series.rows.push(row);
+        }
+        if commands.is_none() {
+            let s = &mut self.summary;
+            s.final_formation_error_mean = fe_mean;
+            s.final_bearing_error_mean = self.geometry.bearing_error(&self.positions, &self.edges);
+            s.final_time = t;
+            s.ticks = world.tick();
+        }
+        self.observed += 1;
+    }
+
+    /// Recomputes the sensed edges; true when the edge set changed.
+    fn update_edges(&mut self) -> bool {
+        let n = self.positions.len();
+        let range = self.geometry.range();
+        let mut changed = false;
+        self.edges.clear();
+        for i in 0..n {
+            for j in i + 1..n {
+                let up = (self.positions[j] - self.positions[i]).norm() <= range;
+                if up != self.adjacency[i * n + j] {
+                    self.adjacency[i * n + j] = up;
+                    changed = true;
+                }
+                if up {
+                    self.edges.push((i, j));
+                }
+            }
+        }
+        changed
+    }
+
+    fn evaluate_rigidity(&mut self, t: f64) {
+        let det = self.geometry.rigidity(&self.positions, &self.edges);
+        self.last_log10_det = det.log10_for_output();
+        let s = &mut self.summary;
+        s.min_log10_det_bff = s.min_log10_det_bff.min(self.last_log10_det);
+        match (det.numerically_singular, self.lost_since) {
+            (true, None) => self.lost_since = Some(t),
+            (false, Some(t0)) => {
+                s.rigidity_lost_intervals.push([t0, t]);
+                self.lost_since = None;
+            }
+            _ => {}
+        }
+    }
+
+    fn track_links(&mut self, t: f64) {
+        let range = self.geometry.range();
+        for (k, &(f, refs)) in self.references.iter().enumerate() {
+            for (r, &j) in refs.iter().enumerate() {
+                let d = (self.positions[j] - self.positions[f]).norm();
+                self.summary.max_reference_distance = self.summary.max_reference_distance.max(d);
+                let up = d <= range;
+                if self.links_up[k][r] && !up {
+                    self.summary.reference_link_breaks.push(LinkBreak {
+                        follower: self.ids[f],
+                        reference: self.ids[j],
+                        t,
+                    });
+                }
+                self.links_up[k][r] = up;
+            }
+        }
+    }
+
+    fn count_commands(&mut self, commands: &[Command]) {
+        for (k, &(f, _)) in self.references.iter().enumerate() {
+            let d = &commands[f].diagnostics;
+            let c = &mut self.summary.followers[k];
+            if d.mode != self.modes[k] && self.observed > 0 {
+                c.mode_switches += 1;
+            }
+            self.modes[k] = d.mode;
+            c.rigidity_mode_ticks += u64::from(d.mode == Mode::Rigidity);
+            c.stale_reference_ticks += u64::from(d.stale_references != 0);
+            c.target_fallback_ticks += u64::from(d.target_fallback != 0);
+            c.qp.solves += u64::from(d.qp_solved);
+            c.qp.active += u64::from(d.qp_active);
+            c.qp.degenerate += u64::from(d.degenerate);
+        }
+    }
+
+    /// Closes open intervals and hands over the summary and the time series.
+    pub fn finish(mut self) -> (RunSummary, TimeSeries) {
+        if let Some(t0) = self.lost_since.take() {
+            let t1 = self.summary.final_time;
+            self.summary.rigidity_lost_intervals.push([t0, t1]);
+        }
+        if !self.summary.min_log10_det_bff.is_finite() {
+            self.summary.min_log10_det_bff = LOG10_DET_FLOOR;
+        }
+        let mut qp = QpCounts::default();
+        for f in &self.summary.followers {
+            qp.solves += f.qp.solves;
+            qp.active += f.qp.active;
+            qp.degenerate += f.qp.degenerate;
+        }
+        self.summary.qp = qp;
+        (self.summary, self.series)
+    }
+}
