@@ -1,1 +1,62 @@
-fn main(){}
+//! One controller step, per QP solver: a follower whose reach-CBF is active (every measured
+//! step solves the QP), and the QP solve alone.
+
+use agent::cbf::HalfSpace;
+use agent::qp::{ClarabelQp, ProjectionSolver, QpProblem, QpSolver};
+use agent::{Controller, ControllerConfig};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use physics::World;
+use std::hint::black_box;
+use swarm_model::messages::{Command, Measurement};
+use swarm_model::scenario::QpSolverKind;
+use swarm_model::{Scenario, Vec2, DEFAULT_SCENARIO};
+
+fn follower_step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("follower_step");
+    for (name, kind) in [
+        ("projection", QpSolverKind::Projection),
+        ("clarabel", QpSolverKind::Clarabel),
+    ] {
+        let mut scenario = Scenario::from_toml(DEFAULT_SCENARIO, "bench").unwrap();
+        scenario.controller.qp_solver = kind;
+        let three = scenario.index_of(3).unwrap();
+        let config = ControllerConfig::from_scenario(&scenario, three);
+        let mut measurement = Measurement::default();
+        World::new(&scenario).sense(three, &mut measurement);
+        // A fresh controller per step: its first step opens a reach-CBF interval and solves.
+        group.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || (Controller::new(&config).unwrap(), Command::default()),
+                |(ctrl, cmd)| {
+                    ctrl.step(black_box(&measurement), cmd);
+                    assert_eq!(cmd.diagnostics.qp_solved, 1);
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    group.finish();
+}
+
+fn qp_solve(c: &mut Criterion) {
+    let problem = QpProblem {
+        nominal: Vec2::new(0.4, -0.2),
+        constraint: HalfSpace {
+            normal: Vec2::new(0.3, 1.1),
+            offset: 0.5,
+        },
+        bounds: None,
+    };
+    let mut group = c.benchmark_group("qp_solve");
+    group.bench_function("projection", |b| {
+        b.iter(|| ProjectionSolver.solve(black_box(&problem)))
+    });
+    let mut clarabel = ClarabelQp::new(false).unwrap();
+    group.bench_function("clarabel", |b| {
+        b.iter(|| clarabel.solve(black_box(&problem)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, follower_step, qp_solve);
+criterion_main!(benches);

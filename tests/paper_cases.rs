@@ -1,0 +1,127 @@
+//! The paper's three case studies (issue 2): what each must show, from the shipped scenarios.
+
+use integration_tests::shipped;
+use orchestrator::sim::{simulate, SimulationOutput};
+use swarm_model::scenario::QpSolverKind;
+use swarm_model::Scenario;
+
+fn run(scenario: &Scenario) -> SimulationOutput {
+    simulate(scenario, |_| {}).expect("controllers build")
+}
+
+fn switches(out: &SimulationOutput, id: u32) -> u64 {
+    out.summary
+        .followers
+        .iter()
+        .find(|f| f.id == id)
+        .expect("follower")
+        .mode_switches
+}
+
+#[test]
+fn case_i_converges_without_ever_losing_a_reference() {
+    let out = run(&shipped("paper-case-i.toml"));
+    let s = &out.summary;
+    assert!(
+        s.final_formation_error_mean < 0.02,
+        "{}",
+        s.final_formation_error_mean
+    );
+    assert!(
+        s.final_bearing_error_mean < 0.01,
+        "{}",
+        s.final_bearing_error_mean
+    );
+    assert!(
+        s.reference_link_breaks.is_empty(),
+        "{:?}",
+        s.reference_link_breaks
+    );
+    assert!(s.max_reference_distance <= 1.9);
+    assert!(s.rigidity_lost_intervals.is_empty());
+    assert_eq!(s.ticks, 30_000);
+}
+
+#[test]
+fn case_ii_breaks_link_7_4_and_loses_rigidity() {
+    let out = run(&shipped("paper-case-ii.toml"));
+    let s = &out.summary;
+    assert!(
+        s.reference_link_breaks
+            .iter()
+            .any(|b| b.follower == 7 && b.reference == 4),
+        "{:?}",
+        s.reference_link_breaks
+    );
+    assert!(s.min_log10_det_bff < -10.0, "{}", s.min_log10_det_bff);
+    assert!(!s.rigidity_lost_intervals.is_empty());
+    // Rigidity maintenance off: no follower ever leaves the bearing-guided target.
+    assert!(s
+        .followers
+        .iter()
+        .all(|f| f.mode_switches == 0 && f.rigidity_mode_ticks == 0));
+    // Agent 7 dead-reckons the references it lost.
+    assert!(
+        s.followers
+            .iter()
+            .find(|f| f.id == 7)
+            .unwrap()
+            .stale_reference_ticks
+            > 0
+    );
+}
+
+#[test]
+fn case_iii_keeps_every_reference_link_and_stays_rigid() {
+    let out = run(&shipped("paper-case-iii.toml"));
+    let s = &out.summary;
+    assert!(
+        s.reference_link_breaks.is_empty(),
+        "{:?}",
+        s.reference_link_breaks
+    );
+    assert!(s.min_log10_det_bff > -3.0, "{}", s.min_log10_det_bff);
+    assert!(s.rigidity_lost_intervals.is_empty());
+    assert!(
+        s.final_formation_error_mean < 0.02,
+        "{}",
+        s.final_formation_error_mean
+    );
+    let seven = switches(&out, 7);
+    assert!(seven > 0 && seven < 50, "agent 7 switched {seven} times");
+}
+
+#[test]
+fn hysteresis_zero_is_the_papers_chattering_rule() {
+    // With h = 0 agent 7 leaves r-mode the instant it is back inside R_crit: many more
+    // switches than with the default h = 0.05, as the method notes report.
+    let mut scenario = shipped("paper-case-iii.toml");
+    let with_h = switches(&run(&scenario), 7);
+    scenario.sensing.hysteresis = 0.0;
+    let paper = switches(&run(&scenario), 7);
+    assert!(
+        paper > 3 * with_h,
+        "h = 0: {paper} switches, h = 0.05: {with_h}"
+    );
+}
+
+#[test]
+fn clarabel_and_the_exact_projection_fly_the_same_formation() {
+    let mut scenario = shipped("paper-case-iii.toml");
+    scenario.controller.qp_solver = QpSolverKind::Clarabel;
+    let a = run(&scenario);
+    scenario.controller.qp_solver = QpSolverKind::Projection;
+    let b = run(&scenario);
+    assert_eq!(a.summary.qp.solves, b.summary.qp.solves);
+    assert_eq!(switches(&a, 7), switches(&b, 7));
+    let mut worst: f64 = 0.0;
+    for (ra, rb) in a.series.rows.iter().zip(&b.series.rows) {
+        for (x, y) in ra.iter().zip(rb) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    assert!(
+        worst < 1e-5,
+        "largest difference in the time series: {worst}"
+    );
+}

@@ -94,7 +94,11 @@ impl ReachCbf {
             self.phase = CbfPhase::Reached;
         }
         if self.phase != CbfPhase::Active {
-            return CbfDemand { phase: self.phase, barrier, ..idle };
+            return CbfDemand {
+                phase: self.phase,
+                barrier,
+                ..idle
+            };
         }
         let across_v = Matrix2::identity() - v_hat * v_hat.transpose();
         let across_p = Matrix2::identity() - p_hat * p_hat.transpose();
@@ -153,7 +157,11 @@ mod tests {
     fn phases_run_pending_active_reached_and_restart() {
         let mut c = cbf();
         let h = Matrix2::identity();
-        assert_eq!(c.demand(Vec2::zeros(), Vec2::new(1.0, 0.0), Vec2::zeros(), &h).phase, CbfPhase::Pending);
+        assert_eq!(
+            c.demand(Vec2::zeros(), Vec2::new(1.0, 0.0), Vec2::zeros(), &h)
+                .phase,
+            CbfPhase::Pending
+        );
         let d = c.demand(Vec2::new(0.0, 1.0), Vec2::new(1.0, 0.0), Vec2::zeros(), &h);
         assert_eq!(d.phase, CbfPhase::Active);
         assert!(d.constraint.is_some());
@@ -174,7 +182,12 @@ mod tests {
     #[test]
     fn anti_alignment_is_degenerate() {
         let mut c = cbf();
-        let d = c.demand(Vec2::new(-1.0, 0.0), Vec2::new(1.0, 0.0), Vec2::zeros(), &Matrix2::identity());
+        let d = c.demand(
+            Vec2::new(-1.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::zeros(),
+            &Matrix2::identity(),
+        );
         assert!(d.degenerate && d.constraint.is_none());
     }
 }

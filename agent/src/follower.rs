@@ -55,12 +55,13 @@ pub struct FollowerController {
 
 impl FollowerController {
     pub fn new(config: &ControllerConfig, f: &FollowerConfig) -> Result<Self, ControllerError> {
-        let solver = AnySolver::new(f.controller.qp_solver, config.bounds.is_some()).map_err(|e| {
-            ControllerError::Solver {
-                id: config.id,
-                message: e.to_string(),
-            }
-        })?;
+        let solver =
+            AnySolver::new(f.controller.qp_solver, config.bounds.is_some()).map_err(|e| {
+                ControllerError::Solver {
+                    id: config.id,
+                    message: e.to_string(),
+                }
+            })?;
         Ok(FollowerController {
             id: config.id,
             dynamics: config.dynamics,
@@ -101,7 +102,11 @@ impl FollowerController {
                 time: m.time,
                 odometry: self.odometry,
             });
-            return Some(ReferenceView { relative, velocity, stale: false });
+            return Some(ReferenceView {
+                relative,
+                velocity,
+                stale: false,
+            });
         }
         self.sightings[k].map(|s| ReferenceView {
             relative: s.relative + s.velocity * (m.time - s.time) - (self.odometry - s.odometry),
@@ -153,9 +158,18 @@ impl FollowerController {
                 self.mode = mode;
                 match mode {
                     Mode::Rigidity => {
-                        let t = rigidity_critical(r1.relative, r2.relative, self.config.sensing.eta, self.desired_side);
+                        let t = rigidity_critical(
+                            r1.relative,
+                            r2.relative,
+                            self.config.sensing.eta,
+                            self.desired_side,
+                        );
                         diag.target_fallback = u8::from(t.fallback);
-                        let farther = if r1.relative.norm() >= r2.relative.norm() { r1 } else { r2 };
+                        let farther = if r1.relative.norm() >= r2.relative.norm() {
+                            r1
+                        } else {
+                            r2
+                        };
                         (t.position, farther.velocity)
                     }
                     _ => {
@@ -177,7 +191,12 @@ impl FollowerController {
 
         let k1 = self.config.gains.kappa1;
         let k2 = self.config.gains.kappa2;
-        let h = input_map(self.dynamics, m.own_heading, m.own_speed, self.config.controller.min_speed);
+        let h = input_map(
+            self.dynamics,
+            m.own_heading,
+            m.own_speed,
+            self.config.controller.min_speed,
+        );
         let xi_v = target_velocity - v + target * k1;
         let accel = -target * k1 + (target_velocity - v) * k1 + xi_v * k2;
         let nominal = inverse_input_map(&h) * accel;
@@ -189,7 +208,11 @@ impl FollowerController {
         diag.degenerate = u8::from(demand.degenerate);
         if let Some(constraint) = demand.constraint {
             if is_feasible(&constraint, self.bounds.as_ref()) {
-                let solution = self.solver.solve(&QpProblem { nominal, constraint, bounds: self.bounds });
+                let solution = self.solver.solve(&QpProblem {
+                    nominal,
+                    constraint,
+                    bounds: self.bounds,
+                });
                 diag.qp_solved = 1;
                 diag.qp_active |= u8::from(constraint.normal.dot(&nominal) < constraint.offset);
                 if solution.converged && solution.input.iter().all(|x| x.is_finite()) {
@@ -199,7 +222,10 @@ impl FollowerController {
                 }
             } else {
                 // The bounds cannot meet the constraint: do the most they allow for it.
-                let b = self.bounds.as_ref().expect("always feasible without bounds");
+                let b = self
+                    .bounds
+                    .as_ref()
+                    .expect("always feasible without bounds");
                 input = best_in_box(&constraint, b);
                 diag.qp_active = 1;
                 diag.degenerate = 1;

@@ -31,7 +31,10 @@ impl LeaderController {
     pub fn step(&mut self, m: &Measurement, out: &mut Command) {
         let plan = self.plan.sample(m.time);
         let v = Vec2::from(m.own_velocity);
-        let mut diag = Diagnostics { mode: Mode::Leader, ..Diagnostics::default() };
+        let mut diag = Diagnostics {
+            mode: Mode::Leader,
+            ..Diagnostics::default()
+        };
         let tracking = self.config.tracking;
         let mut accel = plan.acceleration + (plan.velocity - v) * tracking.kv;
         if m.has_own_position != 0 {
@@ -41,7 +44,12 @@ impl LeaderController {
         } else {
             diag.degenerate = 1; // no position fix: velocity tracking only
         }
-        let h = input_map(self.dynamics, m.own_heading, m.own_speed, self.config.min_speed);
+        let h = input_map(
+            self.dynamics,
+            m.own_heading,
+            m.own_speed,
+            self.config.min_speed,
+        );
         let nominal = inverse_input_map(&h) * accel;
         let input = self.bounds.map_or(nominal, |b| b.clamp(nominal));
         diag.nominal_input = nominal.into();

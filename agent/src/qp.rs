@@ -64,7 +64,10 @@ impl QpSolver for ProjectionSolver {
         let at = |l: f64| clip(p.nominal + a * l);
         let phi = |l: f64| a.dot(&at(l));
         if phi(0.0) >= c {
-            return QpSolution { input: at(0.0), converged: true };
+            return QpSolution {
+                input: at(0.0),
+                converged: true,
+            };
         }
         // Breakpoints: where a component of u_nom + l a reaches a bound (at most 4).
         let mut breaks = [f64::INFINITY; 4];
@@ -85,7 +88,10 @@ impl QpSolver for ProjectionSolver {
             let (f_left, f_right) = (phi(left), phi(right));
             if f_right >= c {
                 let l = left + (c - f_left) * (right - left) / (f_right - f_left);
-                return QpSolution { input: at(l), converged: true };
+                return QpSolution {
+                    input: at(l),
+                    converged: true,
+                };
             }
             left = right;
         }
@@ -99,9 +105,15 @@ impl QpSolver for ProjectionSolver {
             .sum();
         if slope > 0.0 {
             let l = left + (c - phi(left)) / slope;
-            return QpSolution { input: at(l), converged: true };
+            return QpSolution {
+                input: at(l),
+                converged: true,
+            };
         }
-        QpSolution { input: at(left), converged: false }
+        QpSolution {
+            input: at(left),
+            converged: false,
+        }
     }
 }
 
@@ -141,10 +153,20 @@ impl ClarabelQp {
         let p = CscMatrix::new(2, 2, vec![0, 1, 2], vec![0, 1], vec![1.0, 1.0]);
         let (a, b, rows) = if with_box {
             // Column 0: rows 0 (-a0), 1 (+1), 3 (-1); column 1: rows 0 (-a1), 2 (+1), 4 (-1).
-            let a = CscMatrix::new(5, 2, vec![0, 3, 6], vec![0, 1, 3, 0, 2, 4], vec![-1.0, 1.0, -1.0, -1.0, 1.0, -1.0]);
+            let a = CscMatrix::new(
+                5,
+                2,
+                vec![0, 3, 6],
+                vec![0, 1, 3, 0, 2, 4],
+                vec![-1.0, 1.0, -1.0, -1.0, 1.0, -1.0],
+            );
             (a, vec![-1.0, 1.0, 1.0, 1.0, 1.0], 5)
         } else {
-            (CscMatrix::new(1, 2, vec![0, 1, 2], vec![0, 0], vec![-1.0, -1.0]), vec![-1.0], 1)
+            (
+                CscMatrix::new(1, 2, vec![0, 1, 2], vec![0, 0], vec![-1.0, -1.0]),
+                vec![-1.0],
+                1,
+            )
         };
         let cones: [SupportedConeT<f64>; 1] = [NonnegativeConeT(rows)];
         let solver = DefaultSolver::new(&p, &[0.0, 0.0], &a, &b, &cones, settings())?;
@@ -164,7 +186,9 @@ impl QpSolver for ClarabelQp {
         self.q.copy_from_slice(&[-p.nominal.x, -p.nominal.y]);
         self.b[0] = -p.constraint.offset;
         if self.has_box {
-            let bx = p.bounds.expect("a solver built with a box gets problems with bounds");
+            let bx = p
+                .bounds
+                .expect("a solver built with a box gets problems with bounds");
             self.a_values[0] = -a.x;
             self.a_values[3] = -a.y;
             self.b[1..5].copy_from_slice(&[bx.upper.x, bx.upper.y, -bx.lower.x, -bx.lower.y]);
@@ -178,7 +202,10 @@ impl QpSolver for ClarabelQp {
             .and_then(|_| self.solver.update_A(&self.a_values))
             .and_then(|_| self.solver.update_b(&self.b));
         if updated.is_err() {
-            return QpSolution { input: p.nominal, converged: false };
+            return QpSolution {
+                input: p.nominal,
+                converged: false,
+            };
         }
         self.solver.solve();
         let x = &self.solver.solution.x;

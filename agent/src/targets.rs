@@ -106,7 +106,7 @@ mod tests {
         #[test]
         fn apex_is_eta_from_both_references_on_the_agents_side(
             j1 in (-3.0f64..3.0, -3.0f64..3.0),
-            angle in 0.0f64..6.28,
+            angle in 0.0f64..std::f64::consts::TAU,
             d in 0.1f64..2.5,
             side_point in (-3.0f64..3.0, -3.0f64..3.0),
         ) {

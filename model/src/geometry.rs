@@ -110,7 +110,9 @@ pub fn determinant(matrix: DMatrix<f64>) -> Determinant {
     let smallest = pivots.min();
     Determinant {
         log10_abs: pivots.iter().map(|p| p.log10()).sum(),
-        numerically_singular: !(smallest > SINGULAR_PIVOT_RATIO * largest),
+        // NaN pivots (a matrix with NaN entries) count as singular too.
+        numerically_singular: smallest.partial_cmp(&(SINGULAR_PIVOT_RATIO * largest))
+            != Some(std::cmp::Ordering::Greater),
     }
 }
 
@@ -189,7 +191,11 @@ mod tests {
 
     #[test]
     fn triangle_is_rigid_square_cycle_and_collinear_points_are_not() {
-        let tri = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.3, 0.8)];
+        let tri = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.3, 0.8),
+        ];
         assert!(is_bearing_rigid(&tri, &[(0, 1), (1, 2), (0, 2)]));
         let square = [
             Vec2::new(0.0, 0.0),
@@ -197,16 +203,30 @@ mod tests {
             Vec2::new(1.0, 1.0),
             Vec2::new(0.0, 1.0),
         ];
-        assert!(!is_bearing_rigid(&square, &[(0, 1), (1, 2), (2, 3), (3, 0)]));
+        assert!(!is_bearing_rigid(
+            &square,
+            &[(0, 1), (1, 2), (2, 3), (3, 0)]
+        ));
         // A diagonal makes the square rigid.
-        assert!(is_bearing_rigid(&square, &[(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)]));
-        let line = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(2.0, 0.0)];
+        assert!(is_bearing_rigid(
+            &square,
+            &[(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)]
+        ));
+        let line = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(2.0, 0.0),
+        ];
         assert!(!is_bearing_rigid(&line, &[(0, 1), (1, 2), (0, 2)]));
     }
 
     #[test]
     fn follower_with_one_neighbour_makes_bff_singular() {
-        let pos = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.5, 1.0)];
+        let pos = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.5, 1.0),
+        ];
         let bff = follower_block(&bearing_laplacian(&pos, &[(0, 1), (0, 2)]), &[2]);
         let det = determinant(bff);
         assert!(det.numerically_singular);
@@ -215,7 +235,11 @@ mod tests {
 
     #[test]
     fn laplacian_rows_sum_to_zero_and_sensing_respects_range() {
-        let pos = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 2.0)];
+        let pos = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.0, 2.0),
+        ];
         let edges = sensed_edges(&pos, 2.0);
         assert_eq!(edges, vec![(0, 1), (0, 2)]);
         let b = bearing_laplacian(&pos, &edges);

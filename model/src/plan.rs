@@ -161,13 +161,27 @@ impl PlanSpec {
         match self {
             PlanSpec::ConstantVelocity { velocity } => {
                 for (k, v) in velocity.iter().enumerate() {
-                    check(&format!("velocity[{k}]"), *v, v.is_finite(), "must be finite");
+                    check(
+                        &format!("velocity[{k}]"),
+                        *v,
+                        v.is_finite(),
+                        "must be finite",
+                    );
                 }
             }
             PlanSpec::Waypoints { points, speed, .. } => {
-                check("speed", *speed, speed.is_finite() && *speed > 0.0, "must be > 0");
+                check(
+                    "speed",
+                    *speed,
+                    speed.is_finite() && *speed > 0.0,
+                    "must be > 0",
+                );
                 if points.is_empty() {
-                    out.push(("plan.points".into(), "[]".into(), "needs at least one point"));
+                    out.push((
+                        "plan.points".into(),
+                        "[]".into(),
+                        "needs at least one point",
+                    ));
                 }
                 let mut prev = [0.0, 0.0];
                 for (k, p) in points.iter().enumerate() {
@@ -189,8 +203,18 @@ impl PlanSpec {
                 start_heading_deg,
                 ..
             } => {
-                check("radius", *radius, radius.is_finite() && *radius > 0.0, "must be > 0");
-                check("speed", *speed, speed.is_finite() && *speed > 0.0, "must be > 0");
+                check(
+                    "radius",
+                    *radius,
+                    radius.is_finite() && *radius > 0.0,
+                    "must be > 0",
+                );
+                check(
+                    "speed",
+                    *speed,
+                    speed.is_finite() && *speed > 0.0,
+                    "must be > 0",
+                );
                 check(
                     "start_heading_deg",
                     *start_heading_deg,

@@ -23,7 +23,10 @@ pub enum AssignmentError {
     /// No two non-parallel lower-level neighbours in `G(0)` (Assumption 1 fails there).
     NoReferencePair { follower: usize },
     /// A pinned pair is parallel, out of range, or waits on a cycle of pinned followers.
-    PinnedPairUnusable { follower: usize, reason: &'static str },
+    PinnedPairUnusable {
+        follower: usize,
+        reason: &'static str,
+    },
 }
 
 /// Input of [`assign`]: the desired formation and what the scenario says about each agent.
@@ -43,9 +46,7 @@ pub struct AssignmentInput<'a> {
 /// `preferred_sin`, then the widest angle, then the lowest indices).
 pub fn assign(input: &AssignmentInput) -> Result<Vec<Option<Assignment>>, Vec<AssignmentError>> {
     let n = input.desired.len();
-    let mut level: Vec<Option<u32>> = (0..n)
-        .map(|i| input.is_leader[i].then_some(0))
-        .collect();
+    let mut level: Vec<Option<u32>> = (0..n).map(|i| input.is_leader[i].then_some(0)).collect();
     let mut out: Vec<Option<Assignment>> = vec![None; n];
     loop {
         let known = level.clone();
@@ -178,7 +179,11 @@ mod tests {
         (pos, leaders)
     }
 
-    fn run(pos: &[Vec2], leaders: &[bool], pinned: &[Option<[usize; 2]>]) -> Result<Vec<Option<Assignment>>, Vec<AssignmentError>> {
+    fn run(
+        pos: &[Vec2],
+        leaders: &[bool],
+        pinned: &[Option<[usize; 2]>],
+    ) -> Result<Vec<Option<Assignment>>, Vec<AssignmentError>> {
         assign(&AssignmentInput {
             desired: pos,
             is_leader: leaders,
@@ -193,9 +198,9 @@ mod tests {
         let (pos, leaders) = paper();
         let a = run(&pos, &leaders, &[None; 8]).unwrap();
         assert!(a[0].is_none() && a[1].is_none());
-        for f in 2..6 {
-            assert_eq!(a[f].unwrap().references, [0, 1]);
-            assert_eq!(a[f].unwrap().level, 1);
+        for f in &a[2..6] {
+            assert_eq!(f.unwrap().references, [0, 1]);
+            assert_eq!(f.unwrap().level, 1);
         }
         assert_eq!(a[6].unwrap().references, [2, 3]);
         assert_eq!(a[7].unwrap().references, [4, 5]);
@@ -212,7 +217,11 @@ mod tests {
 
     #[test]
     fn rejects_collinear_references() {
-        let pos = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(2.0, 0.0)];
+        let pos = vec![
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(2.0, 0.0),
+        ];
         let err = run(&pos, &[true, true, false], &[None; 3]).unwrap_err();
         assert_eq!(err, vec![AssignmentError::NoReferencePair { follower: 2 }]);
     }
@@ -236,6 +245,8 @@ mod tests {
         pinned[2] = Some([0, 3]); // agent 3 on agents 1 and 4: a cycle 3 <-> 4
         let err = run(&pos, &leaders, &pinned).unwrap_err();
         assert_eq!(err.len(), 3, "{err:?}"); // 3 and 4 pinned in a cycle, 7 has no assigned pair
-        assert!(matches!(err[0], AssignmentError::PinnedPairUnusable { follower: 2, reason } if reason.contains("cycle")));
+        assert!(
+            matches!(err[0], AssignmentError::PinnedPairUnusable { follower: 2, reason } if reason.contains("cycle"))
+        );
     }
 }

@@ -23,9 +23,15 @@ fn ensure_font() -> Result<()> {
     static FONT_READY: OnceLock<Result<(), String>> = OnceLock::new();
     FONT_READY
         .get_or_init(|| {
-            let path = FONT_PATHS.iter().find(|p| Path::new(p).exists()).ok_or_else(|| {
-                format!("no TrueType font found (looked for {}); install fonts-dejavu-core", FONT_PATHS.join(", "))
-            })?;
+            let path = FONT_PATHS
+                .iter()
+                .find(|p| Path::new(p).exists())
+                .ok_or_else(|| {
+                    format!(
+                        "no TrueType font found (looked for {}); install fonts-dejavu-core",
+                        FONT_PATHS.join(", ")
+                    )
+                })?;
             let bytes = std::fs::read(path).map_err(|e| format!("cannot read font {path}: {e}"))?;
             // The font lives as long as the process: plotters keeps a 'static reference.
             let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
@@ -59,7 +65,11 @@ struct Columns {
 }
 
 fn columns(scenario: &Scenario, series: &TimeSeries) -> Result<Columns> {
-    let col = |name: &str| series.column(name).with_context(|| format!("time series has no column {name}"));
+    let col = |name: &str| {
+        series
+            .column(name)
+            .with_context(|| format!("time series has no column {name}"))
+    };
     let mut xy = Vec::new();
     for a in &scenario.agents {
         xy.push((col(&format!("x_{}", a.id))?, col(&format!("y_{}", a.id))?));
@@ -78,7 +88,12 @@ fn row_at(series: &TimeSeries, tcol: usize, t: f64) -> usize {
     best
 }
 
-pub fn plot_trajectories(scenario: &Scenario, series: &TimeSeries, summary: &RunSummary, path: &Path) -> Result<()> {
+pub fn plot_trajectories(
+    scenario: &Scenario,
+    series: &TimeSeries,
+    summary: &RunSummary,
+    path: &Path,
+) -> Result<()> {
     ensure_font()?;
     if series.rows.is_empty() {
         bail!("no time series rows to plot");
@@ -115,7 +130,12 @@ pub fn plot_trajectories(scenario: &Scenario, series: &TimeSeries, summary: &Run
         .x_label_area_size(45)
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").label_style((FONT, 16)).draw()?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style((FONT, 16))
+        .draw()?;
 
     // Instants: start, thirds, end, and the first reference-link break if there was one.
     let mut instants = vec![0.0, end / 3.0, 2.0 * end / 3.0, end];
@@ -128,11 +148,16 @@ pub fn plot_trajectories(scenario: &Scenario, series: &TimeSeries, summary: &Run
     for &t in &instants {
         let r = &series.rows[row_at(series, c.t, t)];
         let pos: Vec<(f64, f64)> = c.xy.iter().map(|&(xc, yc)| (r[xc], r[yc])).collect();
-        let dist = |i: usize, j: usize| ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2)).sqrt();
+        let dist = |i: usize, j: usize| {
+            ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2)).sqrt()
+        };
         for i in 0..pos.len() {
             for j in i + 1..pos.len() {
                 if dist(i, j) <= lambda {
-                    chart.draw_series(LineSeries::new([pos[i], pos[j]], RGBColor(200, 200, 200).stroke_width(1)))?;
+                    chart.draw_series(LineSeries::new(
+                        [pos[i], pos[j]],
+                        RGBColor(200, 200, 200).stroke_width(1),
+                    ))?;
                 }
             }
         }
@@ -140,14 +165,22 @@ pub fn plot_trajectories(scenario: &Scenario, series: &TimeSeries, summary: &Run
             if let Some(refs) = a.references {
                 for j in refs.indices {
                     let broken = dist(i, j) > lambda;
-                    let style = if broken { RED.stroke_width(3) } else { BLACK.mix(0.6).stroke_width(2) };
+                    let style = if broken {
+                        RED.stroke_width(3)
+                    } else {
+                        BLACK.mix(0.6).stroke_width(2)
+                    };
                     chart.draw_series(LineSeries::new([pos[i], pos[j]], style))?;
                 }
             }
         }
         let label_y = pos.iter().map(|p| p.1).fold(f64::MIN, f64::max);
         let label_x = pos.iter().map(|p| p.0).sum::<f64>() / pos.len() as f64;
-        chart.draw_series([Text::new(format!("t = {t:.1} s"), (label_x - 0.25, label_y + 0.6 * pad), (FONT, 18))])?;
+        chart.draw_series([Text::new(
+            format!("t = {t:.1} s"),
+            (label_x - 0.25, label_y + 0.6 * pad),
+            (FONT, 18),
+        )])?;
     }
 
     let mut leader_rank = 0;
@@ -156,21 +189,33 @@ pub fn plot_trajectories(scenario: &Scenario, series: &TimeSeries, summary: &Run
         leader_rank += usize::from(a.is_leader());
         let (xc, yc) = c.xy[k];
         let width = if a.is_leader() { 4 } else { 2 };
-        let line = chart.draw_series(LineSeries::new(series.rows.iter().map(|r| (r[xc], r[yc])), colour.stroke_width(width)))?;
+        let line = chart.draw_series(LineSeries::new(
+            series.rows.iter().map(|r| (r[xc], r[yc])),
+            colour.stroke_width(width),
+        ))?;
         let kind = if a.is_leader() { "leader" } else { "follower" };
         line.label(format!("{} {}", kind, a.id))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(width)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(width))
+            });
         for &t in &instants {
             let r = &series.rows[row_at(series, c.t, t)];
             let p = (r[xc], r[yc]);
             if a.is_leader() {
-                chart.draw_series([Rectangle::new([(p.0 - 0.04, p.1 - 0.04), (p.0 + 0.04, p.1 + 0.04)], colour.filled())])?;
+                chart.draw_series([Rectangle::new(
+                    [(p.0 - 0.04, p.1 - 0.04), (p.0 + 0.04, p.1 + 0.04)],
+                    colour.filled(),
+                )])?;
             } else {
                 chart.draw_series([Circle::new(p, 5, colour.filled())])?;
             }
         }
         let last = series.rows.last().expect("rows");
-        chart.draw_series([Text::new(a.id.to_string(), (last[xc] + 0.05, last[yc] + 0.05), (FONT, 16))])?;
+        chart.draw_series([Text::new(
+            a.id.to_string(),
+            (last[xc] + 0.05, last[yc] + 0.05),
+            (FONT, 16),
+        )])?;
     }
     chart
         .configure_series_labels()
@@ -183,7 +228,12 @@ pub fn plot_trajectories(scenario: &Scenario, series: &TimeSeries, summary: &Run
     Ok(())
 }
 
-pub fn plot_errors(scenario: &Scenario, series: &TimeSeries, summary: &RunSummary, path: &Path) -> Result<()> {
+pub fn plot_errors(
+    scenario: &Scenario,
+    series: &TimeSeries,
+    summary: &RunSummary,
+    path: &Path,
+) -> Result<()> {
     ensure_font()?;
     if series.rows.is_empty() {
         bail!("no time series rows to plot");
@@ -196,7 +246,11 @@ pub fn plot_errors(scenario: &Scenario, series: &TimeSeries, summary: &RunSummar
         format!(
             "{}: errors and rigidity (shaded: B_ff numerically singular; rigidity maintenance {})",
             scenario.name,
-            if scenario.controller.rigidity_maintenance { "on" } else { "off" }
+            if scenario.controller.rigidity_maintenance {
+                "on"
+            } else {
+                "off"
+            }
         ),
         (20, 10),
         (FONT, 22),
@@ -209,7 +263,9 @@ pub fn plot_errors(scenario: &Scenario, series: &TimeSeries, summary: &RunSummar
     ];
     for (panel, (ylabel, col, name)) in panels.iter().zip(specs) {
         let values: Vec<(f64, f64)> = series.rows.iter().map(|r| (r[0], r[col])).collect();
-        let (mut lo, mut hi) = values.iter().fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(v.1), h.max(v.1)));
+        let (mut lo, mut hi) = values
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(v.1), h.max(v.1)));
         if col == 3 {
             lo -= 0.5;
             hi += 0.5;
@@ -222,9 +278,17 @@ pub fn plot_errors(scenario: &Scenario, series: &TimeSeries, summary: &RunSummar
             .x_label_area_size(40)
             .y_label_area_size(80)
             .build_cartesian_2d(0.0..t_end, lo..hi)?;
-        chart.configure_mesh().x_desc("t (s)").y_desc(ylabel).label_style((FONT, 15)).draw()?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(ylabel)
+            .label_style((FONT, 15))
+            .draw()?;
         for [a, b] in &summary.rigidity_lost_intervals {
-            chart.draw_series([Rectangle::new([(*a, lo), (*b, hi)], RGBColor(255, 200, 200).filled())])?;
+            chart.draw_series([Rectangle::new(
+                [(*a, lo), (*b, hi)],
+                RGBColor(255, 200, 200).filled(),
+            )])?;
         }
         chart
             .draw_series(LineSeries::new(values, BLUE.stroke_width(2)))?
@@ -232,7 +296,10 @@ pub fn plot_errors(scenario: &Scenario, series: &TimeSeries, summary: &RunSummar
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
         if col == 3 {
             chart
-                .draw_series(LineSeries::new([(0.0, LOG10_DET_FLOOR), (t_end, LOG10_DET_FLOOR)], BLACK.mix(0.5)))?
+                .draw_series(LineSeries::new(
+                    [(0.0, LOG10_DET_FLOOR), (t_end, LOG10_DET_FLOOR)],
+                    BLACK.mix(0.5),
+                ))?
                 .label(format!("floor ({LOG10_DET_FLOOR}): numerically zero"))
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
         }

@@ -22,7 +22,12 @@ fn solver_name(s: QpSolverKind) -> &'static str {
 }
 
 /// The report as JSON. `run` names how it was produced (`sim`, ...).
-pub fn report_json(scenario: &Scenario, summary: &RunSummary, run: &str, wall_time_s: f64) -> Value {
+pub fn report_json(
+    scenario: &Scenario,
+    summary: &RunSummary,
+    run: &str,
+    wall_time_s: f64,
+) -> Value {
     let dt = scenario.simulation.dt;
     let mut references = Map::new();
     let mut levels = Map::new();
@@ -103,26 +108,55 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
     );
     let lost: f64 = s.rigidity_lost_intervals.iter().map(|[a, b]| b - a).sum();
     let rows = [
-        ("final formation error (mean)", format!("{:.3e} m", s.final_formation_error_mean)),
-        ("final bearing error (mean)", format!("{:.3e}", s.final_bearing_error_mean)),
-        ("max formation error (mean)", format!("{:.4} m", s.max_formation_error)),
+        (
+            "final formation error (mean)",
+            format!("{:.3e} m", s.final_formation_error_mean),
+        ),
+        (
+            "final bearing error (mean)",
+            format!("{:.3e}", s.final_bearing_error_mean),
+        ),
+        (
+            "max formation error (mean)",
+            format!("{:.4} m", s.max_formation_error),
+        ),
         ("min log10|det B_ff|", format!("{:.3}", s.min_log10_det_bff)),
         (
             "rigidity lost",
             if s.rigidity_lost_intervals.is_empty() {
                 "never".to_string()
             } else {
-                format!("{} interval(s), {:.2} s in all", s.rigidity_lost_intervals.len(), lost)
+                format!(
+                    "{} interval(s), {:.2} s in all",
+                    s.rigidity_lost_intervals.len(),
+                    lost
+                )
             },
         ),
-        ("reference link breaks", s.reference_link_breaks.len().to_string()),
-        ("max reference distance", format!("{:.4} m (lambda {})", s.max_reference_distance, scenario.sensing.lambda)),
-        ("QP solves / active / degenerate", format!("{} / {} / {}", s.qp.solves, s.qp.active, s.qp.degenerate)),
+        (
+            "reference link breaks",
+            s.reference_link_breaks.len().to_string(),
+        ),
+        (
+            "max reference distance",
+            format!(
+                "{:.4} m (lambda {})",
+                s.max_reference_distance, scenario.sensing.lambda
+            ),
+        ),
+        (
+            "QP solves / active / degenerate",
+            format!("{} / {} / {}", s.qp.solves, s.qp.active, s.qp.degenerate),
+        ),
     ];
     for (k, v) in rows {
         let _ = writeln!(out, "  {k:<32} {v}");
     }
-    let _ = writeln!(out, "  {:<9} {:>6} {:>9} {:>12} {:>10} {:>10}", "follower", "refs", "switches", "r-mode (s)", "stale (s)", "QP solves");
+    let _ = writeln!(
+        out,
+        "  {:<9} {:>6} {:>9} {:>12} {:>10} {:>10}",
+        "follower", "refs", "switches", "r-mode (s)", "stale (s)", "QP solves"
+    );
     let dt = scenario.simulation.dt;
     for f in &s.followers {
         let refs = scenario.agents[scenario.index_of(f.id).expect("follower id")]
@@ -141,10 +175,18 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
         );
     }
     for b in s.reference_link_breaks.iter().take(5) {
-        let _ = writeln!(out, "  link break: follower {} lost reference {} at t = {:.3} s", b.follower, b.reference, b.t);
+        let _ = writeln!(
+            out,
+            "  link break: follower {} lost reference {} at t = {:.3} s",
+            b.follower, b.reference, b.t
+        );
     }
     if s.reference_link_breaks.len() > 5 {
-        let _ = writeln!(out, "  ... {} more link breaks in report.json", s.reference_link_breaks.len() - 5);
+        let _ = writeln!(
+            out,
+            "  ... {} more link breaks in report.json",
+            s.reference_link_breaks.len() - 5
+        );
     }
     out
 }

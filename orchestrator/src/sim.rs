@@ -41,12 +41,16 @@ pub fn simulate(
         }
         recorder.observe(&world, Some(&commands));
         world.step(&inputs);
-        if (step + 1) % report_every == 0 {
+        if (step + 1).is_multiple_of(report_every) {
             progress((step + 1) as f64 / steps as f64);
         }
     }
     recorder.observe(&world, None);
     let elapsed = start.elapsed();
     let (summary, series) = recorder.finish();
-    Ok(SimulationOutput { summary, series, elapsed })
+    Ok(SimulationOutput {
+        summary,
+        series,
+        elapsed,
+    })
 }

@@ -10,7 +10,11 @@ pub enum BodyState {
     /// `p' = v + d`, `v' = u`.
     DoubleIntegrator { position: Vec2, velocity: Vec2 },
     /// `p' = beta (cos delta, sin delta) + d`, `beta' = a`, `delta' = omega`, `u = (a, omega)`.
-    DifferentialDrive { position: Vec2, speed: f64, heading: f64 },
+    DifferentialDrive {
+        position: Vec2,
+        speed: f64,
+        heading: f64,
+    },
 }
 
 impl BodyState {
@@ -70,9 +74,15 @@ impl BodyState {
                     velocity: velocity + input * dt,
                 }
             }
-            BodyState::DifferentialDrive { position, speed, heading } => {
+            BodyState::DifferentialDrive {
+                position,
+                speed,
+                heading,
+            } => {
                 let (a, omega) = (input.x, input.y);
-                let rate = |beta: f64, delta: f64| Vec2::new(delta.cos(), delta.sin()) * beta + disturbance;
+                let rate = |beta: f64, delta: f64| {
+                    Vec2::new(delta.cos(), delta.sin()) * beta + disturbance
+                };
                 // beta and delta are linear in time under a constant input: evaluate them exactly
                 // at the RK4 stages; the position is the only state RK4 really integrates.
                 let k1 = rate(speed, heading);
@@ -94,7 +104,11 @@ mod tests {
 
     #[test]
     fn double_integrator_is_exact_under_constant_input() {
-        let mut s = BodyState::new(DynamicsKind::DoubleIntegrator, Vec2::new(1.0, -1.0), Vec2::new(0.2, 0.1));
+        let mut s = BodyState::new(
+            DynamicsKind::DoubleIntegrator,
+            Vec2::new(1.0, -1.0),
+            Vec2::new(0.2, 0.1),
+        );
         let (u, d, dt) = (Vec2::new(-0.3, 0.5), Vec2::new(0.05, 0.0), 0.01);
         for _ in 0..1000 {
             s = s.step(u, d, dt);
@@ -108,7 +122,11 @@ mod tests {
     #[test]
     fn differential_drive_turning_at_constant_speed_follows_the_circle() {
         let (v, omega) = (0.5, 0.8);
-        let mut s = BodyState::new(DynamicsKind::DifferentialDrive, Vec2::zeros(), Vec2::new(v, 0.0));
+        let mut s = BodyState::new(
+            DynamicsKind::DifferentialDrive,
+            Vec2::zeros(),
+            Vec2::new(v, 0.0),
+        );
         let dt = 0.01;
         for _ in 0..1000 {
             s = s.step(Vec2::new(0.0, omega), Vec2::zeros(), dt);
@@ -116,13 +134,21 @@ mod tests {
         let t = 10.0;
         let r = v / omega;
         let exact = Vec2::new(r * (omega * t).sin(), r * (1.0 - (omega * t).cos()));
-        assert!((s.position() - exact).norm() < 1e-9, "{}", (s.position() - exact).norm());
+        assert!(
+            (s.position() - exact).norm() < 1e-9,
+            "{}",
+            (s.position() - exact).norm()
+        );
         assert!((s.heading() - omega * t).abs() < 1e-12);
     }
 
     #[test]
     fn differential_drive_accelerating_straight_is_exact() {
-        let mut s = BodyState::new(DynamicsKind::DifferentialDrive, Vec2::zeros(), Vec2::new(0.0, 0.3));
+        let mut s = BodyState::new(
+            DynamicsKind::DifferentialDrive,
+            Vec2::zeros(),
+            Vec2::new(0.0, 0.3),
+        );
         for _ in 0..500 {
             s = s.step(Vec2::new(0.2, 0.0), Vec2::zeros(), 0.01);
         }
@@ -135,7 +161,11 @@ mod tests {
     fn differential_drive_converges_at_fourth_order() {
         // Accelerating while turning (a Fresnel-type curve): halving dt cuts the error ~16x.
         let run = |steps: usize| {
-            let mut s = BodyState::new(DynamicsKind::DifferentialDrive, Vec2::zeros(), Vec2::new(0.4, 0.0));
+            let mut s = BodyState::new(
+                DynamicsKind::DifferentialDrive,
+                Vec2::zeros(),
+                Vec2::new(0.4, 0.0),
+            );
             let dt = 4.0 / steps as f64;
             for _ in 0..steps {
                 s = s.step(Vec2::new(0.3, 1.1), Vec2::zeros(), dt);

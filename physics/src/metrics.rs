@@ -1,7 +1,9 @@
 //! Swarm-level measures of one instant, from true positions: formation error, bearing error
 //! and rigidity of the sensed graph (`det B_ff`).
 
-use swarm_model::geometry::{bearing, bearing_laplacian, determinant, follower_block, Determinant, Vec2};
+use swarm_model::geometry::{
+    bearing, bearing_laplacian, determinant, follower_block, Determinant, Vec2,
+};
 use swarm_model::scenario::Scenario;
 
 /// The fixed facts the measures compare against.
@@ -31,7 +33,10 @@ impl FormationGeometry {
 
     /// Mean and largest `||p_i - p_i^d(t)||` over followers, with the plan's `offset` at `t`.
     pub fn formation_error(&self, positions: &[Vec2], offset: Vec2) -> (f64, f64) {
-        let errors = self.followers.iter().map(|&i| (positions[i] - self.desired[i] - offset).norm());
+        let errors = self
+            .followers
+            .iter()
+            .map(|&i| (positions[i] - self.desired[i] - offset).norm());
         let (sum, max) = errors.fold((0.0, 0.0f64), |(s, m), e| (s + e, m.max(e)));
         (sum / self.followers.len().max(1) as f64, max)
     }
@@ -51,7 +56,10 @@ impl FormationGeometry {
 
     /// `det B_ff` of the sensed graph `edges` on `positions`.
     pub fn rigidity(&self, positions: &[Vec2], edges: &[(usize, usize)]) -> Determinant {
-        determinant(follower_block(&bearing_laplacian(positions, edges), &self.followers))
+        determinant(follower_block(
+            &bearing_laplacian(positions, edges),
+            &self.followers,
+        ))
     }
 }
 

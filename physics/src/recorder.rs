@@ -93,10 +93,15 @@ pub struct Recorder {
 impl Recorder {
     pub fn new(scenario: &Scenario) -> Self {
         let followers = scenario.follower_indices();
-        let mut columns: Vec<String> = ["t", "formation_error_mean", "bearing_error_mean", "log10_det_bff"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
+        let mut columns: Vec<String> = [
+            "t",
+            "formation_error_mean",
+            "bearing_error_mean",
+            "log10_det_bff",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
         for a in &scenario.agents {
             columns.push(format!("x_{}", a.id));
             columns.push(format!("y_{}", a.id));
@@ -126,11 +131,17 @@ impl Recorder {
                 min_log10_det_bff: f64::INFINITY,
                 followers: followers
                     .iter()
-                    .map(|&f| FollowerCounts { id: scenario.agents[f].id, ..Default::default() })
+                    .map(|&f| FollowerCounts {
+                        id: scenario.agents[f].id,
+                        ..Default::default()
+                    })
                     .collect(),
                 ..Default::default()
             },
-            series: TimeSeries { columns, rows: Vec::new() },
+            series: TimeSeries {
+                columns,
+                rows: Vec::new(),
+            },
         }
     }
 
@@ -142,7 +153,9 @@ impl Recorder {
             *p = world.position(i);
         }
         let topology_changed = self.update_edges() || self.observed == 0;
-        let (fe_mean, fe_max) = self.geometry.formation_error(&self.positions, self.plan.sample(t).offset);
+        let (fe_mean, fe_max) = self
+            .geometry
+            .formation_error(&self.positions, self.plan.sample(t).offset);
         let s = &mut self.summary;
         s.max_formation_error = s.max_formation_error.max(fe_mean);
         s.max_agent_formation_error = s.max_agent_formation_error.max(fe_max);
@@ -150,7 +163,7 @@ impl Recorder {
         if let Some(cmds) = commands {
             self.count_commands(cmds);
         }
-        let is_row = commands.is_none() || world.tick() % self.record_every == 0;
+        let is_row = commands.is_none() || world.tick().is_multiple_of(self.record_every);
         if is_row || topology_changed {
             self.evaluate_rigidity(t);
         }

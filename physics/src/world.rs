@@ -2,7 +2,9 @@
 //! State and stepping are kept apart from controllers: the world only takes inputs.
 
 use crate::dynamics::BodyState;
-use swarm_model::messages::{Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION};
+use swarm_model::messages::{
+    Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
+};
 use swarm_model::scenario::Scenario;
 use swarm_model::Vec2;
 
@@ -120,10 +122,12 @@ impl World {
             // Full: the new one replaces the farthest kept, if it is nearer.
             dropped += 1;
             let norm = |n: &NeighbourMeasurement| Vec2::from(n.relative_position).norm();
-            let (far, far_dist) = out.neighbours.iter().enumerate().map(|(k, n)| (k, norm(n))).fold(
-                (0, f64::MIN),
-                |best, x| if x.1 > best.1 { x } else { best },
-            );
+            let (far, far_dist) = out
+                .neighbours
+                .iter()
+                .enumerate()
+                .map(|(k, n)| (k, norm(n)))
+                .fold((0, f64::MIN), |best, x| if x.1 > best.1 { x } else { best });
             if dist < far_dist {
                 out.neighbours[far] = entry;
             }
@@ -198,19 +202,31 @@ mod tests {
             let a = k as f64 * 0.7;
             let r = 0.5 + 0.02 * k as f64;
             let pos = p0 + Vec2::new(a.cos(), a.sin()) * r;
-            w.bodies.push(BodyState::DoubleIntegrator { position: pos, velocity: Vec2::zeros() });
+            w.bodies.push(BodyState::DoubleIntegrator {
+                position: pos,
+                velocity: Vec2::zeros(),
+            });
             w.ids.push(100 + k);
             w.has_gps.push(false);
             w.last_inputs.push(Vec2::zeros());
         }
         let mut m = Measurement::default();
         w.sense(0, &mut m);
-        let in_range = (1..w.len()).filter(|&j| (w.position(j) - p0).norm() <= w.range).count();
+        let in_range = (1..w.len())
+            .filter(|&j| (w.position(j) - p0).norm() <= w.range)
+            .count();
         assert_eq!(m.neighbour_count as usize, MAX_NEIGHBOURS);
         assert_eq!(m.neighbours_dropped as usize, in_range - MAX_NEIGHBOURS);
-        let mut dists: Vec<f64> = (1..w.len()).map(|j| (w.position(j) - p0).norm()).filter(|&d| d <= w.range).collect();
+        let mut dists: Vec<f64> = (1..w.len())
+            .map(|j| (w.position(j) - p0).norm())
+            .filter(|&d| d <= w.range)
+            .collect();
         dists.sort_by(f64::total_cmp);
-        let farthest_kept = m.neighbours().iter().map(|n| Vec2::from(n.relative_position).norm()).fold(0.0, f64::max);
+        let farthest_kept = m
+            .neighbours()
+            .iter()
+            .map(|n| Vec2::from(n.relative_position).norm())
+            .fold(0.0, f64::max);
         assert!((farthest_kept - dists[MAX_NEIGHBOURS - 1]).abs() < 1e-12);
     }
 }

@@ -4,8 +4,14 @@ use proptest::prelude::*;
 fn problem(u: (f64, f64), a: (f64, f64), c: f64, bound: Option<f64>) -> QpProblem {
     QpProblem {
         nominal: Vec2::new(u.0, u.1),
-        constraint: HalfSpace { normal: Vec2::new(a.0, a.1), offset: c },
-        bounds: bound.map(|m| InputBox { lower: Vec2::new(-m, -m), upper: Vec2::new(m, 0.5 * m) }),
+        constraint: HalfSpace {
+            normal: Vec2::new(a.0, a.1),
+            offset: c,
+        },
+        bounds: bound.map(|m| InputBox {
+            lower: Vec2::new(-m, -m),
+            upper: Vec2::new(m, 0.5 * m),
+        }),
     }
 }
 
@@ -15,21 +21,30 @@ fn assert_kkt(p: &QpProblem, q: Vec2, tol: f64) {
     let c = p.constraint.offset;
     let slack = a.dot(&q) - c;
     assert!(slack >= -tol, "infeasible: slack {slack}");
-    let free = |k: usize| p.bounds.is_none_or(|b| q[k] > b.lower[k] + tol && q[k] < b.upper[k] - tol);
+    let free = |k: usize| {
+        p.bounds
+            .is_none_or(|b| q[k] > b.lower[k] + tol && q[k] < b.upper[k] - tol)
+    };
     // The multiplier of the half-space, from a free component with a_k != 0 (or 0).
     let lambda = (0..2)
         .find(|&k| free(k) && a[k].abs() > 1e-3)
         .map(|k| (q[k] - p.nominal[k]) / a[k])
         .unwrap_or(0.0);
     assert!(lambda >= -tol, "negative multiplier {lambda}");
-    assert!((lambda * slack).abs() < tol * (1.0 + lambda), "complementarity {lambda} * {slack}");
+    assert!(
+        (lambda * slack).abs() < tol * (1.0 + lambda),
+        "complementarity {lambda} * {slack}"
+    );
     for k in 0..2 {
         let g = q[k] - p.nominal[k] - lambda * a[k];
         if free(k) {
             assert!(g.abs() < tol * (1.0 + lambda), "stationarity in {k}: {g}");
         } else if let Some(b) = p.bounds {
             let at_upper = (q[k] - b.upper[k]).abs() <= tol;
-            assert!(if at_upper { g <= tol } else { g >= -tol }, "bound multiplier sign in {k}: {g}");
+            assert!(
+                if at_upper { g <= tol } else { g >= -tol },
+                "bound multiplier sign in {k}: {g}"
+            );
         }
     }
 }
@@ -81,7 +96,12 @@ fn one_clarabel_instance_serves_many_problems() {
     let mut solver = ClarabelQp::new(false).unwrap();
     for k in 0..200 {
         let f = k as f64 * 0.37;
-        let p = problem((f.sin() * 2.0, f.cos()), ((1.3 * f).cos(), (0.7 * f).sin() + 0.2), (2.1 * f).sin(), None);
+        let p = problem(
+            (f.sin() * 2.0, f.cos()),
+            ((1.3 * f).cos(), (0.7 * f).sin() + 0.2),
+            (2.1 * f).sin(),
+            None,
+        );
         let exact = ProjectionSolver.solve(&p);
         let got = solver.solve(&p);
         assert!((got.input - exact.input).norm() < 1e-6, "problem {k}");
@@ -108,7 +128,12 @@ fn infeasible_box_is_detected_before_solving() {
 /// stops at MaxIterations at a point 0.1 off the optimum (the Python build does the same).
 #[test]
 fn box_problem_that_jams_clarabel_at_default_step_fraction() {
-    let p = problem((1.7734285211170526, -1.1018061395795415), (0.1268322944283431, 1.0497510117544642), 1.3667850646951476, Some(2.142264726635516));
+    let p = problem(
+        (1.7734285211170526, -1.1018061395795415),
+        (0.1268322944283431, 1.0497510117544642),
+        1.3667850646951476,
+        Some(2.142264726635516),
+    );
     let exact = ProjectionSolver.solve(&p);
     let got = ClarabelQp::new(true).unwrap().solve(&p);
     assert!(got.converged);

@@ -30,11 +30,21 @@ impl Rules {
     }
 
     fn positive(&mut self, field: &str, value: f64) {
-        self.check(value.is_finite() && value > 0.0, field, value, "must be a finite number > 0");
+        self.check(
+            value.is_finite() && value > 0.0,
+            field,
+            value,
+            "must be a finite number > 0",
+        );
     }
 
     fn finite(&mut self, field: &str, value: &[f64]) {
-        self.check(value.iter().all(|v| v.is_finite()), field, value, "must be finite");
+        self.check(
+            value.iter().all(|v| v.is_finite()),
+            field,
+            value,
+            "must be finite",
+        );
     }
 }
 
@@ -61,7 +71,12 @@ pub(super) fn resolve(file: ScenarioFile) -> Result<Scenario, Vec<Violation>> {
 }
 
 fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
-    r.check(!f.name.trim().is_empty(), "name", &f.name, "must not be empty");
+    r.check(
+        !f.name.trim().is_empty(),
+        "name",
+        &f.name,
+        "must not be empty",
+    );
     let sim = &f.simulation;
     r.positive("simulation.dt", sim.dt);
     r.positive("simulation.duration", sim.duration);
@@ -100,7 +115,10 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
         s.eta > 0.0 && s.eta < s.r_crit(),
         "sensing.eta",
         s.eta,
-        &format!("must satisfy 0 < eta < R_crit = lambda - delta_safe ({})", s.r_crit()),
+        &format!(
+            "must satisfy 0 < eta < R_crit = lambda - delta_safe ({})",
+            s.r_crit()
+        ),
     );
     r.check(
         s.nu_safe_deg > 0.0 && s.nu_safe_deg <= 90.0,
@@ -116,12 +134,20 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
     );
 
     let g = &f.gains;
-    r.check(g.kappa1 > 1.0 && g.kappa1.is_finite(), "gains.kappa1", g.kappa1, "must be > 1 (Theorem 3)");
+    r.check(
+        g.kappa1 > 1.0 && g.kappa1.is_finite(),
+        "gains.kappa1",
+        g.kappa1,
+        "must be > 1 (Theorem 3)",
+    );
     r.check(
         g.kappa2 > 1.0 + g.kappa1 / 2.0 && g.kappa2.is_finite(),
         "gains.kappa2",
         g.kappa2,
-        &format!("must be > 1 + kappa1 / 2 = {} (Theorem 3)", 1.0 + g.kappa1 / 2.0),
+        &format!(
+            "must be > 1 + kappa1 / 2 = {} (Theorem 3)",
+            1.0 + g.kappa1 / 2.0
+        ),
     );
 
     r.positive("reach_cbf.tau", f.reach_cbf.tau);
@@ -132,7 +158,10 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
         "must be in (0, 90) degrees",
     );
     r.positive("controller.min_speed", f.controller.min_speed);
-    r.positive("controller.min_target_distance", f.controller.min_target_distance);
+    r.positive(
+        "controller.min_target_distance",
+        f.controller.min_target_distance,
+    );
     r.positive("leader_tracking.kp", f.leader_tracking.kp);
     r.positive("leader_tracking.kv", f.leader_tracking.kv);
     if let Some(b) = &f.input_bounds {
@@ -141,7 +170,10 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
         }
         if let Some(dd) = &b.differential_drive {
             r.positive("input_bounds.differential_drive.max_accel", dd.max_accel);
-            r.positive("input_bounds.differential_drive.max_turn_rate", dd.max_turn_rate);
+            r.positive(
+                "input_bounds.differential_drive.max_turn_rate",
+                dd.max_turn_rate,
+            );
         }
     }
     for (field, value, rule) in f.plan.violations() {
@@ -181,7 +213,7 @@ fn check_agents(r: &mut Rules, f: &ScenarioFile) {
             r.finite(&at("initial_velocity"), &v);
         }
         let v0 = a.initial_velocity.map(v2).unwrap_or(plan_v0);
-        if a.dynamics == DynamicsKind::DifferentialDrive && !(v0.norm() >= f.controller.min_speed) {
+        if a.dynamics == DynamicsKind::DifferentialDrive && v0.norm() < f.controller.min_speed {
             r.fail(
                 at("initial_velocity"),
                 [v0.x, v0.y],
@@ -193,7 +225,11 @@ fn check_agents(r: &mut Rules, f: &ScenarioFile) {
         }
         if let Some(refs) = a.references {
             if a.role == Role::Leader {
-                r.fail(at("references"), refs, format!("agent {} is a leader; leaders have no references", a.id));
+                r.fail(
+                    at("references"),
+                    refs,
+                    format!("agent {} is a leader; leaders have no references", a.id),
+                );
             }
             for id in refs {
                 if !ids.contains(&id) {
@@ -201,15 +237,34 @@ fn check_agents(r: &mut Rules, f: &ScenarioFile) {
                 }
             }
             if refs[0] == refs[1] || refs.contains(&a.id) {
-                r.fail(at("references"), refs, "must name two distinct agents other than itself");
+                r.fail(
+                    at("references"),
+                    refs,
+                    "must name two distinct agents other than itself",
+                );
             }
         }
     }
     for (k, d) in f.disturbances.iter().enumerate() {
         let at = |field: &str| format!("disturbances[{k}].{field}");
-        r.check(ids.contains(&d.agent), &at("agent"), d.agent, "no agent has this id");
-        r.check(d.start.is_finite() && d.start >= 0.0, &at("start"), d.start, "must be finite and >= 0");
-        r.check(d.end.is_finite() && d.end > d.start, &at("end"), d.end, &format!("must be finite and > start ({})", d.start));
+        r.check(
+            ids.contains(&d.agent),
+            &at("agent"),
+            d.agent,
+            "no agent has this id",
+        );
+        r.check(
+            d.start.is_finite() && d.start >= 0.0,
+            &at("start"),
+            d.start,
+            "must be finite and >= 0",
+        );
+        r.check(
+            d.end.is_finite() && d.end > d.start,
+            &at("end"),
+            d.end,
+            &format!("must be finite and > start ({})", d.start),
+        );
         r.finite(&at("velocity"), &d.velocity);
     }
 }
@@ -220,7 +275,12 @@ fn build(r: &mut Rules, f: ScenarioFile) -> Scenario {
     let plan_v0 = plan.sample(0.0).velocity;
     let mut specs = f.agents.clone();
     specs.sort_by_key(|a| a.id);
-    let file_index: HashMap<u32, usize> = f.agents.iter().enumerate().map(|(k, a)| (a.id, k)).collect();
+    let file_index: HashMap<u32, usize> = f
+        .agents
+        .iter()
+        .enumerate()
+        .map(|(k, a)| (a.id, k))
+        .collect();
     let index: HashMap<u32, usize> = specs.iter().enumerate().map(|(k, a)| (a.id, k)).collect();
     let desired: Vec<Vec2> = specs.iter().map(|a| v2(a.desired)).collect();
     let is_leader: Vec<bool> = specs.iter().map(|a| a.role == Role::Leader).collect();
@@ -264,7 +324,10 @@ fn build(r: &mut Rules, f: ScenarioFile) -> Scenario {
         }
     };
 
-    let initial: Vec<Vec2> = specs.iter().map(|a| v2(a.desired) + v2(a.initial_offset)).collect();
+    let initial: Vec<Vec2> = specs
+        .iter()
+        .map(|a| v2(a.desired) + v2(a.initial_offset))
+        .collect();
     let followers: Vec<usize> = (0..specs.len()).filter(|&i| !is_leader[i]).collect();
     check_rigidity(r, &desired, &followers, &assignment, lambda);
     check_neighbour_capacity(r, &specs, &desired, &initial, lambda);
@@ -283,7 +346,17 @@ fn build(r: &mut Rules, f: ScenarioFile) -> Scenario {
             }
         });
         if let (Some(refs), Some(asg)) = (&references, assignment[i]) {
-            check_reference_geometry(r, &field_of(i), a.id, refs, asg.sin_angle, &desired, &initial, i, &f);
+            check_reference_geometry(
+                r,
+                &field_of(i),
+                a.id,
+                refs,
+                asg.sin_angle,
+                &desired,
+                &initial,
+                i,
+                &f,
+            );
         }
         agents.push(Agent {
             id: a.id,
@@ -311,7 +384,13 @@ fn build(r: &mut Rules, f: ScenarioFile) -> Scenario {
     }
 }
 
-fn check_leaders(r: &mut Rules, specs: &[AgentSpec], desired: &[Vec2], is_leader: &[bool], lambda: f64) {
+fn check_leaders(
+    r: &mut Rules,
+    specs: &[AgentSpec],
+    desired: &[Vec2],
+    is_leader: &[bool],
+    lambda: f64,
+) {
     let leaders: Vec<usize> = (0..specs.len()).filter(|&i| is_leader[i]).collect();
     let pos: Vec<Vec2> = leaders.iter().map(|&i| desired[i]).collect();
     let edges = sensed_edges(&pos, lambda);
@@ -327,8 +406,17 @@ fn check_leaders(r: &mut Rules, specs: &[AgentSpec], desired: &[Vec2], is_leader
     }
 }
 
-fn check_rigidity(r: &mut Rules, desired: &[Vec2], followers: &[usize], assignment: &[Option<crate::references::Assignment>], lambda: f64) {
-    let full = determinant(follower_block(&bearing_laplacian(desired, &sensed_edges(desired, lambda)), followers));
+fn check_rigidity(
+    r: &mut Rules,
+    desired: &[Vec2],
+    followers: &[usize],
+    assignment: &[Option<crate::references::Assignment>],
+    lambda: f64,
+) {
+    let full = determinant(follower_block(
+        &bearing_laplacian(desired, &sensed_edges(desired, lambda)),
+        followers,
+    ));
     if full.numerically_singular {
         r.fail(
             "agents (desired formation)",
@@ -344,7 +432,10 @@ fn check_rigidity(r: &mut Rules, desired: &[Vec2], followers: &[usize], assignme
                 edges.push((i, a.references[1]));
             }
         }
-        let refs = determinant(follower_block(&bearing_laplacian(desired, &edges), followers));
+        let refs = determinant(follower_block(
+            &bearing_laplacian(desired, &edges),
+            followers,
+        ));
         if refs.numerically_singular {
             r.fail(
                 "agents (reference pairs)",
@@ -355,10 +446,18 @@ fn check_rigidity(r: &mut Rules, desired: &[Vec2], followers: &[usize], assignme
     }
 }
 
-fn check_neighbour_capacity(r: &mut Rules, specs: &[AgentSpec], desired: &[Vec2], initial: &[Vec2], lambda: f64) {
+fn check_neighbour_capacity(
+    r: &mut Rules,
+    specs: &[AgentSpec],
+    desired: &[Vec2],
+    initial: &[Vec2],
+    lambda: f64,
+) {
     for (what, pos) in [("desired", desired), ("initial", initial)] {
         for i in 0..pos.len() {
-            let count = (0..pos.len()).filter(|&j| j != i && (pos[j] - pos[i]).norm() <= lambda).count();
+            let count = (0..pos.len())
+                .filter(|&j| j != i && (pos[j] - pos[i]).norm() <= lambda)
+                .count();
             if count > MAX_NEIGHBOURS {
                 r.fail(
                     format!("agents (agent {})", specs[i].id),
@@ -385,7 +484,7 @@ fn check_reference_geometry(
     let s = &f.sensing;
     let [j1, j2] = refs.indices;
     let d = (desired[j1] - desired[j2]).norm();
-    if !(s.eta > d / 2.0) {
+    if s.eta <= d / 2.0 {
         r.fail(
             "sensing.eta",
             s.eta,
@@ -394,7 +493,7 @@ fn check_reference_geometry(
     } else if f.controller.rigidity_maintenance {
         let apex = std::f64::consts::PI - 2.0 * (d / (2.0 * s.eta)).acos();
         let nu_safe = s.nu_safe_deg.to_radians();
-        if !(apex.sin() > nu_safe.sin()) {
+        if apex.sin() <= nu_safe.sin() {
             r.fail(
                 "sensing.eta",
                 s.eta,
@@ -421,7 +520,10 @@ fn check_reference_geometry(
             r.fail(
                 format!("{field}.initial_offset"),
                 format!("{:.4} m to reference {}", dist, refs.ids[k]),
-                format!("agent {id} must start within lambda ({}) of its references", s.lambda),
+                format!(
+                    "agent {id} must start within lambda ({}) of its references",
+                    s.lambda
+                ),
             );
         }
     }

@@ -9,8 +9,12 @@ use std::time::{Duration, Instant};
 
 pub fn run(args: &SimArgs) -> Result<()> {
     let scenario = super::load(args.scenario.as_deref())?;
-    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("cannot create output folder {}", out.display()))?;
 
     let terminal = std::io::stderr().is_terminal();
     let started = Instant::now();
@@ -19,12 +23,22 @@ pub fn run(args: &SimArgs) -> Result<()> {
     let quiet = args.quiet;
     let output = sim::simulate(&scenario, |fraction| {
         // Long runs show progress: in place on a terminal, every 5 s in a log.
-        let every = if terminal { Duration::from_millis(200) } else { Duration::from_secs(5) };
+        let every = if terminal {
+            Duration::from_millis(200)
+        } else {
+            Duration::from_secs(5)
+        };
         if quiet || started.elapsed() < Duration::from_secs(1) || last_print.elapsed() < every {
             return;
         }
         last_print = Instant::now();
-        let line = format!("simulating {}: {:5.1} % (t = {:.1} of {:.1} s)", scenario.name, 100.0 * fraction, fraction * duration, duration);
+        let line = format!(
+            "simulating {}: {:5.1} % (t = {:.1} of {:.1} s)",
+            scenario.name,
+            100.0 * fraction,
+            fraction * duration,
+            duration
+        );
         if terminal {
             eprint!("\r{line}");
             let _ = std::io::stderr().flush();
@@ -42,16 +56,31 @@ pub fn run(args: &SimArgs) -> Result<()> {
     std::fs::write(&report_path, serde_json::to_string_pretty(&json)? + "\n")
         .with_context(|| format!("cannot write {}", report_path.display()))?;
     let csv_path = out.join("timeseries.csv");
-    timeseries::write_csv(&output.series, &csv_path).with_context(|| format!("cannot write {}", csv_path.display()))?;
+    timeseries::write_csv(&output.series, &csv_path)
+        .with_context(|| format!("cannot write {}", csv_path.display()))?;
     let mut written = vec!["report.json", "timeseries.csv"];
     if !args.no_plots {
-        plots::plot_trajectories(&scenario, &output.series, &output.summary, &out.join("trajectories.png"))
-            .context("cannot draw trajectories.png")?;
-        plots::plot_errors(&scenario, &output.series, &output.summary, &out.join("errors.png")).context("cannot draw errors.png")?;
+        plots::plot_trajectories(
+            &scenario,
+            &output.series,
+            &output.summary,
+            &out.join("trajectories.png"),
+        )
+        .context("cannot draw trajectories.png")?;
+        plots::plot_errors(
+            &scenario,
+            &output.series,
+            &output.summary,
+            &out.join("errors.png"),
+        )
+        .context("cannot draw errors.png")?;
         written.extend(["trajectories.png", "errors.png"]);
     }
     if !args.quiet {
-        print!("{}", report::summary_table(&scenario, &output.summary, wall));
+        print!(
+            "{}",
+            report::summary_table(&scenario, &output.summary, wall)
+        );
         println!("  wrote {} in {}", written.join(", "), out.display());
     }
     Ok(())

@@ -10,7 +10,8 @@ fn violations(text: &str) -> Vec<Violation> {
 }
 
 fn has(v: &[Violation], field: &str, rule_part: &str) -> bool {
-    v.iter().any(|x| x.field == field && x.rule.contains(rule_part))
+    v.iter()
+        .any(|x| x.field == field && x.rule.contains(rule_part))
 }
 
 #[test]
@@ -30,7 +31,9 @@ fn paper_scenario_loads_with_the_papers_references() {
 
 #[test]
 fn gain_conditions_are_enforced() {
-    let text = CASE_III.replace("kappa1 = 1.5", "kappa1 = 0.9").replace("kappa2 = 2.5", "kappa2 = 1.2");
+    let text = CASE_III
+        .replace("kappa1 = 1.5", "kappa1 = 0.9")
+        .replace("kappa2 = 2.5", "kappa2 = 1.2");
     let v = violations(&text);
     assert!(has(&v, "gains.kappa1", "> 1"));
     assert!(has(&v, "gains.kappa2", "1 + kappa1 / 2"));
@@ -61,12 +64,16 @@ fn differential_drive_at_rest_is_rejected() {
         1,
     );
     let v = violations(&text);
-    assert!(has(&v, "agents[3].initial_velocity", "initial speed"), "{v:?}");
+    assert!(
+        has(&v, "agents[3].initial_velocity", "initial speed"),
+        "{v:?}"
+    );
 }
 
 #[test]
 fn duplicate_ids_and_missing_references_are_reported_together() {
-    let text = CASE_III.replacen("id = 8", "id = 7", 1) + "\n[[disturbances]]\nagent = 42\nstart = 1.0\nend = 0.5\nvelocity = [0.0, 0.0]\n";
+    let text = CASE_III.replacen("id = 8", "id = 7", 1)
+        + "\n[[disturbances]]\nagent = 42\nstart = 1.0\nend = 0.5\nvelocity = [0.0, 0.0]\n";
     let v = violations(&text);
     assert!(has(&v, "agents[7].id", "unique"));
     assert!(has(&v, "disturbances[2].agent", "no agent"));
@@ -77,22 +84,35 @@ fn duplicate_ids_and_missing_references_are_reported_together() {
 fn pinned_references_must_exist_and_differ() {
     let text = CASE_III.replacen("id = 7\n", "id = 7\nreferences = [3, 99]\n", 1);
     let v = violations(&text);
-    assert!(has(&v, "agents[6].references", "agent 99 does not exist"), "{v:?}");
+    assert!(
+        has(&v, "agents[6].references", "agent 99 does not exist"),
+        "{v:?}"
+    );
 }
 
 #[test]
 fn a_follower_out_of_everyones_range_is_rejected() {
     let text = CASE_III.replace("desired = [0.00, 2.30]", "desired = [0.00, 4.30]");
     let v = violations(&text);
-    assert!(v.iter().any(|x| x.field == "agents[6]" && x.rule.contains("Lemma 2")), "{v:?}");
+    assert!(
+        v.iter()
+            .any(|x| x.field == "agents[6]" && x.rule.contains("Lemma 2")),
+        "{v:?}"
+    );
     assert!(v.iter().any(|x| x.rule.contains("det B_ff(0)")), "{v:?}");
 }
 
 #[test]
 fn starting_out_of_range_of_a_reference_is_rejected() {
-    let text = CASE_III.replace("initial_offset = [0.10, -0.10]", "initial_offset = [0.10, 0.60]");
+    let text = CASE_III.replace(
+        "initial_offset = [0.10, -0.10]",
+        "initial_offset = [0.10, 0.60]",
+    );
     let v = violations(&text);
-    assert!(has(&v, "agents[6].initial_offset", "within lambda"), "{v:?}");
+    assert!(
+        has(&v, "agents[6].initial_offset", "within lambda"),
+        "{v:?}"
+    );
 }
 
 #[test]
@@ -106,15 +126,28 @@ fn parse_errors_carry_line_and_column_and_unknown_fields_are_rejected() {
         other => panic!("expected a parse error, got {other:?}"),
     }
     let text = CASE_III.replace("kind = \"constant-velocity\"", "kind = \"spiral\"");
-    assert!(matches!(Scenario::from_toml(&text, "t"), Err(ScenarioError::Parse { .. })));
-    let text = CASE_III.replace("velocity = [0.2, 0.0]", "velocity = [0.2, 0.0]\nspeed = 1.0");
-    assert!(matches!(Scenario::from_toml(&text, "t"), Err(ScenarioError::Parse { .. })));
+    assert!(matches!(
+        Scenario::from_toml(&text, "t"),
+        Err(ScenarioError::Parse { .. })
+    ));
+    let text = CASE_III.replace(
+        "velocity = [0.2, 0.0]",
+        "velocity = [0.2, 0.0]\nspeed = 1.0",
+    );
+    assert!(matches!(
+        Scenario::from_toml(&text, "t"),
+        Err(ScenarioError::Parse { .. })
+    ));
 }
 
 #[test]
 fn messages_name_field_value_and_rule() {
-    let err = Scenario::from_toml(&CASE_III.replace("tau = 1.0", "tau = -2.0"), "x.toml").unwrap_err();
+    let err =
+        Scenario::from_toml(&CASE_III.replace("tau = 1.0", "tau = -2.0"), "x.toml").unwrap_err();
     let text = err.to_string();
     assert!(text.contains("x.toml"), "{text}");
-    assert!(text.contains("reach_cbf.tau = -2.0: must be a finite number > 0"), "{text}");
+    assert!(
+        text.contains("reach_cbf.tau = -2.0: must be a finite number > 0"),
+        "{text}"
+    );
 }
