@@ -125,3 +125,44 @@ fn clarabel_and_the_exact_projection_fly_the_same_formation() {
         "largest difference in the time series: {worst}"
     );
 }
+
+#[test]
+fn leaders_started_on_the_plan_follow_it_exactly() {
+    let scenario = shipped("paper-case-i.toml");
+    let out = run(&scenario);
+    let t = out.series.column("t").unwrap();
+    for id in [1u32, 2] {
+        let desired = scenario.agents[scenario.index_of(id).unwrap()].desired;
+        let (x, y) = (
+            out.series.column(&format!("x_{id}")).unwrap(),
+            out.series.column(&format!("y_{id}")).unwrap(),
+        );
+        for row in &out.series.rows {
+            let planned = desired + scenario.plan.sample(row[t]).offset;
+            assert!(
+                (row[x] - planned.x).abs() < 1e-9 && (row[y] - planned.y).abs() < 1e-9,
+                "leader {id} off plan at t = {}",
+                row[t]
+            );
+        }
+    }
+}
+
+#[test]
+fn a_circular_plan_with_input_bounds_is_tracked_and_stays_rigid() {
+    let out = run(&shipped("circle-case-iii.toml"));
+    let s = &out.summary;
+    assert!(
+        s.reference_link_breaks.is_empty(),
+        "{:?}",
+        s.reference_link_breaks
+    );
+    assert!(s.rigidity_lost_intervals.is_empty());
+    // The followers' target velocity is the plan's velocity (no acceleration feed-forward):
+    // on a circle they lag by millimetres.
+    assert!(
+        s.final_formation_error_mean < 0.02,
+        "{}",
+        s.final_formation_error_mean
+    );
+}

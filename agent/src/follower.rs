@@ -246,3 +246,72 @@ impl FollowerController {
         };
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarm_model::messages::NeighbourMeasurement;
+    use swarm_model::Scenario;
+
+    const CASE_II: &str = include_str!("../../scenarios/paper-case-ii.toml");
+
+    /// Agent 7 (at `p7`) measuring references 3 and 4 at the given positions, all moving at `v`.
+    fn measurement(t: f64, p7: Vec2, refs: &[(u32, Vec2)], v: Vec2) -> Measurement {
+        let mut m = Measurement {
+            time: t,
+            agent_id: 7,
+            own_velocity: v.into(),
+            own_speed: v.norm(),
+            ..Measurement::default()
+        };
+        for (k, &(id, p)) in refs.iter().enumerate() {
+            m.neighbours[k] = NeighbourMeasurement {
+                id,
+                relative_position: (p - p7).into(),
+                ..Default::default()
+            };
+        }
+        m.neighbour_count = refs.len() as u32;
+        m
+    }
+
+    #[test]
+    fn a_lost_reference_is_dead_reckoned_from_its_last_sighting() {
+        let scenario = Scenario::from_toml(CASE_II, "t").unwrap();
+        let seven = scenario.index_of(7).unwrap();
+        let config = ControllerConfig::from_scenario(&scenario, seven);
+        let crate::config::RoleConfig::Follower(f) = &config.role else {
+            panic!("7 follows")
+        };
+        let mut c = FollowerController::new(&config, f).unwrap();
+        let v = Vec2::new(0.2, 0.05);
+        let (p3, p4, p7) = (
+            Vec2::new(-0.5, 0.8),
+            Vec2::new(0.6, 0.75),
+            Vec2::new(0.1, 2.2),
+        );
+        let mut out = Command::default();
+        let mut truth = Command::default();
+        // Everyone moves at v; reference 4 goes out of sight after the first tick.
+        c.step(&measurement(0.0, p7, &[(3, p3), (4, p4)], v), &mut out);
+        for k in 1..=500 {
+            let t = k as f64 * 1e-3;
+            let shift = v * t;
+            c.step(&measurement(t, p7 + shift, &[(3, p3 + shift)], v), &mut out);
+            let mut fresh = FollowerController::new(&config, f).unwrap();
+            fresh.step(
+                &measurement(t, p7 + shift, &[(3, p3 + shift), (4, p4 + shift)], v),
+                &mut truth,
+            );
+        }
+        assert_eq!(out.diagnostics.stale_references, 0b10);
+        let (a, b) = (
+            Vec2::from(out.diagnostics.target),
+            Vec2::from(truth.diagnostics.target),
+        );
+        assert!(
+            (a - b).norm() < 1e-12,
+            "dead-reckoned target {a} vs live {b}"
+        );
+    }
+}

@@ -116,6 +116,18 @@ pub fn determinant(matrix: DMatrix<f64>) -> Determinant {
     }
 }
 
+/// `det B_ff` of the graph `edges` on `positions`, for the agents `followers`.
+pub fn follower_determinant(
+    positions: &[Vec2],
+    edges: &[(usize, usize)],
+    followers: &[usize],
+) -> Determinant {
+    determinant(follower_block(
+        &bearing_laplacian(positions, edges),
+        followers,
+    ))
+}
+
 /// Numerical rank of a symmetric positive semi-definite matrix, relative to its largest
 /// eigenvalue.
 pub fn psd_rank(matrix: &DMatrix<f64>) -> usize {

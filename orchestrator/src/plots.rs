@@ -59,6 +59,23 @@ fn agent_colour(k: usize, leader: bool, leader_rank: usize) -> RGBColor {
     palette[k % palette.len()]
 }
 
+type Chart<'a> = ChartContext<
+    'a,
+    BitMapBackend<'a>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+fn draw_legend(chart: &mut Chart<'_>, position: SeriesLabelPosition) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 15))
+        .position(position)
+        .draw()?;
+    Ok(())
+}
+
 struct Columns {
     t: usize,
     xy: Vec<(usize, usize)>,
@@ -217,13 +234,7 @@ pub fn plot_trajectories(
             (FONT, 16),
         )])?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 15))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     root.present().context("writing trajectories plot")?;
     Ok(())
 }
@@ -303,13 +314,7 @@ pub fn plot_errors(
                 .label(format!("floor ({LOG10_DET_FLOOR}): numerically zero"))
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 15))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     root.present().context("writing errors plot")?;
     Ok(())

@@ -1,9 +1,7 @@
 //! Swarm-level measures of one instant, from true positions: formation error, bearing error
 //! and rigidity of the sensed graph (`det B_ff`).
 
-use swarm_model::geometry::{
-    bearing, bearing_laplacian, determinant, follower_block, Determinant, Vec2,
-};
+use swarm_model::geometry::{bearing, follower_determinant, Determinant, Vec2};
 use swarm_model::scenario::Scenario;
 
 /// The fixed facts the measures compare against.
@@ -56,10 +54,7 @@ impl FormationGeometry {
 
     /// `det B_ff` of the sensed graph `edges` on `positions`.
     pub fn rigidity(&self, positions: &[Vec2], edges: &[(usize, usize)]) -> Determinant {
-        determinant(follower_block(
-            &bearing_laplacian(positions, edges),
-            &self.followers,
-        ))
+        follower_determinant(positions, edges, &self.followers)
     }
 }
 

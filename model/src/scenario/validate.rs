@@ -3,9 +3,7 @@
 //! the runtime's own limits. All violations are collected, not just the first.
 
 use super::*;
-use crate::geometry::{
-    bearing, bearing_laplacian, determinant, follower_block, is_bearing_rigid, sensed_edges,
-};
+use crate::geometry::{bearing, follower_determinant, is_bearing_rigid, sensed_edges};
 use crate::messages::MAX_NEIGHBOURS;
 use crate::references::{assign, AssignmentError, AssignmentInput};
 use std::collections::{HashMap, HashSet};
@@ -413,10 +411,7 @@ fn check_rigidity(
     assignment: &[Option<crate::references::Assignment>],
     lambda: f64,
 ) {
-    let full = determinant(follower_block(
-        &bearing_laplacian(desired, &sensed_edges(desired, lambda)),
-        followers,
-    ));
+    let full = follower_determinant(desired, &sensed_edges(desired, lambda), followers);
     if full.numerically_singular {
         r.fail(
             "agents (desired formation)",
@@ -432,10 +427,7 @@ fn check_rigidity(
                 edges.push((i, a.references[1]));
             }
         }
-        let refs = determinant(follower_block(
-            &bearing_laplacian(desired, &edges),
-            followers,
-        ));
+        let refs = follower_determinant(desired, &edges, followers);
         if refs.numerically_singular {
             r.fail(
                 "agents (reference pairs)",
