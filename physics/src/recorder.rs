@@ -167,8 +167,11 @@ impl Recorder {
         if is_row || topology_changed {
             self.evaluate_rigidity(t);
         }
+        // The final observation is always a row, so its bearing error is computed here.
+        let mut bearing_error = 0.0;
         if is_row {
             let be = self.geometry.bearing_error(&self.positions, &self.edges);
+            bearing_error = be;
             let mut row = Vec::with_capacity(self.series.columns.len());
             row.extend([t, fe_mean, be, self.last_log10_det]);
             for p in &self.positions {
@@ -180,7 +183,7 @@ impl Recorder {
         if commands.is_none() {
             let s = &mut self.summary;
             s.final_formation_error_mean = fe_mean;
-            s.final_bearing_error_mean = self.geometry.bearing_error(&self.positions, &self.edges);
+            s.final_bearing_error_mean = bearing_error;
             s.final_time = t;
             s.ticks = world.tick();
         }
