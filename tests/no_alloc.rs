@@ -38,7 +38,8 @@ fn allocations() -> u64 {
     ALLOCATIONS.with(|c| c.get())
 }
 
-/// Allocations and QP solves during `ticks` ticks after a warm-up, for case (iii).
+/// Allocations and QP solves during `ticks` ticks after a warm-up, for case (iii); the
+/// window must solve enough QPs to mean something.
 fn count(solver: QpSolverKind, ticks: usize) -> (u64, u64) {
     let mut scenario = shipped("paper-case-iii.toml");
     scenario.controller.qp_solver = solver;
@@ -68,16 +69,16 @@ fn count(solver: QpSolverKind, ticks: usize) -> (u64, u64) {
     for _ in 0..ticks {
         tick(&mut world, &mut solves);
     }
+    assert!(
+        solves > 1000,
+        "the window must exercise the QP ({solves} solves)"
+    );
     (allocations() - before, solves)
 }
 
 #[test]
 fn controller_and_physics_ticks_do_not_allocate_with_the_projection_solver() {
-    let (allocs, solves) = count(QpSolverKind::Projection, 8000);
-    assert!(
-        solves > 1000,
-        "the window must exercise the QP ({solves} solves)"
-    );
+    let (allocs, _solves) = count(QpSolverKind::Projection, 8000);
     assert_eq!(allocs, 0);
 }
 
@@ -88,10 +89,6 @@ fn controller_and_physics_ticks_do_not_allocate_with_the_projection_solver() {
 #[test]
 fn clarabel_ticks_allocate_only_clarabels_one_timer_map_per_solve() {
     let (allocs, solves) = count(QpSolverKind::Clarabel, 8000);
-    assert!(
-        solves > 1000,
-        "the window must exercise the QP ({solves} solves)"
-    );
     assert_eq!(
         allocs, solves,
         "{allocs} allocations in {solves} Clarabel solves"
