@@ -243,6 +243,7 @@ impl FollowerController {
             tick: m.tick,
             input: input.into(),
             diagnostics: diag,
+            ..Command::default()
         };
     }
 }

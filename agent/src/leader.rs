@@ -60,6 +60,7 @@ impl LeaderController {
             tick: m.tick,
             input: input.into(),
             diagnostics: diag,
+            ..Command::default()
         };
     }
 }

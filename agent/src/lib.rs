@@ -5,6 +5,7 @@
 pub mod cbf;
 pub mod config;
 pub mod follower;
+pub mod host;
 pub mod input_map;
 pub mod leader;
 pub mod qp;

@@ -1,11 +1,16 @@
 //! What the swarm's crates share: scenario types and their validation, the leaders' plan,
-//! bearing geometry, the reference assignment and the wire messages.
+//! bearing geometry, the reference assignment, the wire messages and the run's iceoryx2
+//! services, clock and real-time setup.
 
+pub mod clock;
 pub mod geometry;
+pub mod ipc;
 pub mod messages;
 pub mod plan;
+pub mod realtime;
 pub mod references;
 pub mod scenario;
+pub mod signals;
 
 pub use geometry::Vec2;
 pub use scenario::{Scenario, ScenarioError};

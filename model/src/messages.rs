@@ -1,8 +1,11 @@
 //! What an agent receives and sends each control tick. Plain `#[repr(C)]` data of fixed size
 //! (no pointers, no heap), so the same types can travel through shared memory unchanged.
+//! Timestamps are nanoseconds of `CLOCK_MONOTONIC`, which every process on the host shares.
+
+use iceoryx2::prelude::ZeroCopySend;
 
 /// Raised whenever the layout or meaning of a message changes.
-pub const MESSAGE_FORMAT_VERSION: u32 = 1;
+pub const MESSAGE_FORMAT_VERSION: u32 = 2;
 
 /// Most neighbours one measurement can carry. Scenarios whose agents could sense more at the
 /// start are rejected at load; at run time the nearest ones are kept and the rest counted.
@@ -10,7 +13,7 @@ pub const MAX_NEIGHBOURS: usize = 32;
 
 /// One neighbour within sensing range, seen from the measuring agent (paper Assumption 2).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 pub struct NeighbourMeasurement {
     /// The neighbour's agent id (sensing is labelled).
     pub id: u32,
@@ -25,7 +28,7 @@ pub struct NeighbourMeasurement {
 
 /// Everything an agent knows at one control tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 pub struct Measurement {
     pub format_version: u32,
     pub agent_id: u32,
@@ -33,6 +36,10 @@ pub struct Measurement {
     pub tick: u64,
     /// Mission time (s) at which the state was sensed.
     pub time: f64,
+    /// When this tick was scheduled to start (0 in the in-process simulator).
+    pub release_ns: u64,
+    /// When physics published this measurement (0 in the in-process simulator).
+    pub published_ns: u64,
     /// Own velocity from odometry (m/s).
     pub own_velocity: [f64; 2],
     /// Own heading (rad): the orientation of a differential-drive robot, the direction of
@@ -59,6 +66,8 @@ impl Default for Measurement {
             agent_id: 0,
             tick: 0,
             time: 0.0,
+            release_ns: 0,
+            published_ns: 0,
             own_velocity: [0.0; 2],
             own_heading: 0.0,
             own_speed: 0.0,
@@ -111,9 +120,15 @@ pub enum CbfPhase {
     Reached = 2,
 }
 
+// SAFETY: both enums are `repr(u8)` with no fields, so they are self-contained plain data.
+// Only agent processes of the same build write them (iceoryx2 checks the payload type's name,
+// size and alignment when a port connects), always from a valid value.
+unsafe impl ZeroCopySend for Mode {}
+unsafe impl ZeroCopySend for CbfPhase {}
+
 /// How the follower's step went, reported with every command.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 pub struct Diagnostics {
     /// The target `p_T` in the agent's frame (m).
     pub target: [f64; 2],
@@ -138,7 +153,7 @@ pub struct Diagnostics {
 
 /// An agent's answer to one measurement.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 pub struct Command {
     pub format_version: u32,
     pub agent_id: u32,
@@ -147,5 +162,11 @@ pub struct Command {
     /// The input `u`: acceleration (double integrator) or (forward acceleration, turn rate)
     /// (differential drive).
     pub input: [f64; 2],
+    /// `published_ns` of the measurement answered, echoed so physics can time the loop.
+    pub measurement_published_ns: u64,
+    /// When the agent woke for this measurement.
+    pub woke_ns: u64,
+    /// When the agent published this command.
+    pub sent_ns: u64,
     pub diagnostics: Diagnostics,
 }

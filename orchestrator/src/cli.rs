@@ -20,6 +20,9 @@ pub struct Cli {
 pub enum Command {
     /// Run the whole swarm in one process and write report.json, timeseries.csv and plots.
     Sim(SimArgs),
+    /// Run the swarm as processes over iceoryx2: one physics process, one process per agent
+    /// (or per group of agents); writes report.json, latency.json, .hgrm files and plots.
+    Run(RunArgs),
     /// Check a scenario against every rule and print its reference assignment.
     Validate {
         /// Scenario TOML file.
@@ -38,6 +41,63 @@ pub struct SimArgs {
     #[arg(long)]
     pub no_plots: bool,
     /// No progress or summary on the terminal.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct ProcessArgs {
+    /// Agent controllers hosted by one agent process.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub agents_per_process: u32,
+    /// Command deadline after each tick's release, in microseconds (default: half the period).
+    #[arg(long)]
+    pub deadline_us: Option<u64>,
+    /// Misses in a row after which physics brakes an agent to a safe stop.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..))]
+    pub safe_stop_after: u32,
+    /// Seconds to wait for every process to connect.
+    #[arg(long, default_value_t = 20.0)]
+    pub connect_timeout_s: f64,
+    /// Core for physics (default 0).
+    #[arg(long)]
+    pub physics_core: Option<usize>,
+    /// Cores the agent processes are spread over, comma-separated (default: all, starting
+    /// after physics's).
+    #[arg(long, value_delimiter = ',')]
+    pub agent_cores: Option<Vec<usize>>,
+    /// Do not pin any process.
+    #[arg(long, conflicts_with_all = ["physics_core", "agent_cores"])]
+    pub no_pin: bool,
+    /// SCHED_FIFO priority (1-99) for physics and agents; kernel RT throttling applies.
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub fifo_priority: Option<i32>,
+    /// Lock every process's memory (mlockall).
+    #[arg(long)]
+    pub lock_memory: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Scenario TOML file; default: the paper's case (iii), embedded.
+    pub scenario: Option<PathBuf>,
+    /// Output folder; default: out/<scenario name>-run.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = orchestrator::runner::RunMode::Realtime)]
+    pub mode: orchestrator::runner::RunMode,
+    #[command(flatten)]
+    pub process: ProcessArgs,
+    /// Exit non-zero when the run has more deadline misses than this.
+    #[arg(long)]
+    pub max_deadline_misses: Option<u64>,
+    /// Answer every measurement with a zero input (runtime overhead only).
+    #[arg(long)]
+    pub null_controller: bool,
+    /// Skip latency.png, trajectories.png and errors.png.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No summary on the terminal.
     #[arg(long, short)]
     pub quiet: bool,
 }

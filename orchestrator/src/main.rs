@@ -10,10 +10,11 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         None => commands::sim::run(&SimArgs::default()),
         Some(Command::Sim(args)) => commands::sim::run(args),
+        Some(Command::Run(args)) => commands::run::run(args),
         Some(Command::Validate { scenario }) => commands::validate::run(scenario),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE

@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 use swarm_model::geometry::LOG10_DET_FLOOR;
 use swarm_model::Scenario;
 
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 const FONT_PATHS: &[&str] = &[
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
@@ -19,7 +19,7 @@ const FONT_PATHS: &[&str] = &[
 ];
 
 /// Plots draw text with a TrueType font from the system, registered once per process.
-fn ensure_font() -> Result<()> {
+pub(crate) fn ensure_font() -> Result<()> {
     static FONT_READY: OnceLock<Result<(), String>> = OnceLock::new();
     FONT_READY
         .get_or_init(|| {

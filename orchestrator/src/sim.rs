@@ -3,7 +3,7 @@
 //! world code as the multi-process runtime.
 
 use agent::{Controller, ControllerConfig, ControllerError};
-use physics::{Recorder, RunSummary, TimeSeries, World};
+use physics::{Frame, Recorder, RunSummary, TimeSeries, World};
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::{Scenario, Vec2};
@@ -30,6 +30,7 @@ pub fn simulate(
     let mut measurement = Measurement::default();
     let mut commands = vec![Command::default(); n];
     let mut inputs = vec![Vec2::zeros(); n];
+    let mut frame = Frame::new(n);
     let steps = scenario.steps();
     let report_every = (steps / 100).max(1);
     let start = Instant::now();
@@ -39,13 +40,15 @@ pub fn simulate(
             controllers[i].step(&measurement, &mut commands[i]);
             inputs[i] = Vec2::from(commands[i].input);
         }
-        recorder.observe(&world, Some(&commands));
+        world.capture(Some(&commands), &mut frame);
+        recorder.observe(&frame);
         world.step(&inputs);
         if (step + 1).is_multiple_of(report_every) {
             progress((step + 1) as f64 / steps as f64);
         }
     }
-    recorder.observe(&world, None);
+    world.capture(None, &mut frame);
+    recorder.observe(&frame);
     let elapsed = start.elapsed();
     let (summary, series) = recorder.finish();
     Ok(SimulationOutput {

@@ -4,7 +4,8 @@
 pub mod dynamics;
 pub mod metrics;
 pub mod recorder;
+pub mod runtime;
 pub mod world;
 
-pub use recorder::{Recorder, RunSummary, TimeSeries};
+pub use recorder::{Frame, Recorder, RunSummary, TimeSeries};
 pub use world::World;

@@ -3,14 +3,16 @@
 //! in-process simulator and the physics process, so their outputs compare exactly.
 
 use crate::metrics::FormationGeometry;
-use crate::world::World;
 use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
 use swarm_model::messages::{Command, Mode};
 use swarm_model::plan::Plan;
+use serde::{Deserialize, Serialize};
+use std::io::{self, BufWriter, Write};
+use std::path::Path;
 use swarm_model::scenario::Scenario;
 
 /// A reference link that left sensing range.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LinkBreak {
     pub follower: u32,
     pub reference: u32,
@@ -18,7 +20,7 @@ pub struct LinkBreak {
 }
 
 /// QP activity, summed over followers and ticks.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct QpCounts {
     pub solves: u64,
     pub active: u64,
@@ -26,7 +28,7 @@ pub struct QpCounts {
 }
 
 /// Per-follower counts.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct FollowerCounts {
     pub id: u32,
     pub mode_switches: u64,
@@ -37,7 +39,7 @@ pub struct FollowerCounts {
 }
 
 /// The figures of a run's report.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RunSummary {
     pub ticks: u64,
     pub final_time: f64,
@@ -68,6 +70,49 @@ pub struct TimeSeries {
 impl TimeSeries {
     pub fn column(&self, name: &str) -> Option<usize> {
         self.columns.iter().position(|c| c == name)
+    }
+
+    /// Writes `timeseries.csv`: a header row, then one line per row, each value in the
+    /// shortest text that reads back to the same `f64`.
+    pub fn write_csv(&self, path: &Path) -> io::Result<()> {
+        let mut w = BufWriter::new(std::fs::File::create(path)?);
+        writeln!(w, "{}", self.columns.join(","))?;
+        for row in &self.rows {
+            for (k, v) in row.iter().enumerate() {
+                if k > 0 {
+                    w.write_all(b",")?;
+                }
+                write!(w, "{v}")?;
+            }
+            w.write_all(b"\n")?;
+        }
+        w.flush()
+    }
+}
+
+/// What the recorder needs of one tick, copied out of the world so that recording can run on
+/// another thread than the one stepping the world. Allocated once, reused every tick.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub tick: u64,
+    pub time: f64,
+    /// By agent index.
+    pub positions: Vec<Vec2>,
+    /// The commands computed for this tick, by agent index; meaningless when `is_final`.
+    pub commands: Vec<Command>,
+    /// The state after the last step: no commands, always a time-series row.
+    pub is_final: bool,
+}
+
+impl Frame {
+    pub fn new(agents: usize) -> Frame {
+        Frame {
+            tick: 0,
+            time: 0.0,
+            positions: vec![Vec2::zeros(); agents],
+            commands: vec![Command::default(); agents],
+            is_final: false,
+        }
     }
 }
 
@@ -145,13 +190,11 @@ impl Recorder {
         }
     }
 
-    /// Observes the world at one tick, with the commands computed for it (`None` for the
-    /// final state after the last step). `commands` are by agent index.
-    pub fn observe(&mut self, world: &World, commands: Option<&[Command]>) {
-        let t = world.time();
-        for (i, p) in self.positions.iter_mut().enumerate() {
-            *p = world.position(i);
-        }
+    /// Observes one tick (see [`crate::World::capture`]).
+    pub fn observe(&mut self, frame: &Frame) {
+        let t = frame.time;
+        self.positions.copy_from_slice(&frame.positions);
+        let commands = (!frame.is_final).then_some(frame.commands.as_slice());
         let topology_changed = self.update_edges() || self.observed == 0;
         let (fe_mean, fe_max) = self
             .geometry
@@ -163,7 +206,7 @@ impl Recorder {
         if let Some(cmds) = commands {
             self.count_commands(cmds);
         }
-        let is_row = commands.is_none() || world.tick().is_multiple_of(self.record_every);
+        let is_row = commands.is_none() || frame.tick.is_multiple_of(self.record_every);
         if is_row || topology_changed {
             self.evaluate_rigidity(t);
         }
@@ -185,7 +228,7 @@ impl Recorder {
             s.final_formation_error_mean = fe_mean;
             s.final_bearing_error_mean = bearing_error;
             s.final_time = t;
-            s.ticks = world.tick();
+            s.ticks = frame.tick;
         }
         self.observed += 1;
     }

@@ -2,8 +2,9 @@
 //! State and stepping are kept apart from controllers: the world only takes inputs.
 
 use crate::dynamics::BodyState;
+use crate::recorder::Frame;
 use swarm_model::messages::{
-    Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
+    Command, Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
 };
 use swarm_model::scenario::Scenario;
 use swarm_model::Vec2;
@@ -54,6 +55,20 @@ impl World {
                     velocity: Vec2::new(d.velocity[0], d.velocity[1]),
                 })
                 .collect(),
+        }
+    }
+
+    /// Copies what the recorder needs into `frame`: the commands of this tick, or `None` for
+    /// the final state. Allocation-free; `frame` must be sized for this world.
+    pub fn capture(&self, commands: Option<&[Command]>, frame: &mut Frame) {
+        frame.tick = self.tick;
+        frame.time = self.time();
+        for (p, b) in frame.positions.iter_mut().zip(&self.bodies) {
+            *p = b.position();
+        }
+        frame.is_final = commands.is_none();
+        if let Some(c) = commands {
+            frame.commands.copy_from_slice(c);
         }
     }
 

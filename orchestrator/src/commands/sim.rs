@@ -1,13 +1,14 @@
 //! `orchestrator sim`: the in-process simulation and its outputs.
 
+use std::process::ExitCode;
 use crate::cli::SimArgs;
 use anyhow::{Context, Result};
-use orchestrator::{plots, report, sim, timeseries};
+use orchestrator::{plots, report, sim};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-pub fn run(args: &SimArgs) -> Result<()> {
+pub fn run(args: &SimArgs) -> Result<ExitCode> {
     let scenario = super::load(args.scenario.as_deref())?;
     let out = args
         .out
@@ -56,7 +57,9 @@ pub fn run(args: &SimArgs) -> Result<()> {
     std::fs::write(&report_path, serde_json::to_string_pretty(&json)? + "\n")
         .with_context(|| format!("cannot write {}", report_path.display()))?;
     let csv_path = out.join("timeseries.csv");
-    timeseries::write_csv(&output.series, &csv_path)
+    output
+        .series
+        .write_csv(&csv_path)
         .with_context(|| format!("cannot write {}", csv_path.display()))?;
     let mut written = vec!["report.json", "timeseries.csv"];
     if !args.no_plots {
@@ -83,5 +86,5 @@ pub fn run(args: &SimArgs) -> Result<()> {
         );
         println!("  wrote {} in {}", written.join(", "), out.display());
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,9 +1,10 @@
 //! `orchestrator validate`: every rule checked, the reference assignment shown.
 
+use std::process::ExitCode;
 use anyhow::Result;
 use std::path::Path;
 
-pub fn run(path: &Path) -> Result<()> {
+pub fn run(path: &Path) -> Result<ExitCode> {
     let scenario = super::load(Some(path))?;
     println!(
         "{} is valid: {} agents, {} steps of {} s",
@@ -25,5 +26,5 @@ pub fn run(path: &Path) -> Result<()> {
             None => println!("  agent {:>3} leader", a.id),
         }
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }

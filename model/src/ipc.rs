@@ -1,0 +1,263 @@
+//! The run's iceoryx2 services, named and sized in one place so that physics (which creates
+//! them) and the agent processes (which open them) always agree.
+//!
+//! Per agent `a`: `<prefix>/agent/<a>/measurement` (physics -> agent) and
+//! `<prefix>/agent/<a>/command` (agent -> physics), each with exactly one publisher and one
+//! subscriber. Per agent process `h`: the event `<prefix>/host/<h>/wake` that physics
+//! notifies once that process's measurements are out. One event `<prefix>/commands-ready`
+//! that every agent process notifies after publishing its commands. The per-run prefix keeps
+//! two runs on one machine apart.
+
+use crate::messages::{Command, Measurement};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use std::time::{Duration, Instant};
+
+pub type Ipc = ipc::Service;
+pub type IpcNode = Node<Ipc>;
+pub type MeasurementPublisher = Publisher<Ipc, Measurement, ()>;
+pub type MeasurementSubscriber = Subscriber<Ipc, Measurement, ()>;
+pub type CommandPublisher = Publisher<Ipc, Command, ()>;
+pub type CommandSubscriber = Subscriber<Ipc, Command, ()>;
+pub type EventNotifier = Notifier<Ipc>;
+pub type EventListener = Listener<Ipc>;
+
+/// Commands an agent may have in flight towards physics: the current one and a few late ones,
+/// which physics discards and counts.
+const COMMAND_BUFFER: usize = 4;
+/// Measurements waiting for an agent: when it falls behind, the oldest is overwritten, so it
+/// always computes on the newest state.
+const MEASUREMENT_BUFFER: usize = 2;
+
+/// An iceoryx2 failure, with what was being done.
+#[derive(Debug, thiserror::Error)]
+#[error("iceoryx2: {action}: {cause}")]
+pub struct IpcError {
+    pub action: String,
+    pub cause: String,
+}
+
+fn fail<E: std::fmt::Debug>(action: impl Into<String>) -> impl FnOnce(E) -> IpcError {
+    let action = action.into();
+    move |e| IpcError {
+        action,
+        cause: format!("{e:?}"),
+    }
+}
+
+/// Quiet iceoryx2's own logging (it would warn in every process that no config file exists);
+/// failures still reach the user through [`IpcError`].
+pub fn quiet_logging() {
+    set_log_level(LogLevel::Error);
+}
+
+/// A fresh run identifier: process id and monotonic time, unique on this host.
+pub fn new_run_id() -> String {
+    format!("run{}x{:x}", std::process::id(), crate::clock::now_ns())
+}
+
+/// The shape of a run that sizes the services: how many agents and agent processes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunShape {
+    pub agents: usize,
+    pub hosts: usize,
+}
+
+/// The names of one run's services.
+#[derive(Clone, Debug)]
+pub struct RunServices {
+    prefix: String,
+    shape: RunShape,
+}
+
+impl RunServices {
+    pub fn new(run_id: &str, shape: RunShape) -> Result<RunServices, IpcError> {
+        let ok = !run_id.is_empty()
+            && run_id
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+        if !ok {
+            return Err(IpcError {
+                action: format!("use run id {run_id:?}"),
+                cause: "a run id is non-empty ASCII letters, digits, '-' and '_'".into(),
+            });
+        }
+        Ok(RunServices {
+            prefix: format!("swarm/{run_id}"),
+            shape,
+        })
+    }
+
+    pub fn shape(&self) -> RunShape {
+        self.shape
+    }
+
+    fn name(&self, tail: &str) -> Result<ServiceName, IpcError> {
+        let full = format!("{}/{tail}", self.prefix);
+        ServiceName::new(&full).map_err(fail(format!("make service name {full}")))
+    }
+
+    /// The measurement service of agent `id`; `create` on the physics side, open otherwise.
+    pub fn measurement(
+        &self,
+        node: &Node<Ipc>,
+        id: u32,
+        create: bool,
+    ) -> Result<publish_subscribe::PortFactory<Ipc, Measurement, ()>, IpcError> {
+        let name = self.name(&format!("agent/{id}/measurement"))?;
+        let builder = node
+            .service_builder(&name)
+            .publish_subscribe::<Measurement>()
+            .max_publishers(1)
+            .max_subscribers(1)
+            .max_nodes(2)
+            .history_size(0)
+            .subscriber_max_buffer_size(MEASUREMENT_BUFFER)
+            // The agent holds the newest sample while it reads past older ones.
+            .subscriber_max_borrowed_samples(2)
+            .enable_safe_overflow(true);
+        if create {
+            builder.create().map_err(fail(format!("create {name}")))
+        } else {
+            builder.open().map_err(fail(format!("open {name}")))
+        }
+    }
+
+    /// The command service of agent `id`.
+    pub fn command(
+        &self,
+        node: &Node<Ipc>,
+        id: u32,
+        create: bool,
+    ) -> Result<publish_subscribe::PortFactory<Ipc, Command, ()>, IpcError> {
+        let name = self.name(&format!("agent/{id}/command"))?;
+        let builder = node
+            .service_builder(&name)
+            .publish_subscribe::<Command>()
+            .max_publishers(1)
+            .max_subscribers(1)
+            .max_nodes(2)
+            .history_size(0)
+            .subscriber_max_buffer_size(COMMAND_BUFFER)
+            .subscriber_max_borrowed_samples(1)
+            .enable_safe_overflow(true);
+        if create {
+            builder.create().map_err(fail(format!("create {name}")))
+        } else {
+            builder.open().map_err(fail(format!("open {name}")))
+        }
+    }
+
+    /// The wake-up event of agent process `host`.
+    pub fn wake(
+        &self,
+        node: &Node<Ipc>,
+        host: usize,
+        create: bool,
+    ) -> Result<event::PortFactory<Ipc>, IpcError> {
+        let name = self.name(&format!("host/{host}/wake"))?;
+        let builder = node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(1)
+            .max_listeners(1)
+            .max_nodes(2);
+        if create {
+            builder.create().map_err(fail(format!("create {name}")))
+        } else {
+            builder.open().map_err(fail(format!("open {name}")))
+        }
+    }
+
+    /// The event every agent process notifies once its commands are out, with its process index
+    /// as the event id so that physics reads only that process's command ports.
+    pub fn commands_ready(
+        &self,
+        node: &Node<Ipc>,
+        create: bool,
+    ) -> Result<event::PortFactory<Ipc>, IpcError> {
+        let name = self.name("commands-ready")?;
+        let builder = node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(self.shape.hosts)
+            .max_listeners(1)
+            .event_id_max_value(self.shape.hosts)
+            .max_nodes(self.shape.hosts + 1);
+        if create {
+            builder.create().map_err(fail(format!("create {name}")))
+        } else {
+            builder.open().map_err(fail(format!("open {name}")))
+        }
+    }
+}
+
+/// A node of this run, named after the process's role. Dead nodes of earlier runs that were
+/// killed are cleaned up on creation (iceoryx2's default), so stale files never block a run.
+pub fn create_node(name: &str) -> Result<Node<Ipc>, IpcError> {
+    let node_name = NodeName::new(name).map_err(fail(format!("make node name {name}")))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(fail(format!("create node {name}")))
+}
+
+/// Retries `open` until it succeeds or `timeout` passes: agent processes may start before
+/// physics has created the services.
+pub fn open_with_retry<T>(
+    timeout: Duration,
+    mut open: impl FnMut() -> Result<T, IpcError>,
+) -> Result<T, IpcError> {
+    let start = Instant::now();
+    loop {
+        match open() {
+            Ok(v) => return Ok(v),
+            Err(e) if start.elapsed() >= timeout => return Err(e),
+            Err(_) => std::thread::sleep(Duration::from_millis(5)),
+        }
+    }
+}
+
+/// The agent indices hosted by agent process `host` when each hosts `per_process` agents:
+/// contiguous runs in scenario order.
+pub fn host_agents(agents: usize, per_process: usize, host: usize) -> std::ops::Range<usize> {
+    let start = (host * per_process).min(agents);
+    start..(start + per_process).min(agents)
+}
+
+/// How many agent processes host `agents` agents at `per_process` each.
+pub fn host_count(agents: usize, per_process: usize) -> usize {
+    agents.div_ceil(per_process.max(1))
+}
+
+/// What [`remove_dead_nodes`] found.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Cleanup {
+    /// Dead nodes (of processes that were killed) whose files were removed.
+    pub removed: usize,
+    /// Dead nodes that could not be removed (another process is removing them, or no
+    /// permission).
+    pub failed: usize,
+}
+
+/// Removes the files of every dead iceoryx2 node on this host: what a run that was killed
+/// (SIGKILL, power loss) left in /dev/shm and /tmp/iceoryx2.
+pub fn remove_dead_nodes() -> Result<Cleanup, IpcError> {
+    let mut cleanup = Cleanup::default();
+    Node::<Ipc>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            match view.try_remove_stale_resources() {
+                Ok(()) => cleanup.removed += 1,
+                Err(_) => cleanup.failed += 1,
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(fail("list the nodes on this host"))?;
+    Ok(cleanup)
+}

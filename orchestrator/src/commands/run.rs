@@ -1,0 +1,131 @@
+//! `orchestrator run`: the swarm over processes, with its report and latency figures.
+
+use crate::cli::{ProcessArgs, RunArgs};
+use anyhow::{bail, Result};
+use orchestrator::latency::PERCENTILES;
+use orchestrator::report;
+use orchestrator::runner::{run_swarm, Pinning, RunOptions, RunOutcome};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Exit code of a run stopped by Ctrl-C (128 + SIGINT), after its report was written.
+const EXIT_INTERRUPTED: u8 = 130;
+
+impl ProcessArgs {
+    pub fn options(&self) -> Result<RunOptions> {
+        if !(self.connect_timeout_s.is_finite() && self.connect_timeout_s > 0.0) {
+            bail!(
+                "--connect-timeout-s is {}: it must be a positive number of seconds",
+                self.connect_timeout_s
+            );
+        }
+        let pinning = if self.no_pin {
+            Pinning::None
+        } else {
+            let default = Pinning::default_plan();
+            let Pinning::Cores { physics, agents } = default else {
+                unreachable!("the default plan pins")
+            };
+            Pinning::Cores {
+                physics: self.physics_core.unwrap_or(physics),
+                agents: self.agent_cores.clone().unwrap_or(agents),
+            }
+        };
+        Ok(RunOptions {
+            agents_per_process: self.agents_per_process as usize,
+            deadline_us: self.deadline_us,
+            safe_stop_after: self.safe_stop_after,
+            connect_timeout: Duration::from_secs_f64(self.connect_timeout_s),
+            pinning,
+            fifo_priority: self.fifo_priority,
+            lock_memory: self.lock_memory,
+            ..RunOptions::default()
+        })
+    }
+}
+
+pub fn run(args: &RunArgs) -> Result<ExitCode> {
+    let (scenario, text) = super::load_with_text(args.scenario.as_deref())?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-run", scenario.name)));
+    let mut opts = args.process.options()?;
+    opts.mode = args.mode;
+    opts.null_controller = args.null_controller;
+    opts.plots = !args.no_plots;
+    swarm_model::signals::install_stop_handler();
+    let outcome = run_swarm(&text, &scenario, &out, &opts)?;
+    if !args.quiet {
+        let summary = outcome.result.summary.as_ref().expect("a finished run has a summary");
+        print!("{}", report::summary_table(&scenario, summary, outcome.supervision.wall_time_s));
+        print!("{}", runtime_table(&outcome));
+        println!("  wrote {} in {}", outcome.files.iter().filter(|f| !f.starts_with("hgrm/")).cloned().collect::<Vec<_>>().join(", ") + ", hgrm/*.hgrm", out.display());
+    }
+    verdict(args, &outcome)
+}
+
+/// What the run's exit code says: faults and limits first, then Ctrl-C.
+fn verdict(args: &RunArgs, outcome: &RunOutcome) -> Result<ExitCode> {
+    let misses = outcome.deadline_misses();
+    if let Some(max) = args.max_deadline_misses {
+        if misses > max {
+            bail!("{misses} deadline misses, more than --max-deadline-misses {max}");
+        }
+    }
+    if !outcome.agent_deaths().is_empty() {
+        let who = outcome
+            .agent_deaths()
+            .iter()
+            .map(|d| format!("agents {:?} ({}, {:.2} s after launch)", d.agents, d.status, d.after_s))
+            .collect::<Vec<_>>()
+            .join("; ");
+        bail!("the run finished with faults: agent process died: {who}; see runtime.faults in report.json");
+    }
+    if outcome.supervision.interrupted {
+        eprintln!("stopped by request after {} ticks; the report covers them", outcome.result.counts.ticks);
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The run's timing figures for the terminal.
+pub fn runtime_table(o: &RunOutcome) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let r = &o.result;
+    let _ = writeln!(
+        s,
+        "  runtime: {} ticks in {:.2} s, {} deadline misses, {} late, {} rejected, {} overruns, {} frames not recorded",
+        r.counts.ticks,
+        r.loop_wall_time_s,
+        o.deadline_misses(),
+        r.agents.iter().map(|a| a.late_discarded).sum::<u64>(),
+        r.agents.iter().map(|a| a.rejected).sum::<u64>(),
+        r.counts.overruns,
+        r.counts.frames_dropped,
+    );
+    let header: String = PERCENTILES.iter().map(|(n, _)| format!("{n:>9}")).collect();
+    let _ = writeln!(s, "  {:<16}{header}{:>9}  (us)", "latency", "max");
+    for (kind, h) in &o.latency.overall {
+        if h.is_empty() {
+            continue;
+        }
+        let cols: String = PERCENTILES
+            .iter()
+            .map(|(_, p)| format!("{:>9.1}", h.value_at_percentile(*p) as f64 / 1000.0))
+            .collect();
+        let _ = writeln!(s, "  {kind:<16}{cols}{:>9.1}", h.max() as f64 / 1000.0);
+    }
+    for f in r.faults.iter().take(5) {
+        let _ = writeln!(s, "  fault: agent {} {:?} at tick {} (t = {:.3} s)", f.agent, f.kind, f.tick, f.t);
+    }
+    let failures: Vec<String> = std::iter::once(&r.realtime)
+        .flat_map(|rt| rt.failures().map(move |f| format!("{}: {} ({})", rt.process, f.setting, f.detail)))
+        .collect();
+    for f in failures {
+        let _ = writeln!(s, "  real-time setting failed: {f}");
+    }
+    s
+}

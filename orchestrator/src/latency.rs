@@ -1,0 +1,242 @@
+//! The run's latency outputs: `latency.json` (percentiles and deadline misses per agent and
+//! overall), one HdrHistogram percentile-distribution file (`.hgrm`) per histogram, which the
+//! standard HdrHistogram plotters read, and `latency.png` with the percentile curves.
+
+use crate::plots::{ensure_font, FONT};
+use anyhow::{Context, Result};
+use hdrhistogram::Histogram;
+use physics::runtime::latency::{empty_histogram, HistogramData, AGENT_KINDS, TICK_KINDS};
+use physics::runtime::PhysicsResult;
+use plotters::prelude::*;
+use serde_json::{json, Map, Value};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The percentiles every table reports.
+pub const PERCENTILES: [(&str, f64); 5] = [
+    ("p50", 50.0),
+    ("p90", 90.0),
+    ("p99", 99.0),
+    ("p99_9", 99.9),
+    ("p99_99", 99.99),
+];
+
+/// The run's histograms: per agent and overall (the agents' merged).
+pub struct LatencySet {
+    /// `(kind, agent id, histogram)` for the per-agent kinds.
+    pub per_agent: Vec<(String, u32, Histogram<u64>)>,
+    /// `(kind, histogram)`: merged per-agent kinds, then the tick kinds.
+    pub overall: Vec<(String, Histogram<u64>)>,
+}
+
+impl LatencySet {
+    pub fn from_result(result: &PhysicsResult) -> Self {
+        let mut per_agent = Vec::new();
+        let mut overall: Vec<(String, Histogram<u64>)> = AGENT_KINDS
+            .iter()
+            .map(|k| (k.to_string(), empty_histogram()))
+            .collect();
+        for d in &result.histograms {
+            add(d, &mut per_agent, &mut overall);
+        }
+        LatencySet { per_agent, overall }
+    }
+
+    pub fn overall(&self, kind: &str) -> Option<&Histogram<u64>> {
+        self.overall.iter().find(|(k, _)| k == kind).map(|(_, h)| h)
+    }
+}
+
+fn add(
+    d: &HistogramData,
+    per_agent: &mut Vec<(String, u32, Histogram<u64>)>,
+    overall: &mut Vec<(String, Histogram<u64>)>,
+) {
+    match d.agent {
+        Some(id) => {
+            if let Some((_, total)) = overall.iter_mut().find(|(k, _)| *k == d.kind) {
+                d.add_to(total);
+            }
+            per_agent.push((d.kind.clone(), id, d.histogram()));
+        }
+        None => overall.push((d.kind.clone(), d.histogram())),
+    }
+}
+
+/// count, percentiles, max and mean of `h`, in nanoseconds.
+pub fn stats(h: &Histogram<u64>) -> Value {
+    let mut m = Map::new();
+    m.insert("count".into(), json!(h.len()));
+    for (name, p) in PERCENTILES {
+        m.insert(
+            format!("{name}_ns"),
+            json!(if h.is_empty() { 0 } else { h.value_at_percentile(p) }),
+        );
+    }
+    m.insert("max_ns".into(), json!(h.max()));
+    m.insert("mean_ns".into(), json!(if h.is_empty() { 0.0 } else { h.mean() }));
+    Value::Object(m)
+}
+
+/// `latency.json`.
+pub fn latency_json(result: &PhysicsResult, set: &LatencySet) -> Value {
+    let mut overall = Map::new();
+    for (k, h) in &set.overall {
+        overall.insert(k.clone(), stats(h));
+    }
+    let mut agents = Map::new();
+    for c in &result.agents {
+        let mut a = Map::new();
+        for (kind, id, h) in &set.per_agent {
+            if *id == c.id {
+                a.insert(kind.clone(), stats(h));
+            }
+        }
+        a.insert("deadline_misses".into(), json!(c.deadline_misses));
+        a.insert("late_discarded".into(), json!(c.late_discarded));
+        a.insert("rejected".into(), json!(c.rejected));
+        a.insert("safe_stop_ticks".into(), json!(c.safe_stop_ticks));
+        agents.insert(c.id.to_string(), Value::Object(a));
+    }
+    let misses: u64 = result.agents.iter().map(|a| a.deadline_misses).sum();
+    json!({
+        "unit": "ns",
+        "clock": "CLOCK_MONOTONIC",
+        "pacing": result.pacing,
+        "period_ns": result.period_ns,
+        "ticks": result.counts.ticks,
+        "overruns": result.counts.overruns,
+        "deadline_misses": misses,
+        "definitions": {
+            "control_loop": "physics publishes the measurement -> physics receives the command",
+            "agent_wake": "physics publishes the measurement -> the agent's controller starts on it",
+            "agent_compute": "the agent's controller starts -> the agent publishes the command",
+            "tick_latency": "scheduled release -> every expected command received (or the deadline)",
+            "release_jitter": "actual tick start - scheduled release",
+        },
+        "overall": overall,
+        "agents": agents,
+    })
+}
+
+/// Writes `h` in HdrHistogram's percentile-distribution format, values in microseconds.
+pub fn write_hgrm(h: &Histogram<u64>, path: &Path) -> Result<()> {
+    let mut out = String::new();
+    let _ = writeln!(out, "{:>12} {:>14} {:>10} {:>14}\n", "Value", "Percentile", "TotalCount", "1/(1-Percentile)");
+    let us = |v: u64| v as f64 / 1000.0;
+    let mut total = 0u64;
+    if !h.is_empty() {
+        for v in h.iter_quantiles(5) {
+            total += v.count_since_last_iteration();
+            let q = v.quantile_iterated_to();
+            if q < 1.0 {
+                let _ = writeln!(out, "{:12.3} {:2.12} {:10} {:14.2}", us(v.value_iterated_to()), q, total, 1.0 / (1.0 - q));
+            } else {
+                let _ = writeln!(out, "{:12.3} {:2.12} {:10}", us(v.value_iterated_to()), q, total);
+            }
+        }
+    }
+    let (mean, sd) = if h.is_empty() { (0.0, 0.0) } else { (h.mean() / 1000.0, h.stdev() / 1000.0) };
+    let _ = writeln!(out, "#[Mean    = {mean:12.3}, StdDeviation   = {sd:12.3}]");
+    let _ = writeln!(out, "#[Max     = {:12.3}, Total count    = {:12}]", us(h.max()), h.len());
+    let _ = writeln!(out, "#[Buckets = {:12}, SubBuckets     = {:12}]", h.buckets(), h.distinct_values());
+    std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Writes every `.hgrm` file into `dir`; returns their names.
+pub fn write_all_hgrm(set: &LatencySet, dir: &Path) -> Result<Vec<String>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut names = Vec::new();
+    for (kind, h) in &set.overall {
+        let name = format!("{kind}.hgrm");
+        write_hgrm(h, &dir.join(&name))?;
+        names.push(name);
+    }
+    for (kind, id, h) in &set.per_agent {
+        let name = format!("{kind}-agent{id}.hgrm");
+        write_hgrm(h, &dir.join(&name))?;
+        names.push(name);
+    }
+    Ok(names)
+}
+
+/// `latency.png`: the overall percentile curves, x as 1/(1-p) on a log scale.
+pub fn plot_latency(set: &LatencySet, title: &str, deadline_ns: Option<u64>, path: &Path) -> Result<()> {
+    ensure_font()?;
+    let curves: Vec<(String, Vec<(f64, f64)>)> = set
+        .overall
+        .iter()
+        .filter(|(_, h)| !h.is_empty())
+        .map(|(k, h)| {
+            let pts = h
+                .iter_quantiles(5)
+                .filter(|v| v.quantile_iterated_to() < 1.0)
+                .map(|v| {
+                    let x = (1.0 / (1.0 - v.quantile_iterated_to())).log10();
+                    (x, v.value_iterated_to() as f64 / 1000.0)
+                })
+                .chain(std::iter::once((6.0_f64.min(((h.len() as f64).log10()).max(1.0)), h.max() as f64 / 1000.0)))
+                .collect();
+            (k.clone(), pts)
+        })
+        .collect();
+    let x_max = curves
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|v| v.0))
+        .fold(2.0_f64, f64::max)
+        .min(6.0);
+    let y_max = curves
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|v| v.1))
+        .chain(deadline_ns.map(|d| d as f64 / 1000.0))
+        .fold(1.0_f64, f64::max)
+        * 1.1;
+    let root = BitMapBackend::new(path, (1200, 750)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..x_max, (0.1f64..y_max).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("percentile")
+        .y_desc("latency (us)")
+        .x_labels(7)
+        .x_label_formatter(&|x| {
+            let p = 100.0 * (1.0 - 10f64.powf(-*x));
+            format!("{p:.4}%").trim_end_matches('0').trim_end_matches('.').to_string() + ""
+        })
+        .label_style((FONT, 15))
+        .draw()?;
+    let colours = [BLUE, RED, RGBColor(0, 150, 0), MAGENTA, RGBColor(230, 140, 0)];
+    for (k, (name, pts)) in curves.iter().enumerate() {
+        let c = colours[k % colours.len()];
+        chart
+            .draw_series(LineSeries::new(pts.iter().map(|&(x, y)| (x, y.max(0.1))), c.stroke_width(2)))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    if let Some(d) = deadline_ns {
+        let y = d as f64 / 1000.0;
+        chart
+            .draw_series(LineSeries::new([(0.0, y), (x_max, y)], BLACK.mix(0.6)))?
+            .label("deadline")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.6)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 15))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+    root.present().context("writing latency plot")?;
+    Ok(())
+}
+
+/// The kinds in display order.
+pub fn kinds() -> impl Iterator<Item = &'static str> {
+    AGENT_KINDS.iter().chain(TICK_KINDS.iter()).copied()
+}

@@ -1,0 +1,251 @@
+//! Starts a run's processes (one physics, one per group of agents) and supervises them: it
+//! reaps every child, notices an agent process that dies, forwards stop requests, and stops
+//! the agents once physics is done.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+use swarm_model::ipc::{host_agents, host_count};
+use swarm_model::signals;
+
+/// How a run is launched.
+#[derive(Clone, Debug)]
+pub struct LaunchPlan {
+    pub scenario_path: PathBuf,
+    pub run_id: String,
+    pub out: PathBuf,
+    pub status_dir: PathBuf,
+    pub agents: Vec<u32>,
+    pub agents_per_process: usize,
+    pub lockstep: bool,
+    pub deadline_us: Option<u64>,
+    pub safe_stop_after: u32,
+    pub connect_timeout: Duration,
+    pub null_controller: bool,
+    /// Core of physics and of each agent process (`None`: not pinned).
+    pub physics_core: Option<usize>,
+    pub agent_cores: Vec<Option<usize>>,
+    pub fifo_priority: Option<i32>,
+    pub lock_memory: bool,
+    /// Folder holding the `physics` and `agent` binaries.
+    pub bin_dir: PathBuf,
+}
+
+impl LaunchPlan {
+    pub fn hosts(&self) -> usize {
+        host_count(self.agents.len(), self.agents_per_process)
+    }
+
+    pub fn host_ids(&self, host: usize) -> Vec<u32> {
+        host_agents(self.agents.len(), self.agents_per_process, host)
+            .map(|i| self.agents[i])
+            .collect()
+    }
+}
+
+/// The folder of the running orchestrator, where cargo puts the sibling binaries;
+/// `SWARM_BIN_DIR` overrides it.
+pub fn default_bin_dir() -> Result<PathBuf, String> {
+    if let Some(dir) = std::env::var_os("SWARM_BIN_DIR") {
+        return Ok(PathBuf::from(dir));
+    }
+    let exe = std::env::current_exe().map_err(|e| format!("cannot locate the orchestrator binary: {e}"))?;
+    exe.parent()
+        .map(Path::to_path_buf)
+        .ok_or_else(|| format!("{} has no parent folder", exe.display()))
+}
+
+fn binary(dir: &Path, name: &str) -> Result<PathBuf, String> {
+    let path = dir.join(name);
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(format!(
+            "cannot find the `{name}` binary at {} (it is built next to the orchestrator by `cargo build --release`; SWARM_BIN_DIR overrides the folder)",
+            path.display()
+        ))
+    }
+}
+
+/// An agent process that ended before it was asked to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgentDeath {
+    pub host: usize,
+    pub agents: Vec<u32>,
+    pub pid: u32,
+    /// Seconds after launch.
+    pub after_s: f64,
+    pub status: String,
+    /// Whether physics had started ticking.
+    pub during_run: bool,
+}
+
+/// How the processes ended.
+#[derive(Debug)]
+pub struct Supervision {
+    pub physics_status: ExitStatus,
+    pub agent_deaths: Vec<AgentDeath>,
+    /// Agent processes that ignored SIGTERM and were killed.
+    pub agents_killed: Vec<usize>,
+    /// A stop request (Ctrl-C) arrived.
+    pub interrupted: bool,
+    /// The start-up was aborted because an agent process ended first.
+    pub aborted_startup: bool,
+    pub wall_time_s: f64,
+}
+
+fn describe(status: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exit code {code}"),
+        (None, Some(sig)) => format!("killed by signal {sig}"),
+        _ => "unknown status".to_string(),
+    }
+}
+
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on our own child's pid, which we have not reaped yet.
+    unsafe { libc::kill(child.id() as libc::pid_t, sig) };
+}
+
+fn spawn(mut cmd: Command, what: &str) -> Result<Child, String> {
+    cmd.stdin(Stdio::null());
+    cmd.spawn()
+        .map_err(|e| format!("cannot start {what}: {e}"))
+}
+
+/// Launches physics and the agent processes and supervises them to the end.
+pub fn launch_and_supervise(plan: &LaunchPlan) -> Result<Supervision, String> {
+    let physics_bin = binary(&plan.bin_dir, "physics")?;
+    let agent_bin = binary(&plan.bin_dir, "agent")?;
+    let started = Instant::now();
+
+    let mut cmd = Command::new(&physics_bin);
+    cmd.arg("--scenario")
+        .arg(&plan.scenario_path)
+        .args(["--run-id", &plan.run_id])
+        .arg("--out")
+        .arg(&plan.out)
+        .arg("--status-dir")
+        .arg(&plan.status_dir)
+        .args(["--agents-per-process", &plan.agents_per_process.to_string()])
+        .args(["--safe-stop-after", &plan.safe_stop_after.to_string()])
+        .args(["--connect-timeout-ms", &plan.connect_timeout.as_millis().to_string()]);
+    if plan.lockstep {
+        cmd.arg("--lockstep");
+    }
+    if let Some(d) = plan.deadline_us {
+        cmd.args(["--deadline-us", &d.to_string()]);
+    }
+    add_realtime_args(&mut cmd, plan.physics_core, plan);
+    let mut physics = spawn(cmd, "the physics process")?;
+
+    let mut agents: Vec<Option<Child>> = Vec::with_capacity(plan.hosts());
+    for h in 0..plan.hosts() {
+        let mut cmd = Command::new(&agent_bin);
+        cmd.arg("--scenario")
+            .arg(&plan.scenario_path)
+            .args(["--run-id", &plan.run_id])
+            .args(["--host", &h.to_string()])
+            .args(["--agents-per-process", &plan.agents_per_process.to_string()])
+            .arg("--status-dir")
+            .arg(&plan.status_dir)
+            .args(["--connect-timeout-ms", &plan.connect_timeout.as_millis().to_string()]);
+        if plan.null_controller {
+            cmd.arg("--null-controller");
+        }
+        add_realtime_args(&mut cmd, plan.agent_cores.get(h).copied().flatten(), plan);
+        match spawn(cmd, &format!("agent process {h}")) {
+            Ok(child) => agents.push(Some(child)),
+            Err(e) => {
+                signal(&physics, libc::SIGTERM);
+                let _ = physics.wait();
+                stop_agents(&mut agents);
+                return Err(e);
+            }
+        }
+    }
+
+    let marker = plan.status_dir.join("physics-started");
+    let mut deaths = Vec::new();
+    let mut interrupted = false;
+    let mut aborted_startup = false;
+    let physics_status = loop {
+        if let Ok(Some(status)) = physics.try_wait() {
+            break status;
+        }
+        if signals::stop_requested() && !interrupted {
+            interrupted = true;
+            signal(&physics, libc::SIGTERM);
+        }
+        let running = marker.exists();
+        for (h, slot) in agents.iter_mut().enumerate() {
+            let Some(child) = slot else { continue };
+            if let Ok(Some(status)) = child.try_wait() {
+                deaths.push(AgentDeath {
+                    host: h,
+                    agents: plan.host_ids(h),
+                    pid: child.id(),
+                    after_s: started.elapsed().as_secs_f64(),
+                    status: describe(status),
+                    during_run: running,
+                });
+                *slot = None;
+                if !running && !aborted_startup {
+                    // Physics would wait for this agent until its connect timeout.
+                    aborted_startup = true;
+                    signal(&physics, libc::SIGTERM);
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let agents_killed = stop_agents(&mut agents);
+    Ok(Supervision {
+        physics_status,
+        agent_deaths: deaths,
+        agents_killed,
+        interrupted,
+        aborted_startup,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn add_realtime_args(cmd: &mut Command, core: Option<usize>, plan: &LaunchPlan) {
+    if let Some(c) = core {
+        cmd.args(["--core", &c.to_string()]);
+    }
+    if let Some(p) = plan.fifo_priority {
+        cmd.args(["--fifo-priority", &p.to_string()]);
+    }
+    if plan.lock_memory {
+        cmd.arg("--lock-memory");
+    }
+}
+
+/// SIGTERM to every agent process still running, SIGKILL after 3 s; reaps them all.
+/// Returns the hosts that had to be killed.
+fn stop_agents(agents: &mut [Option<Child>]) -> Vec<usize> {
+    for child in agents.iter().flatten() {
+        signal(child, libc::SIGTERM);
+    }
+    let deadline = Instant::now() + Duration::from_secs(3);
+    let mut killed = Vec::new();
+    for (h, slot) in agents.iter_mut().enumerate() {
+        let Some(child) = slot else { continue };
+        loop {
+            if let Ok(Some(_)) = child.try_wait() {
+                break;
+            }
+            if Instant::now() >= deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                killed.push(h);
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        *slot = None;
+    }
+    killed
+}

@@ -1,0 +1,287 @@
+//! `orchestrator run` as a library call: validate, launch, supervise, then turn what physics
+//! and the agent processes left into the run's report and latency outputs.
+
+use crate::launch::{default_bin_dir, launch_and_supervise, AgentDeath, LaunchPlan, Supervision};
+use crate::latency::{self, LatencySet};
+use crate::{plots, report};
+use anyhow::{anyhow, bail, Context, Result};
+use physics::runtime::{PhysicsResult, RunStatus};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use swarm_model::ipc::{self, Cleanup};
+use swarm_model::Scenario;
+
+/// How tick times are kept.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Default)]
+pub enum RunMode {
+    /// Wall-clock ticks at the scenario's rate, deadlines enforced.
+    #[default]
+    Realtime,
+    /// Physics waits for every command each tick; reproduces `sim` bit for bit.
+    Lockstep,
+}
+
+/// Where processes run.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Pinning {
+    /// Physics on `physics`, agent process `h` on `agents[h % len]`.
+    Cores { physics: usize, agents: Vec<usize> },
+    /// Leave placement to the scheduler.
+    None,
+}
+
+impl Pinning {
+    /// Physics on core 0; agent processes spread over every core, starting after physics's.
+    pub fn default_plan() -> Pinning {
+        let n = core_affinity::get_core_ids().map_or(1, |c| c.len()).max(1);
+        Pinning::Cores {
+            physics: 0,
+            agents: (0..n).map(|k| (k + 1) % n).collect(),
+        }
+    }
+
+    fn physics_core(&self) -> Option<usize> {
+        match self {
+            Pinning::Cores { physics, .. } => Some(*physics),
+            Pinning::None => None,
+        }
+    }
+
+    fn agent_core(&self, host: usize) -> Option<usize> {
+        match self {
+            Pinning::Cores { agents, .. } if !agents.is_empty() => Some(agents[host % agents.len()]),
+            _ => None,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    pub mode: RunMode,
+    pub agents_per_process: usize,
+    pub deadline_us: Option<u64>,
+    pub safe_stop_after: u32,
+    pub connect_timeout: Duration,
+    pub pinning: Pinning,
+    pub fifo_priority: Option<i32>,
+    pub lock_memory: bool,
+    pub null_controller: bool,
+    pub plots: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            mode: RunMode::Realtime,
+            agents_per_process: 1,
+            deadline_us: None,
+            safe_stop_after: 100,
+            connect_timeout: Duration::from_secs(20),
+            pinning: Pinning::default_plan(),
+            fifo_priority: None,
+            lock_memory: false,
+            null_controller: false,
+            plots: true,
+        }
+    }
+}
+
+/// What a finished run produced.
+pub struct RunOutcome {
+    pub result: PhysicsResult,
+    pub supervision: Supervision,
+    pub latency: LatencySet,
+    pub report: Value,
+    pub cleanup: Cleanup,
+    pub files: Vec<String>,
+}
+
+impl RunOutcome {
+    pub fn deadline_misses(&self) -> u64 {
+        self.result.agents.iter().map(|a| a.deadline_misses).sum()
+    }
+
+    pub fn agent_deaths(&self) -> &[AgentDeath] {
+        &self.supervision.agent_deaths
+    }
+}
+
+fn mode_name(mode: RunMode) -> &'static str {
+    match mode {
+        RunMode::Realtime => "run-realtime",
+        RunMode::Lockstep => "run-lockstep",
+    }
+}
+
+/// Runs `scenario` (whose TOML is `scenario_text`) over processes, writing into `out`.
+pub fn run_swarm(scenario_text: &str, scenario: &Scenario, out: &Path, opts: &RunOptions) -> Result<RunOutcome> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let status_dir = out.join(".run");
+    if status_dir.exists() {
+        std::fs::remove_dir_all(&status_dir).with_context(|| format!("cannot clear {}", status_dir.display()))?;
+    }
+    std::fs::create_dir_all(&status_dir).with_context(|| format!("cannot create {}", status_dir.display()))?;
+    let scenario_path = out.join("scenario.toml");
+    std::fs::write(&scenario_path, scenario_text).with_context(|| format!("cannot write {}", scenario_path.display()))?;
+    let physics_json = out.join("physics.json");
+    let _ = std::fs::remove_file(&physics_json);
+
+    ipc::quiet_logging();
+    let cleanup = ipc::remove_dead_nodes()?;
+    let agents = scenario.ids();
+    let per_process = opts.agents_per_process.max(1);
+    let hosts = ipc::host_count(agents.len(), per_process);
+    let plan = LaunchPlan {
+        scenario_path: scenario_path.canonicalize().unwrap_or(scenario_path.clone()),
+        run_id: ipc::new_run_id(),
+        out: out.to_path_buf(),
+        status_dir: status_dir.clone(),
+        agents,
+        agents_per_process: per_process,
+        lockstep: opts.mode == RunMode::Lockstep,
+        deadline_us: opts.deadline_us,
+        safe_stop_after: opts.safe_stop_after,
+        connect_timeout: opts.connect_timeout,
+        null_controller: opts.null_controller,
+        physics_core: opts.pinning.physics_core(),
+        agent_cores: (0..hosts).map(|h| opts.pinning.agent_core(h)).collect(),
+        fifo_priority: opts.fifo_priority,
+        lock_memory: opts.lock_memory,
+        bin_dir: default_bin_dir().map_err(|e| anyhow!(e))?,
+    };
+    let supervision = launch_and_supervise(&plan).map_err(|e| anyhow!(e))?;
+    if supervision.aborted_startup {
+        let _ = std::fs::remove_dir_all(&status_dir);
+        let who = supervision
+            .agent_deaths
+            .iter()
+            .map(|d| format!("agent process {} (agents {:?}): {}", d.host, d.agents, d.status))
+            .collect::<Vec<_>>()
+            .join("; ");
+        bail!("start-up failed: {who} before every agent connected (its own message is above)");
+    }
+    let result = PhysicsResult::read(&physics_json).map_err(|e| {
+        anyhow!(
+            "the physics process ended ({}) without its result file {}: {e}",
+            describe_status(&supervision),
+            physics_json.display()
+        )
+    })?;
+    if result.status == RunStatus::StartupFailed {
+        let _ = std::fs::remove_dir_all(&status_dir);
+        let _ = std::fs::remove_file(&physics_json);
+        bail!("start-up failed: {}", result.message);
+    }
+    let summary = result.summary.clone().ok_or_else(|| anyhow!("physics.json has no summary"))?;
+    let hosts_status = read_host_statuses(&status_dir, hosts);
+    let set = LatencySet::from_result(&result);
+
+    let mut files = vec!["report.json".to_string(), "timeseries.csv".into(), "latency.json".into()];
+    let latency_json = latency::latency_json(&result, &set);
+    write_json(&out.join("latency.json"), &latency_json)?;
+    for name in latency::write_all_hgrm(&set, &out.join("hgrm"))? {
+        files.push(format!("hgrm/{name}"));
+    }
+    let deadline_ns = match result.pacing {
+        Some(physics::runtime::Pacing::Realtime { deadline_ns }) => Some(deadline_ns),
+        _ => None,
+    };
+    if opts.plots {
+        let title = format!(
+            "{}: {} agents, {} agent process(es), {}",
+            scenario.name,
+            scenario.agents.len(),
+            hosts,
+            mode_name(opts.mode)
+        );
+        latency::plot_latency(&set, &title, deadline_ns, &out.join("latency.png")).context("cannot draw latency.png")?;
+        let series = read_series(&out.join("timeseries.csv"))?;
+        plots::plot_trajectories(scenario, &series, &summary, &out.join("trajectories.png")).context("cannot draw trajectories.png")?;
+        plots::plot_errors(scenario, &series, &summary, &out.join("errors.png")).context("cannot draw errors.png")?;
+        files.extend(["latency.png".into(), "trajectories.png".into(), "errors.png".into()]);
+    }
+
+    let mut report = report::report_json(scenario, &summary, mode_name(opts.mode), supervision.wall_time_s);
+    report["runtime"] = json!({
+        "run_id": plan.run_id,
+        "status": result.status,
+        "interrupted": supervision.interrupted,
+        "processes": { "physics": 1, "agent_processes": hosts, "agents_per_process": per_process },
+        "pacing": result.pacing,
+        "period_ns": result.period_ns,
+        "ticks": result.counts.ticks,
+        "ticks_planned": result.steps_planned,
+        "loop": result.counts,
+        "loop_wall_time_s": result.loop_wall_time_s,
+        "deadline_misses": result.agents.iter().map(|a| a.deadline_misses).sum::<u64>(),
+        "agents": result.agents,
+        "faults": {
+            "events": result.faults,
+            "events_not_kept": result.faults_not_kept,
+            "agent_process_deaths": supervision.agent_deaths.iter().map(|d| json!({
+                "host": d.host, "agents": d.agents, "pid": d.pid, "after_s": d.after_s, "status": d.status,
+            })).collect::<Vec<_>>(),
+            "agent_processes_killed_at_shutdown": supervision.agents_killed,
+        },
+        "realtime": {
+            "physics": result.realtime,
+            "agent_processes": hosts_status,
+        },
+        "stale_iceoryx2_nodes_removed": cleanup.removed,
+        "stale_iceoryx2_nodes_not_removed": cleanup.failed,
+        "null_controller": opts.null_controller,
+    });
+    write_json(&out.join("report.json"), &report)?;
+    let _ = std::fs::remove_file(&physics_json);
+    let _ = std::fs::remove_dir_all(&status_dir);
+    Ok(RunOutcome {
+        result,
+        supervision,
+        latency: set,
+        report,
+        cleanup,
+        files,
+    })
+}
+
+fn describe_status(s: &Supervision) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (s.physics_status.code(), s.physics_status.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(sig)) => format!("killed by signal {sig}"),
+        _ => "unknown status".into(),
+    }
+}
+
+fn write_json(path: &Path, v: &Value) -> Result<()> {
+    std::fs::write(path, serde_json::to_string_pretty(v)? + "\n").with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<Value> {
+    (0..hosts)
+        .map(|h| {
+            let p: PathBuf = dir.join(format!("host-{h}.json"));
+            std::fs::read_to_string(&p)
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok())
+                .unwrap_or_else(|| json!({ "host": h, "missing": "no status file: the process ended before writing it" }))
+        })
+        .collect()
+}
+
+/// Reads `timeseries.csv` back (for the plots).
+pub fn read_series(path: &Path) -> Result<physics::TimeSeries> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines();
+    let columns = lines
+        .next()
+        .ok_or_else(|| anyhow!("{} is empty", path.display()))?
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse::<f64>().map_err(|e| anyhow!("{}: {v:?}: {e}", path.display()))).collect())
+        .collect::<Result<Vec<Vec<f64>>>>()?;
+    Ok(physics::TimeSeries { columns, rows })
+}

@@ -1,0 +1,270 @@
+//! What physics does with the commands it receives: accept this tick's valid command, discard
+//! late ones, reject malformed ones, hold the last good command on a miss, and brake an agent
+//! to a safe stop after too many misses in a row. Every case is counted per agent.
+
+use crate::dynamics::BodyState;
+use serde::{Deserialize, Serialize};
+use swarm_model::messages::{Command, MESSAGE_FORMAT_VERSION};
+use swarm_model::scenario::{DynamicsKind, InputBounds, Scenario};
+use swarm_model::Vec2;
+
+/// Deceleration gain of the safe stop (1/s): `u = -SAFE_STOP_GAIN * v`, within the bounds.
+pub const SAFE_STOP_GAIN: f64 = 2.0;
+/// Fault events kept per run; later ones are only counted. Reserved up front so recording a
+/// fault never allocates in the loop.
+const MAX_FAULT_EVENTS: usize = 4096;
+
+/// Per-agent counts of a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct AgentCounts {
+    pub id: u32,
+    /// Commands applied on time.
+    pub accepted: u64,
+    /// Ticks without a valid command for the tick by the deadline: the held command was applied.
+    pub deadline_misses: u64,
+    /// Commands that arrived for an earlier tick, discarded.
+    pub late_discarded: u64,
+    /// Commands with NaN, infinity, values outside the input bounds, a wrong agent id or
+    /// message format, discarded.
+    pub rejected: u64,
+    /// Ticks on which the safe stop was applied.
+    pub safe_stop_ticks: u64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultKind {
+    /// Too many misses in a row: the safe stop took over.
+    SafeStop,
+    /// The agent answered again after a safe stop.
+    Recovered,
+    /// A command was rejected (the first of each agent is kept as an event).
+    RejectedCommand,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultEvent {
+    pub agent: u32,
+    pub kind: FaultKind,
+    pub tick: u64,
+    /// Mission time (s).
+    pub t: f64,
+}
+
+/// Why a command was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rejection {
+    Format,
+    WrongAgent,
+    NotFinite,
+    OutOfBounds,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Limits {
+    max: Option<Vec2>,
+}
+
+impl Limits {
+    fn of(b: &InputBounds, dynamics: DynamicsKind) -> Limits {
+        let max = match dynamics {
+            DynamicsKind::DoubleIntegrator => b
+                .double_integrator
+                .map(|d| Vec2::new(d.max_accel, d.max_accel)),
+            DynamicsKind::DifferentialDrive => b
+                .differential_drive
+                .map(|d| Vec2::new(d.max_accel, d.max_turn_rate)),
+        };
+        Limits { max }
+    }
+
+    fn admits(&self, u: Vec2) -> bool {
+        // A bound met with equality by a QP solver may come out a few ulps over.
+        self.max.is_none_or(|m| {
+            u.x.abs() <= m.x * (1.0 + 1e-9) + 1e-12 && u.y.abs() <= m.y * (1.0 + 1e-9) + 1e-12
+        })
+    }
+
+    fn clamp(&self, u: Vec2) -> Vec2 {
+        match self.max {
+            Some(m) => Vec2::new(u.x.clamp(-m.x, m.x), u.y.clamp(-m.y, m.y)),
+            None => u,
+        }
+    }
+}
+
+/// The command state of every agent.
+pub struct CommandBook {
+    ids: Vec<u32>,
+    limits: Vec<Limits>,
+    /// The input applied to each agent this tick.
+    inputs: Vec<Vec2>,
+    /// The last valid command of each agent (what the recorder sees).
+    held: Vec<Command>,
+    fresh: Vec<bool>,
+    consecutive_misses: Vec<u32>,
+    safe_stopped: Vec<bool>,
+    safe_stop_after: u32,
+    pub counts: Vec<AgentCounts>,
+    pub faults: Vec<FaultEvent>,
+    pub faults_not_kept: u64,
+}
+
+impl CommandBook {
+    /// `safe_stop_after`: misses in a row before the safe stop takes over.
+    pub fn new(scenario: &Scenario, safe_stop_after: u32) -> Self {
+        let ids = scenario.ids();
+        let n = ids.len();
+        CommandBook {
+            limits: scenario
+                .agents
+                .iter()
+                .map(|a| Limits::of(&scenario.input_bounds, a.dynamics))
+                .collect(),
+            inputs: vec![Vec2::zeros(); n],
+            held: ids
+                .iter()
+                .map(|&id| Command {
+                    agent_id: id,
+                    format_version: MESSAGE_FORMAT_VERSION,
+                    ..Command::default()
+                })
+                .collect(),
+            fresh: vec![false; n],
+            consecutive_misses: vec![0; n],
+            safe_stopped: vec![false; n],
+            safe_stop_after: safe_stop_after.max(1),
+            counts: ids
+                .iter()
+                .map(|&id| AgentCounts {
+                    id,
+                    ..AgentCounts::default()
+                })
+                .collect(),
+            faults: Vec::with_capacity(MAX_FAULT_EVENTS),
+            faults_not_kept: 0,
+            ids,
+        }
+    }
+
+    pub fn begin_tick(&mut self) {
+        self.fresh.fill(false);
+    }
+
+    pub fn has_fresh(&self, agent: usize) -> bool {
+        self.fresh[agent]
+    }
+
+    /// True when physics should wait for this agent in lockstep: not given up on.
+    pub fn is_expected(&self, agent: usize) -> bool {
+        !self.safe_stopped[agent]
+    }
+
+    pub fn is_safe_stopped(&self, agent: usize) -> bool {
+        self.safe_stopped[agent]
+    }
+
+    fn check(&self, agent: usize, c: &Command) -> Result<(), Rejection> {
+        if c.format_version != MESSAGE_FORMAT_VERSION {
+            return Err(Rejection::Format);
+        }
+        if c.agent_id != self.ids[agent] {
+            return Err(Rejection::WrongAgent);
+        }
+        let u = Vec2::from(c.input);
+        if !u.x.is_finite() || !u.y.is_finite() {
+            return Err(Rejection::NotFinite);
+        }
+        if !self.limits[agent].admits(u) {
+            return Err(Rejection::OutOfBounds);
+        }
+        Ok(())
+    }
+
+    /// Takes a command received for agent `agent` during tick `tick`. Returns true when it was
+    /// accepted as this tick's command.
+    pub fn offer(&mut self, agent: usize, tick: u64, t: f64, c: &Command) -> bool {
+        if c.tick < tick {
+            self.counts[agent].late_discarded += 1;
+            return false;
+        }
+        if let Err(_why) = self.check(agent, c) {
+            if self.counts[agent].rejected == 0 {
+                self.push_fault(agent, FaultKind::RejectedCommand, tick, t);
+            }
+            self.counts[agent].rejected += 1;
+            return false;
+        }
+        if c.tick > tick || self.fresh[agent] {
+            // From the future or a duplicate: no well-behaved agent sends either.
+            self.counts[agent].rejected += 1;
+            return false;
+        }
+        self.held[agent] = *c;
+        self.fresh[agent] = true;
+        true
+    }
+
+    fn push_fault(&mut self, agent: usize, kind: FaultKind, tick: u64, t: f64) {
+        if self.faults.len() < self.faults.capacity() {
+            self.faults.push(FaultEvent {
+                agent: self.ids[agent],
+                kind,
+                tick,
+                t,
+            });
+        } else {
+            self.faults_not_kept += 1;
+        }
+    }
+
+    /// Settles the tick: counts misses, decides the inputs (see [`CommandBook::inputs`]).
+    pub fn settle(&mut self, tick: u64, t: f64, bodies: &[BodyState]) {
+        for a in 0..self.ids.len() {
+            if self.fresh[a] {
+                self.counts[a].accepted += 1;
+                self.consecutive_misses[a] = 0;
+                if self.safe_stopped[a] {
+                    self.safe_stopped[a] = false;
+                    self.push_fault(a, FaultKind::Recovered, tick, t);
+                }
+                self.inputs[a] = Vec2::from(self.held[a].input);
+                continue;
+            }
+            self.counts[a].deadline_misses += 1;
+            self.consecutive_misses[a] = self.consecutive_misses[a].saturating_add(1);
+            if !self.safe_stopped[a] && self.consecutive_misses[a] >= self.safe_stop_after {
+                self.safe_stopped[a] = true;
+                self.push_fault(a, FaultKind::SafeStop, tick, t);
+            }
+            if self.safe_stopped[a] {
+                self.counts[a].safe_stop_ticks += 1;
+                self.inputs[a] = self.limits[a].clamp(safe_stop_input(&bodies[a]));
+            } else {
+                self.inputs[a] = Vec2::from(self.held[a].input);
+            }
+        }
+    }
+
+    /// The input applied to each agent this tick, by agent index.
+    pub fn inputs(&self) -> &[Vec2] {
+        &self.inputs
+    }
+
+    /// The last valid command of every agent, for the recorder.
+    pub fn held(&self) -> &[Command] {
+        &self.held
+    }
+}
+
+/// Brakes to rest: opposes the velocity of a double integrator, the forward speed of a
+/// differential-drive robot (which stops turning).
+pub fn safe_stop_input(body: &BodyState) -> Vec2 {
+    match body {
+        BodyState::DoubleIntegrator { .. } => -SAFE_STOP_GAIN * body.velocity(),
+        BodyState::DifferentialDrive { .. } => Vec2::new(-SAFE_STOP_GAIN * body.speed(), 0.0),
+    }
+}
+
+#[cfg(test)]
+mod tests;

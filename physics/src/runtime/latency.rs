@@ -1,0 +1,186 @@
+//! The control-loop latency histograms (HdrHistogram, nanoseconds of the shared monotonic
+//! clock), recorded by physics, which sees every timestamp of a tick. Recording into a
+//! histogram of fixed range does not allocate.
+
+use hdrhistogram::Histogram;
+use serde::{Deserialize, Serialize};
+use swarm_model::messages::Command;
+
+/// Largest value a histogram holds: 60 s. Larger values are clamped and counted at the top.
+pub const HIGHEST_NS: u64 = 60_000_000_000;
+const SIGNIFICANT_DIGITS: u8 = 3;
+
+/// What each histogram measures, in the order of [`AgentHistograms`].
+pub const AGENT_KINDS: [&str; 3] = ["control_loop", "agent_wake", "agent_compute"];
+/// Tick-level histograms.
+pub const TICK_KINDS: [&str; 2] = ["tick_latency", "release_jitter"];
+
+fn histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, HIGHEST_NS, SIGNIFICANT_DIGITS).expect("static bounds are valid")
+}
+
+/// One agent's three histograms.
+pub struct AgentHistograms {
+    /// Physics publish -> command received by physics.
+    pub control_loop: Histogram<u64>,
+    /// Physics publish -> agent wakes.
+    pub wake: Histogram<u64>,
+    /// Agent wakes -> command published.
+    pub compute: Histogram<u64>,
+}
+
+impl AgentHistograms {
+    fn new() -> Self {
+        AgentHistograms {
+            control_loop: histogram(),
+            wake: histogram(),
+            compute: histogram(),
+        }
+    }
+
+    fn all(&self) -> [&Histogram<u64>; 3] {
+        [&self.control_loop, &self.wake, &self.compute]
+    }
+}
+
+/// Every histogram of a run.
+pub struct LatencyRecorder {
+    ids: Vec<u32>,
+    pub agents: Vec<AgentHistograms>,
+    /// Scheduled release -> last expected command in (or the deadline).
+    pub tick_latency: Histogram<u64>,
+    /// Actual release - scheduled release.
+    pub release_jitter: Histogram<u64>,
+}
+
+impl LatencyRecorder {
+    pub fn new(ids: &[u32]) -> Self {
+        LatencyRecorder {
+            ids: ids.to_vec(),
+            agents: ids.iter().map(|_| AgentHistograms::new()).collect(),
+            tick_latency: histogram(),
+            release_jitter: histogram(),
+        }
+    }
+
+    /// Records the timestamps of a command received at `received_ns`.
+    pub fn record_command(&mut self, agent: usize, command: &Command, received_ns: u64) {
+        let h = &mut self.agents[agent];
+        let published = command.measurement_published_ns;
+        h.control_loop
+            .saturating_record(received_ns.saturating_sub(published));
+        h.wake
+            .saturating_record(command.woke_ns.saturating_sub(published));
+        h.compute
+            .saturating_record(command.sent_ns.saturating_sub(command.woke_ns));
+    }
+
+    pub fn record_tick(&mut self, release_ns: u64, started_ns: u64, complete_ns: u64) {
+        self.release_jitter
+            .saturating_record(started_ns.saturating_sub(release_ns));
+        self.tick_latency
+            .saturating_record(complete_ns.saturating_sub(release_ns));
+    }
+
+    /// The recorded values, for the orchestrator to rebuild the histograms exactly.
+    pub fn export(&self) -> Vec<HistogramData> {
+        let mut out = Vec::new();
+        for (k, kind) in AGENT_KINDS.iter().enumerate() {
+            for (a, h) in self.agents.iter().enumerate() {
+                out.push(HistogramData::of(kind, Some(self.ids[a]), h.all()[k]));
+            }
+        }
+        out.push(HistogramData::of(
+            TICK_KINDS[0],
+            None,
+            &self.tick_latency,
+        ));
+        out.push(HistogramData::of(
+            TICK_KINDS[1],
+            None,
+            &self.release_jitter,
+        ));
+        out
+    }
+}
+
+/// A histogram as recorded values and their counts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HistogramData {
+    pub kind: String,
+    /// The agent, for per-agent kinds.
+    pub agent: Option<u32>,
+    /// `[value_ns, count]` for every distinct recorded value bucket.
+    pub counts: Vec<[u64; 2]>,
+}
+
+impl HistogramData {
+    fn of(kind: &str, agent: Option<u32>, h: &Histogram<u64>) -> Self {
+        HistogramData {
+            kind: kind.to_string(),
+            agent,
+            counts: h
+                .iter_recorded()
+                .map(|v| [v.value_iterated_to(), v.count_at_value()])
+                .collect(),
+        }
+    }
+
+    /// Rebuilds the histogram.
+    pub fn histogram(&self) -> Histogram<u64> {
+        let mut h = histogram();
+        for &[value, count] in &self.counts {
+            h.saturating_record_n(value, count);
+        }
+        h
+    }
+
+    /// Adds these counts to `total`.
+    pub fn add_to(&self, total: &mut Histogram<u64>) {
+        for &[value, count] in &self.counts {
+            total.saturating_record_n(value, count);
+        }
+    }
+}
+
+/// An empty histogram with the bounds every run uses.
+pub fn empty_histogram() -> Histogram<u64> {
+    histogram()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn export_rebuilds_the_same_histogram() {
+        let mut rec = LatencyRecorder::new(&[4, 9]);
+        let mut c = Command {
+            measurement_published_ns: 1_000,
+            woke_ns: 9_500,
+            sent_ns: 30_000,
+            ..Command::default()
+        };
+        rec.record_command(1, &c, 41_000);
+        c.sent_ns = 2_000_000;
+        rec.record_command(1, &c, 2_100_000);
+        rec.record_tick(0, 12_000, 60_000);
+        let data = rec.export();
+        let loop9 = data
+            .iter()
+            .find(|d| d.kind == "control_loop" && d.agent == Some(9))
+            .unwrap()
+            .histogram();
+        assert_eq!(loop9.len(), 2);
+        assert_eq!(loop9.max(), loop9.highest_equivalent(2_099_000));
+        assert!(loop9.equivalent(loop9.min(), 40_000));
+        let loop4 = data
+            .iter()
+            .find(|d| d.kind == "control_loop" && d.agent == Some(4))
+            .unwrap();
+        assert!(loop4.counts.is_empty());
+        let jitter = data.iter().find(|d| d.kind == "release_jitter").unwrap();
+        assert_eq!(jitter.histogram().len(), 1);
+        assert_eq!(data.len(), 3 * 2 + 2);
+    }
+}

@@ -1,0 +1,155 @@
+//! Physics's side of the run's services: it creates every service (sized from the swarm),
+//! then waits until each agent process has connected its ports.
+
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use std::time::{Duration, Instant};
+use swarm_model::ipc::{
+    self, CommandSubscriber, EventListener, EventNotifier, Ipc, IpcError, MeasurementPublisher,
+    RunServices,
+};
+use swarm_model::messages::{Command, Measurement};
+
+/// The services, kept alive for the run, and physics's ports on them.
+pub struct PhysicsPorts {
+    measurement_services: Vec<publish_subscribe::PortFactory<Ipc, Measurement, ()>>,
+    command_services: Vec<publish_subscribe::PortFactory<Ipc, Command, ()>>,
+    wake_services: Vec<event::PortFactory<Ipc>>,
+    ready_service: event::PortFactory<Ipc>,
+    pub measurements: Vec<MeasurementPublisher>,
+    pub commands: Vec<CommandSubscriber>,
+    /// One per agent process.
+    pub wake: Vec<EventNotifier>,
+    pub commands_ready: EventListener,
+    // Dropped last: the ports and services above belong to it.
+    _node: Node<Ipc>,
+}
+
+/// Agents whose ports were not connected in time, with what was missing.
+#[derive(Debug, thiserror::Error)]
+#[error("not connected within {timeout:?}: {}", describe(missing, notifiers))]
+pub struct ConnectTimeout {
+    pub timeout: Duration,
+    /// `(agent id, what is missing)`.
+    pub missing: Vec<(u32, String)>,
+    /// `(connected, expected)` commands-ready notifiers, one per agent process.
+    pub notifiers: (usize, usize),
+}
+
+fn describe(missing: &[(u32, String)], notifiers: &(usize, usize)) -> String {
+    let mut parts: Vec<String> = missing
+        .iter()
+        .map(|(id, what)| format!("agent {id} (no {what})"))
+        .collect();
+    if notifiers.0 < notifiers.1 {
+        parts.push(format!(
+            "{} of {} agent processes have a commands-ready notifier",
+            notifiers.0, notifiers.1
+        ));
+    }
+    parts.join(", ")
+}
+
+impl PhysicsPorts {
+    /// Creates the run's services and physics's ports. `ids` are by agent index; `hosts`
+    /// gives the agent indices of each agent process.
+    pub fn create(services: &RunServices, ids: &[u32]) -> Result<PhysicsPorts, IpcError> {
+        let node = ipc::create_node("physics")?;
+        let mut measurement_services = Vec::with_capacity(ids.len());
+        let mut command_services = Vec::with_capacity(ids.len());
+        let mut measurements = Vec::with_capacity(ids.len());
+        let mut commands = Vec::with_capacity(ids.len());
+        for &id in ids {
+            let m = services.measurement(&node, id, true)?;
+            measurements.push(m.publisher_builder().create().map_err(|e| IpcError {
+                action: format!("create the measurement publisher of agent {id}"),
+                cause: format!("{e:?}"),
+            })?);
+            measurement_services.push(m);
+            let c = services.command(&node, id, true)?;
+            commands.push(c.subscriber_builder().create().map_err(|e| IpcError {
+                action: format!("create the command subscriber of agent {id}"),
+                cause: format!("{e:?}"),
+            })?);
+            command_services.push(c);
+        }
+        let hosts = services.shape().hosts;
+        let mut wake_services = Vec::with_capacity(hosts);
+        let mut wake = Vec::with_capacity(hosts);
+        for h in 0..hosts {
+            let w = services.wake(&node, h, true)?;
+            wake.push(w.notifier_builder().create().map_err(|e| IpcError {
+                action: format!("create the wake notifier of agent process {h}"),
+                cause: format!("{e:?}"),
+            })?);
+            wake_services.push(w);
+        }
+        let ready_service = services.commands_ready(&node, true)?;
+        let commands_ready = ready_service
+            .listener_builder()
+            .create()
+            .map_err(|e| IpcError {
+                action: "create the commands-ready listener".into(),
+                cause: format!("{e:?}"),
+            })?;
+        Ok(PhysicsPorts {
+            measurement_services,
+            command_services,
+            wake_services,
+            ready_service,
+            measurements,
+            commands,
+            wake,
+            commands_ready,
+            _node: node,
+        })
+    }
+
+    /// What agent index `a` (hosted by process `host`) still lacks, if anything.
+    fn missing(&self, a: usize, host: usize) -> Option<String> {
+        let mut lacks = Vec::new();
+        if self.measurement_services[a]
+            .dynamic_config()
+            .number_of_subscribers()
+            < 1
+        {
+            lacks.push("measurement subscriber");
+        }
+        if self.command_services[a].dynamic_config().number_of_publishers() < 1 {
+            lacks.push("command publisher");
+        }
+        if self.wake_services[host].dynamic_config().number_of_listeners() < 1 {
+            lacks.push("wake listener");
+        }
+        (!lacks.is_empty()).then(|| lacks.join(", "))
+    }
+
+    /// Waits until every agent's ports are connected: with history 0, a measurement published
+    /// before its subscriber exists would be lost. `host_of[a]` is agent `a`'s process.
+    pub fn wait_for_agents(
+        &self,
+        ids: &[u32],
+        host_of: &[usize],
+        timeout: Duration,
+        stop: impl Fn() -> bool,
+    ) -> Result<(), ConnectTimeout> {
+        let start = Instant::now();
+        loop {
+            let missing: Vec<(u32, String)> = (0..ids.len())
+                .filter_map(|a| self.missing(a, host_of[a]).map(|m| (ids[a], m)))
+                .collect();
+            let notifiers = self.ready_service.dynamic_config().number_of_notifiers();
+            if missing.is_empty() && notifiers >= self.wake.len() {
+                return Ok(());
+            }
+            if start.elapsed() >= timeout || stop() {
+                return Err(ConnectTimeout {
+                    timeout,
+                    missing,
+                    notifiers: (notifiers, self.wake.len()),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+}
