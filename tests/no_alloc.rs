@@ -94,3 +94,135 @@ fn clarabel_ticks_allocate_only_clarabels_one_timer_map_per_solve() {
         "{allocs} allocations in {solves} Clarabel solves"
     );
 }
+
+/// iceoryx2 0.10 allocates one small block each time a sample is loaned: `loan_uninit()`
+/// wraps the chunk's shared state in an `Rc` (iceoryx2-cal, arc_sync_policy/single_threaded.rs).
+/// Sending, receiving, releasing, notifying and waiting allocate nothing. This pins down the
+/// only allocation the runtime test below allows.
+#[test]
+fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
+    use swarm_model::ipc::{self, RunServices, RunShape};
+    ipc::quiet_logging();
+    let run_id = format!("noallocloan{}", std::process::id());
+    let services = RunServices::new(
+        &run_id,
+        RunShape {
+            agents: 1,
+            hosts: 1,
+        },
+    )
+    .unwrap();
+    let node = ipc::create_node("loan-check").unwrap();
+    let m = services.measurement(&node, 1, true).unwrap();
+    let publisher = m.publisher_builder().create().unwrap();
+    let subscriber = m.subscriber_builder().create().unwrap();
+    let wake = services.wake(&node, 0, true).unwrap();
+    let notifier = wake.notifier_builder().create().unwrap();
+    let listener = wake.listener_builder().create().unwrap();
+    let mut per_call = [0u64; 5];
+    for k in 0..200u64 {
+        let a0 = allocations();
+        let mut sample = publisher.loan().unwrap();
+        let a1 = allocations();
+        sample.payload_mut().tick = k;
+        sample.send().unwrap();
+        let a2 = allocations();
+        let received = subscriber.receive().unwrap().expect("sent just now");
+        assert_eq!(received.tick, k);
+        drop(received);
+        let a3 = allocations();
+        notifier.notify().unwrap();
+        let a4 = allocations();
+        listener
+            .timed_wait(|_| {}, std::time::Duration::from_millis(100))
+            .unwrap();
+        let a5 = allocations();
+        if k >= 10 {
+            for (slot, d) in per_call
+                .iter_mut()
+                .zip([a1 - a0, a2 - a1, a3 - a2, a4 - a3, a5 - a4])
+            {
+                *slot += d;
+            }
+        }
+    }
+    assert_eq!(
+        per_call,
+        [190, 0, 0, 0, 0],
+        "loan, send, receive+release, notify, wait"
+    );
+}
+
+/// Physics's tick and an agent process's wake-up, over real iceoryx2 services: both sides
+/// run on this thread in turn (physics publishes, the agent host answers, physics collects),
+/// so the thread-local count covers exactly the two per-tick paths. The recorder thread
+/// allocates its time-series rows on its own thread, off the hot path. The only allocations
+/// are iceoryx2's one per loaned sample (see above): one per measurement and one per command.
+#[test]
+fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
+    use agent::host::AgentHost;
+    use physics::runtime::ports::PhysicsPorts;
+    use physics::runtime::{Pacing, PhysicsLoop};
+    use std::time::Duration;
+    use swarm_model::clock::now_ns;
+    use swarm_model::ipc::{self, RunServices, RunShape};
+
+    let mut scenario = shipped("paper-case-iii.toml");
+    scenario.controller.qp_solver = QpSolverKind::Projection;
+    let n = scenario.agents.len();
+    ipc::quiet_logging();
+    let run_id = format!("noalloc{}", std::process::id());
+    let services = RunServices::new(
+        &run_id,
+        RunShape {
+            agents: n,
+            hosts: 1,
+        },
+    )
+    .unwrap();
+    let ids = scenario.ids();
+    let ports = PhysicsPorts::create(&services, &ids).unwrap();
+    let mut host =
+        AgentHost::connect(&scenario, &services, 0, 0..n, false, Duration::from_secs(5)).unwrap();
+    ports
+        .wait_for_agents(&ids, &vec![0; n], Duration::from_secs(5), || false)
+        .unwrap();
+    let pacing = Pacing::Lockstep {
+        timeout_ns: 1_000_000_000,
+    };
+    let mut physics = PhysicsLoop::new(&scenario, ports, n, pacing, 100);
+    let mut tick = |physics: &mut PhysicsLoop, host: &mut AgentHost| {
+        let release = now_ns();
+        let a0 = allocations();
+        let started = physics.start_tick(release);
+        let a1 = allocations();
+        assert_eq!(host.serve_once(Duration::from_secs(1)), n);
+        let a2 = allocations();
+        physics.complete_tick(release, started);
+        let a3 = allocations();
+        if std::env::var("DEBUG_ALLOC").is_ok() {
+            eprintln!("{} {} {}", a1 - a0, a2 - a1, a3 - a2);
+        }
+    };
+    for _ in 0..100 {
+        tick(&mut physics, &mut host);
+    }
+    let before = allocations();
+    for _ in 0..2000 {
+        tick(&mut physics, &mut host);
+    }
+    let allocated = allocations() - before;
+    let done = physics.finish();
+    let accepted: u64 = done.book.counts.iter().map(|c| c.accepted).sum();
+    assert_eq!(
+        accepted,
+        2100 * n as u64,
+        "every command arrives in lockstep"
+    );
+    assert!(done.summary.qp.solves > 1000, "the window exercises the QP");
+    let loans = 2000 * 2 * n as u64;
+    assert_eq!(
+        allocated, loans,
+        "the per-tick path allocated {allocated} times; iceoryx2's loans account for {loans}"
+    );
+}

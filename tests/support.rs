@@ -1,11 +1,105 @@
 //! Helpers shared by the integration tests.
 
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::{Mutex, MutexGuard};
 use swarm_model::Scenario;
 
 /// Loads a shipped scenario by file name (`paper-case-iii.toml`).
 pub fn shipped(name: &str) -> Scenario {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+    Scenario::from_path(&shipped_path(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+pub fn shipped_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios")
-        .join(name);
-    Scenario::from_path(&path).unwrap_or_else(|e| panic!("{e}"))
+        .join(name)
+}
+
+/// The folder with the workspace's binaries: the test executable lives in `<profile>/deps`.
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("<profile>/deps/<test>")
+        .to_path_buf();
+    for name in ["orchestrator", "physics", "agent"] {
+        assert!(
+            dir.join(name).is_file(),
+            "{} is missing: run the tests with `cargo test --workspace --release`",
+            dir.join(name).display()
+        );
+    }
+    dir
+}
+
+/// The orchestrator binary, with the sibling binaries found next to it.
+pub fn orchestrator() -> Command {
+    let mut cmd = Command::new(bin_dir().join("orchestrator"));
+    cmd.env_remove("SWARM_BIN_DIR");
+    cmd
+}
+
+/// A fresh, empty folder under the target folder.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = bin_dir().join("test-scratch").join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The scenario text of `name` with `[simulation] duration` set to `seconds`.
+pub fn with_duration(name: &str, seconds: f64) -> String {
+    let text = std::fs::read_to_string(shipped_path(name)).unwrap();
+    let mut table: toml::Table = text.parse().unwrap();
+    table["simulation"]
+        .as_table_mut()
+        .expect("[simulation]")
+        .insert("duration".into(), toml::Value::Float(seconds));
+    toml::to_string(&table).unwrap()
+}
+
+/// Every iceoryx2 file on this host except its global management file, which persists by
+/// design and belongs to no run.
+pub fn iceoryx2_files() -> BTreeSet<PathBuf> {
+    let mut files = BTreeSet::new();
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().to_string();
+            if name.starts_with("iox2_") && !name.ends_with(".global_mgmt") {
+                files.insert(e.path());
+            }
+        }
+    }
+    let mut stack = vec![PathBuf::from("/tmp/iceoryx2")];
+    while let Some(dir) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let path = e.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if !path.to_string_lossy().ends_with(".global_mgmt") {
+                files.insert(path);
+            }
+        }
+    }
+    files
+}
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// Runs that watch the host's iceoryx2 files hold this, so no other test's run shows up.
+pub fn serial() -> MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Reads a JSON file.
+pub fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
 }

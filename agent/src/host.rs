@@ -100,9 +100,9 @@ impl AgentHost {
             let brain = if null_controller {
                 Brain::Null
             } else {
-                Brain::Formation(Box::new(Controller::new(&ControllerConfig::from_scenario(
-                    scenario, i,
-                ))?))
+                Brain::Formation(Box::new(Controller::new(
+                    &ControllerConfig::from_scenario(scenario, i),
+                )?))
             };
             let m = open_with_retry(timeout, || services.measurement(&node, id, false))?;
             let c = open_with_retry(timeout, || services.command(&node, id, false))?;
@@ -124,10 +124,13 @@ impl AgentHost {
         }
         let wake_service = open_with_retry(timeout, || services.wake(&node, host, false))?;
         let ready_service = open_with_retry(timeout, || services.commands_ready(&node, false))?;
-        let wake = wake_service.listener_builder().create().map_err(|e| IpcError {
-            action: format!("create the wake listener of agent process {host}"),
-            cause: format!("{e:?}"),
-        })?;
+        let wake = wake_service
+            .listener_builder()
+            .create()
+            .map_err(|e| IpcError {
+                action: format!("create the wake listener of agent process {host}"),
+                cause: format!("{e:?}"),
+            })?;
         let ready = ready_service
             .notifier_builder()
             .create()

@@ -12,7 +12,11 @@ use swarm_model::realtime::{self, RealtimeReport, RealtimeRequest};
 use swarm_model::{signals, Scenario};
 
 #[derive(Parser, Debug)]
-#[command(name = "agent", version, about = "An agent controller process of the swarm (started by `orchestrator run`).")]
+#[command(
+    name = "agent",
+    version,
+    about = "An agent controller process of the swarm (started by `orchestrator run`)."
+)]
 struct Args {
     /// Validated scenario TOML.
     #[arg(long)]

@@ -52,10 +52,16 @@ pub fn apply(process: &str, request: &RealtimeRequest) -> RealtimeReport {
         let outcome = match cores.iter().find(|c| c.id == core) {
             None => (
                 false,
-                format!("core {core} is not available to this process ({} cores)", cores.len()),
+                format!(
+                    "core {core} is not available to this process ({} cores)",
+                    cores.len()
+                ),
             ),
             Some(&id) if core_affinity::set_for_current(id) => (true, "pinned".to_string()),
-            Some(_) => (false, format!("sched_setaffinity failed: {}", last_os_error())),
+            Some(_) => (
+                false,
+                format!("sched_setaffinity failed: {}", last_os_error()),
+            ),
         };
         settings.push(SettingOutcome {
             setting: "cpu_pinning".into(),
@@ -134,7 +140,11 @@ mod tests {
         assert_eq!(report.settings.len(), 2);
         let pin = &report.settings[0];
         assert!(!pin.applied);
-        assert!(pin.detail.contains("core 10000 is not available"), "{}", pin.detail);
+        assert!(
+            pin.detail.contains("core 10000 is not available"),
+            "{}",
+            pin.detail
+        );
         assert!(report.settings[1].applied, "{:?}", report.settings[1]);
         assert_eq!(report.failures().count(), 1);
     }

@@ -70,11 +70,18 @@ pub fn stats(h: &Histogram<u64>) -> Value {
     for (name, p) in PERCENTILES {
         m.insert(
             format!("{name}_ns"),
-            json!(if h.is_empty() { 0 } else { h.value_at_percentile(p) }),
+            json!(if h.is_empty() {
+                0
+            } else {
+                h.value_at_percentile(p)
+            }),
         );
     }
     m.insert("max_ns".into(), json!(h.max()));
-    m.insert("mean_ns".into(), json!(if h.is_empty() { 0.0 } else { h.mean() }));
+    m.insert(
+        "mean_ns".into(),
+        json!(if h.is_empty() { 0.0 } else { h.mean() }),
+    );
     Value::Object(m)
 }
 
@@ -122,7 +129,11 @@ pub fn latency_json(result: &PhysicsResult, set: &LatencySet) -> Value {
 /// Writes `h` in HdrHistogram's percentile-distribution format, values in microseconds.
 pub fn write_hgrm(h: &Histogram<u64>, path: &Path) -> Result<()> {
     let mut out = String::new();
-    let _ = writeln!(out, "{:>12} {:>14} {:>10} {:>14}\n", "Value", "Percentile", "TotalCount", "1/(1-Percentile)");
+    let _ = writeln!(
+        out,
+        "{:>12} {:>14} {:>10} {:>14}\n",
+        "Value", "Percentile", "TotalCount", "1/(1-Percentile)"
+    );
     let us = |v: u64| v as f64 / 1000.0;
     let mut total = 0u64;
     if !h.is_empty() {
@@ -130,16 +141,43 @@ pub fn write_hgrm(h: &Histogram<u64>, path: &Path) -> Result<()> {
             total += v.count_since_last_iteration();
             let q = v.quantile_iterated_to();
             if q < 1.0 {
-                let _ = writeln!(out, "{:12.3} {:2.12} {:10} {:14.2}", us(v.value_iterated_to()), q, total, 1.0 / (1.0 - q));
+                let _ = writeln!(
+                    out,
+                    "{:12.3} {:2.12} {:10} {:14.2}",
+                    us(v.value_iterated_to()),
+                    q,
+                    total,
+                    1.0 / (1.0 - q)
+                );
             } else {
-                let _ = writeln!(out, "{:12.3} {:2.12} {:10}", us(v.value_iterated_to()), q, total);
+                let _ = writeln!(
+                    out,
+                    "{:12.3} {:2.12} {:10}",
+                    us(v.value_iterated_to()),
+                    q,
+                    total
+                );
             }
         }
     }
-    let (mean, sd) = if h.is_empty() { (0.0, 0.0) } else { (h.mean() / 1000.0, h.stdev() / 1000.0) };
+    let (mean, sd) = if h.is_empty() {
+        (0.0, 0.0)
+    } else {
+        (h.mean() / 1000.0, h.stdev() / 1000.0)
+    };
     let _ = writeln!(out, "#[Mean    = {mean:12.3}, StdDeviation   = {sd:12.3}]");
-    let _ = writeln!(out, "#[Max     = {:12.3}, Total count    = {:12}]", us(h.max()), h.len());
-    let _ = writeln!(out, "#[Buckets = {:12}, SubBuckets     = {:12}]", h.buckets(), h.distinct_values());
+    let _ = writeln!(
+        out,
+        "#[Max     = {:12.3}, Total count    = {:12}]",
+        us(h.max()),
+        h.len()
+    );
+    let _ = writeln!(
+        out,
+        "#[Buckets = {:12}, SubBuckets     = {:12}]",
+        h.buckets(),
+        h.distinct_values()
+    );
     std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))
 }
 
@@ -161,7 +199,12 @@ pub fn write_all_hgrm(set: &LatencySet, dir: &Path) -> Result<Vec<String>> {
 }
 
 /// `latency.png`: the overall percentile curves, x as 1/(1-p) on a log scale.
-pub fn plot_latency(set: &LatencySet, title: &str, deadline_ns: Option<u64>, path: &Path) -> Result<()> {
+pub fn plot_latency(
+    set: &LatencySet,
+    title: &str,
+    deadline_ns: Option<u64>,
+    path: &Path,
+) -> Result<()> {
     ensure_font()?;
     let curves: Vec<(String, Vec<(f64, f64)>)> = set
         .overall
@@ -175,7 +218,10 @@ pub fn plot_latency(set: &LatencySet, title: &str, deadline_ns: Option<u64>, pat
                     let x = (1.0 / (1.0 - v.quantile_iterated_to())).log10();
                     (x, v.value_iterated_to() as f64 / 1000.0)
                 })
-                .chain(std::iter::once((6.0_f64.min(((h.len() as f64).log10()).max(1.0)), h.max() as f64 / 1000.0)))
+                .chain(std::iter::once((
+                    6.0_f64.min(((h.len() as f64).log10()).max(1.0)),
+                    h.max() as f64 / 1000.0,
+                )))
                 .collect();
             (k.clone(), pts)
         })
@@ -206,15 +252,28 @@ pub fn plot_latency(set: &LatencySet, title: &str, deadline_ns: Option<u64>, pat
         .x_labels(7)
         .x_label_formatter(&|x| {
             let p = 100.0 * (1.0 - 10f64.powf(-*x));
-            format!("{p:.4}%").trim_end_matches('0').trim_end_matches('.').to_string() + ""
+            format!("{p:.4}%")
+                .trim_end_matches('0')
+                .trim_end_matches('.')
+                .to_string()
+                + ""
         })
         .label_style((FONT, 15))
         .draw()?;
-    let colours = [BLUE, RED, RGBColor(0, 150, 0), MAGENTA, RGBColor(230, 140, 0)];
+    let colours = [
+        BLUE,
+        RED,
+        RGBColor(0, 150, 0),
+        MAGENTA,
+        RGBColor(230, 140, 0),
+    ];
     for (k, (name, pts)) in curves.iter().enumerate() {
         let c = colours[k % colours.len()];
         chart
-            .draw_series(LineSeries::new(pts.iter().map(|&(x, y)| (x, y.max(0.1))), c.stroke_width(2)))?
+            .draw_series(LineSeries::new(
+                pts.iter().map(|&(x, y)| (x, y.max(0.1))),
+                c.stroke_width(2),
+            ))?
             .label(name.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }

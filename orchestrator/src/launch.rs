@@ -49,7 +49,8 @@ pub fn default_bin_dir() -> Result<PathBuf, String> {
     if let Some(dir) = std::env::var_os("SWARM_BIN_DIR") {
         return Ok(PathBuf::from(dir));
     }
-    let exe = std::env::current_exe().map_err(|e| format!("cannot locate the orchestrator binary: {e}"))?;
+    let exe = std::env::current_exe()
+        .map_err(|e| format!("cannot locate the orchestrator binary: {e}"))?;
     exe.parent()
         .map(Path::to_path_buf)
         .ok_or_else(|| format!("{} has no parent folder", exe.display()))
@@ -110,8 +111,7 @@ fn signal(child: &Child, sig: i32) {
 
 fn spawn(mut cmd: Command, what: &str) -> Result<Child, String> {
     cmd.stdin(Stdio::null());
-    cmd.spawn()
-        .map_err(|e| format!("cannot start {what}: {e}"))
+    cmd.spawn().map_err(|e| format!("cannot start {what}: {e}"))
 }
 
 /// Launches physics and the agent processes and supervises them to the end.
@@ -130,7 +130,10 @@ pub fn launch_and_supervise(plan: &LaunchPlan) -> Result<Supervision, String> {
         .arg(&plan.status_dir)
         .args(["--agents-per-process", &plan.agents_per_process.to_string()])
         .args(["--safe-stop-after", &plan.safe_stop_after.to_string()])
-        .args(["--connect-timeout-ms", &plan.connect_timeout.as_millis().to_string()]);
+        .args([
+            "--connect-timeout-ms",
+            &plan.connect_timeout.as_millis().to_string(),
+        ]);
     if plan.lockstep {
         cmd.arg("--lockstep");
     }
@@ -150,7 +153,10 @@ pub fn launch_and_supervise(plan: &LaunchPlan) -> Result<Supervision, String> {
             .args(["--agents-per-process", &plan.agents_per_process.to_string()])
             .arg("--status-dir")
             .arg(&plan.status_dir)
-            .args(["--connect-timeout-ms", &plan.connect_timeout.as_millis().to_string()]);
+            .args([
+                "--connect-timeout-ms",
+                &plan.connect_timeout.as_millis().to_string(),
+            ]);
         if plan.null_controller {
             cmd.arg("--null-controller");
         }

@@ -1,8 +1,8 @@
 //! `orchestrator run` as a library call: validate, launch, supervise, then turn what physics
 //! and the agent processes left into the run's report and latency outputs.
 
-use crate::launch::{default_bin_dir, launch_and_supervise, AgentDeath, LaunchPlan, Supervision};
 use crate::latency::{self, LatencySet};
+use crate::launch::{default_bin_dir, launch_and_supervise, AgentDeath, LaunchPlan, Supervision};
 use crate::{plots, report};
 use anyhow::{anyhow, bail, Context, Result};
 use physics::runtime::{PhysicsResult, RunStatus};
@@ -50,7 +50,9 @@ impl Pinning {
 
     fn agent_core(&self, host: usize) -> Option<usize> {
         match self {
-            Pinning::Cores { agents, .. } if !agents.is_empty() => Some(agents[host % agents.len()]),
+            Pinning::Cores { agents, .. } if !agents.is_empty() => {
+                Some(agents[host % agents.len()])
+            }
             _ => None,
         }
     }
@@ -115,15 +117,24 @@ fn mode_name(mode: RunMode) -> &'static str {
 }
 
 /// Runs `scenario` (whose TOML is `scenario_text`) over processes, writing into `out`.
-pub fn run_swarm(scenario_text: &str, scenario: &Scenario, out: &Path, opts: &RunOptions) -> Result<RunOutcome> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+pub fn run_swarm(
+    scenario_text: &str,
+    scenario: &Scenario,
+    out: &Path,
+    opts: &RunOptions,
+) -> Result<RunOutcome> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create output folder {}", out.display()))?;
     let status_dir = out.join(".run");
     if status_dir.exists() {
-        std::fs::remove_dir_all(&status_dir).with_context(|| format!("cannot clear {}", status_dir.display()))?;
+        std::fs::remove_dir_all(&status_dir)
+            .with_context(|| format!("cannot clear {}", status_dir.display()))?;
     }
-    std::fs::create_dir_all(&status_dir).with_context(|| format!("cannot create {}", status_dir.display()))?;
+    std::fs::create_dir_all(&status_dir)
+        .with_context(|| format!("cannot create {}", status_dir.display()))?;
     let scenario_path = out.join("scenario.toml");
-    std::fs::write(&scenario_path, scenario_text).with_context(|| format!("cannot write {}", scenario_path.display()))?;
+    std::fs::write(&scenario_path, scenario_text)
+        .with_context(|| format!("cannot write {}", scenario_path.display()))?;
     let physics_json = out.join("physics.json");
     let _ = std::fs::remove_file(&physics_json);
 
@@ -133,7 +144,9 @@ pub fn run_swarm(scenario_text: &str, scenario: &Scenario, out: &Path, opts: &Ru
     let per_process = opts.agents_per_process.max(1);
     let hosts = ipc::host_count(agents.len(), per_process);
     let plan = LaunchPlan {
-        scenario_path: scenario_path.canonicalize().unwrap_or(scenario_path.clone()),
+        scenario_path: scenario_path
+            .canonicalize()
+            .unwrap_or(scenario_path.clone()),
         run_id: ipc::new_run_id(),
         out: out.to_path_buf(),
         status_dir: status_dir.clone(),
@@ -151,12 +164,20 @@ pub fn run_swarm(scenario_text: &str, scenario: &Scenario, out: &Path, opts: &Ru
         bin_dir: default_bin_dir().map_err(|e| anyhow!(e))?,
     };
     let supervision = launch_and_supervise(&plan).map_err(|e| anyhow!(e))?;
+    // An agent process that was killed left its files; every process is reaped now, so
+    // its node reads as dead and is removed here rather than by the next run.
+    let after = ipc::remove_dead_nodes()?;
     if supervision.aborted_startup {
         let _ = std::fs::remove_dir_all(&status_dir);
         let who = supervision
             .agent_deaths
             .iter()
-            .map(|d| format!("agent process {} (agents {:?}): {}", d.host, d.agents, d.status))
+            .map(|d| {
+                format!(
+                    "agent process {} (agents {:?}): {}",
+                    d.host, d.agents, d.status
+                )
+            })
             .collect::<Vec<_>>()
             .join("; ");
         bail!("start-up failed: {who} before every agent connected (its own message is above)");
@@ -173,11 +194,18 @@ pub fn run_swarm(scenario_text: &str, scenario: &Scenario, out: &Path, opts: &Ru
         let _ = std::fs::remove_file(&physics_json);
         bail!("start-up failed: {}", result.message);
     }
-    let summary = result.summary.clone().ok_or_else(|| anyhow!("physics.json has no summary"))?;
+    let summary = result
+        .summary
+        .clone()
+        .ok_or_else(|| anyhow!("physics.json has no summary"))?;
     let hosts_status = read_host_statuses(&status_dir, hosts);
     let set = LatencySet::from_result(&result);
 
-    let mut files = vec!["report.json".to_string(), "timeseries.csv".into(), "latency.json".into()];
+    let mut files = vec![
+        "report.json".to_string(),
+        "timeseries.csv".into(),
+        "latency.json".into(),
+    ];
     let latency_json = latency::latency_json(&result, &set);
     write_json(&out.join("latency.json"), &latency_json)?;
     for name in latency::write_all_hgrm(&set, &out.join("hgrm"))? {
@@ -195,14 +223,26 @@ pub fn run_swarm(scenario_text: &str, scenario: &Scenario, out: &Path, opts: &Ru
             hosts,
             mode_name(opts.mode)
         );
-        latency::plot_latency(&set, &title, deadline_ns, &out.join("latency.png")).context("cannot draw latency.png")?;
+        latency::plot_latency(&set, &title, deadline_ns, &out.join("latency.png"))
+            .context("cannot draw latency.png")?;
         let series = read_series(&out.join("timeseries.csv"))?;
-        plots::plot_trajectories(scenario, &series, &summary, &out.join("trajectories.png")).context("cannot draw trajectories.png")?;
-        plots::plot_errors(scenario, &series, &summary, &out.join("errors.png")).context("cannot draw errors.png")?;
-        files.extend(["latency.png".into(), "trajectories.png".into(), "errors.png".into()]);
+        plots::plot_trajectories(scenario, &series, &summary, &out.join("trajectories.png"))
+            .context("cannot draw trajectories.png")?;
+        plots::plot_errors(scenario, &series, &summary, &out.join("errors.png"))
+            .context("cannot draw errors.png")?;
+        files.extend([
+            "latency.png".into(),
+            "trajectories.png".into(),
+            "errors.png".into(),
+        ]);
     }
 
-    let mut report = report::report_json(scenario, &summary, mode_name(opts.mode), supervision.wall_time_s);
+    let mut report = report::report_json(
+        scenario,
+        &summary,
+        mode_name(opts.mode),
+        supervision.wall_time_s,
+    );
     report["runtime"] = json!({
         "run_id": plan.run_id,
         "status": result.status,
@@ -230,6 +270,7 @@ pub fn run_swarm(scenario_text: &str, scenario: &Scenario, out: &Path, opts: &Ru
         },
         "stale_iceoryx2_nodes_removed": cleanup.removed,
         "stale_iceoryx2_nodes_not_removed": cleanup.failed,
+        "dead_iceoryx2_nodes_removed_after_run": after.removed,
         "null_controller": opts.null_controller,
     });
     write_json(&out.join("report.json"), &report)?;
@@ -255,7 +296,8 @@ fn describe_status(s: &Supervision) -> String {
 }
 
 fn write_json(path: &Path, v: &Value) -> Result<()> {
-    std::fs::write(path, serde_json::to_string_pretty(v)? + "\n").with_context(|| format!("cannot write {}", path.display()))
+    std::fs::write(path, serde_json::to_string_pretty(v)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<Value> {
@@ -272,7 +314,8 @@ fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<Value> {
 
 /// Reads `timeseries.csv` back (for the plots).
 pub fn read_series(path: &Path) -> Result<physics::TimeSeries> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines();
     let columns = lines
         .next()
@@ -281,7 +324,14 @@ pub fn read_series(path: &Path) -> Result<physics::TimeSeries> {
         .map(str::to_string)
         .collect();
     let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse::<f64>().map_err(|e| anyhow!("{}: {v:?}: {e}", path.display()))).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|v| {
+                    v.parse::<f64>()
+                        .map_err(|e| anyhow!("{}: {v:?}: {e}", path.display()))
+                })
+                .collect()
+        })
         .collect::<Result<Vec<Vec<f64>>>>()?;
     Ok(physics::TimeSeries { columns, rows })
 }

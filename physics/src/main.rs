@@ -8,12 +8,16 @@ use physics::runtime::ports::PhysicsPorts;
 use physics::runtime::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use swarm_model::ipc::{self, host_count, host_agents, RunServices, RunShape};
+use swarm_model::ipc::{self, host_agents, host_count, RunServices, RunShape};
 use swarm_model::realtime::{self, RealtimeRequest};
 use swarm_model::Scenario;
 
 #[derive(Parser, Debug)]
-#[command(name = "physics", version, about = "The swarm's fixed-rate physics process (started by `orchestrator run`).")]
+#[command(
+    name = "physics",
+    version,
+    about = "The swarm's fixed-rate physics process (started by `orchestrator run`)."
+)]
 struct Args {
     /// Validated scenario TOML.
     #[arg(long)]
@@ -93,7 +97,12 @@ fn run(args: &Args) -> Result<RunStatus> {
         },
     );
     let timeout = Duration::from_millis(args.connect_timeout_ms);
-    if let Err(e) = ports.wait_for_agents(&ids, &host_of, timeout, swarm_model::signals::stop_requested) {
+    if let Err(e) = ports.wait_for_agents(
+        &ids,
+        &host_of,
+        timeout,
+        swarm_model::signals::stop_requested,
+    ) {
         let missing = e.missing.iter().map(|(id, _)| *id).collect();
         PhysicsResult::startup_failed(e.to_string(), missing, rt)
             .write(&result_path)

@@ -3,12 +3,12 @@
 //! in-process simulator and the physics process, so their outputs compare exactly.
 
 use crate::metrics::FormationGeometry;
-use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
-use swarm_model::messages::{Command, Mode};
-use swarm_model::plan::Plan;
 use serde::{Deserialize, Serialize};
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
+use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
+use swarm_model::messages::{Command, Mode};
+use swarm_model::plan::Plan;
 use swarm_model::scenario::Scenario;
 
 /// A reference link that left sensing range.

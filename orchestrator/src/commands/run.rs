@@ -58,10 +58,28 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     swarm_model::signals::install_stop_handler();
     let outcome = run_swarm(&text, &scenario, &out, &opts)?;
     if !args.quiet {
-        let summary = outcome.result.summary.as_ref().expect("a finished run has a summary");
-        print!("{}", report::summary_table(&scenario, summary, outcome.supervision.wall_time_s));
+        let summary = outcome
+            .result
+            .summary
+            .as_ref()
+            .expect("a finished run has a summary");
+        print!(
+            "{}",
+            report::summary_table(&scenario, summary, outcome.supervision.wall_time_s)
+        );
         print!("{}", runtime_table(&outcome));
-        println!("  wrote {} in {}", outcome.files.iter().filter(|f| !f.starts_with("hgrm/")).cloned().collect::<Vec<_>>().join(", ") + ", hgrm/*.hgrm", out.display());
+        println!(
+            "  wrote {} in {}",
+            outcome
+                .files
+                .iter()
+                .filter(|f| !f.starts_with("hgrm/"))
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", ")
+                + ", hgrm/*.hgrm",
+            out.display()
+        );
     }
     verdict(args, &outcome)
 }
@@ -78,13 +96,21 @@ fn verdict(args: &RunArgs, outcome: &RunOutcome) -> Result<ExitCode> {
         let who = outcome
             .agent_deaths()
             .iter()
-            .map(|d| format!("agents {:?} ({}, {:.2} s after launch)", d.agents, d.status, d.after_s))
+            .map(|d| {
+                format!(
+                    "agents {:?} ({}, {:.2} s after launch)",
+                    d.agents, d.status, d.after_s
+                )
+            })
             .collect::<Vec<_>>()
             .join("; ");
         bail!("the run finished with faults: agent process died: {who}; see runtime.faults in report.json");
     }
     if outcome.supervision.interrupted {
-        eprintln!("stopped by request after {} ticks; the report covers them", outcome.result.counts.ticks);
+        eprintln!(
+            "stopped by request after {} ticks; the report covers them",
+            outcome.result.counts.ticks
+        );
         return Ok(ExitCode::from(EXIT_INTERRUPTED));
     }
     Ok(ExitCode::SUCCESS)
@@ -119,10 +145,17 @@ pub fn runtime_table(o: &RunOutcome) -> String {
         let _ = writeln!(s, "  {kind:<16}{cols}{:>9.1}", h.max() as f64 / 1000.0);
     }
     for f in r.faults.iter().take(5) {
-        let _ = writeln!(s, "  fault: agent {} {:?} at tick {} (t = {:.3} s)", f.agent, f.kind, f.tick, f.t);
+        let _ = writeln!(
+            s,
+            "  fault: agent {} {:?} at tick {} (t = {:.3} s)",
+            f.agent, f.kind, f.tick, f.t
+        );
     }
     let failures: Vec<String> = std::iter::once(&r.realtime)
-        .flat_map(|rt| rt.failures().map(move |f| format!("{}: {} ({})", rt.process, f.setting, f.detail)))
+        .flat_map(|rt| {
+            rt.failures()
+                .map(move |f| format!("{}: {} ({})", rt.process, f.setting, f.detail))
+        })
         .collect();
     for f in failures {
         let _ = writeln!(s, "  real-time setting failed: {f}");

@@ -1,11 +1,11 @@
 //! `orchestrator sim`: the in-process simulation and its outputs.
 
-use std::process::ExitCode;
 use crate::cli::SimArgs;
 use anyhow::{Context, Result};
 use orchestrator::{plots, report, sim};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
+use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 pub fn run(args: &SimArgs) -> Result<ExitCode> {

@@ -1,8 +1,8 @@
 //! `orchestrator validate`: every rule checked, the reference assignment shown.
 
-use std::process::ExitCode;
 use anyhow::Result;
 use std::path::Path;
+use std::process::ExitCode;
 
 pub fn run(path: &Path) -> Result<ExitCode> {
     let scenario = super::load(Some(path))?;

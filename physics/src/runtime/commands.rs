@@ -220,7 +220,7 @@ impl CommandBook {
 
     /// Settles the tick: counts misses, decides the inputs (see [`CommandBook::inputs`]).
     pub fn settle(&mut self, tick: u64, t: f64, bodies: &[BodyState]) {
-        for a in 0..self.ids.len() {
+        for (a, body) in bodies.iter().enumerate().take(self.ids.len()) {
             if self.fresh[a] {
                 self.counts[a].accepted += 1;
                 self.consecutive_misses[a] = 0;
@@ -239,7 +239,7 @@ impl CommandBook {
             }
             if self.safe_stopped[a] {
                 self.counts[a].safe_stop_ticks += 1;
-                self.inputs[a] = self.limits[a].clamp(safe_stop_input(&bodies[a]));
+                self.inputs[a] = self.limits[a].clamp(safe_stop_input(body));
             } else {
                 self.inputs[a] = Vec2::from(self.held[a].input);
             }

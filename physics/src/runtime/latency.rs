@@ -90,16 +90,8 @@ impl LatencyRecorder {
                 out.push(HistogramData::of(kind, Some(self.ids[a]), h.all()[k]));
             }
         }
-        out.push(HistogramData::of(
-            TICK_KINDS[0],
-            None,
-            &self.tick_latency,
-        ));
-        out.push(HistogramData::of(
-            TICK_KINDS[1],
-            None,
-            &self.release_jitter,
-        ));
+        out.push(HistogramData::of(TICK_KINDS[0], None, &self.tick_latency));
+        out.push(HistogramData::of(TICK_KINDS[1], None, &self.release_jitter));
         out
     }
 }

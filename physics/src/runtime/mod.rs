@@ -195,21 +195,34 @@ impl PhysicsLoop {
         self.counts.ticks += 1;
     }
 
-    /// One whole tick released at `release_ns`.
-    pub fn tick(&mut self, release_ns: u64) {
+    /// The first half of a tick released at `release_ns`: publish every measurement.
+    /// Returns when the tick actually started.
+    pub fn start_tick(&mut self, release_ns: u64) -> u64 {
         self.book.begin_tick();
         let started = now_ns();
         if started > release_ns + self.period_ns {
             self.counts.overruns += 1;
         }
         self.publish(release_ns);
+        started
+    }
+
+    /// The second half: collect the commands (until the deadline, or in lockstep until all
+    /// are in), record the timing, settle, record and integrate.
+    pub fn complete_tick(&mut self, release_ns: u64, started_ns: u64) {
         let until = match self.pacing {
             Pacing::Realtime { deadline_ns } => release_ns + deadline_ns,
-            Pacing::Lockstep { timeout_ns } => started + timeout_ns,
+            Pacing::Lockstep { timeout_ns } => started_ns + timeout_ns,
         };
         let complete = self.collect(until);
-        self.latency.record_tick(release_ns, started, complete);
+        self.latency.record_tick(release_ns, started_ns, complete);
         self.settle_and_step();
+    }
+
+    /// One whole tick released at `release_ns`.
+    pub fn tick(&mut self, release_ns: u64) {
+        let started = self.start_tick(release_ns);
+        self.complete_tick(release_ns, started);
     }
 
     /// Runs `steps` ticks (or until a stop request) and returns how the run ended.

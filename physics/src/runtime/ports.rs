@@ -115,10 +115,18 @@ impl PhysicsPorts {
         {
             lacks.push("measurement subscriber");
         }
-        if self.command_services[a].dynamic_config().number_of_publishers() < 1 {
+        if self.command_services[a]
+            .dynamic_config()
+            .number_of_publishers()
+            < 1
+        {
             lacks.push("command publisher");
         }
-        if self.wake_services[host].dynamic_config().number_of_listeners() < 1 {
+        if self.wake_services[host]
+            .dynamic_config()
+            .number_of_listeners()
+            < 1
+        {
             lacks.push("wake listener");
         }
         (!lacks.is_empty()).then(|| lacks.join(", "))

@@ -40,7 +40,11 @@ pub struct PhysicsResult {
 }
 
 impl PhysicsResult {
-    pub fn startup_failed(message: String, missing_agents: Vec<u32>, realtime: RealtimeReport) -> Self {
+    pub fn startup_failed(
+        message: String,
+        missing_agents: Vec<u32>,
+        realtime: RealtimeReport,
+    ) -> Self {
         PhysicsResult {
             status: RunStatus::StartupFailed,
             message,

@@ -1,0 +1,123 @@
+use super::*;
+use swarm_model::scenario::{DifferentialDriveBounds, DoubleIntegratorBounds};
+
+fn scenario() -> Scenario {
+    let mut s = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "test").unwrap();
+    s.input_bounds = InputBounds {
+        double_integrator: Some(DoubleIntegratorBounds { max_accel: 2.0 }),
+        differential_drive: Some(DifferentialDriveBounds {
+            max_accel: 1.0,
+            max_turn_rate: 3.0,
+        }),
+    };
+    s
+}
+
+fn command(s: &Scenario, agent: usize, tick: u64, input: [f64; 2]) -> Command {
+    Command {
+        format_version: MESSAGE_FORMAT_VERSION,
+        agent_id: s.agents[agent].id,
+        tick,
+        input,
+        ..Command::default()
+    }
+}
+
+fn bodies(s: &Scenario) -> Vec<BodyState> {
+    s.agents
+        .iter()
+        .map(|a| BodyState::new(a.dynamics, a.initial_position, Vec2::new(1.0, 0.5)))
+        .collect()
+}
+
+#[test]
+fn accepts_the_ticks_command_and_holds_it_on_a_miss() {
+    let s = scenario();
+    let b = bodies(&s);
+    let mut book = CommandBook::new(&s, 10);
+    book.begin_tick();
+    assert!(book.offer(0, 5, 0.005, &command(&s, 0, 5, [0.5, -0.5])));
+    book.settle(5, 0.005, &b);
+    assert_eq!(book.inputs()[0], Vec2::new(0.5, -0.5));
+    assert_eq!(book.counts[0].accepted, 1);
+    // Agents that sent nothing missed the tick and keep their previous (zero) input.
+    assert_eq!(book.counts[1].deadline_misses, 1);
+    book.begin_tick();
+    book.settle(6, 0.006, &b);
+    assert_eq!(book.inputs()[0], Vec2::new(0.5, -0.5), "held");
+    assert_eq!(book.counts[0].deadline_misses, 1);
+}
+
+#[test]
+fn discards_late_and_rejects_malformed_or_out_of_bounds_commands() {
+    let s = scenario();
+    let mut book = CommandBook::new(&s, 10);
+    book.begin_tick();
+    assert!(!book.offer(0, 5, 0.0, &command(&s, 0, 4, [0.0, 0.0])));
+    assert_eq!(book.counts[0].late_discarded, 1);
+    for bad in [[f64::NAN, 0.0], [0.0, f64::INFINITY], [2.5, 0.0]] {
+        assert!(!book.offer(0, 5, 0.0, &command(&s, 0, 5, bad)), "{bad:?}");
+    }
+    let mut wrong = command(&s, 0, 5, [0.0, 0.0]);
+    wrong.agent_id = 99;
+    assert!(!book.offer(0, 5, 0.0, &wrong));
+    wrong = command(&s, 0, 5, [0.0, 0.0]);
+    wrong.format_version = 0;
+    assert!(!book.offer(0, 5, 0.0, &wrong));
+    assert_eq!(book.counts[0].rejected, 5);
+    assert_eq!(book.faults.len(), 1, "the first rejection is an event");
+    assert_eq!(book.faults[0].kind, FaultKind::RejectedCommand);
+    // On the bound itself, a few ulps over, is fine; a duplicate is not.
+    assert!(book.offer(0, 5, 0.0, &command(&s, 0, 5, [2.0 + 1e-15, -2.0])));
+    assert!(!book.offer(0, 5, 0.0, &command(&s, 0, 5, [0.0, 0.0])));
+    assert!(!book.has_fresh(1));
+}
+
+#[test]
+fn safe_stop_after_too_many_misses_then_recovery() {
+    let s = scenario();
+    let b = bodies(&s);
+    let mut book = CommandBook::new(&s, 3);
+    for tick in 0..3 {
+        book.begin_tick();
+        for a in 1..s.agents.len() {
+            assert!(book.offer(a, tick, 0.0, &command(&s, a, tick, [0.1, 0.1])));
+        }
+        book.settle(tick, tick as f64 * 1e-3, &b);
+    }
+    assert!(book.is_safe_stopped(0));
+    assert!(!book.is_expected(0), "lockstep no longer waits for it");
+    assert_eq!(book.counts[0].safe_stop_ticks, 1);
+    let u = book.inputs()[0];
+    let expected = safe_stop_input(&b[0]);
+    assert_eq!(u, expected);
+    assert!(u.dot(&b[0].velocity()) < 0.0, "the safe stop brakes");
+    assert_eq!(book.faults[0].kind, FaultKind::SafeStop);
+    assert_eq!(book.faults[0].tick, 2);
+
+    book.begin_tick();
+    assert!(book.offer(0, 3, 0.003, &command(&s, 0, 3, [0.2, 0.0])));
+    book.settle(3, 0.003, &b);
+    assert!(!book.is_safe_stopped(0));
+    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
+    assert_eq!(book.faults.last().unwrap().kind, FaultKind::Recovered);
+}
+
+#[test]
+fn the_safe_stop_of_a_differential_drive_robot_stops_turning_and_stays_in_bounds() {
+    let body = BodyState::DifferentialDrive {
+        position: Vec2::zeros(),
+        speed: 3.0,
+        heading: 0.4,
+    };
+    assert_eq!(safe_stop_input(&body), Vec2::new(-6.0, 0.0));
+    let s = scenario();
+    let dd = s
+        .agents
+        .iter()
+        .position(|a| a.dynamics == DynamicsKind::DifferentialDrive)
+        .expect("case (iii) has differential-drive robots");
+    let limits = Limits::of(&s.input_bounds, DynamicsKind::DifferentialDrive);
+    assert_eq!(limits.clamp(safe_stop_input(&body)), Vec2::new(-1.0, 0.0));
+    assert!(dd > 0);
+}
