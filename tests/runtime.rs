@@ -537,3 +537,52 @@ fn startup_failures_say_what_failed() {
     );
     assert_eq!(iceoryx2_files(), before);
 }
+
+#[test]
+fn ctrl_c_stops_the_run_cleanly_and_still_writes_the_report() {
+    use std::os::unix::process::CommandExt;
+    let _guard = serial();
+    let before = iceoryx2_files();
+    let dir = scratch("ctrl-c");
+    let out = dir.join("out");
+    let mut cmd = orchestrator();
+    cmd.args([
+        "run",
+        shipped_path("paper-case-iii.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .process_group(0);
+    let child = cmd.spawn().unwrap();
+    wait_for("the run to start", Duration::from_secs(20), || {
+        out.join(".run/physics-started").exists()
+    });
+    std::thread::sleep(Duration::from_millis(1500));
+    // As a terminal does: SIGINT to the whole foreground process group.
+    // SAFETY: kill(2) on the process group this test created.
+    unsafe { libc::kill(-(child.id() as i32), libc::SIGINT) };
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(stderr(&o).contains("stopped by request"), "{}", stderr(&o));
+    let report = json(&out.join("report.json"));
+    let rt = &report["runtime"];
+    assert_eq!(rt["status"], "stopped");
+    let ticks = rt["ticks"].as_u64().unwrap();
+    assert!(ticks > 500 && ticks < 30_000, "{ticks} ticks");
+    assert_eq!(
+        report["ticks"].as_u64().unwrap(),
+        ticks,
+        "the summary covers the ticks run"
+    );
+    for f in [
+        "latency.json",
+        "timeseries.csv",
+        "latency.png",
+        "trajectories.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    assert_eq!(iceoryx2_files(), before);
+}

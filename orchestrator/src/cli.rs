@@ -23,6 +23,9 @@ pub enum Command {
     /// Run the swarm as processes over iceoryx2: one physics process, one process per agent
     /// (or per group of agents); writes report.json, latency.json, .hgrm files and plots.
     Run(RunArgs),
+    /// Real-time benchmark over processes: the null controller (runtime only) beside the full
+    /// controller with each QP solver, same swarm, same rate; prints the table.
+    Bench(BenchArgs),
     /// Check a scenario against every rule and print its reference assignment.
     Validate {
         /// Scenario TOML file.
@@ -100,4 +103,29 @@ pub struct RunArgs {
     /// No summary on the terminal.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Scenario TOML file; default: the paper's case (iii), embedded.
+    #[arg(conflicts_with = "agents")]
+    pub scenario: Option<PathBuf>,
+    /// Benchmark a generated lattice swarm of this many agents instead of a scenario.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(3..=1024))]
+    pub agents: Option<u32>,
+    /// Seconds of each variant's run.
+    #[arg(long, default_value_t = 20.0)]
+    pub duration_s: f64,
+    /// Tick rate.
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate_hz: f64,
+    /// Variants to run, in order.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [orchestrator::bench::Variant::Null, orchestrator::bench::Variant::Projection, orchestrator::bench::Variant::Clarabel])]
+    pub variants: Vec<orchestrator::bench::Variant>,
+    #[command(flatten)]
+    pub process: ProcessArgs,
+    /// Output folder (one sub-folder per variant, plus bench.json and bench.md); default:
+    /// out/bench-<swarm>.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }

@@ -188,15 +188,20 @@ pub fn launch_and_supervise(plan: &LaunchPlan) -> Result<Supervision, String> {
         for (h, slot) in agents.iter_mut().enumerate() {
             let Some(child) = slot else { continue };
             if let Ok(Some(status)) = child.try_wait() {
+                let pid = child.id();
+                *slot = None;
+                if signals::stop_requested() {
+                    // Ctrl-C reached the whole process group: agents stop with physics.
+                    continue;
+                }
                 deaths.push(AgentDeath {
                     host: h,
                     agents: plan.host_ids(h),
-                    pid: child.id(),
+                    pid,
                     after_s: started.elapsed().as_secs_f64(),
                     status: describe(status),
                     during_run: running,
                 });
-                *slot = None;
                 if !running && !aborted_startup {
                     // Physics would wait for this agent until its connect timeout.
                     aborted_startup = true;

@@ -1,9 +1,11 @@
 //! The orchestrator: what users launch. This library holds the in-process simulator, the
 //! report and the plots, so that tests and benchmarks use exactly what the binary runs.
 
+pub mod bench;
 pub mod latency;
 pub mod launch;
 pub mod plots;
 pub mod report;
 pub mod runner;
 pub mod sim;
+pub mod swarms;

@@ -11,6 +11,7 @@ fn main() -> ExitCode {
         None => commands::sim::run(&SimArgs::default()),
         Some(Command::Sim(args)) => commands::sim::run(args),
         Some(Command::Run(args)) => commands::run::run(args),
+        Some(Command::Bench(args)) => commands::bench::run(args),
         Some(Command::Validate { scenario }) => commands::validate::run(scenario),
     };
     match result {

@@ -163,6 +163,8 @@ pub fn run_swarm(
         lock_memory: opts.lock_memory,
         bin_dir: default_bin_dir().map_err(|e| anyhow!(e))?,
     };
+    // After iceoryx2's node listing, which registers its own SIGINT/SIGTERM handlers.
+    swarm_model::signals::install_stop_handler();
     let supervision = launch_and_supervise(&plan).map_err(|e| anyhow!(e))?;
     // An agent process that was killed left its files; every process is reaped now, so
     // its node reads as dead and is removed here rather than by the next run.

@@ -1,3 +1,4 @@
+pub mod bench;
 pub mod run;
 pub mod sim;
 pub mod validate;

@@ -55,7 +55,6 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     opts.mode = args.mode;
     opts.null_controller = args.null_controller;
     opts.plots = !args.no_plots;
-    swarm_model::signals::install_stop_handler();
     let outcome = run_swarm(&text, &scenario, &out, &opts)?;
     if !args.quiet {
         let summary = outcome

@@ -1,0 +1,222 @@
+//! `orchestrator bench`: the same swarm run over processes in real time, once per variant:
+//! a null controller (the same IPC, no computation) beside the full controller with each QP
+//! solver, so the runtime's own cost is visible next to the controller's.
+
+use crate::runner::{run_swarm, RunOptions, RunOutcome};
+use anyhow::{anyhow, Context, Result};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use swarm_model::Scenario;
+
+/// What computes the commands in one variant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// Zero inputs at once: the runtime alone.
+    Null,
+    /// The controller with the exact projection QP solver.
+    Projection,
+    /// The controller with Clarabel.
+    Clarabel,
+}
+
+impl Variant {
+    fn name(self) -> &'static str {
+        match self {
+            Variant::Null => "null",
+            Variant::Projection => "projection",
+            Variant::Clarabel => "clarabel",
+        }
+    }
+}
+
+/// One variant's figures. Latencies in microseconds.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRow {
+    pub variant: Variant,
+    pub agents: usize,
+    pub agent_processes: usize,
+    pub ticks: u64,
+    pub deadline_misses: u64,
+    pub overruns: u64,
+    pub tick_p50_us: f64,
+    pub tick_p99_us: f64,
+    pub tick_p999_us: f64,
+    pub tick_max_us: f64,
+    pub loop_p50_us: f64,
+    pub loop_p99_us: f64,
+    pub compute_p99_us: f64,
+    pub jitter_p99_us: f64,
+    /// CPU time of every process of the run over its wall time, in % of one core.
+    pub cpu_pct_of_one_core: f64,
+    pub realtime_failures: Vec<String>,
+}
+
+/// The machine the figures come from.
+#[derive(Clone, Debug, Serialize)]
+pub struct Machine {
+    pub cpu: String,
+    pub cores: usize,
+    pub kernel: String,
+    pub sched_rt_runtime_us: String,
+}
+
+impl Machine {
+    pub fn read() -> Machine {
+        let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+        let cpu = cpuinfo
+            .lines()
+            .find_map(|l| {
+                l.strip_prefix("model name")
+                    .map(|r| r.trim_start_matches([' ', '\t', ':']).to_string())
+            })
+            .unwrap_or_else(|| "unknown".into());
+        let read = |p: &str| {
+            std::fs::read_to_string(p)
+                .map(|s| s.trim().to_string())
+                .unwrap_or_else(|_| "unknown".into())
+        };
+        Machine {
+            cpu,
+            cores: core_affinity::get_core_ids().map_or(0, |c| c.len()),
+            kernel: read("/proc/sys/kernel/osrelease"),
+            sched_rt_runtime_us: read("/proc/sys/kernel/sched_rt_runtime_us"),
+        }
+    }
+}
+
+/// The scenario text with the rate, the duration and the solver set.
+pub fn variant_text(base: &str, rate_hz: f64, duration_s: f64, solver: &str) -> Result<String> {
+    let mut table: toml::Table = base.parse().context("the scenario is not valid TOML")?;
+    let section = |t: &mut toml::Table, name: &str| -> Result<toml::Table> {
+        Ok(match t.remove(name) {
+            Some(toml::Value::Table(s)) => s,
+            None => toml::Table::new(),
+            Some(_) => return Err(anyhow!("[{name}] is not a table")),
+        })
+    };
+    let mut sim = section(&mut table, "simulation")?;
+    sim.insert("dt".into(), toml::Value::Float(1.0 / rate_hz));
+    sim.insert("duration".into(), toml::Value::Float(duration_s));
+    table.insert("simulation".into(), toml::Value::Table(sim));
+    let mut ctl = section(&mut table, "controller")?;
+    ctl.insert("qp_solver".into(), toml::Value::String(solver.into()));
+    table.insert("controller".into(), toml::Value::Table(ctl));
+    Ok(toml::to_string(&table)?)
+}
+
+fn children_cpu_s() -> f64 {
+    // SAFETY: getrusage fills the struct we pass.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut u) };
+    let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
+    t(u.ru_utime) + t(u.ru_stime)
+}
+
+fn us(h: Option<&hdrhistogram::Histogram<u64>>, p: f64) -> f64 {
+    h.filter(|h| !h.is_empty())
+        .map_or(0.0, |h| h.value_at_percentile(p) as f64 / 1000.0)
+}
+
+fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
+    let l = &o.latency;
+    let tick = l.overall("tick_latency");
+    let r = &o.result;
+    let mut failures: Vec<String> = r
+        .realtime
+        .failures()
+        .map(|f| format!("physics {}: {}", f.setting, f.detail))
+        .collect();
+    failures.dedup();
+    BenchRow {
+        variant,
+        agents: r.agents.len(),
+        agent_processes: o.report["runtime"]["processes"]["agent_processes"]
+            .as_u64()
+            .unwrap_or(0) as usize,
+        ticks: r.counts.ticks,
+        deadline_misses: o.deadline_misses(),
+        overruns: r.counts.overruns,
+        tick_p50_us: us(tick, 50.0),
+        tick_p99_us: us(tick, 99.0),
+        tick_p999_us: us(tick, 99.9),
+        tick_max_us: tick.map_or(0.0, |h| h.max() as f64 / 1000.0),
+        loop_p50_us: us(l.overall("control_loop"), 50.0),
+        loop_p99_us: us(l.overall("control_loop"), 99.0),
+        compute_p99_us: us(l.overall("agent_compute"), 99.0),
+        jitter_p99_us: us(l.overall("release_jitter"), 99.0),
+        cpu_pct_of_one_core: 100.0 * cpu_s / r.loop_wall_time_s.max(1e-9),
+        realtime_failures: failures,
+    }
+}
+
+/// Runs every variant of `base` (scenario TOML) in turn, each into `out/<variant>`.
+pub fn run_bench(
+    base: &str,
+    rate_hz: f64,
+    duration_s: f64,
+    variants: &[Variant],
+    opts: &RunOptions,
+    out: &Path,
+    mut progress: impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>> {
+    let mut rows = Vec::new();
+    for &v in variants {
+        let solver = if v == Variant::Clarabel {
+            "clarabel"
+        } else {
+            "projection"
+        };
+        let text = variant_text(base, rate_hz, duration_s, solver)?;
+        let scenario = Scenario::from_toml(&text, "bench variant")?;
+        let mut o = opts.clone();
+        o.null_controller = v == Variant::Null;
+        o.plots = false;
+        let dir: PathBuf = out.join(v.name());
+        let cpu0 = children_cpu_s();
+        let outcome = run_swarm(&text, &scenario, &dir, &o)?;
+        let r = row(v, &outcome, children_cpu_s() - cpu0);
+        progress(&r);
+        rows.push(r);
+        if outcome.supervision.interrupted {
+            break;
+        }
+    }
+    Ok(rows)
+}
+
+/// The table printed and written to `bench.md`.
+pub fn table(
+    machine: &Machine,
+    rows: &[BenchRow],
+    rate_hz: f64,
+    duration_s: f64,
+    deadline_us: f64,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "machine: {} ({} cores), Linux {}, sched_rt_runtime_us {}; {rate_hz} Hz for {duration_s} s, deadline {deadline_us} us",
+        machine.cpu, machine.cores, machine.kernel, machine.sched_rt_runtime_us
+    );
+    let _ = writeln!(s, "\n| variant | agents | procs | ticks | misses | overruns | tick p50 | tick p99 | tick p99.9 | tick max | loop p50 | loop p99 | compute p99 | jitter p99 | CPU % of 1 core |");
+    let _ = writeln!(
+        s,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.0} | {:.0} |",
+            r.variant.name(), r.agents, r.agent_processes, r.ticks, r.deadline_misses, r.overruns,
+            r.tick_p50_us, r.tick_p99_us, r.tick_p999_us, r.tick_max_us, r.loop_p50_us, r.loop_p99_us,
+            r.compute_p99_us, r.jitter_p99_us, r.cpu_pct_of_one_core
+        );
+    }
+    let _ = writeln!(s, "\nlatencies in us; tick = scheduled release -> all commands in; loop = measurement published -> command received");
+    for f in rows.iter().flat_map(|r| r.realtime_failures.iter()).take(3) {
+        let _ = writeln!(s, "real-time setting not applied: {f}");
+    }
+    s
+}
