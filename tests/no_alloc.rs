@@ -187,8 +187,11 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     ports
         .wait_for_agents(&ids, &vec![0; n], Duration::from_secs(5), || false)
         .unwrap();
-    let pacing = Pacing::Lockstep {
-        timeout_ns: 1_000_000_000,
+    // Real-time pacing, as on a robot; the deadline is generous because the commands are in
+    // before collection starts. (Lockstep may block on a recorder that lags, and blocking on a
+    // crossbeam channel registers a waker, which can allocate.)
+    let pacing = Pacing::Realtime {
+        deadline_ns: 1_000_000_000,
     };
     let mut physics = PhysicsLoop::new(&scenario, ports, n, pacing, 100);
     let mut tick = |physics: &mut PhysicsLoop, host: &mut AgentHost| {

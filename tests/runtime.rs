@@ -586,3 +586,44 @@ fn ctrl_c_stops_the_run_cleanly_and_still_writes_the_report() {
     }
     assert_eq!(iceoryx2_files(), before);
 }
+
+#[test]
+fn more_deadline_misses_than_allowed_fail_the_run_after_writing_its_report() {
+    let _guard = serial();
+    let dir = scratch("max-misses");
+    let scenario = dir.join("case-i-1s.toml");
+    std::fs::write(&scenario, with_duration("paper-case-i.toml", 1.0)).unwrap();
+    let out = dir.join("out");
+    // A 1 us deadline: no command can make it.
+    let o = run(&[
+        "run",
+        scenario.to_str().unwrap(),
+        "--deadline-us",
+        "1",
+        "--max-deadline-misses",
+        "10",
+        "--quiet",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("deadline misses, more than --max-deadline-misses 10"),
+        "{err}"
+    );
+    let report = json(&out.join("report.json"));
+    let misses = report["runtime"]["deadline_misses"].as_u64().unwrap();
+    assert!(misses > 10, "{misses}");
+    let late: u64 = report["runtime"]["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["late_discarded"].as_u64().unwrap())
+        .sum();
+    assert!(
+        late > 0,
+        "commands that missed their tick arrive later and are discarded"
+    );
+}

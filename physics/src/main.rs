@@ -87,6 +87,20 @@ fn run(args: &Args) -> Result<RunStatus> {
     let host_of: Vec<usize> = (0..hosts)
         .flat_map(|h| host_agents(n, per_process, h).map(move |_| h))
         .collect();
+    let period_ns = (scenario.simulation.dt * 1e9).round() as u64;
+    let pacing = if args.lockstep {
+        Pacing::Lockstep {
+            timeout_ns: args.lockstep_timeout_ms * 1_000_000,
+        }
+    } else {
+        Pacing::Realtime {
+            deadline_ns: args.deadline_us.map_or(period_ns / 2, |us| us * 1000),
+        }
+    };
+    let steps = scenario.steps();
+    // Built before the real-time settings, so the recorder thread it starts keeps normal
+    // priority and no pinning: it must never compete with the loop on its core.
+    let mut physics = PhysicsLoop::new(&scenario, ports, per_process, pacing, args.safe_stop_after);
     let rt = realtime::apply(
         "physics",
         &RealtimeRequest {
@@ -97,7 +111,7 @@ fn run(args: &Args) -> Result<RunStatus> {
         },
     );
     let timeout = Duration::from_millis(args.connect_timeout_ms);
-    if let Err(e) = ports.wait_for_agents(
+    if let Err(e) = physics.wait_for_agents(
         &ids,
         &host_of,
         timeout,
@@ -110,22 +124,9 @@ fn run(args: &Args) -> Result<RunStatus> {
         eprintln!("physics: {e}");
         return Ok(RunStatus::StartupFailed);
     }
-
     let marker = args.status_dir.join("physics-started");
     std::fs::write(&marker, b"").with_context(|| format!("cannot write {}", marker.display()))?;
 
-    let period_ns = (scenario.simulation.dt * 1e9).round() as u64;
-    let pacing = if args.lockstep {
-        Pacing::Lockstep {
-            timeout_ns: args.lockstep_timeout_ms * 1_000_000,
-        }
-    } else {
-        Pacing::Realtime {
-            deadline_ns: args.deadline_us.map_or(period_ns / 2, |us| us * 1000),
-        }
-    };
-    let steps = scenario.steps();
-    let mut physics = PhysicsLoop::new(&scenario, ports, per_process, pacing, args.safe_stop_after);
     let started = Instant::now();
     let status = physics.run(steps);
     let loop_wall_time_s = started.elapsed().as_secs_f64();

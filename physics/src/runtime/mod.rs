@@ -85,6 +85,17 @@ impl PhysicsLoop {
         }
     }
 
+    /// See [`PhysicsPorts::wait_for_agents`].
+    pub fn wait_for_agents(
+        &self,
+        ids: &[u32],
+        host_of: &[usize],
+        timeout: Duration,
+        stop: impl Fn() -> bool,
+    ) -> Result<(), ports::ConnectTimeout> {
+        self.ports.wait_for_agents(ids, host_of, timeout, stop)
+    }
+
     pub fn period_ns(&self) -> u64 {
         self.period_ns
     }

@@ -13,6 +13,8 @@ use swarm_model::Scenario;
 /// Frames in flight: about a quarter second at 1 kHz, so a slow disk or a busy core never
 /// stalls the loop.
 const POOL: usize = 256;
+/// Nice value of the recorder thread.
+const RECORDER_NICE: i32 = 10;
 
 pub struct RecordingLink {
     free: Receiver<Frame>,
@@ -34,6 +36,9 @@ impl RecordingLink {
         let thread = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || {
+                // Below the loop and the agents: recording may lag, they may not.
+                // SAFETY: setpriority on the calling thread (who = 0), no pointers.
+                unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, RECORDER_NICE) };
                 for frame in full_rx {
                     recorder.observe(&frame);
                     // The loop may already be gone at the end of the run.
