@@ -218,10 +218,6 @@ pub fn plot_latency(
                     let x = (1.0 / (1.0 - v.quantile_iterated_to())).log10();
                     (x, v.value_iterated_to() as f64 / 1000.0)
                 })
-                .chain(std::iter::once((
-                    6.0_f64.min(((h.len() as f64).log10()).max(1.0)),
-                    h.max() as f64 / 1000.0,
-                )))
                 .collect();
             (k.clone(), pts)
         })
@@ -251,12 +247,8 @@ pub fn plot_latency(
         .y_desc("latency (us)")
         .x_labels(7)
         .x_label_formatter(&|x| {
-            let p = 100.0 * (1.0 - 10f64.powf(-*x));
-            format!("{p:.4}%")
-                .trim_end_matches('0')
-                .trim_end_matches('.')
-                .to_string()
-                + ""
+            let p = format!("{:.4}", 100.0 * (1.0 - 10f64.powf(-*x)));
+            format!("{}%", p.trim_end_matches('0').trim_end_matches('.'))
         })
         .label_style((FONT, 15))
         .draw()?;
