@@ -106,14 +106,15 @@ impl AgentHost {
             };
             let m = open_with_retry(timeout, || services.measurement(&node, id, false))?;
             let c = open_with_retry(timeout, || services.command(&node, id, false))?;
-            let measurements = m.subscriber_builder().create().map_err(|e| IpcError {
-                action: format!("create the measurement subscriber of agent {id}"),
-                cause: format!("{e:?}"),
-            })?;
-            let commands = c.publisher_builder().create().map_err(|e| IpcError {
-                action: format!("create the command publisher of agent {id}"),
-                cause: format!("{e:?}"),
-            })?;
+            let measurements = m
+                .subscriber_builder()
+                .create()
+                .map_err(ipc::failed(format!(
+                    "create the measurement subscriber of agent {id}"
+                )))?;
+            let commands = c.publisher_builder().create().map_err(ipc::failed(format!(
+                "create the command publisher of agent {id}"
+            )))?;
             agents.push(HostedAgent {
                 id,
                 brain,
@@ -127,17 +128,13 @@ impl AgentHost {
         let wake = wake_service
             .listener_builder()
             .create()
-            .map_err(|e| IpcError {
-                action: format!("create the wake listener of agent process {host}"),
-                cause: format!("{e:?}"),
-            })?;
+            .map_err(ipc::failed(format!(
+                "create the wake listener of agent process {host}"
+            )))?;
         let ready = ready_service
             .notifier_builder()
             .create()
-            .map_err(|e| IpcError {
-                action: "create the commands-ready notifier".into(),
-                cause: format!("{e:?}"),
-            })?;
+            .map_err(ipc::failed("create the commands-ready notifier"))?;
         Ok(AgentHost {
             host,
             agents,

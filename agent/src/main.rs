@@ -8,7 +8,7 @@ use clap::Parser;
 use std::path::PathBuf;
 use std::time::Duration;
 use swarm_model::ipc::{self, host_agents, host_count, RunServices, RunShape};
-use swarm_model::realtime::{self, RealtimeReport, RealtimeRequest};
+use swarm_model::realtime::{self, RealtimeArgs, RealtimeReport};
 use swarm_model::{signals, Scenario};
 
 #[derive(Parser, Debug)]
@@ -38,12 +38,8 @@ struct Args {
     /// How long to wait for physics's services, in milliseconds.
     #[arg(long, default_value_t = 20_000)]
     connect_timeout_ms: u64,
-    #[arg(long)]
-    core: Option<usize>,
-    #[arg(long)]
-    fifo_priority: Option<i32>,
-    #[arg(long)]
-    lock_memory: bool,
+    #[command(flatten)]
+    realtime: RealtimeArgs,
 }
 
 /// What the process leaves for the orchestrator.
@@ -89,15 +85,7 @@ fn run(args: &Args) -> Result<()> {
         Duration::from_millis(args.connect_timeout_ms),
     )
     .with_context(|| format!("agents {ids:?} could not connect"))?;
-    let rt = realtime::apply(
-        &format!("agents-{}", args.host),
-        &RealtimeRequest {
-            core: args.core,
-            fifo_priority: args.fifo_priority,
-            lock_memory: args.lock_memory,
-            tight_timer_slack: true,
-        },
-    );
+    let rt = realtime::apply(&format!("agents-{}", args.host), &args.realtime.request());
     let status_path = args.status_dir.join(format!("host-{}.json", args.host));
     let write_status = |counts: HostCounts, finished: bool| -> Result<()> {
         let status = HostStatus {

@@ -41,7 +41,8 @@ pub struct IpcError {
     pub cause: String,
 }
 
-fn fail<E: std::fmt::Debug>(action: impl Into<String>) -> impl FnOnce(E) -> IpcError {
+/// Turns an iceoryx2 error into an [`IpcError`] saying what was being done.
+pub fn failed<E: std::fmt::Debug>(action: impl Into<String>) -> impl FnOnce(E) -> IpcError {
     let action = action.into();
     move |e| IpcError {
         action,
@@ -98,33 +99,52 @@ impl RunServices {
 
     fn name(&self, tail: &str) -> Result<ServiceName, IpcError> {
         let full = format!("{}/{tail}", self.prefix);
-        ServiceName::new(&full).map_err(fail(format!("make service name {full}")))
+        ServiceName::new(&full).map_err(failed(format!("make service name {full}")))
     }
 
-    /// The measurement service of agent `id`; `create` on the physics side, open otherwise.
+    /// A one-to-one publish-subscribe service: exactly one publisher and one subscriber,
+    /// history 0, safe overflow. `create` on the physics side, open otherwise.
+    fn one_to_one<T: std::fmt::Debug + ZeroCopySend>(
+        &self,
+        node: &Node<Ipc>,
+        tail: &str,
+        buffer: usize,
+        borrowed: usize,
+        create: bool,
+    ) -> Result<publish_subscribe::PortFactory<Ipc, T, ()>, IpcError> {
+        let name = self.name(tail)?;
+        let builder = node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .max_publishers(1)
+            .max_subscribers(1)
+            .max_nodes(2)
+            .history_size(0)
+            .subscriber_max_buffer_size(buffer)
+            .subscriber_max_borrowed_samples(borrowed)
+            .enable_safe_overflow(true);
+        if create {
+            builder.create().map_err(failed(format!("create {name}")))
+        } else {
+            builder.open().map_err(failed(format!("open {name}")))
+        }
+    }
+
+    /// The measurement service of agent `id`. The agent holds the newest sample while it
+    /// reads past older ones, hence two borrowed samples.
     pub fn measurement(
         &self,
         node: &Node<Ipc>,
         id: u32,
         create: bool,
     ) -> Result<publish_subscribe::PortFactory<Ipc, Measurement, ()>, IpcError> {
-        let name = self.name(&format!("agent/{id}/measurement"))?;
-        let builder = node
-            .service_builder(&name)
-            .publish_subscribe::<Measurement>()
-            .max_publishers(1)
-            .max_subscribers(1)
-            .max_nodes(2)
-            .history_size(0)
-            .subscriber_max_buffer_size(MEASUREMENT_BUFFER)
-            // The agent holds the newest sample while it reads past older ones.
-            .subscriber_max_borrowed_samples(2)
-            .enable_safe_overflow(true);
-        if create {
-            builder.create().map_err(fail(format!("create {name}")))
-        } else {
-            builder.open().map_err(fail(format!("open {name}")))
-        }
+        self.one_to_one(
+            node,
+            &format!("agent/{id}/measurement"),
+            MEASUREMENT_BUFFER,
+            2,
+            create,
+        )
     }
 
     /// The command service of agent `id`.
@@ -134,22 +154,13 @@ impl RunServices {
         id: u32,
         create: bool,
     ) -> Result<publish_subscribe::PortFactory<Ipc, Command, ()>, IpcError> {
-        let name = self.name(&format!("agent/{id}/command"))?;
-        let builder = node
-            .service_builder(&name)
-            .publish_subscribe::<Command>()
-            .max_publishers(1)
-            .max_subscribers(1)
-            .max_nodes(2)
-            .history_size(0)
-            .subscriber_max_buffer_size(COMMAND_BUFFER)
-            .subscriber_max_borrowed_samples(1)
-            .enable_safe_overflow(true);
-        if create {
-            builder.create().map_err(fail(format!("create {name}")))
-        } else {
-            builder.open().map_err(fail(format!("open {name}")))
-        }
+        self.one_to_one(
+            node,
+            &format!("agent/{id}/command"),
+            COMMAND_BUFFER,
+            1,
+            create,
+        )
     }
 
     /// The wake-up event of agent process `host`.
@@ -167,9 +178,9 @@ impl RunServices {
             .max_listeners(1)
             .max_nodes(2);
         if create {
-            builder.create().map_err(fail(format!("create {name}")))
+            builder.create().map_err(failed(format!("create {name}")))
         } else {
-            builder.open().map_err(fail(format!("open {name}")))
+            builder.open().map_err(failed(format!("open {name}")))
         }
     }
 
@@ -189,9 +200,9 @@ impl RunServices {
             .event_id_max_value(self.shape.hosts)
             .max_nodes(self.shape.hosts + 1);
         if create {
-            builder.create().map_err(fail(format!("create {name}")))
+            builder.create().map_err(failed(format!("create {name}")))
         } else {
-            builder.open().map_err(fail(format!("open {name}")))
+            builder.open().map_err(failed(format!("open {name}")))
         }
     }
 }
@@ -199,12 +210,12 @@ impl RunServices {
 /// A node of this run, named after the process's role. Dead nodes of earlier runs that were
 /// killed are cleaned up on creation (iceoryx2's default), so stale files never block a run.
 pub fn create_node(name: &str) -> Result<Node<Ipc>, IpcError> {
-    let node_name = NodeName::new(name).map_err(fail(format!("make node name {name}")))?;
+    let node_name = NodeName::new(name).map_err(failed(format!("make node name {name}")))?;
     NodeBuilder::new()
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(fail(format!("create node {name}")))
+        .map_err(failed(format!("create node {name}")))
 }
 
 /// Retries `open` until it succeeds or `timeout` passes: agent processes may start before
@@ -258,6 +269,6 @@ pub fn remove_dead_nodes() -> Result<Cleanup, IpcError> {
         }
         CallbackProgression::Continue
     })
-    .map_err(fail("list the nodes on this host"))?;
+    .map_err(failed("list the nodes on this host"))?;
     Ok(cleanup)
 }

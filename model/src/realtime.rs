@@ -16,6 +16,32 @@ pub struct RealtimeRequest {
     pub tight_timer_slack: bool,
 }
 
+/// The real-time flags of the `physics` and `agent` processes (set by the orchestrator).
+#[derive(clap::Args, Clone, Debug, Default, PartialEq)]
+pub struct RealtimeArgs {
+    /// Pin the process's loop to this core.
+    #[arg(long)]
+    pub core: Option<usize>,
+    /// SCHED_FIFO priority of the loop.
+    #[arg(long)]
+    pub fifo_priority: Option<i32>,
+    /// Lock all memory (mlockall).
+    #[arg(long)]
+    pub lock_memory: bool,
+}
+
+impl RealtimeArgs {
+    /// The request these flags make; the timer slack is always tightened.
+    pub fn request(&self) -> RealtimeRequest {
+        RealtimeRequest {
+            core: self.core,
+            fifo_priority: self.fifo_priority,
+            lock_memory: self.lock_memory,
+            tight_timer_slack: true,
+        }
+    }
+}
+
 /// The outcome of one setting.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SettingOutcome {

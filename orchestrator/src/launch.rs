@@ -95,7 +95,8 @@ pub struct Supervision {
     pub wall_time_s: f64,
 }
 
-fn describe(status: ExitStatus) -> String {
+/// An exit status as people say it: `exit code 3`, `killed by signal 9`.
+pub fn describe(status: ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
     match (status.code(), status.signal()) {
         (Some(code), _) => format!("exit code {code}"),

@@ -187,7 +187,7 @@ pub fn run_swarm(
     let result = PhysicsResult::read(&physics_json).map_err(|e| {
         anyhow!(
             "the physics process ended ({}) without its result file {}: {e}",
-            describe_status(&supervision),
+            crate::launch::describe(supervision.physics_status),
             physics_json.display()
         )
     })?;
@@ -286,15 +286,6 @@ pub fn run_swarm(
         cleanup,
         files,
     })
-}
-
-fn describe_status(s: &Supervision) -> String {
-    use std::os::unix::process::ExitStatusExt;
-    match (s.physics_status.code(), s.physics_status.signal()) {
-        (Some(c), _) => format!("exit code {c}"),
-        (None, Some(sig)) => format!("killed by signal {sig}"),
-        _ => "unknown status".into(),
-    }
 }
 
 fn write_json(path: &Path, v: &Value) -> Result<()> {

@@ -9,7 +9,7 @@ use physics::runtime::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_model::ipc::{self, host_agents, host_count, RunServices, RunShape};
-use swarm_model::realtime::{self, RealtimeRequest};
+use swarm_model::realtime::{self, RealtimeArgs};
 use swarm_model::Scenario;
 
 #[derive(Parser, Debug)]
@@ -49,15 +49,8 @@ struct Args {
     /// How long to wait for every agent to connect, in milliseconds.
     #[arg(long, default_value_t = 20_000)]
     connect_timeout_ms: u64,
-    /// Pin the loop to this core.
-    #[arg(long)]
-    core: Option<usize>,
-    /// SCHED_FIFO priority for the loop.
-    #[arg(long)]
-    fifo_priority: Option<i32>,
-    /// Lock all memory (mlockall).
-    #[arg(long)]
-    lock_memory: bool,
+    #[command(flatten)]
+    realtime: RealtimeArgs,
 }
 
 fn main() {
@@ -101,15 +94,7 @@ fn run(args: &Args) -> Result<RunStatus> {
     // Built before the real-time settings, so the recorder thread it starts keeps normal
     // priority and no pinning: it must never compete with the loop on its core.
     let mut physics = PhysicsLoop::new(&scenario, ports, per_process, pacing, args.safe_stop_after);
-    let rt = realtime::apply(
-        "physics",
-        &RealtimeRequest {
-            core: args.core,
-            fifo_priority: args.fifo_priority,
-            lock_memory: args.lock_memory,
-            tight_timer_slack: true,
-        },
-    );
+    let rt = realtime::apply("physics", &args.realtime.request());
     let timeout = Duration::from_millis(args.connect_timeout_ms);
     if let Err(e) = physics.wait_for_agents(
         &ids,

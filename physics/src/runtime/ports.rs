@@ -61,16 +61,18 @@ impl PhysicsPorts {
         let mut commands = Vec::with_capacity(ids.len());
         for &id in ids {
             let m = services.measurement(&node, id, true)?;
-            measurements.push(m.publisher_builder().create().map_err(|e| IpcError {
-                action: format!("create the measurement publisher of agent {id}"),
-                cause: format!("{e:?}"),
-            })?);
+            measurements.push(m.publisher_builder().create().map_err(ipc::failed(format!(
+                "create the measurement publisher of agent {id}"
+            )))?);
             measurement_services.push(m);
             let c = services.command(&node, id, true)?;
-            commands.push(c.subscriber_builder().create().map_err(|e| IpcError {
-                action: format!("create the command subscriber of agent {id}"),
-                cause: format!("{e:?}"),
-            })?);
+            commands.push(
+                c.subscriber_builder()
+                    .create()
+                    .map_err(ipc::failed(format!(
+                        "create the command subscriber of agent {id}"
+                    )))?,
+            );
             command_services.push(c);
         }
         let hosts = services.shape().hosts;
@@ -78,20 +80,16 @@ impl PhysicsPorts {
         let mut wake = Vec::with_capacity(hosts);
         for h in 0..hosts {
             let w = services.wake(&node, h, true)?;
-            wake.push(w.notifier_builder().create().map_err(|e| IpcError {
-                action: format!("create the wake notifier of agent process {h}"),
-                cause: format!("{e:?}"),
-            })?);
+            wake.push(w.notifier_builder().create().map_err(ipc::failed(format!(
+                "create the wake notifier of agent process {h}"
+            )))?);
             wake_services.push(w);
         }
         let ready_service = services.commands_ready(&node, true)?;
         let commands_ready = ready_service
             .listener_builder()
             .create()
-            .map_err(|e| IpcError {
-                action: "create the commands-ready listener".into(),
-                cause: format!("{e:?}"),
-            })?;
+            .map_err(ipc::failed("create the commands-ready listener"))?;
         Ok(PhysicsPorts {
             measurement_services,
             command_services,
