@@ -26,6 +26,8 @@ pub enum Command {
     /// Real-time benchmark over processes: the null controller (runtime only) beside the full
     /// controller with each QP solver, same swarm, same rate; prints the table.
     Bench(BenchArgs),
+    /// Write a bearing-rigid swarm scenario of any size (Henneberg growth, endless circle).
+    Generate(GenerateArgs),
     /// Check a scenario against every rule and print its reference assignment.
     Validate {
         /// Scenario TOML file.
@@ -128,4 +130,24 @@ pub struct BenchArgs {
     /// out/bench-<swarm>.
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct GenerateArgs {
+    /// Agents in all, leaders included.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(3..=4096))]
+    pub agents: u32,
+    #[arg(long, default_value_t = 2)]
+    pub leaders: u32,
+    /// The same seed gives the same scenario.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Seconds a run lasts by default (the leaders' circle is endless).
+    #[arg(long, default_value_t = 3600.0)]
+    pub duration_s: f64,
+    #[arg(long, value_parser = ["clarabel", "projection"], default_value = "projection")]
+    pub solver: String,
+    /// Where to write the scenario.
+    #[arg(long)]
+    pub out: PathBuf,
 }

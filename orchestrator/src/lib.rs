@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod latency;
+pub mod generate;
 pub mod launch;
 pub mod plots;
 pub mod report;

@@ -1,4 +1,5 @@
 pub mod bench;
+pub mod generate;
 pub mod run;
 pub mod sim;
 pub mod validate;
