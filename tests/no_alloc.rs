@@ -193,7 +193,7 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     let pacing = Pacing::Realtime {
         deadline_ns: 1_000_000_000,
     };
-    let mut physics = PhysicsLoop::new(&scenario, ports, n, pacing, 100);
+    let mut physics = PhysicsLoop::new(&scenario, ports, n, pacing, 100, None, None);
     let mut tick = |physics: &mut PhysicsLoop, host: &mut AgentHost| {
         let release = now_ns();
         let a0 = allocations();

@@ -122,7 +122,10 @@ fn grow(n: usize, rng: &mut SplitMix) -> Vec<(Site, Option<[Site; 2]>)> {
 /// The scenario text. It passes the same validation as a hand-written scenario.
 pub fn generate(spec: &SwarmSpec) -> Result<String> {
     if spec.agents < 3 {
-        bail!("--agents is {}: a leader-follower formation needs at least 3 agents", spec.agents);
+        bail!(
+            "--agents is {}: a leader-follower formation needs at least 3 agents",
+            spec.agents
+        );
     }
     if spec.leaders < 2 || spec.leaders >= spec.agents {
         bail!(
@@ -226,11 +229,20 @@ mod tests {
         for (k, &(s, pair)) in sites.iter().enumerate().skip(2) {
             let earlier: BTreeSet<Site> = sites[..k].iter().map(|&(s, _)| s).collect();
             let [a, b] = pair.expect("followers have a pair");
-            assert!(earlier.contains(&a) && earlier.contains(&b), "site {k}: references placed before it");
-            assert!(adjacent(s).any(|t| t == a) && adjacent(s).any(|t| t == b), "site {k}: 1 m away");
+            assert!(
+                earlier.contains(&a) && earlier.contains(&b),
+                "site {k}: references placed before it"
+            );
+            assert!(
+                adjacent(s).any(|t| t == a) && adjacent(s).any(|t| t == b),
+                "site {k}: 1 m away"
+            );
             let (pa, pb, ps) = (position(a), position(b), position(s));
             let cross = (pa.0 - ps.0) * (pb.1 - ps.1) - (pa.1 - ps.1) * (pb.0 - ps.0);
-            assert!(cross.abs() > 0.8, "site {k}: bearings 60 or 120 degrees apart (sin = {cross})");
+            assert!(
+                cross.abs() > 0.8,
+                "site {k}: bearings 60 or 120 degrees apart (sin = {cross})"
+            );
         }
         let unique: BTreeSet<Site> = sites.iter().map(|&(s, _)| s).collect();
         assert_eq!(unique.len(), 40);
@@ -242,10 +254,21 @@ mod tests {
             let text = generate(&spec(n, 1)).unwrap();
             let s = Scenario::from_toml(&text, "t").unwrap();
             assert_eq!(s.agents.len(), n);
-            assert!(s.agents.iter().any(|a| a.dynamics == swarm_model::scenario::DynamicsKind::DifferentialDrive) || n < 8);
+            assert!(
+                s.agents
+                    .iter()
+                    .any(|a| a.dynamics == swarm_model::scenario::DynamicsKind::DifferentialDrive)
+                    || n < 8
+            );
         }
-        assert_eq!(generate(&spec(20, 5)).unwrap(), generate(&spec(20, 5)).unwrap());
-        assert_ne!(generate(&spec(20, 5)).unwrap(), generate(&spec(20, 6)).unwrap());
+        assert_eq!(
+            generate(&spec(20, 5)).unwrap(),
+            generate(&spec(20, 5)).unwrap()
+        );
+        assert_ne!(
+            generate(&spec(20, 5)).unwrap(),
+            generate(&spec(20, 6)).unwrap()
+        );
     }
 
     #[test]
@@ -265,7 +288,11 @@ mod tests {
             let s = Scenario::from_toml(&text, "t").unwrap();
             let out = crate::sim::simulate(&s, |_| {}).unwrap();
             let sm = &out.summary;
-            assert!(sm.final_formation_error_mean < 0.02, "seed {seed}: {}", sm.final_formation_error_mean);
+            assert!(
+                sm.final_formation_error_mean < 0.02,
+                "seed {seed}: {}",
+                sm.final_formation_error_mean
+            );
             assert!(sm.rigidity_lost_intervals.is_empty(), "seed {seed}");
             assert!(sm.reference_link_breaks.is_empty(), "seed {seed}");
         }

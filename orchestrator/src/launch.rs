@@ -81,6 +81,16 @@ pub struct AgentDeath {
     pub during_run: bool,
 }
 
+/// What a monitor sees of a run while it goes.
+pub struct RunView<'a> {
+    pub elapsed: Duration,
+    /// Whether physics has started ticking.
+    pub running: bool,
+    pub physics_pid: u32,
+    /// `(agent process index, pid)` of the agent processes still alive.
+    pub agent_pids: &'a [(usize, u32)],
+}
+
 /// How the processes ended.
 #[derive(Debug)]
 pub struct Supervision {
@@ -115,8 +125,12 @@ fn spawn(mut cmd: Command, what: &str) -> Result<Child, String> {
     cmd.spawn().map_err(|e| format!("cannot start {what}: {e}"))
 }
 
-/// Launches physics and the agent processes and supervises them to the end.
-pub fn launch_and_supervise(plan: &LaunchPlan) -> Result<Supervision, String> {
+/// Launches physics and the agent processes and supervises them to the end, calling
+/// `monitor` about every 10 ms.
+pub fn launch_and_supervise(
+    plan: &LaunchPlan,
+    monitor: &mut dyn FnMut(&RunView),
+) -> Result<Supervision, String> {
     let physics_bin = binary(&plan.bin_dir, "physics")?;
     let agent_bin = binary(&plan.bin_dir, "agent")?;
     let started = Instant::now();
@@ -210,6 +224,17 @@ pub fn launch_and_supervise(plan: &LaunchPlan) -> Result<Supervision, String> {
                 }
             }
         }
+        let alive: Vec<(usize, u32)> = agents
+            .iter()
+            .enumerate()
+            .filter_map(|(h, c)| c.as_ref().map(|c| (h, c.id())))
+            .collect();
+        monitor(&RunView {
+            elapsed: started.elapsed(),
+            running,
+            physics_pid: physics.id(),
+            agent_pids: &alive,
+        });
         std::thread::sleep(Duration::from_millis(10));
     };
     let agents_killed = stop_agents(&mut agents);

@@ -2,8 +2,8 @@
 //! report and the plots, so that tests and benchmarks use exactly what the binary runs.
 
 pub mod bench;
-pub mod latency;
 pub mod generate;
+pub mod latency;
 pub mod launch;
 pub mod plots;
 pub mod report;

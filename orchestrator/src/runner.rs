@@ -2,7 +2,9 @@
 //! and the agent processes left into the run's report and latency outputs.
 
 use crate::latency::{self, LatencySet};
-use crate::launch::{default_bin_dir, launch_and_supervise, AgentDeath, LaunchPlan, Supervision};
+use crate::launch::{
+    default_bin_dir, launch_and_supervise, AgentDeath, LaunchPlan, RunView, Supervision,
+};
 use crate::{plots, report};
 use anyhow::{anyhow, bail, Context, Result};
 use physics::runtime::{PhysicsResult, RunStatus};
@@ -123,6 +125,17 @@ pub fn run_swarm(
     out: &Path,
     opts: &RunOptions,
 ) -> Result<RunOutcome> {
+    run_swarm_monitored(scenario_text, scenario, out, opts, &mut |_| {})
+}
+
+/// [`run_swarm`], calling `monitor` while the run goes (see [`RunView`]).
+pub fn run_swarm_monitored(
+    scenario_text: &str,
+    scenario: &Scenario,
+    out: &Path,
+    opts: &RunOptions,
+    monitor: &mut dyn FnMut(&RunView),
+) -> Result<RunOutcome> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
     let status_dir = out.join(".run");
@@ -165,7 +178,7 @@ pub fn run_swarm(
     };
     // After iceoryx2's node listing, which registers its own SIGINT/SIGTERM handlers.
     swarm_model::signals::install_stop_handler();
-    let supervision = launch_and_supervise(&plan).map_err(|e| anyhow!(e))?;
+    let supervision = launch_and_supervise(&plan, monitor).map_err(|e| anyhow!(e))?;
     // An agent process that was killed left its files; every process is reaped now, so
     // its node reads as dead and is removed here rather than by the next run.
     let after = ipc::remove_dead_nodes()?;
@@ -207,6 +220,7 @@ pub fn run_swarm(
         "report.json".to_string(),
         "timeseries.csv".into(),
         "latency.json".into(),
+        "latency-intervals.hlog".into(),
     ];
     let latency_json = latency::latency_json(&result, &set);
     write_json(&out.join("latency.json"), &latency_json)?;

@@ -7,5 +7,5 @@ pub mod recorder;
 pub mod runtime;
 pub mod world;
 
-pub use recorder::{Frame, Recorder, RunSummary, TimeSeries};
+pub use recorder::{Frame, Recorder, RunSummary, TickTiming, TimeSeries};
 pub use world::World;

@@ -5,6 +5,7 @@
 use anyhow::{Context, Result};
 use clap::Parser;
 use physics::runtime::ports::PhysicsPorts;
+use physics::runtime::telemetry::TelemetryConfig;
 use physics::runtime::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -43,6 +44,9 @@ struct Args {
     /// Lockstep: how long to wait for an agent before it misses the tick, in milliseconds.
     #[arg(long, default_value_t = 2000)]
     lockstep_timeout_ms: u64,
+    /// Seconds between entries of the interval log `latency-intervals.hlog`.
+    #[arg(long, default_value_t = 10.0)]
+    interval_s: f64,
     /// Misses in a row after which an agent is braked to a safe stop.
     #[arg(long, default_value_t = 100)]
     safe_stop_after: u32,
@@ -93,7 +97,23 @@ fn run(args: &Args) -> Result<RunStatus> {
     let steps = scenario.steps();
     // Built before the real-time settings, so the recorder thread it starts keeps normal
     // priority and no pinning: it must never compete with the loop on its core.
-    let mut physics = PhysicsLoop::new(&scenario, ports, per_process, pacing, args.safe_stop_after);
+    let dt = scenario.simulation.dt;
+    let telemetry = TelemetryConfig {
+        status_path: args.status_dir.join("status.json"),
+        log_path: args.out.join("latency-intervals.hlog"),
+        status_every_ticks: ((1.0 / dt).round() as u64).max(1),
+        interval_ticks: ((args.interval_s / dt).round() as u64).max(1),
+        dt,
+    };
+    let mut physics = PhysicsLoop::new(
+        &scenario,
+        ports,
+        per_process,
+        pacing,
+        args.safe_stop_after,
+        Some(telemetry),
+        Some(args.out.join("timeseries.csv")),
+    );
     let rt = realtime::apply("physics", &args.realtime.request());
     let timeout = Duration::from_millis(args.connect_timeout_ms);
     if let Err(e) = physics.wait_for_agents(
@@ -117,10 +137,9 @@ fn run(args: &Args) -> Result<RunStatus> {
     let loop_wall_time_s = started.elapsed().as_secs_f64();
     let done = physics.finish();
 
-    let csv = args.out.join("timeseries.csv");
-    done.series
-        .write_csv(&csv)
-        .with_context(|| format!("cannot write {}", csv.display()))?;
+    if let Some(e) = &done.csv_error {
+        anyhow::bail!("{e}");
+    }
     PhysicsResult {
         status,
         message: String::new(),

@@ -76,18 +76,28 @@ impl TimeSeries {
     /// shortest text that reads back to the same `f64`.
     pub fn write_csv(&self, path: &Path) -> io::Result<()> {
         let mut w = BufWriter::new(std::fs::File::create(path)?);
-        writeln!(w, "{}", self.columns.join(","))?;
-        for row in &self.rows {
-            for (k, v) in row.iter().enumerate() {
-                if k > 0 {
-                    w.write_all(b",")?;
-                }
-                write!(w, "{v}")?;
-            }
-            w.write_all(b"\n")?;
-        }
+        self.write_header(&mut w)?;
+        write_rows(&mut w, &self.rows)?;
         w.flush()
     }
+
+    pub fn write_header(&self, w: &mut impl Write) -> io::Result<()> {
+        writeln!(w, "{}", self.columns.join(","))
+    }
+}
+
+/// Writes time-series rows as CSV lines (see [`TimeSeries::write_csv`]).
+pub fn write_rows(w: &mut impl Write, rows: &[Vec<f64>]) -> io::Result<()> {
+    for row in rows {
+        for (k, v) in row.iter().enumerate() {
+            if k > 0 {
+                w.write_all(b",")?;
+            }
+            write!(w, "{v}")?;
+        }
+        w.write_all(b"\n")?;
+    }
+    Ok(())
 }
 
 /// What the recorder needs of one tick, copied out of the world so that recording can run on
@@ -102,6 +112,19 @@ pub struct Frame {
     pub commands: Vec<Command>,
     /// The state after the last step: no commands, always a time-series row.
     pub is_final: bool,
+    /// How the tick went in the real-time runtime (zero in the simulator).
+    pub timing: TickTiming,
+}
+
+/// The runtime's view of one tick, carried to the recorder thread for live telemetry.
+#[derive(Clone, Debug, Default)]
+pub struct TickTiming {
+    /// Scheduled release -> every expected command in (or the deadline).
+    pub tick_latency_ns: u64,
+    /// Agents that missed this tick.
+    pub misses: u32,
+    /// Control-loop latency of each agent's accepted command, 0 when none was accepted.
+    pub control_loop_ns: Vec<u64>,
 }
 
 impl Frame {
@@ -112,6 +135,10 @@ impl Frame {
             positions: vec![Vec2::zeros(); agents],
             commands: vec![Command::default(); agents],
             is_final: false,
+            timing: TickTiming {
+                control_loop_ns: vec![0; agents],
+                ..TickTiming::default()
+            },
         }
     }
 }
@@ -303,6 +330,26 @@ impl Recorder {
             c.qp.active += u64::from(d.qp_active);
             c.qp.degenerate += u64::from(d.degenerate);
         }
+    }
+
+    /// The latest `log10|det B_ff|` evaluated (the rigidity margin) and the smallest so far.
+    pub fn rigidity_margin(&self) -> (f64, f64) {
+        (self.last_log10_det, self.summary.min_log10_det_bff)
+    }
+
+    /// Hands over the rows recorded so far, so a long run can stream them to disk instead of
+    /// keeping them in memory.
+    pub fn take_rows(&mut self) -> Vec<Vec<f64>> {
+        std::mem::take(&mut self.series.rows)
+    }
+
+    pub fn columns(&self) -> &[String] {
+        &self.series.columns
+    }
+
+    /// Whether `B_ff` is numerically singular now.
+    pub fn rigidity_lost(&self) -> bool {
+        self.lost_since.is_some()
     }
 
     /// Closes open intervals and hands over the summary and the time series.

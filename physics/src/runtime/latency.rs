@@ -63,16 +63,18 @@ impl LatencyRecorder {
         }
     }
 
-    /// Records the timestamps of a command received at `received_ns`.
-    pub fn record_command(&mut self, agent: usize, command: &Command, received_ns: u64) {
+    /// Records the timestamps of a command received at `received_ns`; returns its
+    /// control-loop latency.
+    pub fn record_command(&mut self, agent: usize, command: &Command, received_ns: u64) -> u64 {
         let h = &mut self.agents[agent];
         let published = command.measurement_published_ns;
-        h.control_loop
-            .saturating_record(received_ns.saturating_sub(published));
+        let control_loop = received_ns.saturating_sub(published);
+        h.control_loop.saturating_record(control_loop);
         h.wake
             .saturating_record(command.woke_ns.saturating_sub(published));
         h.compute
             .saturating_record(command.sent_ns.saturating_sub(command.woke_ns));
+        control_loop
     }
 
     pub fn record_tick(&mut self, release_ns: u64, started_ns: u64, complete_ns: u64) {

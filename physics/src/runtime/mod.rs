@@ -7,6 +7,7 @@ pub mod latency;
 pub mod ports;
 pub mod recording;
 mod result;
+pub mod telemetry;
 
 use crate::world::World;
 use commands::CommandBook;
@@ -54,6 +55,9 @@ pub struct PhysicsLoop {
     /// Agent index ranges of each agent process.
     hosts: Vec<std::ops::Range<usize>>,
     woken_hosts: Vec<bool>,
+    /// This tick's control-loop latency per agent (0: none accepted) and its timing.
+    tick_loop_ns: Vec<u64>,
+    timing: crate::TickTiming,
     pacing: Pacing,
     period_ns: u64,
     pub counts: LoopCounts,
@@ -66,6 +70,8 @@ impl PhysicsLoop {
         agents_per_process: usize,
         pacing: Pacing,
         safe_stop_after: u32,
+        telemetry: Option<telemetry::TelemetryConfig>,
+        csv: Option<std::path::PathBuf>,
     ) -> Self {
         let n = scenario.agents.len();
         let hosts: Vec<_> = (0..ports.wake.len())
@@ -75,7 +81,9 @@ impl PhysicsLoop {
             world: World::new(scenario),
             book: CommandBook::new(scenario, safe_stop_after),
             latency: LatencyRecorder::new(&scenario.ids()),
-            recording: RecordingLink::start(scenario),
+            recording: RecordingLink::start(scenario, telemetry, csv),
+            tick_loop_ns: vec![0; n],
+            timing: crate::TickTiming::default(),
             woken_hosts: vec![false; hosts.len()],
             hosts,
             ports,
@@ -140,7 +148,8 @@ impl PhysicsLoop {
                         Ok(Some(sample)) => {
                             let received = now_ns();
                             if self.book.offer(a, tick, t, &sample) {
-                                self.latency.record_command(a, &sample, received);
+                                self.tick_loop_ns[a] =
+                                    self.latency.record_command(a, &sample, received);
                                 accepted += 1;
                             }
                         }
@@ -198,10 +207,17 @@ impl PhysicsLoop {
     pub fn settle_and_step(&mut self) {
         let tick = self.world.tick();
         let t = self.world.time();
+        self.timing.misses = (0..self.world.len())
+            .filter(|&a| !self.book.has_fresh(a))
+            .count() as u32;
         self.book.settle(tick, t, self.world.bodies());
         let wait = matches!(self.pacing, Pacing::Lockstep { .. });
-        self.recording
-            .record(&self.world, Some(self.book.held()), wait);
+        self.recording.record(
+            &self.world,
+            Some(self.book.held()),
+            Some((&self.timing, &self.tick_loop_ns)),
+            wait,
+        );
         self.world.step(self.book.inputs());
         self.counts.ticks += 1;
     }
@@ -210,6 +226,7 @@ impl PhysicsLoop {
     /// Returns when the tick actually started.
     pub fn start_tick(&mut self, release_ns: u64) -> u64 {
         self.book.begin_tick();
+        self.tick_loop_ns.fill(0);
         let started = now_ns();
         if started > release_ns + self.period_ns {
             self.counts.overruns += 1;
@@ -227,6 +244,7 @@ impl PhysicsLoop {
         };
         let complete = self.collect(until);
         self.latency.record_tick(release_ns, started_ns, complete);
+        self.timing.tick_latency_ns = complete.saturating_sub(release_ns);
         self.settle_and_step();
     }
 
@@ -259,12 +277,13 @@ impl PhysicsLoop {
 
     /// Records the final state and returns the recorder's outputs.
     pub fn finish(mut self) -> Finished {
-        self.recording.record(&self.world, None, true);
+        self.recording.record(&self.world, None, None, true);
         self.counts.frames_dropped = self.recording.dropped;
-        let (summary, series) = self.recording.finish();
+        let (summary, series, csv_error) = self.recording.finish();
         Finished {
             summary,
             series,
+            csv_error,
             counts: self.counts,
             book: self.book,
             latency: self.latency,
@@ -276,6 +295,8 @@ impl PhysicsLoop {
 pub struct Finished {
     pub summary: crate::RunSummary,
     pub series: crate::TimeSeries,
+    /// Why `timeseries.csv` could not be written, when it was streamed.
+    pub csv_error: Option<String>,
     pub counts: LoopCounts,
     pub book: CommandBook,
     pub latency: LatencyRecorder,
