@@ -86,24 +86,36 @@ impl Machine {
     }
 }
 
+/// The scenario text with `[section] key = value` set (other comments and layout are lost;
+/// the values are not).
+pub fn set_fields(base: &str, fields: &[(&str, &str, toml::Value)]) -> Result<String> {
+    let mut table: toml::Table = base.parse().context("the scenario is not valid TOML")?;
+    for (section, key, value) in fields {
+        let entry = table
+            .entry(section.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let toml::Value::Table(t) = entry else {
+            return Err(anyhow!("[{section}] is not a table"));
+        };
+        t.insert(key.to_string(), value.clone());
+    }
+    Ok(toml::to_string(&table)?)
+}
+
 /// The scenario text with the rate, the duration and the solver set.
 pub fn variant_text(base: &str, rate_hz: f64, duration_s: f64, solver: &str) -> Result<String> {
-    let mut table: toml::Table = base.parse().context("the scenario is not valid TOML")?;
-    let section = |t: &mut toml::Table, name: &str| -> Result<toml::Table> {
-        Ok(match t.remove(name) {
-            Some(toml::Value::Table(s)) => s,
-            None => toml::Table::new(),
-            Some(_) => return Err(anyhow!("[{name}] is not a table")),
-        })
-    };
-    let mut sim = section(&mut table, "simulation")?;
-    sim.insert("dt".into(), toml::Value::Float(1.0 / rate_hz));
-    sim.insert("duration".into(), toml::Value::Float(duration_s));
-    table.insert("simulation".into(), toml::Value::Table(sim));
-    let mut ctl = section(&mut table, "controller")?;
-    ctl.insert("qp_solver".into(), toml::Value::String(solver.into()));
-    table.insert("controller".into(), toml::Value::Table(ctl));
-    Ok(toml::to_string(&table)?)
+    set_fields(
+        base,
+        &[
+            ("simulation", "dt", toml::Value::Float(1.0 / rate_hz)),
+            ("simulation", "duration", toml::Value::Float(duration_s)),
+            (
+                "controller",
+                "qp_solver",
+                toml::Value::String(solver.into()),
+            ),
+        ],
+    )
 }
 
 fn children_cpu_s() -> f64 {

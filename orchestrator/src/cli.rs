@@ -26,6 +26,9 @@ pub enum Command {
     /// Real-time benchmark over processes: the null controller (runtime only) beside the full
     /// controller with each QP solver, same swarm, same rate; prints the table.
     Bench(BenchArgs),
+    /// A long real-time run over processes with a status line every 10 s, memory and file
+    /// checks, and pass/fail limits.
+    Soak(SoakArgs),
     /// Write a bearing-rigid swarm scenario of any size (Henneberg growth, endless circle).
     Generate(GenerateArgs),
     /// Check a scenario against every rule and print its reference assignment.
@@ -150,4 +153,38 @@ pub struct GenerateArgs {
     /// Where to write the scenario.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SoakArgs {
+    /// Scenario TOML file (its leaders' path should repeat: circle or repeating waypoints);
+    /// default: the paper's case (iii), embedded.
+    pub scenario: Option<PathBuf>,
+    /// How long: seconds, or 90s, 10m, 1h, 1h30m.
+    #[arg(long)]
+    pub duration: String,
+    /// Output folder; default: out/<scenario name>-soak.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Seconds between status lines and memory samples.
+    #[arg(long, default_value_t = 10.0)]
+    pub status_every_s: f64,
+    #[command(flatten)]
+    pub process: ProcessArgs,
+    /// Fail above this many deadline misses.
+    #[arg(long)]
+    pub max_deadline_misses: Option<u64>,
+    /// Fail when any process's resident memory grows by more than this, from the first
+    /// sample (after start-up) to the last.
+    #[arg(long)]
+    pub max_rss_growth_pct: Option<f64>,
+    /// Fail when the formation's rigidity is lost at any time.
+    #[arg(long)]
+    pub require_rigid: bool,
+    /// Skip latency.png, trajectories.png and errors.png.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No status lines.
+    #[arg(long, short)]
+    pub quiet: bool,
 }

@@ -9,4 +9,5 @@ pub mod plots;
 pub mod report;
 pub mod runner;
 pub mod sim;
+pub mod soak;
 pub mod swarms;

@@ -12,6 +12,7 @@ fn main() -> ExitCode {
         Some(Command::Sim(args)) => commands::sim::run(args),
         Some(Command::Run(args)) => commands::run::run(args),
         Some(Command::Bench(args)) => commands::bench::run(args),
+        Some(Command::Soak(args)) => commands::soak::run(args),
         Some(Command::Generate(args)) => commands::generate::run(args),
         Some(Command::Validate { scenario }) => commands::validate::run(scenario),
     };

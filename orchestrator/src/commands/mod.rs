@@ -2,6 +2,7 @@ pub mod bench;
 pub mod generate;
 pub mod run;
 pub mod sim;
+pub mod soak;
 pub mod validate;
 
 use anyhow::Result;

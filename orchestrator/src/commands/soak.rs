@@ -1,0 +1,168 @@
+//! `orchestrator soak`: hours of real-time running, watched and judged.
+
+use crate::cli::SoakArgs;
+use anyhow::{anyhow, bail, Context, Result};
+use orchestrator::bench::set_fields;
+use orchestrator::runner::run_swarm_monitored;
+use orchestrator::soak::{parse_duration, shared_memory_files, trends, SoakMonitor};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+use swarm_model::Scenario;
+
+pub fn run(args: &SoakArgs) -> Result<ExitCode> {
+    let duration = parse_duration(&args.duration).map_err(|e| anyhow!(e))?;
+    if !(args.status_every_s.is_finite() && args.status_every_s >= 1.0) {
+        bail!(
+            "--status-every-s is {}: it must be at least 1 s",
+            args.status_every_s
+        );
+    }
+    if let Some(p) = args.max_rss_growth_pct {
+        if !(p.is_finite() && p >= 0.0) {
+            bail!("--max-rss-growth-pct is {p}: it must be a percentage of at least 0");
+        }
+    }
+    let (base, text) = super::load_with_text(args.scenario.as_deref())?;
+    let text = set_fields(
+        &text,
+        &[(
+            "simulation",
+            "duration",
+            toml::Value::Float(duration.as_secs_f64()),
+        )],
+    )?;
+    let scenario = Scenario::from_toml(&text, &base.name)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-soak", scenario.name)));
+    let mut opts = args.process.options()?;
+    opts.plots = !args.no_plots;
+
+    let shm_before = shared_memory_files();
+    let mut monitor = SoakMonitor::new(
+        &out,
+        Duration::from_secs_f64(args.status_every_s),
+        args.quiet,
+    );
+    if !args.quiet {
+        eprintln!(
+            "soak {}: {} agents for {:.0} s, status every {} s, into {}",
+            scenario.name,
+            scenario.agents.len(),
+            duration.as_secs_f64(),
+            args.status_every_s,
+            out.display()
+        );
+    }
+    let outcome = run_swarm_monitored(&text, &scenario, &out, &opts, &mut |v| monitor.observe(v))?;
+    let shm_after = shared_memory_files();
+    let leftover: Vec<&String> = shm_after
+        .iter()
+        .filter(|f| !shm_before.contains(f))
+        .collect();
+    let trend = trends(&monitor.samples);
+    let summary = outcome
+        .result
+        .summary
+        .as_ref()
+        .expect("a finished run has a summary");
+
+    let mut failures = Vec::new();
+    let misses = outcome.deadline_misses();
+    if let Some(max) = args.max_deadline_misses {
+        if misses > max {
+            failures.push(format!(
+                "{misses} deadline misses > --max-deadline-misses {max}"
+            ));
+        }
+    }
+    if let Some(max) = args.max_rss_growth_pct {
+        for t in trend.iter().filter(|t| t.rss_growth_pct > max) {
+            failures.push(format!(
+                "{} resident memory grew {:.1} % ({} -> {} KiB) > --max-rss-growth-pct {max}",
+                t.process, t.rss_growth_pct, t.first_rss_kib, t.last_rss_kib
+            ));
+        }
+        if trend.is_empty() {
+            failures.push(
+                "no memory sample was taken: the run was shorter than --status-every-s".into(),
+            );
+        }
+    }
+    if args.require_rigid && !summary.rigidity_lost_intervals.is_empty() {
+        failures.push(format!(
+            "rigidity lost {} time(s), first at t = {:.3} s (--require-rigid)",
+            summary.rigidity_lost_intervals.len(),
+            summary.rigidity_lost_intervals[0][0]
+        ));
+    }
+    for d in outcome.agent_deaths() {
+        failures.push(format!(
+            "agent process {} (agents {:?}) died: {}",
+            d.host, d.agents, d.status
+        ));
+    }
+    if !leftover.is_empty() {
+        failures.push(format!(
+            "{} iceoryx2 file(s) of the run stayed behind",
+            leftover.len()
+        ));
+    }
+
+    let json = serde_json::json!({
+        "scenario": scenario.name,
+        "duration_s": duration.as_secs_f64(),
+        "status_every_s": args.status_every_s,
+        "ticks": outcome.result.counts.ticks,
+        "deadline_misses": misses,
+        "min_log10_det_bff": summary.min_log10_det_bff,
+        "rigidity_lost_intervals": summary.rigidity_lost_intervals,
+        "processes": trend,
+        "samples": monitor.samples,
+        "shared_memory_files": { "before": shm_before.len(), "after": shm_after.len(), "left_by_the_run": leftover },
+        "limits": {
+            "max_deadline_misses": args.max_deadline_misses,
+            "max_rss_growth_pct": args.max_rss_growth_pct,
+            "require_rigid": args.require_rigid,
+        },
+        "failures": failures,
+        "passed": failures.is_empty(),
+    });
+    let path = out.join("soak.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&json)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+
+    print!("{}", super::run::runtime_table(&outcome));
+    println!(
+        "  {:<12} {:>10} {:>10} {:>8} {:>12}",
+        "process", "rss first", "rss last", "growth", "open files"
+    );
+    for t in &trend {
+        println!(
+            "  {:<12} {:>7} KiB {:>6} KiB {:>7.1}% {:>5} -> {}",
+            t.process,
+            t.first_rss_kib,
+            t.last_rss_kib,
+            t.rss_growth_pct,
+            t.first_open_files,
+            t.last_open_files
+        );
+    }
+    println!(
+        "  shared-memory files: {} before, {} after; wrote soak.json, report.json, latency.json, latency-intervals.hlog in {}",
+        shm_before.len(),
+        shm_after.len(),
+        out.display()
+    );
+    if failures.is_empty() {
+        println!("  soak passed");
+        Ok(ExitCode::SUCCESS)
+    } else {
+        for f in &failures {
+            eprintln!("  FAILED: {f}");
+        }
+        bail!("soak failed {} check(s)", failures.len())
+    }
+}

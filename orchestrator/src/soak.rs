@@ -1,0 +1,262 @@
+//! `orchestrator soak`: a long real-time run watched as it goes. Every status period it reads
+//! physics's live status and every process's resident memory and open files, prints a status
+//! line, and keeps the samples; at the end it checks the pass/fail limits.
+
+use crate::launch::RunView;
+use physics::runtime::telemetry::LiveStatus;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// One process's resident memory and open files at one sample.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProcessSample {
+    pub process: String,
+    pub pid: u32,
+    pub rss_kib: u64,
+    pub open_files: usize,
+}
+
+/// Everything sampled at one status period.
+#[derive(Clone, Debug, Serialize)]
+pub struct Sample {
+    /// Seconds since launch.
+    pub t_s: f64,
+    pub status: Option<LiveStatus>,
+    pub processes: Vec<ProcessSample>,
+}
+
+/// Resident set size in KiB, from `/proc/<pid>/status`.
+pub fn rss_kib(pid: u32) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    text.lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+}
+
+pub fn open_files(pid: u32) -> usize {
+    std::fs::read_dir(format!("/proc/{pid}/fd")).map_or(0, |d| d.count())
+}
+
+/// The iceoryx2 files in `/dev/shm` and under `/tmp/iceoryx2`.
+pub fn shared_memory_files() -> Vec<String> {
+    let mut files: Vec<String> = std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.flatten()
+                .map(|e| format!("/dev/shm/{}", e.file_name().to_string_lossy()))
+                .filter(|n| n.contains("iox2_"))
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut stack = vec![PathBuf::from("/tmp/iceoryx2")];
+    while let Some(dir) = stack.pop() {
+        for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            if e.path().is_dir() {
+                stack.push(e.path());
+            } else {
+                files.push(e.path().display().to_string());
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
+/// Watches a run; call [`SoakMonitor::observe`] from the run's monitor hook.
+pub struct SoakMonitor {
+    every: Duration,
+    next: Duration,
+    status_path: PathBuf,
+    pub samples: Vec<Sample>,
+    quiet: bool,
+}
+
+impl SoakMonitor {
+    pub fn new(out: &Path, every: Duration, quiet: bool) -> Self {
+        SoakMonitor {
+            every,
+            next: every,
+            status_path: out.join(".run").join("status.json"),
+            samples: Vec::new(),
+            quiet,
+        }
+    }
+
+    pub fn observe(&mut self, view: &RunView) {
+        if !view.running || view.elapsed < self.next {
+            return;
+        }
+        self.next += self.every;
+        let status: Option<LiveStatus> = std::fs::read_to_string(&self.status_path)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        let mut processes = vec![sample_process("physics".into(), view.physics_pid)];
+        for &(h, pid) in view.agent_pids {
+            processes.push(sample_process(format!("agents-{h}"), pid));
+        }
+        let sample = Sample {
+            t_s: view.elapsed.as_secs_f64(),
+            status,
+            processes,
+        };
+        if !self.quiet {
+            eprintln!("{}", status_line(&sample));
+        }
+        self.samples.push(sample);
+    }
+}
+
+fn sample_process(process: String, pid: u32) -> ProcessSample {
+    ProcessSample {
+        process,
+        pid,
+        rss_kib: rss_kib(pid).unwrap_or(0),
+        open_files: open_files(pid),
+    }
+}
+
+/// `t 10 s | ticks 10000 | misses 3 | tick p99 412 us max 2.1 ms | rss physics 9.8 MiB, agents 3.9-4.1 MiB | log10 det B_ff -1.18 (min -1.20)`
+pub fn status_line(s: &Sample) -> String {
+    let physics = s.processes.iter().find(|p| p.process == "physics");
+    let agents: Vec<u64> = s
+        .processes
+        .iter()
+        .filter(|p| p.process != "physics")
+        .map(|p| p.rss_kib)
+        .collect();
+    let mib = |k: u64| k as f64 / 1024.0;
+    let rss = format!(
+        "rss physics {:.1} MiB, agents {:.1}-{:.1} MiB",
+        mib(physics.map_or(0, |p| p.rss_kib)),
+        mib(agents.iter().copied().min().unwrap_or(0)),
+        mib(agents.iter().copied().max().unwrap_or(0))
+    );
+    match &s.status {
+        Some(st) => format!(
+            "t {:>6.0} s | ticks {} | misses {} | tick p99 {:.0} us, max {:.2} ms | {rss} | log10 det B_ff {:.2} (min {:.2}){}",
+            s.t_s,
+            st.ticks,
+            st.deadline_misses,
+            st.tick_latency_p99_ns as f64 / 1e3,
+            st.tick_latency_max_ns as f64 / 1e6,
+            st.log10_det_bff,
+            st.min_log10_det_bff,
+            if st.rigidity_lost { " RIGIDITY LOST" } else { "" }
+        ),
+        None => format!("t {:>6.0} s | no status from physics yet | {rss}", s.t_s),
+    }
+}
+
+/// Per process: the first and the last sample's memory and open files, and the growth.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProcessTrend {
+    pub process: String,
+    pub first_rss_kib: u64,
+    pub last_rss_kib: u64,
+    pub max_rss_kib: u64,
+    pub rss_growth_pct: f64,
+    pub first_open_files: usize,
+    pub last_open_files: usize,
+}
+
+/// Memory growth is measured from the first sample (after start-up) to the last.
+pub fn trends(samples: &[Sample]) -> Vec<ProcessTrend> {
+    let mut by: BTreeMap<String, Vec<&ProcessSample>> = BTreeMap::new();
+    for s in samples {
+        for p in &s.processes {
+            by.entry(p.process.clone()).or_default().push(p);
+        }
+    }
+    by.into_iter()
+        .map(|(process, ps)| {
+            let first = ps[0];
+            let last = ps[ps.len() - 1];
+            ProcessTrend {
+                process,
+                first_rss_kib: first.rss_kib,
+                last_rss_kib: last.rss_kib,
+                max_rss_kib: ps.iter().map(|p| p.rss_kib).max().unwrap_or(0),
+                rss_growth_pct: if first.rss_kib > 0 {
+                    100.0 * (last.rss_kib as f64 - first.rss_kib as f64) / first.rss_kib as f64
+                } else {
+                    0.0
+                },
+                first_open_files: first.open_files,
+                last_open_files: last.open_files,
+            }
+        })
+        .collect()
+}
+
+/// Parses `90`, `90s`, `10m`, `1h`, `1h30m`.
+pub fn parse_duration(text: &str) -> Result<Duration, String> {
+    let bad =
+        || format!("--duration {text:?}: expected seconds or a duration like 90s, 10m, 1h, 1h30m");
+    if let Ok(s) = text.parse::<f64>() {
+        return (s.is_finite() && s > 0.0)
+            .then(|| Duration::from_secs_f64(s))
+            .ok_or_else(bad);
+    }
+    let mut total = 0.0;
+    let mut number = String::new();
+    for c in text.chars() {
+        if c.is_ascii_digit() || c == '.' {
+            number.push(c);
+            continue;
+        }
+        let unit = match c {
+            'h' => 3600.0,
+            'm' => 60.0,
+            's' => 1.0,
+            _ => return Err(bad()),
+        };
+        total += number.parse::<f64>().map_err(|_| bad())? * unit;
+        number.clear();
+    }
+    if !number.is_empty() || total <= 0.0 {
+        return Err(bad());
+    }
+    Ok(Duration::from_secs_f64(total))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_read_as_people_write_them() {
+        assert_eq!(parse_duration("90").unwrap(), Duration::from_secs(90));
+        assert_eq!(parse_duration("1h30m").unwrap(), Duration::from_secs(5400));
+        assert_eq!(parse_duration("10m").unwrap(), Duration::from_secs(600));
+        assert_eq!(parse_duration("2.5s").unwrap(), Duration::from_millis(2500));
+        for bad in ["", "0", "-5", "1x", "1h5", "h"] {
+            let e = parse_duration(bad).unwrap_err();
+            assert!(e.contains("--duration"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn growth_is_from_the_first_sample_to_the_last() {
+        let sample = |t: f64, kib: u64, files: usize| Sample {
+            t_s: t,
+            status: None,
+            processes: vec![ProcessSample {
+                process: "physics".into(),
+                pid: 1,
+                rss_kib: kib,
+                open_files: files,
+            }],
+        };
+        let t = trends(&[
+            sample(10.0, 1000, 9),
+            sample(20.0, 1300, 9),
+            sample(30.0, 1100, 10),
+        ]);
+        assert_eq!(t.len(), 1);
+        assert!((t[0].rss_growth_pct - 10.0).abs() < 1e-9);
+        assert_eq!(t[0].max_rss_kib, 1300);
+        assert_eq!((t[0].first_open_files, t[0].last_open_files), (9, 10));
+    }
+}
