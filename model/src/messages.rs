@@ -170,3 +170,18 @@ pub struct Command {
     pub sent_ns: u64,
     pub diagnostics: Diagnostics,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The wire layout is part of the format: changing a size means a new format version.
+    #[test]
+    fn message_sizes_are_those_of_format_version_2() {
+        assert_eq!(MESSAGE_FORMAT_VERSION, 2);
+        assert_eq!(std::mem::size_of::<NeighbourMeasurement>(), 56);
+        assert_eq!(std::mem::size_of::<Measurement>(), 1896);
+        assert_eq!(std::mem::size_of::<Command>(), 104);
+        assert_eq!(std::mem::align_of::<Measurement>(), 8);
+    }
+}
