@@ -40,6 +40,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let mut opts = args.process.options()?;
     opts.plots = !args.no_plots;
 
+    let machine = orchestrator::bench::Machine::read();
     let shm_before = shared_memory_files();
     let mut monitor = SoakMonitor::new(
         &out,
@@ -48,12 +49,15 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     );
     if !args.quiet {
         eprintln!(
-            "soak {}: {} agents for {:.0} s, status every {} s, into {}",
+            "soak {}: {} agents for {:.0} s, status every {} s, into {}; {} ({} cores), Linux {}",
             scenario.name,
             scenario.agents.len(),
             duration.as_secs_f64(),
             args.status_every_s,
-            out.display()
+            out.display(),
+            machine.cpu,
+            machine.cores,
+            machine.kernel
         );
     }
     let outcome = run_swarm_monitored(&text, &scenario, &out, &opts, &mut |v| monitor.observe(v))?;
@@ -113,6 +117,8 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
 
     let json = serde_json::json!({
         "scenario": scenario.name,
+        "machine": machine,
+        "realtime": outcome.report["runtime"]["realtime"],
         "duration_s": duration.as_secs_f64(),
         "status_every_s": args.status_every_s,
         "ticks": outcome.result.counts.ticks,
