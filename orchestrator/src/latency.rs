@@ -5,7 +5,7 @@
 use crate::plots::{ensure_font, FONT};
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
-use physics::runtime::latency::{empty_histogram, HistogramData, AGENT_KINDS, TICK_KINDS};
+use physics::runtime::latency::{empty_histogram, HistogramData, AGENT_KINDS};
 use physics::runtime::PhysicsResult;
 use plotters::prelude::*;
 use serde_json::{json, Map, Value};
@@ -285,9 +285,4 @@ pub fn plot_latency(
         .draw()?;
     root.present().context("writing latency plot")?;
     Ok(())
-}
-
-/// The kinds in display order.
-pub fn kinds() -> impl Iterator<Item = &'static str> {
-    AGENT_KINDS.iter().chain(TICK_KINDS.iter()).copied()
 }

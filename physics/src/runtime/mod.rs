@@ -104,10 +104,6 @@ impl PhysicsLoop {
         self.ports.wait_for_agents(ids, host_of, timeout, stop)
     }
 
-    pub fn period_ns(&self) -> u64 {
-        self.period_ns
-    }
-
     /// Senses and publishes every agent's measurement, each agent process woken as soon as its
     /// own measurements are out.
     pub fn publish(&mut self, release_ns: u64) {
