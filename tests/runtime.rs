@@ -8,18 +8,23 @@ use integration_tests::{
 use std::path::Path;
 use std::process::{Output, Stdio};
 
+/// `orchestrator sim` of `scenario` into `out`, quietly and without plots.
+fn simulate(scenario: &Path, out: &Path) -> Output {
+    run(&[
+        "sim",
+        scenario.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--no-plots",
+    ])
+}
+
 /// `sim` and `run --mode lockstep` of `scenario` into `dir/sim` and `dir/run`.
 fn sim_and_lockstep(scenario: &Path, dir: &Path) -> (Output, Output) {
     let sim = dir.join("sim");
     let lock = dir.join("run");
-    let s = run(&[
-        "sim",
-        scenario.to_str().unwrap(),
-        "--out",
-        sim.to_str().unwrap(),
-        "--quiet",
-        "--no-plots",
-    ]);
+    let s = simulate(scenario, &sim);
     let r = run(&[
         "run",
         scenario.to_str().unwrap(),
@@ -91,14 +96,7 @@ fn grouped_agents_in_lockstep_reproduce_sim() {
     let scenario = dir.join("case-iii-5s.toml");
     std::fs::write(&scenario, with_duration("paper-case-iii.toml", 5.0)).unwrap();
     let sim = dir.join("sim");
-    let s = run(&[
-        "sim",
-        scenario.to_str().unwrap(),
-        "--out",
-        sim.to_str().unwrap(),
-        "--quiet",
-        "--no-plots",
-    ]);
+    let s = simulate(&scenario, &sim);
     assert!(s.status.success(), "{}", stderr(&s));
     let out = dir.join("run");
     let r = run(&[
@@ -266,14 +264,7 @@ fn two_concurrent_runs_do_not_see_each_other() {
     assert!(ob.status.success(), "{}", stderr(&ob));
     for (scenario, run_dir, sim_dir) in [(&a, "run-a", "sim-a"), (&b, "run-b", "sim-b")] {
         let sim = dir.join(sim_dir);
-        let s = run(&[
-            "sim",
-            scenario.to_str().unwrap(),
-            "--out",
-            sim.to_str().unwrap(),
-            "--quiet",
-            "--no-plots",
-        ]);
+        let s = simulate(scenario, &sim);
         assert!(s.status.success());
         assert!(
             std::fs::read(sim.join("timeseries.csv")).unwrap()
