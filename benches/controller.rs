@@ -1,15 +1,15 @@
 //! One controller step, per QP solver: a follower whose reach-CBF is active (every measured
 //! step solves the QP), and the QP solve alone.
 
-use agent::cbf::HalfSpace;
-use agent::qp::{ClarabelQp, ProjectionSolver, QpProblem, QpSolver};
-use agent::{Controller, ControllerConfig};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use physics::World;
+use formation_controller::cbf::HalfSpace;
+use formation_controller::qp::{ClarabelQp, ProjectionSolver, QpProblem, QpSolver};
+use formation_controller::{formation_controller, ControllerConfig};
 use std::hint::black_box;
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::scenario::QpSolverKind;
 use swarm_model::{Scenario, Vec2, DEFAULT_SCENARIO};
+use swarm_world::World;
 
 fn follower_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("follower_step");
@@ -20,13 +20,13 @@ fn follower_step(c: &mut Criterion) {
         let mut scenario = Scenario::from_toml(DEFAULT_SCENARIO, "bench").unwrap();
         scenario.controller.qp_solver = kind;
         let three = scenario.index_of(3).unwrap();
-        let config = ControllerConfig::from_scenario(&scenario, three);
+        let config = ControllerConfig::from_scenario(&scenario, three).unwrap();
         let mut measurement = Measurement::default();
         World::new(&scenario).sense(three, &mut measurement);
         // A fresh controller per step: its first step opens a reach-CBF interval and solves.
         group.bench_function(name, |b| {
             b.iter_batched_ref(
-                || (Controller::new(&config).unwrap(), Command::default()),
+                || (formation_controller(&config).unwrap(), Command::default()),
                 |(ctrl, cmd)| {
                     ctrl.step(black_box(&measurement), cmd);
                     assert_eq!(cmd.diagnostics.qp_solved, 1);

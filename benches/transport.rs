@@ -12,16 +12,16 @@
 
 use agent::host::AgentHost;
 use hdrhistogram::Histogram;
-use physics::runtime::ports::PhysicsPorts;
+use physics::ports::PhysicsPorts;
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Process};
 use std::time::Duration;
-use swarm_model::clock::{now_ns, sleep_until_ns};
-use swarm_model::ipc::{self, RunServices, RunShape};
 use swarm_model::messages::{Command, Measurement};
-use swarm_model::realtime::{self, RealtimeRequest};
 use swarm_model::Scenario;
+use swarm_runtime::clock::{now_ns, sleep_until_ns};
+use swarm_runtime::ipc::{self, RunServices, RunShape};
+use swarm_runtime::realtime::{self, RealtimeRequest};
 
 const DEADLINE_NS: u64 = 500_000;
 const PERIOD_NS: u64 = 1_000_000;
@@ -143,7 +143,7 @@ fn iceoryx2_hub(o: &Options) -> Figures {
         sleep_until_ns(release);
         for a in 0..n {
             let mut sample = ports.measurements[a].loan().unwrap();
-            let m = sample.payload_mut();
+            let m = &mut sample.payload_mut().0;
             m.agent_id = ids[a];
             m.tick = k;
             m.published_ns = now_ns();
@@ -181,7 +181,7 @@ fn iceoryx2_hub(o: &Options) -> Figures {
 }
 
 fn iceoryx2_agent(index: usize, agents: usize, run_id: &str) {
-    swarm_model::signals::install_stop_handler();
+    swarm_runtime::signals::install_stop_handler();
     let s = scenario(agents);
     let services = RunServices::new(
         run_id,
@@ -201,7 +201,7 @@ fn iceoryx2_agent(index: usize, agents: usize, run_id: &str) {
     )
     .expect("connect");
     pin(&format!("agent-{index}"), (index + 1) % cores());
-    while !swarm_model::signals::stop_requested() {
+    while !swarm_runtime::signals::stop_requested() {
         host.serve_once(Duration::from_millis(100));
     }
 }
@@ -316,7 +316,7 @@ fn uds_hub(o: &Options) -> Figures {
 }
 
 fn uds_agent(index: usize, dir: &Path) {
-    swarm_model::signals::install_stop_handler();
+    swarm_runtime::signals::install_stop_handler();
     let path = dir.join(format!("agent-{index}"));
     let tmp = dir.join(format!(".agent-{index}"));
     let socket = UnixDatagram::bind(&tmp).unwrap();
@@ -329,7 +329,7 @@ fn uds_agent(index: usize, dir: &Path) {
     let sender = UnixDatagram::unbound().unwrap();
     sender.set_nonblocking(true).unwrap();
     let mut buf = vec![0u8; 4096];
-    while !swarm_model::signals::stop_requested() {
+    while !swarm_runtime::signals::stop_requested() {
         let Ok(len) = socket.recv(&mut buf) else {
             continue;
         };

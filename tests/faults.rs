@@ -3,8 +3,8 @@
 //! may remain.
 
 use integration_tests::{
-    child_with, iceoryx2_files, json, orchestrator, run, scratch, serial, shipped_path, stderr,
-    wait_for, with_duration,
+    child_with, iceoryx2_files, json, orchestrator, run_args, run_swarm, scratch, serial,
+    shipped_path, stderr, wait_for, with_duration, QUIET, QUIET_LOCKSTEP,
 };
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -19,15 +19,11 @@ fn a_dead_agent_is_detected_reported_and_survived() {
     std::fs::write(&scenario, with_duration("paper-case-iii.toml", 4.0)).unwrap();
     let out = dir.join("out");
     let child = orchestrator()
-        .args([
-            "run",
-            scenario.to_str().unwrap(),
-            "--no-plots",
-            "--safe-stop-after",
-            "50",
-            "--out",
-            out.to_str().unwrap(),
-        ])
+        .args(run_args(
+            &scenario,
+            &out,
+            &["--no-plots", "--safe-stop-after", "50"],
+        ))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -91,17 +87,10 @@ fn stale_files_of_a_killed_run_do_not_block_the_next_run() {
     let dir = scratch("stale");
     let out = dir.join("killed");
     let mut cmd: Command = orchestrator();
-    cmd.args([
-        "run",
-        shipped_path("paper-case-iii.toml").to_str().unwrap(),
-        "--quiet",
-        "--no-plots",
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .stdout(Stdio::null())
-    .stderr(Stdio::null())
-    .process_group(0);
+    cmd.args(run_args(&shipped_path("paper-case-iii.toml"), &out, &QUIET))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .process_group(0);
     let mut killed = cmd.spawn().unwrap();
     wait_for("the run to start", Duration::from_secs(20), || {
         out.join(".run/physics-started").exists()
@@ -125,16 +114,7 @@ fn stale_files_of_a_killed_run_do_not_block_the_next_run() {
     let scenario = dir.join("case-iii-2s.toml");
     std::fs::write(&scenario, with_duration("paper-case-iii.toml", 2.0)).unwrap();
     let next = dir.join("next");
-    let r = run(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--mode",
-        "lockstep",
-        "--quiet",
-        "--no-plots",
-        "--out",
-        next.to_str().unwrap(),
-    ]);
+    let r = run_swarm(&scenario, &next, &QUIET_LOCKSTEP);
     assert!(r.status.success(), "{}", stderr(&r));
     let report = json(&next.join("report.json"));
     assert!(
@@ -164,18 +144,15 @@ fn startup_failures_say_what_failed() {
     };
     let scenario = shipped_path("paper-case-i.toml");
     let with_bins = |bin_dir: &Path, extra: &[&str]| {
-        let mut cmd = Command::new(bins.join("orchestrator"));
-        cmd.env("SWARM_BIN_DIR", bin_dir)
-            .args([
-                "run",
-                scenario.to_str().unwrap(),
-                "--quiet",
-                "--no-plots",
-                "--out",
-            ])
-            .arg(dir.join("out"))
-            .args(extra);
-        cmd.output().unwrap()
+        Command::new(bins.join("orchestrator"))
+            .env("SWARM_BIN_DIR", bin_dir)
+            .args(run_args(
+                &scenario,
+                &dir.join("out"),
+                &[QUIET.as_slice(), extra].concat(),
+            ))
+            .output()
+            .unwrap()
     };
 
     // Agents that never connect: physics names each of them.
@@ -224,15 +201,10 @@ fn ctrl_c_stops_the_run_cleanly_and_still_writes_the_report() {
     let dir = scratch("ctrl-c");
     let out = dir.join("out");
     let mut cmd = orchestrator();
-    cmd.args([
-        "run",
-        shipped_path("paper-case-iii.toml").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped())
-    .process_group(0);
+    cmd.args(run_args(&shipped_path("paper-case-iii.toml"), &out, &[]))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0);
     let child = cmd.spawn().unwrap();
     wait_for("the run to start", Duration::from_secs(20), || {
         out.join(".run/physics-started").exists()
@@ -273,18 +245,15 @@ fn more_deadline_misses_than_allowed_fail_the_run_after_writing_its_report() {
     std::fs::write(&scenario, with_duration("paper-case-i.toml", 1.0)).unwrap();
     let out = dir.join("out");
     // A 1 us deadline: no command can make it.
-    let o = run(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--deadline-us",
-        "1",
-        "--max-deadline-misses",
-        "10",
-        "--quiet",
-        "--no-plots",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_swarm(
+        &scenario,
+        &out,
+        &[
+            QUIET.as_slice(),
+            &["--deadline-us", "1", "--max-deadline-misses", "10"],
+        ]
+        .concat(),
+    );
     assert!(!o.status.success());
     let err = stderr(&o);
     assert!(

@@ -2,14 +2,14 @@
 //! running. A counting global allocator proves it; this file is its own test binary so that
 //! nothing else shares the allocator.
 
-use agent::{Controller, ControllerConfig};
+use formation_controller::{formation_controller, Controller, ControllerConfig};
 use integration_tests::shipped;
-use physics::World;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::scenario::QpSolverKind;
 use swarm_model::Vec2;
+use swarm_world::World;
 
 struct Counting;
 
@@ -44,8 +44,10 @@ fn count(solver: QpSolverKind, ticks: usize) -> (u64, u64) {
     let mut scenario = shipped("paper-case-iii.toml");
     scenario.controller.qp_solver = solver;
     let n = scenario.agents.len();
-    let mut controllers: Vec<Controller> = (0..n)
-        .map(|i| Controller::new(&ControllerConfig::from_scenario(&scenario, i)).unwrap())
+    let mut controllers: Vec<Box<dyn Controller>> = (0..n)
+        .map(|i| {
+            formation_controller(&ControllerConfig::from_scenario(&scenario, i).unwrap()).unwrap()
+        })
         .collect();
     let mut world = World::new(&scenario);
     let mut measurement = Measurement::default();
@@ -101,7 +103,7 @@ fn clarabel_ticks_allocate_only_clarabels_one_timer_map_per_solve() {
 /// only allocation the runtime test below allows.
 #[test]
 fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
-    use swarm_model::ipc::{self, RunServices, RunShape};
+    use swarm_runtime::ipc::{self, RunServices, RunShape};
     ipc::quiet_logging();
     let run_id = format!("noallocloan{}", std::process::id());
     let services = RunServices::new(
@@ -161,11 +163,11 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
 #[test]
 fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     use agent::host::AgentHost;
-    use physics::runtime::ports::PhysicsPorts;
-    use physics::runtime::{Pacing, PhysicsLoop};
+    use physics::ports::PhysicsPorts;
+    use physics::{Pacing, PhysicsLoop};
     use std::time::Duration;
-    use swarm_model::clock::now_ns;
-    use swarm_model::ipc::{self, RunServices, RunShape};
+    use swarm_runtime::clock::now_ns;
+    use swarm_runtime::ipc::{self, RunServices, RunShape};
 
     let mut scenario = shipped("paper-case-iii.toml");
     scenario.controller.qp_solver = QpSolverKind::Projection;
@@ -193,15 +195,15 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     let pacing = Pacing::Realtime {
         deadline_ns: 1_000_000_000,
     };
-    let mut physics = PhysicsLoop::new(&scenario, ports, n, pacing, 100, None, None);
-    let mut tick = |physics: &mut PhysicsLoop, host: &mut AgentHost| {
+    let mut physics = PhysicsLoop::new(&scenario, ports, n, pacing, 100, None, None).unwrap();
+    let tick = |physics: &mut PhysicsLoop, host: &mut AgentHost| {
         let release = now_ns();
         let a0 = allocations();
-        let started = physics.start_tick(release);
+        physics.start_tick(release);
         let a1 = allocations();
         assert_eq!(host.serve_once(Duration::from_secs(1)), n);
         let a2 = allocations();
-        physics.complete_tick(release, started);
+        physics.complete_tick();
         let a3 = allocations();
         if std::env::var("DEBUG_ALLOC").is_ok() {
             eprintln!("{} {} {}", a1 - a0, a2 - a1, a3 - a2);
@@ -215,7 +217,7 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
         tick(&mut physics, &mut host);
     }
     let allocated = allocations() - before;
-    let done = physics.finish();
+    let done = physics.finish().unwrap();
     let accepted: u64 = done.book.counts.iter().map(|c| c.accepted).sum();
     assert_eq!(
         accepted,

@@ -3,7 +3,8 @@
 //! thresholds (these machines are noisy): counts, files and results only.
 
 use integration_tests::{
-    iceoryx2_files, json, orchestrator, run, scratch, serial, shipped_path, stderr, with_duration,
+    iceoryx2_files, json, orchestrator, run, run_args, run_swarm, scratch, serial, shipped_path,
+    stderr, with_duration, QUIET_LOCKSTEP,
 };
 use std::path::Path;
 use std::process::{Output, Stdio};
@@ -25,16 +26,7 @@ fn sim_and_lockstep(scenario: &Path, dir: &Path) -> (Output, Output) {
     let sim = dir.join("sim");
     let lock = dir.join("run");
     let s = simulate(scenario, &sim);
-    let r = run(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--mode",
-        "lockstep",
-        "--out",
-        lock.to_str().unwrap(),
-        "--quiet",
-        "--no-plots",
-    ]);
+    let r = run_swarm(scenario, &lock, &QUIET_LOCKSTEP);
     (s, r)
 }
 
@@ -99,18 +91,11 @@ fn grouped_agents_in_lockstep_reproduce_sim() {
     let s = simulate(&scenario, &sim);
     assert!(s.status.success(), "{}", stderr(&s));
     let out = dir.join("run");
-    let r = run(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--mode",
-        "lockstep",
-        "--agents-per-process",
-        "3",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--no-plots",
-    ]);
+    let r = run_swarm(
+        &scenario,
+        &out,
+        &[QUIET_LOCKSTEP.as_slice(), &["--agents-per-process", "3"]].concat(),
+    );
     assert!(r.status.success(), "{}", stderr(&r));
     assert_eq!(
         std::fs::read(sim.join("timeseries.csv")).unwrap(),
@@ -130,12 +115,7 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
     let scenario = dir.join("case-iii-3s.toml");
     std::fs::write(&scenario, with_duration("paper-case-iii.toml", 3.0)).unwrap();
     let out = dir.join("out");
-    let r = run(&[
-        "run",
-        scenario.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let r = run_swarm(&scenario, &out, &[]);
     assert!(r.status.success(), "{}", stderr(&r));
     let text = String::from_utf8_lossy(&r.stdout);
     assert!(
@@ -240,16 +220,7 @@ fn two_concurrent_runs_do_not_see_each_other() {
     std::fs::write(&b, with_duration("paper-case-iii.toml", 4.0)).unwrap();
     let start = |scenario: &Path, out: &str| {
         orchestrator()
-            .args([
-                "run",
-                scenario.to_str().unwrap(),
-                "--mode",
-                "lockstep",
-                "--quiet",
-                "--no-plots",
-                "--out",
-            ])
-            .arg(dir.join(out))
+            .args(run_args(scenario, &dir.join(out), &QUIET_LOCKSTEP))
             .stderr(Stdio::piped())
             .spawn()
             .unwrap()

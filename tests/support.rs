@@ -105,6 +105,27 @@ pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
+/// `run <scenario> --out <out>` then `extra`: the argument vector of every runtime test's run.
+pub fn run_args(scenario: &Path, out: &Path, extra: &[&str]) -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> =
+        vec!["run".into(), scenario.into(), "--out".into(), out.into()];
+    args.extend(extra.iter().map(Into::into));
+    args
+}
+
+/// Flags of a run whose terminal output and plots a test does not look at.
+pub const QUIET: [&str; 2] = ["--quiet", "--no-plots"];
+/// [`QUIET`] in lockstep.
+pub const QUIET_LOCKSTEP: [&str; 4] = ["--mode", "lockstep", "--quiet", "--no-plots"];
+
+/// `orchestrator run` (see [`run_args`]) to its end.
+pub fn run_swarm(scenario: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    orchestrator()
+        .args(run_args(scenario, out, extra))
+        .output()
+        .expect("start the orchestrator")
+}
+
 /// Runs the orchestrator with `args` to its end.
 pub fn run(args: &[&str]) -> std::process::Output {
     orchestrator()

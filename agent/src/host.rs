@@ -3,52 +3,23 @@
 //! newest measurement, publishes the commands in place in shared memory (zero copy), then
 //! tells physics its commands are out. The per-wake path does not allocate.
 
-use crate::{Controller, ControllerConfig, ControllerError};
-use iceoryx2::prelude::EventId;
-use iceoryx2::service::port_factory::{event, publish_subscribe};
-use std::time::Duration;
-use swarm_model::clock::now_ns;
-use swarm_model::ipc::{
-    self, open_with_retry, CommandPublisher, EventListener, EventNotifier, Ipc, IpcError,
-    MeasurementSubscriber, RunServices,
+use formation_controller::{
+    formation_controller, Controller, ControllerConfig, ControllerError, NullController,
 };
-use swarm_model::messages::{Command, Measurement, MESSAGE_FORMAT_VERSION};
+use iceoryx2::prelude::EventId;
+use std::time::Duration;
 use swarm_model::Scenario;
-
-/// What computes an agent's command.
-pub enum Brain {
-    /// The paper's controller.
-    Formation(Box<Controller>),
-    /// Answers every measurement with a zero input at once: the same IPC without the
-    /// computation, so benchmarks can show the runtime's own cost.
-    Null,
-}
-
-impl Brain {
-    fn step(&mut self, id: u32, m: &Measurement, out: &mut Command) {
-        match self {
-            Brain::Formation(c) => c.step(m, out),
-            Brain::Null => {
-                *out = Command {
-                    format_version: MESSAGE_FORMAT_VERSION,
-                    agent_id: id,
-                    tick: m.tick,
-                    ..Command::default()
-                }
-            }
-        }
-    }
-}
+use swarm_runtime::clock::now_ns;
+use swarm_runtime::ipc::{
+    self, open_with_retry, CommandPublisher, CommandService, EventListener, EventNotifier,
+    EventService, IpcError, MeasurementService, MeasurementSubscriber, RunServices,
+};
 
 struct HostedAgent {
-    id: u32,
-    brain: Brain,
+    controller: Box<dyn Controller>,
     measurements: MeasurementSubscriber,
     commands: CommandPublisher,
-    _services: (
-        publish_subscribe::PortFactory<Ipc, Measurement, ()>,
-        publish_subscribe::PortFactory<Ipc, Command, ()>,
-    ),
+    _services: (MeasurementService, CommandService),
 }
 
 /// Counters of one agent process.
@@ -77,7 +48,7 @@ pub struct AgentHost {
     wake: EventListener,
     ready: EventNotifier,
     pub counts: HostCounts,
-    _events: (event::PortFactory<Ipc>, event::PortFactory<Ipc>),
+    _events: (EventService, EventService),
     // Dropped last: every port above belongs to it.
     _node: ipc::IpcNode,
 }
@@ -96,28 +67,25 @@ impl AgentHost {
         let node = ipc::create_node(&format!("agents-{host}"))?;
         let mut agents = Vec::with_capacity(indices.len());
         for i in indices {
-            let id = scenario.agents[i].id;
-            let brain = if null_controller {
-                Brain::Null
+            let config = ControllerConfig::from_scenario(scenario, i)?;
+            let id = config.id;
+            let controller: Box<dyn Controller> = if null_controller {
+                Box::new(NullController::new(id))
             } else {
-                Brain::Formation(Box::new(Controller::new(
-                    &ControllerConfig::from_scenario(scenario, i),
-                )?))
+                formation_controller(&config)?
             };
             let m = open_with_retry(timeout, || services.measurement(&node, id, false))?;
             let c = open_with_retry(timeout, || services.command(&node, id, false))?;
-            let measurements = m
-                .subscriber_builder()
+            let measurements = m.subscriber_builder().create().map_err(IpcError::port(
+                "measurement subscriber",
+                format!("agent {id}"),
+            ))?;
+            let commands = c
+                .publisher_builder()
                 .create()
-                .map_err(ipc::failed(format!(
-                    "create the measurement subscriber of agent {id}"
-                )))?;
-            let commands = c.publisher_builder().create().map_err(ipc::failed(format!(
-                "create the command publisher of agent {id}"
-            )))?;
+                .map_err(IpcError::port("command publisher", format!("agent {id}")))?;
             agents.push(HostedAgent {
-                id,
-                brain,
+                controller,
                 measurements,
                 commands,
                 _services: (m, c),
@@ -128,13 +96,17 @@ impl AgentHost {
         let wake = wake_service
             .listener_builder()
             .create()
-            .map_err(ipc::failed(format!(
-                "create the wake listener of agent process {host}"
-            )))?;
+            .map_err(IpcError::port(
+                "wake listener",
+                format!("agent process {host}"),
+            ))?;
         let ready = ready_service
             .notifier_builder()
             .create()
-            .map_err(ipc::failed("create the commands-ready notifier"))?;
+            .map_err(IpcError::port(
+                "commands-ready notifier",
+                format!("agent process {host}"),
+            ))?;
         Ok(AgentHost {
             host,
             agents,
@@ -153,7 +125,7 @@ impl AgentHost {
             Ok(0) => {}
             Ok(_) => self.counts.wakeups += 1,
             // A stop signal interrupts the wait; that is no IPC failure.
-            Err(_) if swarm_model::signals::stop_requested() => {}
+            Err(_) if swarm_runtime::signals::stop_requested() => {}
             Err(_) => self.counts.ipc_errors += 1,
         }
         let mut sent = 0;
@@ -181,8 +153,8 @@ impl AgentHost {
                 self.counts.ipc_errors += 1;
                 continue;
             };
-            let command = sample.payload_mut();
-            agent.brain.step(agent.id, &measurement, command);
+            let command = &mut sample.payload_mut().0;
+            agent.controller.step(&measurement.payload().0, command);
             command.measurement_published_ns = measurement.published_ns;
             command.woke_ns = started;
             command.sent_ns = now_ns();

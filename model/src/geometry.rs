@@ -35,19 +35,6 @@ pub fn projection(g: &Vec2) -> Matrix2<f64> {
     Matrix2::identity() - g * g.transpose()
 }
 
-/// Edges `(i, j)`, `i < j`, of the sensing graph on `positions`: pairs no farther than `range`.
-pub fn sensed_edges(positions: &[Vec2], range: f64) -> Vec<(usize, usize)> {
-    let mut edges = Vec::new();
-    for i in 0..positions.len() {
-        for j in i + 1..positions.len() {
-            if (positions[j] - positions[i]).norm() <= range {
-                edges.push((i, j));
-            }
-        }
-    }
-    edges
-}
-
 /// The bearing Laplacian (paper eq. 2) of the graph `edges` on `positions`, `2n x 2n`.
 /// Coincident endpoints have no bearing; such an edge contributes nothing.
 pub fn bearing_laplacian(positions: &[Vec2], edges: &[(usize, usize)]) -> DMatrix<f64> {
@@ -252,7 +239,7 @@ mod tests {
             Vec2::new(1.0, 0.0),
             Vec2::new(0.0, 2.0),
         ];
-        let edges = sensed_edges(&pos, 2.0);
+        let edges = crate::sensing::SensingRange::new(2.0).edges(&pos);
         assert_eq!(edges, vec![(0, 1), (0, 2)]);
         let b = bearing_laplacian(&pos, &edges);
         for r in 0..6 {

@@ -1,8 +1,7 @@
 //! What an agent receives and sends each control tick. Plain `#[repr(C)]` data of fixed size
 //! (no pointers, no heap), so the same types can travel through shared memory unchanged.
 //! Timestamps are nanoseconds of `CLOCK_MONOTONIC`, which every process on the host shares.
-
-use iceoryx2::prelude::ZeroCopySend;
+//! The zero-copy transport wraps these types (`swarm-runtime`'s payloads); nothing here knows it.
 
 /// Raised whenever the layout or meaning of a message changes.
 pub const MESSAGE_FORMAT_VERSION: u32 = 2;
@@ -13,7 +12,7 @@ pub const MAX_NEIGHBOURS: usize = 32;
 
 /// One neighbour within sensing range, seen from the measuring agent (paper Assumption 2).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct NeighbourMeasurement {
     /// The neighbour's agent id (sensing is labelled).
     pub id: u32,
@@ -28,7 +27,7 @@ pub struct NeighbourMeasurement {
 
 /// Everything an agent knows at one control tick.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Measurement {
     pub format_version: u32,
     pub agent_id: u32,
@@ -120,15 +119,28 @@ pub enum CbfPhase {
     Reached = 2,
 }
 
-// SAFETY: both enums are `repr(u8)` with no fields, so they are self-contained plain data.
-// Only agent processes of the same build write them (iceoryx2 checks the payload type's name,
-// size and alignment when a port connects), always from a valid value.
-unsafe impl ZeroCopySend for Mode {}
-unsafe impl ZeroCopySend for CbfPhase {}
+/// How a follower's QP solve ended this tick.
+#[repr(u8)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum QpStatus {
+    /// No QP this tick: no constraint was due.
+    #[default]
+    NotRun = 0,
+    /// Solved to the solver's tolerances (the projection is exact).
+    Optimal = 1,
+    /// The solver stopped without meeting its tolerances (iteration limit, numerical trouble):
+    /// the clamped nominal input was applied instead.
+    NotConverged = 2,
+    /// The solver refused the problem data: the clamped nominal input was applied instead.
+    DataRejected = 3,
+    /// The input bounds cannot meet the constraint: the bound corner that does most for it was
+    /// applied.
+    InfeasibleInBounds = 4,
+}
 
 /// How the follower's step went, reported with every command.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Diagnostics {
     /// The target `p_T` in the agent's frame (m).
     pub target: [f64; 2],
@@ -148,12 +160,14 @@ pub struct Diagnostics {
     pub stale_references: u8,
     /// 1 when the target geometry fell back (apex with `d >= 2 eta`, parallel bearing lines).
     pub target_fallback: u8,
-    pub _reserved: u8,
+    /// How this tick's QP solve ended (the byte that was reserved in format version 2, where it
+    /// was always 0 = [`QpStatus::NotRun`]).
+    pub qp_status: QpStatus,
 }
 
 /// An agent's answer to one measurement.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Command {
     pub format_version: u32,
     pub agent_id: u32,

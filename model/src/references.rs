@@ -2,6 +2,7 @@
 //! from the desired formation's sensing graph `G(0)`.
 
 use crate::geometry::{bearing, cross, Vec2};
+use crate::sensing::SensingRange;
 
 /// Two bearings whose cross product is below this are parallel: they cannot locate a point.
 pub const PARALLEL_SIN: f64 = 1e-6;
@@ -35,7 +36,7 @@ pub struct AssignmentInput<'a> {
     pub is_leader: &'a [bool],
     /// Pinned reference pairs (agent indices), if the scenario gives them.
     pub pinned: &'a [Option<[usize; 2]>],
-    pub range: f64,
+    pub range: SensingRange,
     /// Pairs subtending at least this sine are preferred among pairs of equal levels.
     pub preferred_sin: f64,
 }
@@ -92,7 +93,7 @@ fn sin_between(desired: &[Vec2], i: usize, j: usize, k: usize) -> Option<f64> {
 }
 
 fn in_range(input: &AssignmentInput, i: usize, j: usize) -> bool {
-    i != j && (input.desired[j] - input.desired[i]).norm() <= input.range
+    i != j && input.range.senses(input.desired[i], input.desired[j])
 }
 
 fn best_pair(input: &AssignmentInput, known: &[Option<u32>], i: usize) -> Option<Assignment> {
@@ -188,7 +189,7 @@ mod tests {
             desired: pos,
             is_leader: leaders,
             pinned,
-            range: 1.9,
+            range: SensingRange::new(1.9),
             preferred_sin: 15f64.to_radians().sin(),
         })
     }

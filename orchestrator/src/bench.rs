@@ -4,13 +4,14 @@
 
 use crate::runner::{run_swarm, RunOptions, RunOutcome};
 use anyhow::{anyhow, Context, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use swarm_model::Scenario;
+use swarm_runtime::files::{read_json, write_json, FileError};
 
 /// What computes the commands in one variant.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
     /// Zero inputs at once: the runtime alone.
@@ -31,8 +32,33 @@ impl Variant {
     }
 }
 
+/// Raised whenever a field of `bench.json` changes meaning or is removed.
+pub const BENCH_SCHEMA_VERSION: u32 = 1;
+
+/// `bench.json`: every variant's figures with the machine they come from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BenchReport {
+    pub schema_version: u32,
+    pub swarm: String,
+    pub machine: Machine,
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    pub deadline_us: f64,
+    pub rows: Vec<BenchRow>,
+}
+
+impl BenchReport {
+    pub fn write(&self, path: &Path) -> Result<(), FileError> {
+        write_json(path, "bench report", self)
+    }
+
+    pub fn read(path: &Path) -> Result<BenchReport, FileError> {
+        read_json(path, "bench report")
+    }
+}
+
 /// One variant's figures. Latencies in microseconds.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BenchRow {
     pub variant: Variant,
     pub agents: usize,
@@ -54,7 +80,7 @@ pub struct BenchRow {
 }
 
 /// The machine the figures come from.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Machine {
     pub cpu: String,
     pub cores: usize,
@@ -144,9 +170,11 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
     BenchRow {
         variant,
         agents: r.agents.len(),
-        agent_processes: o.report["runtime"]["processes"]["agent_processes"]
-            .as_u64()
-            .unwrap_or(0) as usize,
+        agent_processes: o
+            .report
+            .runtime
+            .as_ref()
+            .map_or(0, |rt| rt.processes.agent_processes),
         ticks: r.counts.ticks,
         deadline_misses: o.deadline_misses(),
         overruns: r.counts.overruns,

@@ -5,12 +5,64 @@
 use crate::plots::{ensure_font, FONT};
 use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
-use physics::runtime::latency::{empty_histogram, HistogramData, AGENT_KINDS};
-use physics::runtime::PhysicsResult;
+use physics::latency::{empty_histogram, HistogramData, AGENT_KINDS};
+use physics::{Pacing, PhysicsResult};
 use plotters::prelude::*;
-use serde_json::{json, Map, Value};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
+use swarm_runtime::files::{read_json, write_json, FileError};
+use swarm_world::commands::RejectionCounts;
+
+/// Raised whenever a field of `latency.json` changes meaning or is removed.
+pub const LATENCY_SCHEMA_VERSION: u32 = 1;
+
+/// `latency.json`: every histogram's figures per agent and overall, in nanoseconds of
+/// `CLOCK_MONOTONIC`, with the deadline misses. Documented field by field in `docs/OUTPUTS.md`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LatencyReport {
+    pub schema_version: u32,
+    /// Always `ns`.
+    pub unit: String,
+    pub clock: String,
+    pub pacing: Option<Pacing>,
+    pub period_ns: u64,
+    pub ticks: u64,
+    pub overruns: u64,
+    pub deadline_misses: u64,
+    /// Histogram name -> what it measures, from which timestamp to which.
+    pub definitions: BTreeMap<String, String>,
+    /// Histogram name -> figures over every agent (merged) or of the tick.
+    pub overall: BTreeMap<String, LatencyStats>,
+    /// Agent id -> its histograms' figures and command counts.
+    pub agents: BTreeMap<String, AgentLatency>,
+}
+
+/// One histogram's figures (ns).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LatencyStats {
+    pub count: u64,
+    pub p50_ns: u64,
+    pub p90_ns: u64,
+    pub p99_ns: u64,
+    pub p99_9_ns: u64,
+    pub p99_99_ns: u64,
+    pub max_ns: u64,
+    pub mean_ns: f64,
+}
+
+/// One agent's histograms (`control_loop`, `agent_wake`, `agent_compute`) and command counts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AgentLatency {
+    #[serde(flatten)]
+    pub histograms: BTreeMap<String, LatencyStats>,
+    pub deadline_misses: u64,
+    pub late_discarded: u64,
+    pub rejected: u64,
+    pub rejections: RejectionCounts,
+    pub safe_stop_ticks: u64,
+}
 
 /// The percentiles every table reports.
 pub const PERCENTILES: [(&str, f64); 5] = [
@@ -63,67 +115,102 @@ fn add(
     }
 }
 
-/// count, percentiles, max and mean of `h`, in nanoseconds.
-pub fn stats(h: &Histogram<u64>) -> Value {
-    let mut m = Map::new();
-    m.insert("count".into(), json!(h.len()));
-    for (name, p) in PERCENTILES {
-        m.insert(
-            format!("{name}_ns"),
-            json!(if h.is_empty() {
+impl LatencyStats {
+    /// count, percentiles, max and mean of `h`, in nanoseconds (0 for an empty histogram).
+    pub fn of(h: &Histogram<u64>) -> LatencyStats {
+        let at = |p: f64| {
+            if h.is_empty() {
                 0
             } else {
                 h.value_at_percentile(p)
-            }),
-        );
+            }
+        };
+        LatencyStats {
+            count: h.len(),
+            p50_ns: at(PERCENTILES[0].1),
+            p90_ns: at(PERCENTILES[1].1),
+            p99_ns: at(PERCENTILES[2].1),
+            p99_9_ns: at(PERCENTILES[3].1),
+            p99_99_ns: at(PERCENTILES[4].1),
+            max_ns: h.max(),
+            mean_ns: if h.is_empty() { 0.0 } else { h.mean() },
+        }
     }
-    m.insert("max_ns".into(), json!(h.max()));
-    m.insert(
-        "mean_ns".into(),
-        json!(if h.is_empty() { 0.0 } else { h.mean() }),
-    );
-    Value::Object(m)
 }
 
-/// `latency.json`.
-pub fn latency_json(result: &PhysicsResult, set: &LatencySet) -> Value {
-    let mut overall = Map::new();
-    for (k, h) in &set.overall {
-        overall.insert(k.clone(), stats(h));
-    }
-    let mut agents = Map::new();
-    for c in &result.agents {
-        let mut a = Map::new();
-        for (kind, id, h) in &set.per_agent {
-            if *id == c.id {
-                a.insert(kind.clone(), stats(h));
-            }
+impl LatencyReport {
+    /// The report of a run's result and its histograms.
+    pub fn new(result: &PhysicsResult, set: &LatencySet) -> LatencyReport {
+        let overall = set
+            .overall
+            .iter()
+            .map(|(k, h)| (k.clone(), LatencyStats::of(h)))
+            .collect();
+        let agents = result
+            .agents
+            .iter()
+            .map(|c| {
+                let histograms = set
+                    .per_agent
+                    .iter()
+                    .filter(|(_, id, _)| *id == c.id)
+                    .map(|(kind, _, h)| (kind.clone(), LatencyStats::of(h)))
+                    .collect();
+                let entry = AgentLatency {
+                    histograms,
+                    deadline_misses: c.deadline_misses,
+                    late_discarded: c.late_discarded,
+                    rejected: c.rejected,
+                    rejections: c.rejections,
+                    safe_stop_ticks: c.safe_stop_ticks,
+                };
+                (c.id.to_string(), entry)
+            })
+            .collect();
+        let definitions = [
+            (
+                "control_loop",
+                "physics publishes the measurement -> physics receives the command",
+            ),
+            (
+                "agent_wake",
+                "physics publishes the measurement -> the agent's controller starts on it",
+            ),
+            (
+                "agent_compute",
+                "the agent's controller starts -> the agent publishes the command",
+            ),
+            (
+                "tick_latency",
+                "scheduled release -> every expected command received (or the deadline)",
+            ),
+            ("release_jitter", "actual tick start - scheduled release"),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+        LatencyReport {
+            schema_version: LATENCY_SCHEMA_VERSION,
+            unit: "ns".into(),
+            clock: "CLOCK_MONOTONIC".into(),
+            pacing: result.pacing,
+            period_ns: result.period_ns,
+            ticks: result.counts.ticks,
+            overruns: result.counts.overruns,
+            deadline_misses: result.agents.iter().map(|a| a.deadline_misses).sum(),
+            definitions,
+            overall,
+            agents,
         }
-        a.insert("deadline_misses".into(), json!(c.deadline_misses));
-        a.insert("late_discarded".into(), json!(c.late_discarded));
-        a.insert("rejected".into(), json!(c.rejected));
-        a.insert("safe_stop_ticks".into(), json!(c.safe_stop_ticks));
-        agents.insert(c.id.to_string(), Value::Object(a));
     }
-    let misses: u64 = result.agents.iter().map(|a| a.deadline_misses).sum();
-    json!({
-        "unit": "ns",
-        "clock": "CLOCK_MONOTONIC",
-        "pacing": result.pacing,
-        "period_ns": result.period_ns,
-        "ticks": result.counts.ticks,
-        "overruns": result.counts.overruns,
-        "deadline_misses": misses,
-        "definitions": {
-            "control_loop": "physics publishes the measurement -> physics receives the command",
-            "agent_wake": "physics publishes the measurement -> the agent's controller starts on it",
-            "agent_compute": "the agent's controller starts -> the agent publishes the command",
-            "tick_latency": "scheduled release -> every expected command received (or the deadline)",
-            "release_jitter": "actual tick start - scheduled release",
-        },
-        "overall": overall,
-        "agents": agents,
-    })
+
+    pub fn write(&self, path: &Path) -> Result<(), FileError> {
+        write_json(path, "latency report", self)
+    }
+
+    pub fn read(path: &Path) -> Result<LatencyReport, FileError> {
+        read_json(path, "latency report")
+    }
 }
 
 /// Writes `h` in HdrHistogram's percentile-distribution format, values in microseconds.

@@ -2,11 +2,38 @@
 //! reaps every child, notices an agent process that dies, forwards stop requests, and stops
 //! the agents once physics is done.
 
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
-use swarm_model::ipc::{host_agents, host_count};
-use swarm_model::signals;
+use swarm_runtime::ipc::{host_agents, host_count};
+use swarm_runtime::process::ProcessArgs;
+use swarm_runtime::realtime::RealtimeArgs;
+use swarm_runtime::signals;
+
+/// Why a run's processes could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    /// The orchestrator cannot tell where its own binary is.
+    #[error("cannot locate the orchestrator binary")]
+    CurrentExe {
+        #[source]
+        source: std::io::Error,
+    },
+    /// The orchestrator binary's path has no parent folder.
+    #[error("{} has no parent folder", exe.display())]
+    NoBinDir { exe: PathBuf },
+    /// A sibling binary is missing.
+    #[error("cannot find the `{name}` binary at {} (it is built next to the orchestrator by `cargo build --release`; SWARM_BIN_DIR overrides the folder)", path.display())]
+    MissingBinary { name: &'static str, path: PathBuf },
+    /// The operating system refused to start a process.
+    #[error("cannot start {what}")]
+    Spawn {
+        what: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// How a run is launched.
 #[derive(Clone, Debug)]
@@ -36,6 +63,22 @@ impl LaunchPlan {
         host_count(self.agents.len(), self.agents_per_process)
     }
 
+    /// The flags every process of the run shares, for a process pinned to `core`.
+    fn process_args(&self, core: Option<usize>) -> ProcessArgs {
+        ProcessArgs {
+            scenario: self.scenario_path.clone(),
+            run_id: self.run_id.clone(),
+            status_dir: self.status_dir.clone(),
+            agents_per_process: self.agents_per_process as u32,
+            connect_timeout_ms: self.connect_timeout.as_millis() as u64,
+            realtime: RealtimeArgs {
+                core,
+                fifo_priority: self.fifo_priority,
+                lock_memory: self.lock_memory,
+            },
+        }
+    }
+
     pub fn host_ids(&self, host: usize) -> Vec<u32> {
         host_agents(self.agents.len(), self.agents_per_process, host)
             .map(|i| self.agents[i])
@@ -45,31 +88,27 @@ impl LaunchPlan {
 
 /// The folder of the running orchestrator, where cargo puts the sibling binaries;
 /// `SWARM_BIN_DIR` overrides it.
-pub fn default_bin_dir() -> Result<PathBuf, String> {
+pub fn default_bin_dir() -> Result<PathBuf, LaunchError> {
     if let Some(dir) = std::env::var_os("SWARM_BIN_DIR") {
         return Ok(PathBuf::from(dir));
     }
-    let exe = std::env::current_exe()
-        .map_err(|e| format!("cannot locate the orchestrator binary: {e}"))?;
+    let exe = std::env::current_exe().map_err(|source| LaunchError::CurrentExe { source })?;
     exe.parent()
         .map(Path::to_path_buf)
-        .ok_or_else(|| format!("{} has no parent folder", exe.display()))
+        .ok_or(LaunchError::NoBinDir { exe: exe.clone() })
 }
 
-fn binary(dir: &Path, name: &str) -> Result<PathBuf, String> {
+fn binary(dir: &Path, name: &'static str) -> Result<PathBuf, LaunchError> {
     let path = dir.join(name);
     if path.is_file() {
         Ok(path)
     } else {
-        Err(format!(
-            "cannot find the `{name}` binary at {} (it is built next to the orchestrator by `cargo build --release`; SWARM_BIN_DIR overrides the folder)",
-            path.display()
-        ))
+        Err(LaunchError::MissingBinary { name, path })
     }
 }
 
 /// An agent process that ended before it was asked to.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentDeath {
     pub host: usize,
     pub agents: Vec<u32>,
@@ -120,9 +159,12 @@ fn signal(child: &Child, sig: i32) {
     unsafe { libc::kill(child.id() as libc::pid_t, sig) };
 }
 
-fn spawn(mut cmd: Command, what: &str) -> Result<Child, String> {
+fn spawn(mut cmd: Command, what: &str) -> Result<Child, LaunchError> {
     cmd.stdin(Stdio::null());
-    cmd.spawn().map_err(|e| format!("cannot start {what}: {e}"))
+    cmd.spawn().map_err(|source| LaunchError::Spawn {
+        what: what.to_string(),
+        source,
+    })
 }
 
 /// Launches physics and the agent processes and supervises them to the end, calling
@@ -130,52 +172,35 @@ fn spawn(mut cmd: Command, what: &str) -> Result<Child, String> {
 pub fn launch_and_supervise(
     plan: &LaunchPlan,
     monitor: &mut dyn FnMut(&RunView),
-) -> Result<Supervision, String> {
+) -> Result<Supervision, LaunchError> {
     let physics_bin = binary(&plan.bin_dir, "physics")?;
     let agent_bin = binary(&plan.bin_dir, "agent")?;
     let started = Instant::now();
 
     let mut cmd = Command::new(&physics_bin);
-    cmd.arg("--scenario")
-        .arg(&plan.scenario_path)
-        .args(["--run-id", &plan.run_id])
+    cmd.args(plan.process_args(plan.physics_core).to_args())
         .arg("--out")
         .arg(&plan.out)
-        .arg("--status-dir")
-        .arg(&plan.status_dir)
-        .args(["--agents-per-process", &plan.agents_per_process.to_string()])
-        .args(["--safe-stop-after", &plan.safe_stop_after.to_string()])
-        .args([
-            "--connect-timeout-ms",
-            &plan.connect_timeout.as_millis().to_string(),
-        ]);
+        .args(["--safe-stop-after", &plan.safe_stop_after.to_string()]);
     if plan.lockstep {
         cmd.arg("--lockstep");
     }
     if let Some(d) = plan.deadline_us {
         cmd.args(["--deadline-us", &d.to_string()]);
     }
-    add_realtime_args(&mut cmd, plan.physics_core, plan);
     let mut physics = spawn(cmd, "the physics process")?;
 
     let mut agents: Vec<Option<Child>> = Vec::with_capacity(plan.hosts());
     for h in 0..plan.hosts() {
         let mut cmd = Command::new(&agent_bin);
-        cmd.arg("--scenario")
-            .arg(&plan.scenario_path)
-            .args(["--run-id", &plan.run_id])
-            .args(["--host", &h.to_string()])
-            .args(["--agents-per-process", &plan.agents_per_process.to_string()])
-            .arg("--status-dir")
-            .arg(&plan.status_dir)
-            .args([
-                "--connect-timeout-ms",
-                &plan.connect_timeout.as_millis().to_string(),
-            ]);
+        cmd.args(
+            plan.process_args(plan.agent_cores.get(h).copied().flatten())
+                .to_args(),
+        )
+        .args(["--host", &h.to_string()]);
         if plan.null_controller {
             cmd.arg("--null-controller");
         }
-        add_realtime_args(&mut cmd, plan.agent_cores.get(h).copied().flatten(), plan);
         match spawn(cmd, &format!("agent process {h}")) {
             Ok(child) => agents.push(Some(child)),
             Err(e) => {
@@ -246,18 +271,6 @@ pub fn launch_and_supervise(
         aborted_startup,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
-}
-
-fn add_realtime_args(cmd: &mut Command, core: Option<usize>, plan: &LaunchPlan) {
-    if let Some(c) = core {
-        cmd.args(["--core", &c.to_string()]);
-    }
-    if let Some(p) = plan.fifo_priority {
-        cmd.args(["--fifo-priority", &p.to_string()]);
-    }
-    if plan.lock_memory {
-        cmd.arg("--lock-memory");
-    }
 }
 
 /// SIGTERM to every agent process still running, SIGKILL after 3 s; reaps them all.

@@ -3,12 +3,12 @@
 //! errors and rigidity against time, without reading numbers.
 
 use anyhow::{anyhow, bail, Context, Result};
-use physics::{RunSummary, TimeSeries};
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;
 use swarm_model::geometry::LOG10_DET_FLOOR;
-use swarm_model::Scenario;
+use swarm_model::{Scenario, SensingRange, Vec2};
+use swarm_world::{RunSummary, TimeSeries};
 
 pub(crate) const FONT: &str = "sans-serif";
 const FONT_PATHS: &[&str] = &[
@@ -161,27 +161,21 @@ pub fn plot_trajectories(
     }
     instants.sort_by(f64::total_cmp);
     instants.dedup_by(|a, b| (*a - *b).abs() < 0.05 * end);
-    let lambda = scenario.sensing.lambda;
+    let range = SensingRange::new(scenario.sensing.lambda);
     for &t in &instants {
         let r = &series.rows[row_at(series, c.t, t)];
         let pos: Vec<(f64, f64)> = c.xy.iter().map(|&(xc, yc)| (r[xc], r[yc])).collect();
-        let dist = |i: usize, j: usize| {
-            ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2)).sqrt()
-        };
-        for i in 0..pos.len() {
-            for j in i + 1..pos.len() {
-                if dist(i, j) <= lambda {
-                    chart.draw_series(LineSeries::new(
-                        [pos[i], pos[j]],
-                        RGBColor(200, 200, 200).stroke_width(1),
-                    ))?;
-                }
-            }
+        let points: Vec<Vec2> = pos.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
+        for (i, j) in range.edges(&points) {
+            chart.draw_series(LineSeries::new(
+                [pos[i], pos[j]],
+                RGBColor(200, 200, 200).stroke_width(1),
+            ))?;
         }
         for (i, a) in scenario.agents.iter().enumerate() {
             if let Some(refs) = a.references {
                 for j in refs.indices {
-                    let broken = dist(i, j) > lambda;
+                    let broken = !range.senses(points[i], points[j]);
                     let style = if broken {
                         RED.stroke_width(3)
                     } else {

@@ -1,16 +1,219 @@
-//! The run's report: `report.json` for machines and a short table for people.
+//! The run's report: `report.json` for machines ([`RunReport`], written and read back through
+//! this one type) and a short table for people ([`summary_table`]).
 
-use physics::RunSummary;
-use serde_json::{json, Map, Value};
+use crate::launch::AgentDeath;
+use agent::status::HostStatus;
+use physics::{LoopCounts, Pacing, RunStatus};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use std::path::Path;
 use swarm_model::geometry::LOG10_DET_FLOOR;
-use swarm_model::scenario::{DynamicsKind, QpSolverKind};
+use swarm_model::scenario::{DynamicsKind, QpSolverKind, Role};
 use swarm_model::Scenario;
+use swarm_runtime::files::{read_json, write_json, FileError};
+use swarm_runtime::realtime::RealtimeReport;
+use swarm_world::commands::{AgentCounts, FaultEvent, RejectionCounts};
+use swarm_world::recorder::{LinkBreak, QpCounts};
+use swarm_world::RunSummary;
 
-fn dynamics_name(d: DynamicsKind) -> &'static str {
-    match d {
-        DynamicsKind::DoubleIntegrator => "double-integrator",
-        DynamicsKind::DifferentialDrive => "differential-drive",
+/// Raised whenever a field of `report.json` changes meaning or is removed.
+pub const REPORT_SCHEMA_VERSION: u32 = 1;
+
+/// `report.json`. Every field is documented with its unit in `docs/OUTPUTS.md`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunReport {
+    pub schema_version: u32,
+    pub scenario: String,
+    pub description: String,
+    /// How it was produced: `sim`, `run-realtime`, `run-lockstep`.
+    pub run: String,
+    pub duration_s: f64,
+    pub dt_s: f64,
+    pub ticks: u64,
+    pub agents: Vec<AgentEntry>,
+    pub rigidity_maintenance: bool,
+    pub qp_solver: QpSolverKind,
+    pub sensing_range: f64,
+    /// Follower id -> its reference ids `[j1, j2]`.
+    pub references: BTreeMap<String, [u32; 2]>,
+    /// Follower id -> its level in the reference assignment.
+    pub levels: BTreeMap<String, u32>,
+    #[serde(rename = "final")]
+    pub final_errors: FinalErrors,
+    pub max_formation_error: f64,
+    pub max_agent_formation_error: f64,
+    pub min_log10_det_bff: f64,
+    pub log10_det_floor: f64,
+    pub rigidity_lost_intervals: Vec<[f64; 2]>,
+    pub reference_link_breaks: Vec<LinkBreak>,
+    pub max_reference_distance: f64,
+    /// Follower id -> mode switches.
+    pub mode_switches: BTreeMap<String, u64>,
+    pub followers: BTreeMap<String, FollowerReport>,
+    pub qp: QpCounts,
+    pub wall_time_s: f64,
+    /// Only for runs over processes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runtime: Option<RuntimeReport>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AgentEntry {
+    pub id: u32,
+    pub role: Role,
+    pub dynamics: DynamicsKind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FinalErrors {
+    pub formation_error_mean: f64,
+    pub bearing_error_mean: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FollowerReport {
+    pub mode_switches: u64,
+    pub rigidity_mode_s: f64,
+    pub stale_reference_s: f64,
+    pub target_fallback_ticks: u64,
+    pub qp: QpCounts,
+}
+
+/// `report.json`'s `runtime`: how a run over processes went.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RuntimeReport {
+    pub run_id: String,
+    pub status: RunStatus,
+    /// A stop request (Ctrl-C, SIGTERM) reached the orchestrator.
+    pub interrupted: bool,
+    pub processes: ProcessCounts,
+    pub pacing: Option<Pacing>,
+    pub period_ns: u64,
+    pub ticks: u64,
+    pub ticks_planned: u64,
+    #[serde(rename = "loop")]
+    pub loop_counts: LoopCounts,
+    pub loop_wall_time_s: f64,
+    /// Agent-ticks without a valid command by the deadline, over every agent.
+    pub deadline_misses: u64,
+    /// Discarded commands by reason, over every agent.
+    pub rejections: RejectionCounts,
+    pub agents: Vec<AgentCounts>,
+    pub faults: FaultReport,
+    pub realtime: RealtimeSection,
+    pub stale_iceoryx2_nodes_removed: usize,
+    pub stale_iceoryx2_nodes_not_removed: usize,
+    pub dead_iceoryx2_nodes_removed_after_run: usize,
+    pub null_controller: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProcessCounts {
+    pub physics: usize,
+    pub agent_processes: usize,
+    pub agents_per_process: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultReport {
+    pub events: Vec<FaultEvent>,
+    /// Events past the kept maximum, only counted.
+    pub events_not_kept: u64,
+    pub agent_process_deaths: Vec<AgentDeath>,
+    /// Agent processes that ignored SIGTERM at the end and were killed.
+    pub agent_processes_killed_at_shutdown: Vec<usize>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RealtimeSection {
+    pub physics: RealtimeReport,
+    pub agent_processes: Vec<AgentProcessStatus>,
+}
+
+/// An agent process's status file, or why there is none.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum AgentProcessStatus {
+    Reported(HostStatus),
+    Missing { host: usize, missing: String },
+}
+
+impl RunReport {
+    /// The report of a run of `scenario` that `summary` condenses; `run` names how it was
+    /// produced.
+    pub fn new(scenario: &Scenario, summary: &RunSummary, run: &str, wall_time_s: f64) -> Self {
+        let dt = scenario.simulation.dt;
+        let mut references = BTreeMap::new();
+        let mut levels = BTreeMap::new();
+        for a in &scenario.agents {
+            if let Some(r) = a.references {
+                references.insert(a.id.to_string(), r.ids);
+                levels.insert(a.id.to_string(), r.level);
+            }
+        }
+        let mut mode_switches = BTreeMap::new();
+        let mut followers = BTreeMap::new();
+        for f in &summary.followers {
+            mode_switches.insert(f.id.to_string(), f.mode_switches);
+            followers.insert(
+                f.id.to_string(),
+                FollowerReport {
+                    mode_switches: f.mode_switches,
+                    rigidity_mode_s: f.rigidity_mode_ticks as f64 * dt,
+                    stale_reference_s: f.stale_reference_ticks as f64 * dt,
+                    target_fallback_ticks: f.target_fallback_ticks,
+                    qp: f.qp,
+                },
+            );
+        }
+        RunReport {
+            schema_version: REPORT_SCHEMA_VERSION,
+            scenario: scenario.name.clone(),
+            description: scenario.description.clone(),
+            run: run.to_string(),
+            duration_s: summary.final_time,
+            dt_s: dt,
+            ticks: summary.ticks,
+            agents: scenario
+                .agents
+                .iter()
+                .map(|a| AgentEntry {
+                    id: a.id,
+                    role: a.role,
+                    dynamics: a.dynamics,
+                })
+                .collect(),
+            rigidity_maintenance: scenario.controller.rigidity_maintenance,
+            qp_solver: scenario.controller.qp_solver,
+            sensing_range: scenario.sensing.lambda,
+            references,
+            levels,
+            final_errors: FinalErrors {
+                formation_error_mean: summary.final_formation_error_mean,
+                bearing_error_mean: summary.final_bearing_error_mean,
+            },
+            max_formation_error: summary.max_formation_error,
+            max_agent_formation_error: summary.max_agent_formation_error,
+            min_log10_det_bff: summary.min_log10_det_bff,
+            log10_det_floor: LOG10_DET_FLOOR,
+            rigidity_lost_intervals: summary.rigidity_lost_intervals.clone(),
+            reference_link_breaks: summary.reference_link_breaks.clone(),
+            max_reference_distance: summary.max_reference_distance,
+            mode_switches,
+            followers,
+            qp: summary.qp,
+            wall_time_s,
+            runtime: None,
+        }
+    }
+
+    pub fn write(&self, path: &Path) -> Result<(), FileError> {
+        write_json(path, "run report", self)
+    }
+
+    pub fn read(path: &Path) -> Result<RunReport, FileError> {
+        read_json(path, "run report")
     }
 }
 
@@ -19,75 +222,6 @@ fn solver_name(s: QpSolverKind) -> &'static str {
         QpSolverKind::Clarabel => "clarabel",
         QpSolverKind::Projection => "projection",
     }
-}
-
-/// The report as JSON. `run` names how it was produced (`sim`, ...).
-pub fn report_json(
-    scenario: &Scenario,
-    summary: &RunSummary,
-    run: &str,
-    wall_time_s: f64,
-) -> Value {
-    let dt = scenario.simulation.dt;
-    let mut references = Map::new();
-    let mut levels = Map::new();
-    for a in &scenario.agents {
-        if let Some(r) = a.references {
-            references.insert(a.id.to_string(), json!(r.ids));
-            levels.insert(a.id.to_string(), json!(r.level));
-        }
-    }
-    let mut mode_switches = Map::new();
-    let mut followers = Map::new();
-    for f in &summary.followers {
-        mode_switches.insert(f.id.to_string(), json!(f.mode_switches));
-        followers.insert(
-            f.id.to_string(),
-            json!({
-                "mode_switches": f.mode_switches,
-                "rigidity_mode_s": f.rigidity_mode_ticks as f64 * dt,
-                "stale_reference_s": f.stale_reference_ticks as f64 * dt,
-                "target_fallback_ticks": f.target_fallback_ticks,
-                "qp": { "solves": f.qp.solves, "active": f.qp.active, "degenerate": f.qp.degenerate },
-            }),
-        );
-    }
-    let agents: Vec<Value> = scenario
-        .agents
-        .iter()
-        .map(|a| json!({ "id": a.id, "role": if a.is_leader() { "leader" } else { "follower" }, "dynamics": dynamics_name(a.dynamics) }))
-        .collect();
-    json!({
-        "scenario": scenario.name,
-        "description": scenario.description,
-        "run": run,
-        "duration_s": summary.final_time,
-        "dt_s": dt,
-        "ticks": summary.ticks,
-        "agents": agents,
-        "rigidity_maintenance": scenario.controller.rigidity_maintenance,
-        "qp_solver": solver_name(scenario.controller.qp_solver),
-        "sensing_range": scenario.sensing.lambda,
-        "references": references,
-        "levels": levels,
-        "final": {
-            "formation_error_mean": summary.final_formation_error_mean,
-            "bearing_error_mean": summary.final_bearing_error_mean,
-        },
-        "max_formation_error": summary.max_formation_error,
-        "max_agent_formation_error": summary.max_agent_formation_error,
-        "min_log10_det_bff": summary.min_log10_det_bff,
-        "log10_det_floor": LOG10_DET_FLOOR,
-        "rigidity_lost_intervals": summary.rigidity_lost_intervals,
-        "reference_link_breaks": summary.reference_link_breaks.iter()
-            .map(|b| json!({ "follower": b.follower, "reference": b.reference, "t": b.t }))
-            .collect::<Vec<_>>(),
-        "max_reference_distance": summary.max_reference_distance,
-        "mode_switches": mode_switches,
-        "followers": followers,
-        "qp": { "solves": summary.qp.solves, "active": summary.qp.active, "degenerate": summary.qp.degenerate },
-        "wall_time_s": wall_time_s,
-    })
 }
 
 /// A few lines a person reads at the end of a run.
@@ -148,6 +282,13 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
             "QP solves / active / degenerate",
             format!("{} / {} / {}", s.qp.solves, s.qp.active, s.qp.degenerate),
         ),
+        (
+            "QP not converged / infeasible",
+            format!(
+                "{} / {} (data rejected {})",
+                s.qp.not_converged, s.qp.infeasible_in_bounds, s.qp.data_rejected
+            ),
+        ),
     ];
     for (k, v) in rows {
         let _ = writeln!(out, "  {k:<32} {v}");
@@ -159,8 +300,9 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
     );
     let dt = scenario.simulation.dt;
     for f in &s.followers {
-        let refs = scenario.agents[scenario.index_of(f.id).expect("follower id")]
-            .references
+        let refs = scenario
+            .index_of(f.id)
+            .and_then(|i| scenario.agents[i].references)
             .map(|r| format!("{},{}", r.ids[0], r.ids[1]))
             .unwrap_or_default();
         let _ = writeln!(

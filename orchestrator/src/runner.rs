@@ -1,18 +1,21 @@
 //! `orchestrator run` as a library call: validate, launch, supervise, then turn what physics
 //! and the agent processes left into the run's report and latency outputs.
 
-use crate::latency::{self, LatencySet};
+use crate::latency::{self, LatencyReport, LatencySet};
 use crate::launch::{
     default_bin_dir, launch_and_supervise, AgentDeath, LaunchPlan, RunView, Supervision,
 };
-use crate::{plots, report};
+use crate::plots;
+use crate::report::{
+    AgentProcessStatus, FaultReport, ProcessCounts, RealtimeSection, RunReport, RuntimeReport,
+};
+use agent::status::HostStatus;
 use anyhow::{anyhow, bail, Context, Result};
-use physics::runtime::{PhysicsResult, RunStatus};
-use serde_json::{json, Value};
-use std::path::{Path, PathBuf};
+use physics::{Pacing, PhysicsResult, RunStatus};
+use std::path::Path;
 use std::time::Duration;
-use swarm_model::ipc::{self, Cleanup};
 use swarm_model::Scenario;
+use swarm_runtime::ipc::{self, Cleanup};
 
 /// How tick times are kept.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Default)]
@@ -94,9 +97,11 @@ impl Default for RunOptions {
 /// What a finished run produced.
 pub struct RunOutcome {
     pub result: PhysicsResult,
+    /// The recorder's summary of the run (also in `result`).
+    pub summary: swarm_world::RunSummary,
     pub supervision: Supervision,
     pub latency: LatencySet,
-    pub report: Value,
+    pub report: RunReport,
     pub cleanup: Cleanup,
     pub files: Vec<String>,
 }
@@ -174,11 +179,11 @@ pub fn run_swarm_monitored(
         agent_cores: (0..hosts).map(|h| opts.pinning.agent_core(h)).collect(),
         fifo_priority: opts.fifo_priority,
         lock_memory: opts.lock_memory,
-        bin_dir: default_bin_dir().map_err(|e| anyhow!(e))?,
+        bin_dir: default_bin_dir()?,
     };
     // After iceoryx2's node listing, which registers its own SIGINT/SIGTERM handlers.
-    swarm_model::signals::install_stop_handler();
-    let supervision = launch_and_supervise(&plan, monitor).map_err(|e| anyhow!(e))?;
+    swarm_runtime::signals::install_stop_handler();
+    let supervision = launch_and_supervise(&plan, monitor)?;
     // An agent process that was killed left its files; every process is reaped now, so
     // its node reads as dead and is removed here rather than by the next run.
     let after = ipc::remove_dead_nodes()?;
@@ -197,11 +202,10 @@ pub fn run_swarm_monitored(
             .join("; ");
         bail!("start-up failed: {who} before every agent connected (its own message is above)");
     }
-    let result = PhysicsResult::read(&physics_json).map_err(|e| {
-        anyhow!(
-            "the physics process ended ({}) without its result file {}: {e}",
+    let result = PhysicsResult::read(&physics_json).with_context(|| {
+        format!(
+            "the physics process ended ({}) without its result file",
             crate::launch::describe(supervision.physics_status),
-            physics_json.display()
         )
     })?;
     if result.status == RunStatus::StartupFailed {
@@ -222,13 +226,12 @@ pub fn run_swarm_monitored(
         "latency.json".into(),
         "latency-intervals.hlog".into(),
     ];
-    let latency_json = latency::latency_json(&result, &set);
-    write_json(&out.join("latency.json"), &latency_json)?;
+    LatencyReport::new(&result, &set).write(&out.join("latency.json"))?;
     for name in latency::write_all_hgrm(&set, &out.join("hgrm"))? {
         files.push(format!("hgrm/{name}"));
     }
     let deadline_ns = match result.pacing {
-        Some(physics::runtime::Pacing::Realtime { deadline_ns }) => Some(deadline_ns),
+        Some(Pacing::Realtime { deadline_ns }) => Some(deadline_ns),
         _ => None,
     };
     if opts.plots {
@@ -253,46 +256,54 @@ pub fn run_swarm_monitored(
         ]);
     }
 
-    let mut report = report::report_json(
+    let mut report = RunReport::new(
         scenario,
         &summary,
         mode_name(opts.mode),
         supervision.wall_time_s,
     );
-    report["runtime"] = json!({
-        "run_id": plan.run_id,
-        "status": result.status,
-        "interrupted": supervision.interrupted,
-        "processes": { "physics": 1, "agent_processes": hosts, "agents_per_process": per_process },
-        "pacing": result.pacing,
-        "period_ns": result.period_ns,
-        "ticks": result.counts.ticks,
-        "ticks_planned": result.steps_planned,
-        "loop": result.counts,
-        "loop_wall_time_s": result.loop_wall_time_s,
-        "deadline_misses": result.agents.iter().map(|a| a.deadline_misses).sum::<u64>(),
-        "agents": result.agents,
-        "faults": {
-            "events": result.faults,
-            "events_not_kept": result.faults_not_kept,
-            "agent_process_deaths": supervision.agent_deaths.iter().map(|d| json!({
-                "host": d.host, "agents": d.agents, "pid": d.pid, "after_s": d.after_s, "status": d.status,
-            })).collect::<Vec<_>>(),
-            "agent_processes_killed_at_shutdown": supervision.agents_killed,
+    let mut rejections = swarm_world::commands::RejectionCounts::default();
+    for a in &result.agents {
+        rejections.add(&a.rejections);
+    }
+    report.runtime = Some(RuntimeReport {
+        run_id: plan.run_id.clone(),
+        status: result.status,
+        interrupted: supervision.interrupted,
+        processes: ProcessCounts {
+            physics: 1,
+            agent_processes: hosts,
+            agents_per_process: per_process,
         },
-        "realtime": {
-            "physics": result.realtime,
-            "agent_processes": hosts_status,
+        pacing: result.pacing,
+        period_ns: result.period_ns,
+        ticks: result.counts.ticks,
+        ticks_planned: result.steps_planned,
+        loop_counts: result.counts,
+        loop_wall_time_s: result.loop_wall_time_s,
+        deadline_misses: result.agents.iter().map(|a| a.deadline_misses).sum(),
+        rejections,
+        agents: result.agents.clone(),
+        faults: FaultReport {
+            events: result.faults.clone(),
+            events_not_kept: result.faults_not_kept,
+            agent_process_deaths: supervision.agent_deaths.clone(),
+            agent_processes_killed_at_shutdown: supervision.agents_killed.clone(),
         },
-        "stale_iceoryx2_nodes_removed": cleanup.removed,
-        "stale_iceoryx2_nodes_not_removed": cleanup.failed,
-        "dead_iceoryx2_nodes_removed_after_run": after.removed,
-        "null_controller": opts.null_controller,
+        realtime: RealtimeSection {
+            physics: result.realtime.clone(),
+            agent_processes: hosts_status,
+        },
+        stale_iceoryx2_nodes_removed: cleanup.removed,
+        stale_iceoryx2_nodes_not_removed: cleanup.failed,
+        dead_iceoryx2_nodes_removed_after_run: after.removed,
+        null_controller: opts.null_controller,
     });
-    write_json(&out.join("report.json"), &report)?;
+    report.write(&out.join("report.json"))?;
     let _ = std::fs::remove_file(&physics_json);
     let _ = std::fs::remove_dir_all(&status_dir);
     Ok(RunOutcome {
+        summary,
         result,
         supervision,
         latency: set,
@@ -302,25 +313,20 @@ pub fn run_swarm_monitored(
     })
 }
 
-fn write_json(path: &Path, v: &Value) -> Result<()> {
-    std::fs::write(path, serde_json::to_string_pretty(v)? + "\n")
-        .with_context(|| format!("cannot write {}", path.display()))
-}
-
-fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<Value> {
+fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessStatus> {
     (0..hosts)
-        .map(|h| {
-            let p: PathBuf = dir.join(format!("host-{h}.json"));
-            std::fs::read_to_string(&p)
-                .ok()
-                .and_then(|t| serde_json::from_str(&t).ok())
-                .unwrap_or_else(|| json!({ "host": h, "missing": "no status file: the process ended before writing it" }))
+        .map(|h| match HostStatus::read(&HostStatus::path(dir, h)) {
+            Ok(status) => AgentProcessStatus::Reported(status),
+            Err(e) => AgentProcessStatus::Missing {
+                host: h,
+                missing: format!("{:#}", anyhow::Error::new(e)),
+            },
         })
         .collect()
 }
 
 /// Reads `timeseries.csv` back (for the plots).
-pub fn read_series(path: &Path) -> Result<physics::TimeSeries> {
+pub fn read_series(path: &Path) -> Result<swarm_world::TimeSeries> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines();
@@ -340,5 +346,5 @@ pub fn read_series(path: &Path) -> Result<physics::TimeSeries> {
                 .collect()
         })
         .collect::<Result<Vec<Vec<f64>>>>()?;
-    Ok(physics::TimeSeries { columns, rows })
+    Ok(swarm_world::TimeSeries { columns, rows })
 }

@@ -1,12 +1,58 @@
-//! The in-process simulator: the whole swarm in one loop, each tick sensing, every
-//! controller's step, recording, then one integration step. It calls the same controller and
-//! world code as the multi-process runtime.
+//! The in-process simulator: the whole swarm in one process, stepping the same
+//! [`TickPipeline`] as the physics process, with the controllers called in place as its
+//! [`CommandSource`] and the recorder inline as its sink.
 
-use agent::{Controller, ControllerConfig, ControllerError};
-use physics::{Frame, Recorder, RunSummary, TimeSeries, World};
+use formation_controller::{formation_controller, Controller, ControllerConfig, ControllerError};
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement};
-use swarm_model::{Scenario, Vec2};
+use swarm_model::Scenario;
+use swarm_world::recorder::InlineRecording;
+use swarm_world::{CommandSource, Inbox, RunSummary, TickPipeline, TickTiming, TimeSeries, World};
+
+/// Misses in a row before the safe stop brakes a robot: the runtime's default. In process every
+/// controller answers every tick, so it never engages.
+pub const SAFE_STOP_AFTER: u32 = 100;
+
+/// Every agent's controller, called in place: each answers its measurement as it is delivered.
+pub struct InProcessControllers {
+    controllers: Vec<Box<dyn Controller>>,
+    measurement: Measurement,
+    commands: Vec<Command>,
+}
+
+impl InProcessControllers {
+    /// The paper's controller for every agent of `scenario`.
+    pub fn new(scenario: &Scenario) -> Result<InProcessControllers, ControllerError> {
+        let controllers = (0..scenario.agents.len())
+            .map(|i| formation_controller(&ControllerConfig::from_scenario(scenario, i)?))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(InProcessControllers {
+            commands: vec![Command::default(); controllers.len()],
+            controllers,
+            measurement: Measurement::default(),
+        })
+    }
+
+    /// The commands of the last tick, by agent index.
+    pub fn commands(&self) -> &[Command] {
+        &self.commands
+    }
+}
+
+impl CommandSource for InProcessControllers {
+    fn deliver(&mut self, world: &World, _release_ns: u64) {
+        for (i, controller) in self.controllers.iter_mut().enumerate() {
+            world.sense(i, &mut self.measurement);
+            controller.step(&self.measurement, &mut self.commands[i]);
+        }
+    }
+
+    fn collect(&mut self, inbox: &mut Inbox<'_>, _timing: &mut TickTiming) {
+        for (i, command) in self.commands.iter().enumerate() {
+            inbox.offer(i, command);
+        }
+    }
+}
 
 /// What a simulation produced.
 pub struct SimulationOutput {
@@ -21,36 +67,21 @@ pub fn simulate(
     scenario: &Scenario,
     mut progress: impl FnMut(f64),
 ) -> Result<SimulationOutput, ControllerError> {
-    let n = scenario.agents.len();
-    let mut controllers = (0..n)
-        .map(|i| Controller::new(&ControllerConfig::from_scenario(scenario, i)))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut world = World::new(scenario);
-    let mut recorder = Recorder::new(scenario);
-    let mut measurement = Measurement::default();
-    let mut commands = vec![Command::default(); n];
-    let mut inputs = vec![Vec2::zeros(); n];
-    let mut frame = Frame::new(n);
+    let mut source = InProcessControllers::new(scenario)?;
+    let mut pipeline = TickPipeline::new(scenario, SAFE_STOP_AFTER);
+    let mut recording = InlineRecording::new(scenario);
     let steps = scenario.steps();
     let report_every = (steps / 100).max(1);
     let start = Instant::now();
     for step in 0..steps {
-        for i in 0..n {
-            world.sense(i, &mut measurement);
-            controllers[i].step(&measurement, &mut commands[i]);
-            inputs[i] = Vec2::from(commands[i].input);
-        }
-        world.capture(Some(&commands), &mut frame);
-        recorder.observe(&frame);
-        world.step(&inputs);
+        pipeline.tick(&mut source, &mut recording, 0);
         if (step + 1).is_multiple_of(report_every) {
             progress((step + 1) as f64 / steps as f64);
         }
     }
-    world.capture(None, &mut frame);
-    recorder.observe(&frame);
+    pipeline.finish(&mut recording);
     let elapsed = start.elapsed();
-    let (summary, series) = recorder.finish();
+    let (summary, series) = recording.finish();
     Ok(SimulationOutput {
         summary,
         series,

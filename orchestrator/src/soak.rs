@@ -2,15 +2,18 @@
 //! physics's live status and every process's resident memory and open files, prints a status
 //! line, and keeps the samples; at the end it checks the pass/fail limits.
 
+use crate::bench::Machine;
 use crate::launch::RunView;
-use physics::runtime::telemetry::LiveStatus;
-use serde::Serialize;
+use crate::report::RealtimeSection;
+use physics::telemetry::LiveStatus;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+use swarm_runtime::files::{read_json, write_json, FileError};
 
 /// One process's resident memory and open files at one sample.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ProcessSample {
     pub process: String,
     pub pid: u32,
@@ -19,7 +22,7 @@ pub struct ProcessSample {
 }
 
 /// Everything sampled at one status period.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
     /// Seconds since launch.
     pub t_s: f64,
@@ -150,7 +153,7 @@ pub fn status_line(s: &Sample) -> String {
 }
 
 /// Per process: the first and the last sample's memory and open files, and the growth.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ProcessTrend {
     pub process: String,
     pub first_rss_kib: u64,
@@ -188,6 +191,58 @@ pub fn trends(samples: &[Sample]) -> Vec<ProcessTrend> {
             }
         })
         .collect()
+}
+
+/// Raised whenever a field of `soak.json` changes meaning or is removed.
+pub const SOAK_SCHEMA_VERSION: u32 = 1;
+
+/// `soak.json`: the soak's samples, trends, limits and verdict. Documented field by field in
+/// `docs/OUTPUTS.md`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SoakReport {
+    pub schema_version: u32,
+    pub scenario: String,
+    pub machine: Machine,
+    pub realtime: Option<RealtimeSection>,
+    pub duration_s: f64,
+    pub status_every_s: f64,
+    pub ticks: u64,
+    pub deadline_misses: u64,
+    pub min_log10_det_bff: f64,
+    pub rigidity_lost_intervals: Vec<[f64; 2]>,
+    pub processes: Vec<ProcessTrend>,
+    pub samples: Vec<Sample>,
+    pub shared_memory_files: SharedMemoryFiles,
+    pub limits: SoakLimits,
+    pub failures: Vec<String>,
+    pub passed: bool,
+}
+
+/// iceoryx2's files on the host before and after the soak.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SharedMemoryFiles {
+    pub before: usize,
+    pub after: usize,
+    /// Files present after the soak that were not before it.
+    pub left_by_the_run: Vec<String>,
+}
+
+/// The pass/fail limits the soak was run with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SoakLimits {
+    pub max_deadline_misses: Option<u64>,
+    pub max_rss_growth_pct: Option<f64>,
+    pub require_rigid: bool,
+}
+
+impl SoakReport {
+    pub fn write(&self, path: &Path) -> Result<(), FileError> {
+        write_json(path, "soak report", self)
+    }
+
+    pub fn read(path: &Path) -> Result<SoakReport, FileError> {
+        read_json(path, "soak report")
+    }
 }
 
 /// Parses `90`, `90s`, `10m`, `1h`, `1h30m`.

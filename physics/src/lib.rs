@@ -1,11 +1,16 @@
-//! The physical side of the swarm: true dynamics, sensing, and the measures and records of a
-//! run. The physics process (issue 3) and the in-process simulator both step this [`World`].
+//! The physics process's library: the world's [`swarm_world::TickPipeline`] paced at the
+//! scenario's rate ([`physics_loop`]) with the agent processes as its iceoryx2 command source
+//! ([`source`]), the run's services ([`ports`]), the latency histograms ([`latency`]),
+//! recording and live telemetry on a recorder thread ([`recording`], [`telemetry`]) and the
+//! result it leaves for the orchestrator ([`result`]).
 
-pub mod dynamics;
-pub mod metrics;
-pub mod recorder;
-pub mod runtime;
-pub mod world;
+pub mod latency;
+pub mod physics_loop;
+pub mod ports;
+pub mod recording;
+pub mod result;
+pub mod source;
+pub mod telemetry;
 
-pub use recorder::{Frame, Recorder, RunSummary, TickTiming, TimeSeries};
-pub use world::World;
+pub use physics_loop::{Finished, LoopCounts, Pacing, PhysicsLoop};
+pub use result::{PhysicsResult, RunStatus};

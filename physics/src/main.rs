@@ -4,14 +4,16 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use physics::runtime::ports::PhysicsPorts;
-use physics::runtime::telemetry::TelemetryConfig;
-use physics::runtime::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
+use physics::ports::PhysicsPorts;
+use physics::result::PHYSICS_RESULT_SCHEMA_VERSION;
+use physics::telemetry::TelemetryConfig;
+use physics::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
-use swarm_model::ipc::{self, host_agents, host_count, RunServices, RunShape};
-use swarm_model::realtime::{self, RealtimeArgs};
+use std::time::Instant;
 use swarm_model::Scenario;
+use swarm_runtime::ipc::{self, host_agents, RunServices};
+use swarm_runtime::process::ProcessArgs;
+use swarm_runtime::{realtime, signals};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -20,21 +22,11 @@ use swarm_model::Scenario;
     about = "The swarm's fixed-rate physics process (started by `orchestrator run`)."
 )]
 struct Args {
-    /// Validated scenario TOML.
-    #[arg(long)]
-    scenario: PathBuf,
-    /// Per-run identifier: the prefix of every service of the run.
-    #[arg(long)]
-    run_id: String,
+    #[command(flatten)]
+    process: ProcessArgs,
     /// Folder for physics.json and timeseries.csv.
     #[arg(long)]
     out: PathBuf,
-    /// Folder for the start-up marker `physics-started` (written once every agent connected).
-    #[arg(long)]
-    status_dir: PathBuf,
-    /// Agent controllers per agent process.
-    #[arg(long, default_value_t = 1)]
-    agents_per_process: usize,
     /// Wait for every command each tick instead of keeping wall-clock time.
     #[arg(long)]
     lockstep: bool,
@@ -50,17 +42,12 @@ struct Args {
     /// Misses in a row after which an agent is braked to a safe stop.
     #[arg(long, default_value_t = 100)]
     safe_stop_after: u32,
-    /// How long to wait for every agent to connect, in milliseconds.
-    #[arg(long, default_value_t = 20_000)]
-    connect_timeout_ms: u64,
-    #[command(flatten)]
-    realtime: RealtimeArgs,
 }
 
 fn main() {
     let args = Args::parse();
     ipc::quiet_logging();
-    swarm_model::signals::install_stop_handler();
+    signals::install_stop_handler();
     match run(&args) {
         Ok(RunStatus::StartupFailed) => std::process::exit(3),
         Ok(_) => {}
@@ -72,26 +59,29 @@ fn main() {
 }
 
 fn run(args: &Args) -> Result<RunStatus> {
-    let scenario = Scenario::from_path(&args.scenario)?;
+    let p = &args.process;
+    let scenario = Scenario::from_path(&p.scenario)?;
     let n = scenario.agents.len();
-    let per_process = args.agents_per_process.max(1);
-    let hosts = host_count(n, per_process);
-    let services = RunServices::new(&args.run_id, RunShape { agents: n, hosts })?;
+    let per_process = p.agents_per_process();
+    let shape = p.shape(n);
+    let services = RunServices::new(&p.run_id, shape)?;
     let ids = scenario.ids();
     let result_path = args.out.join("physics.json");
 
     let ports = PhysicsPorts::create(&services, &ids)?;
-    let host_of: Vec<usize> = (0..hosts)
+    let host_of: Vec<usize> = (0..shape.hosts)
         .flat_map(|h| host_agents(n, per_process, h).map(move |_| h))
         .collect();
-    let period_ns = (scenario.simulation.dt * 1e9).round() as u64;
+    let period_ns = scenario.period_ns();
     let pacing = if args.lockstep {
         Pacing::Lockstep {
-            timeout_ns: args.lockstep_timeout_ms * 1_000_000,
+            timeout_ns: args.lockstep_timeout_ms.saturating_mul(1_000_000),
         }
     } else {
         Pacing::Realtime {
-            deadline_ns: args.deadline_us.map_or(period_ns / 2, |us| us * 1000),
+            deadline_ns: args
+                .deadline_us
+                .map_or(period_ns / 2, |us| us.saturating_mul(1000)),
         }
     };
     let steps = scenario.steps();
@@ -99,7 +89,7 @@ fn run(args: &Args) -> Result<RunStatus> {
     // priority and no pinning: it must never compete with the loop on its core.
     let dt = scenario.simulation.dt;
     let telemetry = TelemetryConfig {
-        status_path: args.status_dir.join("status.json"),
+        status_path: p.status_dir.join("status.json"),
         log_path: args.out.join("latency-intervals.hlog"),
         status_every_ticks: ((1.0 / dt).round() as u64).max(1),
         interval_ticks: ((args.interval_s / dt).round() as u64).max(1),
@@ -113,34 +103,29 @@ fn run(args: &Args) -> Result<RunStatus> {
         args.safe_stop_after,
         Some(telemetry),
         Some(args.out.join("timeseries.csv")),
-    );
-    let rt = realtime::apply("physics", &args.realtime.request());
-    let timeout = Duration::from_millis(args.connect_timeout_ms);
-    if let Err(e) = physics.wait_for_agents(
-        &ids,
-        &host_of,
-        timeout,
-        swarm_model::signals::stop_requested,
-    ) {
+    )?;
+    let rt = realtime::apply("physics", &p.realtime.request());
+    if let Err(e) =
+        physics.wait_for_agents(&ids, &host_of, p.connect_timeout(), signals::stop_requested)
+    {
         let missing = e.missing.iter().map(|(id, _)| *id).collect();
-        PhysicsResult::startup_failed(e.to_string(), missing, rt)
-            .write(&result_path)
-            .with_context(|| format!("cannot write {}", result_path.display()))?;
+        PhysicsResult::startup_failed(e.to_string(), missing, rt).write(&result_path)?;
         eprintln!("physics: {e}");
         return Ok(RunStatus::StartupFailed);
     }
-    let marker = args.status_dir.join("physics-started");
+    let marker = p.status_dir.join("physics-started");
     std::fs::write(&marker, b"").with_context(|| format!("cannot write {}", marker.display()))?;
 
     let started = Instant::now();
     let status = physics.run(steps);
     let loop_wall_time_s = started.elapsed().as_secs_f64();
-    let done = physics.finish();
+    let done = physics.finish()?;
 
-    if let Some(e) = &done.csv_error {
-        anyhow::bail!("{e}");
+    if let Some(e) = done.recording_error {
+        return Err(e.into());
     }
     PhysicsResult {
+        schema_version: PHYSICS_RESULT_SCHEMA_VERSION,
         status,
         message: String::new(),
         missing_agents: Vec::new(),
@@ -156,7 +141,6 @@ fn run(args: &Args) -> Result<RunStatus> {
         histograms: done.latency.export(),
         loop_wall_time_s,
     }
-    .write(&result_path)
-    .with_context(|| format!("cannot write {}", result_path.display()))?;
+    .write(&result_path)?;
     Ok(status)
 }

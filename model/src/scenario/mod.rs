@@ -34,10 +34,15 @@ pub enum ScenarioError {
         path: String,
         source: std::io::Error,
     },
-    /// Not valid TOML, a field of the wrong type, a missing or unknown field. The message
-    /// carries the line and column.
-    #[error("scenario {origin} does not parse: {message}")]
-    Parse { origin: String, message: String },
+    /// Not valid TOML, a field of the wrong type, a missing or unknown field. The source (and
+    /// `message`, its text) carries the line and column.
+    #[error("scenario {origin} does not parse")]
+    Parse {
+        origin: String,
+        message: String,
+        #[source]
+        source: toml::de::Error,
+    },
     /// Parsed, but breaks one or more rules; every violation is listed.
     #[error("scenario {origin} is invalid ({} problem{}):\n{}", .violations.len(),
         if .violations.len() == 1 { "" } else { "s" },
@@ -112,9 +117,10 @@ impl Scenario {
 
     /// Parses and validates scenario text; `origin` names it in messages.
     pub fn from_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        let file: ScenarioFile = toml::from_str(text).map_err(|source| ScenarioError::Parse {
             origin: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
+            message: source.to_string().trim_end().to_string(),
+            source,
         })?;
         validate::resolve(file).map_err(|violations| ScenarioError::Invalid {
             origin: origin.to_string(),
@@ -125,6 +131,11 @@ impl Scenario {
     /// Number of integration steps in the mission.
     pub fn steps(&self) -> u64 {
         (self.simulation.duration / self.simulation.dt).round() as u64
+    }
+
+    /// The tick period `dt` in nanoseconds, as every clock of the runtime counts it.
+    pub fn period_ns(&self) -> u64 {
+        (self.simulation.dt * 1e9).round() as u64
     }
 
     /// Steps between rows of the time series.

@@ -3,9 +3,10 @@
 //! the runtime's own limits. All violations are collected, not just the first.
 
 use super::*;
-use crate::geometry::{bearing, follower_determinant, is_bearing_rigid, sensed_edges};
+use crate::geometry::{bearing, follower_determinant, is_bearing_rigid};
 use crate::messages::MAX_NEIGHBOURS;
 use crate::references::{assign, AssignmentError, AssignmentInput};
+use crate::sensing::SensingRange;
 use std::collections::{HashMap, HashSet};
 
 struct Rules {
@@ -289,14 +290,15 @@ fn build(r: &mut Rules, f: ScenarioFile) -> Scenario {
     let field_of = |i: usize| format!("agents[{}]", file_index[&specs[i].id]);
     let s = f.sensing;
     let lambda = s.lambda;
+    let range = SensingRange::new(lambda);
 
-    check_leaders(r, &specs, &desired, &is_leader, lambda);
+    check_leaders(r, &specs, &desired, &is_leader, range);
 
     let assignment = assign(&AssignmentInput {
         desired: &desired,
         is_leader: &is_leader,
         pinned: &pinned,
-        range: lambda,
+        range,
         preferred_sin: s.nu_safe_deg.to_radians().sin(),
     });
     let assignment = match assignment {
@@ -327,8 +329,8 @@ fn build(r: &mut Rules, f: ScenarioFile) -> Scenario {
         .map(|a| v2(a.desired) + v2(a.initial_offset))
         .collect();
     let followers: Vec<usize> = (0..specs.len()).filter(|&i| !is_leader[i]).collect();
-    check_rigidity(r, &desired, &followers, &assignment, lambda);
-    check_neighbour_capacity(r, &specs, &desired, &initial, lambda);
+    check_rigidity(r, &desired, &followers, &assignment, range);
+    check_neighbour_capacity(r, &specs, &desired, &initial, range);
 
     let mut agents = Vec::with_capacity(specs.len());
     for (i, a) in specs.iter().enumerate() {
@@ -387,11 +389,12 @@ fn check_leaders(
     specs: &[AgentSpec],
     desired: &[Vec2],
     is_leader: &[bool],
-    lambda: f64,
+    range: SensingRange,
 ) {
+    let lambda = range.lambda();
     let leaders: Vec<usize> = (0..specs.len()).filter(|&i| is_leader[i]).collect();
     let pos: Vec<Vec2> = leaders.iter().map(|&i| desired[i]).collect();
-    let edges = sensed_edges(&pos, lambda);
+    let edges = range.edges(&pos);
     if !is_bearing_rigid(&pos, &edges) {
         let ids: Vec<u32> = leaders.iter().map(|&i| specs[i].id).collect();
         r.fail(
@@ -409,9 +412,9 @@ fn check_rigidity(
     desired: &[Vec2],
     followers: &[usize],
     assignment: &[Option<crate::references::Assignment>],
-    lambda: f64,
+    range: SensingRange,
 ) {
-    let full = follower_determinant(desired, &sensed_edges(desired, lambda), followers);
+    let full = follower_determinant(desired, &range.edges(desired), followers);
     if full.numerically_singular {
         r.fail(
             "agents (desired formation)",
@@ -443,13 +446,11 @@ fn check_neighbour_capacity(
     specs: &[AgentSpec],
     desired: &[Vec2],
     initial: &[Vec2],
-    lambda: f64,
+    range: SensingRange,
 ) {
     for (what, pos) in [("desired", desired), ("initial", initial)] {
         for i in 0..pos.len() {
-            let count = (0..pos.len())
-                .filter(|&j| j != i && (pos[j] - pos[i]).norm() <= lambda)
-                .count();
+            let count = range.neighbours(pos, i).count();
             if count > MAX_NEIGHBOURS {
                 r.fail(
                     format!("agents (agent {})", specs[i].id),
@@ -508,7 +509,7 @@ fn check_reference_geometry(
     }
     for (k, &j) in refs.indices.iter().enumerate() {
         let dist = (initial[j] - initial[i]).norm();
-        if dist > s.lambda {
+        if !SensingRange::new(s.lambda).reaches(dist) {
             r.fail(
                 format!("{field}.initial_offset"),
                 format!("{:.4} m to reference {}", dist, refs.ids[k]),

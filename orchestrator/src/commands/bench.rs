@@ -2,7 +2,7 @@
 
 use crate::cli::BenchArgs;
 use anyhow::{bail, Context, Result};
-use orchestrator::bench::{run_bench, table, Machine};
+use orchestrator::bench::{run_bench, table, BenchReport, Machine, BENCH_SCHEMA_VERSION};
 use orchestrator::swarms::lattice_toml;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -68,11 +68,15 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     print!("{text}");
     std::fs::write(out.join("bench.md"), &text)
         .with_context(|| format!("cannot write {}", out.join("bench.md").display()))?;
-    let json = serde_json::json!({ "swarm": name, "machine": machine, "rate_hz": args.rate_hz, "duration_s": args.duration_s, "deadline_us": deadline_us, "rows": rows });
-    std::fs::write(
-        out.join("bench.json"),
-        serde_json::to_string_pretty(&json)? + "\n",
-    )
-    .with_context(|| format!("cannot write {}", out.join("bench.json").display()))?;
+    BenchReport {
+        schema_version: BENCH_SCHEMA_VERSION,
+        swarm: name,
+        machine,
+        rate_hz: args.rate_hz,
+        duration_s: args.duration_s,
+        deadline_us,
+        rows,
+    }
+    .write(&out.join("bench.json"))?;
     Ok(ExitCode::SUCCESS)
 }

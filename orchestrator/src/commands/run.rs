@@ -57,14 +57,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     opts.plots = !args.no_plots;
     let outcome = run_swarm(&text, &scenario, &out, &opts)?;
     if !args.quiet {
-        let summary = outcome
-            .result
-            .summary
-            .as_ref()
-            .expect("a finished run has a summary");
         print!(
             "{}",
-            report::summary_table(&scenario, summary, outcome.supervision.wall_time_s)
+            report::summary_table(&scenario, &outcome.summary, outcome.supervision.wall_time_s)
         );
         print!("{}", runtime_table(&outcome));
         println!(
@@ -131,6 +126,23 @@ pub fn runtime_table(o: &RunOutcome) -> String {
         r.counts.overruns,
         r.counts.frames_dropped,
     );
+    let rejected = o
+        .report
+        .runtime
+        .as_ref()
+        .map(|rt| rt.rejections)
+        .unwrap_or_default();
+    let _ = writeln!(
+        s,
+        "  rejected commands: {} not finite, {} out of bounds, {} wrong agent, {} wrong format, {} duplicate, {} future tick; {} stale",
+        rejected.not_finite,
+        rejected.out_of_bounds,
+        rejected.wrong_agent,
+        rejected.wrong_format,
+        rejected.duplicate,
+        rejected.future_tick,
+        rejected.stale,
+    );
     let header: String = PERCENTILES.iter().map(|(n, _)| format!("{n:>9}")).collect();
     let _ = writeln!(s, "  {:<16}{header}{:>9}  (us)", "latency", "max");
     for (kind, h) in &o.latency.overall {
@@ -144,9 +156,10 @@ pub fn runtime_table(o: &RunOutcome) -> String {
         let _ = writeln!(s, "  {kind:<16}{cols}{:>9.1}", h.max() as f64 / 1000.0);
     }
     for f in r.faults.iter().take(5) {
+        let reason = f.reason.map(|r| format!(" ({r:?})")).unwrap_or_default();
         let _ = writeln!(
             s,
-            "  fault: agent {} {:?} at tick {} (t = {:.3} s)",
+            "  fault: agent {} {:?}{reason} at tick {} (t = {:.3} s)",
             f.agent, f.kind, f.tick, f.t
         );
     }

@@ -52,10 +52,8 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     }
     let wall = output.elapsed.as_secs_f64();
 
-    let json = report::report_json(&scenario, &output.summary, "sim", wall);
-    let report_path = out.join("report.json");
-    std::fs::write(&report_path, serde_json::to_string_pretty(&json)? + "\n")
-        .with_context(|| format!("cannot write {}", report_path.display()))?;
+    report::RunReport::new(&scenario, &output.summary, "sim", wall)
+        .write(&out.join("report.json"))?;
     let csv_path = out.join("timeseries.csv");
     output
         .series

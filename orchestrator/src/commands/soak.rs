@@ -1,10 +1,13 @@
 //! `orchestrator soak`: hours of real-time running, watched and judged.
 
 use crate::cli::SoakArgs;
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, bail, Result};
 use orchestrator::bench::set_fields;
 use orchestrator::runner::run_swarm_monitored;
-use orchestrator::soak::{parse_duration, shared_memory_files, trends, SoakMonitor};
+use orchestrator::soak::{
+    parse_duration, shared_memory_files, trends, SharedMemoryFiles, SoakLimits, SoakMonitor,
+    SoakReport, SOAK_SCHEMA_VERSION,
+};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -67,11 +70,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         .filter(|f| !shm_before.contains(f))
         .collect();
     let trend = trends(&monitor.samples);
-    let summary = outcome
-        .result
-        .summary
-        .as_ref()
-        .expect("a finished run has a summary");
+    let summary = &outcome.summary;
 
     let mut failures = Vec::new();
     let misses = outcome.deadline_misses();
@@ -115,30 +114,37 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         ));
     }
 
-    let json = serde_json::json!({
-        "scenario": scenario.name,
-        "machine": machine,
-        "realtime": outcome.report["runtime"]["realtime"],
-        "duration_s": duration.as_secs_f64(),
-        "status_every_s": args.status_every_s,
-        "ticks": outcome.result.counts.ticks,
-        "deadline_misses": misses,
-        "min_log10_det_bff": summary.min_log10_det_bff,
-        "rigidity_lost_intervals": summary.rigidity_lost_intervals,
-        "processes": trend,
-        "samples": monitor.samples,
-        "shared_memory_files": { "before": shm_before.len(), "after": shm_after.len(), "left_by_the_run": leftover },
-        "limits": {
-            "max_deadline_misses": args.max_deadline_misses,
-            "max_rss_growth_pct": args.max_rss_growth_pct,
-            "require_rigid": args.require_rigid,
+    let soak = SoakReport {
+        schema_version: SOAK_SCHEMA_VERSION,
+        scenario: scenario.name.clone(),
+        machine,
+        realtime: outcome
+            .report
+            .runtime
+            .as_ref()
+            .map(|rt| rt.realtime.clone()),
+        duration_s: duration.as_secs_f64(),
+        status_every_s: args.status_every_s,
+        ticks: outcome.result.counts.ticks,
+        deadline_misses: misses,
+        min_log10_det_bff: summary.min_log10_det_bff,
+        rigidity_lost_intervals: summary.rigidity_lost_intervals.clone(),
+        processes: trend.clone(),
+        samples: monitor.samples.clone(),
+        shared_memory_files: SharedMemoryFiles {
+            before: shm_before.len(),
+            after: shm_after.len(),
+            left_by_the_run: leftover.iter().map(|f| f.to_string()).collect(),
         },
-        "failures": failures,
-        "passed": failures.is_empty(),
-    });
-    let path = out.join("soak.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&json)? + "\n")
-        .with_context(|| format!("cannot write {}", path.display()))?;
+        limits: SoakLimits {
+            max_deadline_misses: args.max_deadline_misses,
+            max_rss_growth_pct: args.max_rss_growth_pct,
+            require_rigid: args.require_rigid,
+        },
+        passed: failures.is_empty(),
+        failures: failures.clone(),
+    };
+    soak.write(&out.join("soak.json"))?;
 
     print!("{}", super::run::runtime_table(&outcome));
     println!(

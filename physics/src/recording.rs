@@ -1,12 +1,10 @@
-//! Recording off the hot path: the loop copies each tick into a [`Frame`] taken from a pool
+//! Recording off the hot path: the loop copies each tick into a `Frame` taken from a pool
 //! and hands it to a recorder thread over a bounded crossbeam channel; the thread runs the
 //! same [`Recorder`] as the simulator and gives the frame back. No allocation on the loop's
 //! side after start-up. With a CSV path the thread streams the time series to disk every
 //! second, so an hours-long run does not grow in memory.
 
-use super::telemetry::{Telemetry, TelemetryConfig};
-use crate::recorder::{write_rows, Frame, Recorder, RunSummary, TickTiming, TimeSeries};
-use crate::world::World;
+use crate::telemetry::{Telemetry, TelemetryConfig};
 use crossbeam::channel::{bounded, Receiver, Sender, TryRecvError};
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -14,6 +12,8 @@ use std::path::PathBuf;
 use std::thread::JoinHandle;
 use swarm_model::messages::Command;
 use swarm_model::Scenario;
+use swarm_world::recorder::write_rows;
+use swarm_world::{Frame, FrameSink, Recorder, RunSummary, TickTiming, TimeSeries, World};
 
 /// Frames in flight: about a quarter second at 1 kHz, so a slow disk or a busy core never
 /// stalls the loop.
@@ -21,25 +21,61 @@ const POOL: usize = 256;
 /// Nice value of the recorder thread.
 const RECORDER_NICE: i32 = 10;
 
+/// Why the recording is incomplete or could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// The recorder thread could not be started.
+    #[error("cannot start the recorder thread")]
+    Spawn {
+        #[source]
+        source: std::io::Error,
+    },
+    /// The streamed time series could not be created.
+    #[error("cannot create {}", path.display())]
+    CreateCsv {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The streamed time series could not be written to the end: the file stops short.
+    #[error("cannot write {}: the file stops short", path.display())]
+    WriteCsv {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The recorder thread panicked: no summary.
+    #[error("the recorder thread panicked: the run's summary is lost")]
+    Panicked,
+}
+
+type Recorded = (RunSummary, TimeSeries, Option<RecordingError>);
+
 pub struct RecordingLink {
     free: Receiver<Frame>,
     full: Option<Sender<Frame>>,
-    thread: Option<JoinHandle<(RunSummary, TimeSeries, Option<String>)>>,
+    thread: Option<JoinHandle<Recorded>>,
+    /// Whether a tick waits for a free frame rather than drop it.
+    wait: bool,
     /// Frames the loop could not record because the pool was empty (real-time mode only).
     pub dropped: u64,
 }
 
 impl RecordingLink {
+    /// Starts the recorder thread. With `wait` every tick is recorded (lockstep); without, a tick
+    /// finding the pool empty is dropped and counted, so a slow disk never stalls real time.
     pub fn start(
         scenario: &Scenario,
         telemetry: Option<TelemetryConfig>,
         csv: Option<PathBuf>,
-    ) -> Self {
+        wait: bool,
+    ) -> Result<Self, RecordingError> {
         let n = scenario.agents.len();
         let (free_tx, free_rx) = bounded::<Frame>(POOL);
         let (full_tx, full_rx) = bounded::<Frame>(POOL);
         for _ in 0..POOL {
-            free_tx.send(Frame::new(n)).expect("pool has room");
+            // Room for POOL frames was just made, and the receiver is alive.
+            let _ = free_tx.send(Frame::new(n));
         }
         let mut recorder = Recorder::new(scenario);
         let mut telemetry = telemetry.map(Telemetry::new);
@@ -48,8 +84,7 @@ impl RecordingLink {
             .name("recorder".into())
             .spawn(move || {
                 // Below the loop and the agents: recording may lag, they may not.
-                // SAFETY: setpriority on the calling thread (who = 0), no pointers.
-                unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, RECORDER_NICE) };
+                swarm_runtime::realtime::set_thread_nice(RECORDER_NICE);
                 let mut stream = csv.map(|path| CsvStream::create(path, &recorder));
                 for frame in full_rx {
                     recorder.observe(&frame);
@@ -71,27 +106,32 @@ impl RecordingLink {
                 });
                 (summary, series, csv_error)
             })
-            .expect("spawn the recorder thread");
-        RecordingLink {
+            .map_err(|source| RecordingError::Spawn { source })?;
+        Ok(RecordingLink {
             free: free_rx,
             full: Some(full_tx),
             thread: Some(thread),
+            wait,
             dropped: 0,
-        }
+        })
     }
 
-    /// Records the world with this tick's commands (`None`: the final state) and, in the
-    /// runtime, the tick's timing with each agent's control-loop latency. With `wait`,
-    /// blocks until a frame is free (lockstep must record every tick); without, a full pool
-    /// drops the frame and counts it.
-    pub fn record(
-        &mut self,
-        world: &World,
-        commands: Option<&[Command]>,
-        timing: Option<(&TickTiming, &[u64])>,
-        wait: bool,
-    ) {
-        let frame = if wait {
+    /// Waits for the recorder and returns the run's summary, its time series (without rows
+    /// when they were streamed to a CSV file) and the CSV file's write error, if any.
+    pub fn finish(mut self) -> Result<Recorded, RecordingError> {
+        drop(self.full.take());
+        match self.thread.take() {
+            Some(thread) => thread.join().map_err(|_| RecordingError::Panicked),
+            None => Err(RecordingError::Panicked),
+        }
+    }
+}
+
+impl FrameSink for RecordingLink {
+    /// Copies the tick into a frame from the pool and hands it to the recorder thread. The final
+    /// state (`commands` is `None`) always waits for a frame.
+    fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming) {
+        let frame = if self.wait || commands.is_none() {
             self.free.recv().ok()
         } else {
             match self.free.try_recv() {
@@ -104,32 +144,17 @@ impl RecordingLink {
             return;
         };
         world.capture(commands, &mut frame);
-        if let Some((t, control_loop)) = timing {
-            frame.timing.tick_latency_ns = t.tick_latency_ns;
-            frame.timing.misses = t.misses;
-            frame.timing.control_loop_ns.copy_from_slice(control_loop);
-        }
+        frame.set_timing(timing);
         if let Some(tx) = &self.full {
             let _ = tx.send(frame);
         }
-    }
-
-    /// Waits for the recorder and returns the run's summary, its time series (without rows
-    /// when they were streamed to a CSV file) and the CSV file's write error, if any.
-    pub fn finish(mut self) -> (RunSummary, TimeSeries, Option<String>) {
-        drop(self.full.take());
-        self.thread
-            .take()
-            .expect("finish once")
-            .join()
-            .expect("the recorder thread does not panic")
     }
 }
 
 /// `timeseries.csv` written as the run goes.
 struct CsvStream {
     writer: Option<BufWriter<File>>,
-    error: Option<String>,
+    error: Option<RecordingError>,
     path: PathBuf,
 }
 
@@ -147,32 +172,47 @@ impl CsvStream {
                     columns: recorder.columns().to_vec(),
                     rows: Vec::new(),
                 };
-                if let Err(e) = header.write_header(&mut w) {
-                    s.error = Some(e.to_string());
+                if let Err(source) = header.write_header(&mut w) {
+                    s.fail(source);
                 }
                 s.writer = Some(w);
             }
-            Err(e) => s.error = Some(e.to_string()),
+            Err(source) => {
+                s.error = Some(RecordingError::CreateCsv {
+                    path: s.path.clone(),
+                    source,
+                })
+            }
         }
         s
     }
 
+    /// Keeps the first failure; once the file has a gap, later rows are not written.
+    fn fail(&mut self, source: std::io::Error) {
+        if self.error.is_none() {
+            self.error = Some(RecordingError::WriteCsv {
+                path: self.path.clone(),
+                source,
+            });
+        }
+        self.writer = None;
+    }
+
     fn append(&mut self, rows: Vec<Vec<f64>>) {
         if let Some(w) = self.writer.as_mut() {
-            if let Err(e) = write_rows(w, &rows) {
-                self.error.get_or_insert(e.to_string());
+            if let Err(source) = write_rows(w, &rows) {
+                self.fail(source);
             }
         }
     }
 
     /// Flushes; returns the first failure, if any.
-    fn close(mut self) -> Option<String> {
+    fn close(mut self) -> Option<RecordingError> {
         if let Some(mut w) = self.writer.take() {
-            if let Err(e) = w.flush() {
-                self.error.get_or_insert(e.to_string());
+            if let Err(source) = w.flush() {
+                self.fail(source);
             }
         }
         self.error
-            .map(|e| format!("cannot write {}: {e}", self.path.display()))
     }
 }

@@ -3,13 +3,13 @@
 //! (projection) and Clarabel, built once and updated in place each tick.
 
 use crate::cbf::HalfSpace;
-use crate::config::InputBox;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
 };
+use swarm_model::messages::QpStatus;
 use swarm_model::scenario::QpSolverKind;
-use swarm_model::Vec2;
+use swarm_model::{InputBox, Vec2};
 
 /// One QP instance. The caller guarantees it is feasible (see [`is_feasible`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -19,12 +19,19 @@ pub struct QpProblem {
     pub bounds: Option<InputBox>,
 }
 
-/// A solver's answer. `converged` is false when the solver did not report success; the
-/// input is then the best point it has and the caller decides what to do with it.
+/// A solver's answer. Unless `status` is [`QpStatus::Optimal`] the input is the best point the
+/// solver has, and the caller decides what to do with it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpSolution {
     pub input: Vec2,
-    pub converged: bool,
+    pub status: QpStatus,
+}
+
+impl QpSolution {
+    /// Whether the solver reported an optimum.
+    pub fn converged(&self) -> bool {
+        self.status == QpStatus::Optimal
+    }
 }
 
 /// Computes the minimiser of a [`QpProblem`].
@@ -66,7 +73,7 @@ impl QpSolver for ProjectionSolver {
         if phi(0.0) >= c {
             return QpSolution {
                 input: at(0.0),
-                converged: true,
+                status: QpStatus::Optimal,
             };
         }
         // Breakpoints: where a component of u_nom + l a reaches a bound (at most 4).
@@ -90,7 +97,7 @@ impl QpSolver for ProjectionSolver {
                 let l = left + (c - f_left) * (right - left) / (f_right - f_left);
                 return QpSolution {
                     input: at(l),
-                    converged: true,
+                    status: QpStatus::Optimal,
                 };
             }
             left = right;
@@ -107,12 +114,12 @@ impl QpSolver for ProjectionSolver {
             let l = left + (c - phi(left)) / slope;
             return QpSolution {
                 input: at(l),
-                converged: true,
+                status: QpStatus::Optimal,
             };
         }
         QpSolution {
             input: at(left),
-            converged: false,
+            status: QpStatus::NotConverged,
         }
     }
 }
@@ -186,9 +193,13 @@ impl QpSolver for ClarabelQp {
         self.q.copy_from_slice(&[-p.nominal.x, -p.nominal.y]);
         self.b[0] = -p.constraint.offset;
         if self.has_box {
-            let bx = p
-                .bounds
-                .expect("a solver built with a box gets problems with bounds");
+            let Some(bx) = p.bounds else {
+                // Built for a box, given none: the fixed structure cannot hold this problem.
+                return QpSolution {
+                    input: p.nominal,
+                    status: QpStatus::DataRejected,
+                };
+            };
             self.a_values[0] = -a.x;
             self.a_values[3] = -a.y;
             self.b[1..5].copy_from_slice(&[bx.upper.x, bx.upper.y, -bx.lower.x, -bx.lower.y]);
@@ -204,40 +215,30 @@ impl QpSolver for ClarabelQp {
         if updated.is_err() {
             return QpSolution {
                 input: p.nominal,
-                converged: false,
+                status: QpStatus::DataRejected,
             };
         }
         self.solver.solve();
         let x = &self.solver.solution.x;
         QpSolution {
             input: Vec2::new(x[0], x[1]),
-            converged: matches!(self.solver.solution.status, SolverStatus::Solved),
+            status: match self.solver.solution.status {
+                SolverStatus::Solved => QpStatus::Optimal,
+                _ => QpStatus::NotConverged,
+            },
         }
     }
 }
 
-/// The solver a scenario asks for.
-pub enum AnySolver {
-    Projection(ProjectionSolver),
-    Clarabel(Box<ClarabelQp>),
-}
-
-impl AnySolver {
-    pub fn new(kind: QpSolverKind, with_box: bool) -> Result<Self, clarabel::solver::SolverError> {
-        Ok(match kind {
-            QpSolverKind::Projection => AnySolver::Projection(ProjectionSolver),
-            QpSolverKind::Clarabel => AnySolver::Clarabel(Box::new(ClarabelQp::new(with_box)?)),
-        })
-    }
-}
-
-impl QpSolver for AnySolver {
-    fn solve(&mut self, problem: &QpProblem) -> QpSolution {
-        match self {
-            AnySolver::Projection(s) => s.solve(problem),
-            AnySolver::Clarabel(s) => s.solve(problem),
-        }
-    }
+/// The solver a scenario asks for, built for problems with (`with_box`) or without bounds.
+pub fn solver_for(
+    kind: QpSolverKind,
+    with_box: bool,
+) -> Result<Box<dyn QpSolver>, clarabel::solver::SolverError> {
+    Ok(match kind {
+        QpSolverKind::Projection => Box::new(ProjectionSolver),
+        QpSolverKind::Clarabel => Box::new(ClarabelQp::new(with_box)?),
+    })
 }
 
 #[cfg(test)]

@@ -2,12 +2,13 @@
 //! plan with a PD law plus the plan's acceleration, through their own dynamics. Started on
 //! the plan, they follow it exactly.
 
-use crate::config::{ControllerConfig, InputBox, LeaderConfig};
+use crate::config::{ControllerConfig, LeaderConfig};
 use crate::input_map::{input_map, inverse_input_map};
+use crate::Controller;
 use swarm_model::messages::{Command, Diagnostics, Measurement, Mode, MESSAGE_FORMAT_VERSION};
 use swarm_model::plan::Plan;
 use swarm_model::scenario::DynamicsKind;
-use swarm_model::Vec2;
+use swarm_model::{InputBox, Vec2};
 
 pub struct LeaderController {
     id: u32,
@@ -27,8 +28,10 @@ impl LeaderController {
             config: leader.clone(),
         }
     }
+}
 
-    pub fn step(&mut self, m: &Measurement, out: &mut Command) {
+impl Controller for LeaderController {
+    fn step(&mut self, m: &Measurement, out: &mut Command) {
         let plan = self.plan.sample(m.time);
         let v = Vec2::from(m.own_velocity);
         let mut diag = Diagnostics {

@@ -3,8 +3,7 @@
 //! rigidity margin) that the orchestrator turns into status lines, and every interval one
 //! entry per histogram in an HdrHistogram interval log (`latency-intervals.hlog`).
 
-use super::latency::empty_histogram;
-use crate::recorder::{Frame, Recorder};
+use crate::latency::empty_histogram;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::Histogram;
@@ -12,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
+use swarm_world::{Frame, Recorder};
 
 /// Where and how often telemetry is written.
 #[derive(Clone, Debug)]
@@ -25,9 +25,13 @@ pub struct TelemetryConfig {
     pub dt: f64,
 }
 
+/// Raised whenever a field of [`LiveStatus`] changes meaning or is removed.
+pub const LIVE_STATUS_SCHEMA_VERSION: u32 = 1;
+
 /// The status file's content.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LiveStatus {
+    pub schema_version: u32,
     pub ticks: u64,
     /// Mission time (s).
     pub t: f64,
@@ -59,7 +63,10 @@ impl Telemetry {
         let _ = std::fs::remove_file(&config.log_path);
         Telemetry {
             config,
-            status: LiveStatus::default(),
+            status: LiveStatus {
+                schema_version: LIVE_STATUS_SCHEMA_VERSION,
+                ..LiveStatus::default()
+            },
             total_tick: empty_histogram(),
             interval_tick: empty_histogram(),
             interval_loop: empty_histogram(),

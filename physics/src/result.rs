@@ -1,12 +1,13 @@
 //! What the physics process leaves for the orchestrator in `physics.json`: how the run ended,
 //! the recorder's summary, every counter and the latency histograms' values.
 
-use super::commands::{AgentCounts, FaultEvent};
-use super::latency::HistogramData;
-use super::{LoopCounts, Pacing};
-use crate::RunSummary;
+use crate::latency::HistogramData;
+use crate::physics_loop::{LoopCounts, Pacing};
 use serde::{Deserialize, Serialize};
-use swarm_model::realtime::RealtimeReport;
+use swarm_runtime::files::{read_json, write_json_line, FileError};
+use swarm_runtime::realtime::RealtimeReport;
+use swarm_world::commands::{AgentCounts, FaultEvent};
+use swarm_world::RunSummary;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -19,8 +20,12 @@ pub enum RunStatus {
     StartupFailed,
 }
 
+/// Raised whenever a field of [`PhysicsResult`] changes meaning or is removed.
+pub const PHYSICS_RESULT_SCHEMA_VERSION: u32 = 1;
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PhysicsResult {
+    pub schema_version: u32,
     pub status: RunStatus,
     pub message: String,
     /// Agents that had not connected, when start-up failed.
@@ -46,6 +51,7 @@ impl PhysicsResult {
         realtime: RealtimeReport,
     ) -> Self {
         PhysicsResult {
+            schema_version: PHYSICS_RESULT_SCHEMA_VERSION,
             status: RunStatus::StartupFailed,
             message,
             missing_agents,
@@ -63,13 +69,11 @@ impl PhysicsResult {
         }
     }
 
-    pub fn read(path: &std::path::Path) -> anyhow::Result<PhysicsResult> {
-        let text = std::fs::read_to_string(path)?;
-        Ok(serde_json::from_str(&text)?)
+    pub fn read(path: &std::path::Path) -> Result<PhysicsResult, FileError> {
+        read_json(path, "physics result")
     }
 
-    pub fn write(&self, path: &std::path::Path) -> anyhow::Result<()> {
-        std::fs::write(path, serde_json::to_string(self)? + "\n")?;
-        Ok(())
+    pub fn write(&self, path: &std::path::Path) -> Result<(), FileError> {
+        write_json_line(path, "physics result", self)
     }
 }

@@ -3,13 +3,14 @@
 
 use swarm_model::geometry::{bearing, follower_determinant, Determinant, Vec2};
 use swarm_model::scenario::Scenario;
+use swarm_model::SensingRange;
 
 /// The fixed facts the measures compare against.
 #[derive(Clone, Debug)]
 pub struct FormationGeometry {
     desired: Vec<Vec2>,
     followers: Vec<usize>,
-    range: f64,
+    range: SensingRange,
 }
 
 impl FormationGeometry {
@@ -17,11 +18,11 @@ impl FormationGeometry {
         FormationGeometry {
             desired: scenario.desired_positions(),
             followers: scenario.follower_indices(),
-            range: scenario.sensing.lambda,
+            range: SensingRange::new(scenario.sensing.lambda),
         }
     }
 
-    pub fn range(&self) -> f64 {
+    pub fn range(&self) -> SensingRange {
         self.range
     }
 
@@ -61,9 +62,8 @@ impl FormationGeometry {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use swarm_model::geometry::sensed_edges;
 
-    const CASE_III: &str = include_str!("../../scenarios/paper-case-iii.toml");
+    const CASE_III: &str = include_str!("../../../scenarios/paper-case-iii.toml");
 
     #[test]
     fn desired_formation_has_zero_errors_and_is_rigid() {
@@ -71,7 +71,7 @@ mod tests {
         let g = FormationGeometry::new(&s);
         let offset = Vec2::new(1.3, -0.4);
         let pos: Vec<Vec2> = s.desired_positions().iter().map(|p| p + offset).collect();
-        let edges = sensed_edges(&pos, g.range());
+        let edges = g.range().edges(&pos);
         let (mean, max) = g.formation_error(&pos, offset);
         assert!(mean < 1e-15 && max < 1e-15);
         assert!(g.bearing_error(&pos, &edges) < 1e-15);
@@ -85,7 +85,7 @@ mod tests {
         let s = Scenario::from_toml(CASE_III, "t").unwrap();
         let g = FormationGeometry::new(&s);
         let pos: Vec<Vec2> = s.desired_positions().iter().map(|p| p * 1.1).collect();
-        let edges = sensed_edges(&s.desired_positions(), g.range());
+        let edges = g.range().edges(&s.desired_positions());
         assert!(g.bearing_error(&pos, &edges) < 1e-15);
         assert!(g.formation_error(&pos, Vec2::zeros()).0 > 0.05);
     }

@@ -1,28 +1,26 @@
 //! Physics's side of the run's services: it creates every service (sized from the swarm),
 //! then waits until each agent process has connected its ports.
 
-use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::{event, publish_subscribe};
+use iceoryx2::prelude::PortFactory;
 use std::time::{Duration, Instant};
-use swarm_model::ipc::{
-    self, CommandSubscriber, EventListener, EventNotifier, Ipc, IpcError, MeasurementPublisher,
-    RunServices,
+use swarm_runtime::ipc::{
+    self, CommandService, CommandSubscriber, EventListener, EventNotifier, EventService, IpcError,
+    IpcNode, MeasurementPublisher, MeasurementService, RunServices,
 };
-use swarm_model::messages::{Command, Measurement};
 
 /// The services, kept alive for the run, and physics's ports on them.
 pub struct PhysicsPorts {
-    measurement_services: Vec<publish_subscribe::PortFactory<Ipc, Measurement, ()>>,
-    command_services: Vec<publish_subscribe::PortFactory<Ipc, Command, ()>>,
-    wake_services: Vec<event::PortFactory<Ipc>>,
-    ready_service: event::PortFactory<Ipc>,
+    measurement_services: Vec<MeasurementService>,
+    command_services: Vec<CommandService>,
+    wake_services: Vec<EventService>,
+    ready_service: EventService,
     pub measurements: Vec<MeasurementPublisher>,
     pub commands: Vec<CommandSubscriber>,
     /// One per agent process.
     pub wake: Vec<EventNotifier>,
     pub commands_ready: EventListener,
     // Dropped last: the ports and services above belong to it.
-    _node: Node<Ipc>,
+    _node: IpcNode,
 }
 
 /// Agents whose ports were not connected in time, with what was missing.
@@ -61,17 +59,16 @@ impl PhysicsPorts {
         let mut commands = Vec::with_capacity(ids.len());
         for &id in ids {
             let m = services.measurement(&node, id, true)?;
-            measurements.push(m.publisher_builder().create().map_err(ipc::failed(format!(
-                "create the measurement publisher of agent {id}"
-            )))?);
+            measurements.push(m.publisher_builder().create().map_err(IpcError::port(
+                "measurement publisher",
+                format!("agent {id}"),
+            ))?);
             measurement_services.push(m);
             let c = services.command(&node, id, true)?;
             commands.push(
                 c.subscriber_builder()
                     .create()
-                    .map_err(ipc::failed(format!(
-                        "create the command subscriber of agent {id}"
-                    )))?,
+                    .map_err(IpcError::port("command subscriber", format!("agent {id}")))?,
             );
             command_services.push(c);
         }
@@ -80,16 +77,17 @@ impl PhysicsPorts {
         let mut wake = Vec::with_capacity(hosts);
         for h in 0..hosts {
             let w = services.wake(&node, h, true)?;
-            wake.push(w.notifier_builder().create().map_err(ipc::failed(format!(
-                "create the wake notifier of agent process {h}"
-            )))?);
+            wake.push(w.notifier_builder().create().map_err(IpcError::port(
+                "wake notifier",
+                format!("agent process {h}"),
+            ))?);
             wake_services.push(w);
         }
         let ready_service = services.commands_ready(&node, true)?;
         let commands_ready = ready_service
             .listener_builder()
             .create()
-            .map_err(ipc::failed("create the commands-ready listener"))?;
+            .map_err(IpcError::port("commands-ready listener", "physics"))?;
         Ok(PhysicsPorts {
             measurement_services,
             command_services,

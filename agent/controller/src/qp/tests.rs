@@ -64,7 +64,7 @@ proptest! {
         assert_kkt(&p, exact.input, 1e-9);
         let mut clarabel = ClarabelQp::new(false).unwrap();
         let got = clarabel.solve(&p);
-        prop_assert!(got.converged);
+        prop_assert!(got.converged());
         prop_assert!((got.input - exact.input).norm() < 1e-6, "{:?} vs {:?}", got.input, exact.input);
     }
 
@@ -81,11 +81,11 @@ proptest! {
         // Strictly feasible, so the solver is asked a well-posed question.
         prop_assume!(p.constraint.normal.dot(&best_in_box(&p.constraint, p.bounds.as_ref().unwrap())) > c + 1e-3);
         let exact = ProjectionSolver.solve(&p);
-        prop_assert!(exact.converged);
+        prop_assert!(exact.converged());
         assert_kkt(&p, exact.input, 1e-9);
         let mut clarabel = ClarabelQp::new(true).unwrap();
         let got = clarabel.solve(&p);
-        prop_assert!(got.converged);
+        prop_assert!(got.converged());
         prop_assert!((got.input - exact.input).norm() < 1e-6, "{:?} vs {:?}", got.input, exact.input);
     }
 }
@@ -136,6 +136,6 @@ fn box_problem_that_jams_clarabel_at_default_step_fraction() {
     );
     let exact = ProjectionSolver.solve(&p);
     let got = ClarabelQp::new(true).unwrap().solve(&p);
-    assert!(got.converged);
+    assert!(got.converged());
     assert!((got.input - exact.input).norm() < 1e-6);
 }

@@ -3,11 +3,13 @@
 //! in-process simulator and the physics process, so their outputs compare exactly.
 
 use crate::metrics::FormationGeometry;
+use crate::pipeline::FrameSink;
+use crate::world::World;
 use serde::{Deserialize, Serialize};
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
-use swarm_model::messages::{Command, Mode};
+use swarm_model::messages::{Command, Mode, QpStatus};
 use swarm_model::plan::Plan;
 use swarm_model::scenario::Scenario;
 
@@ -22,9 +24,32 @@ pub struct LinkBreak {
 /// QP activity, summed over followers and ticks.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct QpCounts {
+    /// Ticks on which a QP was solved.
     pub solves: u64,
+    /// Ticks on which the constraint or the bounds moved the input off the nominal one.
     pub active: u64,
+    /// Ticks on which the constraint could not steer, be met in the bounds, or be solved.
     pub degenerate: u64,
+    /// Solves that stopped without an optimum ([`QpStatus::NotConverged`]).
+    #[serde(default)]
+    pub not_converged: u64,
+    /// Solves whose data the solver refused ([`QpStatus::DataRejected`]).
+    #[serde(default)]
+    pub data_rejected: u64,
+    /// Ticks on which the bounds could not meet the constraint ([`QpStatus::InfeasibleInBounds`]).
+    #[serde(default)]
+    pub infeasible_in_bounds: u64,
+}
+
+impl QpCounts {
+    fn add(&mut self, other: &QpCounts) {
+        self.solves += other.solves;
+        self.active += other.active;
+        self.degenerate += other.degenerate;
+        self.not_converged += other.not_converged;
+        self.data_rejected += other.data_rejected;
+        self.infeasible_in_bounds += other.infeasible_in_bounds;
+    }
 }
 
 /// Per-follower counts.
@@ -128,6 +153,15 @@ pub struct TickTiming {
 }
 
 impl Frame {
+    /// Copies the tick's timing in (allocation-free: the frame is sized for the swarm).
+    pub fn set_timing(&mut self, timing: &TickTiming) {
+        self.timing.tick_latency_ns = timing.tick_latency_ns;
+        self.timing.misses = timing.misses;
+        self.timing
+            .control_loop_ns
+            .copy_from_slice(&timing.control_loop_ns);
+    }
+
     pub fn new(agents: usize) -> Frame {
         Frame {
             tick: 0,
@@ -150,8 +184,9 @@ pub struct Recorder {
     references: Vec<(usize, [usize; 2])>,
     record_every: u64,
     positions: Vec<Vec2>,
-    adjacency: Vec<bool>,
     edges: Vec<(usize, usize)>,
+    /// The previous tick's edges, to see topology changes.
+    previous_edges: Vec<(usize, usize)>,
     links_up: Vec<[bool; 2]>,
     modes: Vec<Mode>,
     last_log10_det: f64,
@@ -186,14 +221,15 @@ impl Recorder {
             geometry: FormationGeometry::new(scenario),
             plan: scenario.plan.clone(),
             ids: scenario.ids(),
+            // Validation gives every follower its references.
             references: followers
                 .iter()
-                .map(|&f| (f, scenario.agents[f].references.expect("validated").indices))
+                .filter_map(|&f| Some((f, scenario.agents[f].references?.indices)))
                 .collect(),
             record_every: scenario.record_every(),
             positions: vec![Vec2::zeros(); n],
-            adjacency: vec![false; n * n],
             edges: Vec::new(),
+            previous_edges: Vec::new(),
             links_up: vec![[true; 2]; followers.len()],
             modes: vec![Mode::Bearing; followers.len()],
             last_log10_det: 0.0,
@@ -262,23 +298,11 @@ impl Recorder {
 
     /// Recomputes the sensed edges; true when the edge set changed.
     fn update_edges(&mut self) -> bool {
-        let n = self.positions.len();
-        let range = self.geometry.range();
-        let mut changed = false;
-        self.edges.clear();
-        for i in 0..n {
-            for j in i + 1..n {
-                let up = (self.positions[j] - self.positions[i]).norm() <= range;
-                if up != self.adjacency[i * n + j] {
-                    self.adjacency[i * n + j] = up;
-                    changed = true;
-                }
-                if up {
-                    self.edges.push((i, j));
-                }
-            }
-        }
-        changed
+        std::mem::swap(&mut self.edges, &mut self.previous_edges);
+        self.geometry
+            .range()
+            .edges_into(&self.positions, &mut self.edges);
+        self.edges != self.previous_edges
     }
 
     fn evaluate_rigidity(&mut self, t: f64) {
@@ -302,7 +326,7 @@ impl Recorder {
             for (r, &j) in refs.iter().enumerate() {
                 let d = (self.positions[j] - self.positions[f]).norm();
                 self.summary.max_reference_distance = self.summary.max_reference_distance.max(d);
-                let up = d <= range;
+                let up = range.reaches(d);
                 if self.links_up[k][r] && !up {
                     self.summary.reference_link_breaks.push(LinkBreak {
                         follower: self.ids[f],
@@ -329,6 +353,12 @@ impl Recorder {
             c.qp.solves += u64::from(d.qp_solved);
             c.qp.active += u64::from(d.qp_active);
             c.qp.degenerate += u64::from(d.degenerate);
+            match d.qp_status {
+                QpStatus::NotConverged => c.qp.not_converged += 1,
+                QpStatus::DataRejected => c.qp.data_rejected += 1,
+                QpStatus::InfeasibleInBounds => c.qp.infeasible_in_bounds += 1,
+                QpStatus::NotRun | QpStatus::Optimal => {}
+            }
         }
     }
 
@@ -363,11 +393,37 @@ impl Recorder {
         }
         let mut qp = QpCounts::default();
         for f in &self.summary.followers {
-            qp.solves += f.qp.solves;
-            qp.active += f.qp.active;
-            qp.degenerate += f.qp.degenerate;
+            qp.add(&f.qp);
         }
         self.summary.qp = qp;
         (self.summary, self.series)
+    }
+}
+
+/// The recorder run on the stepping thread itself, as the in-process simulator does.
+pub struct InlineRecording {
+    recorder: Recorder,
+    frame: Frame,
+}
+
+impl InlineRecording {
+    pub fn new(scenario: &Scenario) -> InlineRecording {
+        InlineRecording {
+            recorder: Recorder::new(scenario),
+            frame: Frame::new(scenario.agents.len()),
+        }
+    }
+
+    /// The run's summary and time series.
+    pub fn finish(self) -> (RunSummary, TimeSeries) {
+        self.recorder.finish()
+    }
+}
+
+impl FrameSink for InlineRecording {
+    fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming) {
+        world.capture(commands, &mut self.frame);
+        self.frame.set_timing(timing);
+        self.recorder.observe(&self.frame);
     }
 }

@@ -5,8 +5,8 @@
 use crate::dynamics::BodyState;
 use serde::{Deserialize, Serialize};
 use swarm_model::messages::{Command, MESSAGE_FORMAT_VERSION};
-use swarm_model::scenario::{DynamicsKind, InputBounds, Scenario};
-use swarm_model::Vec2;
+use swarm_model::scenario::Scenario;
+use swarm_model::{InputBox, Vec2};
 
 /// Deceleration gain of the safe stop (1/s): `u = -SAFE_STOP_GAIN * v`, within the bounds.
 pub const SAFE_STOP_GAIN: f64 = 2.0;
@@ -25,10 +25,58 @@ pub struct AgentCounts {
     /// Commands that arrived for an earlier tick, discarded.
     pub late_discarded: u64,
     /// Commands with NaN, infinity, values outside the input bounds, a wrong agent id or
-    /// message format, discarded.
+    /// message format, for a later tick, or duplicates, discarded (the sum of `rejections` but
+    /// `stale`).
     pub rejected: u64,
+    /// Every discarded command by its reason.
+    pub rejections: RejectionCounts,
     /// Ticks on which the safe stop was applied.
     pub safe_stop_ticks: u64,
+}
+
+/// Discarded commands of one agent, by reason.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RejectionCounts {
+    /// NaN or infinity in the input.
+    pub not_finite: u64,
+    /// Outside the scenario's input bounds.
+    pub out_of_bounds: u64,
+    /// Carrying another agent's id.
+    pub wrong_agent: u64,
+    /// Of another message format version.
+    pub wrong_format: u64,
+    /// A second command for a tick that already has one.
+    pub duplicate: u64,
+    /// For a tick that has not started: no well-behaved agent sends one.
+    pub future_tick: u64,
+    /// For an earlier tick: it came after its deadline (the same count as `late_discarded`).
+    pub stale: u64,
+}
+
+impl RejectionCounts {
+    fn count(&mut self, why: Rejection) {
+        let slot = match why {
+            Rejection::NotFinite => &mut self.not_finite,
+            Rejection::OutOfBounds => &mut self.out_of_bounds,
+            Rejection::WrongAgent => &mut self.wrong_agent,
+            Rejection::WrongFormat => &mut self.wrong_format,
+            Rejection::Duplicate => &mut self.duplicate,
+            Rejection::FutureTick => &mut self.future_tick,
+            Rejection::Stale => &mut self.stale,
+        };
+        *slot += 1;
+    }
+
+    /// Adds `other`'s counts to these.
+    pub fn add(&mut self, other: &RejectionCounts) {
+        self.not_finite += other.not_finite;
+        self.out_of_bounds += other.out_of_bounds;
+        self.wrong_agent += other.wrong_agent;
+        self.wrong_format += other.wrong_format;
+        self.duplicate += other.duplicate;
+        self.future_tick += other.future_tick;
+        self.stale += other.stale;
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -49,54 +97,28 @@ pub struct FaultEvent {
     pub tick: u64,
     /// Mission time (s).
     pub t: f64,
+    /// Why the command was rejected, for `rejected-command` events.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<Rejection>,
 }
 
-/// Why a command was rejected.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Why a command was discarded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Rejection {
-    Format,
+    WrongFormat,
     WrongAgent,
     NotFinite,
     OutOfBounds,
-}
-
-#[derive(Clone, Copy, Debug)]
-struct Limits {
-    max: Option<Vec2>,
-}
-
-impl Limits {
-    fn of(b: &InputBounds, dynamics: DynamicsKind) -> Limits {
-        let max = match dynamics {
-            DynamicsKind::DoubleIntegrator => b
-                .double_integrator
-                .map(|d| Vec2::new(d.max_accel, d.max_accel)),
-            DynamicsKind::DifferentialDrive => b
-                .differential_drive
-                .map(|d| Vec2::new(d.max_accel, d.max_turn_rate)),
-        };
-        Limits { max }
-    }
-
-    fn admits(&self, u: Vec2) -> bool {
-        // A bound met with equality by a QP solver may come out a few ulps over.
-        self.max.is_none_or(|m| {
-            u.x.abs() <= m.x * (1.0 + 1e-9) + 1e-12 && u.y.abs() <= m.y * (1.0 + 1e-9) + 1e-12
-        })
-    }
-
-    fn clamp(&self, u: Vec2) -> Vec2 {
-        match self.max {
-            Some(m) => Vec2::new(u.x.clamp(-m.x, m.x), u.y.clamp(-m.y, m.y)),
-            None => u,
-        }
-    }
+    Duplicate,
+    FutureTick,
+    Stale,
 }
 
 /// The command state of every agent.
 pub struct CommandBook {
     ids: Vec<u32>,
-    limits: Vec<Limits>,
+    limits: Vec<Option<InputBox>>,
     /// The input applied to each agent this tick.
     inputs: Vec<Vec2>,
     /// The last valid command of each agent (what the recorder sees).
@@ -119,7 +141,7 @@ impl CommandBook {
             limits: scenario
                 .agents
                 .iter()
-                .map(|a| Limits::of(&scenario.input_bounds, a.dynamics))
+                .map(|a| InputBox::for_dynamics(&scenario.input_bounds, a.dynamics))
                 .collect(),
             inputs: vec![Vec2::zeros(); n],
             held: ids
@@ -164,9 +186,30 @@ impl CommandBook {
         self.safe_stopped[agent]
     }
 
+    /// Agents the collection still waits for this tick: expected, and without a command yet.
+    pub fn pending(&self) -> usize {
+        (0..self.ids.len())
+            .filter(|&a| !self.fresh[a] && !self.safe_stopped[a])
+            .count()
+    }
+
+    /// Agents without a valid command this tick.
+    pub fn misses(&self) -> usize {
+        self.fresh.iter().filter(|f| !**f).count()
+    }
+
+    /// Every agent's counts, rejections summed.
+    pub fn rejection_totals(&self) -> RejectionCounts {
+        let mut total = RejectionCounts::default();
+        for c in &self.counts {
+            total.add(&c.rejections);
+        }
+        total
+    }
+
     fn check(&self, agent: usize, c: &Command) -> Result<(), Rejection> {
         if c.format_version != MESSAGE_FORMAT_VERSION {
-            return Err(Rejection::Format);
+            return Err(Rejection::WrongFormat);
         }
         if c.agent_id != self.ids[agent] {
             return Err(Rejection::WrongAgent);
@@ -175,7 +218,7 @@ impl CommandBook {
         if !u.x.is_finite() || !u.y.is_finite() {
             return Err(Rejection::NotFinite);
         }
-        if !self.limits[agent].admits(u) {
+        if self.limits[agent].is_some_and(|b| !b.admits(u)) {
             return Err(Rejection::OutOfBounds);
         }
         Ok(())
@@ -186,18 +229,22 @@ impl CommandBook {
     pub fn offer(&mut self, agent: usize, tick: u64, t: f64, c: &Command) -> bool {
         if c.tick < tick {
             self.counts[agent].late_discarded += 1;
+            self.counts[agent].rejections.count(Rejection::Stale);
             return false;
         }
-        if let Err(_why) = self.check(agent, c) {
+        if let Err(why) = self.check(agent, c) {
             if self.counts[agent].rejected == 0 {
-                self.push_fault(agent, FaultKind::RejectedCommand, tick, t);
+                self.push_fault(agent, FaultKind::RejectedCommand, tick, t, Some(why));
             }
-            self.counts[agent].rejected += 1;
+            self.reject(agent, why);
             return false;
         }
-        if c.tick > tick || self.fresh[agent] {
-            // From the future or a duplicate: no well-behaved agent sends either.
-            self.counts[agent].rejected += 1;
+        if c.tick > tick {
+            self.reject(agent, Rejection::FutureTick);
+            return false;
+        }
+        if self.fresh[agent] {
+            self.reject(agent, Rejection::Duplicate);
             return false;
         }
         self.held[agent] = *c;
@@ -205,13 +252,26 @@ impl CommandBook {
         true
     }
 
-    fn push_fault(&mut self, agent: usize, kind: FaultKind, tick: u64, t: f64) {
+    fn reject(&mut self, agent: usize, why: Rejection) {
+        self.counts[agent].rejected += 1;
+        self.counts[agent].rejections.count(why);
+    }
+
+    fn push_fault(
+        &mut self,
+        agent: usize,
+        kind: FaultKind,
+        tick: u64,
+        t: f64,
+        reason: Option<Rejection>,
+    ) {
         if self.faults.len() < self.faults.capacity() {
             self.faults.push(FaultEvent {
                 agent: self.ids[agent],
                 kind,
                 tick,
                 t,
+                reason,
             });
         } else {
             self.faults_not_kept += 1;
@@ -226,7 +286,7 @@ impl CommandBook {
                 self.consecutive_misses[a] = 0;
                 if self.safe_stopped[a] {
                     self.safe_stopped[a] = false;
-                    self.push_fault(a, FaultKind::Recovered, tick, t);
+                    self.push_fault(a, FaultKind::Recovered, tick, t, None);
                 }
                 self.inputs[a] = Vec2::from(self.held[a].input);
                 continue;
@@ -235,11 +295,12 @@ impl CommandBook {
             self.consecutive_misses[a] = self.consecutive_misses[a].saturating_add(1);
             if !self.safe_stopped[a] && self.consecutive_misses[a] >= self.safe_stop_after {
                 self.safe_stopped[a] = true;
-                self.push_fault(a, FaultKind::SafeStop, tick, t);
+                self.push_fault(a, FaultKind::SafeStop, tick, t, None);
             }
             if self.safe_stopped[a] {
                 self.counts[a].safe_stop_ticks += 1;
-                self.inputs[a] = self.limits[a].clamp(safe_stop_input(body));
+                let brake = safe_stop_input(body);
+                self.inputs[a] = self.limits[a].map_or(brake, |b| b.clamp(brake));
             } else {
                 self.inputs[a] = Vec2::from(self.held[a].input);
             }

@@ -1,44 +1,12 @@
 //! What one agent's controller needs to know, cut out of a validated scenario: its own
 //! parameters and nothing of the other agents but its references' ids and desired bearings.
 
+use crate::ControllerError;
 use swarm_model::plan::Plan;
 use swarm_model::scenario::{
-    ControllerSpec, DynamicsKind, Gains, InputBounds, LeaderTracking, ReachCbfSpec, Role, Scenario,
-    SensingSpec,
+    ControllerSpec, DynamicsKind, Gains, LeaderTracking, ReachCbfSpec, Role, Scenario, SensingSpec,
 };
-use swarm_model::Vec2;
-
-/// Box bounds on the input `u`, component-wise `lower <= u <= upper`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct InputBox {
-    pub lower: Vec2,
-    pub upper: Vec2,
-}
-
-impl InputBox {
-    /// The bounds that apply to `dynamics`, if the scenario sets any.
-    pub fn for_dynamics(bounds: &InputBounds, dynamics: DynamicsKind) -> Option<InputBox> {
-        let symmetric = |x: f64, y: f64| InputBox {
-            lower: Vec2::new(-x, -y),
-            upper: Vec2::new(x, y),
-        };
-        match dynamics {
-            DynamicsKind::DoubleIntegrator => bounds
-                .double_integrator
-                .map(|b| symmetric(b.max_accel, b.max_accel)),
-            DynamicsKind::DifferentialDrive => bounds
-                .differential_drive
-                .map(|b| symmetric(b.max_accel, b.max_turn_rate)),
-        }
-    }
-
-    pub fn clamp(&self, u: Vec2) -> Vec2 {
-        Vec2::new(
-            u.x.clamp(self.lower.x, self.upper.x),
-            u.y.clamp(self.lower.y, self.upper.y),
-        )
-    }
-}
+use swarm_model::{InputBox, Vec2};
 
 /// A follower's parameters.
 #[derive(Clone, Debug)]
@@ -81,8 +49,14 @@ pub struct ControllerConfig {
 
 impl ControllerConfig {
     /// The configuration of the agent at `index` in `scenario.agents`.
-    pub fn from_scenario(scenario: &Scenario, index: usize) -> ControllerConfig {
-        let agent = &scenario.agents[index];
+    pub fn from_scenario(
+        scenario: &Scenario,
+        index: usize,
+    ) -> Result<ControllerConfig, ControllerError> {
+        let agent = scenario.agents.get(index).ok_or(ControllerError::NoAgent {
+            index,
+            agents: scenario.agents.len(),
+        })?;
         let role = match agent.role {
             Role::Leader => RoleConfig::Leader(LeaderConfig {
                 desired: agent.desired,
@@ -92,7 +66,7 @@ impl ControllerConfig {
             Role::Follower => {
                 let refs = agent
                     .references
-                    .expect("a validated scenario assigns every follower its references");
+                    .ok_or(ControllerError::NoReferences { id: agent.id })?;
                 RoleConfig::Follower(FollowerConfig {
                     references: refs.ids,
                     desired_bearings: refs.desired_bearings,
@@ -103,12 +77,12 @@ impl ControllerConfig {
                 })
             }
         };
-        ControllerConfig {
+        Ok(ControllerConfig {
             id: agent.id,
             dynamics: agent.dynamics,
             bounds: InputBox::for_dynamics(&scenario.input_bounds, agent.dynamics),
             plan: scenario.plan.clone(),
             role,
-        }
+        })
     }
 }

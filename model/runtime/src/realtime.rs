@@ -148,6 +148,14 @@ pub fn apply(process: &str, request: &RealtimeRequest) -> RealtimeReport {
     }
 }
 
+/// Sets the calling thread's nice value (Linux schedules threads, so `who = 0` is this thread
+/// alone). Returns whether it was applied; a helper thread that stays at normal priority is no
+/// fault, only slower to catch up.
+pub fn set_thread_nice(nice: i32) -> bool {
+    // SAFETY: setpriority on the calling thread (who = 0), no pointers.
+    unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) == 0 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,7 +7,7 @@ use swarm_model::messages::{
     Command, Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
 };
 use swarm_model::scenario::Scenario;
-use swarm_model::Vec2;
+use swarm_model::{SensingRange, Vec2};
 
 #[derive(Clone, Copy, Debug)]
 struct Disturbance {
@@ -22,7 +22,7 @@ struct Disturbance {
 pub struct World {
     tick: u64,
     dt: f64,
-    range: f64,
+    range: SensingRange,
     ids: Vec<u32>,
     has_gps: Vec<bool>,
     bodies: Vec<BodyState>,
@@ -36,7 +36,7 @@ impl World {
         World {
             tick: 0,
             dt: scenario.simulation.dt,
-            range: scenario.sensing.lambda,
+            range: SensingRange::new(scenario.sensing.lambda),
             ids: scenario.ids(),
             has_gps: scenario.agents.iter().map(|a| a.is_leader()).collect(),
             bodies: scenario
@@ -45,14 +45,17 @@ impl World {
                 .map(|a| BodyState::new(a.dynamics, a.initial_position, a.initial_velocity))
                 .collect(),
             last_inputs: vec![Vec2::zeros(); scenario.agents.len()],
+            // Validation guarantees every disturbance names an agent of the swarm.
             disturbances: scenario
                 .disturbances
                 .iter()
-                .map(|d| Disturbance {
-                    agent: scenario.index_of(d.agent).expect("validated agent id"),
-                    start: d.start,
-                    end: d.end,
-                    velocity: Vec2::new(d.velocity[0], d.velocity[1]),
+                .filter_map(|d| {
+                    Some(Disturbance {
+                        agent: scenario.index_of(d.agent)?,
+                        start: d.start,
+                        end: d.end,
+                        velocity: Vec2::new(d.velocity[0], d.velocity[1]),
+                    })
                 })
                 .collect(),
         }
@@ -119,7 +122,7 @@ impl World {
             }
             let rel = other.position() - p;
             let dist = rel.norm();
-            if dist > self.range {
+            if !self.range.reaches(dist) {
                 continue;
             }
             let entry = NeighbourMeasurement {
@@ -172,7 +175,7 @@ impl World {
 mod tests {
     use super::*;
 
-    const CASE_III: &str = include_str!("../../scenarios/paper-case-iii.toml");
+    const CASE_III: &str = include_str!("../../../scenarios/paper-case-iii.toml");
 
     #[test]
     fn agents_sense_neighbours_in_range_only_with_relative_data() {
@@ -228,13 +231,13 @@ mod tests {
         let mut m = Measurement::default();
         w.sense(0, &mut m);
         let in_range = (1..w.len())
-            .filter(|&j| (w.position(j) - p0).norm() <= w.range)
+            .filter(|&j| w.range.senses(p0, w.position(j)))
             .count();
         assert_eq!(m.neighbour_count as usize, MAX_NEIGHBOURS);
         assert_eq!(m.neighbours_dropped as usize, in_range - MAX_NEIGHBOURS);
         let mut dists: Vec<f64> = (1..w.len())
             .map(|j| (w.position(j) - p0).norm())
-            .filter(|&d| d <= w.range)
+            .filter(|&d| w.range.reaches(d))
             .collect();
         dists.sort_by(f64::total_cmp);
         let farthest_kept = m

@@ -1,5 +1,7 @@
 use super::*;
-use swarm_model::scenario::{DifferentialDriveBounds, DoubleIntegratorBounds};
+use swarm_model::scenario::{
+    DifferentialDriveBounds, DoubleIntegratorBounds, DynamicsKind, InputBounds,
+};
 
 fn scenario() -> Scenario {
     let mut s = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "test").unwrap();
@@ -117,7 +119,53 @@ fn the_safe_stop_of_a_differential_drive_robot_stops_turning_and_stays_in_bounds
         .iter()
         .position(|a| a.dynamics == DynamicsKind::DifferentialDrive)
         .expect("case (iii) has differential-drive robots");
-    let limits = Limits::of(&s.input_bounds, DynamicsKind::DifferentialDrive);
+    let limits = InputBox::for_dynamics(&s.input_bounds, DynamicsKind::DifferentialDrive).unwrap();
     assert_eq!(limits.clamp(safe_stop_input(&body)), Vec2::new(-1.0, 0.0));
     assert!(dd > 0);
+}
+
+#[test]
+fn every_discarded_command_is_counted_by_its_reason() {
+    let s = scenario();
+    let mut book = CommandBook::new(&s, 10);
+    book.begin_tick();
+    let mut wrong_agent = command(&s, 0, 5, [0.0, 0.0]);
+    wrong_agent.agent_id = 99;
+    let mut wrong_format = command(&s, 0, 5, [0.0, 0.0]);
+    wrong_format.format_version = 1;
+    for c in [
+        command(&s, 0, 4, [0.0, 0.0]),
+        command(&s, 0, 5, [f64::NAN, 0.0]),
+        command(&s, 0, 5, [0.0, f64::NEG_INFINITY]),
+        command(&s, 0, 5, [0.0, 2.5]),
+        wrong_agent,
+        wrong_format,
+        command(&s, 0, 6, [0.0, 0.0]),
+    ] {
+        assert!(!book.offer(0, 5, 0.005, &c));
+    }
+    assert!(book.offer(0, 5, 0.005, &command(&s, 0, 5, [0.1, 0.1])));
+    assert!(!book.offer(0, 5, 0.005, &command(&s, 0, 5, [0.1, 0.1])));
+    let r = book.counts[0].rejections;
+    assert_eq!(
+        r,
+        RejectionCounts {
+            not_finite: 2,
+            out_of_bounds: 1,
+            wrong_agent: 1,
+            wrong_format: 1,
+            duplicate: 1,
+            future_tick: 1,
+            stale: 1,
+        }
+    );
+    assert_eq!(book.counts[0].rejected, 7, "everything but the stale one");
+    assert_eq!(book.counts[0].late_discarded, 1);
+    assert_eq!(
+        book.faults[0].reason,
+        Some(Rejection::NotFinite),
+        "the first rejection's reason"
+    );
+    assert_eq!(book.rejection_totals(), r);
+    assert_eq!(book.pending(), s.agents.len() - 1);
 }

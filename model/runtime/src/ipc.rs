@@ -8,7 +8,7 @@
 //! that every agent process notifies after publishing its commands. The per-run prefix keeps
 //! two runs on one machine apart.
 
-use crate::messages::{Command, Measurement};
+use crate::payload::{CommandPayload, MeasurementPayload};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -19,10 +19,13 @@ use std::time::{Duration, Instant};
 
 pub type Ipc = ipc::Service;
 pub type IpcNode = Node<Ipc>;
-pub type MeasurementPublisher = Publisher<Ipc, Measurement, ()>;
-pub type MeasurementSubscriber = Subscriber<Ipc, Measurement, ()>;
-pub type CommandPublisher = Publisher<Ipc, Command, ()>;
-pub type CommandSubscriber = Subscriber<Ipc, Command, ()>;
+pub type MeasurementPublisher = Publisher<Ipc, MeasurementPayload, ()>;
+pub type MeasurementSubscriber = Subscriber<Ipc, MeasurementPayload, ()>;
+pub type CommandPublisher = Publisher<Ipc, CommandPayload, ()>;
+pub type CommandSubscriber = Subscriber<Ipc, CommandPayload, ()>;
+pub type MeasurementService = publish_subscribe::PortFactory<Ipc, MeasurementPayload, ()>;
+pub type CommandService = publish_subscribe::PortFactory<Ipc, CommandPayload, ()>;
+pub type EventService = event::PortFactory<Ipc>;
 pub type EventNotifier = Notifier<Ipc>;
 pub type EventListener = Listener<Ipc>;
 
@@ -33,20 +36,80 @@ const COMMAND_BUFFER: usize = 4;
 /// always computes on the newest state.
 const MEASUREMENT_BUFFER: usize = 2;
 
-/// An iceoryx2 failure, with what was being done.
+/// The iceoryx2 error behind an [`IpcError`], kept whole as its source.
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// Why setting up a run's iceoryx2 services or ports failed. Each variant names what was being
+/// done and keeps iceoryx2's own error as its source.
 #[derive(Debug, thiserror::Error)]
-#[error("iceoryx2: {action}: {cause}")]
-pub struct IpcError {
-    pub action: String,
-    pub cause: String,
+pub enum IpcError {
+    /// The run id cannot be part of a service name.
+    #[error(
+        "run id {run_id:?} is not usable: a run id is non-empty ASCII letters, digits, '-' and '_'"
+    )]
+    RunId { run_id: String },
+    /// iceoryx2 refused a node or service name.
+    #[error("{name:?} is not a valid iceoryx2 {kind} name")]
+    Name {
+        kind: &'static str,
+        name: String,
+        #[source]
+        source: Cause,
+    },
+    /// The process's node could not be created.
+    #[error("cannot create the iceoryx2 node {name}")]
+    Node {
+        name: String,
+        #[source]
+        source: iceoryx2::node::NodeCreationFailure,
+    },
+    /// A service could not be created (physics) or opened (agents).
+    #[error("cannot {} the iceoryx2 service {service}", if *.create { "create" } else { "open" })]
+    Service {
+        service: String,
+        create: bool,
+        #[source]
+        source: Cause,
+    },
+    /// A port (publisher, subscriber, notifier, listener) could not be created on a service.
+    #[error("cannot create the {port} of {owner}")]
+    Port {
+        port: &'static str,
+        owner: String,
+        #[source]
+        source: Cause,
+    },
+    /// The node listing that finds dead nodes failed.
+    #[error("cannot list the iceoryx2 nodes on this host")]
+    ListNodes {
+        #[source]
+        source: iceoryx2::node::NodeListFailure,
+    },
 }
 
-/// Turns an iceoryx2 error into an [`IpcError`] saying what was being done.
-pub fn failed<E: std::fmt::Debug>(action: impl Into<String>) -> impl FnOnce(E) -> IpcError {
-    let action = action.into();
-    move |e| IpcError {
-        action,
-        cause: format!("{e:?}"),
+impl IpcError {
+    /// A port-creation failure: `port` of `owner` (e.g. "measurement subscriber", "agent 3").
+    pub fn port<E: std::error::Error + Send + Sync + 'static>(
+        port: &'static str,
+        owner: impl Into<String>,
+    ) -> impl FnOnce(E) -> IpcError {
+        let owner = owner.into();
+        move |e| IpcError::Port {
+            port,
+            owner,
+            source: Box::new(e),
+        }
+    }
+}
+
+fn service_error<E: std::error::Error + Send + Sync + 'static>(
+    service: &ServiceName,
+    create: bool,
+) -> impl FnOnce(E) -> IpcError + '_ {
+    move |e| IpcError::Service {
+        service: service.to_string(),
+        create,
+        source: Box::new(e),
     }
 }
 
@@ -82,9 +145,8 @@ impl RunServices {
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
         if !ok {
-            return Err(IpcError {
-                action: format!("use run id {run_id:?}"),
-                cause: "a run id is non-empty ASCII letters, digits, '-' and '_'".into(),
+            return Err(IpcError::RunId {
+                run_id: run_id.to_string(),
             });
         }
         Ok(RunServices {
@@ -99,7 +161,11 @@ impl RunServices {
 
     fn name(&self, tail: &str) -> Result<ServiceName, IpcError> {
         let full = format!("{}/{tail}", self.prefix);
-        ServiceName::new(&full).map_err(failed(format!("make service name {full}")))
+        ServiceName::new(&full).map_err(|e| IpcError::Name {
+            kind: "service",
+            name: full.clone(),
+            source: Box::new(e),
+        })
     }
 
     /// A one-to-one publish-subscribe service: exactly one publisher and one subscriber,
@@ -124,9 +190,9 @@ impl RunServices {
             .subscriber_max_borrowed_samples(borrowed)
             .enable_safe_overflow(true);
         if create {
-            builder.create().map_err(failed(format!("create {name}")))
+            builder.create().map_err(service_error(&name, true))
         } else {
-            builder.open().map_err(failed(format!("open {name}")))
+            builder.open().map_err(service_error(&name, false))
         }
     }
 
@@ -137,7 +203,7 @@ impl RunServices {
         node: &Node<Ipc>,
         id: u32,
         create: bool,
-    ) -> Result<publish_subscribe::PortFactory<Ipc, Measurement, ()>, IpcError> {
+    ) -> Result<MeasurementService, IpcError> {
         self.one_to_one(
             node,
             &format!("agent/{id}/measurement"),
@@ -153,7 +219,7 @@ impl RunServices {
         node: &Node<Ipc>,
         id: u32,
         create: bool,
-    ) -> Result<publish_subscribe::PortFactory<Ipc, Command, ()>, IpcError> {
+    ) -> Result<CommandService, IpcError> {
         self.one_to_one(
             node,
             &format!("agent/{id}/command"),
@@ -169,7 +235,7 @@ impl RunServices {
         node: &Node<Ipc>,
         host: usize,
         create: bool,
-    ) -> Result<event::PortFactory<Ipc>, IpcError> {
+    ) -> Result<EventService, IpcError> {
         let name = self.name(&format!("host/{host}/wake"))?;
         let builder = node
             .service_builder(&name)
@@ -178,19 +244,15 @@ impl RunServices {
             .max_listeners(1)
             .max_nodes(2);
         if create {
-            builder.create().map_err(failed(format!("create {name}")))
+            builder.create().map_err(service_error(&name, true))
         } else {
-            builder.open().map_err(failed(format!("open {name}")))
+            builder.open().map_err(service_error(&name, false))
         }
     }
 
     /// The event every agent process notifies once its commands are out, with its process index
     /// as the event id so that physics reads only that process's command ports.
-    pub fn commands_ready(
-        &self,
-        node: &Node<Ipc>,
-        create: bool,
-    ) -> Result<event::PortFactory<Ipc>, IpcError> {
+    pub fn commands_ready(&self, node: &Node<Ipc>, create: bool) -> Result<EventService, IpcError> {
         let name = self.name("commands-ready")?;
         let builder = node
             .service_builder(&name)
@@ -200,9 +262,9 @@ impl RunServices {
             .event_id_max_value(self.shape.hosts)
             .max_nodes(self.shape.hosts + 1);
         if create {
-            builder.create().map_err(failed(format!("create {name}")))
+            builder.create().map_err(service_error(&name, true))
         } else {
-            builder.open().map_err(failed(format!("open {name}")))
+            builder.open().map_err(service_error(&name, false))
         }
     }
 }
@@ -210,12 +272,19 @@ impl RunServices {
 /// A node of this run, named after the process's role. Dead nodes of earlier runs that were
 /// killed are cleaned up on creation (iceoryx2's default), so stale files never block a run.
 pub fn create_node(name: &str) -> Result<Node<Ipc>, IpcError> {
-    let node_name = NodeName::new(name).map_err(failed(format!("make node name {name}")))?;
+    let node_name = NodeName::new(name).map_err(|e| IpcError::Name {
+        kind: "node",
+        name: name.to_string(),
+        source: Box::new(e),
+    })?;
     NodeBuilder::new()
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(failed(format!("create node {name}")))
+        .map_err(|source| IpcError::Node {
+            name: name.to_string(),
+            source,
+        })
 }
 
 /// Retries `open` until it succeeds or `timeout` passes: agent processes may start before
@@ -269,6 +338,6 @@ pub fn remove_dead_nodes() -> Result<Cleanup, IpcError> {
         }
         CallbackProgression::Continue
     })
-    .map_err(failed("list the nodes on this host"))?;
+    .map_err(|source| IpcError::ListNodes { source })?;
     Ok(cleanup)
 }

@@ -1,0 +1,112 @@
+//! The run's JSON files (`report.json`, `physics.json`, `host-<h>.json`, ...) are written and
+//! read back through their serde types with these two functions, whose errors name the file.
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// Why a JSON file of the run could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    #[error("cannot write {}", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot read {}", path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file does not hold what its type expects (or the value could not be encoded).
+    #[error("{} does not hold a valid {what}", path.display())]
+    Format {
+        path: PathBuf,
+        what: &'static str,
+        #[source]
+        source: serde_json::Error,
+    },
+}
+
+/// Writes `value` as pretty JSON with a final newline. `what` names the content in errors.
+pub fn write_json<T: Serialize>(
+    path: &Path,
+    what: &'static str,
+    value: &T,
+) -> Result<(), FileError> {
+    write(path, what, serde_json::to_string_pretty(value))
+}
+
+/// Writes `value` as JSON on one line: for the files the processes of a run hand each other.
+pub fn write_json_line<T: Serialize>(
+    path: &Path,
+    what: &'static str,
+    value: &T,
+) -> Result<(), FileError> {
+    write(path, what, serde_json::to_string(value))
+}
+
+fn write(
+    path: &Path,
+    what: &'static str,
+    text: serde_json::Result<String>,
+) -> Result<(), FileError> {
+    let text = text.map_err(|source| FileError::Format {
+        path: path.to_path_buf(),
+        what,
+        source,
+    })?;
+    std::fs::write(path, text + "\n").map_err(|source| FileError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Reads a file written by [`write_json`] or [`write_json_line`] back into its type.
+pub fn read_json<T: DeserializeOwned>(path: &Path, what: &'static str) -> Result<T, FileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| FileError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| FileError::Format {
+        path: path.to_path_buf(),
+        what,
+        source,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, PartialEq, Serialize, serde::Deserialize)]
+    struct Probe {
+        schema_version: u32,
+        ticks: u64,
+    }
+
+    #[test]
+    fn a_value_reads_back_and_a_bad_file_is_named() {
+        let dir = std::env::temp_dir().join(format!("files-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("probe.json");
+        let probe = Probe {
+            schema_version: 1,
+            ticks: 7,
+        };
+        write_json(&path, "probe", &probe).unwrap();
+        assert_eq!(read_json::<Probe>(&path, "probe").unwrap(), probe);
+        std::fs::write(&path, "{\"ticks\": 1}").unwrap();
+        let e = read_json::<Probe>(&path, "probe").unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("probe.json does not hold a valid probe"),
+            "{e}"
+        );
+        let missing = read_json::<Probe>(&dir.join("none.json"), "probe").unwrap_err();
+        assert!(matches!(missing, FileError::Read { .. }));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

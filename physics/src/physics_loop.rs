@@ -1,0 +1,167 @@
+//! The physics process's loop: the world's tick pipeline, released at the scenario's rate (or in
+//! lockstep as soon as the last tick is done), with the agent processes as its command source and
+//! the recorder thread as its sink. Pacing lives here; everything a tick does lives in
+//! [`swarm_world::TickPipeline`], the same code the in-process simulator runs.
+
+use crate::latency::LatencyRecorder;
+use crate::ports::PhysicsPorts;
+use crate::recording::{RecordingError, RecordingLink};
+use crate::result::RunStatus;
+use crate::source::IpcCommandSource;
+use crate::telemetry::TelemetryConfig;
+use std::path::PathBuf;
+use std::time::Duration;
+use swarm_model::Scenario;
+use swarm_runtime::clock::{now_ns, sleep_until_ns};
+use swarm_world::{CommandBook, RunSummary, TickPipeline, TimeSeries};
+
+/// How ticks are paced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Pacing {
+    /// Wall-clock ticks at the scenario's rate; commands count only until the deadline.
+    Realtime {
+        /// After the scheduled release.
+        deadline_ns: u64,
+    },
+    /// Every tick waits for every command, as fast as the processes allow. An agent that does
+    /// not answer within `timeout_ns` misses the tick.
+    Lockstep { timeout_ns: u64 },
+}
+
+/// Counters of the loop itself.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LoopCounts {
+    pub ticks: u64,
+    /// Ticks that started after the next tick's scheduled release.
+    pub overruns: u64,
+    /// iceoryx2 loan, send, receive or notify calls that failed.
+    pub ipc_errors: u64,
+    /// Ticks the recorder could not take (real-time mode, recorder behind).
+    pub frames_dropped: u64,
+}
+
+pub struct PhysicsLoop {
+    pipeline: TickPipeline,
+    source: IpcCommandSource,
+    recording: RecordingLink,
+    pacing: Pacing,
+    period_ns: u64,
+    ticks: u64,
+}
+
+impl PhysicsLoop {
+    /// The loop over `ports`, recording to a recorder thread (with live telemetry and the time
+    /// series streamed to `csv`, when given).
+    pub fn new(
+        scenario: &Scenario,
+        ports: PhysicsPorts,
+        agents_per_process: usize,
+        pacing: Pacing,
+        safe_stop_after: u32,
+        telemetry: Option<TelemetryConfig>,
+        csv: Option<PathBuf>,
+    ) -> Result<Self, RecordingError> {
+        let period_ns = scenario.period_ns();
+        // Lockstep must record every tick; real time drops a frame rather than wait.
+        let wait = matches!(pacing, Pacing::Lockstep { .. });
+        Ok(PhysicsLoop {
+            pipeline: TickPipeline::new(scenario, safe_stop_after),
+            source: IpcCommandSource::new(
+                ports,
+                &scenario.ids(),
+                agents_per_process,
+                pacing,
+                period_ns,
+            ),
+            recording: RecordingLink::start(scenario, telemetry, csv, wait)?,
+            pacing,
+            period_ns,
+            ticks: 0,
+        })
+    }
+
+    /// See [`PhysicsPorts::wait_for_agents`].
+    pub fn wait_for_agents(
+        &self,
+        ids: &[u32],
+        host_of: &[usize],
+        timeout: Duration,
+        stop: impl Fn() -> bool,
+    ) -> Result<(), crate::ports::ConnectTimeout> {
+        self.source
+            .ports()
+            .wait_for_agents(ids, host_of, timeout, stop)
+    }
+
+    /// Sense and publish: the first half of a tick released at `release_ns`.
+    pub fn start_tick(&mut self, release_ns: u64) {
+        self.pipeline.start_tick(&mut self.source, release_ns);
+    }
+
+    /// Collect, settle, record, integrate: the second half.
+    pub fn complete_tick(&mut self) {
+        self.pipeline
+            .complete_tick(&mut self.source, &mut self.recording);
+        self.ticks += 1;
+    }
+
+    /// One whole tick released at `release_ns`.
+    pub fn tick(&mut self, release_ns: u64) {
+        self.start_tick(release_ns);
+        self.complete_tick();
+    }
+
+    /// Runs `steps` ticks (or until a stop request) and returns how the run ended.
+    pub fn run(&mut self, steps: u64) -> RunStatus {
+        // The first release one period ahead, so every agent is idle in its wait.
+        let start = now_ns() + self.period_ns;
+        for k in 0..steps {
+            if swarm_runtime::signals::stop_requested() {
+                return RunStatus::Stopped;
+            }
+            let release = match self.pacing {
+                Pacing::Realtime { .. } => {
+                    let release = start + k * self.period_ns;
+                    sleep_until_ns(release);
+                    release
+                }
+                Pacing::Lockstep { .. } => now_ns(),
+            };
+            self.tick(release);
+        }
+        RunStatus::Completed
+    }
+
+    /// Records the final state and returns the recorder's outputs with every count; an error
+    /// only when the recorder thread died and took the summary with it.
+    pub fn finish(mut self) -> Result<Finished, RecordingError> {
+        let book = self.pipeline.finish(&mut self.recording);
+        let frames_dropped = self.recording.dropped;
+        let (summary, series, recording_error) = self.recording.finish()?;
+        Ok(Finished {
+            summary,
+            series,
+            recording_error,
+            counts: LoopCounts {
+                ticks: self.ticks,
+                overruns: self.source.counts.overruns,
+                ipc_errors: self.source.counts.ipc_errors,
+                frames_dropped,
+            },
+            book,
+            latency: self.source.latency,
+        })
+    }
+}
+
+/// What a finished loop hands over.
+pub struct Finished {
+    pub summary: RunSummary,
+    pub series: TimeSeries,
+    /// Why the recording (the streamed `timeseries.csv`) is incomplete, if it is.
+    pub recording_error: Option<RecordingError>,
+    pub counts: LoopCounts,
+    pub book: CommandBook,
+    pub latency: LatencyRecorder,
+}

@@ -1,0 +1,164 @@
+//! The agent processes as the pipeline's [`CommandSource`]: measurements sensed straight into
+//! loaned iceoryx2 samples and published, each agent process woken as soon as its own are out;
+//! commands read from the ports of the processes that notified, until every expected command is
+//! in or the deadline passes. Every timestamp of the control loop is taken here, on physics's
+//! clock. The per-tick path does not allocate.
+
+use crate::latency::LatencyRecorder;
+use crate::physics_loop::Pacing;
+use crate::ports::PhysicsPorts;
+use std::ops::Range;
+use std::time::Duration;
+use swarm_runtime::clock::now_ns;
+use swarm_runtime::ipc::host_agents;
+use swarm_world::{CommandSource, Inbox, TickTiming, World};
+
+/// Counters of the transport.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SourceCounts {
+    /// Ticks that started after the next tick's scheduled release.
+    pub overruns: u64,
+    /// iceoryx2 loan, send, receive, notify or wait calls that failed.
+    pub ipc_errors: u64,
+}
+
+pub struct IpcCommandSource {
+    ports: PhysicsPorts,
+    pub latency: LatencyRecorder,
+    /// Agent index ranges of each agent process.
+    hosts: Vec<Range<usize>>,
+    woken_hosts: Vec<bool>,
+    pacing: Pacing,
+    period_ns: u64,
+    release_ns: u64,
+    started_ns: u64,
+    pub counts: SourceCounts,
+}
+
+impl IpcCommandSource {
+    pub fn new(
+        ports: PhysicsPorts,
+        ids: &[u32],
+        agents_per_process: usize,
+        pacing: Pacing,
+        period_ns: u64,
+    ) -> IpcCommandSource {
+        let hosts: Vec<_> = (0..ports.wake.len())
+            .map(|h| host_agents(ids.len(), agents_per_process, h))
+            .collect();
+        IpcCommandSource {
+            ports,
+            latency: LatencyRecorder::new(ids),
+            woken_hosts: vec![false; hosts.len()],
+            hosts,
+            pacing,
+            period_ns,
+            release_ns: 0,
+            started_ns: 0,
+            counts: SourceCounts::default(),
+        }
+    }
+
+    pub fn ports(&self) -> &PhysicsPorts {
+        &self.ports
+    }
+
+    /// Reads the command ports of the agent processes that notified (or of all). Returns how
+    /// many of this tick's commands were accepted.
+    fn drain(&mut self, inbox: &mut Inbox<'_>, timing: &mut TickTiming, all: bool) -> usize {
+        let mut accepted = 0;
+        for (h, range) in self.hosts.iter().enumerate() {
+            if !all && !self.woken_hosts[h] {
+                continue;
+            }
+            self.woken_hosts[h] = false;
+            for a in range.clone() {
+                loop {
+                    match self.ports.commands[a].receive() {
+                        Ok(Some(sample)) => {
+                            let received = now_ns();
+                            let command = &sample.payload().0;
+                            if inbox.offer(a, command) {
+                                timing.control_loop_ns[a] =
+                                    self.latency.record_command(a, command, received);
+                                accepted += 1;
+                            }
+                        }
+                        Ok(None) => break,
+                        Err(_) => {
+                            self.counts.ipc_errors += 1;
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        accepted
+    }
+}
+
+impl CommandSource for IpcCommandSource {
+    fn deliver(&mut self, world: &World, release_ns: u64) {
+        let started = now_ns();
+        if started > release_ns + self.period_ns {
+            self.counts.overruns += 1;
+        }
+        self.release_ns = release_ns;
+        self.started_ns = started;
+        for (h, range) in self.hosts.iter().enumerate() {
+            for a in range.clone() {
+                let Ok(mut sample) = self.ports.measurements[a].loan() else {
+                    self.counts.ipc_errors += 1;
+                    continue;
+                };
+                let m = &mut sample.payload_mut().0;
+                world.sense(a, m);
+                m.release_ns = release_ns;
+                m.published_ns = now_ns();
+                if sample.send().is_err() {
+                    self.counts.ipc_errors += 1;
+                }
+            }
+            if self.ports.wake[h].notify().is_err() {
+                self.counts.ipc_errors += 1;
+            }
+        }
+    }
+
+    /// Until every expected command is in, or the deadline: in real time `release + deadline`,
+    /// in lockstep `start + timeout`.
+    fn collect(&mut self, inbox: &mut Inbox<'_>, timing: &mut TickTiming) {
+        let until_ns = match self.pacing {
+            Pacing::Realtime { deadline_ns } => self.release_ns.saturating_add(deadline_ns),
+            Pacing::Lockstep { timeout_ns } => self.started_ns.saturating_add(timeout_ns),
+        };
+        // Commands may have arrived before any notification was read (or from a previous
+        // tick's late replies): read every port once.
+        self.drain(inbox, timing, true);
+        let complete = loop {
+            let now = now_ns();
+            if inbox.pending() == 0 || now >= until_ns {
+                break now;
+            }
+            let woken = &mut self.woken_hosts;
+            let waited = self.ports.commands_ready.timed_wait(
+                |event| {
+                    if let Some(w) = woken.get_mut(event.id.as_value()) {
+                        *w = true;
+                    }
+                },
+                Duration::from_nanos(until_ns - now),
+            );
+            if waited.is_err() && !swarm_runtime::signals::stop_requested() {
+                self.counts.ipc_errors += 1;
+            }
+            self.drain(inbox, timing, false);
+            if swarm_runtime::signals::stop_requested() {
+                break now_ns();
+            }
+        };
+        self.latency
+            .record_tick(self.release_ns, self.started_ns, complete);
+        timing.tick_latency_ns = complete.saturating_sub(self.release_ns);
+    }
+}

@@ -1,0 +1,16 @@
+//! The swarm's true world as a pure library: state in, state out. Dynamics, sensing, the command
+//! checks and miss policy, swarm metrics and the recorder, and the one [`TickPipeline`] that the
+//! in-process simulator and the physics process both run, with the agents behind a
+//! [`CommandSource`]. No IPC, clock, OS or process code lives here.
+
+pub mod commands;
+pub mod dynamics;
+pub mod metrics;
+pub mod pipeline;
+pub mod recorder;
+pub mod world;
+
+pub use commands::CommandBook;
+pub use pipeline::{CommandSource, FrameSink, Inbox, TickPipeline};
+pub use recorder::{Frame, Recorder, RunSummary, TickTiming, TimeSeries};
+pub use world::World;

@@ -1,0 +1,223 @@
+//! The one tick pipeline of every run, written once: sense -> deliver -> collect -> settle
+//! misses -> record -> integrate. The in-process simulator and the physics process both step
+//! this [`TickPipeline`]; they differ only in their [`CommandSource`] (controllers called in
+//! place, or agent processes over iceoryx2) and their [`FrameSink`] (the recorder inline, or on
+//! a recorder thread). So a lockstep run over processes computes what `sim` computes by
+//! construction, and the byte-for-byte test checks the transport, not a second loop.
+//!
+//! Pacing (when a tick is released) and timing stay with the caller and the source: the
+//! pipeline has no clock.
+
+use crate::commands::CommandBook;
+use crate::recorder::TickTiming;
+use crate::world::World;
+use swarm_model::messages::Command;
+use swarm_model::Scenario;
+
+/// Where the agents' commands come from.
+pub trait CommandSource {
+    /// Senses every agent in `world` (with [`World::sense`]) and hands each its measurement;
+    /// `release_ns` is when the tick was scheduled to start (0 without a clock).
+    fn deliver(&mut self, world: &World, release_ns: u64);
+
+    /// Offers this tick's commands to `inbox` until [`Inbox::pending`] is 0 or the source's
+    /// own deadline passes, and fills in the tick's latency figures in `timing` if it takes
+    /// any.
+    fn collect(&mut self, inbox: &mut Inbox<'_>, timing: &mut TickTiming);
+}
+
+/// What a [`CommandSource`] hands its commands to during one tick's collection.
+pub struct Inbox<'a> {
+    book: &'a mut CommandBook,
+    tick: u64,
+    t: f64,
+}
+
+impl Inbox<'_> {
+    /// Offers a command received for agent index `agent`; true when it was accepted as this
+    /// tick's command (see [`CommandBook::offer`] for why one is not).
+    pub fn offer(&mut self, agent: usize, command: &Command) -> bool {
+        self.book.offer(agent, self.tick, self.t, command)
+    }
+
+    /// How many expected agents have not answered this tick yet (safe-stopped agents are no
+    /// longer expected).
+    pub fn pending(&self) -> usize {
+        self.book.pending()
+    }
+
+    /// The tick being collected.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+}
+
+/// Where each tick goes once settled.
+pub trait FrameSink {
+    /// Records the world as it was sensed this tick with the commands physics holds for each
+    /// agent, and the tick's timing; `commands` is `None` for the final state.
+    fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming);
+}
+
+/// The world, the command book and the tick's scratch: all the state a tick needs.
+pub struct TickPipeline {
+    world: World,
+    book: CommandBook,
+    timing: TickTiming,
+}
+
+impl TickPipeline {
+    /// The pipeline at the scenario's start; `safe_stop_after` misses in a row brake an agent.
+    pub fn new(scenario: &Scenario, safe_stop_after: u32) -> TickPipeline {
+        let n = scenario.agents.len();
+        TickPipeline {
+            world: World::new(scenario),
+            book: CommandBook::new(scenario, safe_stop_after),
+            timing: TickTiming {
+                control_loop_ns: vec![0; n],
+                ..TickTiming::default()
+            },
+        }
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn book(&self) -> &CommandBook {
+        &self.book
+    }
+
+    /// Sense and deliver: the first half of a tick released at `release_ns`.
+    pub fn start_tick(&mut self, source: &mut impl CommandSource, release_ns: u64) {
+        self.book.begin_tick();
+        self.timing.tick_latency_ns = 0;
+        self.timing.control_loop_ns.fill(0);
+        source.deliver(&self.world, release_ns);
+    }
+
+    /// Collect, settle misses, record, integrate: the second half.
+    pub fn complete_tick(&mut self, source: &mut impl CommandSource, sink: &mut impl FrameSink) {
+        let tick = self.world.tick();
+        let t = self.world.time();
+        source.collect(
+            &mut Inbox {
+                book: &mut self.book,
+                tick,
+                t,
+            },
+            &mut self.timing,
+        );
+        self.timing.misses = self.book.misses() as u32;
+        self.book.settle(tick, t, self.world.bodies());
+        sink.record(&self.world, Some(self.book.held()), &self.timing);
+        self.world.step(self.book.inputs());
+    }
+
+    /// One whole tick released at `release_ns`.
+    pub fn tick(
+        &mut self,
+        source: &mut impl CommandSource,
+        sink: &mut impl FrameSink,
+        release_ns: u64,
+    ) {
+        self.start_tick(source, release_ns);
+        self.complete_tick(source, sink);
+    }
+
+    /// Records the final state and hands over the command book with its counts.
+    pub fn finish(self, sink: &mut impl FrameSink) -> CommandBook {
+        sink.record(&self.world, None, &self.timing);
+        self.book
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarm_model::messages::{Measurement, MESSAGE_FORMAT_VERSION};
+
+    /// Answers every agent with a constant input, except `silent`, which never answers.
+    struct Constant {
+        measurements: Vec<Measurement>,
+        silent: Option<usize>,
+        delivered: u64,
+    }
+
+    impl CommandSource for Constant {
+        fn deliver(&mut self, world: &World, _release_ns: u64) {
+            for (i, m) in self.measurements.iter_mut().enumerate() {
+                world.sense(i, m);
+            }
+            self.delivered += 1;
+        }
+
+        fn collect(&mut self, inbox: &mut Inbox<'_>, _timing: &mut TickTiming) {
+            for (i, m) in self.measurements.iter().enumerate() {
+                if Some(i) == self.silent {
+                    continue;
+                }
+                assert_eq!(m.tick, inbox.tick(), "measured this tick");
+                let c = Command {
+                    format_version: MESSAGE_FORMAT_VERSION,
+                    agent_id: m.agent_id,
+                    tick: m.tick,
+                    input: [0.1, 0.0],
+                    ..Command::default()
+                };
+                assert!(inbox.offer(i, &c));
+            }
+        }
+    }
+
+    /// Keeps what it was given.
+    #[derive(Default)]
+    struct Log {
+        ticks: Vec<(u64, Option<f64>, u32)>,
+    }
+
+    impl FrameSink for Log {
+        fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming) {
+            self.ticks
+                .push((world.tick(), commands.map(|c| c[0].input[0]), timing.misses));
+        }
+    }
+
+    #[test]
+    fn each_tick_senses_collects_settles_records_and_integrates_in_order() {
+        let scenario = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "t").unwrap();
+        let n = scenario.agents.len();
+        let mut pipeline = TickPipeline::new(&scenario, 3);
+        let mut source = Constant {
+            measurements: vec![Measurement::default(); n],
+            silent: Some(n - 1),
+            delivered: 0,
+        };
+        let mut log = Log::default();
+        for _ in 0..5 {
+            pipeline.tick(&mut source, &mut log, 0);
+        }
+        assert_eq!(source.delivered, 5);
+        assert_eq!(pipeline.world().tick(), 5, "one integration step per tick");
+        let book = pipeline.finish(&mut log);
+        // Recorded before integrating: tick k's frame shows the world at tick k.
+        let recorded: Vec<u64> = log.ticks.iter().map(|r| r.0).collect();
+        assert_eq!(recorded, vec![0, 1, 2, 3, 4, 5]);
+        assert_eq!(
+            log.ticks[0].1,
+            Some(0.1),
+            "the accepted command is what is recorded"
+        );
+        assert_eq!(log.ticks[5].1, None, "the final state has no commands");
+        assert!(
+            log.ticks[..5].iter().all(|r| r.2 == 1),
+            "one agent missed every tick"
+        );
+        assert_eq!(book.counts[0].accepted, 5);
+        assert_eq!(book.counts[n - 1].deadline_misses, 5);
+        assert!(
+            book.is_safe_stopped(n - 1),
+            "braked after 3 misses in a row"
+        );
+    }
+}
