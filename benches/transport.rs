@@ -141,10 +141,10 @@ fn iceoryx2_hub(o: &Options) -> Figures {
     for k in 0..ticks {
         let release = start + k * PERIOD_NS;
         sleep_until_ns(release);
-        for a in 0..n {
+        for (a, &id) in ids.iter().enumerate() {
             let mut sample = ports.measurements[a].loan().unwrap();
             let m = &mut sample.payload_mut().0;
-            m.agent_id = ids[a];
+            m.agent_id = id;
             m.tick = k;
             m.published_ns = now_ns();
             sample.send().unwrap();
@@ -154,10 +154,10 @@ fn iceoryx2_hub(o: &Options) -> Figures {
         let mut pending = n;
         let deadline = release + DEADLINE_NS;
         loop {
-            for a in 0..n {
+            for (a, seen) in got.iter_mut().enumerate() {
                 while let Ok(Some(c)) = ports.commands[a].receive() {
-                    if c.tick == k && !got[a] {
-                        got[a] = true;
+                    if c.tick == k && !*seen {
+                        *seen = true;
                         pending -= 1;
                         f.control_loop
                             .saturating_record(now_ns() - c.measurement_published_ns);

@@ -168,6 +168,27 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
         misses += missed;
     }
     assert_eq!(latency["deadline_misses"].as_u64().unwrap(), misses);
+    // Both files read back through their one type, losslessly; the rejections add up.
+    let typed = orchestrator::report::RunReport::read(&out.join("report.json")).unwrap();
+    assert_eq!(serde_json::to_value(&typed).unwrap(), report);
+    let typed_rt = typed.runtime.as_ref().expect("a run has a runtime section");
+    for a in &typed_rt.agents {
+        assert_eq!(a.rejections.stale, a.late_discarded, "agent {}", a.id);
+    }
+    assert_eq!(
+        typed_rt.rejections,
+        swarm_world::commands::RejectionCounts::total(&typed_rt.agents)
+    );
+    assert_eq!(typed_rt.realtime.agent_processes.len(), 8);
+    assert!(typed_rt
+        .realtime
+        .agent_processes
+        .iter()
+        .all(|p| matches!(p, orchestrator::report::AgentProcessStatus::Reported(s) if s.finished)));
+    let typed_latency =
+        orchestrator::latency::LatencyReport::read(&out.join("latency.json")).unwrap();
+    assert_eq!(serde_json::to_value(&typed_latency).unwrap(), latency);
+    assert_eq!(typed_latency.overall["tick_latency"].count, ticks);
     assert_eq!(rt["deadline_misses"].as_u64().unwrap(), misses);
     let overall = &latency["overall"];
     assert_eq!(overall["tick_latency"]["count"].as_u64().unwrap(), ticks);

@@ -262,10 +262,6 @@ pub fn run_swarm_monitored(
         mode_name(opts.mode),
         supervision.wall_time_s,
     );
-    let mut rejections = swarm_world::commands::RejectionCounts::default();
-    for a in &result.agents {
-        rejections.add(&a.rejections);
-    }
     report.runtime = Some(RuntimeReport {
         run_id: plan.run_id.clone(),
         status: result.status,
@@ -282,7 +278,7 @@ pub fn run_swarm_monitored(
         loop_counts: result.counts,
         loop_wall_time_s: result.loop_wall_time_s,
         deadline_misses: result.agents.iter().map(|a| a.deadline_misses).sum(),
-        rejections,
+        rejections: swarm_world::commands::RejectionCounts::total(&result.agents),
         agents: result.agents.clone(),
         faults: FaultReport {
             events: result.faults.clone(),

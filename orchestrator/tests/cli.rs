@@ -109,6 +109,16 @@ fn sim_writes_a_consistent_report_time_series_and_plots() {
     let column_switches = rows.windows(2).filter(|w| w[0][m7] != w[1][m7]).count() as u64;
     assert!(column_switches <= report["mode_switches"]["7"].as_u64().unwrap());
     assert!(column_switches > 0);
+
+    // The file reads back through its one type, losslessly.
+    let typed = orchestrator::report::RunReport::read(&dir.join("report.json")).unwrap();
+    assert_eq!(
+        typed.schema_version,
+        orchestrator::report::REPORT_SCHEMA_VERSION
+    );
+    assert_eq!(serde_json::to_value(&typed).unwrap(), report);
+    assert!(typed.runtime.is_none(), "sim has no runtime section");
+    assert_eq!(typed.final_errors.formation_error_mean, last[1]);
 }
 
 #[test]

@@ -41,7 +41,7 @@ pub enum ScenarioError {
         origin: String,
         message: String,
         #[source]
-        source: toml::de::Error,
+        source: Box<toml::de::Error>,
     },
     /// Parsed, but breaks one or more rules; every violation is listed.
     #[error("scenario {origin} is invalid ({} problem{}):\n{}", .violations.len(),
@@ -120,7 +120,7 @@ impl Scenario {
         let file: ScenarioFile = toml::from_str(text).map_err(|source| ScenarioError::Parse {
             origin: origin.to_string(),
             message: source.to_string().trim_end().to_string(),
-            source,
+            source: Box::new(source),
         })?;
         validate::resolve(file).map_err(|violations| ScenarioError::Invalid {
             origin: origin.to_string(),

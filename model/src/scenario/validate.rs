@@ -449,11 +449,11 @@ fn check_neighbour_capacity(
     range: SensingRange,
 ) {
     for (what, pos) in [("desired", desired), ("initial", initial)] {
-        for i in 0..pos.len() {
+        for (i, spec) in specs.iter().enumerate() {
             let count = range.neighbours(pos, i).count();
             if count > MAX_NEIGHBOURS {
                 r.fail(
-                    format!("agents (agent {})", specs[i].id),
+                    format!("agents (agent {})", spec.id),
                     format!("{count} neighbours in the {what} formation"),
                     format!("at most {MAX_NEIGHBOURS} neighbours fit in one measurement"),
                 );

@@ -67,6 +67,15 @@ impl RejectionCounts {
         *slot += 1;
     }
 
+    /// The counts of every agent in `agents`, summed.
+    pub fn total<'a>(agents: impl IntoIterator<Item = &'a AgentCounts>) -> RejectionCounts {
+        let mut total = RejectionCounts::default();
+        for a in agents {
+            total.add(&a.rejections);
+        }
+        total
+    }
+
     /// Adds `other`'s counts to these.
     pub fn add(&mut self, other: &RejectionCounts) {
         self.not_finite += other.not_finite;
@@ -198,13 +207,9 @@ impl CommandBook {
         self.fresh.iter().filter(|f| !**f).count()
     }
 
-    /// Every agent's counts, rejections summed.
+    /// Every agent's rejections, summed.
     pub fn rejection_totals(&self) -> RejectionCounts {
-        let mut total = RejectionCounts::default();
-        for c in &self.counts {
-            total.add(&c.rejections);
-        }
-        total
+        RejectionCounts::total(&self.counts)
     }
 
     fn check(&self, agent: usize, c: &Command) -> Result<(), Rejection> {
