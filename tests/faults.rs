@@ -22,7 +22,13 @@ fn a_dead_agent_is_detected_reported_and_survived() {
         .args(run_args(
             &scenario,
             &out,
-            &["--no-plots", "--safe-stop-after", "50"],
+            &[
+                "--no-plots",
+                "--safe-stop-after",
+                "50",
+                "--restart",
+                "never",
+            ],
         ))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -150,11 +150,14 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
         let id = a["id"].as_u64().unwrap().to_string();
         let accepted = a["accepted"].as_u64().unwrap();
         let missed = a["deadline_misses"].as_u64().unwrap();
+        // Ticks physics itself could not serve (a VM stall) are coasted, charged to no agent.
+        let coasted = a["coasted_ticks"].as_u64().unwrap();
         assert_eq!(
-            accepted + missed,
+            accepted + missed + coasted,
             ticks,
-            "agent {id}: every tick is accepted or missed"
+            "agent {id}: every tick is accepted, missed or coasted"
         );
+        assert_eq!(coasted, rt["loop"]["stalled_ticks"].as_u64().unwrap());
         assert_eq!(
             latency["agents"][&id]["control_loop"]["count"]
                 .as_u64()

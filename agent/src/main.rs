@@ -3,7 +3,7 @@
 //! until SIGTERM/SIGINT or until its parent dies.
 
 use agent::host::{AgentHost, HostCounts};
-use agent::status::{HostStatus, HOST_STATUS_SCHEMA_VERSION};
+use agent::status::{HostStatus, Startup, HOST_STATUS_SCHEMA_VERSION};
 use anyhow::{Context, Result};
 use clap::Parser;
 use std::time::Duration;
@@ -30,17 +30,18 @@ struct Args {
 }
 
 fn main() {
+    let main_ns = swarm_runtime::clock::now_ns();
     let args = Args::parse();
     ipc::quiet_logging();
     signals::install_stop_handler();
     signals::exit_with_parent();
-    if let Err(e) = run(&args) {
+    if let Err(e) = run(&args, main_ns) {
         eprintln!("agent process {}: {e:#}", args.host);
         std::process::exit(1);
     }
 }
 
-fn run(args: &Args) -> Result<()> {
+fn run(args: &Args, main_ns: u64) -> Result<()> {
     let p = &args.process;
     let scenario = Scenario::from_path(&p.scenario)?;
     let n = scenario.agents.len();
@@ -64,6 +65,10 @@ fn run(args: &Args) -> Result<()> {
         p.connect_timeout(),
     )
     .with_context(|| format!("agents {ids:?} could not connect"))?;
+    let startup = Startup {
+        main_ns,
+        connected_ns: swarm_runtime::clock::now_ns(),
+    };
     let rt = realtime::apply(&format!("agents-{}", args.host), &p.realtime.request());
     let status_path = HostStatus::path(&p.status_dir, args.host);
     let write_status = |counts: HostCounts, finished: bool| {
@@ -74,6 +79,7 @@ fn run(args: &Args) -> Result<()> {
             realtime: rt.clone(),
             counts,
             finished,
+            startup: Some(startup),
         }
         .write(&status_path)
     };

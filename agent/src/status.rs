@@ -23,6 +23,18 @@ pub struct HostStatus {
     pub counts: HostCounts,
     /// Whether it stopped on request (false while running, or if it died).
     pub finished: bool,
+    /// When this process started and connected, for the supervisor's rejoin figures.
+    #[serde(default)]
+    pub startup: Option<Startup>,
+}
+
+/// Start-up times of an agent process (ns of `CLOCK_MONOTONIC`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Startup {
+    /// Its `main` began.
+    pub main_ns: u64,
+    /// Its node and every port were up (after reading the scenario and building controllers).
+    pub connected_ns: u64,
 }
 
 impl HostStatus {

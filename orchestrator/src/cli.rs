@@ -67,6 +67,20 @@ pub struct ProcessArgs {
     /// Seconds to wait for every process to connect.
     #[arg(long, default_value_t = 20.0)]
     pub connect_timeout_s: f64,
+    /// What a failed agent process leads to: `on-failure` starts it again (its robots are
+    /// held, then braked, meanwhile); `never` leaves it dead and fails the run.
+    #[arg(long, value_enum, default_value_t = orchestrator::supervise::RestartMode::OnFailure)]
+    pub restart: orchestrator::supervise::RestartMode,
+    /// Restarts allowed per agent process; past them, its robots stay braked and the run fails.
+    #[arg(long, default_value_t = 10)]
+    pub max_restarts: u32,
+    /// Wait before a restart, in milliseconds; doubled on failures in a row (up to 2 s).
+    #[arg(long, default_value_t = 10)]
+    pub restart_backoff_ms: u64,
+    /// An alive agent process with none of its commands accepted for this long is hung: it is
+    /// killed and restarted. Seconds, or 200ms, 1s, ...
+    #[arg(long, default_value = "200ms")]
+    pub hang_after: String,
     /// Core for physics (default 0).
     #[arg(long)]
     pub physics_core: Option<usize>,
@@ -181,6 +195,14 @@ pub struct SoakArgs {
     /// Fail when the formation's rigidity is lost at any time.
     #[arg(long)]
     pub require_rigid: bool,
+    /// Inject faults: `kill-every=10s[,hang-every=60s][,seed=S]` SIGKILLs a random agent
+    /// process every 10 s (and SIGSTOPs one every 60 s); the seed makes it repeatable.
+    #[arg(long)]
+    pub chaos: Option<String>,
+    /// Fail when a restarted agent process took longer than this (ms) from its failure to its
+    /// first accepted command, or never answered again.
+    #[arg(long)]
+    pub max_rejoin_ms: Option<f64>,
     /// Skip latency.png, trajectories.png and errors.png.
     #[arg(long)]
     pub no_plots: bool,

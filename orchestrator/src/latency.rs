@@ -268,6 +268,17 @@ pub fn write_hgrm(h: &Histogram<u64>, path: &Path) -> Result<()> {
     std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// Failure -> first accepted command of every restart that rejoined (ns).
+pub fn rejoin_histogram(restarts: &[crate::supervise::Restart]) -> Histogram<u64> {
+    let mut h = empty_histogram();
+    for r in restarts {
+        if let Some(ns) = r.first_accepted_ns {
+            h.saturating_record(ns.saturating_sub(r.failed_ns).max(1));
+        }
+    }
+    h
+}
+
 /// Writes every `.hgrm` file into `dir`; returns their names.
 pub fn write_all_hgrm(set: &LatencySet, dir: &Path) -> Result<Vec<String>> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

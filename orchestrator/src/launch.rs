@@ -1,6 +1,5 @@
-//! Starts a run's processes (one physics, one per group of agents) and supervises them: it
-//! reaps every child, notices an agent process that dies, forwards stop requests, and stops
-//! the agents once physics is done.
+//! Starts a run's processes (one physics, one per group of agents): the plan, the binaries, the
+//! command lines, and stopping the agents at the end. Supervising them is `supervise.rs`.
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -9,7 +8,6 @@ use std::time::{Duration, Instant};
 use swarm_runtime::ipc::{host_agents, host_count};
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::realtime::RealtimeArgs;
-use swarm_runtime::signals;
 
 /// Why a run's processes could not be started.
 #[derive(Debug, thiserror::Error)]
@@ -56,6 +54,8 @@ pub struct LaunchPlan {
     pub lock_memory: bool,
     /// Folder holding the `physics` and `agent` binaries.
     pub bin_dir: PathBuf,
+    /// The tick period (ns), to count an agent's silence in ticks.
+    pub period_ns: u64,
 }
 
 impl LaunchPlan {
@@ -120,30 +120,6 @@ pub struct AgentDeath {
     pub during_run: bool,
 }
 
-/// What a monitor sees of a run while it goes.
-pub struct RunView<'a> {
-    pub elapsed: Duration,
-    /// Whether physics has started ticking.
-    pub running: bool,
-    pub physics_pid: u32,
-    /// `(agent process index, pid)` of the agent processes still alive.
-    pub agent_pids: &'a [(usize, u32)],
-}
-
-/// How the processes ended.
-#[derive(Debug)]
-pub struct Supervision {
-    pub physics_status: ExitStatus,
-    pub agent_deaths: Vec<AgentDeath>,
-    /// Agent processes that ignored SIGTERM and were killed.
-    pub agents_killed: Vec<usize>,
-    /// A stop request (Ctrl-C) arrived.
-    pub interrupted: bool,
-    /// The start-up was aborted because an agent process ended first.
-    pub aborted_startup: bool,
-    pub wall_time_s: f64,
-}
-
 /// An exit status as people say it: `exit code 3`, `killed by signal 9`.
 pub fn describe(status: ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
@@ -154,7 +130,7 @@ pub fn describe(status: ExitStatus) -> String {
     }
 }
 
-fn signal(child: &Child, sig: i32) {
+pub(crate) fn signal(child: &Child, sig: i32) {
     // SAFETY: kill(2) on our own child's pid, which we have not reaped yet.
     unsafe { libc::kill(child.id() as libc::pid_t, sig) };
 }
@@ -167,17 +143,9 @@ fn spawn(mut cmd: Command, what: &str) -> Result<Child, LaunchError> {
     })
 }
 
-/// Launches physics and the agent processes and supervises them to the end, calling
-/// `monitor` about every 10 ms.
-pub fn launch_and_supervise(
-    plan: &LaunchPlan,
-    monitor: &mut dyn FnMut(&RunView),
-) -> Result<Supervision, LaunchError> {
-    let physics_bin = binary(&plan.bin_dir, "physics")?;
-    let agent_bin = binary(&plan.bin_dir, "agent")?;
-    let started = Instant::now();
-
-    let mut cmd = Command::new(&physics_bin);
+/// Starts the physics process.
+pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
+    let mut cmd = Command::new(binary(&plan.bin_dir, "physics")?);
     cmd.args(plan.process_args(plan.physics_core).to_args())
         .arg("--out")
         .arg(&plan.out)
@@ -188,94 +156,33 @@ pub fn launch_and_supervise(
     if let Some(d) = plan.deadline_us {
         cmd.args(["--deadline-us", &d.to_string()]);
     }
-    let mut physics = spawn(cmd, "the physics process")?;
+    spawn(cmd, "the physics process")
+}
 
-    let mut agents: Vec<Option<Child>> = Vec::with_capacity(plan.hosts());
-    for h in 0..plan.hosts() {
-        let mut cmd = Command::new(&agent_bin);
-        cmd.args(
-            plan.process_args(plan.agent_cores.get(h).copied().flatten())
-                .to_args(),
-        )
-        .args(["--host", &h.to_string()]);
-        if plan.null_controller {
-            cmd.arg("--null-controller");
-        }
-        match spawn(cmd, &format!("agent process {h}")) {
-            Ok(child) => agents.push(Some(child)),
-            Err(e) => {
-                signal(&physics, libc::SIGTERM);
-                let _ = physics.wait();
-                stop_agents(&mut agents);
-                return Err(e);
-            }
-        }
+/// Starts agent process `host`; a restart runs exactly the same command.
+pub(crate) fn spawn_agent(plan: &LaunchPlan, host: usize) -> Result<Child, LaunchError> {
+    let mut cmd = Command::new(binary(&plan.bin_dir, "agent")?);
+    cmd.args(
+        plan.process_args(plan.agent_cores.get(host).copied().flatten())
+            .to_args(),
+    )
+    .args(["--host", &host.to_string()]);
+    if plan.null_controller {
+        cmd.arg("--null-controller");
     }
+    spawn(cmd, &format!("agent process {host}"))
+}
 
-    let marker = plan.status_dir.join("physics-started");
-    let mut deaths = Vec::new();
-    let mut interrupted = false;
-    let mut aborted_startup = false;
-    let physics_status = loop {
-        if let Ok(Some(status)) = physics.try_wait() {
-            break status;
-        }
-        if signals::stop_requested() && !interrupted {
-            interrupted = true;
-            signal(&physics, libc::SIGTERM);
-        }
-        let running = marker.exists();
-        for (h, slot) in agents.iter_mut().enumerate() {
-            let Some(child) = slot else { continue };
-            if let Ok(Some(status)) = child.try_wait() {
-                let pid = child.id();
-                *slot = None;
-                if signals::stop_requested() {
-                    // Ctrl-C reached the whole process group: agents stop with physics.
-                    continue;
-                }
-                deaths.push(AgentDeath {
-                    host: h,
-                    agents: plan.host_ids(h),
-                    pid,
-                    after_s: started.elapsed().as_secs_f64(),
-                    status: describe(status),
-                    during_run: running,
-                });
-                if !running && !aborted_startup {
-                    // Physics would wait for this agent until its connect timeout.
-                    aborted_startup = true;
-                    signal(&physics, libc::SIGTERM);
-                }
-            }
-        }
-        let alive: Vec<(usize, u32)> = agents
-            .iter()
-            .enumerate()
-            .filter_map(|(h, c)| c.as_ref().map(|c| (h, c.id())))
-            .collect();
-        monitor(&RunView {
-            elapsed: started.elapsed(),
-            running,
-            physics_pid: physics.id(),
-            agent_pids: &alive,
-        });
-        std::thread::sleep(Duration::from_millis(10));
-    };
-    let agents_killed = stop_agents(&mut agents);
-    Ok(Supervision {
-        physics_status,
-        agent_deaths: deaths,
-        agents_killed,
-        interrupted,
-        aborted_startup,
-        wall_time_s: started.elapsed().as_secs_f64(),
-    })
+/// Checks that both binaries are there before anything starts.
+pub(crate) fn check_binaries(plan: &LaunchPlan) -> Result<(), LaunchError> {
+    binary(&plan.bin_dir, "physics")?;
+    binary(&plan.bin_dir, "agent")?;
+    Ok(())
 }
 
 /// SIGTERM to every agent process still running, SIGKILL after 3 s; reaps them all.
 /// Returns the hosts that had to be killed.
-fn stop_agents(agents: &mut [Option<Child>]) -> Vec<usize> {
+pub(crate) fn stop_agents(agents: &mut [Option<Child>]) -> Vec<usize> {
     for child in agents.iter().flatten() {
         signal(child, libc::SIGTERM);
     }

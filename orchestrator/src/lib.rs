@@ -2,6 +2,8 @@
 //! report and the plots, so that tests and benchmarks use exactly what the binary runs.
 
 pub mod bench;
+pub mod chaos;
+pub mod console;
 pub mod generate;
 pub mod latency;
 pub mod launch;
@@ -10,4 +12,5 @@ pub mod report;
 pub mod runner;
 pub mod sim;
 pub mod soak;
+pub mod supervise;
 pub mod swarms;

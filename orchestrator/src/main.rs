@@ -3,6 +3,8 @@ mod commands;
 
 use clap::Parser;
 use cli::{Cli, Command, SimArgs};
+use orchestrator::console::flush_stdout;
+use orchestrator::errln;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -16,10 +18,17 @@ fn main() -> ExitCode {
         Some(Command::Generate(args)) => commands::generate::run(args),
         Some(Command::Validate { scenario }) => commands::validate::run(scenario),
     };
+    // A run's results are its files: a closed or full terminal does not fail it. `validate`'s
+    // result is what it prints.
+    let printed = flush_stdout();
     match result {
+        Ok(_) if !printed && matches!(cli.command, Some(Command::Validate { .. })) => {
+            errln!("error: cannot write the result to standard output");
+            ExitCode::FAILURE
+        }
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            errln!("error: {e:#}");
             ExitCode::FAILURE
         }
     }

@@ -2,6 +2,7 @@
 //! this one type) and a short table for people ([`summary_table`]).
 
 use crate::launch::AgentDeath;
+use crate::supervise::{Restart, RestartMode, RestartPolicy};
 use agent::status::HostStatus;
 use physics::{LoopCounts, Pacing, RunStatus};
 use serde::{Deserialize, Serialize};
@@ -53,9 +54,57 @@ pub struct RunReport {
     pub followers: BTreeMap<String, FollowerReport>,
     pub qp: QpCounts,
     pub wall_time_s: f64,
+    /// How the run ended and what of it is complete.
+    pub completion: Completion,
     /// Only for runs over processes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub runtime: Option<RuntimeReport>,
+}
+
+/// How a run ended and which of its outputs are complete: whatever ended it, the report says.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Completion {
+    /// `completed`, `stopped by request`, `physics stopped by a signal from outside`,
+    /// `physics died (killed by signal 9)`, ...
+    pub ended: String,
+    /// Every planned tick ran and every output was written.
+    pub complete: bool,
+    pub ticks: u64,
+    pub ticks_planned: u64,
+    /// Where the figures come from: `recorder` (every tick) or `timeseries` (rebuilt from the
+    /// streamed rows after physics died: at the record period's resolution).
+    pub summary_source: String,
+    /// Outputs that could not be written, with why.
+    pub failed_outputs: Vec<FailedOutput>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FailedOutput {
+    pub file: String,
+    pub error: String,
+}
+
+impl Completion {
+    /// A run that ran `ticks` of `ticks_planned` and ended as `ended`.
+    pub fn new(ended: &str, ticks: u64, ticks_planned: u64) -> Completion {
+        Completion {
+            ended: ended.to_string(),
+            complete: ended == "completed" && ticks == ticks_planned,
+            ticks,
+            ticks_planned,
+            summary_source: "recorder".into(),
+            failed_outputs: Vec::new(),
+        }
+    }
+
+    /// Notes an output that could not be written; the run is then incomplete.
+    pub fn failed(&mut self, file: &str, error: &anyhow::Error) {
+        self.complete = false;
+        self.failed_outputs.push(FailedOutput {
+            file: file.to_string(),
+            error: format!("{error:#}"),
+        });
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -101,11 +150,36 @@ pub struct RuntimeReport {
     pub rejections: RejectionCounts,
     pub agents: Vec<AgentCounts>,
     pub faults: FaultReport,
+    pub restart_policy: RestartPolicyReport,
+    /// Every agent-process failure during the run, with its rejoin when it was restarted.
+    pub restarts: Vec<Restart>,
+    /// Restarts per agent process.
+    pub restart_counts: Vec<u32>,
     pub realtime: RealtimeSection,
     pub stale_iceoryx2_nodes_removed: usize,
     pub stale_iceoryx2_nodes_not_removed: usize,
     pub dead_iceoryx2_nodes_removed_after_run: usize,
     pub null_controller: bool,
+}
+
+/// The restart policy the run had.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RestartPolicyReport {
+    pub mode: RestartMode,
+    pub max_restarts: u32,
+    pub backoff_ms: f64,
+    pub hang_after_ms: f64,
+}
+
+impl RestartPolicyReport {
+    pub fn of(p: &RestartPolicy) -> RestartPolicyReport {
+        RestartPolicyReport {
+            mode: p.mode,
+            max_restarts: p.max_restarts,
+            backoff_ms: p.backoff.as_secs_f64() * 1e3,
+            hang_after_ms: p.hang_after.as_secs_f64() * 1e3,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -204,6 +278,7 @@ impl RunReport {
             followers,
             qp: summary.qp,
             wall_time_s,
+            completion: Completion::new("completed", summary.ticks, scenario.steps()),
             runtime: None,
         }
     }

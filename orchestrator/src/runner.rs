@@ -1,14 +1,15 @@
 //! `orchestrator run` as a library call: validate, launch, supervise, then turn what physics
 //! and the agent processes left into the run's report and latency outputs.
 
+use crate::chaos::{Chaos, ChaosSpec};
 use crate::latency::{self, LatencyReport, LatencySet};
-use crate::launch::{
-    default_bin_dir, launch_and_supervise, AgentDeath, LaunchPlan, RunView, Supervision,
-};
+use crate::launch::{default_bin_dir, AgentDeath, LaunchPlan};
 use crate::plots;
 use crate::report::{
-    AgentProcessStatus, FaultReport, ProcessCounts, RealtimeSection, RunReport, RuntimeReport,
+    AgentProcessStatus, Completion, FaultReport, ProcessCounts, RealtimeSection,
+    RestartPolicyReport, RunReport, RuntimeReport,
 };
+use crate::supervise::{launch_and_supervise, RestartPolicy, RunView, Supervision};
 use agent::status::HostStatus;
 use anyhow::{anyhow, bail, Context, Result};
 use physics::{Pacing, PhysicsResult, RunStatus};
@@ -75,6 +76,10 @@ pub struct RunOptions {
     pub lock_memory: bool,
     pub null_controller: bool,
     pub plots: bool,
+    /// What a failed agent process leads to.
+    pub restart: RestartPolicy,
+    /// Faults to inject (soak runs).
+    pub chaos: Option<ChaosSpec>,
 }
 
 impl Default for RunOptions {
@@ -90,9 +95,14 @@ impl Default for RunOptions {
             lock_memory: false,
             null_controller: false,
             plots: true,
+            restart: RestartPolicy::default(),
+            chaos: None,
         }
     }
 }
+
+/// A restart not answering this long after its failure counts as failed to rejoin.
+const UNREJOINED_AFTER: Duration = Duration::from_secs(3);
 
 /// What a finished run produced.
 pub struct RunOutcome {
@@ -113,6 +123,42 @@ impl RunOutcome {
 
     pub fn agent_deaths(&self) -> &[AgentDeath] {
         &self.supervision.agent_deaths
+    }
+
+    /// Why the run itself failed, whatever the agents did: physics died or was stopped from
+    /// outside, or an output could not be written.
+    pub fn run_failure(&self) -> Option<String> {
+        let c = &self.report.completion;
+        match self.result.status {
+            RunStatus::Died | RunStatus::StartupFailed => return Some(c.ended.clone()),
+            RunStatus::Stopped if !self.supervision.interrupted => {
+                return Some(format!(
+                    "{} after {} of {} ticks",
+                    c.ended, c.ticks, c.ticks_planned
+                ))
+            }
+            _ => {}
+        }
+        (!c.failed_outputs.is_empty()).then(|| {
+            let files: Vec<&str> = c.failed_outputs.iter().map(|f| f.file.as_str()).collect();
+            format!("cannot write {}", files.join(", "))
+        })
+    }
+
+    /// Agent processes restarted but not answering by the end, although they failed long enough
+    /// before it (a restart in the last seconds may still be starting).
+    pub fn unrejoined(&self) -> Vec<usize> {
+        let end = self.supervision.ended_ns;
+        let mut hosts: Vec<usize> = self
+            .supervision
+            .restarts
+            .iter()
+            .filter(|r| r.spawned_ns.is_some() && r.first_accepted_ns.is_none())
+            .filter(|r| end.saturating_sub(r.failed_ns) > UNREJOINED_AFTER.as_nanos() as u64)
+            .map(|r| r.host)
+            .collect();
+        hosts.dedup();
+        hosts
     }
 }
 
@@ -141,6 +187,7 @@ pub fn run_swarm_monitored(
     opts: &RunOptions,
     monitor: &mut dyn FnMut(&RunView),
 ) -> Result<RunOutcome> {
+    check_deadline(opts.deadline_us, scenario.period_ns())?;
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
     let status_dir = out.join(".run");
@@ -155,6 +202,11 @@ pub fn run_swarm_monitored(
         .with_context(|| format!("cannot write {}", scenario_path.display()))?;
     let physics_json = out.join("physics.json");
     let _ = std::fs::remove_file(&physics_json);
+    // Whatever happens next, the run's hand-over files go.
+    let _handover = Handover {
+        status_dir: &status_dir,
+        physics_json: &physics_json,
+    };
 
     ipc::quiet_logging();
     let cleanup = ipc::remove_dead_nodes()?;
@@ -180,15 +232,20 @@ pub fn run_swarm_monitored(
         fifo_priority: opts.fifo_priority,
         lock_memory: opts.lock_memory,
         bin_dir: default_bin_dir()?,
+        period_ns: scenario.period_ns(),
     };
     // After iceoryx2's node listing, which registers its own SIGINT/SIGTERM handlers.
     swarm_runtime::signals::install_stop_handler();
-    let supervision = launch_and_supervise(&plan, monitor)?;
+    let supervision = launch_and_supervise(
+        &plan,
+        &opts.restart,
+        opts.chaos.as_ref().map(Chaos::new),
+        monitor,
+    )?;
     // An agent process that was killed left its files; every process is reaped now, so
     // its node reads as dead and is removed here rather than by the next run.
     let after = ipc::remove_dead_nodes()?;
     if supervision.aborted_startup {
-        let _ = std::fs::remove_dir_all(&status_dir);
         let who = supervision
             .agent_deaths
             .iter()
@@ -202,59 +259,16 @@ pub fn run_swarm_monitored(
             .join("; ");
         bail!("start-up failed: {who} before every agent connected (its own message is above)");
     }
-    let result = PhysicsResult::read(&physics_json).with_context(|| {
-        format!(
-            "the physics process ended ({}) without its result file",
-            crate::launch::describe(supervision.physics_status),
-        )
-    })?;
+    let result = match PhysicsResult::read(&physics_json) {
+        Ok(result) => result,
+        Err(e) => physics_died(scenario, out, &supervision, opts, anyhow::Error::new(e)),
+    };
     if result.status == RunStatus::StartupFailed {
-        let _ = std::fs::remove_dir_all(&status_dir);
-        let _ = std::fs::remove_file(&physics_json);
         bail!("start-up failed: {}", result.message);
     }
-    let summary = result
-        .summary
-        .clone()
-        .ok_or_else(|| anyhow!("physics.json has no summary"))?;
+    let summary = result.summary.clone().unwrap_or_default();
     let hosts_status = read_host_statuses(&status_dir, hosts);
     let set = LatencySet::from_result(&result);
-
-    let mut files = vec![
-        "report.json".to_string(),
-        "timeseries.csv".into(),
-        "latency.json".into(),
-        "latency-intervals.hlog".into(),
-    ];
-    LatencyReport::new(&result, &set).write(&out.join("latency.json"))?;
-    for name in latency::write_all_hgrm(&set, &out.join("hgrm"))? {
-        files.push(format!("hgrm/{name}"));
-    }
-    let deadline_ns = match result.pacing {
-        Some(Pacing::Realtime { deadline_ns }) => Some(deadline_ns),
-        _ => None,
-    };
-    if opts.plots {
-        let title = format!(
-            "{}: {} agents, {} agent process(es), {}",
-            scenario.name,
-            scenario.agents.len(),
-            hosts,
-            mode_name(opts.mode)
-        );
-        latency::plot_latency(&set, &title, deadline_ns, &out.join("latency.png"))
-            .context("cannot draw latency.png")?;
-        let series = read_series(&out.join("timeseries.csv"))?;
-        plots::plot_trajectories(scenario, &series, &summary, &out.join("trajectories.png"))
-            .context("cannot draw trajectories.png")?;
-        plots::plot_errors(scenario, &series, &summary, &out.join("errors.png"))
-            .context("cannot draw errors.png")?;
-        files.extend([
-            "latency.png".into(),
-            "trajectories.png".into(),
-            "errors.png".into(),
-        ]);
-    }
 
     let mut report = RunReport::new(
         scenario,
@@ -262,6 +276,14 @@ pub fn run_swarm_monitored(
         mode_name(opts.mode),
         supervision.wall_time_s,
     );
+    report.completion = Completion::new(
+        &ended(&result, &supervision),
+        result.counts.ticks,
+        result.steps_planned,
+    );
+    if result.status == RunStatus::Died {
+        report.completion.summary_source = "timeseries".into();
+    }
     report.runtime = Some(RuntimeReport {
         run_id: plan.run_id.clone(),
         status: result.status,
@@ -286,6 +308,9 @@ pub fn run_swarm_monitored(
             agent_process_deaths: supervision.agent_deaths.clone(),
             agent_processes_killed_at_shutdown: supervision.agents_killed.clone(),
         },
+        restart_policy: RestartPolicyReport::of(&opts.restart),
+        restarts: supervision.restarts.clone(),
+        restart_counts: supervision.restart_counts.clone(),
         realtime: RealtimeSection {
             physics: result.realtime.clone(),
             agent_processes: hosts_status,
@@ -295,9 +320,29 @@ pub fn run_swarm_monitored(
         dead_iceoryx2_nodes_removed_after_run: after.removed,
         null_controller: opts.null_controller,
     });
-    report.write(&out.join("report.json"))?;
-    let _ = std::fs::remove_file(&physics_json);
-    let _ = std::fs::remove_dir_all(&status_dir);
+    // The report first, so that it exists whatever fails after; again at the end, with what
+    // could not be written.
+    let report_path = out.join("report.json");
+    report.write(&report_path)?;
+    let title = format!(
+        "{}: {} agents, {} agent process(es), {}",
+        scenario.name,
+        scenario.agents.len(),
+        hosts,
+        mode_name(opts.mode)
+    );
+    let files = write_outputs(
+        scenario,
+        out,
+        opts,
+        &title,
+        &result,
+        &summary,
+        &set,
+        &supervision,
+        &mut report,
+    );
+    report.write(&report_path)?;
     Ok(RunOutcome {
         summary,
         result,
@@ -307,6 +352,181 @@ pub fn run_swarm_monitored(
         cleanup,
         files,
     })
+}
+
+/// The processes' hand-over files (`.run/`, `physics.json`), removed when the run is over,
+/// however it ended.
+struct Handover<'a> {
+    status_dir: &'a Path,
+    physics_json: &'a Path,
+}
+
+impl Drop for Handover<'_> {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(self.physics_json);
+        let _ = std::fs::remove_dir_all(self.status_dir);
+    }
+}
+
+/// Writes latency.json, the .hgrm files and the plots, noting each that fails in the report's
+/// completion; returns the files written.
+#[allow(clippy::too_many_arguments)]
+fn write_outputs(
+    scenario: &Scenario,
+    out: &Path,
+    opts: &RunOptions,
+    title: &str,
+    result: &PhysicsResult,
+    summary: &swarm_world::RunSummary,
+    set: &LatencySet,
+    supervision: &Supervision,
+    report: &mut RunReport,
+) -> Vec<String> {
+    let mut files = vec!["report.json".to_string()];
+    let completion = &mut report.completion;
+    let mut attempt =
+        |file: &str, files: &mut Vec<String>, written: Result<Vec<String>>| match written {
+            Ok(names) => files.extend(names),
+            Err(e) => completion.failed(file, &e),
+        };
+    for (file, present) in [
+        ("timeseries.csv", out.join("timeseries.csv").is_file()),
+        (
+            "latency-intervals.hlog",
+            out.join("latency-intervals.hlog").is_file(),
+        ),
+    ] {
+        let missing = Err(anyhow!("the physics process did not write it"));
+        attempt(
+            file,
+            &mut files,
+            if present {
+                Ok(vec![file.into()])
+            } else {
+                missing
+            },
+        );
+    }
+    let latency_json = LatencyReport::new(result, set)
+        .write(&out.join("latency.json"))
+        .map(|()| vec!["latency.json".to_string()])
+        .map_err(anyhow::Error::new);
+    attempt("latency.json", &mut files, latency_json);
+    let hgrm = latency::write_all_hgrm(set, &out.join("hgrm")).and_then(|mut names| {
+        if !supervision.restarts.is_empty() {
+            latency::write_hgrm(
+                &latency::rejoin_histogram(&supervision.restarts),
+                &out.join("hgrm/rejoin.hgrm"),
+            )?;
+            names.push("rejoin.hgrm".into());
+        }
+        Ok(names.into_iter().map(|n| format!("hgrm/{n}")).collect())
+    });
+    attempt("hgrm/", &mut files, hgrm);
+    if opts.plots {
+        let deadline_ns = match result.pacing {
+            Some(Pacing::Realtime { deadline_ns }) => Some(deadline_ns),
+            _ => None,
+        };
+        let png = latency::plot_latency(set, title, deadline_ns, &out.join("latency.png"))
+            .context("cannot draw latency.png")
+            .map(|()| vec!["latency.png".to_string()]);
+        attempt("latency.png", &mut files, png);
+        match read_series(&out.join("timeseries.csv")) {
+            Ok(series) => {
+                let t = plots::plot_trajectories(
+                    scenario,
+                    &series,
+                    summary,
+                    &out.join("trajectories.png"),
+                )
+                .context("cannot draw trajectories.png")
+                .map(|()| vec!["trajectories.png".to_string()]);
+                attempt("trajectories.png", &mut files, t);
+                let e = plots::plot_errors(scenario, &series, summary, &out.join("errors.png"))
+                    .context("cannot draw errors.png")
+                    .map(|()| vec!["errors.png".to_string()]);
+                attempt("errors.png", &mut files, e);
+            }
+            Err(e) => {
+                attempt("trajectories.png", &mut files, Err(anyhow!("{e:#}")));
+                attempt("errors.png", &mut files, Err(e));
+            }
+        }
+    }
+    files
+}
+
+/// How the run ended, in words.
+fn ended(result: &PhysicsResult, supervision: &Supervision) -> String {
+    match result.status {
+        RunStatus::Completed => "completed".into(),
+        RunStatus::Stopped if supervision.interrupted => "stopped by request".into(),
+        RunStatus::Stopped => "physics stopped by a signal from outside the orchestrator".into(),
+        RunStatus::StartupFailed => "start-up failed".into(),
+        RunStatus::Died => format!(
+            "physics died ({})",
+            crate::launch::describe(supervision.physics_status)
+        ),
+    }
+}
+
+/// The result of a physics process that died without writing one: its summary rebuilt from the
+/// streamed time series (whole rows only), the ticks those rows cover, no histograms.
+fn physics_died(
+    scenario: &Scenario,
+    out: &Path,
+    supervision: &Supervision,
+    opts: &RunOptions,
+    why: anyhow::Error,
+) -> PhysicsResult {
+    let series = std::fs::read_to_string(out.join("timeseries.csv"))
+        .ok()
+        .and_then(|text| swarm_world::TimeSeries::parse_csv(&text).ok())
+        .map(|(series, _cut)| series)
+        .unwrap_or_default();
+    let summary = swarm_world::recorder::summary_from_series(scenario, &series);
+    let period_ns = scenario.period_ns();
+    let mut result = PhysicsResult::startup_failed(
+        format!(
+            "the physics process ended ({}) without its result: {why:#}",
+            crate::launch::describe(supervision.physics_status)
+        ),
+        Vec::new(),
+        Default::default(),
+    );
+    result.status = RunStatus::Died;
+    result.period_ns = period_ns;
+    result.steps_planned = scenario.steps();
+    result.counts.ticks = summary.ticks;
+    result.pacing = Some(match opts.mode {
+        RunMode::Realtime => Pacing::Realtime {
+            deadline_ns: opts
+                .deadline_us
+                .map_or(period_ns / 2, |us| us.saturating_mul(1000)),
+        },
+        RunMode::Lockstep => Pacing::Lockstep {
+            timeout_ns: 2_000_000_000,
+        },
+    });
+    result.summary = Some(summary);
+    result
+}
+
+/// A deadline is at least 1 us after the release and at most the period: later, the command
+/// would be for a tick that is over.
+fn check_deadline(deadline_us: Option<u64>, period_ns: u64) -> Result<()> {
+    let Some(us) = deadline_us else {
+        return Ok(());
+    };
+    let fits = us.checked_mul(1000).is_some_and(|ns| ns <= period_ns);
+    if us == 0 || !fits {
+        bail!(
+            "--deadline-us is {us}: the deadline must be at least 1 us and at most the tick period ({} us), or a command would answer a tick that is over",
+            period_ns / 1000
+        );
+    }
+    Ok(())
 }
 
 fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessStatus> {
@@ -321,26 +541,11 @@ fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessStatus> {
         .collect()
 }
 
-/// Reads `timeseries.csv` back (for the plots).
+/// Reads `timeseries.csv` back (for the plots); a last row cut short is dropped.
 pub fn read_series(path: &Path) -> Result<swarm_world::TimeSeries> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut lines = text.lines();
-    let columns = lines
-        .next()
-        .ok_or_else(|| anyhow!("{} is empty", path.display()))?
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|v| {
-                    v.parse::<f64>()
-                        .map_err(|e| anyhow!("{}: {v:?}: {e}", path.display()))
-                })
-                .collect()
-        })
-        .collect::<Result<Vec<Vec<f64>>>>()?;
-    Ok(swarm_world::TimeSeries { columns, rows })
+    swarm_world::TimeSeries::parse_csv(&text)
+        .map(|(series, _cut)| series)
+        .map_err(|e| anyhow!("{}: {e}", path.display()))
 }

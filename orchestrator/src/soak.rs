@@ -3,8 +3,10 @@
 //! line, and keeps the samples; at the end it checks the pass/fail limits.
 
 use crate::bench::Machine;
-use crate::launch::RunView;
+use crate::chaos::ChaosSpec;
+use crate::errln;
 use crate::report::RealtimeSection;
+use crate::supervise::{Restart, RunView};
 use physics::telemetry::LiveStatus;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -28,6 +30,11 @@ pub struct Sample {
     pub t_s: f64,
     pub status: Option<LiveStatus>,
     pub processes: Vec<ProcessSample>,
+    /// Agent-process failures so far, and the last rejoin latency (ms) of a restarted one.
+    #[serde(default)]
+    pub restarts: usize,
+    #[serde(default)]
+    pub last_rejoin_ms: Option<f64>,
 }
 
 /// Resident set size in KiB, from `/proc/<pid>/status`.
@@ -103,9 +110,11 @@ impl SoakMonitor {
             t_s: view.elapsed.as_secs_f64(),
             status,
             processes,
+            restarts: view.restarts.len(),
+            last_rejoin_ms: view.restarts.iter().rev().find_map(|r| r.rejoin_ms()),
         };
         if !self.quiet {
-            eprintln!("{}", status_line(&sample));
+            errln!("{}", status_line(&sample));
         }
         self.samples.push(sample);
     }
@@ -136,9 +145,14 @@ pub fn status_line(s: &Sample) -> String {
         mib(agents.iter().copied().min().unwrap_or(0)),
         mib(agents.iter().copied().max().unwrap_or(0))
     );
+    let restarts = match (s.restarts, s.last_rejoin_ms) {
+        (0, _) => String::new(),
+        (n, Some(ms)) => format!(" | restarts {n}, last rejoin {ms:.1} ms"),
+        (n, None) => format!(" | restarts {n}, rejoining"),
+    };
     match &s.status {
         Some(st) => format!(
-            "t {:>6.0} s | ticks {} | misses {} | tick p99 {:.0} us, max {:.2} ms | {rss} | log10 det B_ff {:.2} (min {:.2}){}",
+            "t {:>6.0} s | ticks {} | misses {} | tick p99 {:.0} us, max {:.2} ms | {rss} | log10 det B_ff {:.2} (min {:.2}){restarts}{}",
             s.t_s,
             st.ticks,
             st.deadline_misses,
@@ -148,7 +162,10 @@ pub fn status_line(s: &Sample) -> String {
             st.min_log10_det_bff,
             if st.rigidity_lost { " RIGIDITY LOST" } else { "" }
         ),
-        None => format!("t {:>6.0} s | no status from physics yet | {rss}", s.t_s),
+        None => format!(
+            "t {:>6.0} s | no status from physics yet | {rss}{restarts}",
+            s.t_s
+        ),
     }
 }
 
@@ -212,6 +229,11 @@ pub struct SoakReport {
     pub rigidity_lost_intervals: Vec<[f64; 2]>,
     pub processes: Vec<ProcessTrend>,
     pub samples: Vec<Sample>,
+    /// The injected fault schedule, if any.
+    pub chaos: Option<ChaosSpec>,
+    /// Every agent-process failure with its rejoin figures (as `report.json`'s
+    /// `runtime.restarts`).
+    pub faults: Vec<Restart>,
     pub shared_memory_files: SharedMemoryFiles,
     pub limits: SoakLimits,
     pub failures: Vec<String>,
@@ -231,6 +253,8 @@ pub struct SharedMemoryFiles {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SoakLimits {
     pub max_deadline_misses: Option<u64>,
+    #[serde(default)]
+    pub max_rejoin_ms: Option<f64>,
     pub max_rss_growth_pct: Option<f64>,
     pub require_rigid: bool,
 }
@@ -245,35 +269,60 @@ impl SoakReport {
     }
 }
 
-/// Parses `90`, `90s`, `10m`, `1h`, `1h30m`.
+/// The longest duration any flag takes (a year): beyond, a number is a typo, not a plan.
+pub const MAX_DURATION_S: f64 = 365.0 * 24.0 * 3600.0;
+
+/// Parses `90`, `90s`, `10m`, `1h`, `1h30m` given to `--duration`.
 pub fn parse_duration(text: &str) -> Result<Duration, String> {
-    let bad =
-        || format!("--duration {text:?}: expected seconds or a duration like 90s, 10m, 1h, 1h30m");
-    if let Ok(s) = text.parse::<f64>() {
-        return (s.is_finite() && s > 0.0)
-            .then(|| Duration::from_secs_f64(s))
-            .ok_or_else(bad);
-    }
-    let mut total = 0.0;
-    let mut number = String::new();
-    for c in text.chars() {
-        if c.is_ascii_digit() || c == '.' {
-            number.push(c);
-            continue;
+    parse_duration_flag("--duration", text)
+}
+
+/// Parses a positive duration given to `flag` as seconds or `90s`, `10m`, `1h`, `1h30m`, at most
+/// [`MAX_DURATION_S`].
+pub fn parse_duration_flag(flag: &str, text: &str) -> Result<Duration, String> {
+    let bad = || {
+        format!("{flag} {text:?}: expected seconds or a duration like 200ms, 90s, 10m, 1h, 1h30m")
+    };
+    let millis = text.strip_suffix("ms").map(str::parse::<f64>);
+    let total = match (millis, text.parse::<f64>()) {
+        (Some(Ok(ms)), _) => ms / 1000.0,
+        (Some(Err(_)), _) => return Err(bad()),
+        (None, Ok(s)) => s,
+        (None, Err(_)) => {
+            let mut total = 0.0;
+            let mut number = String::new();
+            for c in text.chars() {
+                if c.is_ascii_digit() || c == '.' {
+                    number.push(c);
+                    continue;
+                }
+                let unit = match c {
+                    'h' => 3600.0,
+                    'm' => 60.0,
+                    's' => 1.0,
+                    _ => return Err(bad()),
+                };
+                total += number.parse::<f64>().map_err(|_| bad())? * unit;
+                number.clear();
+            }
+            if !number.is_empty() {
+                return Err(bad());
+            }
+            total
         }
-        let unit = match c {
-            'h' => 3600.0,
-            'm' => 60.0,
-            's' => 1.0,
-            _ => return Err(bad()),
-        };
-        total += number.parse::<f64>().map_err(|_| bad())? * unit;
-        number.clear();
+    };
+    seconds(flag, total).map_err(|rule| format!("{flag} {text:?}: {rule}"))
+}
+
+/// `value` seconds as a duration, if it is positive, finite and at most [`MAX_DURATION_S`];
+/// otherwise the rule it breaks.
+pub fn seconds(flag: &str, value: f64) -> Result<Duration, String> {
+    if !(value.is_finite() && value > 0.0 && value <= MAX_DURATION_S) {
+        return Err(format!(
+            "{flag} must be a positive number of seconds of at most {MAX_DURATION_S} (a year), not {value:?}"
+        ));
     }
-    if !number.is_empty() || total <= 0.0 {
-        return Err(bad());
-    }
-    Ok(Duration::from_secs_f64(total))
+    Ok(Duration::from_secs_f64(value))
 }
 
 #[cfg(test)]
@@ -303,6 +352,8 @@ mod tests {
                 rss_kib: kib,
                 open_files: files,
             }],
+            restarts: 0,
+            last_rejoin_ms: None,
         };
         let t = trends(&[
             sample(10.0, 1000, 9),

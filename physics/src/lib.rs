@@ -5,6 +5,7 @@
 //! result it leaves for the orchestrator ([`result`]).
 
 pub mod latency;
+pub mod liveness;
 pub mod physics_loop;
 pub mod ports;
 pub mod recording;

@@ -48,6 +48,9 @@ fn main() {
     let args = Args::parse();
     ipc::quiet_logging();
     signals::install_stop_handler();
+    // Never outlive the orchestrator: an orphaned physics would tick on alone (for an hour in a
+    // soak, perhaps under SCHED_FIFO) and disturb the next run.
+    signals::exit_with_parent();
     match run(&args) {
         Ok(RunStatus::StartupFailed) => std::process::exit(3),
         Ok(_) => {}
@@ -90,6 +93,10 @@ fn run(args: &Args) -> Result<RunStatus> {
     let dt = scenario.simulation.dt;
     let telemetry = TelemetryConfig {
         status_path: p.status_dir.join("status.json"),
+        liveness_path: p.status_dir.join("liveness.json"),
+        // Every 20 ms: a hang is seen within this of the limit, at little cost to the loop.
+        liveness_every_ticks: ((0.02 / dt).round() as u64).max(1),
+        ids: ids.clone(),
         log_path: args.out.join("latency-intervals.hlog"),
         status_every_ticks: ((1.0 / dt).round() as u64).max(1),
         interval_ticks: ((args.interval_s / dt).round() as u64).max(1),

@@ -39,6 +39,15 @@ pub struct LoopCounts {
     pub ipc_errors: u64,
     /// Ticks the recorder could not take (real-time mode, recorder behind).
     pub frames_dropped: u64,
+    /// Times physics itself woke a period or more after a release (descheduled, stopped):
+    /// the ticks it could not serve were coasted, not charged to any agent.
+    #[serde(default)]
+    pub stalls: u64,
+    #[serde(default)]
+    pub stalled_ticks: u64,
+    /// The longest stall (ns).
+    #[serde(default)]
+    pub max_stall_ns: u64,
 }
 
 pub struct PhysicsLoop {
@@ -48,6 +57,9 @@ pub struct PhysicsLoop {
     pacing: Pacing,
     period_ns: u64,
     ticks: u64,
+    stalls: u64,
+    stalled_ticks: u64,
+    max_stall_ns: u64,
 }
 
 impl PhysicsLoop {
@@ -78,6 +90,9 @@ impl PhysicsLoop {
             pacing,
             period_ns,
             ticks: 0,
+            stalls: 0,
+            stalled_ticks: 0,
+            max_stall_ns: 0,
         })
     }
 
@@ -113,10 +128,17 @@ impl PhysicsLoop {
     }
 
     /// Runs `steps` ticks (or until a stop request) and returns how the run ended.
+    ///
+    /// In real time, when physics wakes a whole period or more after a release (the VM stalled
+    /// it, or it was stopped), it does not run the missed ticks back to back: that would hand the
+    /// agents a burst of measurements of a past that is gone. It coasts them instead (the world
+    /// moves on under the inputs applied last, as a real one would while its simulator stalls)
+    /// and resumes at the current release; the stall is counted as physics's, not the agents'.
     pub fn run(&mut self, steps: u64) -> RunStatus {
         // The first release one period ahead, so every agent is idle in its wait.
         let start = now_ns() + self.period_ns;
-        for k in 0..steps {
+        let mut k = 0;
+        while k < steps {
             if swarm_runtime::signals::stop_requested() {
                 return RunStatus::Stopped;
             }
@@ -124,11 +146,29 @@ impl PhysicsLoop {
                 Pacing::Realtime { .. } => {
                     let release = start + k * self.period_ns;
                     sleep_until_ns(release);
-                    release
+                    let woke = now_ns();
+                    let late = woke.saturating_sub(release);
+                    let behind = (late / self.period_ns).min(steps - k - 1);
+                    if behind > 0 {
+                        self.stalls += 1;
+                        self.stalled_ticks += behind;
+                        self.max_stall_ns = self.max_stall_ns.max(late);
+                        for j in 0..behind {
+                            // Its histograms still count it: late by the stall.
+                            let missed = start + (k + j) * self.period_ns;
+                            self.source.latency.record_tick(missed, woke, woke);
+                            let late = woke - missed;
+                            self.pipeline.coast_tick(&mut self.recording, late);
+                            self.ticks += 1;
+                        }
+                        k += behind;
+                    }
+                    start + k * self.period_ns
                 }
                 Pacing::Lockstep { .. } => now_ns(),
             };
             self.tick(release);
+            k += 1;
         }
         RunStatus::Completed
     }
@@ -148,6 +188,9 @@ impl PhysicsLoop {
                 overruns: self.source.counts.overruns,
                 ipc_errors: self.source.counts.ipc_errors,
                 frames_dropped,
+                stalls: self.stalls,
+                stalled_ticks: self.stalled_ticks,
+                max_stall_ns: self.max_stall_ns,
             },
             book,
             latency: self.source.latency,

@@ -7,7 +7,7 @@
 use crate::telemetry::{Telemetry, TelemetryConfig};
 use crossbeam::channel::{bounded, Receiver, Sender, TryRecvError};
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::thread::JoinHandle;
 use swarm_model::messages::Command;
@@ -153,29 +153,32 @@ impl FrameSink for RecordingLink {
 
 /// `timeseries.csv` written as the run goes.
 struct CsvStream {
-    writer: Option<BufWriter<File>>,
+    file: Option<File>,
     error: Option<RecordingError>,
     path: PathBuf,
+    /// Reused for each chunk of rows.
+    chunk: Vec<u8>,
 }
 
 impl CsvStream {
     fn create(path: PathBuf, recorder: &Recorder) -> Self {
         let mut s = CsvStream {
-            writer: None,
+            file: None,
             error: None,
             path,
+            chunk: Vec::new(),
         };
         match File::create(&s.path) {
             Ok(f) => {
-                let mut w = BufWriter::new(f);
+                s.file = Some(f);
                 let header = TimeSeries {
                     columns: recorder.columns().to_vec(),
                     rows: Vec::new(),
                 };
-                if let Err(source) = header.write_header(&mut w) {
-                    s.fail(source);
-                }
-                s.writer = Some(w);
+                let mut text = Vec::new();
+                // Writing into memory cannot fail.
+                let _ = header.write_header(&mut text);
+                s.write(&text);
             }
             Err(source) => {
                 s.error = Some(RecordingError::CreateCsv {
@@ -187,32 +190,33 @@ impl CsvStream {
         s
     }
 
-    /// Keeps the first failure; once the file has a gap, later rows are not written.
-    fn fail(&mut self, source: std::io::Error) {
-        if self.error.is_none() {
-            self.error = Some(RecordingError::WriteCsv {
+    /// Writes whole rows with one `write_all` on an unbuffered file, so a process killed
+    /// between chunks leaves only whole rows behind. The first failure is kept; once the file
+    /// has a gap, nothing more is written.
+    fn write(&mut self, bytes: &[u8]) {
+        let Some(f) = self.file.as_mut() else {
+            return;
+        };
+        if let Err(source) = f.write_all(bytes) {
+            self.error.get_or_insert(RecordingError::WriteCsv {
                 path: self.path.clone(),
                 source,
             });
+            self.file = None;
         }
-        self.writer = None;
     }
 
     fn append(&mut self, rows: Vec<Vec<f64>>) {
-        if let Some(w) = self.writer.as_mut() {
-            if let Err(source) = write_rows(w, &rows) {
-                self.fail(source);
-            }
-        }
+        let mut chunk = std::mem::take(&mut self.chunk);
+        chunk.clear();
+        // Writing into memory cannot fail.
+        let _ = write_rows(&mut chunk, &rows);
+        self.write(&chunk);
+        self.chunk = chunk;
     }
 
-    /// Flushes; returns the first failure, if any.
-    fn close(mut self) -> Option<RecordingError> {
-        if let Some(mut w) = self.writer.take() {
-            if let Err(source) = w.flush() {
-                self.fail(source);
-            }
-        }
+    /// Returns the first failure, if any.
+    fn close(self) -> Option<RecordingError> {
         self.error
     }
 }

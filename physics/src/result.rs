@@ -18,6 +18,9 @@ pub enum RunStatus {
     Stopped,
     /// The run never started (see `message`).
     StartupFailed,
+    /// The physics process died without its result (written by the orchestrator, which
+    /// rebuilds what it can from the streamed time series).
+    Died,
 }
 
 /// Raised whenever a field of [`PhysicsResult`] changes meaning or is removed.

@@ -81,6 +81,7 @@ impl IpcCommandSource {
                             if inbox.offer(a, command) {
                                 timing.control_loop_ns[a] =
                                     self.latency.record_command(a, command, received);
+                                timing.accepted_ns[a] = received;
                                 accepted += 1;
                             }
                         }

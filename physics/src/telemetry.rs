@@ -4,6 +4,7 @@
 //! entry per histogram in an HdrHistogram interval log (`latency-intervals.hlog`).
 
 use crate::latency::empty_histogram;
+use crate::liveness::LivenessTracker;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::Histogram;
@@ -18,6 +19,11 @@ use swarm_world::{Frame, Recorder};
 pub struct TelemetryConfig {
     /// Status file, rewritten atomically.
     pub status_path: PathBuf,
+    /// Liveness file for supervision, rewritten atomically every `liveness_every_ticks`.
+    pub liveness_path: PathBuf,
+    pub liveness_every_ticks: u64,
+    /// Agent ids, by index.
+    pub ids: Vec<u32>,
     /// HdrHistogram interval log.
     pub log_path: PathBuf,
     pub status_every_ticks: u64,
@@ -56,12 +62,18 @@ pub struct Telemetry {
     interval_start: u64,
     serializer: V2DeflateSerializer,
     started: SystemTime,
+    liveness: LivenessTracker,
 }
 
 impl Telemetry {
     pub fn new(config: TelemetryConfig) -> Self {
         let _ = std::fs::remove_file(&config.log_path);
         Telemetry {
+            liveness: LivenessTracker::new(
+                config.liveness_path.clone(),
+                config.ids.clone(),
+                config.liveness_every_ticks,
+            ),
             config,
             status: LiveStatus {
                 schema_version: LIVE_STATUS_SCHEMA_VERSION,
@@ -78,6 +90,7 @@ impl Telemetry {
 
     /// Takes one frame (after the recorder observed it).
     pub fn observe(&mut self, frame: &Frame, recorder: &Recorder) {
+        self.liveness.observe(frame);
         if frame.is_final {
             self.write_interval(frame.tick);
             self.write_status(frame, recorder);

@@ -1,5 +1,6 @@
 //! The run's JSON files (`report.json`, `physics.json`, `host-<h>.json`, ...) are written and
-//! read back through their serde types with these two functions, whose errors name the file.
+//! read back through their serde types with these functions, whose errors name the file. A file
+//! is replaced whole (written beside, then renamed), so a process reading it never sees half.
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -58,10 +59,18 @@ fn write(
         what,
         source,
     })?;
-    std::fs::write(path, text + "\n").map_err(|source| FileError::Write {
-        path: path.to_path_buf(),
-        source,
-    })
+    // Written beside and renamed over: a reader (another process) sees the old file or the new
+    // one, never half of one.
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text + "\n")
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|source| {
+            let _ = std::fs::remove_file(&tmp);
+            FileError::Write {
+                path: path.to_path_buf(),
+                source,
+            }
+        })
 }
 
 /// Reads a file written by [`write_json`] or [`write_json_line`] back into its type.

@@ -70,11 +70,16 @@ pub(super) fn resolve(file: ScenarioFile) -> Result<Scenario, Vec<Violation>> {
 }
 
 fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
+    // The name becomes the default output folder (out/<name>): it must stay a plain file name.
+    let plain = f
+        .name
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
     r.check(
-        !f.name.trim().is_empty(),
+        !f.name.is_empty() && f.name.len() <= 100 && plain && !f.name.starts_with('.'),
         "name",
         &f.name,
-        "must not be empty",
+        "must be a plain file name of 1 to 100 ASCII letters, digits, '-', '_' and '.', not starting with '.' (it names the output folder)",
     );
     let sim = &f.simulation;
     r.positive("simulation.dt", sim.dt);

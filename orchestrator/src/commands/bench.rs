@@ -4,6 +4,7 @@ use crate::cli::BenchArgs;
 use anyhow::{bail, Context, Result};
 use orchestrator::bench::{run_bench, table, BenchReport, Machine, BENCH_SCHEMA_VERSION};
 use orchestrator::swarms::lattice_toml;
+use orchestrator::{errln, out};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -38,7 +39,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         .deadline_us
         .map_or(period_us / 2.0, |d| d as f64);
     let machine = Machine::read();
-    eprintln!(
+    errln!(
         "bench {name}: {} for {} s each at {} Hz on {} ({} cores)",
         args.variants
             .iter()
@@ -58,14 +59,18 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         &opts,
         &out,
         |r| {
-            eprintln!(
+            errln!(
                 "  {:?}: {} misses, tick p99 {:.0} us, max {:.0} us, CPU {:.0} %",
-                r.variant, r.deadline_misses, r.tick_p99_us, r.tick_max_us, r.cpu_pct_of_one_core
+                r.variant,
+                r.deadline_misses,
+                r.tick_p99_us,
+                r.tick_max_us,
+                r.cpu_pct_of_one_core
             );
         },
     )?;
     let text = table(&machine, &rows, args.rate_hz, args.duration_s, deadline_us);
-    print!("{text}");
+    out!("{text}");
     std::fs::write(out.join("bench.md"), &text)
         .with_context(|| format!("cannot write {}", out.join("bench.md").display()))?;
     BenchReport {

@@ -3,6 +3,7 @@
 use crate::cli::GenerateArgs;
 use anyhow::{bail, Context, Result};
 use orchestrator::generate::{generate, SwarmSpec};
+use orchestrator::outln;
 use std::process::ExitCode;
 
 pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
@@ -24,7 +25,7 @@ pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
     }
     std::fs::write(&args.out, text)
         .with_context(|| format!("cannot write {}", args.out.display()))?;
-    println!(
+    outln!(
         "wrote {} ({} agents, seed {})",
         args.out.display(),
         args.agents,

@@ -1,23 +1,41 @@
 //! `orchestrator run`: the swarm over processes, with its report and latency figures.
 
 use crate::cli::{ProcessArgs, RunArgs};
-use anyhow::{bail, Result};
+use anyhow::{anyhow, bail, Result};
 use orchestrator::latency::PERCENTILES;
 use orchestrator::report;
 use orchestrator::runner::{run_swarm, Pinning, RunOptions, RunOutcome};
+use orchestrator::soak::{parse_duration_flag, seconds};
+use orchestrator::supervise::{FailureKind, RestartPolicy};
+use orchestrator::{errln, out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
 /// Exit code of a run stopped by Ctrl-C (128 + SIGINT), after its report was written.
 const EXIT_INTERRUPTED: u8 = 130;
+/// Longer than an hour to connect is a typo: processes on one host connect in milliseconds.
+const MAX_CONNECT_TIMEOUT_S: u64 = 3600;
+/// The restart backoff caps at 2 s anyway.
+const MAX_BACKOFF_MS: u64 = 2000;
 
 impl ProcessArgs {
     pub fn options(&self) -> Result<RunOptions> {
-        if !(self.connect_timeout_s.is_finite() && self.connect_timeout_s > 0.0) {
+        let connect_timeout = seconds("--connect-timeout-s", self.connect_timeout_s)
+            .ok()
+            .filter(|d| d.as_secs() <= MAX_CONNECT_TIMEOUT_S)
+            .ok_or_else(|| {
+                anyhow!(
+                    "--connect-timeout-s is {:?}: it must be a positive number of seconds, at most {MAX_CONNECT_TIMEOUT_S}",
+                    self.connect_timeout_s
+                )
+            })?;
+        let hang_after =
+            parse_duration_flag("--hang-after", &self.hang_after).map_err(|e| anyhow!(e))?;
+        if self.restart_backoff_ms > MAX_BACKOFF_MS {
             bail!(
-                "--connect-timeout-s is {}: it must be a positive number of seconds",
-                self.connect_timeout_s
+                "--restart-backoff-ms is {}: it must be at most {MAX_BACKOFF_MS} ms",
+                self.restart_backoff_ms
             );
         }
         let pinning = if self.no_pin {
@@ -36,7 +54,13 @@ impl ProcessArgs {
             agents_per_process: self.agents_per_process as usize,
             deadline_us: self.deadline_us,
             safe_stop_after: self.safe_stop_after,
-            connect_timeout: Duration::from_secs_f64(self.connect_timeout_s),
+            connect_timeout,
+            restart: RestartPolicy {
+                mode: self.restart,
+                max_restarts: self.max_restarts,
+                backoff: Duration::from_millis(self.restart_backoff_ms),
+                hang_after,
+            },
             pinning,
             fifo_priority: self.fifo_priority,
             lock_memory: self.lock_memory,
@@ -57,12 +81,12 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     opts.plots = !args.no_plots;
     let outcome = run_swarm(&text, &scenario, &out, &opts)?;
     if !args.quiet {
-        print!(
+        out!(
             "{}",
             report::summary_table(&scenario, &outcome.summary, outcome.supervision.wall_time_s)
         );
-        print!("{}", runtime_table(&outcome));
-        println!(
+        out!("{}", runtime_table(&outcome));
+        outln!(
             "  wrote {} in {}",
             outcome
                 .files
@@ -80,6 +104,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
 
 /// What the run's exit code says: faults and limits first, then Ctrl-C.
 fn verdict(args: &RunArgs, outcome: &RunOutcome) -> Result<ExitCode> {
+    if let Some(why) = outcome.run_failure() {
+        bail!("{why}; report.json says what was recorded");
+    }
     let misses = outcome.deadline_misses();
     if let Some(max) = args.max_deadline_misses {
         if misses > max {
@@ -100,8 +127,14 @@ fn verdict(args: &RunArgs, outcome: &RunOutcome) -> Result<ExitCode> {
             .join("; ");
         bail!("the run finished with faults: agent process died: {who}; see runtime.faults in report.json");
     }
+    let stragglers = outcome.unrejoined();
+    if !stragglers.is_empty() {
+        bail!(
+            "the run finished with faults: agent process(es) {stragglers:?} restarted but never answered again; see runtime.restarts in report.json"
+        );
+    }
     if outcome.supervision.interrupted {
-        eprintln!(
+        errln!(
             "stopped by request after {} ticks; the report covers them",
             outcome.result.counts.ticks
         );
@@ -154,6 +187,26 @@ pub fn runtime_table(o: &RunOutcome) -> String {
             .map(|(_, p)| format!("{:>9.1}", h.value_at_percentile(*p) as f64 / 1000.0))
             .collect();
         let _ = writeln!(s, "  {kind:<16}{cols}{:>9.1}", h.max() as f64 / 1000.0);
+    }
+    let restarts = &o.supervision.restarts;
+    if !restarts.is_empty() {
+        let hangs = restarts
+            .iter()
+            .filter(|r| r.kind == FailureKind::Hang)
+            .count();
+        let mut rejoin: Vec<f64> = restarts.iter().filter_map(|r| r.rejoin_ms()).collect();
+        rejoin.sort_by(f64::total_cmp);
+        let at = |q: f64| rejoin.get(((rejoin.len() as f64 - 1.0) * q).round() as usize);
+        let _ = writeln!(
+            s,
+            "  restarts: {} ({} crashes, {} hangs), per agent process {:?}; rejoin p50 {} ms, max {} ms",
+            restarts.len(),
+            restarts.len() - hangs,
+            hangs,
+            o.supervision.restart_counts,
+            at(0.5).map_or("-".into(), |v| format!("{v:.1}")),
+            rejoin.last().map_or("-".into(), |v| format!("{v:.1}")),
+        );
     }
     for f in r.faults.iter().take(5) {
         let reason = f.reason.map(|r| format!(" ({r:?})")).unwrap_or_default();

@@ -1,7 +1,8 @@
 //! `orchestrator sim`: the in-process simulation and its outputs.
 
 use crate::cli::SimArgs;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
+use orchestrator::{err, errln, out, outln};
 use orchestrator::{plots, report, sim};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -41,48 +42,78 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
             duration
         );
         if terminal {
-            eprint!("\r{line}");
+            err!("\r{line}");
             let _ = std::io::stderr().flush();
         } else {
-            eprintln!("{line}");
+            errln!("{line}");
         }
     })?;
     if terminal && !quiet && started.elapsed() >= Duration::from_secs(1) {
-        eprintln!();
+        errln!();
     }
     let wall = output.elapsed.as_secs_f64();
 
-    report::RunReport::new(&scenario, &output.summary, "sim", wall)
-        .write(&out.join("report.json"))?;
+    // The report first, so it exists whatever fails after; again at the end with what failed.
+    let report_path = out.join("report.json");
+    let mut report = report::RunReport::new(&scenario, &output.summary, "sim", wall);
+    report.write(&report_path)?;
     let csv_path = out.join("timeseries.csv");
-    output
-        .series
-        .write_csv(&csv_path)
-        .with_context(|| format!("cannot write {}", csv_path.display()))?;
-    let mut written = vec!["report.json", "timeseries.csv"];
+    let mut outputs: Vec<(&str, Result<()>)> = vec![(
+        "timeseries.csv",
+        output
+            .series
+            .write_csv(&csv_path)
+            .with_context(|| format!("cannot write {}", csv_path.display())),
+    )];
     if !args.no_plots {
-        plots::plot_trajectories(
-            &scenario,
-            &output.series,
-            &output.summary,
-            &out.join("trajectories.png"),
-        )
-        .context("cannot draw trajectories.png")?;
-        plots::plot_errors(
-            &scenario,
-            &output.series,
-            &output.summary,
-            &out.join("errors.png"),
-        )
-        .context("cannot draw errors.png")?;
-        written.extend(["trajectories.png", "errors.png"]);
+        outputs.push((
+            "trajectories.png",
+            plots::plot_trajectories(
+                &scenario,
+                &output.series,
+                &output.summary,
+                &out.join("trajectories.png"),
+            )
+            .context("cannot draw trajectories.png"),
+        ));
+        outputs.push((
+            "errors.png",
+            plots::plot_errors(
+                &scenario,
+                &output.series,
+                &output.summary,
+                &out.join("errors.png"),
+            )
+            .context("cannot draw errors.png"),
+        ));
     }
+    let mut written = vec!["report.json"];
+    for (file, result) in outputs {
+        match result {
+            Ok(()) => written.push(file),
+            Err(e) => {
+                // An incomplete file would read as a shorter run: it goes, and the report says.
+                let _ = std::fs::remove_file(out.join(file));
+                report
+                    .completion
+                    .failed(file, &e.context("the incomplete file was removed"));
+            }
+        }
+    }
+    report.write(&report_path)?;
     if !args.quiet {
-        print!(
+        out!(
             "{}",
             report::summary_table(&scenario, &output.summary, wall)
         );
-        println!("  wrote {} in {}", written.join(", "), out.display());
+        outln!("  wrote {} in {}", written.join(", "), out.display());
+    }
+    if let Some(f) = report.completion.failed_outputs.first() {
+        bail!(
+            "{} (and {} more output(s)); report.json lists what is missing",
+            f.error,
+            report.completion.failed_outputs.len() - 1
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

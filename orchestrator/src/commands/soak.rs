@@ -3,24 +3,29 @@
 use crate::cli::SoakArgs;
 use anyhow::{anyhow, bail, Result};
 use orchestrator::bench::set_fields;
+use orchestrator::chaos::ChaosSpec;
 use orchestrator::runner::run_swarm_monitored;
 use orchestrator::soak::{
-    parse_duration, shared_memory_files, trends, SharedMemoryFiles, SoakLimits, SoakMonitor,
-    SoakReport, SOAK_SCHEMA_VERSION,
+    parse_duration, seconds, shared_memory_files, trends, SharedMemoryFiles, SoakLimits,
+    SoakMonitor, SoakReport, SOAK_SCHEMA_VERSION,
 };
+use orchestrator::{errln, out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 use swarm_model::Scenario;
 
 pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let duration = parse_duration(&args.duration).map_err(|e| anyhow!(e))?;
-    if !(args.status_every_s.is_finite() && args.status_every_s >= 1.0) {
-        bail!(
-            "--status-every-s is {}: it must be at least 1 s",
-            args.status_every_s
-        );
-    }
+    let status_every = seconds("--status-every-s", args.status_every_s)
+        .ok()
+        .filter(|d| d.as_secs_f64() >= 1.0 && *d <= duration)
+        .ok_or_else(|| {
+            anyhow!(
+                "--status-every-s is {:?}: it must be at least 1 s and at most the soak's --duration ({} s)",
+                args.status_every_s,
+                duration.as_secs_f64()
+            )
+        })?;
     if let Some(p) = args.max_rss_growth_pct {
         if !(p.is_finite() && p >= 0.0) {
             bail!("--max-rss-growth-pct is {p}: it must be a percentage of at least 0");
@@ -42,16 +47,23 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-soak", scenario.name)));
     let mut opts = args.process.options()?;
     opts.plots = !args.no_plots;
+    opts.chaos = args
+        .chaos
+        .as_deref()
+        .map(ChaosSpec::parse)
+        .transpose()
+        .map_err(|e| anyhow!(e))?;
+    if let Some(ms) = args.max_rejoin_ms {
+        if !(ms.is_finite() && ms > 0.0) {
+            bail!("--max-rejoin-ms is {ms}: it must be a positive number of milliseconds");
+        }
+    }
 
     let machine = orchestrator::bench::Machine::read();
     let shm_before = shared_memory_files();
-    let mut monitor = SoakMonitor::new(
-        &out,
-        Duration::from_secs_f64(args.status_every_s),
-        args.quiet,
-    );
+    let mut monitor = SoakMonitor::new(&out, status_every, args.quiet);
     if !args.quiet {
-        eprintln!(
+        errln!(
             "soak {}: {} agents for {:.0} s, status every {} s, into {}; {} ({} cores), Linux {}",
             scenario.name,
             scenario.agents.len(),
@@ -73,6 +85,9 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let summary = &outcome.summary;
 
     let mut failures = Vec::new();
+    if let Some(why) = outcome.run_failure() {
+        failures.push(why);
+    }
     let misses = outcome.deadline_misses();
     if let Some(max) = args.max_deadline_misses {
         if misses > max {
@@ -99,6 +114,22 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
             "rigidity lost {} time(s), first at t = {:.3} s (--require-rigid)",
             summary.rigidity_lost_intervals.len(),
             summary.rigidity_lost_intervals[0][0]
+        ));
+    }
+    let restarts = &outcome.supervision.restarts;
+    if let Some(max) = args.max_rejoin_ms {
+        for r in restarts {
+            if let Some(ms) = r.rejoin_ms().filter(|&ms| ms > max) {
+                failures.push(format!(
+                    "agent process {} rejoined {ms:.1} ms after its {:?} > --max-rejoin-ms {max}",
+                    r.host, r.kind
+                ));
+            }
+        }
+    }
+    for host in outcome.unrejoined() {
+        failures.push(format!(
+            "agent process {host} was restarted but never answered again"
         ));
     }
     for d in outcome.agent_deaths() {
@@ -131,6 +162,8 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         rigidity_lost_intervals: summary.rigidity_lost_intervals.clone(),
         processes: trend.clone(),
         samples: monitor.samples.clone(),
+        chaos: opts.chaos,
+        faults: restarts.clone(),
         shared_memory_files: SharedMemoryFiles {
             before: shm_before.len(),
             after: shm_after.len(),
@@ -138,6 +171,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         },
         limits: SoakLimits {
             max_deadline_misses: args.max_deadline_misses,
+            max_rejoin_ms: args.max_rejoin_ms,
             max_rss_growth_pct: args.max_rss_growth_pct,
             require_rigid: args.require_rigid,
         },
@@ -146,13 +180,17 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     };
     soak.write(&out.join("soak.json"))?;
 
-    print!("{}", super::run::runtime_table(&outcome));
-    println!(
+    out!("{}", super::run::runtime_table(&outcome));
+    outln!(
         "  {:<12} {:>10} {:>10} {:>8} {:>12}",
-        "process", "rss first", "rss last", "growth", "open files"
+        "process",
+        "rss first",
+        "rss last",
+        "growth",
+        "open files"
     );
     for t in &trend {
-        println!(
+        outln!(
             "  {:<12} {:>7} KiB {:>6} KiB {:>7.1}% {:>5} -> {}",
             t.process,
             t.first_rss_kib,
@@ -162,18 +200,18 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
             t.last_open_files
         );
     }
-    println!(
+    outln!(
         "  shared-memory files: {} before, {} after; wrote soak.json, report.json, latency.json, latency-intervals.hlog in {}",
         shm_before.len(),
         shm_after.len(),
         out.display()
     );
     if failures.is_empty() {
-        println!("  soak passed");
+        outln!("  soak passed");
         Ok(ExitCode::SUCCESS)
     } else {
         for f in &failures {
-            eprintln!("  FAILED: {f}");
+            errln!("  FAILED: {f}");
         }
         bail!("soak failed {} check(s)", failures.len())
     }

@@ -1,12 +1,13 @@
 //! `orchestrator validate`: every rule checked, the reference assignment shown.
 
 use anyhow::Result;
+use orchestrator::outln;
 use std::path::Path;
 use std::process::ExitCode;
 
 pub fn run(path: &Path) -> Result<ExitCode> {
     let scenario = super::load(Some(path))?;
-    println!(
+    outln!(
         "{} is valid: {} agents, {} steps of {} s",
         path.display(),
         scenario.agents.len(),
@@ -15,7 +16,7 @@ pub fn run(path: &Path) -> Result<ExitCode> {
     );
     for a in &scenario.agents {
         match a.references {
-            Some(r) => println!(
+            Some(r) => outln!(
                 "  agent {:>3} follower  level {}  references {} and {}{}",
                 a.id,
                 r.level,
@@ -23,7 +24,7 @@ pub fn run(path: &Path) -> Result<ExitCode> {
                 r.ids[1],
                 if r.pinned { " (pinned)" } else { "" }
             ),
-            None => println!("  agent {:>3} leader", a.id),
+            None => outln!("  agent {:>3} leader", a.id),
         }
     }
     Ok(ExitCode::SUCCESS)

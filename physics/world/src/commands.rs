@@ -10,6 +10,10 @@ use swarm_model::{InputBox, Vec2};
 
 /// Deceleration gain of the safe stop (1/s): `u = -SAFE_STOP_GAIN * v`, within the bounds.
 pub const SAFE_STOP_GAIN: f64 = 2.0;
+/// After a safe stop, the input goes from the brake to the agent's commands over this long (s),
+/// linearly, so a controller that comes back (often restarted, with fresh state) does not jerk
+/// the robot.
+pub const RECOVERY_RAMP_S: f64 = 0.1;
 /// Fault events kept per run; later ones are only counted. Reserved up front so recording a
 /// fault never allocates in the loop.
 const MAX_FAULT_EVENTS: usize = 4096;
@@ -32,6 +36,16 @@ pub struct AgentCounts {
     pub rejections: RejectionCounts,
     /// Ticks on which the safe stop was applied.
     pub safe_stop_ticks: u64,
+    /// Times the agent answered again after a safe stop.
+    #[serde(default)]
+    pub recoveries: u64,
+    /// Ticks on which the input was blended from the brake back to the agent's command.
+    #[serde(default)]
+    pub recovery_ramp_ticks: u64,
+    /// Ticks physics itself could not serve (its stalls): neither accepted nor missed, so
+    /// `accepted + deadline_misses + coasted_ticks` is every tick.
+    #[serde(default)]
+    pub coasted_ticks: u64,
 }
 
 /// Discarded commands of one agent, by reason.
@@ -136,6 +150,9 @@ pub struct CommandBook {
     consecutive_misses: Vec<u32>,
     safe_stopped: Vec<bool>,
     safe_stop_after: u32,
+    /// Ticks of the recovery ramp, and how many each agent has left.
+    ramp_ticks: u32,
+    ramp_left: Vec<u32>,
     pub counts: Vec<AgentCounts>,
     pub faults: Vec<FaultEvent>,
     pub faults_not_kept: u64,
@@ -165,6 +182,8 @@ impl CommandBook {
             consecutive_misses: vec![0; n],
             safe_stopped: vec![false; n],
             safe_stop_after: safe_stop_after.max(1),
+            ramp_ticks: ((RECOVERY_RAMP_S / scenario.simulation.dt).round() as u32).max(1),
+            ramp_left: vec![0; n],
             counts: ids
                 .iter()
                 .map(|&id| AgentCounts {
@@ -291,9 +310,11 @@ impl CommandBook {
                 self.consecutive_misses[a] = 0;
                 if self.safe_stopped[a] {
                     self.safe_stopped[a] = false;
+                    self.counts[a].recoveries += 1;
+                    self.ramp_left[a] = self.ramp_ticks;
                     self.push_fault(a, FaultKind::Recovered, tick, t, None);
                 }
-                self.inputs[a] = Vec2::from(self.held[a].input);
+                self.inputs[a] = self.ramped(a, body);
                 continue;
             }
             self.counts[a].deadline_misses += 1;
@@ -304,12 +325,42 @@ impl CommandBook {
             }
             if self.safe_stopped[a] {
                 self.counts[a].safe_stop_ticks += 1;
-                let brake = safe_stop_input(body);
-                self.inputs[a] = self.limits[a].map_or(brake, |b| b.clamp(brake));
+                self.ramp_left[a] = 0;
+                self.inputs[a] = self.brake(a, body);
             } else {
-                self.inputs[a] = Vec2::from(self.held[a].input);
+                self.inputs[a] = self.ramped(a, body);
             }
         }
+    }
+
+    /// Keeps every input as applied last, but brakes a safe-stopped agent anew for its current
+    /// state: for ticks physics itself could not serve (no agent is charged).
+    pub fn coast(&mut self, bodies: &[BodyState]) {
+        for (a, body) in bodies.iter().enumerate().take(self.ids.len()) {
+            self.counts[a].coasted_ticks += 1;
+            if self.safe_stopped[a] {
+                self.inputs[a] = self.brake(a, body);
+            }
+        }
+    }
+
+    /// The safe stop's input for agent `a`, within its bounds.
+    fn brake(&self, a: usize, body: &BodyState) -> Vec2 {
+        let brake = safe_stop_input(body);
+        self.limits[a].map_or(brake, |b| b.clamp(brake))
+    }
+
+    /// The held command, or during the recovery ramp the blend from the brake to it.
+    fn ramped(&mut self, a: usize, body: &BodyState) -> Vec2 {
+        let command = Vec2::from(self.held[a].input);
+        if self.ramp_left[a] == 0 {
+            return command;
+        }
+        self.ramp_left[a] -= 1;
+        self.counts[a].recovery_ramp_ticks += 1;
+        let w = f64::from(self.ramp_ticks - self.ramp_left[a]) / f64::from(self.ramp_ticks);
+        let brake = self.brake(a, body);
+        brake + (command - brake) * w
     }
 
     /// The input applied to each agent this tick, by agent index.

@@ -73,10 +73,7 @@ impl TickPipeline {
         TickPipeline {
             world: World::new(scenario),
             book: CommandBook::new(scenario, safe_stop_after),
-            timing: TickTiming {
-                control_loop_ns: vec![0; n],
-                ..TickTiming::default()
-            },
+            timing: TickTiming::new(n),
         }
     }
 
@@ -91,8 +88,7 @@ impl TickPipeline {
     /// Sense and deliver: the first half of a tick released at `release_ns`.
     pub fn start_tick(&mut self, source: &mut impl CommandSource, release_ns: u64) {
         self.book.begin_tick();
-        self.timing.tick_latency_ns = 0;
-        self.timing.control_loop_ns.fill(0);
+        self.timing.clear();
         source.deliver(&self.world, release_ns);
     }
 
@@ -123,6 +119,19 @@ impl TickPipeline {
     ) {
         self.start_tick(source, release_ns);
         self.complete_tick(source, sink);
+    }
+
+    /// A tick physics itself could not serve on time (it was stalled: descheduled, stopped):
+    /// the world moves on with the inputs applied last (the brake for a safe-stopped agent),
+    /// nothing is sensed or collected, and no agent is charged a miss. The tick is recorded, so
+    /// the time series has no gap, with `late_ns` (how late physics was for it) as its latency.
+    pub fn coast_tick(&mut self, sink: &mut impl FrameSink, late_ns: u64) {
+        self.timing.clear();
+        self.timing.tick_latency_ns = late_ns;
+        self.timing.coasted = true;
+        self.book.coast(self.world.bodies());
+        sink.record(&self.world, Some(self.book.held()), &self.timing);
+        self.world.step(self.book.inputs());
     }
 
     /// Records the final state and hands over the command book with its counts.

@@ -109,6 +109,38 @@ impl TimeSeries {
     pub fn write_header(&self, w: &mut impl Write) -> io::Result<()> {
         writeln!(w, "{}", self.columns.join(","))
     }
+
+    /// Reads `timeseries.csv` text back. A last line cut short (a process killed mid-write, a
+    /// full disk) is dropped and reported as `true`; a bad line elsewhere is an error naming it.
+    pub fn parse_csv(text: &str) -> Result<(TimeSeries, bool), String> {
+        let mut lines = text.lines();
+        let columns: Vec<String> = lines
+            .next()
+            .ok_or("the file is empty")?
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let lines: Vec<&str> = lines.collect();
+        let mut rows = Vec::with_capacity(lines.len());
+        let mut cut = false;
+        for (k, line) in lines.iter().enumerate() {
+            let row: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
+            match row {
+                Ok(row) if row.len() == columns.len() => rows.push(row),
+                _ if k + 1 == lines.len() => cut = true,
+                Ok(row) => {
+                    return Err(format!(
+                        "line {} has {} values for {} columns",
+                        k + 2,
+                        row.len(),
+                        columns.len()
+                    ))
+                }
+                Err(e) => return Err(format!("line {}: {e}", k + 2)),
+            }
+        }
+        Ok((TimeSeries { columns, rows }, cut))
+    }
 }
 
 /// Writes time-series rows as CSV lines (see [`TimeSeries::write_csv`]).
@@ -150,6 +182,33 @@ pub struct TickTiming {
     pub misses: u32,
     /// Control-loop latency of each agent's accepted command, 0 when none was accepted.
     pub control_loop_ns: Vec<u64>,
+    /// When physics received each agent's accepted command (`CLOCK_MONOTONIC` ns), 0 when none
+    /// was accepted: what supervision reads to see an agent answer.
+    pub accepted_ns: Vec<u64>,
+    /// Physics could not serve this tick (its own stall): coasted, no agent was asked.
+    pub coasted: bool,
+}
+
+impl TickTiming {
+    /// Zero timing for a swarm of `agents`.
+    pub fn new(agents: usize) -> TickTiming {
+        TickTiming {
+            tick_latency_ns: 0,
+            misses: 0,
+            control_loop_ns: vec![0; agents],
+            accepted_ns: vec![0; agents],
+            coasted: false,
+        }
+    }
+
+    /// Back to zero for the next tick (allocation-free).
+    pub fn clear(&mut self) {
+        self.tick_latency_ns = 0;
+        self.misses = 0;
+        self.control_loop_ns.fill(0);
+        self.accepted_ns.fill(0);
+        self.coasted = false;
+    }
 }
 
 impl Frame {
@@ -160,6 +219,8 @@ impl Frame {
         self.timing
             .control_loop_ns
             .copy_from_slice(&timing.control_loop_ns);
+        self.timing.accepted_ns.copy_from_slice(&timing.accepted_ns);
+        self.timing.coasted = timing.coasted;
     }
 
     pub fn new(agents: usize) -> Frame {
@@ -169,10 +230,7 @@ impl Frame {
             positions: vec![Vec2::zeros(); agents],
             commands: vec![Command::default(); agents],
             is_final: false,
-            timing: TickTiming {
-                control_loop_ns: vec![0; agents],
-                ..TickTiming::default()
-            },
+            timing: TickTiming::new(agents),
         }
     }
 }
@@ -398,6 +456,50 @@ impl Recorder {
         self.summary.qp = qp;
         (self.summary, self.series)
     }
+}
+
+/// The summary of a run rebuilt from its time series alone: what is left of a run whose
+/// physics process died. Everything is at the rows' resolution (the record period): link breaks
+/// and rigidity are seen at the rows, time in rigidity mode counts whole periods, and what the
+/// series does not hold (QP activity, stale references, target fallbacks) stays 0.
+pub fn summary_from_series(scenario: &Scenario, series: &TimeSeries) -> RunSummary {
+    let n = scenario.agents.len();
+    let mut recorder = Recorder::new(scenario);
+    let every = recorder.record_every;
+    let column = |name: String| series.column(&name);
+    let xy: Vec<(Option<usize>, Option<usize>)> = scenario
+        .agents
+        .iter()
+        .map(|a| (column(format!("x_{}", a.id)), column(format!("y_{}", a.id))))
+        .collect();
+    let modes: Vec<Option<usize>> = scenario
+        .agents
+        .iter()
+        .map(|a| column(format!("mode_{}", a.id)))
+        .collect();
+    let t = series.column("t");
+    let mut frame = Frame::new(n);
+    for (k, row) in series.rows.iter().enumerate() {
+        frame.tick = k as u64 * every;
+        frame.time = t.map_or(0.0, |c| row[c]);
+        frame.is_final = k + 1 == series.rows.len();
+        for (i, &(x, y)) in xy.iter().enumerate() {
+            if let (Some(x), Some(y)) = (x, y) {
+                frame.positions[i] = Vec2::new(row[x], row[y]);
+            }
+            frame.commands[i].diagnostics.mode = match modes[i].map(|c| row[c]) {
+                Some(1.0) => Mode::Rigidity,
+                Some(_) => Mode::Bearing,
+                None => Mode::Leader,
+            };
+        }
+        recorder.observe(&frame);
+    }
+    let (mut summary, _) = recorder.finish();
+    for f in &mut summary.followers {
+        f.rigidity_mode_ticks *= every;
+    }
+    summary
 }
 
 /// The recorder run on the stepping thread itself, as the in-process simulator does.

@@ -151,3 +151,16 @@ fn messages_name_field_value_and_rule() {
         "{text}"
     );
 }
+
+#[test]
+fn a_name_that_would_leave_the_output_folder_is_refused() {
+    for bad in ["../../x", "/tmp/x", "a/b", ".hidden", "", "white space"] {
+        let text = CASE_III.replacen("name = \"paper-case-iii\"", &format!("name = {bad:?}"), 1);
+        assert!(
+            has(&violations(&text), "name", "plain file name"),
+            "{bad:?} was accepted"
+        );
+    }
+    let ok = CASE_III.replacen("name = \"paper-case-iii\"", "name = \"case-3_v1.2\"", 1);
+    assert!(Scenario::from_toml(&ok, "t").is_ok());
+}

@@ -101,8 +101,32 @@ fn safe_stop_after_too_many_misses_then_recovery() {
     assert!(book.offer(0, 3, 0.003, &command(&s, 0, 3, [0.2, 0.0])));
     book.settle(3, 0.003, &b);
     assert!(!book.is_safe_stopped(0));
-    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
     assert_eq!(book.faults.last().unwrap().kind, FaultKind::Recovered);
+    // Leaving the safe stop is smooth: from the brake to the command over the ramp, then the
+    // command itself.
+    let brake = expected;
+    let target = Vec2::new(0.2, 0.0);
+    let ramp = (RECOVERY_RAMP_S / s.simulation.dt).round() as u64;
+    let first = book.inputs()[0];
+    assert!(
+        (first - (brake + (target - brake) / ramp as f64)).norm() < 1e-12,
+        "{first}"
+    );
+    let mut previous = first;
+    for tick in 4..4 + ramp {
+        book.begin_tick();
+        assert!(book.offer(0, tick, 0.0, &command(&s, 0, tick, [0.2, 0.0])));
+        book.settle(tick, 0.0, &b);
+        let step = (book.inputs()[0] - previous).norm();
+        assert!(
+            step <= (target - brake).norm() / ramp as f64 + 1e-12,
+            "a jump of {step}"
+        );
+        previous = book.inputs()[0];
+    }
+    assert_eq!(book.inputs()[0], target);
+    assert_eq!(book.counts[0].recoveries, 1);
+    assert_eq!(book.counts[0].recovery_ramp_ticks, ramp);
 }
 
 #[test]

@@ -1,0 +1,168 @@
+//! Fault injection for soak runs: `--chaos kill-every=10s[,hang-every=60s][,seed=S]` SIGKILLs a
+//! randomly chosen agent process at the kill period and SIGSTOPs one at the hang period. The
+//! choice is seeded, so a run can be repeated fault for fault.
+
+use crate::generate::SplitMix;
+use crate::soak::parse_duration_flag;
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+/// A fault the chaos schedule injects.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Injection {
+    /// SIGKILL: a crash.
+    Kill,
+    /// SIGSTOP: a hang (alive, silent).
+    Stop,
+}
+
+/// The schedule as given on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChaosSpec {
+    pub kill_every_s: f64,
+    pub hang_every_s: Option<f64>,
+    pub seed: u64,
+}
+
+impl ChaosSpec {
+    /// Parses `kill-every=10s[,hang-every=60s][,seed=S]`.
+    pub fn parse(text: &str) -> Result<ChaosSpec, String> {
+        let mut kill = None;
+        let mut hang = None;
+        let mut seed = 1;
+        for part in text.split(',') {
+            let (key, value) = part.split_once('=').ok_or_else(|| {
+                format!("--chaos {text:?}: {part:?} is not key=value; expected kill-every=10s[,hang-every=60s][,seed=S]")
+            })?;
+            match key {
+                "kill-every" => kill = Some(parse_duration_flag("--chaos kill-every", value)?),
+                "hang-every" => hang = Some(parse_duration_flag("--chaos hang-every", value)?),
+                "seed" => {
+                    seed = value.parse().map_err(|_| {
+                        format!("--chaos seed={value:?}: the seed is a whole number")
+                    })?
+                }
+                _ => {
+                    return Err(format!(
+                        "--chaos {text:?}: unknown key {key:?}; the keys are kill-every, hang-every and seed"
+                    ))
+                }
+            }
+        }
+        let kill: Duration = kill.ok_or_else(|| {
+            format!("--chaos {text:?}: kill-every is required (e.g. kill-every=10s)")
+        })?;
+        Ok(ChaosSpec {
+            kill_every_s: kill.as_secs_f64(),
+            hang_every_s: hang.map(|h| h.as_secs_f64()),
+            seed,
+        })
+    }
+}
+
+/// The schedule while a run goes.
+pub struct Chaos {
+    rng: SplitMix,
+    kill_every_ns: u64,
+    hang_every_ns: Option<u64>,
+    next_kill_ns: u64,
+    next_hang_ns: u64,
+    /// Processes stopped and not yet found hung: `(agent process, when)`.
+    stopped: Vec<(usize, u64)>,
+}
+
+impl Chaos {
+    pub fn new(spec: &ChaosSpec) -> Chaos {
+        let kill_every_ns = (spec.kill_every_s * 1e9) as u64;
+        let hang_every_ns = spec.hang_every_s.map(|h| (h * 1e9) as u64);
+        Chaos {
+            rng: SplitMix(spec.seed),
+            kill_every_ns,
+            hang_every_ns,
+            next_kill_ns: kill_every_ns,
+            next_hang_ns: hang_every_ns.unwrap_or(u64::MAX),
+            stopped: Vec::new(),
+        }
+    }
+
+    /// The fault due `running_for_ns` after the run started, if any (one per call).
+    pub fn due(&mut self, running_for_ns: u64) -> Option<Injection> {
+        if running_for_ns >= self.next_hang_ns {
+            self.next_hang_ns += self.hang_every_ns.unwrap_or(u64::MAX);
+            return Some(Injection::Stop);
+        }
+        if running_for_ns >= self.next_kill_ns {
+            self.next_kill_ns += self.kill_every_ns;
+            return Some(Injection::Kill);
+        }
+        None
+    }
+
+    /// A seeded choice in `0..n`.
+    pub fn pick(&mut self, n: usize) -> usize {
+        self.rng.below(n as u64) as usize
+    }
+
+    pub fn note_stopped(&mut self, host: usize, at_ns: u64) {
+        self.stopped.push((host, at_ns));
+    }
+
+    pub fn is_stopped(&self, host: usize) -> bool {
+        self.stopped.iter().any(|&(h, _)| h == host)
+    }
+
+    /// When `host` was stopped, if it was: the hang it caused is then found.
+    pub fn take_stopped(&mut self, host: usize) -> Option<u64> {
+        let k = self.stopped.iter().position(|&(h, _)| h == host)?;
+        Some(self.stopped.swap_remove(k).1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_spec_reads_as_written_and_bad_keys_are_named() {
+        let s = ChaosSpec::parse("kill-every=10s,hang-every=1m,seed=7").unwrap();
+        assert_eq!(s.kill_every_s, 10.0);
+        assert_eq!(s.hang_every_s, Some(60.0));
+        assert_eq!(s.seed, 7);
+        assert_eq!(ChaosSpec::parse("kill-every=2").unwrap().hang_every_s, None);
+        let e = ChaosSpec::parse("kill-every=2s,often=3").unwrap_err();
+        assert!(e.contains("unknown key \"often\""), "{e}");
+        let e = ChaosSpec::parse("hang-every=2s").unwrap_err();
+        assert!(e.contains("kill-every is required"), "{e}");
+        let e = ChaosSpec::parse("kill-every=1e300").unwrap_err();
+        assert!(e.contains("at most"), "{e}");
+    }
+
+    #[test]
+    fn faults_come_at_their_periods_and_the_same_seed_picks_the_same_victims() {
+        let spec = ChaosSpec::parse("kill-every=1s,hang-every=3s,seed=5").unwrap();
+        let mut c = Chaos::new(&spec);
+        let mut faults = Vec::new();
+        for ms in 0..=4000u64 {
+            if let Some(f) = c.due(ms * 1_000_000) {
+                faults.push((ms, f));
+            }
+        }
+        assert_eq!(
+            faults,
+            vec![
+                (1000, Injection::Kill),
+                (2000, Injection::Kill),
+                (3000, Injection::Stop),
+                (3001, Injection::Kill),
+                (4000, Injection::Kill),
+            ]
+        );
+        let picks = |seed| {
+            let mut c = Chaos::new(&ChaosSpec { seed, ..spec });
+            (0..20).map(|_| c.pick(8)).collect::<Vec<_>>()
+        };
+        assert_eq!(picks(5), picks(5));
+        assert_ne!(picks(5), picks(6));
+    }
+}

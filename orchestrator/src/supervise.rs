@@ -1,0 +1,466 @@
+//! Supervision of a run's processes: reap every child, forward stop requests, and decide what an
+//! agent process's failure means. Under `--restart on-failure` a crashed agent process, or a hung
+//! one (alive, but none of its agents' commands accepted for `--hang-after`, killed with
+//! SIGKILL), is started again with the same command after a backoff, while physics keeps
+//! ticking; its iceoryx2 resources are removed first, so the new process takes the same ports.
+//! Every restart is timed: failure, detection, new process, first accepted command.
+
+use crate::chaos::{Chaos, Injection};
+use crate::launch::{
+    check_binaries, describe, signal, spawn_agent, spawn_physics, stop_agents, AgentDeath,
+    LaunchError, LaunchPlan,
+};
+use agent::status::{HostStatus, Startup};
+use physics::liveness::Liveness;
+use serde::{Deserialize, Serialize};
+use std::process::{Child, ExitStatus};
+use std::time::{Duration, Instant};
+use swarm_runtime::clock::now_ns;
+use swarm_runtime::{ipc, signals};
+
+/// Poll period of the supervisor: bounds how late a death is seen.
+const POLL: Duration = Duration::from_millis(5);
+/// A restarted process that has not answered yet is not called hung before this (it is still
+/// starting: reading the scenario, building controllers, connecting).
+const STARTUP_GRACE: Duration = Duration::from_secs(2);
+/// A process that answered for this long before failing restarts after the base backoff again.
+const STABLE_AFTER: Duration = Duration::from_secs(1);
+/// The backoff doubles on failures in a row, up to this.
+const MAX_BACKOFF: Duration = Duration::from_secs(2);
+
+/// What to do when an agent process fails during the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartMode {
+    /// Leave it dead: its robots brake to a safe stop and the run exits non-zero.
+    Never,
+    /// Start it again (up to `max_restarts` times per agent process).
+    #[default]
+    OnFailure,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RestartPolicy {
+    pub mode: RestartMode,
+    /// Per agent process.
+    pub max_restarts: u32,
+    /// Wait before restarting a process that failed again less than a second after its own
+    /// start; doubled on each further failure in a row (up to 2 s). A process that ran well
+    /// restarts at once.
+    pub backoff: Duration,
+    /// None of a process's agents accepted for this long while it is alive: hung.
+    pub hang_after: Duration,
+}
+
+impl Default for RestartPolicy {
+    fn default() -> Self {
+        RestartPolicy {
+            mode: RestartMode::OnFailure,
+            max_restarts: 10,
+            backoff: Duration::from_millis(10),
+            hang_after: Duration::from_millis(200),
+        }
+    }
+}
+
+/// How an agent process failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FailureKind {
+    /// It exited or was killed.
+    Crash,
+    /// It was alive but answered nothing for `--hang-after`, and was killed.
+    Hang,
+}
+
+/// One failure of an agent process and, if it was restarted, its rejoin.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Restart {
+    pub host: usize,
+    pub agents: Vec<u32>,
+    pub kind: FailureKind,
+    /// Injected by `--chaos` (`kill` or `stop`), or `None` for a real failure.
+    pub injected: Option<Injection>,
+    /// The exit status of the failed process.
+    pub status: String,
+    /// When it failed: the injection, the last accepted command of a hung process, or (for a
+    /// crash) when its exit was seen (ns of `CLOCK_MONOTONIC`).
+    pub failed_ns: u64,
+    pub detected_ns: u64,
+    /// When the new process was started; `None`: not restarted (budget spent, or run over).
+    pub spawned_ns: Option<u64>,
+    /// The new process's own start-up times, from its status file.
+    pub startup: Option<Startup>,
+    /// When physics accepted the new process's first command, and at which tick.
+    pub first_accepted_ns: Option<u64>,
+    pub first_accepted_tick: Option<u64>,
+    /// The physics tick at the failure (as far as the liveness file shows).
+    pub failed_tick: u64,
+}
+
+impl Restart {
+    fn ms_after_failure(&self, ns: Option<u64>) -> Option<f64> {
+        ns.map(|t| t.saturating_sub(self.failed_ns) as f64 / 1e6)
+    }
+
+    /// Failure -> detection (ms).
+    pub fn detect_ms(&self) -> f64 {
+        self.detected_ns.saturating_sub(self.failed_ns) as f64 / 1e6
+    }
+
+    /// Failure -> new process started (ms).
+    pub fn spawn_ms(&self) -> Option<f64> {
+        self.ms_after_failure(self.spawned_ns)
+    }
+
+    /// Failure -> first accepted command of the new process (ms): the rejoin latency.
+    pub fn rejoin_ms(&self) -> Option<f64> {
+        self.ms_after_failure(self.first_accepted_ns)
+    }
+}
+
+/// What a monitor sees of a run while it goes.
+pub struct RunView<'a> {
+    pub elapsed: Duration,
+    /// Whether physics has started ticking.
+    pub running: bool,
+    pub physics_pid: u32,
+    /// `(agent process index, pid)` of the agent processes alive.
+    pub agent_pids: &'a [(usize, u32)],
+    /// Every failure so far, in order.
+    pub restarts: &'a [Restart],
+}
+
+/// How the processes ended.
+#[derive(Debug)]
+pub struct Supervision {
+    pub physics_status: ExitStatus,
+    /// Agent processes that died and were not restarted.
+    pub agent_deaths: Vec<AgentDeath>,
+    /// Every failure during the run, restarted or not.
+    pub restarts: Vec<Restart>,
+    /// Restarts per agent process.
+    pub restart_counts: Vec<u32>,
+    /// Agent processes that ignored SIGTERM and were killed.
+    pub agents_killed: Vec<usize>,
+    /// A stop request (Ctrl-C) arrived.
+    pub interrupted: bool,
+    /// The start-up was aborted because an agent process ended first.
+    pub aborted_startup: bool,
+    pub wall_time_s: f64,
+    /// When physics was seen to exit (ns of `CLOCK_MONOTONIC`).
+    pub ended_ns: u64,
+}
+
+/// One agent process slot: the child now running, and its history.
+struct Slot {
+    child: Option<Child>,
+    /// When the current process was started (ns).
+    spawned_ns: u64,
+    /// A restart is due at this instant.
+    respawn_at: Option<Instant>,
+    /// Failures in a row (for the backoff).
+    streak: u32,
+    restarts: u32,
+    /// Set when the supervisor killed it: why, and since when it failed.
+    killed_for: Option<(FailureKind, Option<Injection>, u64)>,
+    /// Index into `restarts` of the failure whose rejoin is awaited.
+    awaiting: Option<usize>,
+    /// Its agent indices.
+    agents: std::ops::Range<usize>,
+}
+
+/// Launches physics and the agent processes and supervises them to the end, calling `monitor`
+/// every poll period.
+pub fn launch_and_supervise(
+    plan: &LaunchPlan,
+    policy: &RestartPolicy,
+    mut chaos: Option<Chaos>,
+    monitor: &mut dyn FnMut(&RunView),
+) -> Result<Supervision, LaunchError> {
+    check_binaries(plan)?;
+    let started = Instant::now();
+    let mut physics = spawn_physics(plan)?;
+    let mut slots: Vec<Slot> = Vec::with_capacity(plan.hosts());
+    for h in 0..plan.hosts() {
+        let spawned_ns = now_ns();
+        match spawn_agent(plan, h) {
+            Ok(child) => slots.push(Slot {
+                child: Some(child),
+                spawned_ns,
+                respawn_at: None,
+                streak: 0,
+                restarts: 0,
+                killed_for: None,
+                awaiting: None,
+                agents: ipc::host_agents(plan.agents.len(), plan.agents_per_process, h),
+            }),
+            Err(e) => {
+                signal(&physics, libc::SIGTERM);
+                let _ = physics.wait();
+                let mut children: Vec<Option<Child>> =
+                    slots.iter_mut().map(|s| s.child.take()).collect();
+                stop_agents(&mut children);
+                return Err(e);
+            }
+        }
+    }
+
+    // Silence is counted in ticks physics served too: in real time as many as the hang limit
+    // spans, in lockstep (where a tick waits for a silent agent) one.
+    let silent_ticks = if plan.lockstep {
+        1
+    } else {
+        (policy.hang_after.as_nanos() as u64 / plan.period_ns.max(1)).max(1)
+    };
+    let marker = plan.status_dir.join("physics-started");
+    let liveness_path = plan.status_dir.join("liveness.json");
+    let mut deaths = Vec::new();
+    let mut restarts: Vec<Restart> = Vec::new();
+    let mut interrupted = false;
+    let mut aborted_startup = false;
+    let mut running_since: Option<u64> = None;
+    let physics_status = loop {
+        if let Ok(Some(status)) = physics.try_wait() {
+            break status;
+        }
+        if signals::stop_requested() && !interrupted {
+            interrupted = true;
+            signal(&physics, libc::SIGTERM);
+        }
+        if running_since.is_none() && marker.exists() {
+            running_since = Some(now_ns());
+        }
+        let running = running_since.is_some();
+        let liveness = if running {
+            Liveness::read(&liveness_path).ok()
+        } else {
+            None
+        };
+        let now = now_ns();
+        if let (Some(c), Some(since)) = (chaos.as_mut(), running_since) {
+            inject(c, &mut slots, now.saturating_sub(since));
+        }
+        for (h, slot) in slots.iter_mut().enumerate() {
+            let Some(child) = slot.child.as_mut() else {
+                continue;
+            };
+            match child.try_wait() {
+                Ok(Some(status)) => {
+                    let pid = child.id();
+                    slot.child = None;
+                    if signals::stop_requested() {
+                        // Ctrl-C reached the whole process group: agents stop with physics.
+                        continue;
+                    }
+                    let (kind, injected, failed_ns) =
+                        slot.killed_for
+                            .take()
+                            .unwrap_or((FailureKind::Crash, None, now));
+                    let may_restart = running
+                        && policy.mode == RestartMode::OnFailure
+                        && slot.restarts < policy.max_restarts
+                        && !interrupted;
+                    restarts.push(Restart {
+                        host: h,
+                        agents: plan.host_ids(h),
+                        kind,
+                        injected,
+                        status: describe(status),
+                        failed_ns,
+                        detected_ns: now,
+                        spawned_ns: None,
+                        startup: None,
+                        first_accepted_ns: None,
+                        first_accepted_tick: None,
+                        failed_tick: liveness.as_ref().map_or(0, |l| l.tick),
+                    });
+                    if may_restart {
+                        // A process that ran well restarts at once; failures in a row wait
+                        // the backoff, doubled each time.
+                        let stable = Duration::from_nanos(now.saturating_sub(slot.spawned_ns));
+                        slot.streak = if stable >= STABLE_AFTER {
+                            0
+                        } else {
+                            slot.streak + 1
+                        };
+                        let backoff = match slot.streak {
+                            0 => Duration::ZERO,
+                            n => policy
+                                .backoff
+                                .saturating_mul(1 << (n - 1).min(16))
+                                .min(MAX_BACKOFF.max(policy.backoff)),
+                        };
+                        slot.respawn_at = Some(Instant::now() + backoff);
+                        slot.awaiting = Some(restarts.len() - 1);
+                        continue;
+                    }
+                    deaths.push(AgentDeath {
+                        host: h,
+                        agents: plan.host_ids(h),
+                        pid,
+                        after_s: started.elapsed().as_secs_f64(),
+                        status: describe(status),
+                        during_run: running,
+                    });
+                    if !running && !aborted_startup {
+                        // Physics would wait for this agent until its connect timeout.
+                        aborted_startup = true;
+                        signal(&physics, libc::SIGTERM);
+                    }
+                }
+                Ok(None) => {
+                    if slot.killed_for.is_none() {
+                        if let (Some(l), Some(since)) = (&liveness, running_since) {
+                            let silent = hung(slot, l, since, now, policy, silent_ticks);
+                            if let (Some(silent_since), Some(child)) = (silent, &slot.child) {
+                                signal(child, libc::SIGKILL);
+                                // A hang chaos caused dates from its SIGSTOP.
+                                let stopped = chaos.as_mut().and_then(|c| c.take_stopped(h));
+                                slot.killed_for = Some((
+                                    FailureKind::Hang,
+                                    stopped.map(|_| Injection::Stop),
+                                    stopped.unwrap_or(silent_since),
+                                ));
+                            }
+                        }
+                    }
+                }
+                Err(_) => {}
+            }
+        }
+        for (h, slot) in slots.iter_mut().enumerate() {
+            if slot.respawn_at.is_some_and(|at| Instant::now() >= at) && !interrupted {
+                slot.respawn_at = None;
+                // The dead process is reaped: its node reads as dead and its ports are freed,
+                // so the new one can take them (one publisher per service stays enforced).
+                let _ = ipc::remove_dead_nodes();
+                slot.spawned_ns = now_ns();
+                match spawn_agent(plan, h) {
+                    Ok(child) => {
+                        slot.child = Some(child);
+                        slot.restarts += 1;
+                        if let Some(k) = slot.awaiting {
+                            restarts[k].spawned_ns = Some(slot.spawned_ns);
+                        }
+                    }
+                    Err(_) => slot.awaiting = None,
+                }
+            }
+            if let (Some(k), Some(l)) = (slot.awaiting, &liveness) {
+                if slot.child.is_some() {
+                    if let Some((ns, tick)) = first_answer(slot, l) {
+                        let r = &mut restarts[k];
+                        r.first_accepted_ns = Some(ns);
+                        r.first_accepted_tick = Some(tick);
+                        r.startup = HostStatus::read(&HostStatus::path(&plan.status_dir, h))
+                            .ok()
+                            .and_then(|s| s.startup);
+                        slot.awaiting = None;
+                    }
+                }
+            }
+        }
+        let alive: Vec<(usize, u32)> = slots
+            .iter()
+            .enumerate()
+            .filter_map(|(h, s)| s.child.as_ref().map(|c| (h, c.id())))
+            .collect();
+        monitor(&RunView {
+            elapsed: started.elapsed(),
+            running,
+            physics_pid: physics.id(),
+            agent_pids: &alive,
+            restarts: &restarts,
+        });
+        std::thread::sleep(POLL);
+    };
+    let ended_ns = now_ns();
+    let restart_counts = slots.iter().map(|s| s.restarts).collect();
+    let mut children: Vec<Option<Child>> = slots.iter_mut().map(|s| s.child.take()).collect();
+    let agents_killed = stop_agents(&mut children);
+    Ok(Supervision {
+        physics_status,
+        agent_deaths: deaths,
+        restarts,
+        restart_counts,
+        agents_killed,
+        interrupted,
+        aborted_startup,
+        wall_time_s: started.elapsed().as_secs_f64(),
+        ended_ns,
+    })
+}
+
+/// If the process in `slot` is hung, since when (ns): none of its agents' commands accepted for
+/// `hang_after` of wall time *and* for at least `silent_ticks` ticks that physics served (so a
+/// stall of physics itself, whose ticks are coasted, is nobody's hang). A process that has not
+/// answered since it started is given the start-up grace first.
+fn hung(
+    slot: &Slot,
+    liveness: &Liveness,
+    running_since: u64,
+    now: u64,
+    policy: &RestartPolicy,
+    silent_ticks: u64,
+) -> Option<u64> {
+    let mut last_ns = 0;
+    let mut silent = u64::MAX;
+    for a in slot.agents.clone() {
+        last_ns = last_ns.max(*liveness.last_accepted_ns.get(a)?);
+        silent = silent.min(*liveness.silent_ticks.get(a)?);
+    }
+    let (since, limit) = if last_ns > slot.spawned_ns {
+        (last_ns, policy.hang_after)
+    } else {
+        let since = slot.spawned_ns.max(running_since);
+        (since, policy.hang_after.max(STARTUP_GRACE))
+    };
+    let quiet_for = now.saturating_sub(since);
+    (silent >= silent_ticks && quiet_for > limit.as_nanos() as u64).then_some(since)
+}
+
+/// The first command of the process in `slot` that physics accepted: its time and tick.
+fn first_answer(slot: &Slot, liveness: &Liveness) -> Option<(u64, u64)> {
+    slot.agents
+        .clone()
+        .filter_map(|a| {
+            let ns = *liveness.last_accepted_ns.get(a)?;
+            let tick = (*liveness.last_accepted_tick.get(a)?)?;
+            (ns > slot.spawned_ns).then_some((ns, tick))
+        })
+        .min()
+}
+
+/// Sends the chaos schedule's due fault, if any, to a randomly chosen live agent process.
+fn inject(chaos: &mut Chaos, slots: &mut [Slot], running_for_ns: u64) {
+    let Some(injection) = chaos.due(running_for_ns) else {
+        return;
+    };
+    let alive: Vec<usize> = (0..slots.len())
+        .filter(|&h| {
+            slots[h].child.is_some() && slots[h].killed_for.is_none() && !chaos.is_stopped(h)
+        })
+        .collect();
+    if alive.is_empty() {
+        return;
+    }
+    let h = alive[chaos.pick(alive.len())];
+    let slot = &mut slots[h];
+    let Some(child) = slot.child.as_ref() else {
+        return;
+    };
+    let now = now_ns();
+    match injection {
+        Injection::Kill => {
+            signal(child, libc::SIGKILL);
+            slot.killed_for = Some((FailureKind::Crash, Some(Injection::Kill), now));
+        }
+        // A stopped process is alive and silent: the hang detector finds and kills it; the
+        // failure dates from the stop.
+        Injection::Stop => {
+            signal(child, libc::SIGSTOP);
+            chaos.note_stopped(h, now);
+        }
+    }
+}

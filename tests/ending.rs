@@ -1,0 +1,331 @@
+//! However a run ends (its orchestrator killed, its physics killed or stopped from outside, a
+//! closed or full terminal, a full disk) it ends cleanly: no panic, no orphaned process, no
+//! iceoryx2 file left, and a report that says how it ended. Bad values are refused with the rule.
+
+use integration_tests::{
+    child_with, iceoryx2_files, json, orchestrator, run, run_args, scratch, serial, shipped_path,
+    stderr, wait_for, with_duration, QUIET,
+};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::Duration;
+
+fn case_iii(dir: &Path, seconds: f64) -> PathBuf {
+    let scenario = dir.join("case-iii.toml");
+    std::fs::write(&scenario, with_duration("paper-case-iii.toml", seconds)).unwrap();
+    scenario
+}
+
+fn start_run(scenario: &Path, out: &Path, extra: &[&str]) -> Child {
+    let child = orchestrator()
+        .args(run_args(scenario, out, &[QUIET.as_slice(), extra].concat()))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for("the run to start", Duration::from_secs(20), || {
+        out.join(".run/physics-started").exists()
+    });
+    child
+}
+
+fn signal(pid: u32, sig: i32) {
+    // SAFETY: kill(2) on a pid this test started or read from /proc.
+    unsafe { libc::kill(pid as i32, sig) };
+}
+
+/// Every process whose command line holds `needle`.
+fn processes_with(needle: &str) -> Vec<u32> {
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_string_lossy().parse::<u32>().ok())
+        .filter(|pid| {
+            let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            String::from_utf8_lossy(&cmdline)
+                .replace('\0', " ")
+                .contains(needle)
+        })
+        .collect()
+}
+
+/// The `--run-id` a process of a run was started with.
+fn run_id_of(pid: u32) -> String {
+    let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap();
+    let args: Vec<String> = String::from_utf8_lossy(&cmdline)
+        .split('\0')
+        .map(str::to_string)
+        .collect();
+    let k = args.iter().position(|a| a == "--run-id").unwrap();
+    args[k + 1].clone()
+}
+
+#[test]
+fn no_process_outlives_a_killed_orchestrator() {
+    let _guard = serial();
+    let dir = scratch("orchestrator-killed");
+    let out = dir.join("out");
+    let child = start_run(&case_iii(&dir, 30.0), &out, &[]);
+    let run_id = run_id_of(child_with(child.id(), "physics --scenario").expect("physics runs"));
+    signal(child.id(), libc::SIGKILL);
+    let _ = child.wait_with_output();
+    wait_for(
+        "physics and the agents to follow their orchestrator",
+        Duration::from_secs(10),
+        || processes_with(&format!("--run-id {run_id} ")).is_empty(),
+    );
+    // The next run cleans what the killed one left and starts.
+    let next = run(&[
+        "run",
+        case_iii(&dir, 1.0).to_str().unwrap(),
+        "--mode",
+        "lockstep",
+        "--quiet",
+        "--no-plots",
+        "--out",
+        dir.join("next").to_str().unwrap(),
+    ]);
+    assert!(next.status.success(), "{}", stderr(&next));
+}
+
+#[test]
+fn a_killed_physics_still_leaves_a_report_and_no_process_or_file() {
+    let _guard = serial();
+    let before = iceoryx2_files();
+    let dir = scratch("physics-killed");
+    let out = dir.join("out");
+    let child = start_run(&case_iii(&dir, 30.0), &out, &[]);
+    std::thread::sleep(Duration::from_millis(2500));
+    let physics = child_with(child.id(), "physics --scenario").expect("physics runs");
+    let run_id = run_id_of(physics);
+    signal(physics, libc::SIGKILL);
+    let o = child.wait_with_output().unwrap();
+    assert!(!o.status.success(), "a run whose physics died fails");
+    let err = stderr(&o);
+    assert!(err.contains("physics died (killed by signal 9)"), "{err}");
+    let report = json(&out.join("report.json"));
+    let c = &report["completion"];
+    assert_eq!(c["ended"], "physics died (killed by signal 9)");
+    assert_eq!(c["complete"], false);
+    assert_eq!(c["summary_source"], "timeseries");
+    assert_eq!(report["runtime"]["status"], "died");
+    let ticks = report["ticks"].as_u64().unwrap();
+    assert!((1000..30_000).contains(&ticks), "{ticks} ticks recorded");
+    // The streamed time series holds whole rows only, and the report covers them.
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let width = csv.lines().next().unwrap().split(',').count();
+    assert!(csv.ends_with('\n'));
+    assert!(csv.lines().all(|l| l.split(',').count() == width));
+    let last_t: f64 = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(report["duration_s"].as_f64().unwrap(), last_t);
+    assert!(!out.join(".run").exists() && !out.join("physics.json").exists());
+    assert!(
+        processes_with(&format!("--run-id {run_id} ")).is_empty(),
+        "agents stopped"
+    );
+    assert_eq!(iceoryx2_files(), before, "files of the run stayed behind");
+}
+
+#[test]
+fn physics_stopped_from_outside_is_no_success_and_its_stall_is_its_own() {
+    let _guard = serial();
+    let before = iceoryx2_files();
+    let dir = scratch("physics-signals");
+    let out = dir.join("out");
+    let child = start_run(&case_iii(&dir, 6.0), &out, &[]);
+    std::thread::sleep(Duration::from_millis(1500));
+    let physics = child_with(child.id(), "physics --scenario").expect("physics runs");
+    // A stall of physics (SIGSTOP for 300 ms): the ticks it could not serve are coasted and
+    // counted as its own, not as the agents' misses, and no agent is taken for hung.
+    signal(physics, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(300));
+    signal(physics, libc::SIGCONT);
+    std::thread::sleep(Duration::from_millis(1000));
+    signal(physics, libc::SIGTERM);
+    let o = child.wait_with_output().unwrap();
+    assert!(
+        !o.status.success(),
+        "physics stopped from outside is no success"
+    );
+    let err = stderr(&o);
+    assert!(
+        err.contains("physics stopped by a signal from outside"),
+        "{err}"
+    );
+    let report = json(&out.join("report.json"));
+    let rt = &report["runtime"];
+    assert_eq!(rt["status"], "stopped");
+    assert_eq!(report["completion"]["complete"], false);
+    let lp = &rt["loop"];
+    assert!(lp["stalls"].as_u64().unwrap() >= 1, "{lp}");
+    let coasted = lp["stalled_ticks"].as_u64().unwrap();
+    assert!(coasted >= 250, "the 300 ms stall coasted {coasted} ticks");
+    assert!(lp["max_stall_ns"].as_u64().unwrap() >= 250_000_000);
+    assert!(
+        rt["restarts"].as_array().unwrap().is_empty(),
+        "no agent was hung"
+    );
+    for a in rt["agents"].as_array().unwrap() {
+        assert_eq!(a["coasted_ticks"].as_u64().unwrap(), coasted);
+        assert!(
+            a["deadline_misses"].as_u64().unwrap() < coasted,
+            "agent {} was charged the stall: {a}",
+            a["id"]
+        );
+    }
+    assert_eq!(iceoryx2_files(), before);
+}
+
+#[test]
+fn a_closed_or_full_terminal_never_panics_the_orchestrator() {
+    let _guard = serial();
+    let dir = scratch("closed-terminal");
+    // The result of `validate` is what it prints: a full stdout fails it, with a message.
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let o = orchestrator()
+        .args([
+            "validate",
+            shipped_path("paper-case-iii.toml").to_str().unwrap(),
+        ])
+        .stdout(full)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cannot write the result to standard output"));
+    // `sim` into a closed pipe still writes its files.
+    let mut sim = orchestrator()
+        .args([
+            "sim",
+            case_iii(&dir, 2.0).to_str().unwrap(),
+            "--no-plots",
+            "--out",
+        ])
+        .arg(dir.join("sim"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(sim.stdout.take());
+    let status = sim.wait().unwrap();
+    assert!(status.success(), "{status}");
+    assert!(dir.join("sim/report.json").is_file());
+    // A soak whose terminal goes away after two lines runs to its end and writes soak.json.
+    let mut soak = orchestrator()
+        .arg("soak")
+        .arg(shipped_path("circle-case-iii.toml"))
+        .args([
+            "--duration",
+            "6",
+            "--status-every-s",
+            "1",
+            "--no-plots",
+            "--out",
+        ])
+        .arg(dir.join("soak"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(soak.stderr.take().unwrap()).lines();
+    let _ = lines.next();
+    let _ = lines.next();
+    drop(lines);
+    drop(soak.stdout.take());
+    let status = soak.wait().unwrap();
+    assert_ne!(status.code(), Some(101), "the orchestrator panicked");
+    assert!(dir.join("soak/soak.json").is_file());
+    assert!(dir.join("soak/report.json").is_file());
+}
+
+#[test]
+fn a_full_disk_is_reported_not_hidden() {
+    let dir = scratch("full-disk");
+    let disk = dir.join("tiny");
+    std::fs::create_dir_all(&disk).unwrap();
+    let mounted = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=64k", "tmpfs"])
+        .arg(&disk)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        eprintln!("skipped: cannot mount a small tmpfs here (needs root)");
+        return;
+    }
+    let o = orchestrator()
+        .args([
+            "sim",
+            shipped_path("paper-case-iii.toml").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(&disk)
+        .output()
+        .unwrap();
+    let report = std::fs::read_to_string(disk.join("report.json"));
+    let _ = std::process::Command::new("umount").arg(&disk).status();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("timeseries.csv"), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_str(&report.unwrap()).unwrap();
+    assert_eq!(report["completion"]["complete"], false);
+    let failed = report["completion"]["failed_outputs"].as_array().unwrap();
+    assert!(
+        failed.iter().any(|f| f["file"] == "timeseries.csv"),
+        "{failed:?}"
+    );
+}
+
+#[test]
+fn values_that_cannot_be_meant_are_refused_with_their_rule() {
+    let dir = scratch("bad-values");
+    let scenario = case_iii(&dir, 1.0);
+    let s = scenario.to_str().unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    for (args, expected) in [
+        (
+            vec!["run", s, "--out", o, "--deadline-us", "18446744073709552"],
+            "--deadline-us is 18446744073709552: the deadline must be at least 1 us and at most the tick period (1000 us)",
+        ),
+        (vec!["run", s, "--out", o, "--deadline-us", "0"], "--deadline-us is 0"),
+        (vec!["run", s, "--out", o, "--deadline-us", "1001"], "at most the tick period"),
+        (
+            vec!["run", s, "--out", o, "--connect-timeout-s", "1e300"],
+            "--connect-timeout-s is 1e300",
+        ),
+        (
+            vec!["run", s, "--out", o, "--connect-timeout-s", "1e17"],
+            "--connect-timeout-s is 1e17",
+        ),
+        (vec!["soak", s, "--out", o, "--duration", "1e20"], "--duration \"1e20\""),
+        (
+            vec!["soak", s, "--out", o, "--duration", "10", "--status-every-s", "1e300"],
+            "--status-every-s is 1e300",
+        ),
+        (vec!["run", s, "--out", o, "--hang-after", "soon"], "--hang-after \"soon\""),
+    ] {
+        let r = run(&args);
+        let err = stderr(&r);
+        assert_eq!(r.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+        assert!(!err.contains("--connect-timeout-ms"), "a flag the user never typed: {err}");
+    }
+    // A scenario name that would leave out/.
+    let text = std::fs::read_to_string(&scenario)
+        .unwrap()
+        .replace("name = \"paper-case-iii\"", "name = \"../../x\"");
+    let escape = dir.join("escape.toml");
+    std::fs::write(&escape, text).unwrap();
+    let r = run(&["sim", escape.to_str().unwrap(), "--no-plots"]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(stderr(&r).contains("plain file name"), "{}", stderr(&r));
+}
