@@ -169,9 +169,11 @@ fn iceoryx2_hub(o: &Options) -> Figures {
                 f.tick.saturating_record(now - release);
                 break;
             }
-            let _ = ports
-                .commands_ready
-                .timed_wait(|_| {}, Duration::from_nanos(deadline - now));
+            let Some(timeout) = ipc::listener_timeout(deadline - now) else {
+                f.tick.saturating_record(now - release);
+                break;
+            };
+            let _ = ports.commands_ready.timed_wait(|_| {}, timeout);
         }
         f.misses += pending as u64;
         f.ticks += 1;

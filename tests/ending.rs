@@ -329,3 +329,31 @@ fn values_that_cannot_be_meant_are_refused_with_their_rule() {
     assert_eq!(r.status.code(), Some(1));
     assert!(stderr(&r).contains("plain file name"), "{}", stderr(&r));
 }
+
+#[test]
+fn a_physics_process_that_records_no_tick_is_killed_and_the_run_reported() {
+    let _guard = serial();
+    let before = iceoryx2_files();
+    let dir = scratch("physics-hung");
+    let out = dir.join("out");
+    let child = start_run(&case_iii(&dir, 30.0), &out, &[]);
+    std::thread::sleep(Duration::from_millis(1000));
+    let physics = child_with(child.id(), "physics --scenario").expect("physics runs");
+    let run_id = run_id_of(physics);
+    signal(physics, libc::SIGSTOP);
+    let o = child.wait_with_output().unwrap();
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("physics hung (no tick recorded for 5 s) and was killed"),
+        "{err}"
+    );
+    let report = json(&out.join("report.json"));
+    assert_eq!(report["runtime"]["status"], "died");
+    assert!(
+        report["runtime"]["restarts"].as_array().unwrap().is_empty(),
+        "no agent blamed"
+    );
+    assert!(processes_with(&format!("--run-id {run_id} ")).is_empty());
+    assert_eq!(iceoryx2_files(), before);
+}

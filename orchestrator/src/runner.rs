@@ -244,7 +244,7 @@ pub fn run_swarm_monitored(
     )?;
     // An agent process that was killed left its files; every process is reaped now, so
     // its node reads as dead and is removed here rather than by the next run.
-    let after = ipc::remove_dead_nodes()?;
+    let after = remove_dead_nodes_settled()?;
     if supervision.aborted_startup {
         let who = supervision
             .agent_deaths
@@ -464,6 +464,9 @@ fn ended(result: &PhysicsResult, supervision: &Supervision) -> String {
         RunStatus::Stopped if supervision.interrupted => "stopped by request".into(),
         RunStatus::Stopped => "physics stopped by a signal from outside the orchestrator".into(),
         RunStatus::StartupFailed => "start-up failed".into(),
+        RunStatus::Died if supervision.physics_hung_since_ns.is_some() => {
+            "physics hung (no tick recorded for 5 s) and was killed".into()
+        }
         RunStatus::Died => format!(
             "physics died ({})",
             crate::launch::describe(supervision.physics_status)
@@ -511,6 +514,22 @@ fn physics_died(
     });
     result.summary = Some(summary);
     result
+}
+
+/// Removes the dead nodes the run left (a killed agent's or physics's), until none is left: a
+/// removal can fail while another process of the run is still closing its own ports.
+fn remove_dead_nodes_settled() -> Result<Cleanup> {
+    let mut total = Cleanup::default();
+    for _ in 0..20 {
+        let round = ipc::remove_dead_nodes()?;
+        total.removed += round.removed;
+        total.failed = round.failed;
+        if round.failed == 0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Ok(total)
 }
 
 /// A deadline is at least 1 us after the release and at most the period: later, the command

@@ -27,6 +27,9 @@ const STARTUP_GRACE: Duration = Duration::from_secs(2);
 const STABLE_AFTER: Duration = Duration::from_secs(1);
 /// The backoff doubles on failures in a row, up to this.
 const MAX_BACKOFF: Duration = Duration::from_secs(2);
+/// Physics that records no tick for this long is hung (a lockstep tick waits at most 2 s for a
+/// silent agent): it is killed, and the run ends as if it had died.
+const PHYSICS_SILENT: Duration = Duration::from_secs(5);
 
 /// What to do when an agent process fails during the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
@@ -150,6 +153,8 @@ pub struct Supervision {
     pub wall_time_s: f64,
     /// When physics was seen to exit (ns of `CLOCK_MONOTONIC`).
     pub ended_ns: u64,
+    /// Physics recorded no tick for [`PHYSICS_SILENT`] and was killed: when it went silent.
+    pub physics_hung_since_ns: Option<u64>,
 }
 
 /// One agent process slot: the child now running, and its history.
@@ -220,6 +225,9 @@ pub fn launch_and_supervise(
     let mut interrupted = false;
     let mut aborted_startup = false;
     let mut running_since: Option<u64> = None;
+    // The last liveness tick seen and since when it has not moved.
+    let mut physics_progress: Option<(u64, u64)> = None;
+    let mut physics_hung_since_ns = None;
     let physics_status = loop {
         if let Ok(Some(status)) = physics.try_wait() {
             break status;
@@ -238,6 +246,20 @@ pub fn launch_and_supervise(
             None
         };
         let now = now_ns();
+        if let Some(since) = running_since {
+            let tick = liveness.as_ref().map(|l| l.tick);
+            match (physics_progress, tick) {
+                (Some((seen, _)), Some(t)) if t == seen => {}
+                (None, None) => physics_progress = Some((u64::MAX, since)),
+                (_, t) => physics_progress = Some((t.unwrap_or(u64::MAX), now)),
+            }
+            let stuck_since = physics_progress.map_or(now, |(_, at)| at);
+            let stuck = now.saturating_sub(stuck_since) > PHYSICS_SILENT.as_nanos() as u64;
+            if stuck && physics_hung_since_ns.is_none() && !interrupted {
+                physics_hung_since_ns = Some(stuck_since);
+                signal(&physics, libc::SIGKILL);
+            }
+        }
         if let (Some(c), Some(since)) = (chaos.as_mut(), running_since) {
             inject(c, &mut slots, now.saturating_sub(since));
         }
@@ -389,6 +411,7 @@ pub fn launch_and_supervise(
         aborted_startup,
         wall_time_s: started.elapsed().as_secs_f64(),
         ended_ns,
+        physics_hung_since_ns,
     })
 }
 

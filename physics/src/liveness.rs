@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 use swarm_runtime::files::{read_json, write_json_line, FileError};
 use swarm_world::Frame;
 
@@ -34,19 +35,22 @@ impl Liveness {
     }
 }
 
-/// Follows the frames and rewrites the file every `every_ticks`.
+/// Follows the frames and rewrites the file every `every` of wall time (and at the end): in
+/// lockstep, where a tick may wait 2 s for a silent agent, that is every tick.
 pub struct LivenessTracker {
     path: PathBuf,
-    every_ticks: u64,
+    every: Duration,
+    last_write: Option<Instant>,
     state: Liveness,
 }
 
 impl LivenessTracker {
-    pub fn new(path: PathBuf, ids: Vec<u32>, every_ticks: u64) -> LivenessTracker {
+    pub fn new(path: PathBuf, ids: Vec<u32>, every: Duration) -> LivenessTracker {
         let n = ids.len();
         LivenessTracker {
             path,
-            every_ticks: every_ticks.max(1),
+            every,
+            last_write: None,
             state: Liveness {
                 schema_version: LIVENESS_SCHEMA_VERSION,
                 tick: 0,
@@ -72,10 +76,12 @@ impl LivenessTracker {
                 }
             }
         }
-        if frame.is_final || (frame.tick + 1).is_multiple_of(self.every_ticks) {
+        let due = self.last_write.is_none_or(|at| at.elapsed() >= self.every);
+        if frame.is_final || due {
             // Best effort: supervision reads the last complete file; a full disk must not stop
             // the run.
             let _ = write_json_line(&self.path, "liveness", &self.state);
+            self.last_write = Some(Instant::now());
         }
     }
 }

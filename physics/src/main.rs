@@ -9,7 +9,7 @@ use physics::result::PHYSICS_RESULT_SCHEMA_VERSION;
 use physics::telemetry::TelemetryConfig;
 use physics::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
 use std::path::PathBuf;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 use swarm_model::Scenario;
 use swarm_runtime::ipc::{self, host_agents, RunServices};
 use swarm_runtime::process::ProcessArgs;
@@ -95,7 +95,7 @@ fn run(args: &Args) -> Result<RunStatus> {
         status_path: p.status_dir.join("status.json"),
         liveness_path: p.status_dir.join("liveness.json"),
         // Every 20 ms: a hang is seen within this of the limit, at little cost to the loop.
-        liveness_every_ticks: ((0.02 / dt).round() as u64).max(1),
+        liveness_every: Duration::from_millis(20),
         ids: ids.clone(),
         log_path: args.out.join("latency-intervals.hlog"),
         status_every_ticks: ((1.0 / dt).round() as u64).max(1),

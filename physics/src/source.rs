@@ -8,9 +8,8 @@ use crate::latency::LatencyRecorder;
 use crate::physics_loop::Pacing;
 use crate::ports::PhysicsPorts;
 use std::ops::Range;
-use std::time::Duration;
 use swarm_runtime::clock::now_ns;
-use swarm_runtime::ipc::host_agents;
+use swarm_runtime::ipc::{host_agents, listener_timeout};
 use swarm_world::{CommandSource, Inbox, TickTiming, World};
 
 /// Counters of the transport.
@@ -141,6 +140,9 @@ impl CommandSource for IpcCommandSource {
             if inbox.pending() == 0 || now >= until_ns {
                 break now;
             }
+            let Some(timeout) = listener_timeout(until_ns - now) else {
+                break now;
+            };
             let woken = &mut self.woken_hosts;
             let waited = self.ports.commands_ready.timed_wait(
                 |event| {
@@ -148,7 +150,7 @@ impl CommandSource for IpcCommandSource {
                         *w = true;
                     }
                 },
-                Duration::from_nanos(until_ns - now),
+                timeout,
             );
             if waited.is_err() && !swarm_runtime::signals::stop_requested() {
                 self.counts.ipc_errors += 1;

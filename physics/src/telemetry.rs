@@ -19,9 +19,9 @@ use swarm_world::{Frame, Recorder};
 pub struct TelemetryConfig {
     /// Status file, rewritten atomically.
     pub status_path: PathBuf,
-    /// Liveness file for supervision, rewritten atomically every `liveness_every_ticks`.
+    /// Liveness file for supervision, rewritten atomically every `liveness_every`.
     pub liveness_path: PathBuf,
-    pub liveness_every_ticks: u64,
+    pub liveness_every: Duration,
     /// Agent ids, by index.
     pub ids: Vec<u32>,
     /// HdrHistogram interval log.
@@ -72,7 +72,7 @@ impl Telemetry {
             liveness: LivenessTracker::new(
                 config.liveness_path.clone(),
                 config.ids.clone(),
-                config.liveness_every_ticks,
+                config.liveness_every,
             ),
             config,
             status: LiveStatus {

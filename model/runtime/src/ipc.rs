@@ -287,6 +287,15 @@ pub fn create_node(name: &str) -> Result<Node<Ipc>, IpcError> {
         })
 }
 
+/// The timeout to hand an iceoryx2 listener for `remaining_ns` more nanoseconds of waiting, or
+/// `None` when less than a microsecond remains: iceoryx2 0.10's Unix-datagram listener sets the
+/// timeout as a `timeval` in whole microseconds, and a sub-microsecond timeout becomes
+/// `{0, 0}`, which the kernel reads as *no timeout*: the wait would block until some
+/// notification came, for ever if none does. Rounded up, so the wait never ends early.
+pub fn listener_timeout(remaining_ns: u64) -> Option<Duration> {
+    (remaining_ns >= 1_000).then(|| Duration::from_micros(remaining_ns.div_ceil(1_000)))
+}
+
 /// Retries `open` until it succeeds or `timeout` passes: agent processes may start before
 /// physics has created the services.
 pub fn open_with_retry<T>(
@@ -340,4 +349,41 @@ pub fn remove_dead_nodes() -> Result<Cleanup, IpcError> {
     })
     .map_err(|source| IpcError::ListNodes { source })?;
     Ok(cleanup)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_listener_timeout_is_never_below_a_microsecond_and_never_shorter_than_asked() {
+        assert_eq!(listener_timeout(0), None);
+        assert_eq!(listener_timeout(999), None);
+        assert_eq!(listener_timeout(1_000), Some(Duration::from_micros(1)));
+        assert_eq!(listener_timeout(1_001), Some(Duration::from_micros(2)));
+        assert_eq!(
+            listener_timeout(499_999_999),
+            Some(Duration::from_micros(500_000))
+        );
+    }
+
+    #[test]
+    fn a_short_timed_wait_returns_without_a_notification() {
+        quiet_logging();
+        let services = RunServices::new(
+            &format!("timeout{}", std::process::id()),
+            RunShape {
+                agents: 1,
+                hosts: 1,
+            },
+        )
+        .unwrap();
+        let node = create_node("timeout-check").unwrap();
+        let wake = services.wake(&node, 0, true).unwrap();
+        let listener = wake.listener_builder().create().unwrap();
+        for remaining_ns in [1_000, 1_500, 20_000] {
+            let timeout = listener_timeout(remaining_ns).unwrap();
+            assert_eq!(listener.timed_wait(|_| {}, timeout).unwrap(), 0);
+        }
+    }
 }
