@@ -211,12 +211,14 @@ pub fn launch_and_supervise(
         }
     }
 
-    // Silence is counted in ticks physics served too: in real time as many as the hang limit
-    // spans, in lockstep (where a tick waits for a silent agent) one.
+    // Silence is counted in ticks physics served too, so that a stall of physics itself (whose
+    // ticks are coasted: a live agent answers the first tick after it) is nobody's hang. A tenth
+    // of the ticks the hang limit spans is plenty for that, and does not slow detection when
+    // physics, loaded, coasts many ticks; in lockstep (a tick waits for a silent agent) one.
     let silent_ticks = if plan.lockstep {
         1
     } else {
-        (policy.hang_after.as_nanos() as u64 / plan.period_ns.max(1)).max(1)
+        (policy.hang_after.as_nanos() as u64 / plan.period_ns.max(1) / 10).max(1)
     };
     let marker = plan.status_dir.join("physics-started");
     let liveness_path = plan.status_dir.join("liveness.json");
@@ -416,7 +418,7 @@ pub fn launch_and_supervise(
 }
 
 /// If the process in `slot` is hung, since when (ns): none of its agents' commands accepted for
-/// `hang_after` of wall time *and* for at least `silent_ticks` ticks that physics served (so a
+/// `hang_after` of wall time, nor in the last `silent_ticks` ticks that physics served (so a
 /// stall of physics itself, whose ticks are coasted, is nobody's hang). A process that has not
 /// answered since it started is given the start-up grace first.
 fn hung(

@@ -4,12 +4,14 @@
 //! [`swarm_world::TickPipeline`], the same code the in-process simulator runs.
 
 use crate::latency::LatencyRecorder;
+use crate::liveness::LivenessBoard;
 use crate::ports::PhysicsPorts;
 use crate::recording::{RecordingError, RecordingLink};
 use crate::result::RunStatus;
 use crate::source::IpcCommandSource;
 use crate::telemetry::TelemetryConfig;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Duration;
 use swarm_model::Scenario;
 use swarm_runtime::clock::{now_ns, sleep_until_ns};
@@ -54,6 +56,8 @@ pub struct PhysicsLoop {
     pipeline: TickPipeline,
     source: IpcCommandSource,
     recording: RecordingLink,
+    /// Who answered lately, for the supervisor (written here, published by the recorder).
+    liveness: Arc<LivenessBoard>,
     pacing: Pacing,
     period_ns: u64,
     ticks: u64,
@@ -77,6 +81,7 @@ impl PhysicsLoop {
         let period_ns = scenario.period_ns();
         // Lockstep must record every tick; real time drops a frame rather than wait.
         let wait = matches!(pacing, Pacing::Lockstep { .. });
+        let liveness = Arc::new(LivenessBoard::new(scenario.agents.len()));
         Ok(PhysicsLoop {
             pipeline: TickPipeline::new(scenario, safe_stop_after),
             source: IpcCommandSource::new(
@@ -86,7 +91,8 @@ impl PhysicsLoop {
                 pacing,
                 period_ns,
             ),
-            recording: RecordingLink::start(scenario, telemetry, csv, wait)?,
+            recording: RecordingLink::start(scenario, telemetry, csv, wait, liveness.clone())?,
+            liveness,
             pacing,
             period_ns,
             ticks: 0,
@@ -116,8 +122,10 @@ impl PhysicsLoop {
 
     /// Collect, settle, record, integrate: the second half.
     pub fn complete_tick(&mut self) {
+        let tick = self.pipeline.world().tick();
         self.pipeline
             .complete_tick(&mut self.source, &mut self.recording);
+        self.liveness.record(tick, self.pipeline.timing());
         self.ticks += 1;
     }
 
@@ -158,7 +166,9 @@ impl PhysicsLoop {
                             let missed = start + (k + j) * self.period_ns;
                             self.source.latency.record_tick(missed, woke, woke);
                             let late = woke - missed;
+                            let tick = self.pipeline.world().tick();
                             self.pipeline.coast_tick(&mut self.recording, late);
+                            self.liveness.record(tick, self.pipeline.timing());
                             self.ticks += 1;
                         }
                         k += behind;

@@ -4,11 +4,13 @@
 //! side after start-up. With a CSV path the thread streams the time series to disk every
 //! second, so an hours-long run does not grow in memory.
 
+use crate::liveness::LivenessBoard;
 use crate::telemetry::{Telemetry, TelemetryConfig};
 use crossbeam::channel::{bounded, Receiver, Sender, TryRecvError};
 use std::fs::File;
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use swarm_model::messages::Command;
 use swarm_model::Scenario;
@@ -69,6 +71,7 @@ impl RecordingLink {
         telemetry: Option<TelemetryConfig>,
         csv: Option<PathBuf>,
         wait: bool,
+        liveness: Arc<LivenessBoard>,
     ) -> Result<Self, RecordingError> {
         let n = scenario.agents.len();
         let (free_tx, free_rx) = bounded::<Frame>(POOL);
@@ -78,7 +81,7 @@ impl RecordingLink {
             let _ = free_tx.send(Frame::new(n));
         }
         let mut recorder = Recorder::new(scenario);
-        let mut telemetry = telemetry.map(Telemetry::new);
+        let mut telemetry = telemetry.map(|t| Telemetry::new(t, liveness));
         let flush_every = ((1.0 / scenario.simulation.dt).round() as u64).max(1);
         let thread = std::thread::Builder::new()
             .name("recorder".into())

@@ -4,13 +4,14 @@
 //! entry per histogram in an HdrHistogram interval log (`latency-intervals.hlog`).
 
 use crate::latency::empty_histogram;
-use crate::liveness::LivenessTracker;
+use crate::liveness::{LivenessBoard, LivenessTracker};
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 use swarm_world::{Frame, Recorder};
 
@@ -66,13 +67,14 @@ pub struct Telemetry {
 }
 
 impl Telemetry {
-    pub fn new(config: TelemetryConfig) -> Self {
+    pub fn new(config: TelemetryConfig, board: Arc<LivenessBoard>) -> Self {
         let _ = std::fs::remove_file(&config.log_path);
         Telemetry {
             liveness: LivenessTracker::new(
                 config.liveness_path.clone(),
                 config.ids.clone(),
                 config.liveness_every,
+                board,
             ),
             config,
             status: LiveStatus {
@@ -90,7 +92,7 @@ impl Telemetry {
 
     /// Takes one frame (after the recorder observed it).
     pub fn observe(&mut self, frame: &Frame, recorder: &Recorder) {
-        self.liveness.observe(frame);
+        self.liveness.observe(frame.is_final);
         if frame.is_final {
             self.write_interval(frame.tick);
             self.write_status(frame, recorder);

@@ -85,6 +85,11 @@ impl TickPipeline {
         &self.book
     }
 
+    /// The last tick's timing (who answered, when, how late).
+    pub fn timing(&self) -> &TickTiming {
+        &self.timing
+    }
+
     /// Sense and deliver: the first half of a tick released at `release_ns`.
     pub fn start_tick(&mut self, source: &mut impl CommandSource, release_ns: u64) {
         self.book.begin_tick();
