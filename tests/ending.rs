@@ -3,8 +3,8 @@
 //! iceoryx2 file left, and a report that says how it ended. Bad values are refused with the rule.
 
 use integration_tests::{
-    child_with, iceoryx2_files, json, orchestrator, run, run_args, scratch, serial, shipped_path,
-    stderr, wait_for, with_duration, QUIET,
+    child_with, json, orchestrator, run, run_args, scratch, shipped_path, stderr, wait_for,
+    with_duration, Isolated, QUIET,
 };
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -63,10 +63,10 @@ fn run_id_of(pid: u32) -> String {
 
 #[test]
 fn no_process_outlives_a_killed_orchestrator() {
-    let _guard = serial();
-    let dir = scratch("orchestrator-killed");
+    let t = Isolated::new("orchestrator-killed");
+    let dir = &t.dir;
     let out = dir.join("out");
-    let child = start_run(&case_iii(&dir, 30.0), &out, &[]);
+    let child = start_run(&case_iii(dir, 30.0), &out, &[]);
     let run_id = run_id_of(child_with(child.id(), "physics --scenario").expect("physics runs"));
     signal(child.id(), libc::SIGKILL);
     let _ = child.wait_with_output();
@@ -78,7 +78,7 @@ fn no_process_outlives_a_killed_orchestrator() {
     // The next run cleans what the killed one left and starts.
     let next = run(&[
         "run",
-        case_iii(&dir, 1.0).to_str().unwrap(),
+        case_iii(dir, 1.0).to_str().unwrap(),
         "--mode",
         "lockstep",
         "--quiet",
@@ -91,11 +91,10 @@ fn no_process_outlives_a_killed_orchestrator() {
 
 #[test]
 fn a_killed_physics_still_leaves_a_report_and_no_process_or_file() {
-    let _guard = serial();
-    let before = iceoryx2_files();
-    let dir = scratch("physics-killed");
+    let t = Isolated::new("physics-killed");
+    let dir = &t.dir;
     let out = dir.join("out");
-    let child = start_run(&case_iii(&dir, 30.0), &out, &[]);
+    let child = start_run(&case_iii(dir, 30.0), &out, &[]);
     std::thread::sleep(Duration::from_millis(2500));
     let physics = child_with(child.id(), "physics --scenario").expect("physics runs");
     let run_id = run_id_of(physics);
@@ -132,16 +131,15 @@ fn a_killed_physics_still_leaves_a_report_and_no_process_or_file() {
         processes_with(&format!("--run-id {run_id} ")).is_empty(),
         "agents stopped"
     );
-    assert_eq!(iceoryx2_files(), before, "files of the run stayed behind");
+    t.assert_no_files_left();
 }
 
 #[test]
 fn physics_stopped_from_outside_is_no_success_and_its_stall_is_its_own() {
-    let _guard = serial();
-    let before = iceoryx2_files();
-    let dir = scratch("physics-signals");
+    let t = Isolated::new("physics-signals");
+    let dir = &t.dir;
     let out = dir.join("out");
-    let child = start_run(&case_iii(&dir, 6.0), &out, &[]);
+    let child = start_run(&case_iii(dir, 6.0), &out, &[]);
     std::thread::sleep(Duration::from_millis(1500));
     let physics = child_with(child.id(), "physics --scenario").expect("physics runs");
     // A stall of physics (SIGSTOP for 300 ms): the ticks it could not serve are coasted and
@@ -182,13 +180,13 @@ fn physics_stopped_from_outside_is_no_success_and_its_stall_is_its_own() {
             a["id"]
         );
     }
-    assert_eq!(iceoryx2_files(), before);
+    t.assert_no_files_left();
 }
 
 #[test]
 fn a_closed_or_full_terminal_never_panics_the_orchestrator() {
-    let _guard = serial();
-    let dir = scratch("closed-terminal");
+    let t = Isolated::new("closed-terminal");
+    let dir = &t.dir;
     // The result of `validate` is what it prints: a full stdout fails it, with a message.
     let full = std::fs::OpenOptions::new()
         .write(true)
@@ -208,7 +206,7 @@ fn a_closed_or_full_terminal_never_panics_the_orchestrator() {
     let mut sim = orchestrator()
         .args([
             "sim",
-            case_iii(&dir, 2.0).to_str().unwrap(),
+            case_iii(dir, 2.0).to_str().unwrap(),
             "--no-plots",
             "--out",
         ])
@@ -332,11 +330,10 @@ fn values_that_cannot_be_meant_are_refused_with_their_rule() {
 
 #[test]
 fn a_physics_process_that_records_no_tick_is_killed_and_the_run_reported() {
-    let _guard = serial();
-    let before = iceoryx2_files();
-    let dir = scratch("physics-hung");
+    let t = Isolated::new("physics-hung");
+    let dir = &t.dir;
     let out = dir.join("out");
-    let child = start_run(&case_iii(&dir, 30.0), &out, &[]);
+    let child = start_run(&case_iii(dir, 30.0), &out, &[]);
     std::thread::sleep(Duration::from_millis(1000));
     let physics = child_with(child.id(), "physics --scenario").expect("physics runs");
     let run_id = run_id_of(physics);
@@ -355,5 +352,5 @@ fn a_physics_process_that_records_no_tick_is_killed_and_the_run_reported() {
         "no agent blamed"
     );
     assert!(processes_with(&format!("--run-id {run_id} ")).is_empty());
-    assert_eq!(iceoryx2_files(), before);
+    t.assert_no_files_left();
 }

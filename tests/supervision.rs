@@ -4,8 +4,7 @@
 //! Counts and files only, no latency limits.
 
 use integration_tests::{
-    child_with, iceoryx2_files, json, orchestrator, run_args, scratch, serial, stderr, wait_for,
-    with_duration, QUIET,
+    child_with, json, orchestrator, run_args, stderr, wait_for, with_duration, Isolated, QUIET,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Output, Stdio};
@@ -71,10 +70,9 @@ fn finished(child: Child) -> Output {
 
 #[test]
 fn a_killed_agent_process_is_restarted_and_rejoins_before_the_end() {
-    let _guard = serial();
-    let before = iceoryx2_files();
-    let dir = scratch("restart-crash");
-    let (child, out) = start(&dir, 5.0, &[]);
+    let t = Isolated::new("restart-crash");
+    let dir = &t.dir;
+    let (child, out) = start(dir, 5.0, &[]);
     std::thread::sleep(Duration::from_millis(1500));
     let victim = agent_process(child.id(), 3);
     signal(victim, libc::SIGKILL);
@@ -122,15 +120,14 @@ fn a_killed_agent_process_is_restarted_and_rejoins_before_the_end() {
     );
     assert!(out.join("hgrm/rejoin.hgrm").is_file());
     assert!(String::from_utf8_lossy(&o.stdout).is_empty(), "--quiet");
-    assert_eq!(iceoryx2_files(), before, "files of the run stayed behind");
+    t.assert_no_files_left();
 }
 
 #[test]
 fn a_stopped_agent_process_is_found_hung_killed_and_restarted() {
-    let _guard = serial();
-    let before = iceoryx2_files();
-    let dir = scratch("restart-hang");
-    let (child, out) = start(&dir, 5.0, &["--hang-after", "200ms"]);
+    let t = Isolated::new("restart-hang");
+    let dir = &t.dir;
+    let (child, out) = start(dir, 5.0, &["--hang-after", "200ms"]);
     std::thread::sleep(Duration::from_millis(1500));
     let victim = agent_process(child.id(), 2);
     signal(victim, libc::SIGSTOP);
@@ -153,16 +150,15 @@ fn a_stopped_agent_process_is_found_hung_killed_and_restarted() {
         (200..2000).contains(&detect_ms),
         "detected {detect_ms} ms after it went silent"
     );
-    assert_eq!(iceoryx2_files(), before);
+    t.assert_no_files_left();
 }
 
 #[test]
 fn a_spent_restart_budget_ends_in_a_safe_stop_and_fails_the_run() {
-    let _guard = serial();
-    let before = iceoryx2_files();
-    let dir = scratch("restart-budget");
+    let t = Isolated::new("restart-budget");
+    let dir = &t.dir;
     let (child, out) = start(
-        &dir,
+        dir,
         6.0,
         &["--max-restarts", "1", "--safe-stop-after", "50"],
     );
@@ -203,14 +199,13 @@ fn a_spent_restart_budget_ends_in_a_safe_stop_and_fails_the_run() {
         .any(|e| e["agent"] == 4 && e["kind"] == "safe-stop");
     assert!(braked, "agent 4 is braked to a safe stop");
     assert!(agent_counts(&r, 4)["safe_stop_ticks"].as_u64().unwrap() > 1000);
-    assert_eq!(iceoryx2_files(), before);
+    t.assert_no_files_left();
 }
 
 #[test]
 fn a_short_chaos_soak_survives_a_kill_every_two_seconds_and_keeps_rigidity() {
-    let _guard = serial();
-    let before = iceoryx2_files();
-    let dir = scratch("chaos-soak");
+    let t = Isolated::new("chaos-soak");
+    let dir = &t.dir;
     let out = dir.join("out");
     let o = orchestrator()
         .arg("soak")
@@ -264,5 +259,5 @@ fn a_short_chaos_soak_survives_a_kill_every_two_seconds_and_keeps_rigidity() {
         .unwrap()
         .is_empty());
     assert_eq!(soak["chaos"]["seed"], 3);
-    assert_eq!(iceoryx2_files(), before);
+    t.assert_no_files_left();
 }

@@ -98,6 +98,34 @@ pub fn serial() -> MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// A test that runs the real binaries and watches the host's iceoryx2 files: it holds the
+/// [`serial`] lock, remembers the files there before and has a fresh folder.
+pub struct Isolated {
+    _guard: MutexGuard<'static, ()>,
+    before: BTreeSet<PathBuf>,
+    pub dir: PathBuf,
+}
+
+impl Isolated {
+    pub fn new(name: &str) -> Isolated {
+        let guard = serial();
+        Isolated {
+            before: iceoryx2_files(),
+            dir: scratch(name),
+            _guard: guard,
+        }
+    }
+
+    /// Fails the test if a file of its runs stayed behind.
+    pub fn assert_no_files_left(&self) {
+        assert_eq!(
+            iceoryx2_files(),
+            self.before,
+            "iceoryx2 files of the run stayed behind"
+        );
+    }
+}
+
 /// Reads a JSON file.
 pub fn json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path)
