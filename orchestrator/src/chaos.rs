@@ -68,8 +68,8 @@ pub struct Chaos {
     hang_every_ns: Option<u64>,
     next_kill_ns: u64,
     next_hang_ns: u64,
-    /// Processes stopped and not yet found hung: `(agent process, when)`.
-    stopped: Vec<(usize, u64)>,
+    /// Processes stopped and not yet found hung: `(agent process, when (ns), tick)`.
+    stopped: Vec<(usize, u64, u64)>,
 }
 
 impl Chaos {
@@ -104,18 +104,19 @@ impl Chaos {
         self.rng.below(n as u64) as usize
     }
 
-    pub fn note_stopped(&mut self, host: usize, at_ns: u64) {
-        self.stopped.push((host, at_ns));
+    pub fn note_stopped(&mut self, host: usize, at_ns: u64, tick: u64) {
+        self.stopped.push((host, at_ns, tick));
     }
 
     pub fn is_stopped(&self, host: usize) -> bool {
-        self.stopped.iter().any(|&(h, _)| h == host)
+        self.stopped.iter().any(|&(h, _, _)| h == host)
     }
 
-    /// When `host` was stopped, if it was: the hang it caused is then found.
-    pub fn take_stopped(&mut self, host: usize) -> Option<u64> {
-        let k = self.stopped.iter().position(|&(h, _)| h == host)?;
-        Some(self.stopped.swap_remove(k).1)
+    /// When (ns, tick) `host` was stopped, if it was: the hang it caused is then found.
+    pub fn take_stopped(&mut self, host: usize) -> Option<(u64, u64)> {
+        let k = self.stopped.iter().position(|&(h, _, _)| h == host)?;
+        let (_, ns, tick) = self.stopped.swap_remove(k);
+        Some((ns, tick))
     }
 }
 

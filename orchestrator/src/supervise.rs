@@ -97,28 +97,22 @@ pub struct Restart {
     /// When physics accepted the new process's first command, and at which tick.
     pub first_accepted_ns: Option<u64>,
     pub first_accepted_tick: Option<u64>,
-    /// The physics tick at the failure (as far as the liveness file shows).
+    /// The physics tick at the failure, at the detection and at the new process's start (as
+    /// far as the liveness file shows).
     pub failed_tick: u64,
+    pub detected_tick: u64,
+    pub spawned_tick: Option<u64>,
+    /// The same times in ms after the failure: detected, new process started, rejoined (its
+    /// first command accepted).
+    pub detected_after_ms: f64,
+    pub spawned_after_ms: Option<f64>,
+    pub rejoined_after_ms: Option<f64>,
 }
 
 impl Restart {
-    fn ms_after_failure(&self, ns: Option<u64>) -> Option<f64> {
-        ns.map(|t| t.saturating_sub(self.failed_ns) as f64 / 1e6)
-    }
-
-    /// Failure -> detection (ms).
-    pub fn detect_ms(&self) -> f64 {
-        self.detected_ns.saturating_sub(self.failed_ns) as f64 / 1e6
-    }
-
-    /// Failure -> new process started (ms).
-    pub fn spawn_ms(&self) -> Option<f64> {
-        self.ms_after_failure(self.spawned_ns)
-    }
-
     /// Failure -> first accepted command of the new process (ms): the rejoin latency.
     pub fn rejoin_ms(&self) -> Option<f64> {
-        self.ms_after_failure(self.first_accepted_ns)
+        self.rejoined_after_ms
     }
 }
 
@@ -157,6 +151,15 @@ pub struct Supervision {
     pub physics_hung_since_ns: Option<u64>,
 }
 
+/// Why and since when the supervisor killed a process.
+#[derive(Clone, Copy, Debug)]
+struct Killed {
+    kind: FailureKind,
+    injected: Option<Injection>,
+    failed_ns: u64,
+    failed_tick: u64,
+}
+
 /// One agent process slot: the child now running, and its history.
 struct Slot {
     child: Option<Child>,
@@ -168,7 +171,7 @@ struct Slot {
     streak: u32,
     restarts: u32,
     /// Set when the supervisor killed it: why, and since when it failed.
-    killed_for: Option<(FailureKind, Option<Injection>, u64)>,
+    killed_for: Option<Killed>,
     /// Index into `restarts` of the failure whose rejoin is awaited.
     awaiting: Option<usize>,
     /// Its agent indices.
@@ -263,7 +266,8 @@ pub fn launch_and_supervise(
             }
         }
         if let (Some(c), Some(since)) = (chaos.as_mut(), running_since) {
-            inject(c, &mut slots, now.saturating_sub(since));
+            let tick = liveness.as_ref().map_or(0, |l| l.tick);
+            inject(c, &mut slots, now.saturating_sub(since), tick);
         }
         for (h, slot) in slots.iter_mut().enumerate() {
             let Some(child) = slot.child.as_mut() else {
@@ -277,10 +281,13 @@ pub fn launch_and_supervise(
                         // Ctrl-C reached the whole process group: agents stop with physics.
                         continue;
                     }
-                    let (kind, injected, failed_ns) =
-                        slot.killed_for
-                            .take()
-                            .unwrap_or((FailureKind::Crash, None, now));
+                    let tick = liveness.as_ref().map_or(0, |l| l.tick);
+                    let killed = slot.killed_for.take().unwrap_or(Killed {
+                        kind: FailureKind::Crash,
+                        injected: None,
+                        failed_ns: now,
+                        failed_tick: tick,
+                    });
                     let may_restart = running
                         && policy.mode == RestartMode::OnFailure
                         && slot.restarts < policy.max_restarts
@@ -288,16 +295,21 @@ pub fn launch_and_supervise(
                     restarts.push(Restart {
                         host: h,
                         agents: plan.host_ids(h),
-                        kind,
-                        injected,
+                        kind: killed.kind,
+                        injected: killed.injected,
                         status: describe(status),
-                        failed_ns,
+                        failed_ns: killed.failed_ns,
                         detected_ns: now,
                         spawned_ns: None,
                         startup: None,
                         first_accepted_ns: None,
                         first_accepted_tick: None,
-                        failed_tick: liveness.as_ref().map_or(0, |l| l.tick),
+                        failed_tick: killed.failed_tick,
+                        detected_tick: tick,
+                        spawned_tick: None,
+                        detected_after_ms: ms_between(killed.failed_ns, now),
+                        spawned_after_ms: None,
+                        rejoined_after_ms: None,
                     });
                     if may_restart {
                         // A process that ran well restarts at once; failures in a row wait
@@ -341,11 +353,13 @@ pub fn launch_and_supervise(
                                 signal(child, libc::SIGKILL);
                                 // A hang chaos caused dates from its SIGSTOP.
                                 let stopped = chaos.as_mut().and_then(|c| c.take_stopped(h));
-                                slot.killed_for = Some((
-                                    FailureKind::Hang,
-                                    stopped.map(|_| Injection::Stop),
-                                    stopped.unwrap_or(silent_since),
-                                ));
+                                slot.killed_for = Some(Killed {
+                                    kind: FailureKind::Hang,
+                                    injected: stopped.map(|_| Injection::Stop),
+                                    failed_ns: stopped.map_or(silent_since, |(ns, _)| ns),
+                                    failed_tick: stopped
+                                        .map_or_else(|| last_answer_tick(slot, l), |(_, t)| t),
+                                });
                             }
                         }
                     }
@@ -365,7 +379,10 @@ pub fn launch_and_supervise(
                         slot.child = Some(child);
                         slot.restarts += 1;
                         if let Some(k) = slot.awaiting {
-                            restarts[k].spawned_ns = Some(slot.spawned_ns);
+                            let r = &mut restarts[k];
+                            r.spawned_ns = Some(slot.spawned_ns);
+                            r.spawned_tick = liveness.as_ref().map(|l| l.tick);
+                            r.spawned_after_ms = Some(ms_between(r.failed_ns, slot.spawned_ns));
                         }
                     }
                     Err(_) => slot.awaiting = None,
@@ -377,6 +394,7 @@ pub fn launch_and_supervise(
                         let r = &mut restarts[k];
                         r.first_accepted_ns = Some(ns);
                         r.first_accepted_tick = Some(tick);
+                        r.rejoined_after_ms = Some(ms_between(r.failed_ns, ns));
                         r.startup = HostStatus::read(&HostStatus::path(&plan.status_dir, h))
                             .ok()
                             .and_then(|s| s.startup);
@@ -445,6 +463,20 @@ fn hung(
     (silent >= silent_ticks && quiet_for > limit.as_nanos() as u64).then_some(since)
 }
 
+/// `b - a` in ms.
+fn ms_between(a_ns: u64, b_ns: u64) -> f64 {
+    b_ns.saturating_sub(a_ns) as f64 / 1e6
+}
+
+/// The last tick at which any of the process's agents was accepted.
+fn last_answer_tick(slot: &Slot, liveness: &Liveness) -> u64 {
+    slot.agents
+        .clone()
+        .filter_map(|a| liveness.last_accepted_tick.get(a).copied().flatten())
+        .max()
+        .unwrap_or(0)
+}
+
 /// The first command of the process in `slot` that physics accepted: its time and tick.
 fn first_answer(slot: &Slot, liveness: &Liveness) -> Option<(u64, u64)> {
     slot.agents
@@ -458,7 +490,7 @@ fn first_answer(slot: &Slot, liveness: &Liveness) -> Option<(u64, u64)> {
 }
 
 /// Sends the chaos schedule's due fault, if any, to a randomly chosen live agent process.
-fn inject(chaos: &mut Chaos, slots: &mut [Slot], running_for_ns: u64) {
+fn inject(chaos: &mut Chaos, slots: &mut [Slot], running_for_ns: u64, tick: u64) {
     let Some(injection) = chaos.due(running_for_ns) else {
         return;
     };
@@ -479,13 +511,18 @@ fn inject(chaos: &mut Chaos, slots: &mut [Slot], running_for_ns: u64) {
     match injection {
         Injection::Kill => {
             signal(child, libc::SIGKILL);
-            slot.killed_for = Some((FailureKind::Crash, Some(Injection::Kill), now));
+            slot.killed_for = Some(Killed {
+                kind: FailureKind::Crash,
+                injected: Some(Injection::Kill),
+                failed_ns: now,
+                failed_tick: tick,
+            });
         }
         // A stopped process is alive and silent: the hang detector finds and kills it; the
         // failure dates from the stop.
         Injection::Stop => {
             signal(child, libc::SIGSTOP);
-            chaos.note_stopped(h, now);
+            chaos.note_stopped(h, now, tick);
         }
     }
 }
