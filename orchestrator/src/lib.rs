@@ -9,6 +9,7 @@ pub mod latency;
 pub mod launch;
 pub mod plots;
 pub mod report;
+pub mod run_outputs;
 pub mod runner;
 pub mod sim;
 pub mod soak;

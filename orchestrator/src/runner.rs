@@ -2,17 +2,17 @@
 //! and the agent processes left into the run's report and latency outputs.
 
 use crate::chaos::{Chaos, ChaosSpec};
-use crate::latency::{self, LatencyReport, LatencySet};
+use crate::latency::LatencySet;
 use crate::launch::{default_bin_dir, AgentDeath, LaunchPlan};
-use crate::plots;
 use crate::report::{
-    AgentProcessStatus, Completion, FaultReport, ProcessCounts, RealtimeSection,
-    RestartPolicyReport, RunReport, RuntimeReport,
+    Completion, FaultReport, ProcessCounts, RealtimeSection, RestartPolicyReport, RunReport,
+    RuntimeReport,
 };
+pub use crate::run_outputs::read_series;
+use crate::run_outputs::{ended, physics_died, read_host_statuses, write_outputs};
 use crate::supervise::{launch_and_supervise, RestartPolicy, RunView, Supervision};
-use agent::status::HostStatus;
-use anyhow::{anyhow, bail, Context, Result};
-use physics::{Pacing, PhysicsResult, RunStatus};
+use anyhow::{bail, Context, Result};
+use physics::{PhysicsResult, RunStatus};
 use std::path::Path;
 use std::time::Duration;
 use swarm_model::Scenario;
@@ -368,154 +368,6 @@ impl Drop for Handover<'_> {
     }
 }
 
-/// Writes latency.json, the .hgrm files and the plots, noting each that fails in the report's
-/// completion; returns the files written.
-#[allow(clippy::too_many_arguments)]
-fn write_outputs(
-    scenario: &Scenario,
-    out: &Path,
-    opts: &RunOptions,
-    title: &str,
-    result: &PhysicsResult,
-    summary: &swarm_world::RunSummary,
-    set: &LatencySet,
-    supervision: &Supervision,
-    report: &mut RunReport,
-) -> Vec<String> {
-    let mut files = vec!["report.json".to_string()];
-    let completion = &mut report.completion;
-    let mut attempt =
-        |file: &str, files: &mut Vec<String>, written: Result<Vec<String>>| match written {
-            Ok(names) => files.extend(names),
-            Err(e) => completion.failed(file, &e),
-        };
-    for (file, present) in [
-        ("timeseries.csv", out.join("timeseries.csv").is_file()),
-        (
-            "latency-intervals.hlog",
-            out.join("latency-intervals.hlog").is_file(),
-        ),
-    ] {
-        let missing = Err(anyhow!("the physics process did not write it"));
-        attempt(
-            file,
-            &mut files,
-            if present {
-                Ok(vec![file.into()])
-            } else {
-                missing
-            },
-        );
-    }
-    let latency_json = LatencyReport::new(result, set)
-        .write(&out.join("latency.json"))
-        .map(|()| vec!["latency.json".to_string()])
-        .map_err(anyhow::Error::new);
-    attempt("latency.json", &mut files, latency_json);
-    let hgrm = latency::write_all_hgrm(set, &out.join("hgrm")).and_then(|mut names| {
-        if !supervision.restarts.is_empty() {
-            latency::write_hgrm(
-                &latency::rejoin_histogram(&supervision.restarts),
-                &out.join("hgrm/rejoin.hgrm"),
-            )?;
-            names.push("rejoin.hgrm".into());
-        }
-        Ok(names.into_iter().map(|n| format!("hgrm/{n}")).collect())
-    });
-    attempt("hgrm/", &mut files, hgrm);
-    if opts.plots {
-        let deadline_ns = match result.pacing {
-            Some(Pacing::Realtime { deadline_ns }) => Some(deadline_ns),
-            _ => None,
-        };
-        let png = latency::plot_latency(set, title, deadline_ns, &out.join("latency.png"))
-            .context("cannot draw latency.png")
-            .map(|()| vec!["latency.png".to_string()]);
-        attempt("latency.png", &mut files, png);
-        match read_series(&out.join("timeseries.csv")) {
-            Ok(series) => {
-                let t = plots::plot_trajectories(
-                    scenario,
-                    &series,
-                    summary,
-                    &out.join("trajectories.png"),
-                )
-                .context("cannot draw trajectories.png")
-                .map(|()| vec!["trajectories.png".to_string()]);
-                attempt("trajectories.png", &mut files, t);
-                let e = plots::plot_errors(scenario, &series, summary, &out.join("errors.png"))
-                    .context("cannot draw errors.png")
-                    .map(|()| vec!["errors.png".to_string()]);
-                attempt("errors.png", &mut files, e);
-            }
-            Err(e) => {
-                attempt("trajectories.png", &mut files, Err(anyhow!("{e:#}")));
-                attempt("errors.png", &mut files, Err(e));
-            }
-        }
-    }
-    files
-}
-
-/// How the run ended, in words.
-fn ended(result: &PhysicsResult, supervision: &Supervision) -> String {
-    match result.status {
-        RunStatus::Completed => "completed".into(),
-        RunStatus::Stopped if supervision.interrupted => "stopped by request".into(),
-        RunStatus::Stopped => "physics stopped by a signal from outside the orchestrator".into(),
-        RunStatus::StartupFailed => "start-up failed".into(),
-        RunStatus::Died if supervision.physics_hung_since_ns.is_some() => {
-            "physics hung (no tick recorded for 5 s) and was killed".into()
-        }
-        RunStatus::Died => format!(
-            "physics died ({})",
-            crate::launch::describe(supervision.physics_status)
-        ),
-    }
-}
-
-/// The result of a physics process that died without writing one: its summary rebuilt from the
-/// streamed time series (whole rows only), the ticks those rows cover, no histograms.
-fn physics_died(
-    scenario: &Scenario,
-    out: &Path,
-    supervision: &Supervision,
-    opts: &RunOptions,
-    why: anyhow::Error,
-) -> PhysicsResult {
-    let series = std::fs::read_to_string(out.join("timeseries.csv"))
-        .ok()
-        .and_then(|text| swarm_world::TimeSeries::parse_csv(&text).ok())
-        .map(|(series, _cut)| series)
-        .unwrap_or_default();
-    let summary = swarm_world::recorder::summary_from_series(scenario, &series);
-    let period_ns = scenario.period_ns();
-    let mut result = PhysicsResult::startup_failed(
-        format!(
-            "the physics process ended ({}) without its result: {why:#}",
-            crate::launch::describe(supervision.physics_status)
-        ),
-        Vec::new(),
-        Default::default(),
-    );
-    result.status = RunStatus::Died;
-    result.period_ns = period_ns;
-    result.steps_planned = scenario.steps();
-    result.counts.ticks = summary.ticks;
-    result.pacing = Some(match opts.mode {
-        RunMode::Realtime => Pacing::Realtime {
-            deadline_ns: opts
-                .deadline_us
-                .map_or(period_ns / 2, |us| us.saturating_mul(1000)),
-        },
-        RunMode::Lockstep => Pacing::Lockstep {
-            timeout_ns: 2_000_000_000,
-        },
-    });
-    result.summary = Some(summary);
-    result
-}
-
 /// Removes the dead nodes the run left (a killed agent's or physics's), until none is left: a
 /// removal can fail while another process of the run is still closing its own ports.
 fn remove_dead_nodes_settled() -> Result<Cleanup> {
@@ -546,25 +398,4 @@ fn check_deadline(deadline_us: Option<u64>, period_ns: u64) -> Result<()> {
         );
     }
     Ok(())
-}
-
-fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessStatus> {
-    (0..hosts)
-        .map(|h| match HostStatus::read(&HostStatus::path(dir, h)) {
-            Ok(status) => AgentProcessStatus::Reported(status),
-            Err(e) => AgentProcessStatus::Missing {
-                host: h,
-                missing: format!("{:#}", anyhow::Error::new(e)),
-            },
-        })
-        .collect()
-}
-
-/// Reads `timeseries.csv` back (for the plots); a last row cut short is dropped.
-pub fn read_series(path: &Path) -> Result<swarm_world::TimeSeries> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    swarm_world::TimeSeries::parse_csv(&text)
-        .map(|(series, _cut)| series)
-        .map_err(|e| anyhow!("{}: {e}", path.display()))
 }
