@@ -97,6 +97,53 @@ fn clarabel_ticks_allocate_only_clarabels_one_timer_map_per_solve() {
     );
 }
 
+/// The one tick pipeline itself (sense, deliver, collect, settle, record, integrate) with the
+/// controllers called in place, as `sim` runs it, allocates nothing; only the recorder it feeds
+/// in `sim` (and on physics's recorder thread) keeps rows. A sink that takes the frames and
+/// keeps nothing stands in for it here.
+#[test]
+fn the_tick_pipeline_with_controllers_in_process_does_not_allocate() {
+    use orchestrator::sim::InProcessControllers;
+    use swarm_world::{FrameSink, TickPipeline, TickTiming};
+
+    struct Discard(u64);
+    impl FrameSink for Discard {
+        fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming) {
+            self.0 += world.tick() + u64::from(commands.is_some()) + u64::from(timing.misses);
+        }
+    }
+
+    let mut scenario = shipped("paper-case-iii.toml");
+    scenario.controller.qp_solver = QpSolverKind::Projection;
+    let mut source = InProcessControllers::new(&scenario).unwrap();
+    let mut pipeline = TickPipeline::new(&scenario, 100);
+    let mut sink = Discard(0);
+    for _ in 0..50 {
+        pipeline.tick(&mut source, &mut sink, 0);
+    }
+    let before = allocations();
+    let mut solves = 0;
+    for _ in 0..8000 {
+        pipeline.tick(&mut source, &mut sink, 0);
+        solves += source
+            .commands()
+            .iter()
+            .map(|c| u64::from(c.diagnostics.qp_solved))
+            .sum::<u64>();
+    }
+    let allocated = allocations() - before;
+    assert!(
+        solves > 1000,
+        "the window exercises the QP ({solves} solves)"
+    );
+    assert_eq!(allocated, 0);
+    assert_eq!(
+        pipeline.book().counts[0].accepted,
+        8050,
+        "every command accepted"
+    );
+}
+
 /// iceoryx2 0.10 allocates one small block each time a sample is loaned: `loan_uninit()`
 /// wraps the chunk's shared state in an `Rc` (iceoryx2-cal, arc_sync_policy/single_threaded.rs).
 /// Sending, receiving, releasing, notifying and waiting allocate nothing. This pins down the
