@@ -385,7 +385,19 @@ pub fn launch_and_supervise(
                             r.spawned_after_ms = Some(ms_between(r.failed_ns, slot.spawned_ns));
                         }
                     }
-                    Err(_) => slot.awaiting = None,
+                    // The process cannot be started again: it is lost like one past its
+                    // budget, and said so.
+                    Err(e) => {
+                        slot.awaiting = None;
+                        deaths.push(AgentDeath {
+                            host: h,
+                            agents: plan.host_ids(h),
+                            pid: 0,
+                            after_s: started.elapsed().as_secs_f64(),
+                            status: format!("could not be restarted: {:#}", anyhow::Error::new(e)),
+                            during_run: true,
+                        });
+                    }
                 }
             }
             if let (Some(k), Some(l)) = (slot.awaiting, &liveness) {
