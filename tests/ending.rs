@@ -3,37 +3,12 @@
 //! iceoryx2 file left, and a report that says how it ended. Bad values are refused with the rule.
 
 use integration_tests::{
-    child_with, json, orchestrator, run, run_args, scratch, shipped_path, stderr, wait_for,
-    with_duration, Isolated, QUIET,
+    case_iii, child_with, json, orchestrator, run, scratch, shipped_path, signal, start_run,
+    stderr, wait_for, Isolated,
 };
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
+use std::process::Stdio;
 use std::time::Duration;
-
-fn case_iii(dir: &Path, seconds: f64) -> PathBuf {
-    let scenario = dir.join("case-iii.toml");
-    std::fs::write(&scenario, with_duration("paper-case-iii.toml", seconds)).unwrap();
-    scenario
-}
-
-fn start_run(scenario: &Path, out: &Path, extra: &[&str]) -> Child {
-    let child = orchestrator()
-        .args(run_args(scenario, out, &[QUIET.as_slice(), extra].concat()))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_for("the run to start", Duration::from_secs(20), || {
-        out.join(".run/physics-started").exists()
-    });
-    child
-}
-
-fn signal(pid: u32, sig: i32) {
-    // SAFETY: kill(2) on a pid this test started or read from /proc.
-    unsafe { libc::kill(pid as i32, sig) };
-}
 
 /// Every process whose command line holds `needle`.
 fn processes_with(needle: &str) -> Vec<u32> {

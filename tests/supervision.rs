@@ -4,41 +4,21 @@
 //! Counts and files only, no latency limits.
 
 use integration_tests::{
-    child_with, json, orchestrator, run_args, stderr, wait_for, with_duration, Isolated, QUIET,
+    case_iii, child_with, json, orchestrator, signal, start_run, stderr, wait_for, Isolated,
 };
 use std::path::{Path, PathBuf};
-use std::process::{Child, Output, Stdio};
+use std::process::{Child, Output};
 use std::time::Duration;
 
 /// Case (iii) cut to `seconds`, run over processes in real time into `dir/out` with `extra`.
 fn start(dir: &Path, seconds: f64, extra: &[&str]) -> (Child, PathBuf) {
-    let scenario = dir.join("case-iii.toml");
-    std::fs::write(&scenario, with_duration("paper-case-iii.toml", seconds)).unwrap();
     let out = dir.join("out");
-    let child = orchestrator()
-        .args(run_args(
-            &scenario,
-            &out,
-            &[QUIET.as_slice(), extra].concat(),
-        ))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_for("the run to start", Duration::from_secs(20), || {
-        out.join(".run/physics-started").exists()
-    });
-    (child, out)
+    (start_run(&case_iii(dir, seconds), &out, extra), out)
 }
 
 /// The pid of agent process `host` of the run whose orchestrator is `parent`.
 fn agent_process(parent: u32, host: usize) -> u32 {
     child_with(parent, &format!("--host {host} ")).expect("the agent process runs")
-}
-
-fn signal(pid: u32, sig: i32) {
-    // SAFETY: kill(2) on a pid this test just read from /proc.
-    unsafe { libc::kill(pid as i32, sig) };
 }
 
 /// Waits until agent process `host` runs with another pid than `old`; returns it.

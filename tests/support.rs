@@ -141,6 +141,34 @@ pub fn run_args(scenario: &Path, out: &Path, extra: &[&str]) -> Vec<std::ffi::Os
     args
 }
 
+/// Case (iii) cut to `seconds`, written into `dir`; its path.
+pub fn case_iii(dir: &Path, seconds: f64) -> PathBuf {
+    let scenario = dir.join("case-iii.toml");
+    std::fs::write(&scenario, with_duration("paper-case-iii.toml", seconds)).unwrap();
+    scenario
+}
+
+/// `orchestrator run` of `scenario` into `out` (quiet, no plots, then `extra`), its output
+/// piped, once physics has started ticking.
+pub fn start_run(scenario: &Path, out: &Path, extra: &[&str]) -> std::process::Child {
+    let child = orchestrator()
+        .args(run_args(scenario, out, &[QUIET.as_slice(), extra].concat()))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for("the run to start", Duration::from_secs(20), || {
+        out.join(".run/physics-started").exists()
+    });
+    child
+}
+
+/// Sends `sig` to `pid`.
+pub fn signal(pid: u32, sig: i32) {
+    // SAFETY: kill(2) with a pid a test started or read from /proc.
+    unsafe { libc::kill(pid as i32, sig) };
+}
+
 /// Flags of a run whose terminal output and plots a test does not look at.
 pub const QUIET: [&str; 2] = ["--quiet", "--no-plots"];
 /// [`QUIET`] in lockstep.
