@@ -10,6 +10,7 @@ use crate::runner::{RunMode, RunOptions};
 use crate::supervise::Supervision;
 use agent::status::HostStatus;
 use anyhow::{anyhow, Context, Result};
+use physics::physics_loop::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::{Pacing, PhysicsResult, RunStatus};
 use std::path::Path;
 use swarm_model::Scenario;
@@ -136,28 +137,23 @@ pub(crate) fn physics_died(
         .unwrap_or_default();
     let summary = swarm_world::recorder::summary_from_series(scenario, &series);
     let period_ns = scenario.period_ns();
-    let mut result = PhysicsResult::startup_failed(
+    let mut result = PhysicsResult::empty(
+        RunStatus::Died,
         format!(
             "the physics process ended ({}) without its result: {why:#}",
             crate::launch::describe(supervision.physics_status)
         ),
-        Vec::new(),
-        Default::default(),
     );
-    result.status = RunStatus::Died;
     result.period_ns = period_ns;
     result.steps_planned = scenario.steps();
     result.counts.ticks = summary.ticks;
-    result.pacing = Some(match opts.mode {
-        RunMode::Realtime => Pacing::Realtime {
-            deadline_ns: opts
-                .deadline_us
-                .map_or(period_ns / 2, |us| us.saturating_mul(1000)),
-        },
-        RunMode::Lockstep => Pacing::Lockstep {
-            timeout_ns: 2_000_000_000,
-        },
-    });
+    // The pacing physics was started with (the orchestrator never changes its lockstep timeout).
+    result.pacing = Some(Pacing::new(
+        opts.mode == RunMode::Lockstep,
+        opts.deadline_us,
+        DEFAULT_LOCKSTEP_TIMEOUT_MS,
+        period_ns,
+    ));
     result.summary = Some(summary);
     result
 }

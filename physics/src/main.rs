@@ -4,6 +4,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use physics::physics_loop::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::ports::PhysicsPorts;
 use physics::result::PHYSICS_RESULT_SCHEMA_VERSION;
 use physics::telemetry::TelemetryConfig;
@@ -34,7 +35,7 @@ struct Args {
     #[arg(long)]
     deadline_us: Option<u64>,
     /// Lockstep: how long to wait for an agent before it misses the tick, in milliseconds.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = DEFAULT_LOCKSTEP_TIMEOUT_MS)]
     lockstep_timeout_ms: u64,
     /// Seconds between entries of the interval log `latency-intervals.hlog`.
     #[arg(long, default_value_t = 10.0)]
@@ -76,17 +77,12 @@ fn run(args: &Args) -> Result<RunStatus> {
         .flat_map(|h| host_agents(n, per_process, h).map(move |_| h))
         .collect();
     let period_ns = scenario.period_ns();
-    let pacing = if args.lockstep {
-        Pacing::Lockstep {
-            timeout_ns: args.lockstep_timeout_ms.saturating_mul(1_000_000),
-        }
-    } else {
-        Pacing::Realtime {
-            deadline_ns: args
-                .deadline_us
-                .map_or(period_ns / 2, |us| us.saturating_mul(1000)),
-        }
-    };
+    let pacing = Pacing::new(
+        args.lockstep,
+        args.deadline_us,
+        args.lockstep_timeout_ms,
+        period_ns,
+    );
     let steps = scenario.steps();
     // Built before the real-time settings, so the recorder thread it starts keeps normal
     // priority and no pinning: it must never compete with the loop on its core.

@@ -31,6 +31,30 @@ pub enum Pacing {
     Lockstep { timeout_ns: u64 },
 }
 
+/// How long a lockstep tick waits for a silent agent by default (ms).
+pub const DEFAULT_LOCKSTEP_TIMEOUT_MS: u64 = 2000;
+
+impl Pacing {
+    /// The pacing a run asks for: lockstep with its per-tick timeout, or real time with its
+    /// deadline after the release (default half the period).
+    pub fn new(
+        lockstep: bool,
+        deadline_us: Option<u64>,
+        lockstep_timeout_ms: u64,
+        period_ns: u64,
+    ) -> Pacing {
+        if lockstep {
+            Pacing::Lockstep {
+                timeout_ns: lockstep_timeout_ms.saturating_mul(1_000_000),
+            }
+        } else {
+            Pacing::Realtime {
+                deadline_ns: deadline_us.map_or(period_ns / 2, |us| us.saturating_mul(1000)),
+            }
+        }
+    }
+}
+
 /// Counters of the loop itself.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LoopCounts {
@@ -60,10 +84,8 @@ pub struct PhysicsLoop {
     liveness: Arc<LivenessBoard>,
     pacing: Pacing,
     period_ns: u64,
-    ticks: u64,
-    stalls: u64,
-    stalled_ticks: u64,
-    max_stall_ns: u64,
+    /// Ticks and stalls; the transport's and the recorder's counts join them at the end.
+    counts: LoopCounts,
 }
 
 impl PhysicsLoop {
@@ -95,10 +117,7 @@ impl PhysicsLoop {
             liveness,
             pacing,
             period_ns,
-            ticks: 0,
-            stalls: 0,
-            stalled_ticks: 0,
-            max_stall_ns: 0,
+            counts: LoopCounts::default(),
         })
     }
 
@@ -126,7 +145,7 @@ impl PhysicsLoop {
         self.pipeline
             .complete_tick(&mut self.source, &mut self.recording);
         self.liveness.record(tick, self.pipeline.timing());
-        self.ticks += 1;
+        self.counts.ticks += 1;
     }
 
     /// One whole tick released at `release_ns`.
@@ -158,9 +177,9 @@ impl PhysicsLoop {
                     let late = woke.saturating_sub(release);
                     let behind = (late / self.period_ns).min(steps - k - 1);
                     if behind > 0 {
-                        self.stalls += 1;
-                        self.stalled_ticks += behind;
-                        self.max_stall_ns = self.max_stall_ns.max(late);
+                        self.counts.stalls += 1;
+                        self.counts.stalled_ticks += behind;
+                        self.counts.max_stall_ns = self.counts.max_stall_ns.max(late);
                         for j in 0..behind {
                             // Its histograms still count it: late by the stall.
                             let missed = start + (k + j) * self.period_ns;
@@ -169,7 +188,7 @@ impl PhysicsLoop {
                             let tick = self.pipeline.world().tick();
                             self.pipeline.coast_tick(&mut self.recording, late);
                             self.liveness.record(tick, self.pipeline.timing());
-                            self.ticks += 1;
+                            self.counts.ticks += 1;
                         }
                         k += behind;
                     }
@@ -194,13 +213,10 @@ impl PhysicsLoop {
             series,
             recording_error,
             counts: LoopCounts {
-                ticks: self.ticks,
                 overruns: self.source.counts.overruns,
                 ipc_errors: self.source.counts.ipc_errors,
                 frames_dropped,
-                stalls: self.stalls,
-                stalled_ticks: self.stalled_ticks,
-                max_stall_ns: self.max_stall_ns,
+                ..self.counts
             },
             book,
             latency: self.source.latency,

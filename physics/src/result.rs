@@ -48,16 +48,26 @@ pub struct PhysicsResult {
 }
 
 impl PhysicsResult {
+    /// A run that never started: `missing_agents` did not connect.
     pub fn startup_failed(
         message: String,
         missing_agents: Vec<u32>,
         realtime: RealtimeReport,
     ) -> Self {
         PhysicsResult {
-            schema_version: PHYSICS_RESULT_SCHEMA_VERSION,
-            status: RunStatus::StartupFailed,
-            message,
             missing_agents,
+            realtime,
+            ..PhysicsResult::empty(RunStatus::StartupFailed, message)
+        }
+    }
+
+    /// A result with `status` and `message` and nothing counted yet.
+    pub fn empty(status: RunStatus, message: String) -> Self {
+        PhysicsResult {
+            schema_version: PHYSICS_RESULT_SCHEMA_VERSION,
+            status,
+            message,
+            missing_agents: Vec::new(),
             pacing: None,
             period_ns: 0,
             steps_planned: 0,
@@ -66,7 +76,7 @@ impl PhysicsResult {
             agents: Vec::new(),
             faults: Vec::new(),
             faults_not_kept: 0,
-            realtime,
+            realtime: RealtimeReport::default(),
             histograms: Vec::new(),
             loop_wall_time_s: 0.0,
         }
