@@ -99,17 +99,17 @@ fn clarabel_ticks_allocate_only_clarabels_one_timer_map_per_solve() {
 
 /// The one tick pipeline itself (sense, deliver, collect, settle, record, integrate) with the
 /// controllers called in place, as `sim` runs it, allocates nothing; only the recorder it feeds
-/// in `sim` (and on physics's recorder thread) keeps rows. A sink that takes the frames and
-/// keeps nothing stands in for it here.
+/// in `sim` (and on physics's recorder thread) keeps rows. A sink that copies each tick into
+/// one reused frame, as the recorder thread's link does, stands in for it here.
 #[test]
 fn the_tick_pipeline_with_controllers_in_process_does_not_allocate() {
     use orchestrator::sim::InProcessControllers;
-    use swarm_world::{FrameSink, TickPipeline, TickTiming};
+    use swarm_world::{Frame, FrameSink, Settled, TickPipeline};
 
-    struct Discard(u64);
-    impl FrameSink for Discard {
-        fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming) {
-            self.0 += world.tick() + u64::from(commands.is_some()) + u64::from(timing.misses);
+    struct Capture(Frame);
+    impl FrameSink for Capture {
+        fn record(&mut self, tick: &Settled<'_>) {
+            self.0.capture(tick);
         }
     }
 
@@ -117,7 +117,7 @@ fn the_tick_pipeline_with_controllers_in_process_does_not_allocate() {
     scenario.controller.qp_solver = QpSolverKind::Projection;
     let mut source = InProcessControllers::new(&scenario).unwrap();
     let mut pipeline = TickPipeline::new(&scenario, 100);
-    let mut sink = Discard(0);
+    let mut sink = Capture(Frame::new(scenario.agents.len()));
     for _ in 0..50 {
         pipeline.tick(&mut source, &mut sink, 0);
     }
@@ -242,7 +242,8 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     let pacing = Pacing::Realtime {
         deadline_ns: 1_000_000_000,
     };
-    let mut physics = PhysicsLoop::new(&scenario, ports, n, pacing, 100, None, None).unwrap();
+    let mut physics =
+        PhysicsLoop::new(&scenario, ports, n, pacing, 100, Default::default()).unwrap();
     let tick = |physics: &mut PhysicsLoop, host: &mut AgentHost| {
         let release = now_ns();
         let a0 = allocations();

@@ -19,6 +19,9 @@ struct HostedAgent {
     controller: Box<dyn Controller>,
     measurements: MeasurementSubscriber,
     commands: CommandPublisher,
+    /// Steps this controller has taken: each command's `sequence`, so a command lost after its
+    /// step shows as a gap.
+    steps: u64,
     _services: (MeasurementService, CommandService),
 }
 
@@ -88,6 +91,7 @@ impl AgentHost {
                 controller,
                 measurements,
                 commands,
+                steps: 0,
                 _services: (m, c),
             });
         }
@@ -155,6 +159,8 @@ impl AgentHost {
             };
             let command = &mut sample.payload_mut().0;
             agent.controller.step(&measurement.payload().0, command);
+            agent.steps += 1;
+            command.sequence = agent.steps;
             command.measurement_published_ns = measurement.published_ns;
             command.woke_ns = started;
             command.sent_ns = now_ns();

@@ -4,7 +4,7 @@
 //! The zero-copy transport wraps these types (`swarm-runtime`'s payloads); nothing here knows it.
 
 /// Raised whenever the layout or meaning of a message changes.
-pub const MESSAGE_FORMAT_VERSION: u32 = 2;
+pub const MESSAGE_FORMAT_VERSION: u32 = 3;
 
 /// Most neighbours one measurement can carry. Scenarios whose agents could sense more at the
 /// start are rejected at load; at run time the nearest ones are kept and the rest counted.
@@ -160,8 +160,7 @@ pub struct Diagnostics {
     pub stale_references: u8,
     /// 1 when the target geometry fell back (apex with `d >= 2 eta`, parallel bearing lines).
     pub target_fallback: u8,
-    /// How this tick's QP solve ended (the byte that was reserved in format version 2, where it
-    /// was always 0 = [`QpStatus::NotRun`]).
+    /// How this tick's QP solve ended (the byte that was reserved up to format version 2).
     pub qp_status: QpStatus,
 }
 
@@ -173,6 +172,10 @@ pub struct Command {
     pub agent_id: u32,
     /// The tick of the measurement this command answers.
     pub tick: u64,
+    /// Steps this controller instance has taken, from 1 (set by the host, not the controller):
+    /// 1 again means a fresh controller (a restart), a jump means commands that never arrived.
+    /// Replay needs both to step a fresh controller exactly as the recorded one was.
+    pub sequence: u64,
     /// The input `u`: acceleration (double integrator) or (forward acceleration, turn rate)
     /// (differential drive).
     pub input: [f64; 2],
@@ -191,11 +194,11 @@ mod tests {
 
     /// The wire layout is part of the format: changing a size means a new format version.
     #[test]
-    fn message_sizes_are_those_of_format_version_2() {
-        assert_eq!(MESSAGE_FORMAT_VERSION, 2);
+    fn message_sizes_are_those_of_format_version_3() {
+        assert_eq!(MESSAGE_FORMAT_VERSION, 3);
         assert_eq!(std::mem::size_of::<NeighbourMeasurement>(), 56);
         assert_eq!(std::mem::size_of::<Measurement>(), 1896);
-        assert_eq!(std::mem::size_of::<Command>(), 104);
+        assert_eq!(std::mem::size_of::<Command>(), 112);
         assert_eq!(std::mem::align_of::<Measurement>(), 8);
     }
 }

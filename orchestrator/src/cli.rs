@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
+use swarm_recording::RecordMode;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -31,6 +32,9 @@ pub enum Command {
     Soak(SoakArgs),
     /// Write a bearing-rigid swarm scenario of any size (Henneberg growth, endless circle).
     Generate(GenerateArgs),
+    /// Feed a recording's measurements to fresh controllers and compare every command bit for
+    /// bit; exit 1 at the first divergence.
+    Replay(ReplayArgs),
     /// Check a scenario against every rule and print its reference assignment.
     Validate {
         /// Scenario TOML file.
@@ -51,6 +55,9 @@ pub struct SimArgs {
     /// No progress or summary on the terminal.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Write recording.mcap: `full` (every tick) or `blackbox=10s` (the 10 s around each fault).
+    #[arg(long)]
+    pub record: Option<RecordMode>,
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -97,6 +104,10 @@ pub struct ProcessArgs {
     /// Lock every process's memory (mlockall).
     #[arg(long)]
     pub lock_memory: bool,
+    /// Write recording.mcap: `full` (every tick) or `blackbox=10s` (the 10 s around each
+    /// fault), off physics's tick on its recorder thread.
+    #[arg(long)]
+    pub record: Option<RecordMode>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -147,6 +158,28 @@ pub struct BenchArgs {
     /// out/bench-<swarm>.
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ReplayArgs {
+    /// A run folder with recording.mcap (or the file itself).
+    pub run: PathBuf,
+    /// Only this agent's commands.
+    #[arg(long)]
+    pub agent: Option<u32>,
+    /// Compare from this mission time (s); earlier steps still run, for the controllers' state.
+    #[arg(long)]
+    pub from: Option<f64>,
+    /// Compare up to this mission time (s).
+    #[arg(long)]
+    pub to: Option<f64>,
+    /// Also re-integrate the dynamics from the recorded inputs and compare states and sensing.
+    #[arg(long)]
+    pub world: bool,
+    /// Replay against this scenario (the same agents, other parameters) instead of the recorded
+    /// one: where a changed controller first answers differently.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]

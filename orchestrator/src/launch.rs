@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
+use swarm_recording::RecordMode;
 use swarm_runtime::ipc::{host_agents, host_count};
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::realtime::RealtimeArgs;
@@ -56,6 +57,8 @@ pub struct LaunchPlan {
     pub bin_dir: PathBuf,
     /// The tick period (ns), to count an agent's silence in ticks.
     pub period_ns: u64,
+    /// Whether physics writes `recording.mcap`.
+    pub record: Option<RecordMode>,
 }
 
 impl LaunchPlan {
@@ -155,6 +158,9 @@ pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
     }
     if let Some(d) = plan.deadline_us {
         cmd.args(["--deadline-us", &d.to_string()]);
+    }
+    if let Some(mode) = plan.record {
+        cmd.args(["--record", &mode.to_string()]);
     }
     spawn(cmd, "the physics process")
 }

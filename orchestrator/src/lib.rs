@@ -8,6 +8,8 @@ pub mod generate;
 pub mod latency;
 pub mod launch;
 pub mod plots;
+pub mod recorded;
+pub mod replay;
 pub mod report;
 pub mod run_outputs;
 pub mod runner;

@@ -16,6 +16,7 @@ fn main() -> ExitCode {
         Some(Command::Bench(args)) => commands::bench::run(args),
         Some(Command::Soak(args)) => commands::soak::run(args),
         Some(Command::Generate(args)) => commands::generate::run(args),
+        Some(Command::Replay(args)) => commands::replay::run(args),
         Some(Command::Validate { scenario }) => commands::validate::run(scenario),
     };
     // A run's results are its files: a closed or full terminal does not fail it. `validate`'s

@@ -12,6 +12,7 @@ use std::path::Path;
 use swarm_model::geometry::LOG10_DET_FLOOR;
 use swarm_model::scenario::{DynamicsKind, QpSolverKind, Role};
 use swarm_model::Scenario;
+use swarm_recording::RecordingStats;
 use swarm_runtime::files::{read_json, write_json, FileError};
 use swarm_runtime::realtime::RealtimeReport;
 use swarm_world::commands::{AgentCounts, FaultEvent, RejectionCounts};
@@ -59,6 +60,9 @@ pub struct RunReport {
     /// Only for runs over processes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub runtime: Option<RuntimeReport>,
+    /// Only for recorded runs (`--record`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<RecordingStats>,
 }
 
 /// How a run ended and which of its outputs are complete: whatever ended it, the report says.
@@ -280,6 +284,7 @@ impl RunReport {
             wall_time_s,
             completion: Completion::new("completed", summary.ticks, scenario.steps()),
             runtime: None,
+            recording: None,
         }
     }
 

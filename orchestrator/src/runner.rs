@@ -16,6 +16,7 @@ use physics::{PhysicsResult, RunStatus};
 use std::path::Path;
 use std::time::Duration;
 use swarm_model::Scenario;
+use swarm_recording::RecordMode;
 use swarm_runtime::ipc::{self, Cleanup};
 
 /// How tick times are kept.
@@ -80,6 +81,8 @@ pub struct RunOptions {
     pub restart: RestartPolicy,
     /// Faults to inject (soak runs).
     pub chaos: Option<ChaosSpec>,
+    /// Write `recording.mcap`.
+    pub record: Option<RecordMode>,
 }
 
 impl Default for RunOptions {
@@ -97,6 +100,7 @@ impl Default for RunOptions {
             plots: true,
             restart: RestartPolicy::default(),
             chaos: None,
+            record: None,
         }
     }
 }
@@ -233,6 +237,7 @@ pub fn run_swarm_monitored(
         lock_memory: opts.lock_memory,
         bin_dir: default_bin_dir()?,
         period_ns: scenario.period_ns(),
+        record: opts.record,
     };
     // After iceoryx2's node listing, which registers its own SIGINT/SIGTERM handlers.
     swarm_runtime::signals::install_stop_handler();
@@ -342,6 +347,9 @@ pub fn run_swarm_monitored(
         &supervision,
         &mut report,
     );
+    if opts.record.is_some() {
+        crate::recorded::close(&mut report, &report_path, out, result.recording.clone())?;
+    }
     report.write(&report_path)?;
     Ok(RunOutcome {
         summary,

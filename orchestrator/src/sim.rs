@@ -6,8 +6,12 @@ use formation_controller::{formation_controller, Controller, ControllerConfig, C
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::Scenario;
+use swarm_recording::{FlightError, FlightRecorder, RecordingStats, Rigidity};
 use swarm_world::recorder::InlineRecording;
-use swarm_world::{CommandSource, Inbox, RunSummary, TickPipeline, TickTiming, TimeSeries, World};
+use swarm_world::{
+    CommandSource, FrameSink, Inbox, RunSummary, Settled, TickPipeline, TickTiming, TimeSeries,
+    World,
+};
 
 /// Misses in a row before the safe stop brakes a robot: the runtime's default. In process every
 /// controller answers every tick, so it never engages.
@@ -43,13 +47,17 @@ impl CommandSource for InProcessControllers {
     fn deliver(&mut self, world: &World, _release_ns: u64) {
         for (i, controller) in self.controllers.iter_mut().enumerate() {
             world.sense(i, &mut self.measurement);
-            controller.step(&self.measurement, &mut self.commands[i]);
+            let command = &mut self.commands[i];
+            let sequence = command.sequence + 1;
+            controller.step(&self.measurement, command);
+            // As an agent host numbers its controller's steps.
+            command.sequence = sequence;
         }
     }
 
     fn collect(&mut self, inbox: &mut Inbox<'_>, _timing: &mut TickTiming) {
         for (i, command) in self.commands.iter().enumerate() {
-            inbox.offer(i, command);
+            inbox.offer(i, command, 0);
         }
     }
 }
@@ -60,16 +68,46 @@ pub struct SimulationOutput {
     pub series: TimeSeries,
     /// Wall-clock time of the loop.
     pub elapsed: Duration,
+    /// How the flight recording went, when there was one.
+    pub flight: Option<(RecordingStats, Option<FlightError>)>,
+}
+
+/// The recorder inline, and the flight recorder after it on the same frame.
+struct SimSink {
+    inline: InlineRecording,
+    flight: Option<FlightRecorder>,
+}
+
+impl FrameSink for SimSink {
+    fn record(&mut self, tick: &Settled<'_>) {
+        self.inline.record(tick);
+        if let Some(flight) = self.flight.as_mut() {
+            let (frame, recorder) = self.inline.last();
+            flight.observe(frame, Rigidity::of(recorder));
+        }
+    }
 }
 
 /// Runs `scenario` to its end. `progress` is called with the fraction done, about every 1 %.
 pub fn simulate(
     scenario: &Scenario,
+    progress: impl FnMut(f64),
+) -> Result<SimulationOutput, ControllerError> {
+    simulate_recorded(scenario, None, progress)
+}
+
+/// [`simulate`], writing every tick to `flight` as well.
+pub fn simulate_recorded(
+    scenario: &Scenario,
+    flight: Option<FlightRecorder>,
     mut progress: impl FnMut(f64),
 ) -> Result<SimulationOutput, ControllerError> {
     let mut source = InProcessControllers::new(scenario)?;
     let mut pipeline = TickPipeline::new(scenario, SAFE_STOP_AFTER);
-    let mut recording = InlineRecording::new(scenario);
+    let mut recording = SimSink {
+        inline: InlineRecording::new(scenario),
+        flight,
+    };
     let steps = scenario.steps();
     let report_every = (steps / 100).max(1);
     let start = Instant::now();
@@ -81,10 +119,12 @@ pub fn simulate(
     }
     pipeline.finish(&mut recording);
     let elapsed = start.elapsed();
-    let (summary, series) = recording.finish();
+    let flight = recording.flight.map(FlightRecorder::finish);
+    let (summary, series) = recording.inline.finish();
     Ok(SimulationOutput {
         summary,
         series,
         elapsed,
+        flight,
     })
 }

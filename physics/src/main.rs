@@ -4,6 +4,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use physics::physics_loop::LoopOutputs;
 use physics::physics_loop::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::ports::PhysicsPorts;
 use physics::result::PHYSICS_RESULT_SCHEMA_VERSION;
@@ -12,6 +13,7 @@ use physics::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_model::Scenario;
+use swarm_recording::{FlightRecorder, RecordMode, RECORDING_FILE};
 use swarm_runtime::ipc::{self, host_agents, RunServices};
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::{realtime, signals};
@@ -43,6 +45,10 @@ struct Args {
     /// Misses in a row after which an agent is braked to a safe stop.
     #[arg(long, default_value_t = 100)]
     safe_stop_after: u32,
+    /// Write recording.mcap into `--out`: `full`, or `blackbox=<N>s` for the N seconds around
+    /// each fault.
+    #[arg(long)]
+    record: Option<RecordMode>,
 }
 
 fn main() {
@@ -98,14 +104,31 @@ fn run(args: &Args) -> Result<RunStatus> {
         interval_ticks: ((args.interval_s / dt).round() as u64).max(1),
         dt,
     };
+    let flight = match args.record {
+        Some(mode) => {
+            let text = std::fs::read_to_string(&p.scenario)
+                .with_context(|| format!("cannot read {}", p.scenario.display()))?;
+            let run = if args.lockstep {
+                "lockstep"
+            } else {
+                "realtime"
+            };
+            let path = args.out.join(RECORDING_FILE);
+            Some(FlightRecorder::create(&path, &scenario, &text, mode, run)?)
+        }
+        None => None,
+    };
     let mut physics = PhysicsLoop::new(
         &scenario,
         ports,
         per_process,
         pacing,
         args.safe_stop_after,
-        Some(telemetry),
-        Some(args.out.join("timeseries.csv")),
+        LoopOutputs {
+            telemetry: Some(telemetry),
+            csv: Some(args.out.join("timeseries.csv")),
+            flight,
+        },
     )?;
     let rt = realtime::apply("physics", &p.realtime.request());
     if let Err(e) =
@@ -127,6 +150,12 @@ fn run(args: &Args) -> Result<RunStatus> {
     if let Some(e) = done.recording_error {
         return Err(e.into());
     }
+    let recording = done.flight.map(|(stats, error)| {
+        if let Some(e) = error {
+            eprintln!("physics: {}", swarm_recording::flight::DisplayChain(&e));
+        }
+        stats
+    });
     PhysicsResult {
         schema_version: PHYSICS_RESULT_SCHEMA_VERSION,
         status,
@@ -143,6 +172,7 @@ fn run(args: &Args) -> Result<RunStatus> {
         realtime: rt,
         histograms: done.latency.export(),
         loop_wall_time_s,
+        recording,
     }
     .write(&result_path)?;
     Ok(status)

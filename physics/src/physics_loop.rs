@@ -14,6 +14,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 use swarm_model::Scenario;
+use swarm_recording::{FlightError, FlightRecorder, RecordingStats};
 use swarm_runtime::clock::{now_ns, sleep_until_ns};
 use swarm_world::{CommandBook, RunSummary, TickPipeline, TimeSeries};
 
@@ -76,6 +77,17 @@ pub struct LoopCounts {
     pub max_stall_ns: u64,
 }
 
+/// What the recorder thread writes besides the run's summary.
+#[derive(Default)]
+pub struct LoopOutputs {
+    /// Live telemetry and liveness files.
+    pub telemetry: Option<TelemetryConfig>,
+    /// `timeseries.csv`, streamed.
+    pub csv: Option<PathBuf>,
+    /// `recording.mcap`.
+    pub flight: Option<FlightRecorder>,
+}
+
 pub struct PhysicsLoop {
     pipeline: TickPipeline,
     source: IpcCommandSource,
@@ -89,16 +101,14 @@ pub struct PhysicsLoop {
 }
 
 impl PhysicsLoop {
-    /// The loop over `ports`, recording to a recorder thread (with live telemetry and the time
-    /// series streamed to `csv`, when given).
+    /// The loop over `ports`, recording to a recorder thread that writes `outputs`.
     pub fn new(
         scenario: &Scenario,
         ports: PhysicsPorts,
         agents_per_process: usize,
         pacing: Pacing,
         safe_stop_after: u32,
-        telemetry: Option<TelemetryConfig>,
-        csv: Option<PathBuf>,
+        outputs: LoopOutputs,
     ) -> Result<Self, RecordingError> {
         let period_ns = scenario.period_ns();
         // Lockstep must record every tick; real time drops a frame rather than wait.
@@ -113,7 +123,14 @@ impl PhysicsLoop {
                 pacing,
                 period_ns,
             ),
-            recording: RecordingLink::start(scenario, telemetry, csv, wait, liveness.clone())?,
+            recording: RecordingLink::start(
+                scenario,
+                outputs.telemetry,
+                outputs.csv,
+                outputs.flight,
+                wait,
+                liveness.clone(),
+            )?,
             liveness,
             pacing,
             period_ns,
@@ -207,11 +224,12 @@ impl PhysicsLoop {
     pub fn finish(mut self) -> Result<Finished, RecordingError> {
         let book = self.pipeline.finish(&mut self.recording);
         let frames_dropped = self.recording.dropped;
-        let (summary, series, recording_error) = self.recording.finish()?;
+        let recorded = self.recording.finish()?;
         Ok(Finished {
-            summary,
-            series,
-            recording_error,
+            summary: recorded.summary,
+            series: recorded.series,
+            recording_error: recorded.csv_error,
+            flight: recorded.flight,
             counts: LoopCounts {
                 overruns: self.source.counts.overruns,
                 ipc_errors: self.source.counts.ipc_errors,
@@ -230,6 +248,8 @@ pub struct Finished {
     pub series: TimeSeries,
     /// Why the recording (the streamed `timeseries.csv`) is incomplete, if it is.
     pub recording_error: Option<RecordingError>,
+    /// How `recording.mcap` went, when the run was recorded.
+    pub flight: Option<(RecordingStats, Option<FlightError>)>,
     pub counts: LoopCounts,
     pub book: CommandBook,
     pub latency: LatencyRecorder,

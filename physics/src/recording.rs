@@ -2,7 +2,8 @@
 //! and hands it to a recorder thread over a bounded crossbeam channel; the thread runs the
 //! same [`Recorder`] as the simulator and gives the frame back. No allocation on the loop's
 //! side after start-up. With a CSV path the thread streams the time series to disk every
-//! second, so an hours-long run does not grow in memory.
+//! second, so an hours-long run does not grow in memory; with a flight recorder it writes
+//! `recording.mcap` from the same frames.
 
 use crate::liveness::LivenessBoard;
 use crate::telemetry::{Telemetry, TelemetryConfig};
@@ -12,10 +13,10 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use swarm_model::messages::Command;
 use swarm_model::Scenario;
+use swarm_recording::{FlightError, FlightRecorder, RecordingStats, Rigidity};
 use swarm_world::recorder::write_rows;
-use swarm_world::{Frame, FrameSink, Recorder, RunSummary, TickTiming, TimeSeries, World};
+use swarm_world::{Frame, FrameSink, Recorder, RunSummary, Settled, TimeSeries};
 
 /// Frames in flight: about a quarter second at 1 kHz, so a slow disk or a busy core never
 /// stalls the loop.
@@ -51,7 +52,16 @@ pub enum RecordingError {
     Panicked,
 }
 
-type Recorded = (RunSummary, TimeSeries, Option<RecordingError>);
+/// What the recorder thread hands over at the end.
+pub struct Recorded {
+    pub summary: RunSummary,
+    /// Without rows when they were streamed to a CSV file.
+    pub series: TimeSeries,
+    /// Why the streamed `timeseries.csv` is incomplete, if it is.
+    pub csv_error: Option<RecordingError>,
+    /// How the flight recording went, and why it is incomplete, if it is.
+    pub flight: Option<(RecordingStats, Option<FlightError>)>,
+}
 
 pub struct RecordingLink {
     free: Receiver<Frame>,
@@ -70,6 +80,7 @@ impl RecordingLink {
         scenario: &Scenario,
         telemetry: Option<TelemetryConfig>,
         csv: Option<PathBuf>,
+        mut flight: Option<FlightRecorder>,
         wait: bool,
         liveness: Arc<LivenessBoard>,
     ) -> Result<Self, RecordingError> {
@@ -91,6 +102,9 @@ impl RecordingLink {
                 let mut stream = csv.map(|path| CsvStream::create(path, &recorder));
                 for frame in full_rx {
                     recorder.observe(&frame);
+                    if let Some(f) = flight.as_mut() {
+                        f.observe(&frame, Rigidity::of(&recorder));
+                    }
                     if let Some(t) = telemetry.as_mut() {
                         t.observe(&frame, &recorder);
                     }
@@ -102,12 +116,18 @@ impl RecordingLink {
                     // The loop may already be gone at the end of the run.
                     let _ = free_tx.send(frame);
                 }
+                let flight = flight.map(FlightRecorder::finish);
                 let (summary, mut series) = recorder.finish();
                 let csv_error = stream.and_then(|mut s| {
                     s.append(std::mem::take(&mut series.rows));
                     s.close()
                 });
-                (summary, series, csv_error)
+                Recorded {
+                    summary,
+                    series,
+                    csv_error,
+                    flight,
+                }
             })
             .map_err(|source| RecordingError::Spawn { source })?;
         Ok(RecordingLink {
@@ -119,8 +139,7 @@ impl RecordingLink {
         })
     }
 
-    /// Waits for the recorder and returns the run's summary, its time series (without rows
-    /// when they were streamed to a CSV file) and the CSV file's write error, if any.
+    /// Waits for the recorder and returns what it recorded.
     pub fn finish(mut self) -> Result<Recorded, RecordingError> {
         drop(self.full.take());
         match self.thread.take() {
@@ -132,9 +151,9 @@ impl RecordingLink {
 
 impl FrameSink for RecordingLink {
     /// Copies the tick into a frame from the pool and hands it to the recorder thread. The final
-    /// state (`commands` is `None`) always waits for a frame.
-    fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming) {
-        let frame = if self.wait || commands.is_none() {
+    /// state always waits for a frame.
+    fn record(&mut self, tick: &Settled<'_>) {
+        let frame = if self.wait || tick.is_final {
             self.free.recv().ok()
         } else {
             match self.free.try_recv() {
@@ -146,8 +165,7 @@ impl FrameSink for RecordingLink {
             self.dropped += 1;
             return;
         };
-        world.capture(commands, &mut frame);
-        frame.set_timing(timing);
+        frame.capture(tick);
         if let Some(tx) = &self.full {
             let _ = tx.send(frame);
         }

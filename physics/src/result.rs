@@ -4,6 +4,7 @@
 use crate::latency::HistogramData;
 use crate::physics_loop::{LoopCounts, Pacing};
 use serde::{Deserialize, Serialize};
+use swarm_recording::RecordingStats;
 use swarm_runtime::files::{read_json, write_json_line, FileError};
 use swarm_runtime::realtime::RealtimeReport;
 use swarm_world::commands::{AgentCounts, FaultEvent};
@@ -45,6 +46,9 @@ pub struct PhysicsResult {
     pub histograms: Vec<HistogramData>,
     /// From the first release to the last tick.
     pub loop_wall_time_s: f64,
+    /// How `recording.mcap` went, when the run was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<RecordingStats>,
 }
 
 impl PhysicsResult {
@@ -79,6 +83,7 @@ impl PhysicsResult {
             realtime: RealtimeReport::default(),
             histograms: Vec::new(),
             loop_wall_time_s: 0.0,
+            recording: None,
         }
     }
 

@@ -31,6 +31,8 @@ pub struct IpcCommandSource {
     period_ns: u64,
     release_ns: u64,
     started_ns: u64,
+    /// When each agent's measurement went out this tick (0: it did not).
+    published_ns: Vec<u64>,
     pub counts: SourceCounts,
 }
 
@@ -54,6 +56,7 @@ impl IpcCommandSource {
             period_ns,
             release_ns: 0,
             started_ns: 0,
+            published_ns: vec![0; ids.len()],
             counts: SourceCounts::default(),
         }
     }
@@ -77,7 +80,7 @@ impl IpcCommandSource {
                         Ok(Some(sample)) => {
                             let received = now_ns();
                             let command = &sample.payload().0;
-                            if inbox.offer(a, command) {
+                            if inbox.offer(a, command, received) {
                                 timing.control_loop_ns[a] =
                                     self.latency.record_command(a, command, received);
                                 timing.accepted_ns[a] = received;
@@ -115,8 +118,13 @@ impl CommandSource for IpcCommandSource {
                 world.sense(a, m);
                 m.release_ns = release_ns;
                 m.published_ns = now_ns();
-                if sample.send().is_err() {
-                    self.counts.ipc_errors += 1;
+                let published = m.published_ns;
+                match sample.send() {
+                    Ok(_) => self.published_ns[a] = published,
+                    Err(_) => {
+                        self.published_ns[a] = 0;
+                        self.counts.ipc_errors += 1;
+                    }
                 }
             }
             if self.ports.wake[h].notify().is_err() {
@@ -163,5 +171,7 @@ impl CommandSource for IpcCommandSource {
         self.latency
             .record_tick(self.release_ns, self.started_ns, complete);
         timing.tick_latency_ns = complete.saturating_sub(self.release_ns);
+        timing.release_ns = self.release_ns;
+        timing.published_ns.copy_from_slice(&self.published_ns);
     }
 }

@@ -1,5 +1,6 @@
 pub mod bench;
 pub mod generate;
+pub mod replay;
 pub mod run;
 pub mod sim;
 pub mod soak;

@@ -64,6 +64,7 @@ impl ProcessArgs {
             pinning,
             fifo_priority: self.fifo_priority,
             lock_memory: self.lock_memory,
+            record: self.record,
             ..RunOptions::default()
         })
     }

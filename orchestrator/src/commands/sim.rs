@@ -8,9 +8,10 @@ use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
+use swarm_recording::{FlightRecorder, RECORDING_FILE};
 
 pub fn run(args: &SimArgs) -> Result<ExitCode> {
-    let scenario = super::load(args.scenario.as_deref())?;
+    let (scenario, text) = super::load_with_text(args.scenario.as_deref())?;
     let out = args
         .out
         .clone()
@@ -18,12 +19,22 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
 
+    let flight = match args.record {
+        Some(mode) => Some(FlightRecorder::create(
+            &out.join(RECORDING_FILE),
+            &scenario,
+            &text,
+            mode,
+            "sim",
+        )?),
+        None => None,
+    };
     let terminal = std::io::stderr().is_terminal();
     let started = Instant::now();
     let mut last_print = Instant::now();
     let duration = scenario.simulation.duration;
     let quiet = args.quiet;
-    let output = sim::simulate(&scenario, |fraction| {
+    let output = sim::simulate_recorded(&scenario, flight, |fraction| {
         // Long runs show progress: in place on a terminal, every 5 s in a log.
         let every = if terminal {
             Duration::from_millis(200)
@@ -98,6 +109,12 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
                     .completion
                     .failed(file, &e.context("the incomplete file was removed"));
             }
+        }
+    }
+    if let Some((stats, _)) = output.flight {
+        orchestrator::recorded::close(&mut report, &report_path, &out, Some(stats))?;
+        if report.recording.as_ref().is_some_and(|s| s.complete) {
+            written.push(RECORDING_FILE);
         }
     }
     report.write(&report_path)?;

@@ -138,12 +138,99 @@ pub enum Rejection {
     Stale,
 }
 
+/// Which input physics applied to an agent on a tick.
+#[repr(u8)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Applied {
+    /// This tick's command, accepted on time.
+    #[default]
+    Fresh = 0,
+    /// No valid command by the deadline: the last valid one, held.
+    Held = 1,
+    /// The safe stop's brake.
+    Braked = 2,
+    /// The blend from the brake back to the agent's command after a safe stop.
+    Ramp = 3,
+    /// Physics itself could not serve the tick: the last input, kept.
+    Coasted = 4,
+}
+
+impl Applied {
+    pub const ALL: [Applied; 5] = [
+        Applied::Fresh,
+        Applied::Held,
+        Applied::Braked,
+        Applied::Ramp,
+        Applied::Coasted,
+    ];
+
+    pub fn from_u8(v: u8) -> Option<Applied> {
+        Applied::ALL.get(usize::from(v)).copied()
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Applied::Fresh => "fresh",
+            Applied::Held => "held",
+            Applied::Braked => "braked",
+            Applied::Ramp => "ramp",
+            Applied::Coasted => "coasted",
+        }
+    }
+}
+
+impl Rejection {
+    pub const ALL: [Rejection; 7] = [
+        Rejection::WrongFormat,
+        Rejection::WrongAgent,
+        Rejection::NotFinite,
+        Rejection::OutOfBounds,
+        Rejection::Duplicate,
+        Rejection::FutureTick,
+        Rejection::Stale,
+    ];
+
+    /// The code a recording stores: 1 + the index in [`Rejection::ALL`] (0 is "accepted").
+    pub fn code(self) -> u8 {
+        Rejection::ALL
+            .iter()
+            .position(|&r| r == self)
+            .map_or(0, |k| k as u8 + 1)
+    }
+
+    /// The rejection of a recorded code; `Ok(None)` is "accepted".
+    pub fn from_code(code: u8) -> Result<Option<Rejection>, u8> {
+        match code {
+            0 => Ok(None),
+            c => Rejection::ALL
+                .get(usize::from(c) - 1)
+                .copied()
+                .map(Some)
+                .ok_or(c),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Rejection::WrongFormat => "wrong-format",
+            Rejection::WrongAgent => "wrong-agent",
+            Rejection::NotFinite => "not-finite",
+            Rejection::OutOfBounds => "out-of-bounds",
+            Rejection::Duplicate => "duplicate",
+            Rejection::FutureTick => "future-tick",
+            Rejection::Stale => "stale",
+        }
+    }
+}
+
 /// The command state of every agent.
 pub struct CommandBook {
     ids: Vec<u32>,
     limits: Vec<Option<InputBox>>,
-    /// The input applied to each agent this tick.
+    /// The input applied to each agent this tick, and which it was.
     inputs: Vec<Vec2>,
+    applied: Vec<Applied>,
     /// The last valid command of each agent (what the recorder sees).
     held: Vec<Command>,
     fresh: Vec<bool>,
@@ -170,6 +257,7 @@ impl CommandBook {
                 .map(|a| InputBox::for_dynamics(&scenario.input_bounds, a.dynamics))
                 .collect(),
             inputs: vec![Vec2::zeros(); n],
+            applied: vec![Applied::Fresh; n],
             held: ids
                 .iter()
                 .map(|&id| Command {
@@ -248,32 +336,32 @@ impl CommandBook {
         Ok(())
     }
 
-    /// Takes a command received for agent `agent` during tick `tick`. Returns true when it was
-    /// accepted as this tick's command.
-    pub fn offer(&mut self, agent: usize, tick: u64, t: f64, c: &Command) -> bool {
+    /// Takes a command received for agent `agent` during tick `tick`: `Ok` when it was accepted
+    /// as this tick's command, otherwise why not.
+    pub fn offer(&mut self, agent: usize, tick: u64, t: f64, c: &Command) -> Result<(), Rejection> {
         if c.tick < tick {
             self.counts[agent].late_discarded += 1;
             self.counts[agent].rejections.count(Rejection::Stale);
-            return false;
+            return Err(Rejection::Stale);
         }
         if let Err(why) = self.check(agent, c) {
             if self.counts[agent].rejected == 0 {
                 self.push_fault(agent, FaultKind::RejectedCommand, tick, t, Some(why));
             }
             self.reject(agent, why);
-            return false;
+            return Err(why);
         }
         if c.tick > tick {
             self.reject(agent, Rejection::FutureTick);
-            return false;
+            return Err(Rejection::FutureTick);
         }
         if self.fresh[agent] {
             self.reject(agent, Rejection::Duplicate);
-            return false;
+            return Err(Rejection::Duplicate);
         }
         self.held[agent] = *c;
         self.fresh[agent] = true;
-        true
+        Ok(())
     }
 
     fn reject(&mut self, agent: usize, why: Rejection) {
@@ -314,7 +402,7 @@ impl CommandBook {
                     self.ramp_left[a] = self.ramp_ticks;
                     self.push_fault(a, FaultKind::Recovered, tick, t, None);
                 }
-                self.inputs[a] = self.ramped(a, body);
+                (self.inputs[a], self.applied[a]) = self.ramped(a, body, Applied::Fresh);
                 continue;
             }
             self.counts[a].deadline_misses += 1;
@@ -327,8 +415,9 @@ impl CommandBook {
                 self.counts[a].safe_stop_ticks += 1;
                 self.ramp_left[a] = 0;
                 self.inputs[a] = self.brake(a, body);
+                self.applied[a] = Applied::Braked;
             } else {
-                self.inputs[a] = self.ramped(a, body);
+                (self.inputs[a], self.applied[a]) = self.ramped(a, body, Applied::Held);
             }
         }
     }
@@ -338,6 +427,7 @@ impl CommandBook {
     pub fn coast(&mut self, bodies: &[BodyState]) {
         for (a, body) in bodies.iter().enumerate().take(self.ids.len()) {
             self.counts[a].coasted_ticks += 1;
+            self.applied[a] = Applied::Coasted;
             if self.safe_stopped[a] {
                 self.inputs[a] = self.brake(a, body);
             }
@@ -350,22 +440,28 @@ impl CommandBook {
         self.limits[a].map_or(brake, |b| b.clamp(brake))
     }
 
-    /// The held command, or during the recovery ramp the blend from the brake to it.
-    fn ramped(&mut self, a: usize, body: &BodyState) -> Vec2 {
+    /// The held command (applied as `how`), or during the recovery ramp the blend from the
+    /// brake to it.
+    fn ramped(&mut self, a: usize, body: &BodyState, how: Applied) -> (Vec2, Applied) {
         let command = Vec2::from(self.held[a].input);
         if self.ramp_left[a] == 0 {
-            return command;
+            return (command, how);
         }
         self.ramp_left[a] -= 1;
         self.counts[a].recovery_ramp_ticks += 1;
         let w = f64::from(self.ramp_ticks - self.ramp_left[a]) / f64::from(self.ramp_ticks);
         let brake = self.brake(a, body);
-        brake + (command - brake) * w
+        (brake + (command - brake) * w, Applied::Ramp)
     }
 
     /// The input applied to each agent this tick, by agent index.
     pub fn inputs(&self) -> &[Vec2] {
         &self.inputs
+    }
+
+    /// Which input each agent got this tick, by agent index.
+    pub fn applied(&self) -> &[Applied] {
+        &self.applied
     }
 
     /// The last valid command of every agent, for the recorder.

@@ -10,7 +10,7 @@ pub mod pipeline;
 pub mod recorder;
 pub mod world;
 
-pub use commands::CommandBook;
-pub use pipeline::{CommandSource, FrameSink, Inbox, TickPipeline};
+pub use commands::{Applied, CommandBook, Rejection};
+pub use pipeline::{CommandSource, FrameSink, Inbox, Offer, OfferLog, Settled, TickPipeline};
 pub use recorder::{Frame, Recorder, RunSummary, TickTiming, TimeSeries};
 pub use world::World;

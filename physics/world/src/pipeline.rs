@@ -8,11 +8,67 @@
 //! Pacing (when a tick is released) and timing stay with the caller and the source: the
 //! pipeline has no clock.
 
-use crate::commands::CommandBook;
+use crate::commands::{CommandBook, Rejection};
 use crate::recorder::TickTiming;
 use crate::world::World;
 use swarm_model::messages::Command;
 use swarm_model::Scenario;
+
+/// One command as physics received it during a tick's collection, and what the command book
+/// made of it: what a flight recording keeps of the agents' answers, late and bad ones included.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Offer {
+    /// Agent index.
+    pub agent: usize,
+    /// When physics read it (`CLOCK_MONOTONIC` ns; 0 in the simulator).
+    pub received_ns: u64,
+    pub verdict: Result<(), Rejection>,
+    pub command: Command,
+}
+
+/// Every command offered during one tick, in arrival order, in a buffer sized once: past its
+/// capacity offers are only counted, so a flood of bad commands never allocates in the loop.
+#[derive(Clone, Debug)]
+pub struct OfferLog {
+    offers: Vec<Offer>,
+    /// Offers of this tick that did not fit.
+    pub overflowed: u32,
+}
+
+impl OfferLog {
+    /// Room for two commands per agent (this tick's and a late one) and a few more.
+    pub fn for_swarm(agents: usize) -> OfferLog {
+        OfferLog {
+            offers: Vec::with_capacity(2 * agents + 16),
+            overflowed: 0,
+        }
+    }
+
+    pub fn clear(&mut self) {
+        self.offers.clear();
+        self.overflowed = 0;
+    }
+
+    fn push(&mut self, offer: Offer) {
+        if self.offers.len() < self.offers.capacity() {
+            self.offers.push(offer);
+        } else {
+            self.overflowed = self.overflowed.saturating_add(1);
+        }
+    }
+
+    pub fn offers(&self) -> &[Offer] {
+        &self.offers
+    }
+
+    /// Copies `other` in without allocating (`self` must be sized for the same swarm).
+    pub fn copy_from(&mut self, other: &OfferLog) {
+        self.offers.clear();
+        let room = self.offers.capacity().min(other.offers.len());
+        self.offers.extend_from_slice(&other.offers[..room]);
+        self.overflowed = other.overflowed + (other.offers.len() - room) as u32;
+    }
+}
 
 /// Where the agents' commands come from.
 pub trait CommandSource {
@@ -29,15 +85,23 @@ pub trait CommandSource {
 /// What a [`CommandSource`] hands its commands to during one tick's collection.
 pub struct Inbox<'a> {
     book: &'a mut CommandBook,
+    log: &'a mut OfferLog,
     tick: u64,
     t: f64,
 }
 
 impl Inbox<'_> {
-    /// Offers a command received for agent index `agent`; true when it was accepted as this
-    /// tick's command (see [`CommandBook::offer`] for why one is not).
-    pub fn offer(&mut self, agent: usize, command: &Command) -> bool {
-        self.book.offer(agent, self.tick, self.t, command)
+    /// Offers a command received for agent index `agent` at `received_ns`; true when it was
+    /// accepted as this tick's command (see [`CommandBook::offer`] for why one is not).
+    pub fn offer(&mut self, agent: usize, command: &Command, received_ns: u64) -> bool {
+        let verdict = self.book.offer(agent, self.tick, self.t, command);
+        self.log.push(Offer {
+            agent,
+            received_ns,
+            verdict,
+            command: *command,
+        });
+        verdict.is_ok()
     }
 
     /// How many expected agents have not answered this tick yet (safe-stopped agents are no
@@ -52,11 +116,22 @@ impl Inbox<'_> {
     }
 }
 
+/// A tick once settled, before the world steps: what a [`FrameSink`] records.
+pub struct Settled<'a> {
+    /// The world as it was sensed this tick.
+    pub world: &'a World,
+    /// The commands physics holds, the inputs it applies and which they are.
+    pub book: &'a CommandBook,
+    pub timing: &'a TickTiming,
+    /// Every command received this tick.
+    pub offers: &'a OfferLog,
+    /// The state after the last step: nothing was sensed, collected or applied.
+    pub is_final: bool,
+}
+
 /// Where each tick goes once settled.
 pub trait FrameSink {
-    /// Records the world as it was sensed this tick with the commands physics holds for each
-    /// agent, and the tick's timing; `commands` is `None` for the final state.
-    fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming);
+    fn record(&mut self, tick: &Settled<'_>);
 }
 
 /// The world, the command book and the tick's scratch: all the state a tick needs.
@@ -64,6 +139,7 @@ pub struct TickPipeline {
     world: World,
     book: CommandBook,
     timing: TickTiming,
+    offers: OfferLog,
 }
 
 impl TickPipeline {
@@ -74,6 +150,7 @@ impl TickPipeline {
             world: World::new(scenario),
             book: CommandBook::new(scenario, safe_stop_after),
             timing: TickTiming::new(n),
+            offers: OfferLog::for_swarm(n),
         }
     }
 
@@ -94,6 +171,7 @@ impl TickPipeline {
     pub fn start_tick(&mut self, source: &mut impl CommandSource, release_ns: u64) {
         self.book.begin_tick();
         self.timing.clear();
+        self.offers.clear();
         source.deliver(&self.world, release_ns);
     }
 
@@ -104,6 +182,7 @@ impl TickPipeline {
         source.collect(
             &mut Inbox {
                 book: &mut self.book,
+                log: &mut self.offers,
                 tick,
                 t,
             },
@@ -111,8 +190,18 @@ impl TickPipeline {
         );
         self.timing.misses = self.book.misses() as u32;
         self.book.settle(tick, t, self.world.bodies());
-        sink.record(&self.world, Some(self.book.held()), &self.timing);
+        self.record(sink, false);
         self.world.step(self.book.inputs());
+    }
+
+    fn record(&self, sink: &mut impl FrameSink, is_final: bool) {
+        sink.record(&Settled {
+            world: &self.world,
+            book: &self.book,
+            timing: &self.timing,
+            offers: &self.offers,
+            is_final,
+        });
     }
 
     /// One whole tick released at `release_ns`.
@@ -132,16 +221,19 @@ impl TickPipeline {
     /// the time series has no gap, with `late_ns` (how late physics was for it) as its latency.
     pub fn coast_tick(&mut self, sink: &mut impl FrameSink, late_ns: u64) {
         self.timing.clear();
+        self.offers.clear();
         self.timing.tick_latency_ns = late_ns;
         self.timing.coasted = true;
         self.book.coast(self.world.bodies());
-        sink.record(&self.world, Some(self.book.held()), &self.timing);
+        self.record(sink, false);
         self.world.step(self.book.inputs());
     }
 
     /// Records the final state and hands over the command book with its counts.
-    pub fn finish(self, sink: &mut impl FrameSink) -> CommandBook {
-        sink.record(&self.world, None, &self.timing);
+    pub fn finish(mut self, sink: &mut impl FrameSink) -> CommandBook {
+        self.timing.clear();
+        self.offers.clear();
+        self.record(sink, true);
         self.book
     }
 }
@@ -179,7 +271,7 @@ mod tests {
                     input: [0.1, 0.0],
                     ..Command::default()
                 };
-                assert!(inbox.offer(i, &c));
+                assert!(inbox.offer(i, &c, 0));
             }
         }
     }
@@ -191,9 +283,13 @@ mod tests {
     }
 
     impl FrameSink for Log {
-        fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming) {
+        fn record(&mut self, tick: &Settled<'_>) {
+            let input = (!tick.is_final).then(|| tick.book.held()[0].input[0]);
             self.ticks
-                .push((world.tick(), commands.map(|c| c[0].input[0]), timing.misses));
+                .push((tick.world.tick(), input, tick.timing.misses));
+            if !tick.is_final {
+                assert_eq!(tick.offers.offers().len(), tick.world.len() - 1);
+            }
         }
     }
 

@@ -2,9 +2,10 @@
 //! `record_every` ticks) and the summary figures of the report. The same code serves the
 //! in-process simulator and the physics process, so their outputs compare exactly.
 
+use crate::commands::Applied;
+use crate::dynamics::BodyState;
 use crate::metrics::FormationGeometry;
-use crate::pipeline::FrameSink;
-use crate::world::World;
+use crate::pipeline::{FrameSink, OfferLog, Settled};
 use serde::{Deserialize, Serialize};
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
@@ -157,16 +158,26 @@ pub fn write_rows(w: &mut impl Write, rows: &[Vec<f64>]) -> io::Result<()> {
     Ok(())
 }
 
-/// What the recorder needs of one tick, copied out of the world so that recording can run on
-/// another thread than the one stepping the world. Allocated once, reused every tick.
+/// What the recorders need of one tick, copied out of the world and the command book so that
+/// recording can run on another thread than the one stepping the world. Allocated once, reused
+/// every tick.
 #[derive(Clone, Debug)]
 pub struct Frame {
     pub tick: u64,
     pub time: f64,
     /// By agent index.
     pub positions: Vec<Vec2>,
-    /// The commands computed for this tick, by agent index; meaningless when `is_final`.
+    /// The whole true state, by agent index.
+    pub bodies: Vec<BodyState>,
+    /// The inputs applied on the tick before (what neighbours sense as `last_input`).
+    pub last_inputs: Vec<Vec2>,
+    /// The commands physics holds this tick, by agent index; meaningless when `is_final`.
     pub commands: Vec<Command>,
+    /// The inputs applied this tick and which they were; meaningless when `is_final`.
+    pub inputs: Vec<Vec2>,
+    pub applied: Vec<Applied>,
+    /// Every command received this tick.
+    pub offers: OfferLog,
     /// The state after the last step: no commands, always a time-series row.
     pub is_final: bool,
     /// How the tick went in the real-time runtime (zero in the simulator).
@@ -180,6 +191,10 @@ pub struct TickTiming {
     pub tick_latency_ns: u64,
     /// Agents that missed this tick.
     pub misses: u32,
+    /// When this tick was scheduled to start (`CLOCK_MONOTONIC` ns; 0 in the simulator).
+    pub release_ns: u64,
+    /// When each agent's measurement was published, 0 when it was not.
+    pub published_ns: Vec<u64>,
     /// Control-loop latency of each agent's accepted command, 0 when none was accepted.
     pub control_loop_ns: Vec<u64>,
     /// When physics received each agent's accepted command (`CLOCK_MONOTONIC` ns), 0 when none
@@ -195,6 +210,8 @@ impl TickTiming {
         TickTiming {
             tick_latency_ns: 0,
             misses: 0,
+            release_ns: 0,
+            published_ns: vec![0; agents],
             control_loop_ns: vec![0; agents],
             accepted_ns: vec![0; agents],
             coasted: false,
@@ -205,33 +222,64 @@ impl TickTiming {
     pub fn clear(&mut self) {
         self.tick_latency_ns = 0;
         self.misses = 0;
+        self.release_ns = 0;
+        self.published_ns.fill(0);
         self.control_loop_ns.fill(0);
         self.accepted_ns.fill(0);
         self.coasted = false;
     }
+
+    /// Copies `other` in (allocation-free: both are sized for the swarm).
+    pub fn copy_from(&mut self, other: &TickTiming) {
+        self.tick_latency_ns = other.tick_latency_ns;
+        self.misses = other.misses;
+        self.release_ns = other.release_ns;
+        self.published_ns.copy_from_slice(&other.published_ns);
+        self.control_loop_ns.copy_from_slice(&other.control_loop_ns);
+        self.accepted_ns.copy_from_slice(&other.accepted_ns);
+        self.coasted = other.coasted;
+    }
 }
 
 impl Frame {
-    /// Copies the tick's timing in (allocation-free: the frame is sized for the swarm).
-    pub fn set_timing(&mut self, timing: &TickTiming) {
-        self.timing.tick_latency_ns = timing.tick_latency_ns;
-        self.timing.misses = timing.misses;
-        self.timing
-            .control_loop_ns
-            .copy_from_slice(&timing.control_loop_ns);
-        self.timing.accepted_ns.copy_from_slice(&timing.accepted_ns);
-        self.timing.coasted = timing.coasted;
-    }
-
     pub fn new(agents: usize) -> Frame {
         Frame {
             tick: 0,
             time: 0.0,
             positions: vec![Vec2::zeros(); agents],
+            bodies: vec![
+                BodyState::DoubleIntegrator {
+                    position: Vec2::zeros(),
+                    velocity: Vec2::zeros(),
+                };
+                agents
+            ],
+            last_inputs: vec![Vec2::zeros(); agents],
             commands: vec![Command::default(); agents],
+            inputs: vec![Vec2::zeros(); agents],
+            applied: vec![Applied::Fresh; agents],
+            offers: OfferLog::for_swarm(agents),
             is_final: false,
             timing: TickTiming::new(agents),
         }
+    }
+
+    /// Copies a settled tick in. Allocation-free; the frame must be sized for the swarm.
+    pub fn capture(&mut self, tick: &Settled<'_>) {
+        let world = tick.world;
+        self.tick = world.tick();
+        self.time = world.time();
+        self.bodies.copy_from_slice(world.bodies());
+        for (p, b) in self.positions.iter_mut().zip(world.bodies()) {
+            *p = b.position();
+        }
+        self.last_inputs.copy_from_slice(world.last_inputs());
+        self.is_final = tick.is_final;
+        self.commands.copy_from_slice(tick.book.held());
+        self.inputs.copy_from_slice(tick.book.inputs());
+        self.applied.copy_from_slice(tick.book.applied());
+        self.offers.copy_from(tick.offers);
+        self.timing.copy_from(tick.timing);
     }
 }
 
@@ -520,12 +568,16 @@ impl InlineRecording {
     pub fn finish(self) -> (RunSummary, TimeSeries) {
         self.recorder.finish()
     }
+
+    /// The last tick as recorded, and the recorder that saw it.
+    pub fn last(&self) -> (&Frame, &Recorder) {
+        (&self.frame, &self.recorder)
+    }
 }
 
 impl FrameSink for InlineRecording {
-    fn record(&mut self, world: &World, commands: Option<&[Command]>, timing: &TickTiming) {
-        world.capture(commands, &mut self.frame);
-        self.frame.set_timing(timing);
+    fn record(&mut self, tick: &Settled<'_>) {
+        self.frame.capture(tick);
         self.recorder.observe(&self.frame);
     }
 }

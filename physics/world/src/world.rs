@@ -2,9 +2,8 @@
 //! State and stepping are kept apart from controllers: the world only takes inputs.
 
 use crate::dynamics::BodyState;
-use crate::recorder::Frame;
 use swarm_model::messages::{
-    Command, Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
+    Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
 };
 use swarm_model::scenario::Scenario;
 use swarm_model::{SensingRange, Vec2};
@@ -61,18 +60,18 @@ impl World {
         }
     }
 
-    /// Copies what the recorder needs into `frame`: the commands of this tick, or `None` for
-    /// the final state. Allocation-free; `frame` must be sized for this world.
-    pub fn capture(&self, commands: Option<&[Command]>, frame: &mut Frame) {
-        frame.tick = self.tick;
-        frame.time = self.time();
-        for (p, b) in frame.positions.iter_mut().zip(&self.bodies) {
-            *p = b.position();
-        }
-        frame.is_final = commands.is_none();
-        if let Some(c) = commands {
-            frame.commands.copy_from_slice(c);
-        }
+    /// Puts the world in the state of a recorded tick (bodies and the inputs applied on the
+    /// tick before, which neighbours sense), so that [`World::sense`] gives what was sensed then.
+    /// `bodies` and `last_inputs` must be sized for this world.
+    pub fn restore(&mut self, tick: u64, bodies: &[BodyState], last_inputs: &[Vec2]) {
+        self.tick = tick;
+        self.bodies.copy_from_slice(bodies);
+        self.last_inputs.copy_from_slice(last_inputs);
+    }
+
+    /// The inputs applied on the previous tick, by agent index.
+    pub fn last_inputs(&self) -> &[Vec2] {
+        &self.last_inputs
     }
 
     pub fn tick(&self) -> u64 {

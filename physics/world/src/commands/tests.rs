@@ -38,7 +38,9 @@ fn accepts_the_ticks_command_and_holds_it_on_a_miss() {
     let b = bodies(&s);
     let mut book = CommandBook::new(&s, 10);
     book.begin_tick();
-    assert!(book.offer(0, 5, 0.005, &command(&s, 0, 5, [0.5, -0.5])));
+    assert!(book
+        .offer(0, 5, 0.005, &command(&s, 0, 5, [0.5, -0.5]))
+        .is_ok());
     book.settle(5, 0.005, &b);
     assert_eq!(book.inputs()[0], Vec2::new(0.5, -0.5));
     assert_eq!(book.counts[0].accepted, 1);
@@ -55,23 +57,34 @@ fn discards_late_and_rejects_malformed_or_out_of_bounds_commands() {
     let s = scenario();
     let mut book = CommandBook::new(&s, 10);
     book.begin_tick();
-    assert!(!book.offer(0, 5, 0.0, &command(&s, 0, 4, [0.0, 0.0])));
+    assert_eq!(
+        book.offer(0, 5, 0.0, &command(&s, 0, 4, [0.0, 0.0])),
+        Err(Rejection::Stale)
+    );
     assert_eq!(book.counts[0].late_discarded, 1);
     for bad in [[f64::NAN, 0.0], [0.0, f64::INFINITY], [2.5, 0.0]] {
-        assert!(!book.offer(0, 5, 0.0, &command(&s, 0, 5, bad)), "{bad:?}");
+        assert!(
+            book.offer(0, 5, 0.0, &command(&s, 0, 5, bad)).is_err(),
+            "{bad:?}"
+        );
     }
     let mut wrong = command(&s, 0, 5, [0.0, 0.0]);
     wrong.agent_id = 99;
-    assert!(!book.offer(0, 5, 0.0, &wrong));
+    assert_eq!(book.offer(0, 5, 0.0, &wrong), Err(Rejection::WrongAgent));
     wrong = command(&s, 0, 5, [0.0, 0.0]);
     wrong.format_version = 0;
-    assert!(!book.offer(0, 5, 0.0, &wrong));
+    assert_eq!(book.offer(0, 5, 0.0, &wrong), Err(Rejection::WrongFormat));
     assert_eq!(book.counts[0].rejected, 5);
     assert_eq!(book.faults.len(), 1, "the first rejection is an event");
     assert_eq!(book.faults[0].kind, FaultKind::RejectedCommand);
     // On the bound itself, a few ulps over, is fine; a duplicate is not.
-    assert!(book.offer(0, 5, 0.0, &command(&s, 0, 5, [2.0 + 1e-15, -2.0])));
-    assert!(!book.offer(0, 5, 0.0, &command(&s, 0, 5, [0.0, 0.0])));
+    assert!(book
+        .offer(0, 5, 0.0, &command(&s, 0, 5, [2.0 + 1e-15, -2.0]))
+        .is_ok());
+    assert_eq!(
+        book.offer(0, 5, 0.0, &command(&s, 0, 5, [0.0, 0.0])),
+        Err(Rejection::Duplicate)
+    );
     assert!(!book.has_fresh(1));
 }
 
@@ -83,13 +96,17 @@ fn safe_stop_after_too_many_misses_then_recovery() {
     for tick in 0..3 {
         book.begin_tick();
         for a in 1..s.agents.len() {
-            assert!(book.offer(a, tick, 0.0, &command(&s, a, tick, [0.1, 0.1])));
+            assert!(book
+                .offer(a, tick, 0.0, &command(&s, a, tick, [0.1, 0.1]))
+                .is_ok());
         }
         book.settle(tick, tick as f64 * 1e-3, &b);
     }
     assert!(book.is_safe_stopped(0));
     assert!(!book.is_expected(0), "lockstep no longer waits for it");
     assert_eq!(book.counts[0].safe_stop_ticks, 1);
+    assert_eq!(book.applied()[0], Applied::Braked);
+    assert_eq!(book.applied()[1], Applied::Fresh);
     let u = book.inputs()[0];
     let expected = safe_stop_input(&b[0]);
     assert_eq!(u, expected);
@@ -98,9 +115,13 @@ fn safe_stop_after_too_many_misses_then_recovery() {
     assert_eq!(book.faults[0].tick, 2);
 
     book.begin_tick();
-    assert!(book.offer(0, 3, 0.003, &command(&s, 0, 3, [0.2, 0.0])));
+    assert!(book
+        .offer(0, 3, 0.003, &command(&s, 0, 3, [0.2, 0.0]))
+        .is_ok());
     book.settle(3, 0.003, &b);
     assert!(!book.is_safe_stopped(0));
+    assert_eq!(book.applied()[0], Applied::Ramp);
+    assert_eq!(book.applied()[1], Applied::Held, "agent 1 missed tick 3");
     assert_eq!(book.faults.last().unwrap().kind, FaultKind::Recovered);
     // Leaving the safe stop is smooth: from the brake to the command over the ramp, then the
     // command itself.
@@ -115,7 +136,9 @@ fn safe_stop_after_too_many_misses_then_recovery() {
     let mut previous = first;
     for tick in 4..4 + ramp {
         book.begin_tick();
-        assert!(book.offer(0, tick, 0.0, &command(&s, 0, tick, [0.2, 0.0])));
+        assert!(book
+            .offer(0, tick, 0.0, &command(&s, 0, tick, [0.2, 0.0]))
+            .is_ok());
         book.settle(tick, 0.0, &b);
         let step = (book.inputs()[0] - previous).norm();
         assert!(
@@ -125,6 +148,9 @@ fn safe_stop_after_too_many_misses_then_recovery() {
         previous = book.inputs()[0];
     }
     assert_eq!(book.inputs()[0], target);
+    assert_eq!(book.applied()[0], Applied::Fresh, "the ramp is over");
+    book.coast(&b);
+    assert!(book.applied().iter().all(|&a| a == Applied::Coasted));
     assert_eq!(book.counts[0].recoveries, 1);
     assert_eq!(book.counts[0].recovery_ramp_ticks, ramp);
 }
@@ -166,10 +192,14 @@ fn every_discarded_command_is_counted_by_its_reason() {
         wrong_format,
         command(&s, 0, 6, [0.0, 0.0]),
     ] {
-        assert!(!book.offer(0, 5, 0.005, &c));
+        assert!(book.offer(0, 5, 0.005, &c).is_err());
     }
-    assert!(book.offer(0, 5, 0.005, &command(&s, 0, 5, [0.1, 0.1])));
-    assert!(!book.offer(0, 5, 0.005, &command(&s, 0, 5, [0.1, 0.1])));
+    assert!(book
+        .offer(0, 5, 0.005, &command(&s, 0, 5, [0.1, 0.1]))
+        .is_ok());
+    assert!(book
+        .offer(0, 5, 0.005, &command(&s, 0, 5, [0.1, 0.1]))
+        .is_err());
     let r = book.counts[0].rejections;
     assert_eq!(
         r,
@@ -192,4 +222,17 @@ fn every_discarded_command_is_counted_by_its_reason() {
     );
     assert_eq!(book.rejection_totals(), r);
     assert_eq!(book.pending(), s.agents.len() - 1);
+}
+
+#[test]
+fn recorded_codes_of_rejections_and_applied_inputs_read_back() {
+    assert_eq!(Rejection::from_code(0), Ok(None));
+    for r in Rejection::ALL {
+        assert_eq!(Rejection::from_code(r.code()), Ok(Some(r)));
+    }
+    assert_eq!(Rejection::from_code(8), Err(8));
+    for a in Applied::ALL {
+        assert_eq!(Applied::from_u8(a as u8), Some(a));
+    }
+    assert_eq!(Applied::from_u8(5), None);
 }

@@ -1,0 +1,705 @@
+//! The flight recorder: follows the run frame by frame (on physics's recorder thread, or inline
+//! in `sim`) and writes `recording.mcap`: every tick's measurement and command of every agent,
+//! the inputs physics applied, the state at the record period, the Foxglove topics, and faults as
+//! log messages; the scenario as an attachment. In black-box mode it keeps only the window
+//! around each fault.
+
+use crate::blackbox::{Blackbox, Block, Keep};
+use crate::foxglove::{self, Level, SwarmFacts};
+use crate::schema::{self, COMMAND_TOPIC, MEASUREMENT_TOPIC, STATE_TOPIC, TICK_TOPIC};
+use crate::wire::Encoder;
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Attachment, Writer};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use swarm_model::messages::Measurement;
+use swarm_model::Scenario;
+use swarm_world::{Applied, Frame, Recorder, Rejection, World};
+
+/// The MCAP profile string: no ROS profile applies.
+pub const PROFILE: &str = "";
+/// Chunks are compressed with zstd: recordings about 4x smaller for about 2 % of a core on the
+/// recorder thread at 8 agents, 1 kHz (docs/RECORDING.md).
+pub const COMPRESSION: Option<mcap::Compression> = Some(mcap::Compression::Zstd);
+
+/// The MCAP header's library string.
+pub fn library() -> String {
+    format!("swarm-recording {}", env!("CARGO_PKG_VERSION"))
+}
+pub const RECORDING_FORMAT_VERSION: u32 = 1;
+/// Misses in a row by one agent that count as a burst (a fault for the black box).
+pub const MISS_BURST: u32 = 3;
+/// Faults kept in the recording's statistics; later ones are only counted.
+const MAX_TRIGGERS: usize = 256;
+
+/// What `--record` asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "kebab-case")]
+pub enum RecordMode {
+    /// Every tick.
+    Full,
+    /// Only the `window_s` seconds before and after each fault, and the last `window_s`.
+    Blackbox { window_s: f64 },
+}
+
+impl FromStr for RecordMode {
+    type Err = String;
+
+    /// `full`, `blackbox` (10 s) or `blackbox=<N>s` / `blackbox=<N>ms`.
+    fn from_str(s: &str) -> Result<RecordMode, String> {
+        let rule = "expected `full`, `blackbox` or `blackbox=<seconds>s` (e.g. blackbox=10s)";
+        match s {
+            "full" => return Ok(RecordMode::Full),
+            "blackbox" => return Ok(RecordMode::Blackbox { window_s: 10.0 }),
+            _ => {}
+        }
+        let Some(window) = s.strip_prefix("blackbox=") else {
+            return Err(format!("--record {s:?}: {rule}"));
+        };
+        let (number, scale) = if let Some(ms) = window.strip_suffix("ms") {
+            (ms, 1e-3)
+        } else if let Some(sec) = window.strip_suffix('s') {
+            (sec, 1.0)
+        } else {
+            return Err(format!("--record {s:?}: the window needs a unit; {rule}"));
+        };
+        match number.parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 && v * scale <= 3600.0 => Ok(RecordMode::Blackbox {
+                window_s: v * scale,
+            }),
+            _ => Err(format!(
+                "--record {s:?}: the window must be a positive number of seconds up to 3600; {rule}"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for RecordMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RecordMode::Full => write!(f, "full"),
+            RecordMode::Blackbox { window_s } => write!(f, "blackbox={window_s}s"),
+        }
+    }
+}
+
+/// A fault that opened or extended a black-box window (also written as a `foxglove.Log`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Trigger {
+    pub tick: u64,
+    pub t: f64,
+    pub reason: String,
+}
+
+/// How the recording went: in `report.json` and the recording's own metadata.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RecordingStats {
+    pub path: PathBuf,
+    pub mode: String,
+    /// Ticks written to the file.
+    pub ticks_recorded: u64,
+    /// Ticks the recorder never saw: frames dropped before it because its pool was empty (a
+    /// slow disk or a busy core in real time). 0 means every tick is in the file (or, for a
+    /// black box, was in the ring).
+    pub ticks_missing: u64,
+    /// Commands received that a frame had no room for.
+    pub commands_not_recorded: u64,
+    pub messages: u64,
+    /// Bytes of the file.
+    pub bytes: u64,
+    /// Black-box windows written (faults inside a window extend it).
+    pub windows: u64,
+    /// Faults seen (the first ones are in `triggers`).
+    pub faults: u64,
+    pub triggers: Vec<Trigger>,
+    /// The file was closed with its summary and footer.
+    pub complete: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+/// Why the recording failed.
+#[derive(Debug, thiserror::Error)]
+pub enum FlightError {
+    #[error("cannot create {}", path.display())]
+    Create {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot write {}: the recording stops short", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: mcap::McapError,
+    },
+}
+
+/// Channel ids of the recording's topics.
+struct Channels {
+    measurement: u16,
+    command: u16,
+    tick: u16,
+    state: u16,
+    scene: u16,
+    rigidity: u16,
+    log: u16,
+    agent_state: Vec<u16>,
+}
+
+/// What the time-series recorder knows of this tick that the flight recorder shows.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Rigidity {
+    pub log10_det: f64,
+    pub min_log10_det: f64,
+    pub lost: bool,
+}
+
+impl Rigidity {
+    /// The rigidity monitor of `recorder` after it observed the tick.
+    pub fn of(recorder: &Recorder) -> Rigidity {
+        let (log10_det, min_log10_det) = recorder.rigidity_margin();
+        Rigidity {
+            log10_det,
+            min_log10_det,
+            lost: recorder.rigidity_lost(),
+        }
+    }
+}
+
+pub struct FlightRecorder {
+    writer: Option<Writer<BufWriter<File>>>,
+    path: PathBuf,
+    channels: Channels,
+    sequences: BTreeMap<u16, u32>,
+    facts: SwarmFacts,
+    /// Re-senses each frame: the measurement physics sent is a pure function of the state.
+    world: World,
+    measurement: Measurement,
+    record_every: u64,
+    period_ns: u64,
+    blackbox: Option<Blackbox>,
+    block: Block,
+    edges: Vec<(usize, usize)>,
+    misses_in_a_row: Vec<u32>,
+    last_sequence: Vec<u64>,
+    was_rigid: bool,
+    was_coasted: bool,
+    last_tick: Option<u64>,
+    stats: RecordingStats,
+    error: Option<FlightError>,
+}
+
+impl FlightRecorder {
+    /// Creates `path` with the scenario's text (`scenario_toml`) attached and `run` (how the
+    /// run is paced) in its metadata.
+    pub fn create(
+        path: &Path,
+        scenario: &Scenario,
+        scenario_toml: &str,
+        mode: RecordMode,
+        run: &str,
+    ) -> Result<FlightRecorder, FlightError> {
+        let file = File::create(path).map_err(|source| FlightError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let write_err = |source| FlightError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut w = mcap::WriteOptions::new()
+            .profile(PROFILE)
+            .library(library())
+            .compression(COMPRESSION)
+            .compression_level(1)
+            // On the recorder thread itself: zstd's default worker pool would add a thread per
+            // core at normal priority beside the real-time loop and the agents.
+            .compression_threads(0)
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .map_err(write_err)?;
+        let no_meta = BTreeMap::new();
+        let ros1 = |w: &mut Writer<_>, (name, text): (&str, &str), topic: &str| {
+            let schema = w.add_schema(name, "ros1msg", text.as_bytes())?;
+            w.add_channel(schema, topic, "ros1", &no_meta)
+        };
+        let measurement = ros1(&mut w, schema::MEASUREMENT_SCHEMA, MEASUREMENT_TOPIC);
+        let command = ros1(&mut w, schema::COMMAND_SCHEMA, COMMAND_TOPIC);
+        let tick = ros1(&mut w, schema::TICK_SCHEMA, TICK_TOPIC);
+        let state = ros1(&mut w, schema::STATE_SCHEMA, STATE_TOPIC);
+        let json = |w: &mut Writer<_>, name: &str, topic: &str| {
+            let text = foxglove::json_schema(name).to_string();
+            let schema = w.add_schema(name, "jsonschema", text.as_bytes())?;
+            w.add_channel(schema, topic, "json", &BTreeMap::new())
+        };
+        let scene = json(&mut w, foxglove::SCENE_SCHEMA, foxglove::SCENE_TOPIC);
+        let rigidity = json(&mut w, foxglove::RIGIDITY_SCHEMA, foxglove::RIGIDITY_TOPIC);
+        let log = json(&mut w, foxglove::LOG_SCHEMA, foxglove::LOG_TOPIC);
+        let ids = scenario.ids();
+        let agent_state: Result<Vec<u16>, _> = ids
+            .iter()
+            .map(|&id| {
+                json(
+                    &mut w,
+                    foxglove::AGENT_STATE_SCHEMA,
+                    &foxglove::agent_state_topic(id),
+                )
+            })
+            .collect();
+        let channels = Channels {
+            measurement: measurement.map_err(write_err)?,
+            command: command.map_err(write_err)?,
+            tick: tick.map_err(write_err)?,
+            state: state.map_err(write_err)?,
+            scene: scene.map_err(write_err)?,
+            rigidity: rigidity.map_err(write_err)?,
+            log: log.map_err(write_err)?,
+            agent_state: agent_state.map_err(write_err)?,
+        };
+        w.attach(&Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: "scenario.toml".into(),
+            media_type: "application/toml".into(),
+            data: scenario_toml.as_bytes().into(),
+        })
+        .map_err(write_err)?;
+        let period_ns = scenario.period_ns();
+        w.write_metadata(&Metadata {
+            name: "run".into(),
+            metadata: BTreeMap::from([
+                (
+                    "recording_format".into(),
+                    RECORDING_FORMAT_VERSION.to_string(),
+                ),
+                (
+                    "message_format".into(),
+                    swarm_model::messages::MESSAGE_FORMAT_VERSION.to_string(),
+                ),
+                ("scenario".into(), scenario.name.clone()),
+                ("period_ns".into(), period_ns.to_string()),
+                ("run".into(), run.into()),
+                ("record".into(), mode.to_string()),
+                ("log_time".into(), "mission time, tick * period_ns".into()),
+            ]),
+        })
+        .map_err(write_err)?;
+        let n = ids.len();
+        let blackbox = match mode {
+            RecordMode::Full => None,
+            RecordMode::Blackbox { window_s } => Some(Blackbox::new(
+                (window_s * 1e9 / period_ns as f64).round() as u64,
+            )),
+        };
+        Ok(FlightRecorder {
+            writer: Some(w),
+            path: path.to_path_buf(),
+            channels,
+            sequences: BTreeMap::new(),
+            facts: SwarmFacts::new(scenario),
+            world: World::new(scenario),
+            measurement: Measurement::default(),
+            record_every: scenario.record_every(),
+            period_ns,
+            blackbox,
+            block: Block::default(),
+            edges: Vec::new(),
+            misses_in_a_row: vec![0; n],
+            last_sequence: vec![0; n],
+            was_rigid: true,
+            was_coasted: false,
+            last_tick: None,
+            stats: RecordingStats {
+                path: path.to_path_buf(),
+                mode: mode.to_string(),
+                ..RecordingStats::default()
+            },
+            error: None,
+        })
+    }
+
+    /// Records one frame; `rigidity` is the time-series recorder's view of the same tick.
+    pub fn observe(&mut self, frame: &Frame, rigidity: Rigidity) {
+        if let Some(last) = self.last_tick {
+            let expected = last + 1;
+            self.stats.ticks_missing += frame.tick.saturating_sub(expected);
+        }
+        self.last_tick = Some(frame.tick);
+        self.stats.commands_not_recorded += u64::from(frame.offers.overflowed);
+        let mut block = match self.blackbox.as_mut() {
+            Some(bb) => bb.take_block(),
+            None => std::mem::take(&mut self.block),
+        };
+        block.clear(frame.tick);
+        let fault = self.encode(frame, rigidity, &mut block);
+        match self.blackbox.as_mut() {
+            None => {
+                self.write_block(&block);
+                self.block = block;
+            }
+            Some(_) => self.keep_or_write(block, fault),
+        }
+    }
+
+    fn keep_or_write(&mut self, block: Block, fault: bool) {
+        let Some(mut bb) = self.blackbox.take() else {
+            return;
+        };
+        let (keep, flushed) = bb.after_tick(fault);
+        let flushed: Vec<Block> = flushed.collect();
+        for b in flushed {
+            self.write_block(&b);
+            bb.recycle(b);
+        }
+        match keep {
+            Keep::Write => {
+                self.write_block(&block);
+                bb.recycle(block);
+            }
+            Keep::Ring => bb.hold(block),
+        }
+        self.stats.windows = bb.windows;
+        self.blackbox = Some(bb);
+    }
+
+    /// Encodes the frame's messages into `block`; true when the tick holds a fault.
+    fn encode(&mut self, frame: &Frame, rigidity: Rigidity, block: &mut Block) -> bool {
+        let log_time = frame.tick * self.period_ns;
+        let ids = &self.facts.ids;
+        let is_row = frame.is_final || frame.tick.is_multiple_of(self.record_every);
+        if is_row {
+            let start = block.bytes.len();
+            schema::encode_state(frame, ids, &mut Encoder::append(&mut block.bytes));
+            block.close(self.channels.state, log_time, log_time, start);
+        }
+        let mut faults: Vec<(Level, String)> = Vec::new();
+        if !frame.is_final && !frame.timing.coasted {
+            self.world
+                .restore(frame.tick, &frame.bodies, &frame.last_inputs);
+            for i in 0..ids.len() {
+                self.world.sense(i, &mut self.measurement);
+                self.measurement.release_ns = frame.timing.release_ns;
+                self.measurement.published_ns = frame.timing.published_ns[i];
+                let start = block.bytes.len();
+                schema::encode_measurement(
+                    &self.measurement,
+                    &mut Encoder::append(&mut block.bytes),
+                );
+                let publish = nonzero_or(frame.timing.published_ns[i], log_time);
+                block.close(self.channels.measurement, log_time, publish, start);
+            }
+        }
+        for offer in frame.offers.offers() {
+            let id = ids[offer.agent];
+            let start = block.bytes.len();
+            schema::encode_offer(
+                id,
+                frame.tick,
+                offer,
+                &mut Encoder::append(&mut block.bytes),
+            );
+            let publish = nonzero_or(offer.received_ns, log_time);
+            block.close(self.channels.command, log_time, publish, start);
+            match offer.verdict {
+                Ok(()) | Err(Rejection::Stale) => {}
+                Err(why) => faults.push((
+                    Level::Error,
+                    format!("agent {id}: command rejected ({})", why.name()),
+                )),
+            }
+            let seq = offer.command.sequence;
+            if seq == 1 && self.last_sequence[offer.agent] > 1 {
+                faults.push((
+                    Level::Warning,
+                    format!("agent {id}: a new controller answers (restarted)"),
+                ));
+            }
+            self.last_sequence[offer.agent] = seq;
+        }
+        if !frame.is_final {
+            let start = block.bytes.len();
+            schema::encode_tick(frame, ids, &mut Encoder::append(&mut block.bytes));
+            block.close(self.channels.tick, log_time, log_time, start);
+            self.track_misses(frame, &mut faults);
+        }
+        if rigidity.lost && self.was_rigid {
+            faults.push((Level::Error, "rigidity lost: B_ff is singular".into()));
+        }
+        self.was_rigid = !rigidity.lost;
+        if is_row {
+            self.encode_foxglove(frame, rigidity, log_time, block);
+        }
+        for (level, message) in &faults {
+            let start = block.bytes.len();
+            let value = foxglove::log(log_time, *level, "physics", message);
+            // Serializing a JSON value into memory cannot fail.
+            let _ = serde_json::to_writer(&mut block.bytes, &value);
+            block.close(self.channels.log, log_time, log_time, start);
+            self.stats.faults += 1;
+            if self.stats.triggers.len() < MAX_TRIGGERS {
+                self.stats.triggers.push(Trigger {
+                    tick: frame.tick,
+                    t: frame.time,
+                    reason: message.clone(),
+                });
+            }
+        }
+        !faults.is_empty()
+    }
+
+    fn track_misses(&mut self, frame: &Frame, faults: &mut Vec<(Level, String)>) {
+        let stall_starts = frame.timing.coasted && !self.was_coasted;
+        self.was_coasted = frame.timing.coasted;
+        if stall_starts {
+            faults.push((
+                Level::Warning,
+                format!(
+                    "physics stalled: coasting, {} us late",
+                    frame.timing.tick_latency_ns / 1000
+                ),
+            ));
+        }
+        if frame.timing.coasted {
+            return;
+        }
+        for (i, applied) in frame.applied.iter().enumerate() {
+            let missed = matches!(applied, Applied::Held | Applied::Braked);
+            let run = &mut self.misses_in_a_row[i];
+            *run = if missed { run.saturating_add(1) } else { 0 };
+            if *run == MISS_BURST {
+                faults.push((
+                    Level::Warning,
+                    format!(
+                        "agent {}: {MISS_BURST} misses in a row ({})",
+                        self.facts.ids[i],
+                        applied.name()
+                    ),
+                ));
+            }
+        }
+    }
+
+    fn encode_foxglove(&mut self, frame: &Frame, r: Rigidity, log_time: u64, block: &mut Block) {
+        self.facts
+            .range
+            .edges_into(&frame.positions, &mut self.edges);
+        let json = |channel: u16, value: serde_json::Value, block: &mut Block| {
+            let start = block.bytes.len();
+            // Serializing a JSON value into memory cannot fail.
+            let _ = serde_json::to_writer(&mut block.bytes, &value);
+            block.close(channel, log_time, log_time, start);
+        };
+        json(
+            self.channels.scene,
+            foxglove::scene(&self.facts, frame, &self.edges),
+            block,
+        );
+        let rigidity = foxglove::rigidity(
+            log_time,
+            r.log10_det,
+            r.min_log10_det,
+            r.lost,
+            self.edges.len(),
+        );
+        json(self.channels.rigidity, rigidity, block);
+        if frame.is_final {
+            return;
+        }
+        for i in 0..self.facts.ids.len() {
+            let state = foxglove::agent_state(&self.facts, frame, i);
+            json(self.channels.agent_state[i], state, block);
+        }
+    }
+
+    fn write_block(&mut self, block: &Block) {
+        let Some(w) = self.writer.as_mut() else {
+            return;
+        };
+        for e in &block.entries {
+            let sequence = self.sequences.entry(e.channel).or_insert(0);
+            *sequence += 1;
+            let header = MessageHeader {
+                channel_id: e.channel,
+                sequence: *sequence,
+                log_time: e.log_time,
+                publish_time: e.publish_time,
+            };
+            if let Err(source) = w.write_to_known_channel(&header, block.message(e)) {
+                self.fail(source);
+                return;
+            }
+            self.stats.messages += 1;
+        }
+        self.stats.ticks_recorded += 1;
+    }
+
+    fn fail(&mut self, source: mcap::McapError) {
+        // Once the file has a gap it is never finished: it reads as cut short, not as whole.
+        self.writer = None;
+        self.error.get_or_insert(FlightError::Write {
+            path: self.path.clone(),
+            source,
+        });
+    }
+
+    /// Writes what the black box still holds (the end of a run is a window), closes the file
+    /// with its summary and footer, and returns how it went.
+    pub fn finish(mut self) -> (RecordingStats, Option<FlightError>) {
+        if let Some(mut bb) = self.blackbox.take() {
+            let held: Vec<Block> = bb.drain_all().collect();
+            if !held.is_empty() && !bb.in_window() {
+                bb.windows += 1;
+            }
+            for b in held {
+                self.write_block(&b);
+            }
+            self.stats.windows = bb.windows;
+        }
+        if let Some(mut w) = self.writer.take() {
+            let stats = serde_json::to_string(&self.stats).unwrap_or_default();
+            let closed = w
+                .write_metadata(&Metadata {
+                    name: "recording".into(),
+                    metadata: BTreeMap::from([("stats".into(), stats)]),
+                })
+                .and_then(|()| w.finish().map(|_| ()));
+            match closed {
+                Ok(()) => self.stats.complete = true,
+                Err(source) => self.fail(source),
+            }
+        }
+        self.stats.bytes = std::fs::metadata(&self.path).map_or(0, |m| m.len());
+        if let Some(e) = &self.error {
+            self.stats.error = Some(DisplayChain(e).to_string());
+        }
+        (self.stats, self.error)
+    }
+}
+
+fn nonzero_or(ns: u64, fallback: u64) -> u64 {
+    if ns == 0 {
+        fallback
+    } else {
+        ns
+    }
+}
+
+/// An error with its causes on one line.
+pub struct DisplayChain<'a>(pub &'a dyn std::error::Error);
+
+impl std::fmt::Display for DisplayChain<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)?;
+        let mut source = self.0.source();
+        while let Some(s) = source {
+            write!(f, ": {s}")?;
+            source = s.source();
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reader::{Recorded, Recording};
+
+    fn temp(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("swarm-recording-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join(name)
+    }
+
+    /// Frames of ticks `0..n` but `missing`, as a recorder thread that lost them would see.
+    fn record(
+        path: &Path,
+        mode: RecordMode,
+        n: u64,
+        missing: std::ops::Range<u64>,
+    ) -> RecordingStats {
+        let scenario = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "t").unwrap();
+        let mut flight =
+            FlightRecorder::create(path, &scenario, swarm_model::DEFAULT_SCENARIO, mode, "test")
+                .unwrap();
+        let mut frame = Frame::new(scenario.agents.len());
+        frame.bodies = World::new(&scenario).bodies().to_vec();
+        for tick in (0..n).filter(|t| !missing.contains(t)) {
+            frame.tick = tick;
+            frame.time = tick as f64 * scenario.simulation.dt;
+            flight.observe(&frame, Rigidity::default());
+        }
+        let (stats, error) = flight.finish();
+        assert!(error.is_none());
+        stats
+    }
+
+    #[test]
+    fn frames_that_never_reached_the_recorder_are_counted_not_hidden() {
+        let path = temp("gap.mcap");
+        let stats = record(&path, RecordMode::Full, 100, 40..50);
+        assert_eq!(stats.ticks_missing, 10);
+        assert_eq!(stats.ticks_recorded, 90);
+        assert!(stats.complete);
+        let ticks = Recording::open(&path)
+            .unwrap()
+            .messages()
+            .unwrap()
+            .filter(|m| matches!(m.as_ref().unwrap().message, Recorded::Tick(_)))
+            .count();
+        assert_eq!(ticks, 90);
+    }
+
+    #[test]
+    fn a_black_box_without_faults_keeps_only_the_end() {
+        let path = temp("quiet.mcap");
+        let stats = record(&path, RecordMode::Blackbox { window_s: 0.02 }, 1000, 0..0);
+        assert_eq!(stats.faults, 0);
+        assert_eq!(stats.ticks_recorded, 20, "the last 20 ms at 1 kHz");
+        assert_eq!(stats.windows, 1);
+    }
+
+    #[test]
+    fn a_second_attachment_of_the_same_name_is_refused_and_the_file_kept() {
+        let path = temp("attach.mcap");
+        record(&path, RecordMode::Full, 10, 0..0);
+        crate::attach(&path, "report.json", "application/json", b"{}").unwrap();
+        let before = std::fs::read(&path).unwrap();
+        let e = crate::attach(&path, "report.json", "application/json", b"{}").unwrap_err();
+        assert!(e.to_string().contains("already has an attachment"), "{e}");
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+        let r = Recording::open(&path).unwrap();
+        assert_eq!(r.attachment("report.json").unwrap(), b"{}");
+        assert_eq!(r.attachment_names().count(), 2);
+    }
+
+    #[test]
+    fn record_flags_parse_and_bad_ones_name_the_rule() {
+        assert_eq!("full".parse(), Ok(RecordMode::Full));
+        assert_eq!(
+            "blackbox".parse(),
+            Ok(RecordMode::Blackbox { window_s: 10.0 })
+        );
+        assert_eq!(
+            "blackbox=500ms".parse(),
+            Ok(RecordMode::Blackbox { window_s: 0.5 })
+        );
+        assert_eq!(
+            "blackbox=2s".parse::<RecordMode>().unwrap().to_string(),
+            "blackbox=2s"
+        );
+        for bad in [
+            "blackbox=0s",
+            "blackbox=-1s",
+            "blackbox=10",
+            "everything",
+            "blackbox=nans",
+        ] {
+            let e = bad.parse::<RecordMode>().unwrap_err();
+            assert!(e.contains(bad) && e.contains("expected"), "{e}");
+        }
+    }
+}

@@ -1,0 +1,304 @@
+//! The topics Foxglove shows as they are: the swarm as a `foxglove.SceneUpdate` with its
+//! sensing and reference links, each agent's state for the Plot and State Transitions panels,
+//! the rigidity monitor, and faults as `foxglove.Log`. JSON encoding with the schema names and
+//! layouts Foxglove documents; timestamps are `{sec, nsec}` of mission time.
+
+use serde_json::{json, Value};
+use swarm_model::messages::{CbfPhase, Mode, QpStatus};
+use swarm_model::plan::Plan;
+use swarm_model::{Scenario, SensingRange, Vec2};
+use swarm_world::{Applied, Frame};
+
+pub const SCENE_TOPIC: &str = "/foxglove/scene";
+pub const RIGIDITY_TOPIC: &str = "/foxglove/rigidity";
+pub const LOG_TOPIC: &str = "/foxglove/log";
+
+/// Agent `id`'s state topic.
+pub fn agent_state_topic(id: u32) -> String {
+    format!("/foxglove/agent/{id}/state")
+}
+
+pub const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
+pub const LOG_SCHEMA: &str = "foxglove.Log";
+pub const AGENT_STATE_SCHEMA: &str = "swarm.AgentState";
+pub const RIGIDITY_SCHEMA: &str = "swarm.Rigidity";
+
+/// JSON Schemas of the topics (Foxglove recognises its own by name; these describe the fields
+/// used here for every other tool).
+pub fn json_schema(name: &str) -> Value {
+    let time = json!({"type": "object", "properties": {
+        "sec": {"type": "integer"}, "nsec": {"type": "integer"}}});
+    match name {
+        SCENE_SCHEMA => json!({
+            "title": SCENE_SCHEMA, "type": "object",
+            "properties": {
+                "deletions": {"type": "array"},
+                "entities": {"type": "array", "items": {"type": "object", "properties": {
+                    "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
+                    "spheres": {"type": "array"}, "lines": {"type": "array"},
+                    "texts": {"type": "array"}}}}}}),
+        LOG_SCHEMA => json!({
+            "title": LOG_SCHEMA, "type": "object",
+            "properties": {
+                "timestamp": time, "level": {"type": "integer", "minimum": 0, "maximum": 5},
+                "message": {"type": "string"}, "name": {"type": "string"},
+                "file": {"type": "string"}, "line": {"type": "integer"}}}),
+        AGENT_STATE_SCHEMA => json!({
+            "title": AGENT_STATE_SCHEMA, "type": "object",
+            "properties": {
+                "timestamp": time, "tick": {"type": "integer"}, "id": {"type": "integer"},
+                "mode": {"type": "string", "enum": ["bearing", "rigidity", "leader"]},
+                "cbf_phase": {"type": "string", "enum": ["pending", "active", "reached"]},
+                "barrier": {"type": "number"}, "qp_active": {"type": "boolean"},
+                "qp_status": {"type": "string"},
+                "formation_error": {"type": "number", "description": "m"},
+                "control_loop_us": {"type": "number"},
+                "applied": {"type": "string", "enum": ["fresh", "held", "braked", "ramp", "coasted"]},
+                "input": {"type": "array", "items": {"type": "number"}}}}),
+        _ => json!({
+            "title": RIGIDITY_SCHEMA, "type": "object",
+            "properties": {
+                "timestamp": time,
+                "log10_det_bff": {"type": "number"},
+                "min_log10_det_bff": {"type": "number"},
+                "rigidity_lost": {"type": "boolean"},
+                "sensed_edges": {"type": "integer"}}}),
+    }
+}
+
+/// `{sec, nsec}` of `ns` nanoseconds.
+pub fn timestamp(ns: u64) -> Value {
+    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+/// Foxglove's log levels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    Info = 2,
+    Warning = 3,
+    Error = 4,
+}
+
+pub fn log(ns: u64, level: Level, name: &str, message: &str) -> Value {
+    json!({
+        "timestamp": timestamp(ns), "level": level as u8, "message": message,
+        "name": name, "file": "", "line": 0,
+    })
+}
+
+/// What the scene and the state topics need of the scenario.
+pub struct SwarmFacts {
+    pub ids: Vec<u32>,
+    leaders: Vec<bool>,
+    /// Each follower's two reference agents (indices).
+    references: Vec<Option<[usize; 2]>>,
+    desired: Vec<Vec2>,
+    plan: Plan,
+    pub range: SensingRange,
+}
+
+impl SwarmFacts {
+    pub fn new(scenario: &Scenario) -> SwarmFacts {
+        SwarmFacts {
+            ids: scenario.ids(),
+            leaders: scenario.agents.iter().map(|a| a.is_leader()).collect(),
+            references: scenario
+                .agents
+                .iter()
+                .map(|a| a.references.map(|r| r.indices))
+                .collect(),
+            desired: scenario.desired_positions(),
+            plan: scenario.plan.clone(),
+            range: SensingRange::new(scenario.sensing.lambda),
+        }
+    }
+
+    /// `||p_i - p_i^d(t)||` of a follower, 0 for a leader.
+    fn formation_error(&self, i: usize, p: Vec2, t: f64) -> f64 {
+        if self.leaders[i] {
+            return 0.0;
+        }
+        (p - self.desired[i] - self.plan.sample(t).offset).norm()
+    }
+}
+
+fn point(p: Vec2) -> Value {
+    json!({"x": p.x, "y": p.y, "z": 0.0})
+}
+
+fn pose(p: Vec2) -> Value {
+    json!({"position": point(p), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}})
+}
+
+fn color(r: f64, g: f64, b: f64, a: f64) -> Value {
+    json!({"r": r, "g": g, "b": b, "a": a})
+}
+
+fn line_list(points: Vec<Value>, thickness: f64, c: Value) -> Value {
+    json!({
+        "type": 2, "pose": pose(Vec2::zeros()), "thickness": thickness,
+        "scale_invariant": true, "points": points, "color": c, "colors": [], "indices": [],
+    })
+}
+
+/// The swarm at `frame` as one scene entity: a sphere per robot (leaders blue, followers
+/// orange), sensing links thin grey, reference links green, or red once out of range.
+pub fn scene(facts: &SwarmFacts, frame: &Frame, edges: &[(usize, usize)]) -> Value {
+    let ns = (frame.time * 1e9).round() as u64;
+    let p = &frame.positions;
+    let spheres: Vec<Value> = p
+        .iter()
+        .enumerate()
+        .map(|(i, &q)| {
+            let c = if facts.leaders[i] {
+                color(0.2, 0.4, 0.9, 1.0)
+            } else {
+                color(0.95, 0.55, 0.1, 1.0)
+            };
+            json!({"pose": pose(q), "size": {"x": 0.12, "y": 0.12, "z": 0.12}, "color": c})
+        })
+        .collect();
+    let texts: Vec<Value> = p
+        .iter()
+        .enumerate()
+        .map(|(i, &q)| {
+            json!({
+                "pose": pose(q + Vec2::new(0.08, 0.08)), "billboard": true, "font_size": 14.0,
+                "scale_invariant": true, "color": color(1.0, 1.0, 1.0, 1.0),
+                "text": facts.ids[i].to_string(),
+            })
+        })
+        .collect();
+    let sensing: Vec<Value> = edges
+        .iter()
+        .flat_map(|&(i, j)| [point(p[i]), point(p[j])])
+        .collect();
+    let (mut up, mut broken) = (Vec::new(), Vec::new());
+    for (f, refs) in facts.references.iter().enumerate() {
+        for &r in refs.iter().flatten() {
+            let list = if facts.range.senses(p[f], p[r]) {
+                &mut up
+            } else {
+                &mut broken
+            };
+            list.extend([point(p[f]), point(p[r])]);
+        }
+    }
+    json!({
+        "deletions": [],
+        "entities": [{
+            "timestamp": timestamp(ns), "frame_id": "world", "id": "swarm",
+            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
+            "arrows": [], "cubes": [], "spheres": spheres, "cylinders": [],
+            "lines": [
+                line_list(sensing, 1.0, color(0.6, 0.6, 0.6, 0.5)),
+                line_list(up, 3.0, color(0.1, 0.8, 0.2, 1.0)),
+                line_list(broken, 4.0, color(0.95, 0.1, 0.1, 1.0)),
+            ],
+            "triangles": [], "texts": texts, "models": [],
+        }],
+    })
+}
+
+fn mode_name(m: Mode) -> &'static str {
+    match m {
+        Mode::Bearing => "bearing",
+        Mode::Rigidity => "rigidity",
+        Mode::Leader => "leader",
+    }
+}
+
+fn phase_name(p: CbfPhase) -> &'static str {
+    match p {
+        CbfPhase::Pending => "pending",
+        CbfPhase::Active => "active",
+        CbfPhase::Reached => "reached",
+    }
+}
+
+fn qp_status_name(s: QpStatus) -> &'static str {
+    match s {
+        QpStatus::NotRun => "not-run",
+        QpStatus::Optimal => "optimal",
+        QpStatus::NotConverged => "not-converged",
+        QpStatus::DataRejected => "data-rejected",
+        QpStatus::InfeasibleInBounds => "infeasible-in-bounds",
+    }
+}
+
+/// Agent `i`'s state at `frame`: from the command physics holds for it and what it applied.
+pub fn agent_state(facts: &SwarmFacts, frame: &Frame, i: usize) -> Value {
+    let ns = (frame.time * 1e9).round() as u64;
+    let d = &frame.commands[i].diagnostics;
+    let applied: Applied = frame.applied[i];
+    json!({
+        "timestamp": timestamp(ns), "tick": frame.tick, "id": facts.ids[i],
+        "mode": mode_name(d.mode), "cbf_phase": phase_name(d.cbf_phase),
+        "barrier": d.barrier, "qp_active": d.qp_active != 0,
+        "qp_status": qp_status_name(d.qp_status),
+        "formation_error": facts.formation_error(i, frame.positions[i], frame.time),
+        "control_loop_us": frame.timing.control_loop_ns[i] as f64 / 1e3,
+        "applied": applied.name(),
+        "input": [frame.inputs[i].x, frame.inputs[i].y],
+    })
+}
+
+pub fn rigidity(ns: u64, log10_det: f64, min_log10_det: f64, lost: bool, edges: usize) -> Value {
+    json!({
+        "timestamp": timestamp(ns), "log10_det_bff": log10_det,
+        "min_log10_det_bff": min_log10_det, "rigidity_lost": lost, "sensed_edges": edges,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarm_world::World;
+
+    #[test]
+    fn the_scene_draws_every_robot_and_paints_broken_reference_links_red() {
+        let s = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "t").unwrap();
+        let facts = SwarmFacts::new(&s);
+        let n = s.agents.len();
+        let mut frame = Frame::new(n);
+        frame.positions = World::new(&s)
+            .bodies()
+            .iter()
+            .map(|b| b.position())
+            .collect();
+        let edges = facts.range.edges(&frame.positions);
+        let v = scene(&facts, &frame, &edges);
+        let e = &v["entities"][0];
+        assert_eq!(e["spheres"].as_array().unwrap().len(), n);
+        assert_eq!(
+            e["lines"][0]["points"].as_array().unwrap().len(),
+            2 * edges.len()
+        );
+        let references = 2 * s.follower_indices().len();
+        assert_eq!(
+            e["lines"][1]["points"].as_array().unwrap().len(),
+            2 * references
+        );
+        assert!(e["lines"][2]["points"].as_array().unwrap().is_empty());
+        // Move a follower far away: its two reference links break.
+        let f = s.follower_indices()[0];
+        frame.positions[f] += Vec2::new(1e3, 0.0);
+        let v = scene(&facts, &frame, &[]);
+        let red = v["entities"][0]["lines"][2]["points"]
+            .as_array()
+            .unwrap()
+            .len();
+        assert!(red >= 4, "{red}");
+        assert_eq!(v["entities"][0]["timestamp"], json!({"sec": 0, "nsec": 0}));
+    }
+
+    #[test]
+    fn timestamps_split_into_seconds_and_nanoseconds() {
+        assert_eq!(
+            timestamp(12_345_678_901),
+            json!({"sec": 12, "nsec": 345_678_901})
+        );
+        let l = log(1, Level::Warning, "physics", "agent 3 missed 3 ticks");
+        assert_eq!(l["level"], 3);
+    }
+}
