@@ -16,9 +16,11 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::{Scenario, ScenarioError};
-use swarm_recording::schema::{CommandRecord, StateRecord, TickRecord};
+use swarm_recording::schema::CommandRecord;
 use swarm_recording::{ReadError, Recorded, Recording, RECORDING_FILE};
-use swarm_world::World;
+
+mod world;
+use world::WorldReplay;
 
 /// Measurements kept per agent while waiting for the command answering them.
 const MAX_PENDING: usize = 4096;
@@ -188,9 +190,16 @@ pub fn replay(folder: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, Repl
         opts: opts.clone(),
         out: ReplayOutcome::default(),
     };
+    let period_ns = r.scenario.period_ns().max(1);
+    let mut last_tick: Option<u64> = None;
     for entry in recording.messages()? {
-        let message = entry?.message;
-        r.take(message)?;
+        let entry = entry?;
+        let tick = entry.log_time / period_ns;
+        if let Some(last) = last_tick.filter(|&last| tick > last + 1) {
+            r.skipped(last + 1, tick - 1);
+        }
+        last_tick = Some(tick);
+        r.take(entry.message)?;
         if r.out.divergence.is_some() {
             break;
         }
@@ -256,6 +265,24 @@ impl Replayer {
             }
         }
         Ok(())
+    }
+
+    /// Ticks `first..=last` are not in the recording (between two black-box windows): every
+    /// controller's state is unknown after them.
+    fn skipped(&mut self, first: u64, last: u64) {
+        for i in 0..self.agents.len() {
+            if self.agents[i].controller.is_none() {
+                continue;
+            }
+            let reason = format!(
+                "ticks {first}..={last} are not in the recording (a black box keeps only the \
+                 windows around faults): its state after them is not recorded"
+            );
+            self.gap(i, last + 1, reason);
+            if let Some(g) = self.out.gaps.last_mut() {
+                g.commands = 0;
+            }
+        }
     }
 
     fn gap(&mut self, i: usize, tick: u64, reason: String) {
@@ -423,101 +450,4 @@ fn first_difference(recorded: &Command, replayed: &Command) -> Option<(String, S
         }
     }
     None
-}
-
-/// The world re-integrated from the recorded inputs, from its first recorded state on (tick 0
-/// for a full recording, each window's first state in a black box).
-struct WorldReplay {
-    world: World,
-    /// The world holds the recorded tick's state.
-    synced: bool,
-    /// ... and the inputs of the tick before, so sensing can be compared too.
-    sensing_known: bool,
-    ids: Vec<u32>,
-    sensed: Measurement,
-    states_compared: u64,
-    measurements_compared: u64,
-    divergence: Option<Divergence>,
-}
-
-impl WorldReplay {
-    fn new(scenario: &Scenario) -> WorldReplay {
-        WorldReplay {
-            world: World::new(scenario),
-            synced: false,
-            sensing_known: false,
-            ids: scenario.ids(),
-            sensed: Measurement::default(),
-            states_compared: 0,
-            measurements_compared: 0,
-            divergence: None,
-        }
-    }
-
-    fn diverge(&mut self, what: &'static str, i: usize, field: String, a: String, b: String) {
-        if self.divergence.is_none() {
-            self.divergence = Some(Divergence {
-                what,
-                tick: self.world.tick(),
-                t: self.world.time(),
-                agent: self.ids[i],
-                field,
-                recorded: a,
-                replayed: b,
-            });
-        }
-    }
-
-    fn state(&mut self, s: &StateRecord) {
-        let bodies: Vec<_> = s.bodies.iter().map(|b| b.1).collect();
-        if bodies.len() != self.world.len() {
-            return;
-        }
-        if !self.synced || self.world.tick() != s.tick {
-            // The first state, or the first after a gap: start from it.
-            let inputs = self.world.last_inputs().to_vec();
-            self.world.restore(s.tick, &bodies, &inputs);
-            self.synced = true;
-            self.sensing_known = false;
-            return;
-        }
-        self.states_compared += 1;
-        for (i, (recorded, replayed)) in bodies.iter().zip(self.world.bodies()).enumerate() {
-            if recorded != replayed {
-                let (a, b) = (format!("{recorded:?}"), format!("{replayed:?}"));
-                self.diverge("state", i, "body".into(), a, b);
-                return;
-            }
-        }
-    }
-
-    fn measurement(&mut self, i: usize, m: &Measurement) {
-        if !self.synced || !self.sensing_known || self.world.tick() != m.tick {
-            return;
-        }
-        self.world.sense(i, &mut self.sensed);
-        self.sensed.release_ns = m.release_ns;
-        self.sensed.published_ns = m.published_ns;
-        self.measurements_compared += 1;
-        let same = self.sensed.neighbours() == m.neighbours()
-            && Measurement {
-                neighbours: self.sensed.neighbours,
-                ..*m
-            } == self.sensed;
-        if !same {
-            let (a, b) = (format!("{m:?}"), format!("{:?}", self.sensed));
-            self.diverge("measurement", i, "measurement".into(), a, b);
-        }
-    }
-
-    fn tick(&mut self, t: &TickRecord) {
-        if !self.synced || self.world.tick() != t.tick || t.agents.len() != self.world.len() {
-            // A tick the recording holds no state before (a black box window's first ticks).
-            self.synced = false;
-            return;
-        }
-        let inputs: Vec<_> = t.agents.iter().map(|a| a.input).collect();
-        self.world.step(&inputs);
-        self.sensing_known = true;
-    }
 }

@@ -6,16 +6,15 @@
 
 use crate::blackbox::{Blackbox, Block, Keep};
 use crate::foxglove::{self, Level, SwarmFacts};
+pub use crate::mode::{RecordMode, RecordingStats, Trigger};
 use crate::schema::{self, COMMAND_TOPIC, MEASUREMENT_TOPIC, STATE_TOPIC, TICK_TOPIC};
 use crate::wire::Encoder;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, Writer};
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::str::FromStr;
 use swarm_model::messages::Measurement;
 use swarm_model::Scenario;
 use swarm_world::{Applied, Frame, Recorder, Rejection, World};
@@ -31,96 +30,13 @@ pub fn library() -> String {
     format!("swarm-recording {}", env!("CARGO_PKG_VERSION"))
 }
 pub const RECORDING_FORMAT_VERSION: u32 = 1;
-/// Misses in a row by one agent that count as a burst (a fault for the black box).
-pub const MISS_BURST: u32 = 3;
+/// How long one agent must go without a valid command, or physics coast, for the black box to
+/// call it a fault: longer than the few-millisecond stalls this VM has every few seconds (they
+/// are in the counts and histograms), shorter than any crash or hang (a rejoin takes 30-60 ms,
+/// hang detection 200 ms).
+pub const BURST_S: f64 = 0.02;
 /// Faults kept in the recording's statistics; later ones are only counted.
 const MAX_TRIGGERS: usize = 256;
-
-/// What `--record` asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "mode", rename_all = "kebab-case")]
-pub enum RecordMode {
-    /// Every tick.
-    Full,
-    /// Only the `window_s` seconds before and after each fault, and the last `window_s`.
-    Blackbox { window_s: f64 },
-}
-
-impl FromStr for RecordMode {
-    type Err = String;
-
-    /// `full`, `blackbox` (10 s) or `blackbox=<N>s` / `blackbox=<N>ms`.
-    fn from_str(s: &str) -> Result<RecordMode, String> {
-        let rule = "expected `full`, `blackbox` or `blackbox=<seconds>s` (e.g. blackbox=10s)";
-        match s {
-            "full" => return Ok(RecordMode::Full),
-            "blackbox" => return Ok(RecordMode::Blackbox { window_s: 10.0 }),
-            _ => {}
-        }
-        let Some(window) = s.strip_prefix("blackbox=") else {
-            return Err(format!("--record {s:?}: {rule}"));
-        };
-        let (number, scale) = if let Some(ms) = window.strip_suffix("ms") {
-            (ms, 1e-3)
-        } else if let Some(sec) = window.strip_suffix('s') {
-            (sec, 1.0)
-        } else {
-            return Err(format!("--record {s:?}: the window needs a unit; {rule}"));
-        };
-        match number.parse::<f64>() {
-            Ok(v) if v.is_finite() && v > 0.0 && v * scale <= 3600.0 => Ok(RecordMode::Blackbox {
-                window_s: v * scale,
-            }),
-            _ => Err(format!(
-                "--record {s:?}: the window must be a positive number of seconds up to 3600; {rule}"
-            )),
-        }
-    }
-}
-
-impl std::fmt::Display for RecordMode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RecordMode::Full => write!(f, "full"),
-            RecordMode::Blackbox { window_s } => write!(f, "blackbox={window_s}s"),
-        }
-    }
-}
-
-/// A fault that opened or extended a black-box window (also written as a `foxglove.Log`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Trigger {
-    pub tick: u64,
-    pub t: f64,
-    pub reason: String,
-}
-
-/// How the recording went: in `report.json` and the recording's own metadata.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct RecordingStats {
-    pub path: PathBuf,
-    pub mode: String,
-    /// Ticks written to the file.
-    pub ticks_recorded: u64,
-    /// Ticks the recorder never saw: frames dropped before it because its pool was empty (a
-    /// slow disk or a busy core in real time). 0 means every tick is in the file (or, for a
-    /// black box, was in the ring).
-    pub ticks_missing: u64,
-    /// Commands received that a frame had no room for.
-    pub commands_not_recorded: u64,
-    pub messages: u64,
-    /// Bytes of the file.
-    pub bytes: u64,
-    /// Black-box windows written (faults inside a window extend it).
-    pub windows: u64,
-    /// Faults seen (the first ones are in `triggers`).
-    pub faults: u64,
-    pub triggers: Vec<Trigger>,
-    /// The file was closed with its summary and footer.
-    pub complete: bool,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub error: Option<String>,
-}
 
 /// Why the recording failed.
 #[derive(Debug, thiserror::Error)]
@@ -188,7 +104,9 @@ pub struct FlightRecorder {
     misses_in_a_row: Vec<u32>,
     last_sequence: Vec<u64>,
     was_rigid: bool,
-    was_coasted: bool,
+    coasted_in_a_row: u32,
+    /// [`BURST_S`] in ticks.
+    burst_ticks: u32,
     last_tick: Option<u64>,
     stats: RecordingStats,
     error: Option<FlightError>,
@@ -311,7 +229,8 @@ impl FlightRecorder {
             misses_in_a_row: vec![0; n],
             last_sequence: vec![0; n],
             was_rigid: true,
-            was_coasted: false,
+            coasted_in_a_row: 0,
+            burst_ticks: ((BURST_S / scenario.simulation.dt).round() as u32).max(1),
             last_tick: None,
             stats: RecordingStats {
                 path: path.to_path_buf(),
@@ -436,6 +355,7 @@ impl FlightRecorder {
         for (level, message) in &faults {
             let start = block.bytes.len();
             let value = foxglove::log(log_time, *level, "physics", message);
+
             // Serializing a JSON value into memory cannot fail.
             let _ = serde_json::to_writer(&mut block.bytes, &value);
             block.close(self.channels.log, log_time, log_time, start);
@@ -452,30 +372,31 @@ impl FlightRecorder {
     }
 
     fn track_misses(&mut self, frame: &Frame, faults: &mut Vec<(Level, String)>) {
-        let stall_starts = frame.timing.coasted && !self.was_coasted;
-        self.was_coasted = frame.timing.coasted;
-        if stall_starts {
-            faults.push((
-                Level::Warning,
-                format!(
-                    "physics stalled: coasting, {} us late",
-                    frame.timing.tick_latency_ns / 1000
-                ),
-            ));
-        }
+        let burst = self.burst_ticks;
+        let ms = |ticks: u32| f64::from(ticks) * self.period_ns as f64 / 1e6;
         if frame.timing.coasted {
+            self.coasted_in_a_row += 1;
+            if self.coasted_in_a_row == burst {
+                faults.push((
+                    Level::Warning,
+                    format!("physics stalled: {:.0} ms of ticks coasted", ms(burst)),
+                ));
+            }
             return;
         }
+        self.coasted_in_a_row = 0;
         for (i, applied) in frame.applied.iter().enumerate() {
             let missed = matches!(applied, Applied::Held | Applied::Braked);
             let run = &mut self.misses_in_a_row[i];
             *run = if missed { run.saturating_add(1) } else { 0 };
-            if *run == MISS_BURST {
+            if *run == burst {
                 faults.push((
                     Level::Warning,
                     format!(
-                        "agent {}: {MISS_BURST} misses in a row ({})",
+                        "agent {}: no valid command for {:.0} ms ({} ticks, {})",
                         self.facts.ids[i],
+                        ms(burst),
+                        burst,
                         applied.name()
                     ),
                 ));
@@ -487,31 +408,28 @@ impl FlightRecorder {
         self.facts
             .range
             .edges_into(&frame.positions, &mut self.edges);
-        let json = |channel: u16, value: serde_json::Value, block: &mut Block| {
+        fn json(channel: u16, value: &impl serde::Serialize, log_time: u64, block: &mut Block) {
             let start = block.bytes.len();
-            // Serializing a JSON value into memory cannot fail.
-            let _ = serde_json::to_writer(&mut block.bytes, &value);
+            // Serializing plain data into memory cannot fail.
+            let _ = serde_json::to_writer(&mut block.bytes, value);
             block.close(channel, log_time, log_time, start);
+        }
+        let scene = foxglove::scene(&self.facts, frame, &self.edges);
+        json(self.channels.scene, &scene, log_time, block);
+        let rigidity = foxglove::Rigidity {
+            timestamp: foxglove::timestamp(log_time),
+            log10_det_bff: r.log10_det,
+            min_log10_det_bff: r.min_log10_det,
+            rigidity_lost: r.lost,
+            sensed_edges: self.edges.len(),
         };
-        json(
-            self.channels.scene,
-            foxglove::scene(&self.facts, frame, &self.edges),
-            block,
-        );
-        let rigidity = foxglove::rigidity(
-            log_time,
-            r.log10_det,
-            r.min_log10_det,
-            r.lost,
-            self.edges.len(),
-        );
-        json(self.channels.rigidity, rigidity, block);
+        json(self.channels.rigidity, &rigidity, log_time, block);
         if frame.is_final {
             return;
         }
         for i in 0..self.facts.ids.len() {
             let state = foxglove::agent_state(&self.facts, frame, i);
-            json(self.channels.agent_state[i], state, block);
+            json(self.channels.agent_state[i], &state, log_time, block);
         }
     }
 
@@ -604,102 +522,4 @@ impl std::fmt::Display for DisplayChain<'_> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::reader::{Recorded, Recording};
-
-    fn temp(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("swarm-recording-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        dir.join(name)
-    }
-
-    /// Frames of ticks `0..n` but `missing`, as a recorder thread that lost them would see.
-    fn record(
-        path: &Path,
-        mode: RecordMode,
-        n: u64,
-        missing: std::ops::Range<u64>,
-    ) -> RecordingStats {
-        let scenario = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "t").unwrap();
-        let mut flight =
-            FlightRecorder::create(path, &scenario, swarm_model::DEFAULT_SCENARIO, mode, "test")
-                .unwrap();
-        let mut frame = Frame::new(scenario.agents.len());
-        frame.bodies = World::new(&scenario).bodies().to_vec();
-        for tick in (0..n).filter(|t| !missing.contains(t)) {
-            frame.tick = tick;
-            frame.time = tick as f64 * scenario.simulation.dt;
-            flight.observe(&frame, Rigidity::default());
-        }
-        let (stats, error) = flight.finish();
-        assert!(error.is_none());
-        stats
-    }
-
-    #[test]
-    fn frames_that_never_reached_the_recorder_are_counted_not_hidden() {
-        let path = temp("gap.mcap");
-        let stats = record(&path, RecordMode::Full, 100, 40..50);
-        assert_eq!(stats.ticks_missing, 10);
-        assert_eq!(stats.ticks_recorded, 90);
-        assert!(stats.complete);
-        let ticks = Recording::open(&path)
-            .unwrap()
-            .messages()
-            .unwrap()
-            .filter(|m| matches!(m.as_ref().unwrap().message, Recorded::Tick(_)))
-            .count();
-        assert_eq!(ticks, 90);
-    }
-
-    #[test]
-    fn a_black_box_without_faults_keeps_only_the_end() {
-        let path = temp("quiet.mcap");
-        let stats = record(&path, RecordMode::Blackbox { window_s: 0.02 }, 1000, 0..0);
-        assert_eq!(stats.faults, 0);
-        assert_eq!(stats.ticks_recorded, 20, "the last 20 ms at 1 kHz");
-        assert_eq!(stats.windows, 1);
-    }
-
-    #[test]
-    fn a_second_attachment_of_the_same_name_is_refused_and_the_file_kept() {
-        let path = temp("attach.mcap");
-        record(&path, RecordMode::Full, 10, 0..0);
-        crate::attach(&path, "report.json", "application/json", b"{}").unwrap();
-        let before = std::fs::read(&path).unwrap();
-        let e = crate::attach(&path, "report.json", "application/json", b"{}").unwrap_err();
-        assert!(e.to_string().contains("already has an attachment"), "{e}");
-        assert_eq!(std::fs::read(&path).unwrap(), before);
-        let r = Recording::open(&path).unwrap();
-        assert_eq!(r.attachment("report.json").unwrap(), b"{}");
-        assert_eq!(r.attachment_names().count(), 2);
-    }
-
-    #[test]
-    fn record_flags_parse_and_bad_ones_name_the_rule() {
-        assert_eq!("full".parse(), Ok(RecordMode::Full));
-        assert_eq!(
-            "blackbox".parse(),
-            Ok(RecordMode::Blackbox { window_s: 10.0 })
-        );
-        assert_eq!(
-            "blackbox=500ms".parse(),
-            Ok(RecordMode::Blackbox { window_s: 0.5 })
-        );
-        assert_eq!(
-            "blackbox=2s".parse::<RecordMode>().unwrap().to_string(),
-            "blackbox=2s"
-        );
-        for bad in [
-            "blackbox=0s",
-            "blackbox=-1s",
-            "blackbox=10",
-            "everything",
-            "blackbox=nans",
-        ] {
-            let e = bad.parse::<RecordMode>().unwrap_err();
-            assert!(e.contains(bad) && e.contains("expected"), "{e}");
-        }
-    }
-}
+mod tests;

@@ -3,6 +3,7 @@
 //! the rigidity monitor, and faults as `foxglove.Log`. JSON encoding with the schema names and
 //! layouts Foxglove documents; timestamps are `{sec, nsec}` of mission time.
 
+use serde::Serialize;
 use serde_json::{json, Value};
 use swarm_model::messages::{CbfPhase, Mode, QpStatus};
 use swarm_model::plan::Plan;
@@ -66,9 +67,19 @@ pub fn json_schema(name: &str) -> Value {
     }
 }
 
+/// Foxglove's `time`: `{sec, nsec}`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Time {
+    pub sec: u64,
+    pub nsec: u64,
+}
+
 /// `{sec, nsec}` of `ns` nanoseconds.
-pub fn timestamp(ns: u64) -> Value {
-    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+pub fn timestamp(ns: u64) -> Time {
+    Time {
+        sec: ns / 1_000_000_000,
+        nsec: ns % 1_000_000_000,
+    }
 }
 
 /// Foxglove's log levels.
@@ -79,11 +90,26 @@ pub enum Level {
     Error = 4,
 }
 
-pub fn log(ns: u64, level: Level, name: &str, message: &str) -> Value {
-    json!({
-        "timestamp": timestamp(ns), "level": level as u8, "message": message,
-        "name": name, "file": "", "line": 0,
-    })
+/// `foxglove.Log`.
+#[derive(Debug, Serialize)]
+pub struct Log<'a> {
+    pub timestamp: Time,
+    pub level: u8,
+    pub message: &'a str,
+    pub name: &'a str,
+    pub file: &'a str,
+    pub line: u32,
+}
+
+pub fn log<'a>(ns: u64, level: Level, name: &'a str, message: &'a str) -> Log<'a> {
+    Log {
+        timestamp: timestamp(ns),
+        level: level as u8,
+        message,
+        name,
+        file: "",
+        line: 0,
+    }
 }
 
 /// What the scene and the state topics need of the scenario.
@@ -122,54 +148,170 @@ impl SwarmFacts {
     }
 }
 
-fn point(p: Vec2) -> Value {
-    json!({"x": p.x, "y": p.y, "z": 0.0})
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Vector3 {
+    x: f64,
+    y: f64,
+    z: f64,
 }
 
-fn pose(p: Vec2) -> Value {
-    json!({"position": point(p), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}})
+#[derive(Clone, Copy, Debug, Serialize)]
+struct Quaternion {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
 }
 
-fn color(r: f64, g: f64, b: f64, a: f64) -> Value {
-    json!({"r": r, "g": g, "b": b, "a": a})
+#[derive(Clone, Copy, Debug, Serialize)]
+struct Pose {
+    position: Vector3,
+    orientation: Quaternion,
 }
 
-fn line_list(points: Vec<Value>, thickness: f64, c: Value) -> Value {
-    json!({
-        "type": 2, "pose": pose(Vec2::zeros()), "thickness": thickness,
-        "scale_invariant": true, "points": points, "color": c, "colors": [], "indices": [],
-    })
+#[derive(Clone, Copy, Debug, Serialize)]
+struct Color {
+    r: f64,
+    g: f64,
+    b: f64,
+    a: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct SpherePrimitive {
+    pose: Pose,
+    size: Vector3,
+    color: Color,
+}
+
+#[derive(Debug, Serialize)]
+struct TextPrimitive {
+    pose: Pose,
+    billboard: bool,
+    font_size: f64,
+    scale_invariant: bool,
+    color: Color,
+    text: String,
+}
+
+#[derive(Debug, Serialize)]
+struct LinePrimitive {
+    /// 2: LINE_LIST (segments 0-1, 2-3, ...).
+    #[serde(rename = "type")]
+    kind: u8,
+    pose: Pose,
+    thickness: f64,
+    scale_invariant: bool,
+    points: Vec<Vector3>,
+    color: Color,
+    colors: [Color; 0],
+    indices: [u32; 0],
+}
+
+/// `foxglove.Duration`.
+#[derive(Debug, Serialize)]
+struct Duration {
+    sec: u64,
+    nsec: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct SceneEntity {
+    timestamp: Time,
+    frame_id: &'static str,
+    id: &'static str,
+    lifetime: Duration,
+    frame_locked: bool,
+    metadata: [u8; 0],
+    arrows: [u8; 0],
+    cubes: [u8; 0],
+    spheres: Vec<SpherePrimitive>,
+    cylinders: [u8; 0],
+    lines: [LinePrimitive; 3],
+    triangles: [u8; 0],
+    texts: Vec<TextPrimitive>,
+    models: [u8; 0],
+}
+
+/// `foxglove.SceneUpdate`.
+#[derive(Debug, Serialize)]
+pub struct SceneUpdate {
+    deletions: [u8; 0],
+    entities: [SceneEntity; 1],
+}
+
+fn point(p: Vec2) -> Vector3 {
+    Vector3 {
+        x: p.x,
+        y: p.y,
+        z: 0.0,
+    }
+}
+
+fn pose(p: Vec2) -> Pose {
+    Pose {
+        position: point(p),
+        orientation: Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        },
+    }
+}
+
+fn color(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
+}
+
+fn line_list(points: Vec<Vector3>, thickness: f64, color: Color) -> LinePrimitive {
+    LinePrimitive {
+        kind: 2,
+        pose: pose(Vec2::zeros()),
+        thickness,
+        scale_invariant: true,
+        points,
+        color,
+        colors: [],
+        indices: [],
+    }
 }
 
 /// The swarm at `frame` as one scene entity: a sphere per robot (leaders blue, followers
 /// orange), sensing links thin grey, reference links green, or red once out of range.
-pub fn scene(facts: &SwarmFacts, frame: &Frame, edges: &[(usize, usize)]) -> Value {
+pub fn scene(facts: &SwarmFacts, frame: &Frame, edges: &[(usize, usize)]) -> SceneUpdate {
     let ns = (frame.time * 1e9).round() as u64;
     let p = &frame.positions;
-    let spheres: Vec<Value> = p
+    let spheres = p
         .iter()
         .enumerate()
-        .map(|(i, &q)| {
-            let c = if facts.leaders[i] {
+        .map(|(i, &q)| SpherePrimitive {
+            pose: pose(q),
+            size: Vector3 {
+                x: 0.12,
+                y: 0.12,
+                z: 0.12,
+            },
+            color: if facts.leaders[i] {
                 color(0.2, 0.4, 0.9, 1.0)
             } else {
                 color(0.95, 0.55, 0.1, 1.0)
-            };
-            json!({"pose": pose(q), "size": {"x": 0.12, "y": 0.12, "z": 0.12}, "color": c})
+            },
         })
         .collect();
-    let texts: Vec<Value> = p
+    let texts = p
         .iter()
         .enumerate()
-        .map(|(i, &q)| {
-            json!({
-                "pose": pose(q + Vec2::new(0.08, 0.08)), "billboard": true, "font_size": 14.0,
-                "scale_invariant": true, "color": color(1.0, 1.0, 1.0, 1.0),
-                "text": facts.ids[i].to_string(),
-            })
+        .map(|(i, &q)| TextPrimitive {
+            pose: pose(q + Vec2::new(0.08, 0.08)),
+            billboard: true,
+            font_size: 14.0,
+            scale_invariant: true,
+            color: color(1.0, 1.0, 1.0, 1.0),
+            text: facts.ids[i].to_string(),
         })
         .collect();
-    let sensing: Vec<Value> = edges
+    let sensing = edges
         .iter()
         .flat_map(|&(i, j)| [point(p[i]), point(p[j])])
         .collect();
@@ -184,20 +326,29 @@ pub fn scene(facts: &SwarmFacts, frame: &Frame, edges: &[(usize, usize)]) -> Val
             list.extend([point(p[f]), point(p[r])]);
         }
     }
-    json!({
-        "deletions": [],
-        "entities": [{
-            "timestamp": timestamp(ns), "frame_id": "world", "id": "swarm",
-            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
-            "arrows": [], "cubes": [], "spheres": spheres, "cylinders": [],
-            "lines": [
+    SceneUpdate {
+        deletions: [],
+        entities: [SceneEntity {
+            timestamp: timestamp(ns),
+            frame_id: "world",
+            id: "swarm",
+            lifetime: Duration { sec: 0, nsec: 0 },
+            frame_locked: false,
+            metadata: [],
+            arrows: [],
+            cubes: [],
+            spheres,
+            cylinders: [],
+            lines: [
                 line_list(sensing, 1.0, color(0.6, 0.6, 0.6, 0.5)),
                 line_list(up, 3.0, color(0.1, 0.8, 0.2, 1.0)),
                 line_list(broken, 4.0, color(0.95, 0.1, 0.1, 1.0)),
             ],
-            "triangles": [], "texts": texts, "models": [],
+            triangles: [],
+            texts,
+            models: [],
         }],
-    })
+    }
 }
 
 fn mode_name(m: Mode) -> &'static str {
@@ -226,28 +377,51 @@ fn qp_status_name(s: QpStatus) -> &'static str {
     }
 }
 
-/// Agent `i`'s state at `frame`: from the command physics holds for it and what it applied.
-pub fn agent_state(facts: &SwarmFacts, frame: &Frame, i: usize) -> Value {
-    let ns = (frame.time * 1e9).round() as u64;
-    let d = &frame.commands[i].diagnostics;
-    let applied: Applied = frame.applied[i];
-    json!({
-        "timestamp": timestamp(ns), "tick": frame.tick, "id": facts.ids[i],
-        "mode": mode_name(d.mode), "cbf_phase": phase_name(d.cbf_phase),
-        "barrier": d.barrier, "qp_active": d.qp_active != 0,
-        "qp_status": qp_status_name(d.qp_status),
-        "formation_error": facts.formation_error(i, frame.positions[i], frame.time),
-        "control_loop_us": frame.timing.control_loop_ns[i] as f64 / 1e3,
-        "applied": applied.name(),
-        "input": [frame.inputs[i].x, frame.inputs[i].y],
-    })
+/// `swarm.AgentState`: one agent's state for the Plot and State Transitions panels.
+#[derive(Debug, Serialize)]
+pub struct AgentState {
+    timestamp: Time,
+    tick: u64,
+    id: u32,
+    mode: &'static str,
+    cbf_phase: &'static str,
+    barrier: f64,
+    qp_active: bool,
+    qp_status: &'static str,
+    formation_error: f64,
+    control_loop_us: f64,
+    applied: &'static str,
+    input: [f64; 2],
 }
 
-pub fn rigidity(ns: u64, log10_det: f64, min_log10_det: f64, lost: bool, edges: usize) -> Value {
-    json!({
-        "timestamp": timestamp(ns), "log10_det_bff": log10_det,
-        "min_log10_det_bff": min_log10_det, "rigidity_lost": lost, "sensed_edges": edges,
-    })
+/// Agent `i`'s state at `frame`: from the command physics holds for it and what it applied.
+pub fn agent_state(facts: &SwarmFacts, frame: &Frame, i: usize) -> AgentState {
+    let d = &frame.commands[i].diagnostics;
+    let applied: Applied = frame.applied[i];
+    AgentState {
+        timestamp: timestamp((frame.time * 1e9).round() as u64),
+        tick: frame.tick,
+        id: facts.ids[i],
+        mode: mode_name(d.mode),
+        cbf_phase: phase_name(d.cbf_phase),
+        barrier: d.barrier,
+        qp_active: d.qp_active != 0,
+        qp_status: qp_status_name(d.qp_status),
+        formation_error: facts.formation_error(i, frame.positions[i], frame.time),
+        control_loop_us: frame.timing.control_loop_ns[i] as f64 / 1e3,
+        applied: applied.name(),
+        input: [frame.inputs[i].x, frame.inputs[i].y],
+    }
+}
+
+/// `swarm.Rigidity`: the rigidity monitor.
+#[derive(Debug, Serialize)]
+pub struct Rigidity {
+    pub timestamp: Time,
+    pub log10_det_bff: f64,
+    pub min_log10_det_bff: f64,
+    pub rigidity_lost: bool,
+    pub sensed_edges: usize,
 }
 
 #[cfg(test)]
@@ -267,7 +441,7 @@ mod tests {
             .map(|b| b.position())
             .collect();
         let edges = facts.range.edges(&frame.positions);
-        let v = scene(&facts, &frame, &edges);
+        let v = serde_json::to_value(scene(&facts, &frame, &edges)).unwrap();
         let e = &v["entities"][0];
         assert_eq!(e["spheres"].as_array().unwrap().len(), n);
         assert_eq!(
@@ -283,7 +457,7 @@ mod tests {
         // Move a follower far away: its two reference links break.
         let f = s.follower_indices()[0];
         frame.positions[f] += Vec2::new(1e3, 0.0);
-        let v = scene(&facts, &frame, &[]);
+        let v = serde_json::to_value(scene(&facts, &frame, &[])).unwrap();
         let red = v["entities"][0]["lines"][2]["points"]
             .as_array()
             .unwrap()
@@ -294,11 +468,9 @@ mod tests {
 
     #[test]
     fn timestamps_split_into_seconds_and_nanoseconds() {
-        assert_eq!(
-            timestamp(12_345_678_901),
-            json!({"sec": 12, "nsec": 345_678_901})
-        );
-        let l = log(1, Level::Warning, "physics", "agent 3 missed 3 ticks");
-        assert_eq!(l["level"], 3);
+        let t = serde_json::to_value(timestamp(12_345_678_901)).unwrap();
+        assert_eq!(t, json!({"sec": 12, "nsec": 345_678_901}));
+        let l = serde_json::to_value(log(1, Level::Warning, "physics", "agent 3 missed 3 ticks"));
+        assert_eq!(l.unwrap()["level"], 3);
     }
 }

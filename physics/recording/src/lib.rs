@@ -10,6 +10,7 @@ pub mod attach;
 pub mod blackbox;
 pub mod flight;
 pub mod foxglove;
+mod mode;
 pub mod reader;
 pub mod schema;
 pub mod wire;

@@ -1,0 +1,67 @@
+//! The flight recorder on frames made by hand: gaps, the black box's end, attachments.
+
+use super::*;
+use crate::reader::{Recorded, Recording};
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("swarm-recording-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// Frames of ticks `0..n` but `missing`, as a recorder thread that lost them would see.
+fn record(path: &Path, mode: RecordMode, n: u64, missing: std::ops::Range<u64>) -> RecordingStats {
+    let scenario = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "t").unwrap();
+    let mut flight =
+        FlightRecorder::create(path, &scenario, swarm_model::DEFAULT_SCENARIO, mode, "test")
+            .unwrap();
+    let mut frame = Frame::new(scenario.agents.len());
+    frame.bodies = World::new(&scenario).bodies().to_vec();
+    for tick in (0..n).filter(|t| !missing.contains(t)) {
+        frame.tick = tick;
+        frame.time = tick as f64 * scenario.simulation.dt;
+        flight.observe(&frame, Rigidity::default());
+    }
+    let (stats, error) = flight.finish();
+    assert!(error.is_none());
+    stats
+}
+
+#[test]
+fn frames_that_never_reached_the_recorder_are_counted_not_hidden() {
+    let path = temp("gap.mcap");
+    let stats = record(&path, RecordMode::Full, 100, 40..50);
+    assert_eq!(stats.ticks_missing, 10);
+    assert_eq!(stats.ticks_recorded, 90);
+    assert!(stats.complete);
+    let ticks = Recording::open(&path)
+        .unwrap()
+        .messages()
+        .unwrap()
+        .filter(|m| matches!(m.as_ref().unwrap().message, Recorded::Tick(_)))
+        .count();
+    assert_eq!(ticks, 90);
+}
+
+#[test]
+fn a_black_box_without_faults_keeps_only_the_end() {
+    let path = temp("quiet.mcap");
+    let stats = record(&path, RecordMode::Blackbox { window_s: 0.02 }, 1000, 0..0);
+    assert_eq!(stats.faults, 0);
+    assert_eq!(stats.ticks_recorded, 20, "the last 20 ms at 1 kHz");
+    assert_eq!(stats.windows, 1);
+}
+
+#[test]
+fn a_second_attachment_of_the_same_name_is_refused_and_the_file_kept() {
+    let path = temp("attach.mcap");
+    record(&path, RecordMode::Full, 10, 0..0);
+    crate::attach(&path, "report.json", "application/json", b"{}").unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let e = crate::attach(&path, "report.json", "application/json", b"{}").unwrap_err();
+    assert!(e.to_string().contains("already has an attachment"), "{e}");
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+    let r = Recording::open(&path).unwrap();
+    assert_eq!(r.attachment("report.json").unwrap(), b"{}");
+    assert_eq!(r.attachment_names().count(), 2);
+}
