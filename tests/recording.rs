@@ -61,41 +61,40 @@ fn runs(ticks: &[u64]) -> Vec<[u64; 2]> {
 }
 
 #[test]
-fn a_real_time_run_is_recorded_without_loss_and_replays_bit_for_bit() {
-    let iso = Isolated::new("recording-realtime");
+fn real_time_and_lockstep_runs_are_recorded_without_loss_and_replay_bit_for_bit() {
+    let iso = Isolated::new("recording-runtime");
     let scenario = case_iii(&iso.dir, 3.0);
-    let out = iso.dir.join("run");
-    let o = run_swarm(
-        &scenario,
-        &out,
-        &[QUIET.as_slice(), &["--record", "full"]].concat(),
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    iso.assert_no_files_left();
-    let report = integration_tests::json(&out.join("report.json"));
-    let rec = &report["recording"];
-    assert_eq!(rec["complete"], true, "{rec}");
-    assert_eq!(
-        rec["ticks_missing"], 0,
-        "no frame dropped at 8 agents, 1 kHz: {rec}"
-    );
-    assert_eq!(rec["ticks_recorded"], 3001);
+    for mode in ["realtime", "lockstep"] {
+        let out = iso.dir.join(mode);
+        let flags = [QUIET.as_slice(), &["--mode", mode, "--record", "full"]].concat();
+        let o = run_swarm(&scenario, &out, &flags);
+        assert!(o.status.success(), "{mode}: {}", stderr(&o));
+        iso.assert_no_files_left();
+        let report = integration_tests::json(&out.join("report.json"));
+        let rec = &report["recording"];
+        assert_eq!(rec["complete"], true, "{mode}: {rec}");
+        assert_eq!(
+            rec["ticks_missing"], 0,
+            "{mode}: no frame dropped at 8 agents, 1 kHz: {rec}"
+        );
+        assert_eq!(rec["ticks_recorded"], 3001);
 
-    let o = replay(&out, &["--world"]);
-    let text = stdout(&o);
-    assert!(o.status.success(), "{text}{}", stderr(&o));
-    assert!(text.contains("\nidentical: "), "{text}");
-    assert!(text.starts_with("identical world: 300 states"), "{text}");
-    // A real-time run misses ticks; the replay steps the controllers exactly on what they
-    // answered, misses included.
-    let commands = messages(&out)
-        .iter()
-        .filter(|m| matches!(m, Recorded::Command(_)))
-        .count();
-    assert!(
-        text.contains(&format!("identical: {commands} commands of 8 agent(s)")),
-        "{text}"
-    );
+        let o = replay(&out, &["--world"]);
+        let text = stdout(&o);
+        assert!(o.status.success(), "{mode}: {text}{}", stderr(&o));
+        assert!(text.starts_with("identical world: 300 states"), "{text}");
+        // A real-time run misses ticks; the replay steps the controllers exactly on what they
+        // answered, misses included. In lockstep every agent answers every tick.
+        let commands = messages(&out)
+            .iter()
+            .filter(|m| matches!(m, Recorded::Command(_)))
+            .count();
+        if mode == "lockstep" {
+            assert_eq!(commands, 8 * 3000);
+        }
+        let expected = format!("\nidentical: {commands} commands of 8 agent(s)");
+        assert!(text.contains(&expected), "{mode}: {expected} in {text}");
+    }
 }
 
 #[test]
@@ -273,6 +272,21 @@ fn a_truncated_or_foreign_recording_is_refused_naming_the_file_and_the_byte() {
         };
         assert!(clear, "{name}: {err}");
     }
+    // A flipped byte inside a compressed chunk fails the chunk's CRC: refused, not a divergence.
+    let mut flipped = bytes.clone();
+    let at = bytes.len() * 3 / 5;
+    flipped[at] ^= 0x55;
+    let f = dir.join("flipped.mcap");
+    std::fs::write(&f, &flipped).unwrap();
+    let o = replay(&f, &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("is corrupt at byte") && err.contains("CRC"),
+        "{err}"
+    );
+    assert!(stdout(&o).is_empty(), "{}", stdout(&o));
+
     let err = stderr(&replay(&dir.join("half.mcap"), &[]));
     assert!(
         err.contains("needs") && err.contains("bytes but"),

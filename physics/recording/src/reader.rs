@@ -5,14 +5,17 @@
 use crate::schema::{self, CommandRecord, StateRecord, TickRecord};
 use crate::schema::{COMMAND_TOPIC, MEASUREMENT_TOPIC, STATE_TOPIC, TICK_TOPIC};
 use crate::wire::DecodeError;
+use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use swarm_model::messages::Measurement;
 
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 const FOOTER_OPCODE: u8 = 0x02;
+const CHUNK_OPCODE: u8 = 0x06;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
@@ -73,6 +76,8 @@ pub struct Recording {
     /// Where the summary section and the summary offsets start, and the footer.
     pub(crate) summary_start: u64,
     pub(crate) summary_offset_start: u64,
+    /// Where each chunk record starts, to name the one a read fails in.
+    chunks: Vec<u64>,
     attachments: Vec<mcap::records::AttachmentIndex>,
     metadata: Vec<mcap::records::MetadataIndex>,
 }
@@ -85,7 +90,8 @@ impl Recording {
         };
         let mut file = BufReader::new(File::open(path).map_err(io)?);
         let len = file.get_ref().metadata().map_err(io)?.len();
-        let footer_at = check_structure(path, &mut file, len)?;
+        let mut chunks = Vec::new();
+        let footer_at = check_structure(path, &mut file, len, &mut chunks)?;
         // The footer's body: summary start, summary offset start, CRC.
         let footer = read_at(&mut file, footer_at + 9, 20).map_err(io)?;
         let summary_start = u64::from_le_bytes(footer[..8].try_into().unwrap_or_default());
@@ -94,6 +100,7 @@ impl Recording {
             path: path.to_path_buf(),
             summary_start,
             summary_offset_start,
+            chunks,
             attachments: Vec::new(),
             metadata: Vec::new(),
         };
@@ -211,24 +218,54 @@ impl Recording {
             .map(|m| m.metadata)
     }
 
-    /// Every message, undecoded, in file order.
-    pub fn raw_messages(&self) -> Result<mcap::io::MessageReader<BufReader<File>>, ReadError> {
+    /// Every message, undecoded, in file order; each chunk's CRC is checked before any of its
+    /// messages is yielded.
+    pub fn raw_messages(&self) -> Result<mcap::io::MessageReader<Counted>, ReadError> {
+        Ok(self.counted_messages()?.0)
+    }
+
+    fn counted_messages(
+        &self,
+    ) -> Result<(mcap::io::MessageReader<Counted>, Rc<Cell<u64>>), ReadError> {
         let file = File::open(&self.path).map_err(|source| ReadError::Io {
             path: self.path.clone(),
             source,
         })?;
-        Ok(mcap::io::MessageReader::new(BufReader::with_capacity(
-            1 << 20,
-            file,
-        )))
+        let options = mcap::sans_io::LinearReaderOptions::default()
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(false);
+        let read = Rc::new(Cell::new(0));
+        let counted = Counted {
+            inner: BufReader::with_capacity(1 << 20, file),
+            read: read.clone(),
+        };
+        Ok((
+            mcap::io::MessageReader::new_with_options(counted, options),
+            read,
+        ))
+    }
+
+    /// The error of a failed read, naming the chunk it failed in (the last one read from).
+    fn read_failed(&self, read: u64, source: mcap::McapError) -> ReadError {
+        let chunk = self.chunks.iter().rev().find(|&&at| at < read);
+        match chunk {
+            Some(&offset) => ReadError::Corrupt {
+                path: self.path.clone(),
+                offset,
+                what: format!("the chunk record there does not read back: {source}"),
+            },
+            None => self.mcap_error(source),
+        }
     }
 
     /// Every message of the recording's own topics, decoded, in file order (tick order); the
     /// Foxglove topics are skipped.
     pub fn messages(&self) -> Result<Messages<'_>, ReadError> {
+        let (stream, read) = self.counted_messages()?;
         Ok(Messages {
-            path: &self.path,
-            stream: self.raw_messages()?,
+            recording: self,
+            read,
+            stream,
             counts: BTreeMap::new(),
         })
     }
@@ -241,9 +278,24 @@ fn read_at(file: &mut (impl Read + Seek), offset: u64, len: usize) -> std::io::R
     Ok(buf)
 }
 
+/// A file reader that counts what it has read.
+pub struct Counted {
+    inner: BufReader<File>,
+    read: Rc<Cell<u64>>,
+}
+
+impl Read for Counted {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.read.set(self.read.get() + n as u64);
+        Ok(n)
+    }
+}
+
 pub struct Messages<'a> {
-    path: &'a Path,
-    stream: mcap::io::MessageReader<BufReader<File>>,
+    recording: &'a Recording,
+    read: Rc<Cell<u64>>,
+    stream: mcap::io::MessageReader<Counted>,
     counts: BTreeMap<String, u64>,
 }
 
@@ -262,10 +314,7 @@ impl Iterator for Messages<'_> {
             let m = match self.stream.next()? {
                 Ok(m) => m,
                 Err(source) => {
-                    return Some(Err(ReadError::Mcap {
-                        path: self.path.to_path_buf(),
-                        source,
-                    }))
+                    return Some(Err(self.recording.read_failed(self.read.get(), source)))
                 }
             };
             let topic = m.channel.topic.as_str();
@@ -290,7 +339,7 @@ impl Iterator for Messages<'_> {
                         message,
                     })
                     .map_err(|source| ReadError::Message {
-                        path: self.path.to_path_buf(),
+                        path: self.recording.path.clone(),
                         topic: topic.to_string(),
                         index: *index,
                         source,
@@ -303,7 +352,12 @@ impl Iterator for Messages<'_> {
 /// Walks the top-level records (opcode, length, body) from the magic to the footer, reading
 /// only their headers, so that a file cut short or overwritten is refused at the byte where it
 /// goes wrong. Returns where the footer record starts.
-fn check_structure(path: &Path, file: &mut BufReader<File>, len: u64) -> Result<u64, ReadError> {
+fn check_structure(
+    path: &Path,
+    file: &mut BufReader<File>,
+    len: u64,
+    chunks: &mut Vec<u64>,
+) -> Result<u64, ReadError> {
     let io = |source| ReadError::Io {
         path: path.to_path_buf(),
         source,
@@ -370,6 +424,9 @@ fn check_structure(path: &Path, file: &mut BufReader<File>, len: u64) -> Result<
                 end,
                 "the closing magic should follow the footer".into(),
             ));
+        }
+        if opcode == CHUNK_OPCODE {
+            chunks.push(at);
         }
         file.seek_relative(length as i64).map_err(io)?;
         at += 9 + length;
