@@ -6,7 +6,7 @@ use super::*;
 use crate::geometry::{bearing, follower_determinant, is_bearing_rigid};
 use crate::messages::MAX_NEIGHBOURS;
 use crate::references::{assign, AssignmentError, AssignmentInput};
-use crate::sensing::SensingRange;
+use crate::sensing::{SensingGrid, SensingRange};
 use std::collections::{HashMap, HashSet};
 
 struct Rules {
@@ -453,9 +453,12 @@ fn check_neighbour_capacity(
     initial: &[Vec2],
     range: SensingRange,
 ) {
+    let mut grid = SensingGrid::new(range);
     for (what, pos) in [("desired", desired), ("initial", initial)] {
+        grid.rebuild(pos);
         for (i, spec) in specs.iter().enumerate() {
-            let count = range.neighbours(pos, i).count();
+            let mut count = 0;
+            grid.for_each_neighbour(pos, i, |_| count += 1);
             if count > MAX_NEIGHBOURS {
                 r.fail(
                     format!("agents (agent {})", spec.id),

@@ -16,7 +16,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use swarm_model::messages::Measurement;
-use swarm_model::Scenario;
+use swarm_model::{Scenario, SensingGrid};
 use swarm_world::{Applied, Frame, Recorder, Rejection, World};
 
 /// The MCAP profile string: no ROS profile applies.
@@ -100,6 +100,7 @@ pub struct FlightRecorder {
     period_ns: u64,
     blackbox: Option<Blackbox>,
     block: Block,
+    grid: SensingGrid,
     edges: Vec<(usize, usize)>,
     misses_in_a_row: Vec<u32>,
     last_sequence: Vec<u64>,
@@ -225,6 +226,7 @@ impl FlightRecorder {
             period_ns,
             blackbox,
             block: Block::default(),
+            grid: SensingGrid::new(swarm_model::SensingRange::new(scenario.sensing.lambda)),
             edges: Vec::new(),
             misses_in_a_row: vec![0; n],
             last_sequence: vec![0; n],
@@ -405,9 +407,8 @@ impl FlightRecorder {
     }
 
     fn encode_foxglove(&mut self, frame: &Frame, r: Rigidity, log_time: u64, block: &mut Block) {
-        self.facts
-            .range
-            .edges_into(&frame.positions, &mut self.edges);
+        self.grid.rebuild(&frame.positions);
+        self.grid.edges_into(&frame.positions, &mut self.edges);
         fn json(channel: u16, value: &impl serde::Serialize, log_time: u64, block: &mut Block) {
             let start = block.bytes.len();
             // Serializing plain data into memory cannot fail.

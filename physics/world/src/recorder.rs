@@ -13,6 +13,7 @@ use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
 use swarm_model::messages::{Command, Mode, QpStatus};
 use swarm_model::plan::Plan;
 use swarm_model::scenario::Scenario;
+use swarm_model::{SensingGrid, SensingRange};
 
 /// A reference link that left sensing range.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -290,6 +291,7 @@ pub struct Recorder {
     references: Vec<(usize, [usize; 2])>,
     record_every: u64,
     positions: Vec<Vec2>,
+    grid: SensingGrid,
     edges: Vec<(usize, usize)>,
     /// The previous tick's edges, to see topology changes.
     previous_edges: Vec<(usize, usize)>,
@@ -334,6 +336,7 @@ impl Recorder {
                 .collect(),
             record_every: scenario.record_every(),
             positions: vec![Vec2::zeros(); n],
+            grid: SensingGrid::new(SensingRange::new(scenario.sensing.lambda)),
             edges: Vec::new(),
             previous_edges: Vec::new(),
             links_up: vec![[true; 2]; followers.len()],
@@ -405,9 +408,8 @@ impl Recorder {
     /// Recomputes the sensed edges; true when the edge set changed.
     fn update_edges(&mut self) -> bool {
         std::mem::swap(&mut self.edges, &mut self.previous_edges);
-        self.geometry
-            .range()
-            .edges_into(&self.positions, &mut self.edges);
+        self.grid.rebuild(&self.positions);
+        self.grid.edges_into(&self.positions, &mut self.edges);
         self.edges != self.previous_edges
     }
 

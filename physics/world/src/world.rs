@@ -6,7 +6,7 @@ use swarm_model::messages::{
     Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
 };
 use swarm_model::scenario::Scenario;
-use swarm_model::{SensingRange, Vec2};
+use swarm_model::{SensingGrid, SensingRange, Vec2};
 
 #[derive(Clone, Copy, Debug)]
 struct Disturbance {
@@ -21,7 +21,10 @@ struct Disturbance {
 pub struct World {
     tick: u64,
     dt: f64,
-    range: SensingRange,
+    /// The bodies' positions and the grid over them, rebuilt whenever the bodies move: each
+    /// agent's sensing looks at 9 cells, not at the whole swarm.
+    positions: Vec<Vec2>,
+    grid: SensingGrid,
     ids: Vec<u32>,
     has_gps: Vec<bool>,
     bodies: Vec<BodyState>,
@@ -32,10 +35,12 @@ pub struct World {
 impl World {
     /// The world at the scenario's start.
     pub fn new(scenario: &Scenario) -> World {
-        World {
+        let range = SensingRange::new(scenario.sensing.lambda);
+        let mut world = World {
             tick: 0,
             dt: scenario.simulation.dt,
-            range: SensingRange::new(scenario.sensing.lambda),
+            positions: Vec::with_capacity(scenario.agents.len()),
+            grid: SensingGrid::new(range),
             ids: scenario.ids(),
             has_gps: scenario.agents.iter().map(|a| a.is_leader()).collect(),
             bodies: scenario
@@ -57,7 +62,17 @@ impl World {
                     })
                 })
                 .collect(),
-        }
+        };
+        world.moved();
+        world
+    }
+
+    /// The bodies moved: positions and grid anew (allocation-free after the first time).
+    fn moved(&mut self) {
+        self.positions.clear();
+        self.positions
+            .extend(self.bodies.iter().map(BodyState::position));
+        self.grid.rebuild(&self.positions);
     }
 
     /// Puts the world in the state of a recorded tick (bodies and the inputs applied on the
@@ -67,6 +82,7 @@ impl World {
         self.tick = tick;
         self.bodies.copy_from_slice(bodies);
         self.last_inputs.copy_from_slice(last_inputs);
+        self.moved();
     }
 
     /// The inputs applied on the previous tick, by agent index.
@@ -100,7 +116,8 @@ impl World {
     }
 
     /// Writes into `out` what agent `i` senses now: its own odometry (and GPS for leaders) and
-    /// every neighbour within range; past [`MAX_NEIGHBOURS`] the nearest are kept.
+    /// every neighbour within range, in index order; past [`MAX_NEIGHBOURS`] the nearest are kept
+    /// (of neighbours exactly as far as the farthest kept, the first the grid visits).
     pub fn sense(&self, i: usize, out: &mut Measurement) {
         let me = &self.bodies[i];
         let (p, v) = (me.position(), me.velocity());
@@ -115,26 +132,22 @@ impl World {
         out.own_position = if self.has_gps[i] { p.into() } else { [0.0; 2] };
         let mut count = 0usize;
         let mut dropped = 0u32;
-        for (j, other) in self.bodies.iter().enumerate() {
-            if j == i {
-                continue;
-            }
+        let (bodies, ids, inputs) = (&self.bodies, &self.ids, &self.last_inputs);
+        self.grid.for_each_neighbour(&self.positions, i, |j| {
+            let other = &bodies[j];
             let rel = other.position() - p;
-            let dist = rel.norm();
-            if !self.range.reaches(dist) {
-                continue;
-            }
             let entry = NeighbourMeasurement {
-                id: self.ids[j],
-                _reserved: 0,
+                id: ids[j],
+                // The neighbour's index, to put them in index order below.
+                _reserved: j as u32,
                 relative_position: rel.into(),
                 relative_velocity: (other.velocity() - v).into(),
-                last_input: self.last_inputs[j].into(),
+                last_input: inputs[j].into(),
             };
             if count < MAX_NEIGHBOURS {
                 out.neighbours[count] = entry;
                 count += 1;
-                continue;
+                return;
             }
             // Full: the new one replaces the farthest kept, if it is nearer.
             dropped += 1;
@@ -145,9 +158,14 @@ impl World {
                 .enumerate()
                 .map(|(k, n)| (k, norm(n)))
                 .fold((0, f64::MIN), |best, x| if x.1 > best.1 { x } else { best });
-            if dist < far_dist {
+            if rel.norm() < far_dist {
                 out.neighbours[far] = entry;
             }
+        });
+        // In index order, as an all-pairs loop would list them (the grid visits by cell).
+        out.neighbours[..count].sort_unstable_by_key(|n| n._reserved);
+        for n in &mut out.neighbours[..count] {
+            n._reserved = 0;
         }
         out.neighbour_count = count as u32;
         out.neighbours_dropped = dropped;
@@ -167,6 +185,7 @@ impl World {
         }
         self.last_inputs.copy_from_slice(inputs);
         self.tick += 1;
+        self.moved();
     }
 }
 
@@ -227,16 +246,17 @@ mod tests {
             w.has_gps.push(false);
             w.last_inputs.push(Vec2::zeros());
         }
+        w.moved();
         let mut m = Measurement::default();
         w.sense(0, &mut m);
         let in_range = (1..w.len())
-            .filter(|&j| w.range.senses(p0, w.position(j)))
+            .filter(|&j| w.grid.range().senses(p0, w.position(j)))
             .count();
         assert_eq!(m.neighbour_count as usize, MAX_NEIGHBOURS);
         assert_eq!(m.neighbours_dropped as usize, in_range - MAX_NEIGHBOURS);
         let mut dists: Vec<f64> = (1..w.len())
             .map(|j| (w.position(j) - p0).norm())
-            .filter(|&d| w.range.reaches(d))
+            .filter(|&d| w.grid.range().reaches(d))
             .collect();
         dists.sort_by(f64::total_cmp);
         let farthest_kept = m
