@@ -8,6 +8,7 @@ pub mod geometry;
 pub mod messages;
 pub mod plan;
 pub mod references;
+pub mod rigidity;
 pub mod scenario;
 pub mod sensing;
 

@@ -46,6 +46,9 @@ pub struct RunReport {
     pub max_formation_error: f64,
     pub max_agent_formation_error: f64,
     pub min_log10_det_bff: f64,
+    /// Smallest `lambda_min(B_ff)` (the scale-free rigidity margin).
+    #[serde(default)]
+    pub min_lambda_min_bff: f64,
     pub log10_det_floor: f64,
     pub rigidity_lost_intervals: Vec<[f64; 2]>,
     pub reference_link_breaks: Vec<LinkBreak>,
@@ -274,6 +277,7 @@ impl RunReport {
             max_formation_error: summary.max_formation_error,
             max_agent_formation_error: summary.max_agent_formation_error,
             min_log10_det_bff: summary.min_log10_det_bff,
+            min_lambda_min_bff: summary.min_lambda_min_bff,
             log10_det_floor: LOG10_DET_FLOOR,
             rigidity_lost_intervals: summary.rigidity_lost_intervals.clone(),
             reference_link_breaks: summary.reference_link_breaks.clone(),

@@ -83,15 +83,16 @@ fn sim_writes_a_consistent_report_time_series_and_plots() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(
-        &header[..4],
+        &header[..5],
         [
             "t",
             "formation_error_mean",
             "bearing_error_mean",
-            "log10_det_bff"
+            "log10_det_bff",
+            "lambda_min_bff"
         ]
     );
-    assert_eq!(header.len(), 4 + 2 * 8 + 6);
+    assert_eq!(header.len(), 5 + 2 * 8 + 6);
     assert!(header.contains(&"x_7") && header.contains(&"mode_8") && !header.contains(&"mode_1"));
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())

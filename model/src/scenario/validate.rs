@@ -3,9 +3,10 @@
 //! the runtime's own limits. All violations are collected, not just the first.
 
 use super::*;
-use crate::geometry::{bearing, follower_determinant, is_bearing_rigid};
+use crate::geometry::{bearing, is_bearing_rigid};
 use crate::messages::MAX_NEIGHBOURS;
 use crate::references::{assign, AssignmentError, AssignmentInput};
+use crate::rigidity::RigidityMonitor;
 use crate::sensing::{SensingGrid, SensingRange};
 use std::collections::{HashMap, HashSet};
 
@@ -419,11 +420,15 @@ fn check_rigidity(
     assignment: &[Option<crate::references::Assignment>],
     range: SensingRange,
 ) {
-    let full = follower_determinant(desired, &range.edges(desired), followers);
-    if full.numerically_singular {
+    let mut monitor = RigidityMonitor::new(desired.len(), followers);
+    let full = monitor.evaluate(desired, &range.edges(desired));
+    if full.lost {
         r.fail(
             "agents (desired formation)",
-            format!("log10|det B_ff(0)| = {:.2}", full.log10_abs),
+            format!(
+                "log10|det B_ff(0)| = {:.2}, lambda_min(B_ff(0)) = {:.3e}",
+                full.log10_det, full.min_eigenvalue
+            ),
             "det B_ff(0) must be non-zero: the desired formation's sensing graph is not infinitesimally bearing rigid (Assumption 1)",
         );
     }
@@ -435,11 +440,11 @@ fn check_rigidity(
                 edges.push((i, a.references[1]));
             }
         }
-        let refs = follower_determinant(desired, &edges, followers);
-        if refs.numerically_singular {
+        let refs = monitor.evaluate(desired, &edges);
+        if refs.lost {
             r.fail(
                 "agents (reference pairs)",
-                format!("log10|det B^_ff(0)| = {:.2}", refs.log10_abs),
+                format!("log10|det B^_ff(0)| = {:.2}", refs.log10_det),
                 "the reference subgraph must be bearing rigid on its own",
             );
         }

@@ -1,7 +1,7 @@
-//! Swarm-level measures of one instant, from true positions: formation error, bearing error
-//! and rigidity of the sensed graph (`det B_ff`).
+//! Swarm-level measures of one instant, from true positions: formation error and bearing error
+//! (the rigidity of the sensed graph is `swarm_model::rigidity`).
 
-use swarm_model::geometry::{bearing, follower_determinant, Determinant, Vec2};
+use swarm_model::geometry::{bearing, Vec2};
 use swarm_model::scenario::Scenario;
 use swarm_model::SensingRange;
 
@@ -52,11 +52,6 @@ impl FormationGeometry {
         }
         sum / edges.len().max(1) as f64
     }
-
-    /// `det B_ff` of the sensed graph `edges` on `positions`.
-    pub fn rigidity(&self, positions: &[Vec2], edges: &[(usize, usize)]) -> Determinant {
-        follower_determinant(positions, edges, &self.followers)
-    }
 }
 
 #[cfg(test)]
@@ -75,9 +70,10 @@ mod tests {
         let (mean, max) = g.formation_error(&pos, offset);
         assert!(mean < 1e-15 && max < 1e-15);
         assert!(g.bearing_error(&pos, &edges) < 1e-15);
-        let det = g.rigidity(&pos, &edges);
-        assert!(!det.numerically_singular);
-        assert!(det.log10_abs > -3.0);
+        let mut monitor = swarm_model::rigidity::RigidityMonitor::new(pos.len(), g.followers());
+        let r = monitor.evaluate(&pos, &edges);
+        assert!(!r.lost);
+        assert!(r.log10_det > -3.0 && r.min_eigenvalue > 1e-3, "{r:?}");
     }
 
     #[test]

@@ -12,6 +12,7 @@ use std::path::Path;
 use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
 use swarm_model::messages::{Command, Mode, QpStatus};
 use swarm_model::plan::Plan;
+use swarm_model::rigidity::RigidityMonitor;
 use swarm_model::scenario::Scenario;
 use swarm_model::{SensingGrid, SensingRange};
 
@@ -78,6 +79,9 @@ pub struct RunSummary {
     pub max_agent_formation_error: f64,
     /// Smallest `log10|det B_ff|`, floored at [`LOG10_DET_FLOOR`].
     pub min_log10_det_bff: f64,
+    /// Smallest `lambda_min(B_ff)`: the scale-free rigidity margin.
+    #[serde(default)]
+    pub min_lambda_min_bff: f64,
     /// `[t0, t1]` while `B_ff` was numerically singular.
     pub rigidity_lost_intervals: Vec<[f64; 2]>,
     pub reference_link_breaks: Vec<LinkBreak>,
@@ -86,7 +90,7 @@ pub struct RunSummary {
     pub qp: QpCounts,
 }
 
-/// The time series: `t, formation_error_mean, bearing_error_mean, log10_det_bff`, then
+/// The time series: `t, formation_error_mean, bearing_error_mean, log10_det_bff, lambda_min_bff`, then
 /// `x_<id>, y_<id>` per agent and `mode_<id>` per follower (0 bearing, 1 rigidity).
 #[derive(Clone, Debug, Default)]
 pub struct TimeSeries {
@@ -297,7 +301,9 @@ pub struct Recorder {
     previous_edges: Vec<(usize, usize)>,
     links_up: Vec<[bool; 2]>,
     modes: Vec<Mode>,
+    monitor: RigidityMonitor,
     last_log10_det: f64,
+    last_lambda_min: f64,
     lost_since: Option<f64>,
     /// Ticks observed so far.
     observed: u64,
@@ -313,6 +319,7 @@ impl Recorder {
             "formation_error_mean",
             "bearing_error_mean",
             "log10_det_bff",
+            "lambda_min_bff",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -341,11 +348,14 @@ impl Recorder {
             previous_edges: Vec::new(),
             links_up: vec![[true; 2]; followers.len()],
             modes: vec![Mode::Bearing; followers.len()],
+            monitor: RigidityMonitor::new(n, &followers),
             last_log10_det: 0.0,
+            last_lambda_min: 0.0,
             lost_since: None,
             observed: 0,
             summary: RunSummary {
                 min_log10_det_bff: f64::INFINITY,
+                min_lambda_min_bff: f64::INFINITY,
                 followers: followers
                     .iter()
                     .map(|&f| FollowerCounts {
@@ -388,7 +398,7 @@ impl Recorder {
             let be = self.geometry.bearing_error(&self.positions, &self.edges);
             bearing_error = be;
             let mut row = Vec::with_capacity(self.series.columns.len());
-            row.extend([t, fe_mean, be, self.last_log10_det]);
+            row.extend([t, fe_mean, be, self.last_log10_det, self.last_lambda_min]);
             for p in &self.positions {
                 row.extend([p.x, p.y]);
             }
@@ -414,11 +424,13 @@ impl Recorder {
     }
 
     fn evaluate_rigidity(&mut self, t: f64) {
-        let det = self.geometry.rigidity(&self.positions, &self.edges);
-        self.last_log10_det = det.log10_for_output();
+        let r = self.monitor.evaluate(&self.positions, &self.edges);
+        self.last_log10_det = r.log10_det.max(LOG10_DET_FLOOR);
+        self.last_lambda_min = r.min_eigenvalue;
         let s = &mut self.summary;
         s.min_log10_det_bff = s.min_log10_det_bff.min(self.last_log10_det);
-        match (det.numerically_singular, self.lost_since) {
+        s.min_lambda_min_bff = s.min_lambda_min_bff.min(r.min_eigenvalue);
+        match (r.lost, self.lost_since) {
             (true, None) => self.lost_since = Some(t),
             (false, Some(t0)) => {
                 s.rigidity_lost_intervals.push([t0, t]);
@@ -498,6 +510,9 @@ impl Recorder {
         }
         if !self.summary.min_log10_det_bff.is_finite() {
             self.summary.min_log10_det_bff = LOG10_DET_FLOOR;
+        }
+        if !self.summary.min_lambda_min_bff.is_finite() {
+            self.summary.min_lambda_min_bff = 0.0;
         }
         let mut qp = QpCounts::default();
         for f in &self.summary.followers {

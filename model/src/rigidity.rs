@@ -1,0 +1,328 @@
+//! The rigidity monitor at any size. `B_ff` (paper eq. 2, the followers' block of the bearing
+//! Laplacian) is assembled sparse, one 2x2 block per sensed edge, and factored `L D L^T` by
+//! faer's sparse Cholesky with an AMD fill-reducing ordering; the symbolic analysis is kept while
+//! the sparsity pattern (the sensed topology among followers) is unchanged. From the factor:
+//! `log10|det B_ff|` (the sum of `log10 d_i`) and the smallest eigenvalue by inverse iteration,
+//! warm-started from the last eigenvector.
+//!
+//! Rigidity is lost when `lambda_min(B_ff) <= RIGID_EIGENVALUE_RATIO * lambda_max(B_ff)`
+//! (`lambda_max` bounded by Gershgorin's row sums, at most twice the largest degree since every
+//! block is a projection). Unlike the determinant, which multiplies `2F` eigenvalues and drifts
+//! with the swarm's size, this ratio means the same for 8 agents and for 10 000.
+
+use crate::geometry::{bearing, projection, Vec2};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, SymbolicCholesky,
+    SymbolicCholeskyRaw, SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+/// `B_ff` is singular for the monitor when its smallest eigenvalue is at most this fraction of
+/// its largest: far below any rigid formation's margin, far above round-off of a rank deficiency.
+pub const RIGID_EIGENVALUE_RATIO: f64 = 1e-9;
+/// Inverse iterations at most, and the relative change of the eigenvalue estimate that ends them.
+const MAX_ITERATIONS: usize = 60;
+const TOLERANCE: f64 = 1e-9;
+
+/// One evaluation of the monitor.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rigidity {
+    /// `log10|det B_ff|`, `-inf` when the factorization finds it singular (0 without followers).
+    pub log10_det: f64,
+    /// The smallest eigenvalue of `B_ff` (0 when singular).
+    pub min_eigenvalue: f64,
+    /// Gershgorin's bound on the largest.
+    pub max_eigenvalue_bound: f64,
+    /// [`RIGID_EIGENVALUE_RATIO`] crossed, or the factorization failed.
+    pub lost: bool,
+}
+
+/// Keeps the sparse pattern, its symbolic factorization and the buffers between evaluations.
+pub struct RigidityMonitor {
+    /// Follower slot of each agent index.
+    slot: Vec<Option<usize>>,
+    /// `2F`.
+    n: usize,
+    triplets: Vec<(usize, usize, f64)>,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+    symbolic: Option<SymbolicCholesky<usize>>,
+    /// The pattern `symbolic` was analysed for.
+    analysed_col_ptr: Vec<usize>,
+    analysed_row_idx: Vec<usize>,
+    factor: Vec<f64>,
+    eigenvector: Vec<f64>,
+    solution: Vec<f64>,
+    /// Symbolic analyses done, and reused.
+    pub analyses: u64,
+    pub reuses: u64,
+}
+
+impl RigidityMonitor {
+    /// A monitor for a swarm of `agents` whose followers are at `followers` (agent indices).
+    pub fn new(agents: usize, followers: &[usize]) -> RigidityMonitor {
+        let mut slot = vec![None; agents];
+        for (k, &f) in followers.iter().enumerate() {
+            slot[f] = Some(k);
+        }
+        RigidityMonitor {
+            slot,
+            n: 2 * followers.len(),
+            triplets: Vec::new(),
+            col_ptr: Vec::new(),
+            row_idx: Vec::new(),
+            values: Vec::new(),
+            symbolic: None,
+            analysed_col_ptr: Vec::new(),
+            analysed_row_idx: Vec::new(),
+            factor: Vec::new(),
+            eigenvector: Vec::new(),
+            solution: Vec::new(),
+            analyses: 0,
+            reuses: 0,
+        }
+    }
+
+    /// `B_ff` of the graph `edges` on `positions`.
+    pub fn evaluate(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) -> Rigidity {
+        if self.n == 0 {
+            return Rigidity {
+                log10_det: 0.0,
+                min_eigenvalue: 0.0,
+                max_eigenvalue_bound: 0.0,
+                lost: false,
+            };
+        }
+        self.assemble(positions, edges);
+        let max_bound = self.gershgorin();
+        let singular = Rigidity {
+            log10_det: f64::NEG_INFINITY,
+            min_eigenvalue: 0.0,
+            max_eigenvalue_bound: max_bound,
+            lost: true,
+        };
+        let Some(log10_det) = self.factorize() else {
+            return singular;
+        };
+        let Some(min_eigenvalue) = self.smallest_eigenvalue() else {
+            return singular;
+        };
+        Rigidity {
+            log10_det,
+            min_eigenvalue,
+            max_eigenvalue_bound: max_bound,
+            lost: !(min_eigenvalue > RIGID_EIGENVALUE_RATIO * max_bound),
+        }
+    }
+
+    /// The lower triangle of `B_ff` in compressed columns, the diagonal always present.
+    fn assemble(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) {
+        let t = &mut self.triplets;
+        t.clear();
+        for k in 0..self.n {
+            t.push((k, k, 0.0));
+        }
+        let block = |t: &mut Vec<(usize, usize, f64)>, a: usize, b: usize, p: [[f64; 2]; 2]| {
+            // Block (row a, column b), a >= b; only entries on or below the diagonal.
+            for r in 0..2 {
+                for c in 0..2 {
+                    let (row, col) = (2 * a + r, 2 * b + c);
+                    if row >= col {
+                        t.push((row, col, p[r][c]));
+                    }
+                }
+            }
+        };
+        for &(i, j) in edges {
+            let Some(g) = bearing(&(positions[j] - positions[i])) else {
+                continue;
+            };
+            let m = projection(&g);
+            let p = [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]];
+            let neg = p.map(|row| row.map(|v| -v));
+            let (si, sj) = (self.slot[i], self.slot[j]);
+            if let Some(a) = si {
+                block(t, a, a, p);
+            }
+            if let Some(b) = sj {
+                block(t, b, b, p);
+            }
+            if let (Some(a), Some(b)) = (si, sj) {
+                block(t, a.max(b), a.min(b), neg);
+            }
+        }
+        t.sort_unstable_by(|x, y| (x.1, x.0).cmp(&(y.1, y.0)));
+        self.col_ptr.clear();
+        self.row_idx.clear();
+        self.values.clear();
+        self.col_ptr.push(0);
+        let mut col = 0;
+        for &(row, c, v) in t.iter() {
+            while col < c {
+                self.col_ptr.push(self.row_idx.len());
+                col += 1;
+            }
+            if self.row_idx.len() > self.col_ptr[col] && self.row_idx.last() == Some(&row) {
+                if let Some(last) = self.values.last_mut() {
+                    *last += v;
+                }
+            } else {
+                self.row_idx.push(row);
+                self.values.push(v);
+            }
+        }
+        while col < self.n {
+            self.col_ptr.push(self.row_idx.len());
+            col += 1;
+        }
+    }
+
+    /// Largest absolute row sum of the symmetric matrix (from its lower triangle).
+    fn gershgorin(&self) -> f64 {
+        let mut sums = vec![0.0; self.n];
+        for c in 0..self.n {
+            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
+                let (r, v) = (self.row_idx[k], self.values[k].abs());
+                sums[r] += v;
+                if r != c {
+                    sums[c] += v;
+                }
+            }
+        }
+        sums.into_iter().fold(0.0, f64::max)
+    }
+
+    /// `L D L^T`, reusing the symbolic analysis of an unchanged pattern; `log10|det|`, or `None`
+    /// when a pivot is not positive (`B_ff` is positive semi-definite: singular).
+    fn factorize(&mut self) -> Option<f64> {
+        let same = self
+            .symbolic
+            .as_ref()
+            .is_some_and(|s| s.nrows() == self.n && self.factor.len() == s.len_val())
+            && self.same_pattern();
+        if same {
+            self.reuses += 1;
+        } else {
+            let params = CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+                ..Default::default()
+            };
+            let pattern = SymbolicSparseColMatRef::new_checked(
+                self.n,
+                self.n,
+                &self.col_ptr,
+                None,
+                &self.row_idx,
+            );
+            let symbolic =
+                factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params)
+                    .ok()?;
+            self.factor = vec![0.0; symbolic.len_val()];
+            self.symbolic = Some(symbolic);
+            self.analyses += 1;
+            self.remember_pattern();
+        }
+        let symbolic = self.symbolic.as_ref()?;
+        let matrix = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_checked(
+                self.n,
+                self.n,
+                &self.col_ptr,
+                None,
+                &self.row_idx,
+            ),
+            &self.values,
+        );
+        let mut scratch = MemBuffer::new(
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
+        );
+        symbolic
+            .factorize_numeric_ldlt(
+                &mut self.factor,
+                matrix,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut scratch),
+                Default::default(),
+            )
+            .ok()?;
+        let SymbolicCholeskyRaw::Simplicial(s) = symbolic.raw() else {
+            return None;
+        };
+        // The first entry of each column of the simplicial factor is its pivot `d`.
+        let col_ptr = s.col_ptr();
+        let mut log10_det = 0.0;
+        let (mut largest, mut smallest) = (0.0f64, f64::INFINITY);
+        for c in 0..self.n {
+            let d = self.factor[col_ptr[c]];
+            if !(d > 0.0) || !d.is_finite() {
+                return None;
+            }
+            log10_det += d.log10();
+            largest = largest.max(d);
+            smallest = smallest.min(d);
+        }
+        // A pivot at round-off relative to the rest is a rank deficiency, whatever the sign.
+        (smallest > f64::EPSILON * largest).then_some(log10_det)
+    }
+
+    fn same_pattern(&self) -> bool {
+        self.analysed_col_ptr == self.col_ptr && self.analysed_row_idx == self.row_idx
+    }
+
+    fn remember_pattern(&mut self) {
+        self.analysed_col_ptr.clone_from(&self.col_ptr);
+        self.analysed_row_idx.clone_from(&self.row_idx);
+    }
+
+    /// Inverse iteration on the factor, from the last eigenvector (or a fixed start).
+    fn smallest_eigenvalue(&mut self) -> Option<f64> {
+        let symbolic = self.symbolic.as_ref()?;
+        let ldlt = LdltRef::new(symbolic, &self.factor);
+        if self.eigenvector.len() != self.n {
+            // Not all equal: a start orthogonal to nothing in particular.
+            self.eigenvector = (0..self.n).map(|k| 1.0 + (k % 7) as f64 * 0.1).collect();
+        }
+        normalize(&mut self.eigenvector)?;
+        let mut scratch = MemBuffer::new(ldlt.solve_in_place_scratch::<f64>(1, Par::Seq));
+        let mut estimate = f64::INFINITY;
+        for _ in 0..MAX_ITERATIONS {
+            self.solution.clone_from(&self.eigenvector);
+            let rhs = MatMut::from_column_major_slice_mut(&mut self.solution, self.n, 1);
+            ldlt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut scratch));
+            // Rayleigh quotient of B^-1 at the unit vector x: x.y = x^T B^-1 x.
+            let xy: f64 = self
+                .eigenvector
+                .iter()
+                .zip(&self.solution)
+                .map(|(a, b)| a * b)
+                .sum();
+            let next = 1.0 / xy;
+            std::mem::swap(&mut self.eigenvector, &mut self.solution);
+            normalize(&mut self.eigenvector)?;
+            let done = (next - estimate).abs() <= TOLERANCE * next.abs();
+            estimate = next;
+            if done {
+                break;
+            }
+        }
+        estimate.is_finite().then_some(estimate.max(0.0))
+    }
+}
+
+fn normalize(v: &mut [f64]) -> Option<()> {
+    let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if !(norm > 0.0) || !norm.is_finite() {
+        return None;
+    }
+    v.iter_mut().for_each(|x| *x /= norm);
+    Some(())
+}
+
+#[cfg(test)]
+mod tests;

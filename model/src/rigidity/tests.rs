@@ -1,0 +1,127 @@
+//! The sparse monitor against the dense reference (`geometry::follower_determinant`, and
+//! nalgebra's symmetric eigenvalues of the same `B_ff`).
+
+use super::*;
+use crate::geometry::{bearing_laplacian, follower_block, follower_determinant};
+use crate::sensing::SensingRange;
+use proptest::prelude::*;
+
+fn dense_min_eigenvalue(positions: &[Vec2], edges: &[(usize, usize)], followers: &[usize]) -> f64 {
+    let b = follower_block(&bearing_laplacian(positions, edges), followers);
+    b.symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// A Henneberg-grown formation: two leaders, then each agent 1 m from two earlier ones at an
+/// angle, so the graph is bearing rigid; `lambda` decides which other pairs are sensed too.
+fn grown(angles: &[(usize, usize, f64)]) -> Vec<Vec2> {
+    let mut p = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0)];
+    for &(a, b, turn) in angles {
+        let (a, b) = (a % p.len(), b % p.len());
+        let (pa, pb) = (p[a], p[b]);
+        let base = if a == b { Vec2::new(1.0, 0.0) } else { pb - pa };
+        let angle = base.y.atan2(base.x) + turn;
+        p.push(pa + Vec2::new(angle.cos(), angle.sin()));
+    }
+    p
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn sparse_and_dense_agree_on_rigid_and_non_rigid_graphs(
+        angles in prop::collection::vec((0usize..64, 0usize..64, 0.4f64..2.7), 1..62),
+        lambda in 0.9f64..2.5,
+        drop_every in 0usize..5,
+    ) {
+        let positions = grown(&angles);
+        let n = positions.len();
+        let mut edges = SensingRange::new(lambda).edges(&positions);
+        if drop_every > 0 {
+            // Remove some edges: often no longer rigid.
+            edges = edges.into_iter().enumerate().filter(|(k, _)| k % (drop_every + 2) != 0).map(|e| e.1).collect();
+        }
+        let followers: Vec<usize> = (2..n).collect();
+        let dense = follower_determinant(&positions, &edges, &followers);
+        let mut monitor = RigidityMonitor::new(n, &followers);
+        let sparse = monitor.evaluate(&positions, &edges);
+        let lambda_min = dense_min_eigenvalue(&positions, &edges, &followers);
+        let lambda_max = follower_block(&bearing_laplacian(&positions, &edges), &followers)
+            .symmetric_eigenvalues().iter().copied().fold(0.0, f64::max);
+        let clearly_rigid = lambda_min > 1e-6 * lambda_max;
+        let clearly_singular = lambda_min < 1e-12 * lambda_max.max(1e-300);
+        if clearly_rigid {
+            prop_assert!(!sparse.lost && !dense.numerically_singular);
+            prop_assert!((sparse.log10_det - dense.log10_abs).abs() < 1e-8 * (1.0 + dense.log10_abs.abs()),
+                "log10 det {} against {}", sparse.log10_det, dense.log10_abs);
+            prop_assert!((sparse.min_eigenvalue - lambda_min).abs() <= 1e-6 * lambda_min,
+                "lambda_min {} against {}", sparse.min_eigenvalue, lambda_min);
+            prop_assert!(sparse.max_eigenvalue_bound >= lambda_max * (1.0 - 1e-12));
+        }
+        if clearly_singular {
+            prop_assert!(sparse.lost, "lambda_min {lambda_min}: {sparse:?}");
+            prop_assert!(dense.numerically_singular);
+        }
+    }
+}
+
+#[test]
+fn the_symbolic_analysis_is_reused_while_the_topology_holds() {
+    let positions = grown(&[
+        (0, 1, 1.0),
+        (1, 2, 1.2),
+        (2, 3, 0.9),
+        (0, 3, 1.4),
+        (3, 4, 1.1),
+    ]);
+    let n = positions.len();
+    let followers: Vec<usize> = (2..n).collect();
+    let edges = SensingRange::new(1.5).edges(&positions);
+    let mut monitor = RigidityMonitor::new(n, &followers);
+    let first = monitor.evaluate(&positions, &edges);
+    // The same graph, every agent moved a little: same pattern, new values.
+    let moved: Vec<Vec2> = positions
+        .iter()
+        .map(|p| p * 1.01 + Vec2::new(0.3, -0.2))
+        .collect();
+    let second = monitor.evaluate(&moved, &edges);
+    assert_eq!((monitor.analyses, monitor.reuses), (1, 1));
+    assert!(
+        (first.log10_det - second.log10_det).abs() < 1e-9,
+        "bearings kept under scaling"
+    );
+    // Without a link between two followers the pattern changes.
+    let fewer: Vec<_> = edges.iter().copied().filter(|&(i, _)| i < 2).collect();
+    assert!(fewer.len() < edges.len());
+    monitor.evaluate(&positions, &fewer);
+    assert_eq!(monitor.analyses, 2, "a new topology is analysed again");
+}
+
+#[test]
+fn a_follower_with_one_bearing_is_singular_and_no_follower_is_rigid() {
+    let positions = [
+        Vec2::new(0.0, 0.0),
+        Vec2::new(1.0, 0.0),
+        Vec2::new(0.5, 1.0),
+    ];
+    let mut monitor = RigidityMonitor::new(3, &[2]);
+    let r = monitor.evaluate(&positions, &[(0, 2)]);
+    assert!(
+        r.lost && r.log10_det == f64::NEG_INFINITY && r.min_eigenvalue == 0.0,
+        "{r:?}"
+    );
+    let r = monitor.evaluate(&positions, &[(0, 2), (1, 2)]);
+    assert!(!r.lost, "{r:?}");
+    // det of two projections is sin^2 of the angle between the bearings.
+    let (g1, g2) = (
+        positions[2].normalize(),
+        (positions[2] - positions[1]).normalize(),
+    );
+    let sin2 = (g1.x * g2.y - g1.y * g2.x).powi(2);
+    assert!((r.log10_det - sin2.log10()).abs() < 1e-12);
+    let mut none = RigidityMonitor::new(2, &[]);
+    assert!(!none.evaluate(&positions[..2], &[(0, 1)]).lost);
+}
