@@ -3,7 +3,9 @@
 //! faer's sparse Cholesky with an AMD fill-reducing ordering; the symbolic analysis is kept while
 //! the sparsity pattern (the sensed topology among followers) is unchanged. From the factor:
 //! `log10|det B_ff|` (the sum of `log10 d_i`) and the smallest eigenvalue by inverse iteration,
-//! warm-started from the last eigenvector.
+//! warm-started from the last eigenvector. The pattern holds every follower pair sensed since it
+//! was last reset (explicit zeros where a link is down now), so links that come and go, as they
+//! do at the edge of sensing range, do not force a new analysis.
 //!
 //! Rigidity is lost when `lambda_min(B_ff) <= RIGID_EIGENVALUE_RATIO * lambda_max(B_ff)`
 //! (`lambda_max` bounded by Gershgorin's row sums, at most twice the largest degree since every
@@ -11,7 +13,9 @@
 //! with the swarm's size, this ratio means the same for 8 agents and for 10 000.
 
 use crate::geometry::{bearing, projection, Vec2};
+use crate::sensing::{SensingGrid, SensingRange};
 use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::supernodal::SupernodalLdltRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
@@ -23,6 +27,8 @@ use faer::{Conj, MatMut, Par, Side};
 /// `B_ff` is singular for the monitor when its smallest eigenvalue is at most this fraction of
 /// its largest: far below any rigid formation's margin, far above round-off of a rank deficiency.
 pub const RIGID_EIGENVALUE_RATIO: f64 = 1e-9;
+/// How far beyond the sensing range a new pattern looks for pairs about to be sensed.
+pub const PATTERN_LOOKAHEAD: f64 = 1.25;
 /// Inverse iterations at most, and the relative change of the eigenvalue estimate that ends them.
 const MAX_ITERATIONS: usize = 60;
 const TOLERANCE: f64 = 1e-9;
@@ -47,6 +53,14 @@ pub struct RigidityMonitor {
     /// `2F`.
     n: usize,
     triplets: Vec<(usize, usize, f64)>,
+    /// Follower pairs `(a, b)`, `a > b`, in the pattern, and those sensed now.
+    pattern_pairs: Vec<(usize, usize)>,
+    current_pairs: Vec<(usize, usize)>,
+    /// With a sensing range: a new pattern also covers the pairs within
+    /// [`PATTERN_LOOKAHEAD`] times it, about to come into range.
+    lookahead: Option<SensingGrid>,
+    /// faer's choice between its simplicial and supernodal factorizations (by flop count).
+    factorization: SupernodalThreshold,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<f64>,
@@ -73,6 +87,10 @@ impl RigidityMonitor {
             slot,
             n: 2 * followers.len(),
             triplets: Vec::new(),
+            pattern_pairs: Vec::new(),
+            current_pairs: Vec::new(),
+            lookahead: None,
+            factorization: SupernodalThreshold::AUTO,
             col_ptr: Vec::new(),
             row_idx: Vec::new(),
             values: Vec::new(),
@@ -85,6 +103,15 @@ impl RigidityMonitor {
             analyses: 0,
             reuses: 0,
         }
+    }
+
+    /// A new pattern also covers the follower pairs a little beyond `range` (links about to
+    /// form), so that a swarm moving in formation analyses its pattern rarely.
+    pub fn anticipating(mut self, range: SensingRange) -> RigidityMonitor {
+        self.lookahead = Some(SensingGrid::new(SensingRange::new(
+            range.lambda() * PATTERN_LOOKAHEAD,
+        )));
+        self
     }
 
     /// `B_ff` of the graph `edges` on `positions`.
@@ -115,12 +142,15 @@ impl RigidityMonitor {
             log10_det,
             min_eigenvalue,
             max_eigenvalue_bound: max_bound,
-            lost: !(min_eigenvalue > RIGID_EIGENVALUE_RATIO * max_bound),
+            // NaN counts as lost too.
+            lost: min_eigenvalue.partial_cmp(&(RIGID_EIGENVALUE_RATIO * max_bound))
+                != Some(std::cmp::Ordering::Greater),
         }
     }
 
     /// The lower triangle of `B_ff` in compressed columns, the diagonal always present.
     fn assemble(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) {
+        self.cover_pairs(positions, edges);
         let t = &mut self.triplets;
         t.clear();
         for k in 0..self.n {
@@ -128,15 +158,20 @@ impl RigidityMonitor {
         }
         let block = |t: &mut Vec<(usize, usize, f64)>, a: usize, b: usize, p: [[f64; 2]; 2]| {
             // Block (row a, column b), a >= b; only entries on or below the diagonal.
-            for r in 0..2 {
-                for c in 0..2 {
+            for (r, values) in p.iter().enumerate() {
+                for (c, &v) in values.iter().enumerate() {
                     let (row, col) = (2 * a + r, 2 * b + c);
                     if row >= col {
-                        t.push((row, col, p[r][c]));
+                        t.push((row, col, v));
                     }
                 }
             }
         };
+        // Every pair ever sensed since the last reset is in the pattern, with zeros where it is
+        // not sensed now: a link that comes and goes keeps the symbolic analysis valid.
+        for &(a, b) in &self.pattern_pairs {
+            block(t, a, b, [[0.0; 2]; 2]);
+        }
         for &(i, j) in edges {
             let Some(g) = bearing(&(positions[j] - positions[i])) else {
                 continue;
@@ -155,7 +190,7 @@ impl RigidityMonitor {
                 block(t, a.max(b), a.min(b), neg);
             }
         }
-        t.sort_unstable_by(|x, y| (x.1, x.0).cmp(&(y.1, y.0)));
+        t.sort_unstable_by_key(|x| (x.1, x.0));
         self.col_ptr.clear();
         self.row_idx.clear();
         self.values.clear();
@@ -179,6 +214,45 @@ impl RigidityMonitor {
             self.col_ptr.push(self.row_idx.len());
             col += 1;
         }
+    }
+
+    /// Makes the follower pairs of `edges` part of the pattern; starts the pattern anew from them
+    /// when old pairs outnumber them (so the fill stays that of the current graph).
+    fn cover_pairs(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) {
+        self.current_pairs.clear();
+        for &(i, j) in edges {
+            if let (Some(a), Some(b)) = (self.slot[i], self.slot[j]) {
+                self.current_pairs.push((a.max(b), a.min(b)));
+            }
+        }
+        self.current_pairs.sort_unstable();
+        self.current_pairs.dedup();
+        let covered = self
+            .current_pairs
+            .iter()
+            .all(|p| self.pattern_pairs.binary_search(p).is_ok());
+        if covered && self.pattern_pairs.len() <= 2 * self.current_pairs.len() + 64 {
+            return;
+        }
+        if !covered && self.pattern_pairs.len() <= 2 * self.current_pairs.len() + 64 {
+            self.pattern_pairs.extend_from_slice(&self.current_pairs);
+        } else {
+            self.pattern_pairs.clone_from(&self.current_pairs);
+        }
+        if let Some(grid) = self.lookahead.as_mut() {
+            grid.rebuild(positions);
+            let (slot, pairs) = (&self.slot, &mut self.pattern_pairs);
+            for i in 0..positions.len() {
+                let Some(a) = slot[i] else { continue };
+                grid.for_each_neighbour(positions, i, |j| {
+                    if let Some(b) = slot[j].filter(|&b| b < a) {
+                        pairs.push((a, b));
+                    }
+                });
+            }
+        }
+        self.pattern_pairs.sort_unstable();
+        self.pattern_pairs.dedup();
     }
 
     /// Largest absolute row sum of the symmetric matrix (from its lower triangle).
@@ -207,8 +281,10 @@ impl RigidityMonitor {
         if same {
             self.reuses += 1;
         } else {
+            // faer picks simplicial or supernodal from the flop count: supernodal (dense
+            // kernels) wins from a few hundred agents on.
             let params = CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+                supernodal_flop_ratio_threshold: self.factorization,
                 ..Default::default()
             };
             let pattern = SymbolicSparseColMatRef::new_checked(
@@ -251,21 +327,35 @@ impl RigidityMonitor {
                 Default::default(),
             )
             .ok()?;
-        let SymbolicCholeskyRaw::Simplicial(s) = symbolic.raw() else {
-            return None;
-        };
-        // The first entry of each column of the simplicial factor is its pivot `d`.
-        let col_ptr = s.col_ptr();
         let mut log10_det = 0.0;
         let (mut largest, mut smallest) = (0.0f64, f64::INFINITY);
-        for c in 0..self.n {
-            let d = self.factor[col_ptr[c]];
-            if !(d > 0.0) || !d.is_finite() {
-                return None;
-            }
+        let mut valid = true;
+        let mut pivot = |d: f64| {
+            valid &= d > 0.0 && d.is_finite();
             log10_det += d.log10();
             largest = largest.max(d);
             smallest = smallest.min(d);
+        };
+        match symbolic.raw() {
+            // The first entry of each column of the simplicial factor is its pivot `d`.
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                for &start in &s.col_ptr()[..self.n] {
+                    pivot(self.factor[start]);
+                }
+            }
+            // Each supernode's columns start with their diagonal block, `d` on its diagonal.
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let factor = SupernodalLdltRef::new(s, &self.factor);
+                for k in 0..s.n_supernodes() {
+                    let block = factor.supernode(k).val();
+                    for c in 0..block.ncols() {
+                        pivot(*block.get(c, c));
+                    }
+                }
+            }
+        }
+        if !valid {
+            return None;
         }
         // A pivot at round-off relative to the rest is a rank deficiency, whatever the sign.
         (smallest > f64::EPSILON * largest).then_some(log10_det)
@@ -317,7 +407,7 @@ impl RigidityMonitor {
 
 fn normalize(v: &mut [f64]) -> Option<()> {
     let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if !(norm > 0.0) || !norm.is_finite() {
+    if norm.is_nan() || norm <= 0.0 || !norm.is_finite() {
         return None;
     }
     v.iter_mut().for_each(|x| *x /= norm);

@@ -93,11 +93,25 @@ fn the_symbolic_analysis_is_reused_while_the_topology_holds() {
         (first.log10_det - second.log10_det).abs() < 1e-9,
         "bearings kept under scaling"
     );
-    // Without a link between two followers the pattern changes.
+    // A link between two followers that goes down keeps its place in the pattern (as zeros):
+    // still one analysis, and the values are those of the smaller graph.
     let fewer: Vec<_> = edges.iter().copied().filter(|&(i, _)| i < 2).collect();
     assert!(fewer.len() < edges.len());
-    monitor.evaluate(&positions, &fewer);
-    assert_eq!(monitor.analyses, 2, "a new topology is analysed again");
+    let down = monitor.evaluate(&positions, &fewer);
+    assert_eq!(monitor.analyses, 1);
+    let mut fresh = RigidityMonitor::new(n, &followers);
+    let expected = fresh.evaluate(&positions, &fewer);
+    assert!(
+        (down.log10_det - expected.log10_det).abs() < 1e-12,
+        "{down:?} {expected:?}"
+    );
+    assert!(
+        (down.min_eigenvalue - expected.min_eigenvalue).abs()
+            < 1e-9 * expected.min_eigenvalue.abs().max(1e-12)
+    );
+    // Back up: covered, no new analysis.
+    monitor.evaluate(&positions, &edges);
+    assert_eq!(monitor.analyses, 1);
 }
 
 #[test]
@@ -124,4 +138,44 @@ fn a_follower_with_one_bearing_is_singular_and_no_follower_is_rigid() {
     assert!((r.log10_det - sin2.log10()).abs() < 1e-12);
     let mut none = RigidityMonitor::new(2, &[]);
     assert!(!none.evaluate(&positions[..2], &[(0, 1)]).lost);
+}
+
+/// faer's supernodal factorization (what it picks for large, dense-enough patterns): the pivots
+/// are read from supernodes there, and must give what the dense LU and eigenvalues give.
+#[test]
+fn the_supernodal_path_agrees_with_dense_too() {
+    // A triangular lattice, 20 x 15, spacing 1 m, slightly perturbed: rigid.
+    let positions: Vec<Vec2> = (0..300)
+        .map(|k| {
+            let (r, c) = ((k / 20) as f64, (k % 20) as f64);
+            let wobble = ((k * 37 % 101) as f64 / 101.0 - 0.5) * 0.1;
+            Vec2::new(c + 0.5 * (r % 2.0) + wobble, r * 0.866 - wobble)
+        })
+        .collect();
+    let n = positions.len();
+    let edges = SensingRange::new(1.9).edges(&positions);
+    let followers: Vec<usize> = (2..n).collect();
+    let mut monitor = RigidityMonitor::new(n, &followers);
+    monitor.factorization = SupernodalThreshold::FORCE_SUPERNODAL;
+    let sparse = monitor.evaluate(&positions, &edges);
+    let supernodal = matches!(
+        monitor.symbolic.as_ref().map(|s| s.raw()),
+        Some(SymbolicCholeskyRaw::Supernodal(_))
+    );
+    assert!(
+        supernodal,
+        "faer chose the simplicial factorization for {n} agents"
+    );
+    let dense = follower_determinant(&positions, &edges, &followers);
+    let lambda_min = dense_min_eigenvalue(&positions, &edges, &followers);
+    assert!(
+        !sparse.lost && !dense.numerically_singular,
+        "{sparse:?} {dense:?} lambda_min {lambda_min}"
+    );
+    assert!((sparse.log10_det - dense.log10_abs).abs() < 1e-8 * dense.log10_abs.abs().max(1.0));
+    assert!(
+        (sparse.min_eigenvalue - lambda_min).abs() <= 1e-6 * lambda_min,
+        "{} {lambda_min}",
+        sparse.min_eigenvalue
+    );
 }

@@ -348,7 +348,8 @@ impl Recorder {
             previous_edges: Vec::new(),
             links_up: vec![[true; 2]; followers.len()],
             modes: vec![Mode::Bearing; followers.len()],
-            monitor: RigidityMonitor::new(n, &followers),
+            monitor: RigidityMonitor::new(n, &followers)
+                .anticipating(SensingRange::new(scenario.sensing.lambda)),
             last_log10_det: 0.0,
             last_lambda_min: 0.0,
             lost_since: None,
