@@ -185,7 +185,7 @@ pub struct ReplayArgs {
 #[derive(clap::Args, Debug)]
 pub struct GenerateArgs {
     /// Agents in all, leaders included.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(3..=4096))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(3..=10_000))]
     pub agents: u32,
     #[arg(long, default_value_t = 2)]
     pub leaders: u32,

@@ -92,19 +92,21 @@ fn step((a, b): Site, k: usize) -> Site {
 fn grow(n: usize, rng: &mut SplitMix) -> Vec<(Site, Option<[Site; 2]>)> {
     let mut placed = vec![((0, 0), None), ((1, 0), None)];
     let mut taken: BTreeSet<Site> = placed.iter().map(|&(s, _)| s).collect();
+    // Kept as the swarm grows rather than recomputed from every placed site (which made
+    // 4 096 agents take minutes): the open sites next to the swarm, and the sum of the placed
+    // positions, added in placement order as the full sum would be.
+    let mut frontier: BTreeSet<Site> = BTreeSet::new();
+    let mut sum = (0.0, 0.0);
+    for &(s, _) in &placed {
+        frontier.extend(adjacent(s).filter(|a| !taken.contains(a)));
+        let (x, y) = position(s);
+        sum = (sum.0 + x, sum.1 + y);
+    }
     while placed.len() < n {
-        let (cx, cy) = placed
+        let centre = (sum.0 / placed.len() as f64, sum.1 / placed.len() as f64);
+        let mut candidates: Vec<(f64, Site, [Site; 2])> = frontier
             .iter()
-            .map(|&(s, _)| position(s))
-            .fold((0.0, 0.0), |(x, y), (px, py)| (x + px, y + py));
-        let centre = (cx / placed.len() as f64, cy / placed.len() as f64);
-        let mut candidates: Vec<(f64, Site, [Site; 2])> = placed
-            .iter()
-            .flat_map(|&(s, _)| adjacent(s))
-            .filter(|s| !taken.contains(s))
-            .collect::<BTreeSet<_>>()
-            .into_iter()
-            .filter_map(|s| reference_pair(s, &taken).map(|pair| (s, pair)))
+            .filter_map(|&s| reference_pair(s, &taken).map(|pair| (s, pair)))
             .map(|(s, pair)| {
                 let (x, y) = position(s);
                 let d = ((x - centre.0).powi(2) + (y - centre.1).powi(2)).sqrt();
@@ -114,6 +116,10 @@ fn grow(n: usize, rng: &mut SplitMix) -> Vec<(Site, Option<[Site; 2]>)> {
         candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
         let (_, site, pair) = candidates[0];
         taken.insert(site);
+        frontier.remove(&site);
+        frontier.extend(adjacent(site).filter(|a| !taken.contains(a)));
+        let (x, y) = position(site);
+        sum = (sum.0 + x, sum.1 + y);
         placed.push((site, Some(pair)));
     }
     placed

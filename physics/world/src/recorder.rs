@@ -378,7 +378,8 @@ impl Recorder {
         let t = frame.time;
         self.positions.copy_from_slice(&frame.positions);
         let commands = (!frame.is_final).then_some(frame.commands.as_slice());
-        let topology_changed = self.update_edges() || self.observed == 0;
+        let (topology_changed, edge_lost) = self.update_edges();
+        let topology_changed = topology_changed || self.observed == 0;
         let (fe_mean, fe_max) = self
             .geometry
             .formation_error(&self.positions, self.plan.sample(t).offset);
@@ -390,7 +391,13 @@ impl Recorder {
             self.count_commands(cmds);
         }
         let is_row = commands.is_none() || frame.tick.is_multiple_of(self.record_every);
-        if is_row || topology_changed {
+        // Between rows, the graph is re-evaluated when it changes in a way that can change the
+        // verdict: an edge lost (B_ff loses a positive semi-definite term, lambda_min may drop),
+        // or any change while rigidity is lost (it may come back). A change that only adds
+        // edges to a rigid graph adds positive semi-definite terms: it can raise lambda_min and
+        // det B_ff, never lower them, so it waits for the next row.
+        let may_change = edge_lost || self.lost_since.is_some() || self.observed == 0;
+        if is_row || (topology_changed && may_change) {
             self.evaluate_rigidity(t);
         }
         // The final observation is always a row, so its bearing error is computed here.
@@ -416,12 +423,27 @@ impl Recorder {
         self.observed += 1;
     }
 
-    /// Recomputes the sensed edges; true when the edge set changed.
-    fn update_edges(&mut self) -> bool {
+    /// Recomputes the sensed edges: whether the edge set changed, and whether an edge of the
+    /// previous tick is gone.
+    fn update_edges(&mut self) -> (bool, bool) {
         std::mem::swap(&mut self.edges, &mut self.previous_edges);
         self.grid.rebuild(&self.positions);
         self.grid.edges_into(&self.positions, &mut self.edges);
-        self.edges != self.previous_edges
+        if self.edges == self.previous_edges {
+            return (false, false);
+        }
+        // Both lists are sorted: walk them together.
+        let (mut k, mut lost) = (0, false);
+        for e in &self.previous_edges {
+            while k < self.edges.len() && self.edges[k] < *e {
+                k += 1;
+            }
+            if self.edges.get(k) != Some(e) {
+                lost = true;
+                break;
+            }
+        }
+        (true, lost)
     }
 
     fn evaluate_rigidity(&mut self, t: f64) {
