@@ -53,6 +53,12 @@ pub struct RunReport {
     pub rigidity_lost_intervals: Vec<[f64; 2]>,
     pub reference_link_breaks: Vec<LinkBreak>,
     pub max_reference_distance: f64,
+    /// Most neighbours any agent sensed at once, and agent-ticks with more than a measurement
+    /// holds (32: the nearest were sent).
+    #[serde(default)]
+    pub max_neighbours: u32,
+    #[serde(default)]
+    pub crowded_agent_ticks: u64,
     /// Follower id -> mode switches.
     pub mode_switches: BTreeMap<String, u64>,
     pub followers: BTreeMap<String, FollowerReport>,
@@ -282,6 +288,8 @@ impl RunReport {
             rigidity_lost_intervals: summary.rigidity_lost_intervals.clone(),
             reference_link_breaks: summary.reference_link_breaks.clone(),
             max_reference_distance: summary.max_reference_distance,
+            max_neighbours: summary.max_neighbours,
+            crowded_agent_ticks: summary.crowded_agent_ticks,
             mode_switches,
             followers,
             qp: summary.qp,
@@ -360,6 +368,15 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
             format!(
                 "{:.4} m (lambda {})",
                 s.max_reference_distance, scenario.sensing.lambda
+            ),
+        ),
+        (
+            "most neighbours sensed",
+            format!(
+                "{} ({} agent-ticks over the {} a measurement holds)",
+                s.max_neighbours,
+                s.crowded_agent_ticks,
+                swarm_model::messages::MAX_NEIGHBOURS
             ),
         ),
         (

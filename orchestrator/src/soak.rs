@@ -46,8 +46,17 @@ pub fn rss_kib(pid: u32) -> Option<u64> {
         .and_then(|v| v.parse().ok())
 }
 
+/// Open file descriptors of `pid`: the fewest of three counts 2 ms apart, so that a file a
+/// process holds open for a moment (physics rewrites its liveness and status files every few
+/// milliseconds, atomically) does not read as one more that stays open.
 pub fn open_files(pid: u32) -> usize {
-    std::fs::read_dir(format!("/proc/{pid}/fd")).map_or(0, |d| d.count())
+    let count = || std::fs::read_dir(format!("/proc/{pid}/fd")).map_or(0, |d| d.count());
+    let mut fewest = count();
+    for _ in 0..2 {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+        fewest = fewest.min(count());
+    }
+    fewest
 }
 
 /// The iceoryx2 files in `/dev/shm` and under `/tmp/iceoryx2`.

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
-use swarm_model::messages::{Command, Mode, QpStatus};
+use swarm_model::messages::{Command, Mode, QpStatus, MAX_NEIGHBOURS};
 use swarm_model::plan::Plan;
 use swarm_model::rigidity::RigidityMonitor;
 use swarm_model::scenario::Scenario;
@@ -86,6 +86,14 @@ pub struct RunSummary {
     pub rigidity_lost_intervals: Vec<[f64; 2]>,
     pub reference_link_breaks: Vec<LinkBreak>,
     pub max_reference_distance: f64,
+    /// Most neighbours any agent sensed at once.
+    #[serde(default)]
+    pub max_neighbours: u32,
+    /// Agent-ticks with more neighbours in range than a measurement holds
+    /// ([`MAX_NEIGHBOURS`]): the nearest were sent, the rest counted in the measurement's
+    /// `neighbours_dropped`.
+    #[serde(default)]
+    pub crowded_agent_ticks: u64,
     pub followers: Vec<FollowerCounts>,
     pub qp: QpCounts,
 }
@@ -297,6 +305,8 @@ pub struct Recorder {
     positions: Vec<Vec2>,
     grid: SensingGrid,
     edges: Vec<(usize, usize)>,
+    /// Neighbours of each agent this tick.
+    degree: Vec<u32>,
     /// The previous tick's edges, to see topology changes.
     previous_edges: Vec<(usize, usize)>,
     links_up: Vec<[bool; 2]>,
@@ -345,6 +355,7 @@ impl Recorder {
             positions: vec![Vec2::zeros(); n],
             grid: SensingGrid::new(SensingRange::new(scenario.sensing.lambda)),
             edges: Vec::new(),
+            degree: vec![0; n],
             previous_edges: Vec::new(),
             links_up: vec![[true; 2]; followers.len()],
             modes: vec![Mode::Bearing; followers.len()],
@@ -379,6 +390,9 @@ impl Recorder {
         self.positions.copy_from_slice(&frame.positions);
         let commands = (!frame.is_final).then_some(frame.commands.as_slice());
         let (topology_changed, edge_lost) = self.update_edges();
+        if !frame.is_final {
+            self.count_neighbours();
+        }
         let topology_changed = topology_changed || self.observed == 0;
         let (fe_mean, fe_max) = self
             .geometry
@@ -421,6 +435,19 @@ impl Recorder {
             s.ticks = frame.tick;
         }
         self.observed += 1;
+    }
+
+    fn count_neighbours(&mut self) {
+        self.degree.fill(0);
+        for &(i, j) in &self.edges {
+            self.degree[i] += 1;
+            self.degree[j] += 1;
+        }
+        let s = &mut self.summary;
+        for &d in &self.degree {
+            s.max_neighbours = s.max_neighbours.max(d);
+            s.crowded_agent_ticks += u64::from(d as usize > MAX_NEIGHBOURS);
+        }
     }
 
     /// Recomputes the sensed edges: whether the edge set changed, and whether an edge of the
