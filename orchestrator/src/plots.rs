@@ -94,6 +94,11 @@ fn columns(scenario: &Scenario, series: &TimeSeries) -> Result<Columns> {
     Ok(Columns { t: col("t")?, xy })
 }
 
+/// Swarms larger than this get one legend entry for all followers.
+const LEGEND_PER_AGENT_MAX: usize = 24;
+/// ... and larger than this no id labels on followers.
+const ID_LABELS_MAX: usize = 100;
+
 /// Row closest to time `t`.
 fn row_at(series: &TimeSeries, tcol: usize, t: f64) -> usize {
     let mut best = 0;
@@ -194,6 +199,13 @@ pub fn plot_trajectories(
         )])?;
     }
 
+    // A large swarm keeps the picture and drops what would bury it: one legend entry for all
+    // followers, ids only on the leaders, smaller markers.
+    let n = scenario.agents.len();
+    let crowded = n > LEGEND_PER_AGENT_MAX;
+    let labelled = n <= ID_LABELS_MAX;
+    let marker = if labelled { 5 } else { 3 };
+    let mut first_follower = true;
     let mut leader_rank = 0;
     for (k, a) in scenario.agents.iter().enumerate() {
         let colour = agent_colour(k, a.is_leader(), leader_rank);
@@ -204,11 +216,18 @@ pub fn plot_trajectories(
             series.rows.iter().map(|r| (r[xc], r[yc])),
             colour.stroke_width(width),
         ))?;
-        let kind = if a.is_leader() { "leader" } else { "follower" };
-        line.label(format!("{} {}", kind, a.id))
-            .legend(move |(x, y)| {
+        let label = match (a.is_leader(), crowded) {
+            (true, _) => Some(format!("leader {}", a.id)),
+            (false, false) => Some(format!("follower {}", a.id)),
+            (false, true) if first_follower => Some(format!("followers ({})", n - leader_rank)),
+            (false, true) => None,
+        };
+        first_follower &= a.is_leader();
+        if let Some(label) = label {
+            line.label(label).legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(width))
             });
+        }
         for &t in &instants {
             let r = &series.rows[row_at(series, c.t, t)];
             let p = (r[xc], r[yc]);
@@ -218,8 +237,11 @@ pub fn plot_trajectories(
                     colour.filled(),
                 )])?;
             } else {
-                chart.draw_series([Circle::new(p, 5, colour.filled())])?;
+                chart.draw_series([Circle::new(p, marker, colour.filled())])?;
             }
+        }
+        if !labelled && !a.is_leader() {
+            continue;
         }
         let last = series.rows.last().expect("rows");
         chart.draw_series([Text::new(
