@@ -53,6 +53,10 @@ pub struct RigidityMonitor {
     /// `2F`.
     n: usize,
     triplets: Vec<(usize, usize, f64)>,
+    /// Scratch of the conversion to compressed columns.
+    column_start: Vec<usize>,
+    cursor: Vec<usize>,
+    by_column: Vec<(usize, f64)>,
     /// Follower pairs `(a, b)`, `a > b`, in the pattern, and those sensed now.
     pattern_pairs: Vec<(usize, usize)>,
     current_pairs: Vec<(usize, usize)>,
@@ -87,6 +91,9 @@ impl RigidityMonitor {
             slot,
             n: 2 * followers.len(),
             triplets: Vec::new(),
+            column_start: Vec::new(),
+            cursor: Vec::new(),
+            by_column: Vec::new(),
             pattern_pairs: Vec::new(),
             current_pairs: Vec::new(),
             lookahead: None,
@@ -190,29 +197,43 @@ impl RigidityMonitor {
                 block(t, a.max(b), a.min(b), neg);
             }
         }
-        t.sort_unstable_by_key(|x| (x.1, x.0));
+        // Into compressed columns: a counting sort by column (stable), then each column's few
+        // entries by row, duplicates summed in the order they were added.
+        let n = self.n;
+        self.column_start.clear();
+        self.column_start.resize(n + 1, 0);
+        for &(_, c, _) in t.iter() {
+            self.column_start[c + 1] += 1;
+        }
+        for c in 0..n {
+            self.column_start[c + 1] += self.column_start[c];
+        }
+        self.cursor.clone_from(&self.column_start);
+        self.by_column.clear();
+        self.by_column.resize(t.len(), (0, 0.0));
+        for &(row, c, v) in t.iter() {
+            self.by_column[self.cursor[c]] = (row, v);
+            self.cursor[c] += 1;
+        }
         self.col_ptr.clear();
         self.row_idx.clear();
         self.values.clear();
         self.col_ptr.push(0);
-        let mut col = 0;
-        for &(row, c, v) in t.iter() {
-            while col < c {
-                self.col_ptr.push(self.row_idx.len());
-                col += 1;
-            }
-            if self.row_idx.len() > self.col_ptr[col] && self.row_idx.last() == Some(&row) {
-                if let Some(last) = self.values.last_mut() {
-                    *last += v;
+        for c in 0..n {
+            let column = &mut self.by_column[self.column_start[c]..self.column_start[c + 1]];
+            column.sort_by_key(|e| e.0);
+            let first = self.row_idx.len();
+            for &(row, v) in column.iter() {
+                if self.row_idx.len() > first && self.row_idx.last() == Some(&row) {
+                    if let Some(last) = self.values.last_mut() {
+                        *last += v;
+                    }
+                } else {
+                    self.row_idx.push(row);
+                    self.values.push(v);
                 }
-            } else {
-                self.row_idx.push(row);
-                self.values.push(v);
             }
-        }
-        while col < self.n {
             self.col_ptr.push(self.row_idx.len());
-            col += 1;
         }
     }
 

@@ -78,6 +78,8 @@ pub struct SensingGrid {
     entries: Vec<(Cell, u32)>,
     /// `(cell, start, end)` into `entries`, sorted by cell.
     cells: Vec<(Cell, u32, u32)>,
+    /// One agent's neighbours while the edge list is built.
+    scratch: Vec<u32>,
 }
 
 impl SensingGrid {
@@ -86,6 +88,7 @@ impl SensingGrid {
             range,
             entries: Vec::new(),
             cells: Vec::new(),
+            scratch: Vec::new(),
         }
     }
 
@@ -141,17 +144,21 @@ impl SensingGrid {
 
     /// The edges `(i, j)`, `i < j`, in lexicographic order (that of the all-pairs loop),
     /// written into `edges` (cleared first); `positions` must be those of the last
-    /// [`SensingGrid::rebuild`].
-    pub fn edges_into(&self, positions: &[Vec2], edges: &mut Vec<(usize, usize)>) {
+    /// [`SensingGrid::rebuild`]. Each agent's few neighbours are sorted, not the whole list.
+    pub fn edges_into(&mut self, positions: &[Vec2], edges: &mut Vec<(usize, usize)>) {
         edges.clear();
+        let mut mine = std::mem::take(&mut self.scratch);
         for i in 0..positions.len() {
+            mine.clear();
             self.for_each_neighbour(positions, i, |j| {
                 if j > i {
-                    edges.push((i, j));
+                    mine.push(j as u32);
                 }
             });
+            mine.sort_unstable();
+            edges.extend(mine.iter().map(|&j| (i, j as usize)));
         }
-        edges.sort_unstable();
+        self.scratch = mine;
     }
 }
 
