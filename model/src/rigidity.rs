@@ -30,7 +30,7 @@ pub const RIGID_EIGENVALUE_RATIO: f64 = 1e-9;
 /// How far beyond the sensing range a new pattern looks for pairs about to be sensed.
 pub const PATTERN_LOOKAHEAD: f64 = 1.25;
 /// Inverse iterations at most, and the relative change of the eigenvalue estimate that ends them.
-const MAX_ITERATIONS: usize = 60;
+const MAX_ITERATIONS: usize = 200;
 const TOLERANCE: f64 = 1e-9;
 
 /// One evaluation of the monitor.
@@ -52,11 +52,10 @@ pub struct RigidityMonitor {
     slot: Vec<Option<usize>>,
     /// `2F`.
     n: usize,
-    triplets: Vec<(usize, usize, f64)>,
-    /// Scratch of the conversion to compressed columns.
-    column_start: Vec<usize>,
-    cursor: Vec<usize>,
-    by_column: Vec<(usize, f64)>,
+    /// Where each follower's diagonal block entries `(0,0), (1,0), (1,1)` and each pattern
+    /// pair's block entries `(0,0), (0,1), (1,0), (1,1)` are in `values`.
+    diagonal_slots: Vec<[usize; 3]>,
+    pair_slots: Vec<[usize; 4]>,
     /// Follower pairs `(a, b)`, `a > b`, in the pattern, and those sensed now.
     pattern_pairs: Vec<(usize, usize)>,
     current_pairs: Vec<(usize, usize)>,
@@ -90,10 +89,8 @@ impl RigidityMonitor {
         RigidityMonitor {
             slot,
             n: 2 * followers.len(),
-            triplets: Vec::new(),
-            column_start: Vec::new(),
-            cursor: Vec::new(),
-            by_column: Vec::new(),
+            diagonal_slots: Vec::new(),
+            pair_slots: Vec::new(),
             pattern_pairs: Vec::new(),
             current_pairs: Vec::new(),
             lookahead: None,
@@ -155,86 +152,103 @@ impl RigidityMonitor {
         }
     }
 
-    /// The lower triangle of `B_ff` in compressed columns, the diagonal always present.
+    /// The lower triangle of `B_ff` in compressed columns, on the pattern: every follower's
+    /// diagonal block and the blocks of every pair in `pattern_pairs`. The structure (and
+    /// where each block's entries sit in `values`) is built when the pattern changes; each
+    /// evaluation then only adds the edges' projections into their slots.
     fn assemble(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) {
-        self.cover_pairs(positions, edges);
-        let t = &mut self.triplets;
-        t.clear();
-        for k in 0..self.n {
-            t.push((k, k, 0.0));
+        if !self.accumulate(positions, edges) {
+            self.cover_pairs(positions, edges);
+            self.build_structure();
+            // Every pair of `edges` is in the pattern now.
+            self.accumulate(positions, edges);
         }
-        let block = |t: &mut Vec<(usize, usize, f64)>, a: usize, b: usize, p: [[f64; 2]; 2]| {
-            // Block (row a, column b), a >= b; only entries on or below the diagonal.
-            for (r, values) in p.iter().enumerate() {
-                for (c, &v) in values.iter().enumerate() {
-                    let (row, col) = (2 * a + r, 2 * b + c);
-                    if row >= col {
-                        t.push((row, col, v));
+    }
+
+    /// Adds every edge's projection into `values`; false (and nothing usable) when an edge
+    /// joins two followers whose pair is not in the pattern.
+    fn accumulate(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) -> bool {
+        if self.diagonal_slots.len() != self.n / 2 {
+            return false;
+        }
+        self.values.fill(0.0);
+        for &(i, j) in edges {
+            let (si, sj) = (self.slot[i], self.slot[j]);
+            if si.is_none() && sj.is_none() {
+                continue;
+            }
+            let off_diagonal = match (si, sj) {
+                (Some(a), Some(b)) => {
+                    match self.pattern_pairs.binary_search(&(a.max(b), a.min(b))) {
+                        Ok(k) => Some(k),
+                        Err(_) => return false,
                     }
                 }
-            }
-        };
-        // Every pair ever sensed since the last reset is in the pattern, with zeros where it is
-        // not sensed now: a link that comes and goes keeps the symbolic analysis valid.
-        for &(a, b) in &self.pattern_pairs {
-            block(t, a, b, [[0.0; 2]; 2]);
-        }
-        for &(i, j) in edges {
+                _ => None,
+            };
             let Some(g) = bearing(&(positions[j] - positions[i])) else {
                 continue;
             };
             let m = projection(&g);
-            let p = [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]];
-            let neg = p.map(|row| row.map(|v| -v));
-            let (si, sj) = (self.slot[i], self.slot[j]);
-            if let Some(a) = si {
-                block(t, a, a, p);
+            for a in [si, sj].into_iter().flatten() {
+                let [d00, d10, d11] = self.diagonal_slots[a];
+                self.values[d00] += m[(0, 0)];
+                self.values[d10] += m[(1, 0)];
+                self.values[d11] += m[(1, 1)];
             }
-            if let Some(b) = sj {
-                block(t, b, b, p);
-            }
-            if let (Some(a), Some(b)) = (si, sj) {
-                block(t, a.max(b), a.min(b), neg);
-            }
-        }
-        // Into compressed columns: a counting sort by column (stable), then each column's few
-        // entries by row, duplicates summed in the order they were added.
-        let n = self.n;
-        self.column_start.clear();
-        self.column_start.resize(n + 1, 0);
-        for &(_, c, _) in t.iter() {
-            self.column_start[c + 1] += 1;
-        }
-        for c in 0..n {
-            self.column_start[c + 1] += self.column_start[c];
-        }
-        self.cursor.clone_from(&self.column_start);
-        self.by_column.clear();
-        self.by_column.resize(t.len(), (0, 0.0));
-        for &(row, c, v) in t.iter() {
-            self.by_column[self.cursor[c]] = (row, v);
-            self.cursor[c] += 1;
-        }
-        self.col_ptr.clear();
-        self.row_idx.clear();
-        self.values.clear();
-        self.col_ptr.push(0);
-        for c in 0..n {
-            let column = &mut self.by_column[self.column_start[c]..self.column_start[c + 1]];
-            column.sort_by_key(|e| e.0);
-            let first = self.row_idx.len();
-            for &(row, v) in column.iter() {
-                if self.row_idx.len() > first && self.row_idx.last() == Some(&row) {
-                    if let Some(last) = self.values.last_mut() {
-                        *last += v;
-                    }
-                } else {
-                    self.row_idx.push(row);
-                    self.values.push(v);
+            if let Some(k) = off_diagonal {
+                for (slot, (r, c)) in
+                    self.pair_slots[k]
+                        .iter()
+                        .zip([(0, 0), (0, 1), (1, 0), (1, 1)])
+                {
+                    self.values[*slot] -= m[(r, c)];
                 }
             }
-            self.col_ptr.push(self.row_idx.len());
         }
+        true
+    }
+
+    /// The compressed-column structure of the pattern, and where each block's entries are.
+    fn build_structure(&mut self) {
+        // (row, col, which block entry) for every stored entry; tags: diagonal block k entry e
+        // as (k, e), pair p entry e as (F + p, e).
+        let f = self.n / 2;
+        let mut entries: Vec<(usize, usize, usize, usize)> = Vec::new();
+        for k in 0..f {
+            for (e, (r, c)) in [(0, 0), (1, 0), (1, 1)].into_iter().enumerate() {
+                entries.push((2 * k + r, 2 * k + c, k, e));
+            }
+        }
+        for (p, &(a, b)) in self.pattern_pairs.iter().enumerate() {
+            for (e, (r, c)) in [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
+                entries.push((2 * a + r, 2 * b + c, f + p, e));
+            }
+        }
+        entries.sort_unstable_by_key(|x| (x.1, x.0));
+        self.col_ptr.clear();
+        self.row_idx.clear();
+        self.col_ptr.push(0);
+        self.diagonal_slots = vec![[0; 3]; f];
+        self.pair_slots = vec![[0; 4]; self.pattern_pairs.len()];
+        let mut col = 0;
+        for (at, &(row, c, owner, e)) in entries.iter().enumerate() {
+            while col < c {
+                self.col_ptr.push(at);
+                col += 1;
+            }
+            self.row_idx.push(row);
+            if owner < f {
+                self.diagonal_slots[owner][e] = at;
+            } else {
+                self.pair_slots[owner - f][e] = at;
+            }
+        }
+        while col < self.n {
+            self.col_ptr.push(entries.len());
+            col += 1;
+        }
+        self.values = vec![0.0; entries.len()];
     }
 
     /// Makes the follower pairs of `edges` part of the pattern; starts the pattern anew from them
@@ -248,14 +262,7 @@ impl RigidityMonitor {
         }
         self.current_pairs.sort_unstable();
         self.current_pairs.dedup();
-        let covered = self
-            .current_pairs
-            .iter()
-            .all(|p| self.pattern_pairs.binary_search(p).is_ok());
-        if covered && self.pattern_pairs.len() <= 2 * self.current_pairs.len() + 64 {
-            return;
-        }
-        if !covered && self.pattern_pairs.len() <= 2 * self.current_pairs.len() + 64 {
+        if self.pattern_pairs.len() <= 2 * self.current_pairs.len() + 64 {
             self.pattern_pairs.extend_from_slice(&self.current_pairs);
         } else {
             self.pattern_pairs.clone_from(&self.current_pairs);

@@ -48,17 +48,29 @@ proptest! {
         let dense = follower_determinant(&positions, &edges, &followers);
         let mut monitor = RigidityMonitor::new(n, &followers);
         let sparse = monitor.evaluate(&positions, &edges);
-        let lambda_min = dense_min_eigenvalue(&positions, &edges, &followers);
-        let lambda_max = follower_block(&bearing_laplacian(&positions, &edges), &followers)
-            .symmetric_eigenvalues().iter().copied().fold(0.0, f64::max);
+        let mut eigenvalues: Vec<f64> = follower_block(&bearing_laplacian(&positions, &edges), &followers)
+            .symmetric_eigenvalues().iter().copied().collect();
+        eigenvalues.sort_by(f64::total_cmp);
+        let (lambda_min, lambda_max) = (eigenvalues[0], eigenvalues[eigenvalues.len() - 1]);
+        let second = eigenvalues.get(1).copied().unwrap_or(lambda_min);
         let clearly_rigid = lambda_min > 1e-6 * lambda_max;
         let clearly_singular = lambda_min < 1e-12 * lambda_max.max(1e-300);
         if clearly_rigid {
             prop_assert!(!sparse.lost && !dense.numerically_singular);
             prop_assert!((sparse.log10_det - dense.log10_abs).abs() < 1e-8 * (1.0 + dense.log10_abs.abs()),
                 "log10 det {} against {}", sparse.log10_det, dense.log10_abs);
-            prop_assert!((sparse.min_eigenvalue - lambda_min).abs() <= 1e-6 * lambda_min,
-                "lambda_min {} against {}", sparse.min_eigenvalue, lambda_min);
+            // Inverse iteration converges as (lambda_1 / lambda_2)^k: to 1e-6 when the two
+            // smallest are apart; when they nearly coincide it may stop between them, never
+            // below the smallest (a Rayleigh quotient).
+            prop_assert!(sparse.min_eigenvalue >= lambda_min * (1.0 - 1e-9),
+                "lambda_min {} below {}", sparse.min_eigenvalue, lambda_min);
+            if second > 1.05 * lambda_min {
+                prop_assert!((sparse.min_eigenvalue - lambda_min).abs() <= 1e-6 * lambda_min,
+                    "lambda_min {} against {} (next {})", sparse.min_eigenvalue, lambda_min, second);
+            } else {
+                prop_assert!(sparse.min_eigenvalue <= second * (1.0 + 1e-3),
+                    "lambda_min {} against {} and {}", sparse.min_eigenvalue, lambda_min, second);
+            }
             prop_assert!(sparse.max_eigenvalue_bound >= lambda_max * (1.0 - 1e-12));
         }
         if clearly_singular {
