@@ -117,8 +117,12 @@ fn copy_with_attachment(
             "the record before the summary is not the data-end record",
         ));
     }
-    let mut summary =
-        vec![0u8; (recording.summary_offset_start - recording.summary_start) as usize];
+    // The reader checked that the summary offsets, when present, follow the summary.
+    if recording.summary_offset_start == 0 {
+        return Err(layout("the footer has no summary offsets"));
+    }
+    let summary_len = recording.summary_offset_start - recording.summary_start;
+    let mut summary = vec![0u8; summary_len as usize];
     file.seek(SeekFrom::Start(recording.summary_start))
         .map_err(read_io)?;
     file.read_exact(&mut summary).map_err(read_io)?;

@@ -104,6 +104,18 @@ impl Recording {
             attachments: Vec::new(),
             metadata: Vec::new(),
         };
+        if summary_offset_start != 0
+            && (summary_offset_start < summary_start || summary_offset_start > footer_at)
+        {
+            return Err(ReadError::Corrupt {
+                path: path.to_path_buf(),
+                offset: footer_at,
+                what: format!(
+                    "the footer puts the summary offsets at byte {summary_offset_start}, outside \
+                     the summary ({summary_start}..{footer_at})"
+                ),
+            });
+        }
         if summary_start == 0 || summary_start > footer_at {
             return Err(ReadError::Truncated {
                 path: path.to_path_buf(),

@@ -65,3 +65,25 @@ fn a_second_attachment_of_the_same_name_is_refused_and_the_file_kept() {
     assert_eq!(r.attachment("report.json").unwrap(), b"{}");
     assert_eq!(r.attachment_names().count(), 2);
 }
+
+#[test]
+fn a_footer_pointing_outside_the_file_is_refused_not_followed() {
+    let path = temp("footer.mcap");
+    record(&path, RecordMode::Full, 10, 0..0);
+    let mut bytes = std::fs::read(&path).unwrap();
+    let n = bytes.len();
+    // Footer body: summary start, summary offset start, CRC; then the 8-byte magic.
+    for (field, at) in [
+        ("summary offsets", n - 8 - 4 - 8),
+        ("summary", n - 8 - 4 - 16),
+    ] {
+        let mut bad = bytes.clone();
+        bad[at..at + 8].copy_from_slice(&u64::MAX.to_le_bytes());
+        std::fs::write(&path, &bad).unwrap();
+        let e = Recording::open(&path).err().map(|e| e.to_string());
+        assert!(e.is_some(), "{field}: a corrupt footer must be refused");
+    }
+    bytes.truncate(n - 3);
+    std::fs::write(&path, &bytes).unwrap();
+    assert!(Recording::open(&path).is_err());
+}
