@@ -6,7 +6,7 @@ use formation_controller::{formation_controller, Controller, ControllerConfig, C
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::Scenario;
-use swarm_recording::{FlightError, FlightRecorder, RecordingStats, Rigidity};
+use swarm_recording::{FlightError, FlightRecorder, Observed, RecordingStats};
 use swarm_world::recorder::InlineRecording;
 use swarm_world::{
     CommandSource, FrameSink, Inbox, RunSummary, Settled, TickPipeline, TickTiming, TimeSeries,
@@ -83,7 +83,7 @@ impl FrameSink for SimSink {
         self.inline.record(tick);
         if let Some(flight) = self.flight.as_mut() {
             let (frame, recorder) = self.inline.last();
-            flight.observe(frame, Rigidity::of(recorder));
+            flight.observe(frame, Observed::of(recorder));
         }
     }
 }

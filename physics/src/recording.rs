@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use swarm_model::Scenario;
-use swarm_recording::{FlightError, FlightRecorder, RecordingStats, Rigidity};
+use swarm_recording::{FlightError, FlightRecorder, Observed, RecordingStats};
 use swarm_world::recorder::write_rows;
 use swarm_world::{Frame, FrameSink, Recorder, RunSummary, Settled, TimeSeries};
 
@@ -103,7 +103,7 @@ impl RecordingLink {
                 for frame in full_rx {
                     recorder.observe(&frame);
                     if let Some(f) = flight.as_mut() {
-                        f.observe(&frame, Rigidity::of(&recorder));
+                        f.observe(&frame, Observed::of(&recorder));
                     }
                     if let Some(t) = telemetry.as_mut() {
                         t.observe(&frame, &recorder);

@@ -16,7 +16,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use swarm_model::messages::Measurement;
-use swarm_model::{Scenario, SensingGrid};
+use swarm_model::Scenario;
 use swarm_world::{Applied, Frame, Recorder, Rejection, World};
 
 /// The MCAP profile string: no ROS profile applies.
@@ -67,22 +67,25 @@ struct Channels {
     agent_state: Vec<u16>,
 }
 
-/// What the time-series recorder knows of this tick that the flight recorder shows.
+/// What the time-series recorder knows of the tick it just observed and the flight recorder
+/// shows: the rigidity monitor and the sensed edges (computed once, by the recorder).
 #[derive(Clone, Copy, Debug, Default)]
-pub struct Rigidity {
+pub struct Observed<'a> {
     pub log10_det: f64,
     pub min_log10_det: f64,
     pub lost: bool,
+    pub edges: &'a [(usize, usize)],
 }
 
-impl Rigidity {
-    /// The rigidity monitor of `recorder` after it observed the tick.
-    pub fn of(recorder: &Recorder) -> Rigidity {
+impl Observed<'_> {
+    /// `recorder` after it observed the tick.
+    pub fn of(recorder: &Recorder) -> Observed<'_> {
         let (log10_det, min_log10_det) = recorder.rigidity_margin();
-        Rigidity {
+        Observed {
             log10_det,
             min_log10_det,
             lost: recorder.rigidity_lost(),
+            edges: recorder.edges(),
         }
     }
 }
@@ -100,8 +103,6 @@ pub struct FlightRecorder {
     period_ns: u64,
     blackbox: Option<Blackbox>,
     block: Block,
-    grid: SensingGrid,
-    edges: Vec<(usize, usize)>,
     misses_in_a_row: Vec<u32>,
     last_sequence: Vec<u64>,
     was_rigid: bool,
@@ -226,8 +227,6 @@ impl FlightRecorder {
             period_ns,
             blackbox,
             block: Block::default(),
-            grid: SensingGrid::new(swarm_model::SensingRange::new(scenario.sensing.lambda)),
-            edges: Vec::new(),
             misses_in_a_row: vec![0; n],
             last_sequence: vec![0; n],
             was_rigid: true,
@@ -244,7 +243,7 @@ impl FlightRecorder {
     }
 
     /// Records one frame; `rigidity` is the time-series recorder's view of the same tick.
-    pub fn observe(&mut self, frame: &Frame, rigidity: Rigidity) {
+    pub fn observe(&mut self, frame: &Frame, rigidity: Observed<'_>) {
         if let Some(last) = self.last_tick {
             let expected = last + 1;
             self.stats.ticks_missing += frame.tick.saturating_sub(expected);
@@ -288,7 +287,7 @@ impl FlightRecorder {
     }
 
     /// Encodes the frame's messages into `block`; true when the tick holds a fault.
-    fn encode(&mut self, frame: &Frame, rigidity: Rigidity, block: &mut Block) -> bool {
+    fn encode(&mut self, frame: &Frame, rigidity: Observed<'_>, block: &mut Block) -> bool {
         let log_time = frame.tick * self.period_ns;
         let ids = &self.facts.ids;
         let is_row = frame.is_final || frame.tick.is_multiple_of(self.record_every);
@@ -406,23 +405,21 @@ impl FlightRecorder {
         }
     }
 
-    fn encode_foxglove(&mut self, frame: &Frame, r: Rigidity, log_time: u64, block: &mut Block) {
-        self.grid.rebuild(&frame.positions);
-        self.grid.edges_into(&frame.positions, &mut self.edges);
+    fn encode_foxglove(&self, frame: &Frame, r: Observed<'_>, log_time: u64, block: &mut Block) {
         fn json(channel: u16, value: &impl serde::Serialize, log_time: u64, block: &mut Block) {
             let start = block.bytes.len();
             // Serializing plain data into memory cannot fail.
             let _ = serde_json::to_writer(&mut block.bytes, value);
             block.close(channel, log_time, log_time, start);
         }
-        let scene = foxglove::scene(&self.facts, frame, &self.edges);
+        let scene = foxglove::scene(&self.facts, frame, r.edges);
         json(self.channels.scene, &scene, log_time, block);
         let rigidity = foxglove::Rigidity {
             timestamp: foxglove::timestamp(log_time),
             log10_det_bff: r.log10_det,
             min_log10_det_bff: r.min_log10_det,
             rigidity_lost: r.lost,
-            sensed_edges: self.edges.len(),
+            sensed_edges: r.edges.len(),
         };
         json(self.channels.rigidity, &rigidity, log_time, block);
         if frame.is_final {

@@ -16,7 +16,7 @@ pub mod schema;
 pub mod wire;
 
 pub use attach::{attach, AttachError};
-pub use flight::{FlightError, FlightRecorder, RecordMode, RecordingStats, Rigidity, Trigger};
+pub use flight::{FlightError, FlightRecorder, Observed, RecordMode, RecordingStats, Trigger};
 pub use reader::{ReadError, Recorded, Recording};
 
 /// The recording's file name in a run's folder.

@@ -547,6 +547,11 @@ impl Recorder {
         &self.series.columns
     }
 
+    /// The sensed edges of the last tick observed, `(i, j)`, `i < j`, in lexicographic order.
+    pub fn edges(&self) -> &[(usize, usize)] {
+        &self.edges
+    }
+
     /// Whether `B_ff` is numerically singular now.
     pub fn rigidity_lost(&self) -> bool {
         self.lost_since.is_some()

@@ -20,7 +20,7 @@ fn record(path: &Path, mode: RecordMode, n: u64, missing: std::ops::Range<u64>) 
     for tick in (0..n).filter(|t| !missing.contains(t)) {
         frame.tick = tick;
         frame.time = tick as f64 * scenario.simulation.dt;
-        flight.observe(&frame, Rigidity::default());
+        flight.observe(&frame, Observed::default());
     }
     let (stats, error) = flight.finish();
     assert!(error.is_none());
