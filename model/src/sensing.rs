@@ -50,16 +50,6 @@ impl SensingRange {
         edges
     }
 
-    /// The agents (indices, ascending) that agent `i` senses, itself excluded.
-    pub fn neighbours(&self, positions: &[Vec2], i: usize) -> Vec<usize> {
-        let mut grid = SensingGrid::new(*self);
-        grid.rebuild(positions);
-        let mut out = Vec::new();
-        grid.for_each_neighbour(positions, i, |j| out.push(j));
-        out.sort_unstable();
-        out
-    }
-
     fn cell(&self, p: Vec2) -> Cell {
         // `as` saturates, and maps NaN to 0.
         (
@@ -167,6 +157,16 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// The agents (indices, ascending) that agent `i` senses, through a grid.
+    fn neighbours(range: SensingRange, positions: &[Vec2], i: usize) -> Vec<usize> {
+        let mut grid = SensingGrid::new(range);
+        grid.rebuild(positions);
+        let mut out = Vec::new();
+        grid.for_each_neighbour(positions, i, |j| out.push(j));
+        out.sort_unstable();
+        out
+    }
+
     #[test]
     fn a_link_exactly_at_the_range_is_sensed_and_the_rule_is_symmetric() {
         let range = SensingRange::new(2.0);
@@ -178,8 +178,8 @@ mod tests {
         assert_eq!(range.edges(&pos), vec![(0, 1), (0, 2)]);
         assert!(range.senses(pos[0], pos[2]) && range.senses(pos[2], pos[0]));
         assert!(!range.senses(pos[1], pos[2]), "sqrt(5) > 2");
-        assert_eq!(range.neighbours(&pos, 0), vec![1, 2]);
-        assert_eq!(range.neighbours(&pos, 1), vec![0]);
+        assert_eq!(neighbours(range, &pos, 0), vec![1, 2]);
+        assert_eq!(neighbours(range, &pos, 1), vec![0]);
         let mut grid = SensingGrid::new(range);
         grid.rebuild(&pos[..2]);
         let mut reused = vec![(7, 7)];
@@ -264,7 +264,7 @@ mod tests {
         assert_eq!(range.edges(&pos), all_pairs(range, &pos));
         assert!(range.edges(&pos).contains(&(0, 1)) && range.edges(&pos).contains(&(1, 4)));
         assert_eq!(
-            range.neighbours(&pos, 5),
+            neighbours(range, &pos, 5),
             Vec::<usize>::new(),
             "NaN senses nothing"
         );

@@ -167,43 +167,46 @@ impl Recording {
         })
     }
 
+    /// The attachment an index points at, read from the file.
+    fn read_attachment(
+        &self,
+        index: &mcap::records::AttachmentIndex,
+    ) -> Result<mcap::Attachment<'static>, ReadError> {
+        let bytes = self.record(index.offset, index.length)?;
+        let local = mcap::records::AttachmentIndex {
+            offset: 0,
+            ..index.clone()
+        };
+        mcap::read::attachment(&bytes, &local)
+            .map(|a| mcap::Attachment {
+                log_time: a.log_time,
+                create_time: a.create_time,
+                name: a.name,
+                media_type: a.media_type,
+                data: a.data.into_owned().into(),
+            })
+            .map_err(|source| self.mcap_error(source))
+    }
+
     /// Every attachment, with its name and media type.
     pub fn attachments(&self) -> Result<Vec<mcap::Attachment<'static>>, ReadError> {
         self.attachments
             .iter()
-            .map(|index| {
-                let bytes = self.record(index.offset, index.length)?;
-                let local = mcap::records::AttachmentIndex {
-                    offset: 0,
-                    ..index.clone()
-                };
-                mcap::read::attachment(&bytes, &local)
-                    .map(|a| mcap::Attachment {
-                        log_time: a.log_time,
-                        create_time: a.create_time,
-                        name: a.name,
-                        media_type: a.media_type,
-                        data: a.data.into_owned().into(),
-                    })
-                    .map_err(|source| self.mcap_error(source))
-            })
+            .map(|index| self.read_attachment(index))
             .collect()
     }
 
-    /// The attachment called `name`.
+    /// The attachment called `name` (only that one is read).
     pub fn attachment(&self, name: &str) -> Result<Vec<u8>, ReadError> {
-        if !self.attachments.iter().any(|a| a.name == name) {
-            return Err(ReadError::MissingAttachment {
+        let index = self
+            .attachments
+            .iter()
+            .find(|a| a.name == name)
+            .ok_or_else(|| ReadError::MissingAttachment {
                 path: self.path.clone(),
                 name: name.into(),
-            });
-        }
-        Ok(self
-            .attachments()?
-            .into_iter()
-            .find(|a| a.name == name)
-            .map(|a| a.data.into_owned())
-            .unwrap_or_default())
+            })?;
+        Ok(self.read_attachment(index)?.data.into_owned())
     }
 
     /// Every metadata record.
