@@ -15,7 +15,7 @@ pub mod sensing;
 pub use bounds::InputBox;
 pub use geometry::Vec2;
 pub use scenario::{Scenario, ScenarioError};
-pub use sensing::{SensingGrid, SensingRange};
+pub use sensing::{SensingGraph, SensingGrid, SensingRange};
 
 /// The paper's case (iii), embedded so that the binaries run without a scenario argument.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../scenarios/paper-case-iii.toml");

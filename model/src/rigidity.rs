@@ -13,7 +13,10 @@
 //! with the swarm's size, this ratio means the same for 8 agents and for 10 000.
 
 use crate::geometry::{bearing, projection, Vec2};
+
+mod certificate;
 use crate::sensing::{SensingGrid, SensingRange};
+pub use certificate::ConstructionOrder;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::supernodal::SupernodalLdltRef;
 use faer::sparse::linalg::cholesky::{
@@ -58,6 +61,11 @@ pub struct RigidityMonitor {
     pair_slots: Vec<[usize; 4]>,
     /// Follower pairs `(a, b)`, `a > b`, in the pattern, and those sensed now.
     pattern_pairs: Vec<(usize, usize)>,
+    /// The pattern's pairs as agent indices `(i, j)`, `i < j`, sorted, with their index in
+    /// `pattern_pairs`: the order edges come in, so assembly walks both lists together.
+    pattern_edges: Vec<((usize, usize), usize)>,
+    /// Agent index of each follower slot.
+    followers: Vec<usize>,
     current_pairs: Vec<(usize, usize)>,
     /// With a sensing range: a new pattern also covers the pairs within
     /// [`PATTERN_LOOKAHEAD`] times it, about to come into range.
@@ -92,6 +100,8 @@ impl RigidityMonitor {
             diagonal_slots: Vec::new(),
             pair_slots: Vec::new(),
             pattern_pairs: Vec::new(),
+            pattern_edges: Vec::new(),
+            followers: followers.to_vec(),
             current_pairs: Vec::new(),
             lookahead: None,
             factorization: SupernodalThreshold::AUTO,
@@ -172,19 +182,33 @@ impl RigidityMonitor {
             return false;
         }
         self.values.fill(0.0);
+        // Edges in the all-pairs order (as the sensing grid lists them) are found by a cursor
+        // into the equally sorted `pattern_edges` that only moves forward.
+        let mut cursor = 0;
         for &(i, j) in edges {
             let (si, sj) = (self.slot[i], self.slot[j]);
             if si.is_none() && sj.is_none() {
                 continue;
             }
-            let off_diagonal = match (si, sj) {
-                (Some(a), Some(b)) => {
-                    match self.pattern_pairs.binary_search(&(a.max(b), a.min(b))) {
-                        Ok(k) => Some(k),
-                        Err(_) => return false,
-                    }
+            let off_diagonal = if si.is_some() && sj.is_some() {
+                let key = (i.min(j), i.max(j));
+                let pattern = &self.pattern_edges;
+                while cursor < pattern.len() && pattern[cursor].0 < key {
+                    cursor += 1;
                 }
-                _ => None,
+                match pattern.get(cursor) {
+                    Some(&(at, k)) if at == key => Some(k),
+                    // Edges out of order (allowed, only slower), or a pair not in the pattern.
+                    _ => match pattern.binary_search_by(|e| e.0.cmp(&key)) {
+                        Ok(found) => {
+                            cursor = found;
+                            Some(pattern[found].1)
+                        }
+                        Err(_) => return false,
+                    },
+                }
+            } else {
+                None
             };
             let Some(g) = bearing(&(positions[j] - positions[i])) else {
                 continue;
@@ -249,6 +273,14 @@ impl RigidityMonitor {
             col += 1;
         }
         self.values = vec![0.0; entries.len()];
+        self.pattern_edges.clear();
+        let followers = &self.followers;
+        self.pattern_edges
+            .extend(self.pattern_pairs.iter().enumerate().map(|(k, &(a, b))| {
+                let (i, j) = (followers[a], followers[b]);
+                ((i.min(j), i.max(j)), k)
+            }));
+        self.pattern_edges.sort_unstable();
     }
 
     /// Makes the follower pairs of `edges` part of the pattern; starts the pattern anew from them

@@ -10,6 +10,9 @@
 
 use crate::geometry::Vec2;
 
+mod graph;
+pub use graph::{SensingGraph, RESERVED_MEAN_DEGREE};
+
 /// A grid cell: `floor(p / lambda)` per axis (saturating; a NaN coordinate lands in cell 0 and
 /// is never in range of anything).
 type Cell = (i64, i64);
@@ -18,11 +21,21 @@ type Cell = (i64, i64);
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SensingRange {
     lambda: f64,
+    /// Squared distances below `inside` are certainly in range and above `outside` certainly
+    /// not, whatever the rounding of the norm: only the thin band between needs the square root.
+    inside: f64,
+    outside: f64,
 }
 
 impl SensingRange {
     pub fn new(lambda: f64) -> SensingRange {
-        SensingRange { lambda }
+        // The band is 1e-9 wide, relative: the squared distance and lambda^2 carry a few
+        // ulps (1e-16) of rounding each, far inside it.
+        SensingRange {
+            lambda,
+            inside: lambda * lambda * (1.0 - 1e-9),
+            outside: lambda * lambda * (1.0 + 1e-9),
+        }
     }
 
     /// `lambda` (m).
@@ -35,9 +48,19 @@ impl SensingRange {
         distance <= self.lambda
     }
 
-    /// Whether an agent at `from` senses one at `to`.
+    /// Whether an agent at `from` senses one at `to`: `reaches(|to - from|)`, decided without
+    /// the square root away from the range itself.
     pub fn senses(&self, from: Vec2, to: Vec2) -> bool {
-        self.reaches((to - from).norm())
+        let d = to - from;
+        let squared = d.x * d.x + d.y * d.y;
+        if squared < self.inside {
+            true
+        } else if squared > self.outside {
+            false
+        } else {
+            // Also NaN, which `reaches` refuses.
+            self.reaches(d.norm())
+        }
     }
 
     /// The edges `(i, j)`, `i < j`, of the sensing graph on `positions`, in lexicographic order
@@ -60,14 +83,21 @@ impl SensingRange {
 }
 
 /// The agents bucketed by cell, rebuilt from their positions (allocation-free once its buffers
-/// have grown to the swarm).
+/// have grown to the swarm: every buffer holds at most one entry per agent).
 #[derive(Clone, Debug)]
 pub struct SensingGrid {
     range: SensingRange,
     /// `(cell, agent)`, sorted: the agents of a cell are contiguous and ascending.
     entries: Vec<(Cell, u32)>,
-    /// `(cell, start, end)` into `entries`, sorted by cell.
-    cells: Vec<(Cell, u32, u32)>,
+    /// The agents and their positions in `entries`' order, so that a query reads memory in
+    /// sequence.
+    agents: Vec<u32>,
+    positions: Vec<Vec2>,
+    /// Each occupied cell's neighbourhood: the three rows `x - 1, x, x + 1`, each the run of
+    /// `entries` of cells `y - 1 ..= y + 1` in that row.
+    neighbourhoods: Vec<[(u32, u32); 3]>,
+    /// The occupied cell (index into `neighbourhoods`) of each agent.
+    cell_of: Vec<u32>,
     /// One agent's neighbours while the edge list is built.
     scratch: Vec<u32>,
 }
@@ -77,7 +107,10 @@ impl SensingGrid {
         SensingGrid {
             range,
             entries: Vec::new(),
-            cells: Vec::new(),
+            agents: Vec::new(),
+            positions: Vec::new(),
+            neighbourhoods: Vec::new(),
+            cell_of: Vec::new(),
             scratch: Vec::new(),
         }
     }
@@ -96,36 +129,70 @@ impl SensingGrid {
                 .map(|(i, &p)| (self.range.cell(p), i as u32)),
         );
         self.entries.sort_unstable();
-        self.cells.clear();
+        self.agents.clear();
+        self.agents.extend(self.entries.iter().map(|e| e.1));
+        self.positions.clear();
+        self.positions
+            .extend(self.agents.iter().map(|&i| positions[i as usize]));
+        self.cell_of.clear();
+        self.cell_of.resize(positions.len(), 0);
+        self.neighbourhoods.clear();
+        // Cells come in ascending order, and so do the bounds of their neighbouring rows
+        // (`(x + dx, y - 1)` and `(x + dx, y + 1)` grow with `(x, y)`): each bound is a cursor
+        // that only moves forward, O(N) for the whole grid.
+        let entries = &self.entries;
+        let mut firsts = [0usize; 3];
+        let mut ends = [0usize; 3];
         let mut start = 0;
-        for k in 1..=self.entries.len() {
-            if k == self.entries.len() || self.entries[k].0 != self.entries[start].0 {
-                self.cells
-                    .push((self.entries[start].0, start as u32, k as u32));
-                start = k;
+        while start < entries.len() {
+            let (x, y) = entries[start].0;
+            let mut end = start;
+            while end < entries.len() && entries[end].0 == (x, y) {
+                end += 1;
             }
+            let mut rows = [(0u32, 0u32); 3];
+            for (k, dx) in [-1i64, 0, 1].into_iter().enumerate() {
+                let row = x.saturating_add(dx);
+                let first = (row, y.saturating_sub(1));
+                let last = (row, y.saturating_add(1));
+                while firsts[k] < entries.len() && entries[firsts[k]].0 < first {
+                    firsts[k] += 1;
+                }
+                ends[k] = ends[k].max(firsts[k]);
+                while ends[k] < entries.len() && entries[ends[k]].0 <= last {
+                    ends[k] += 1;
+                }
+                rows[k] = (firsts[k] as u32, ends[k] as u32);
+            }
+            let cell = self.neighbourhoods.len() as u32;
+            self.neighbourhoods.push(rows);
+            for e in &entries[start..end] {
+                self.cell_of[e.1 as usize] = cell;
+            }
+            start = end;
         }
     }
 
     /// Calls `f(j)` for every agent `j != i` that agent `i` senses, in the grid's order (by
-    /// cell, then index): the 3 rows of 3 cells around `i` are each a run of consecutive
-    /// buckets, found with one binary search each.
+    /// cell, then index); `positions` must be those of the last [`SensingGrid::rebuild`].
     pub fn for_each_neighbour(&self, positions: &[Vec2], i: usize, mut f: impl FnMut(usize)) {
-        let p = positions[i];
-        let (cx, cy) = self.range.cell(p);
-        for dx in -1..=1i64 {
-            let x = cx.saturating_add(dx);
-            let first = (x, cy.saturating_sub(1));
-            let last = (x, cy.saturating_add(1));
-            let from = self.cells.partition_point(|c| c.0 < first);
-            let to = self.cells.partition_point(|c| c.0 <= last);
-            if from >= to {
-                continue;
-            }
-            let (start, end) = (self.cells[from].1, self.cells[to - 1].2);
-            for &(_, j) in &self.entries[start as usize..end as usize] {
+        self.for_each_candidate(positions[i], i, |j| j != i, &mut f);
+    }
+
+    /// Calls `f(j)` for every agent `j` in range of `p` that `keep(j)` lets through (tested
+    /// before the distance).
+    fn for_each_candidate(
+        &self,
+        p: Vec2,
+        i: usize,
+        keep: impl Fn(usize) -> bool,
+        mut f: impl FnMut(usize),
+    ) {
+        for &(from, to) in &self.neighbourhoods[self.cell_of[i] as usize] {
+            let (from, to) = (from as usize, to as usize);
+            for (&j, &q) in self.agents[from..to].iter().zip(&self.positions[from..to]) {
                 let j = j as usize;
-                if j != i && self.range.senses(p, positions[j]) {
+                if keep(j) && self.range.senses(p, q) {
                     f(j);
                 }
             }
@@ -138,13 +205,29 @@ impl SensingGrid {
     pub fn edges_into(&mut self, positions: &[Vec2], edges: &mut Vec<(usize, usize)>) {
         edges.clear();
         let mut mine = std::mem::take(&mut self.scratch);
-        for i in 0..positions.len() {
-            mine.clear();
-            self.for_each_neighbour(positions, i, |j| {
-                if j > i {
-                    mine.push(j as u32);
+        for (i, &p) in positions.iter().enumerate() {
+            let rows = &self.neighbourhoods[self.cell_of[i] as usize];
+            let candidates: usize = rows.iter().map(|&(from, to)| (to - from) as usize).sum();
+            mine.resize(candidates, 0);
+            // Whether a candidate is kept is random (half of them have a lower index): written
+            // always and counted by the test, with no branch to mispredict. Only the thin band
+            // at the range itself, rarely met, takes the square root.
+            let mut count = 0;
+            for &(from, to) in rows {
+                let (from, to) = (from as usize, to as usize);
+                for (&j, &q) in self.agents[from..to].iter().zip(&self.positions[from..to]) {
+                    let d = q - p;
+                    let squared = d.x * d.x + d.y * d.y;
+                    let near = if squared >= self.range.inside && squared <= self.range.outside {
+                        self.range.reaches(d.norm())
+                    } else {
+                        squared < self.range.inside
+                    };
+                    mine[count] = j;
+                    count += usize::from(near & (j as usize > i));
                 }
-            });
+            }
+            let mine = &mut mine[..count];
             mine.sort_unstable();
             edges.extend(mine.iter().map(|&j| (i, j as usize)));
         }
@@ -192,7 +275,7 @@ mod tests {
         let mut edges = Vec::new();
         for i in 0..positions.len() {
             for j in i + 1..positions.len() {
-                if range.senses(positions[i], positions[j]) {
+                if range.reaches((positions[j] - positions[i]).norm()) {
                     edges.push((i, j));
                 }
             }
@@ -236,14 +319,45 @@ mod tests {
             let mut edges = Vec::new();
             grid.edges_into(&pos, &mut edges);
             prop_assert_eq!(&edges, &all_pairs(range, &pos));
+            let mut graph = SensingGraph::with_capacity(range, 0);
+            graph.rebuild(&pos);
             for i in 0..pos.len() {
                 let mut seen = Vec::new();
                 grid.for_each_neighbour(&pos, i, |j| seen.push(j));
                 seen.sort_unstable();
                 let expected: Vec<usize> = (0..pos.len())
-                    .filter(|&j| j != i && range.senses(pos[i], pos[j]))
+                    .filter(|&j| j != i && range.reaches((pos[j] - pos[i]).norm()))
                     .collect();
-                prop_assert_eq!(seen, expected);
+                prop_assert_eq!(&seen, &expected);
+                let rows: Vec<usize> = graph.neighbours(i).iter().map(|&j| j as usize).collect();
+                prop_assert_eq!(rows, expected);
+            }
+            prop_assert_eq!(graph.edges(), edges.as_slice());
+        }
+    }
+
+    #[test]
+    fn the_square_root_free_test_agrees_with_the_norm_at_the_range_itself() {
+        for lambda in [0.3, 1.0, 1.9, 2.0, 7.77] {
+            let range = SensingRange::new(lambda);
+            for angle in [0.0, 0.3, 1.1, 2.5] {
+                let dir = Vec2::new(f64::cos(angle), f64::sin(angle));
+                let mut d = lambda * (1.0 - 1e-8);
+                // Every representable distance across the band, one ulp at a time near lambda.
+                while d < lambda * (1.0 + 1e-8) {
+                    let (from, to) = (Vec2::new(0.25, -3.0), Vec2::new(0.25, -3.0) + dir * d);
+                    assert_eq!(
+                        range.senses(from, to),
+                        range.reaches((to - from).norm()),
+                        "lambda {lambda}, distance {d}"
+                    );
+                    let step = if (d - lambda).abs() < 1e-12 * lambda {
+                        1
+                    } else {
+                        1 << 20
+                    };
+                    d = f64::from_bits(d.to_bits() + step);
+                }
             }
         }
     }

@@ -78,6 +78,49 @@ proptest! {
             prop_assert!(dense.numerically_singular);
         }
     }
+
+    #[test]
+    fn a_graph_the_construction_order_certifies_is_rigid(
+        agents in prop::collection::vec(
+            ((-5.0f64..5.0, -5.0f64..5.0), prop::collection::vec(0usize..1000, 2..4)),
+            1..60,
+        ),
+        lonely in prop::option::of(2usize..62),
+    ) {
+        // Agent k at a random (generic) place, linked to two or three random earlier agents,
+        // but a `lonely` one to one or two that may coincide: certified when every follower got
+        // two distinct ones.
+        let mut positions = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.3)];
+        let mut edges = vec![(0, 1)];
+        for (k, ((x, y), links)) in agents.iter().enumerate() {
+            let k = k + 2;
+            positions.push(Vec2::new(*x, *y));
+            // The first two distinct, unless the case asks for a lonely follower.
+            let first = links[0] % k;
+            let second = (first + 1 + links[1] % (k - 1)) % k;
+            let mut earlier = vec![first];
+            if lonely != Some(k) {
+                earlier.push(second);
+            }
+            earlier.extend(links[2..].iter().map(|l| l % k));
+            earlier.sort_unstable();
+            earlier.dedup();
+            edges.extend(earlier.into_iter().map(|j| (j, k)));
+        }
+        let n = positions.len();
+        let levels: Vec<Option<u32>> = (0..n).map(|k| (k >= 2).then_some(k as u32)).collect();
+        let followers: Vec<usize> = (2..n).collect();
+        let certified = ConstructionOrder::new(&levels).certifies(&edges);
+        let b = follower_block(&bearing_laplacian(&positions, &edges), &followers);
+        let eigenvalues = b.symmetric_eigenvalues();
+        let lambda_max = eigenvalues.iter().copied().fold(0.0, f64::max);
+        let lambda_min = eigenvalues.iter().copied().fold(f64::INFINITY, f64::min);
+        if lonely.is_none_or(|k| k >= n) {
+            prop_assert!(certified);
+        }
+        prop_assume!(certified, "a follower with one earlier agent only");
+        prop_assert!(lambda_min > 1e-12 * lambda_max, "certified, but lambda_min {lambda_min} of {lambda_max}");
+    }
 }
 
 #[test]

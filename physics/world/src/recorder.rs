@@ -12,9 +12,10 @@ use std::path::Path;
 use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
 use swarm_model::messages::{Command, Mode, QpStatus, MAX_NEIGHBOURS};
 use swarm_model::plan::Plan;
-use swarm_model::rigidity::RigidityMonitor;
+use swarm_model::rigidity::{ConstructionOrder, RigidityMonitor};
 use swarm_model::scenario::Scenario;
-use swarm_model::{SensingGrid, SensingRange};
+use swarm_model::sensing::RESERVED_MEAN_DEGREE;
+use swarm_model::{SensingGraph, SensingRange};
 
 /// A reference link that left sensing range.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -180,6 +181,8 @@ pub struct Frame {
     pub time: f64,
     /// By agent index.
     pub positions: Vec<Vec2>,
+    /// The sensing graph's edges at `positions`, `(i, j)`, `i < j`, in lexicographic order.
+    pub edges: Vec<(usize, usize)>,
     /// The whole true state, by agent index.
     pub bodies: Vec<BodyState>,
     /// The inputs applied on the tick before (what neighbours sense as `last_input`).
@@ -260,6 +263,7 @@ impl Frame {
             tick: 0,
             time: 0.0,
             positions: vec![Vec2::zeros(); agents],
+            edges: Vec::with_capacity(agents * RESERVED_MEAN_DEGREE / 2),
             bodies: vec![
                 BodyState::DoubleIntegrator {
                     position: Vec2::zeros(),
@@ -286,6 +290,8 @@ impl Frame {
         for (p, b) in self.positions.iter_mut().zip(world.bodies()) {
             *p = b.position();
         }
+        self.edges.clear();
+        self.edges.extend_from_slice(world.sensing().edges());
         self.last_inputs.copy_from_slice(world.last_inputs());
         self.is_final = tick.is_final;
         self.commands.copy_from_slice(tick.book.held());
@@ -303,7 +309,6 @@ pub struct Recorder {
     references: Vec<(usize, [usize; 2])>,
     record_every: u64,
     positions: Vec<Vec2>,
-    grid: SensingGrid,
     edges: Vec<(usize, usize)>,
     /// Neighbours of each agent this tick.
     degree: Vec<u32>,
@@ -312,6 +317,7 @@ pub struct Recorder {
     links_up: Vec<[bool; 2]>,
     modes: Vec<Mode>,
     monitor: RigidityMonitor,
+    construction: ConstructionOrder,
     last_log10_det: f64,
     last_lambda_min: f64,
     lost_since: Option<f64>,
@@ -353,7 +359,6 @@ impl Recorder {
                 .collect(),
             record_every: scenario.record_every(),
             positions: vec![Vec2::zeros(); n],
-            grid: SensingGrid::new(SensingRange::new(scenario.sensing.lambda)),
             edges: Vec::new(),
             degree: vec![0; n],
             previous_edges: Vec::new(),
@@ -361,6 +366,13 @@ impl Recorder {
             modes: vec![Mode::Bearing; followers.len()],
             monitor: RigidityMonitor::new(n, &followers)
                 .anticipating(SensingRange::new(scenario.sensing.lambda)),
+            construction: ConstructionOrder::new(
+                &scenario
+                    .agents
+                    .iter()
+                    .map(|a| a.references.map(|r| r.level))
+                    .collect::<Vec<_>>(),
+            ),
             last_log10_det: 0.0,
             last_lambda_min: 0.0,
             lost_since: None,
@@ -389,7 +401,7 @@ impl Recorder {
         let t = frame.time;
         self.positions.copy_from_slice(&frame.positions);
         let commands = (!frame.is_final).then_some(frame.commands.as_slice());
-        let (topology_changed, edge_lost) = self.update_edges();
+        let (topology_changed, edge_lost) = self.update_edges(&frame.edges);
         if !frame.is_final {
             self.count_neighbours();
         }
@@ -405,12 +417,17 @@ impl Recorder {
             self.count_commands(cmds);
         }
         let is_row = commands.is_none() || frame.tick.is_multiple_of(self.record_every);
-        // Between rows, the graph is re-evaluated when it changes in a way that can change the
-        // verdict: an edge lost (B_ff loses a positive semi-definite term, lambda_min may drop),
-        // or any change while rigidity is lost (it may come back). A change that only adds
-        // edges to a rigid graph adds positive semi-definite terms: it can raise lambda_min and
-        // det B_ff, never lower them, so it waits for the next row.
-        let may_change = edge_lost || self.lost_since.is_some() || self.observed == 0;
+        // Between rows, the graph is re-evaluated when its topology changes in a way that can
+        // take rigidity away, or while rigidity is lost (it may come back). Adding edges adds
+        // positive semi-definite terms to B_ff: lambda_min and det can only rise. A graph that
+        // loses edges but still contains a Henneberg construction of the followers (every
+        // follower senses two agents before it in the reference order, as its references are:
+        // `ConstructionOrder`) keeps B_ff non-singular, so only a loss that breaks every such
+        // construction is evaluated at once. A configuration that degenerates continuously
+        // (two bearings turning parallel) is seen at the next row, as any motion is.
+        let may_change = (edge_lost && !self.construction.certifies(&self.edges))
+            || self.lost_since.is_some()
+            || self.observed == 0;
         if is_row || (topology_changed && may_change) {
             self.evaluate_rigidity(t);
         }
@@ -450,12 +467,12 @@ impl Recorder {
         }
     }
 
-    /// Recomputes the sensed edges: whether the edge set changed, and whether an edge of the
+    /// Takes this tick's sensed edges: whether the edge set changed, and whether an edge of the
     /// previous tick is gone.
-    fn update_edges(&mut self) -> (bool, bool) {
+    fn update_edges(&mut self, edges: &[(usize, usize)]) -> (bool, bool) {
         std::mem::swap(&mut self.edges, &mut self.previous_edges);
-        self.grid.rebuild(&self.positions);
-        self.grid.edges_into(&self.positions, &mut self.edges);
+        self.edges.clear();
+        self.edges.extend_from_slice(edges);
         if self.edges == self.previous_edges {
             return (false, false);
         }
@@ -599,6 +616,7 @@ pub fn summary_from_series(scenario: &Scenario, series: &TimeSeries) -> RunSumma
         .collect();
     let t = series.column("t");
     let mut frame = Frame::new(n);
+    let mut graph = SensingGraph::with_capacity(SensingRange::new(scenario.sensing.lambda), n);
     for (k, row) in series.rows.iter().enumerate() {
         frame.tick = k as u64 * every;
         frame.time = t.map_or(0.0, |c| row[c]);
@@ -613,6 +631,9 @@ pub fn summary_from_series(scenario: &Scenario, series: &TimeSeries) -> RunSumma
                 None => Mode::Leader,
             };
         }
+        graph.rebuild(&frame.positions);
+        frame.edges.clear();
+        frame.edges.extend_from_slice(graph.edges());
         recorder.observe(&frame);
     }
     let (mut summary, _) = recorder.finish();

@@ -6,7 +6,7 @@ use swarm_model::messages::{
     Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
 };
 use swarm_model::scenario::Scenario;
-use swarm_model::{SensingGrid, SensingRange, Vec2};
+use swarm_model::{SensingGraph, SensingRange, Vec2};
 
 #[derive(Clone, Copy, Debug)]
 struct Disturbance {
@@ -21,10 +21,13 @@ struct Disturbance {
 pub struct World {
     tick: u64,
     dt: f64,
-    /// The bodies' positions and the grid over them, rebuilt whenever the bodies move: each
-    /// agent's sensing looks at 9 cells, not at the whole swarm.
+    /// The bodies' positions and the sensing graph on them, rebuilt whenever the bodies move
+    /// (through a grid: each pair near enough to matter is tested once).
     positions: Vec<Vec2>,
-    grid: SensingGrid,
+    /// The bodies' velocities, computed once per step (a differential drive's takes a sine and
+    /// a cosine), not once per neighbour that senses it.
+    velocities: Vec<Vec2>,
+    graph: SensingGraph,
     ids: Vec<u32>,
     has_gps: Vec<bool>,
     bodies: Vec<BodyState>,
@@ -40,7 +43,8 @@ impl World {
             tick: 0,
             dt: scenario.simulation.dt,
             positions: Vec::with_capacity(scenario.agents.len()),
-            grid: SensingGrid::new(range),
+            velocities: Vec::with_capacity(scenario.agents.len()),
+            graph: SensingGraph::with_capacity(range, scenario.agents.len()),
             ids: scenario.ids(),
             has_gps: scenario.agents.iter().map(|a| a.is_leader()).collect(),
             bodies: scenario
@@ -67,12 +71,16 @@ impl World {
         world
     }
 
-    /// The bodies moved: positions and grid anew (allocation-free after the first time).
+    /// The bodies moved: positions, velocities and sensing graph anew (allocation-free after the
+    /// first time, while the swarm is no more crowded than the graph has room for).
     fn moved(&mut self) {
         self.positions.clear();
         self.positions
             .extend(self.bodies.iter().map(BodyState::position));
-        self.grid.rebuild(&self.positions);
+        self.velocities.clear();
+        self.velocities
+            .extend(self.bodies.iter().map(BodyState::velocity));
+        self.graph.rebuild(&self.positions);
     }
 
     /// Puts the world in the state of a recorded tick (bodies and the inputs applied on the
@@ -83,6 +91,11 @@ impl World {
         self.bodies.copy_from_slice(bodies);
         self.last_inputs.copy_from_slice(last_inputs);
         self.moved();
+    }
+
+    /// The sensing graph now: its edges, the neighbours of each agent.
+    pub fn sensing(&self) -> &SensingGraph {
+        &self.graph
     }
 
     /// The inputs applied on the previous tick, by agent index.
@@ -117,10 +130,10 @@ impl World {
 
     /// Writes into `out` what agent `i` senses now: its own odometry (and GPS for leaders) and
     /// every neighbour within range, in index order; past [`MAX_NEIGHBOURS`] the nearest are kept
-    /// (of neighbours exactly as far as the farthest kept, the first the grid visits).
+    /// (of neighbours exactly as far as the farthest kept, the lowest index).
     pub fn sense(&self, i: usize, out: &mut Measurement) {
         let me = &self.bodies[i];
-        let (p, v) = (me.position(), me.velocity());
+        let (p, v) = (self.positions[i], self.velocities[i]);
         out.format_version = MESSAGE_FORMAT_VERSION;
         out.agent_id = self.ids[i];
         out.tick = self.tick;
@@ -130,42 +143,41 @@ impl World {
         out.own_speed = me.speed();
         out.has_own_position = u32::from(self.has_gps[i]);
         out.own_position = if self.has_gps[i] { p.into() } else { [0.0; 2] };
+        // The neighbours' indices, ascending; past MAX_NEIGHBOURS the next one replaces the
+        // farthest kept, if it is nearer.
+        let mut found = [0u32; MAX_NEIGHBOURS];
         let mut count = 0usize;
         let mut dropped = 0u32;
-        let (bodies, ids, inputs) = (&self.bodies, &self.ids, &self.last_inputs);
-        self.grid.for_each_neighbour(&self.positions, i, |j| {
-            let other = &bodies[j];
-            let rel = other.position() - p;
-            let entry = NeighbourMeasurement {
-                id: ids[j],
-                // The neighbour's index, to put them in index order below.
-                _reserved: j as u32,
-                relative_position: rel.into(),
-                relative_velocity: (other.velocity() - v).into(),
-                last_input: inputs[j].into(),
-            };
+        let positions = &self.positions;
+        for &j in self.graph.neighbours(i) {
             if count < MAX_NEIGHBOURS {
-                out.neighbours[count] = entry;
+                found[count] = j;
                 count += 1;
-                return;
+                continue;
             }
-            // Full: the new one replaces the farthest kept, if it is nearer.
             dropped += 1;
-            let norm = |n: &NeighbourMeasurement| Vec2::from(n.relative_position).norm();
-            let (far, far_dist) = out
-                .neighbours
+            let distance = |k: u32| (positions[k as usize] - p).norm();
+            let (far, far_dist) = found
                 .iter()
                 .enumerate()
-                .map(|(k, n)| (k, norm(n)))
+                .map(|(k, &n)| (k, distance(n)))
                 .fold((0, f64::MIN), |best, x| if x.1 > best.1 { x } else { best });
-            if rel.norm() < far_dist {
-                out.neighbours[far] = entry;
+            if distance(j) < far_dist {
+                found[far] = j;
             }
-        });
-        // In index order, as an all-pairs loop would list them (the grid visits by cell).
-        out.neighbours[..count].sort_unstable_by_key(|n| n._reserved);
-        for n in &mut out.neighbours[..count] {
-            n._reserved = 0;
+        }
+        if dropped > 0 {
+            found[..count].sort_unstable();
+        }
+        for (slot, &j) in out.neighbours.iter_mut().zip(&found[..count]) {
+            let j = j as usize;
+            *slot = NeighbourMeasurement {
+                id: self.ids[j],
+                _reserved: 0,
+                relative_position: (positions[j] - p).into(),
+                relative_velocity: (self.velocities[j] - v).into(),
+                last_input: self.last_inputs[j].into(),
+            };
         }
         out.neighbour_count = count as u32;
         out.neighbours_dropped = dropped;
@@ -250,13 +262,13 @@ mod tests {
         let mut m = Measurement::default();
         w.sense(0, &mut m);
         let in_range = (1..w.len())
-            .filter(|&j| w.grid.range().senses(p0, w.position(j)))
+            .filter(|&j| w.graph.range().senses(p0, w.position(j)))
             .count();
         assert_eq!(m.neighbour_count as usize, MAX_NEIGHBOURS);
         assert_eq!(m.neighbours_dropped as usize, in_range - MAX_NEIGHBOURS);
         let mut dists: Vec<f64> = (1..w.len())
             .map(|j| (w.position(j) - p0).norm())
-            .filter(|&d| w.grid.range().reaches(d))
+            .filter(|&d| w.graph.range().reaches(d))
             .collect();
         dists.sort_by(f64::total_cmp);
         let farthest_kept = m
