@@ -98,7 +98,11 @@ pub struct SensingGrid {
     neighbourhoods: Vec<[(u32, u32); 3]>,
     /// The occupied cell (index into `neighbourhoods`) of each agent.
     cell_of: Vec<u32>,
-    /// One agent's neighbours while the edge list is built.
+    /// While the edge list is built: the pairs found, the start of each agent's bucket and
+    /// the write cursor in it, and the buckets.
+    pairs: Vec<(u32, u32)>,
+    starts: Vec<u32>,
+    cursor: Vec<u32>,
     scratch: Vec<u32>,
 }
 
@@ -111,6 +115,9 @@ impl SensingGrid {
             positions: Vec::new(),
             neighbourhoods: Vec::new(),
             cell_of: Vec::new(),
+            pairs: Vec::new(),
+            starts: Vec::new(),
+            cursor: Vec::new(),
             scratch: Vec::new(),
         }
     }
@@ -152,7 +159,12 @@ impl SensingGrid {
             }
             let mut rows = [(0u32, 0u32); 3];
             for (k, dx) in [-1i64, 0, 1].into_iter().enumerate() {
-                let row = x.saturating_add(dx);
+                // At the saturated edge of the grid (coordinates near 1e19 lambda) there is no
+                // row beyond: leave it empty rather than visit this row twice.
+                let Some(row) = x.checked_add(dx) else {
+                    rows[k] = (0, 0);
+                    continue;
+                };
                 let first = (row, y.saturating_sub(1));
                 let last = (row, y.saturating_add(1));
                 while firsts[k] < entries.len() && entries[firsts[k]].0 < first {
@@ -201,37 +213,55 @@ impl SensingGrid {
 
     /// The edges `(i, j)`, `i < j`, in lexicographic order (that of the all-pairs loop),
     /// written into `edges` (cleared first); `positions` must be those of the last
-    /// [`SensingGrid::rebuild`]. Each agent's few neighbours are sorted, not the whole list.
+    /// [`SensingGrid::rebuild`].
+    ///
+    /// Each pair is tested once: an agent looks only forward in the grid's order, at the rest
+    /// of its own cell and the cell above it (contiguous in `entries`) and at the next row's
+    /// three cells; the pairs found are then bucketed by their lower index (a counting sort)
+    /// and each agent's few higher neighbours sorted.
     pub fn edges_into(&mut self, positions: &[Vec2], edges: &mut Vec<(usize, usize)>) {
-        edges.clear();
-        let mut mine = std::mem::take(&mut self.scratch);
-        for (i, &p) in positions.iter().enumerate() {
-            let rows = &self.neighbourhoods[self.cell_of[i] as usize];
-            let candidates: usize = rows.iter().map(|&(from, to)| (to - from) as usize).sum();
-            mine.resize(candidates, 0);
-            // Whether a candidate is kept is random (half of them have a lower index): written
-            // always and counted by the test, with no branch to mispredict. Only the thin band
-            // at the range itself, rarely met, takes the square root.
-            let mut count = 0;
-            for &(from, to) in rows {
-                let (from, to) = (from as usize, to as usize);
+        debug_assert_eq!(positions.len(), self.agents.len());
+        let range = self.range;
+        self.pairs.clear();
+        for (k, (&i, &p)) in self.agents.iter().zip(&self.positions).enumerate() {
+            let rows = &self.neighbourhoods[self.cell_of[i as usize] as usize];
+            let forward = [
+                (k + 1, rows[1].1 as usize),
+                (rows[2].0 as usize, rows[2].1 as usize),
+            ];
+            for (from, to) in forward {
                 for (&j, &q) in self.agents[from..to].iter().zip(&self.positions[from..to]) {
-                    let d = q - p;
-                    let squared = d.x * d.x + d.y * d.y;
-                    let near = if squared >= self.range.inside && squared <= self.range.outside {
-                        self.range.reaches(d.norm())
-                    } else {
-                        squared < self.range.inside
-                    };
-                    mine[count] = j;
-                    count += usize::from(near & (j as usize > i));
+                    if range.senses(p, q) {
+                        self.pairs.push((i.min(j), i.max(j)));
+                    }
                 }
             }
-            let mine = &mut mine[..count];
-            mine.sort_unstable();
-            edges.extend(mine.iter().map(|&j| (i, j as usize)));
         }
-        self.scratch = mine;
+        // Bucket by the lower index; `starts[i]` ends as where agent i's bucket begins.
+        self.starts.clear();
+        self.starts.resize(positions.len() + 1, 0);
+        for &(i, _) in &self.pairs {
+            self.starts[i as usize + 1] += 1;
+        }
+        for k in 1..self.starts.len() {
+            self.starts[k] += self.starts[k - 1];
+        }
+        self.scratch.clear();
+        self.scratch.resize(self.pairs.len(), 0);
+        let mut cursor = std::mem::take(&mut self.cursor);
+        cursor.clear();
+        cursor.extend_from_slice(&self.starts[..positions.len()]);
+        for &(i, j) in &self.pairs {
+            self.scratch[cursor[i as usize] as usize] = j;
+            cursor[i as usize] += 1;
+        }
+        self.cursor = cursor;
+        edges.clear();
+        for i in 0..positions.len() {
+            let bucket = &mut self.scratch[self.starts[i] as usize..self.starts[i + 1] as usize];
+            bucket.sort_unstable();
+            edges.extend(bucket.iter().map(|&j| (i, j as usize)));
+        }
     }
 }
 
@@ -374,9 +404,17 @@ mod tests {
             Vec2::new(f64::NAN, 0.0),
             Vec2::new(f64::INFINITY, 0.0),
             Vec2::new(-0.0, -1e-300),
+            // Two at one place in the saturated last row and column of the grid, and one in
+            // the first.
+            Vec2::new(1e300, 1e300),
+            Vec2::new(1e300, 1e300),
+            Vec2::new(-1e300, -1e300),
+            Vec2::new(-1e300, -1e300),
         ];
         assert_eq!(range.edges(&pos), all_pairs(range, &pos));
         assert!(range.edges(&pos).contains(&(0, 1)) && range.edges(&pos).contains(&(1, 4)));
+        assert!(range.edges(&pos).contains(&(8, 9)) && range.edges(&pos).contains(&(10, 11)));
+        assert_eq!(neighbours(range, &pos, 8), vec![9], "each neighbour once");
         assert_eq!(
             neighbours(range, &pos, 5),
             Vec::<usize>::new(),

@@ -62,9 +62,10 @@ pub struct SimArgs {
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ProcessArgs {
-    /// Agent controllers hosted by one agent process.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
-    pub agents_per_process: u32,
+    /// Agent controllers hosted by one agent process, or `auto`: one per process up to
+    /// `max(8, cores)` agents, beyond that the agents shared evenly by that many processes.
+    #[arg(long, default_value = "auto", value_parser = parse_agents_per_process)]
+    pub agents_per_process: AgentsPerProcess,
     /// Command deadline after each tick's release, in microseconds (default: half the period).
     #[arg(long)]
     pub deadline_us: Option<u64>,
@@ -242,4 +243,24 @@ pub struct SoakArgs {
     /// No status lines.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// `--agents-per-process`: a count, or the automatic grouping.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AgentsPerProcess {
+    Auto,
+    Count(u32),
+}
+
+/// `auto` or a count of at least 1.
+fn parse_agents_per_process(text: &str) -> Result<AgentsPerProcess, String> {
+    if text == "auto" {
+        return Ok(AgentsPerProcess::Auto);
+    }
+    match text.parse::<u32>() {
+        Ok(n) if n >= 1 => Ok(AgentsPerProcess::Count(n)),
+        _ => Err(format!(
+            "`{text}` is neither `auto` nor a whole number of agents of at least 1"
+        )),
+    }
 }

@@ -41,7 +41,7 @@ pub enum Pinning {
 impl Pinning {
     /// Physics on core 0; agent processes spread over every core, starting after physics's.
     pub fn default_plan() -> Pinning {
-        let n = core_affinity::get_core_ids().map_or(1, |c| c.len()).max(1);
+        let n = available_cores();
         Pinning::Cores {
             physics: 0,
             agents: (0..n).map(|k| (k + 1) % n).collect(),
@@ -65,10 +65,27 @@ impl Pinning {
     }
 }
 
+/// Agent processes at most when the grouping is automatic, on a machine of `cores` cores.
+pub fn auto_process_limit(cores: usize) -> usize {
+    cores.max(8)
+}
+
+/// The automatic grouping: each agent its own process (a robot's own computer) while they are
+/// few; past [`auto_process_limit`], that many processes share the agents evenly. More processes
+/// than that on a small machine add a wake-up per tick each and use no more cores.
+pub fn auto_agents_per_process(agents: usize, cores: usize) -> usize {
+    agents.div_ceil(auto_process_limit(cores)).max(1)
+}
+
+fn available_cores() -> usize {
+    core_affinity::get_core_ids().map_or(1, |c| c.len()).max(1)
+}
+
 #[derive(Clone, Debug)]
 pub struct RunOptions {
     pub mode: RunMode,
-    pub agents_per_process: usize,
+    /// `None`: [`auto_agents_per_process`].
+    pub agents_per_process: Option<usize>,
     pub deadline_us: Option<u64>,
     pub safe_stop_after: u32,
     pub connect_timeout: Duration,
@@ -89,7 +106,7 @@ impl Default for RunOptions {
     fn default() -> Self {
         RunOptions {
             mode: RunMode::Realtime,
-            agents_per_process: 1,
+            agents_per_process: None,
             deadline_us: None,
             safe_stop_after: 100,
             connect_timeout: Duration::from_secs(20),
@@ -215,7 +232,10 @@ pub fn run_swarm_monitored(
     ipc::quiet_logging();
     let cleanup = ipc::remove_dead_nodes()?;
     let agents = scenario.ids();
-    let per_process = opts.agents_per_process.max(1);
+    let per_process = opts
+        .agents_per_process
+        .unwrap_or_else(|| auto_agents_per_process(agents.len(), available_cores()))
+        .max(1);
     let hosts = ipc::host_count(agents.len(), per_process);
     let plan = LaunchPlan {
         scenario_path: scenario_path
@@ -406,4 +426,24 @@ fn check_deadline(deadline_us: Option<u64>, period_ns: u64) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn automatic_grouping_keeps_small_swarms_one_per_process_and_caps_the_processes() {
+        // The paper's swarms: a process per robot.
+        assert_eq!(auto_agents_per_process(8, 2), 1);
+        assert_eq!(auto_agents_per_process(1, 2), 1);
+        assert_eq!(auto_agents_per_process(0, 2), 1);
+        // Past 8 on a small machine: 8 processes share them (the last one less full).
+        assert_eq!(auto_agents_per_process(9, 2), 2);
+        assert_eq!(auto_agents_per_process(1024, 2), 128);
+        assert_eq!(ipc::host_count(1000, auto_agents_per_process(1000, 2)), 8);
+        // A bigger machine gets a process per core.
+        assert_eq!(auto_agents_per_process(1024, 32), 32);
+        assert_eq!(auto_agents_per_process(20, 32), 1);
+    }
 }

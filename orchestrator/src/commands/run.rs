@@ -1,6 +1,6 @@
 //! `orchestrator run`: the swarm over processes, with its report and latency figures.
 
-use crate::cli::{ProcessArgs, RunArgs};
+use crate::cli::{AgentsPerProcess, ProcessArgs, RunArgs};
 use anyhow::{anyhow, bail, Result};
 use orchestrator::latency::PERCENTILES;
 use orchestrator::report;
@@ -51,7 +51,10 @@ impl ProcessArgs {
             }
         };
         Ok(RunOptions {
-            agents_per_process: self.agents_per_process as usize,
+            agents_per_process: match self.agents_per_process {
+                AgentsPerProcess::Auto => None,
+                AgentsPerProcess::Count(n) => Some(n as usize),
+            },
             deadline_us: self.deadline_us,
             safe_stop_after: self.safe_stop_after,
             connect_timeout,
