@@ -123,7 +123,9 @@ fn iceoryx2_hub(o: &Options) -> Figures {
     .unwrap();
     let s = scenario(n);
     let ids: Vec<u32> = s.ids()[..n].to_vec();
-    let ports = PhysicsPorts::create(&services, &ids).unwrap();
+    // One agent per process: each process's batch holds one measurement.
+    let hosts: Vec<_> = (0..n).map(|a| a..a + 1).collect();
+    let ports = PhysicsPorts::create(&services, &hosts).unwrap();
     let children = spawn_agents("iceoryx2", n, &["--run-id".into(), run_id]);
     ports
         .wait_for_agents(
@@ -142,8 +144,8 @@ fn iceoryx2_hub(o: &Options) -> Figures {
         let release = start + k * PERIOD_NS;
         sleep_until_ns(release);
         for (a, &id) in ids.iter().enumerate() {
-            let mut sample = ports.measurements[a].loan().unwrap();
-            let m = &mut sample.payload_mut().0;
+            let mut sample = ports.measurements[a].loan_slice(1).unwrap();
+            let m = &mut sample.payload_mut()[0].0;
             m.agent_id = id;
             m.tick = k;
             m.published_ns = now_ns();
@@ -155,7 +157,8 @@ fn iceoryx2_hub(o: &Options) -> Figures {
         let deadline = release + DEADLINE_NS;
         loop {
             for (a, seen) in got.iter_mut().enumerate() {
-                while let Ok(Some(c)) = ports.commands[a].receive() {
+                while let Ok(Some(batch)) = ports.commands[a].receive() {
+                    let c = &batch.payload()[0];
                     if c.tick == k && !*seen {
                         *seen = true;
                         pending -= 1;

@@ -144,7 +144,7 @@ fn the_tick_pipeline_with_controllers_in_process_does_not_allocate() {
     );
 }
 
-/// iceoryx2 0.10 allocates one small block each time a sample is loaned: `loan_uninit()`
+/// iceoryx2 0.10 allocates one small block each time a sample (here a batch) is loaned: `loan_uninit()`
 /// wraps the chunk's shared state in an `Rc` (iceoryx2-cal, arc_sync_policy/single_threaded.rs).
 /// Sending, receiving, releasing, notifying and waiting allocate nothing. This pins down the
 /// only allocation the runtime test below allows.
@@ -162,8 +162,8 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
     )
     .unwrap();
     let node = ipc::create_node("loan-check").unwrap();
-    let m = services.measurement(&node, 1, true).unwrap();
-    let publisher = m.publisher_builder().create().unwrap();
+    let m = services.measurements(&node, 0, true).unwrap();
+    let publisher = ipc::measurement_publisher(&m, 0, 3).unwrap();
     let subscriber = m.subscriber_builder().create().unwrap();
     let wake = services.wake(&node, 0, true).unwrap();
     let notifier = wake.notifier_builder().create().unwrap();
@@ -171,13 +171,13 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
     let mut per_call = [0u64; 5];
     for k in 0..200u64 {
         let a0 = allocations();
-        let mut sample = publisher.loan().unwrap();
+        let mut sample = publisher.loan_slice(3).unwrap();
         let a1 = allocations();
-        sample.payload_mut().tick = k;
+        sample.payload_mut()[2].tick = k;
         sample.send().unwrap();
         let a2 = allocations();
         let received = subscriber.receive().unwrap().expect("sent just now");
-        assert_eq!(received.tick, k);
+        assert_eq!(received.payload()[2].tick, k);
         drop(received);
         let a3 = allocations();
         notifier.notify().unwrap();
@@ -206,7 +206,8 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
 /// run on this thread in turn (physics publishes, the agent host answers, physics collects),
 /// so the thread-local count covers exactly the two per-tick paths. The recorder thread
 /// allocates its time-series rows on its own thread, off the hot path. The only allocations
-/// are iceoryx2's one per loaned sample (see above): one per measurement and one per command.
+/// are iceoryx2's one per loaned sample (see above): one per measurement batch and one per
+/// command batch.
 #[test]
 fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     use agent::host::AgentHost;
@@ -230,7 +231,7 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     )
     .unwrap();
     let ids = scenario.ids();
-    let ports = PhysicsPorts::create(&services, &ids).unwrap();
+    let ports = PhysicsPorts::create(&services, &[0..n]).unwrap();
     let mut host =
         AgentHost::connect(&scenario, &services, 0, 0..n, false, Duration::from_secs(5)).unwrap();
     ports
@@ -273,7 +274,8 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
         "every command arrives in lockstep"
     );
     assert!(done.summary.qp.solves > 1000, "the window exercises the QP");
-    let loans = 2000 * 2 * n as u64;
+    // One measurement batch and one command batch per tick for the one agent process.
+    let loans = 2000 * 2;
     assert_eq!(
         allocated, loans,
         "the per-tick path allocated {allocated} times; iceoryx2's loans account for {loans}"

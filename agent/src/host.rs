@@ -1,7 +1,8 @@
-//! An agent process's work: host one or more agents' controllers, each on its own
-//! measurement and command services. On every wake-up it runs each hosted controller on its
-//! newest measurement, publishes the commands in place in shared memory (zero copy), then
-//! tells physics its commands are out. The per-wake path does not allocate.
+//! An agent process's work: host one or more agents' controllers, fed by the process's
+//! measurement batch and answering in its command batch. On every wake-up it runs each hosted
+//! controller on its measurement of the newest batch, writes the commands in place in shared
+//! memory (zero copy), publishes them as one batch, then tells physics its commands are out.
+//! The per-wake path does not allocate.
 
 use formation_controller::{
     formation_controller, Controller, ControllerConfig, ControllerError, NullController,
@@ -17,12 +18,9 @@ use swarm_runtime::ipc::{
 
 struct HostedAgent {
     controller: Box<dyn Controller>,
-    measurements: MeasurementSubscriber,
-    commands: CommandPublisher,
     /// Steps this controller has taken: each command's `sequence`, so a command lost after its
     /// step shows as a gap.
     steps: u64,
-    _services: (MeasurementService, CommandService),
 }
 
 /// Counters of one agent process.
@@ -31,7 +29,7 @@ pub struct HostCounts {
     pub wakeups: u64,
     /// Commands published.
     pub commands: u64,
-    /// Measurements overtaken by a newer one before the agent read them.
+    /// Measurements overtaken by a newer one before the agent read them (a whole batch's).
     pub skipped_measurements: u64,
     pub ipc_errors: u64,
 }
@@ -48,9 +46,12 @@ pub enum HostError {
 pub struct AgentHost {
     host: usize,
     agents: Vec<HostedAgent>,
+    measurements: MeasurementSubscriber,
+    commands: CommandPublisher,
     wake: EventListener,
     ready: EventNotifier,
     pub counts: HostCounts,
+    _services: (MeasurementService, CommandService),
     _events: (EventService, EventService),
     // Dropped last: every port above belongs to it.
     _node: ipc::IpcNode,
@@ -71,30 +72,23 @@ impl AgentHost {
         let mut agents = Vec::with_capacity(indices.len());
         for i in indices {
             let config = ControllerConfig::from_scenario(scenario, i)?;
-            let id = config.id;
             let controller: Box<dyn Controller> = if null_controller {
-                Box::new(NullController::new(id))
+                Box::new(NullController::new(config.id))
             } else {
                 formation_controller(&config)?
             };
-            let m = open_with_retry(timeout, || services.measurement(&node, id, false))?;
-            let c = open_with_retry(timeout, || services.command(&node, id, false))?;
-            let measurements = m.subscriber_builder().create().map_err(IpcError::port(
-                "measurement subscriber",
-                format!("agent {id}"),
-            ))?;
-            let commands = c
-                .publisher_builder()
-                .create()
-                .map_err(IpcError::port("command publisher", format!("agent {id}")))?;
             agents.push(HostedAgent {
                 controller,
-                measurements,
-                commands,
                 steps: 0,
-                _services: (m, c),
             });
         }
+        let m = open_with_retry(timeout, || services.measurements(&node, host, false))?;
+        let c = open_with_retry(timeout, || services.commands(&node, host, false))?;
+        let measurements = m.subscriber_builder().create().map_err(IpcError::port(
+            "measurement subscriber",
+            format!("agent process {host}"),
+        ))?;
+        let commands = ipc::command_publisher(&c, host, agents.len())?;
         let wake_service = open_with_retry(timeout, || services.wake(&node, host, false))?;
         let ready_service = open_with_retry(timeout, || services.commands_ready(&node, false))?;
         let wake = wake_service
@@ -114,9 +108,12 @@ impl AgentHost {
         Ok(AgentHost {
             host,
             agents,
+            measurements,
+            commands,
             wake,
             ready,
             counts: HostCounts::default(),
+            _services: (m, c),
             _events: (wake_service, ready_service),
             _node: node,
         })
@@ -132,54 +129,61 @@ impl AgentHost {
             Err(_) if swarm_runtime::signals::stop_requested() => {}
             Err(_) => self.counts.ipc_errors += 1,
         }
-        let mut sent = 0;
-        for agent in &mut self.agents {
-            let mut newest = None;
-            loop {
-                match agent.measurements.receive() {
-                    Ok(Some(sample)) => {
-                        if newest.is_some() {
-                            self.counts.skipped_measurements += 1;
-                        }
-                        // Assigning drops the older sample, so at most two are borrowed.
-                        newest = Some(sample);
+        let mut newest = None;
+        loop {
+            match self.measurements.receive() {
+                Ok(Some(batch)) => {
+                    if newest.is_some() {
+                        self.counts.skipped_measurements += self.agents.len() as u64;
                     }
-                    Ok(None) => break,
-                    Err(_) => {
-                        self.counts.ipc_errors += 1;
-                        break;
-                    }
+                    // Assigning drops the older batch, so at most two are borrowed.
+                    newest = Some(batch);
+                }
+                Ok(None) => break,
+                Err(_) => {
+                    self.counts.ipc_errors += 1;
+                    break;
                 }
             }
-            let Some(measurement) = newest else { continue };
+        }
+        let Some(batch) = newest else { return 0 };
+        let measurements = batch.payload();
+        if measurements.len() != self.agents.len() {
+            // Physics sizes every batch for this process; another length is no batch of ours.
+            self.counts.ipc_errors += 1;
+            return 0;
+        }
+        let Ok(mut answers) = self.commands.loan_slice(self.agents.len()) else {
+            self.counts.ipc_errors += 1;
+            return 0;
+        };
+        for ((agent, measurement), command) in self
+            .agents
+            .iter_mut()
+            .zip(measurements)
+            .zip(answers.payload_mut())
+        {
             let started = now_ns();
-            let Ok(mut sample) = agent.commands.loan() else {
-                self.counts.ipc_errors += 1;
-                continue;
-            };
-            let command = &mut sample.payload_mut().0;
-            agent.controller.step(&measurement.payload().0, command);
+            agent.controller.step(measurement, command);
             agent.steps += 1;
             command.sequence = agent.steps;
             command.measurement_published_ns = measurement.published_ns;
             command.woke_ns = started;
             command.sent_ns = now_ns();
-            drop(measurement);
-            if sample.send().is_err() {
-                self.counts.ipc_errors += 1;
-                continue;
-            }
-            sent += 1;
         }
-        if sent > 0 {
-            self.counts.commands += sent as u64;
-            if self
-                .ready
-                .notify_with_custom_event_id(EventId::new(self.host))
-                .is_err()
-            {
-                self.counts.ipc_errors += 1;
-            }
+        drop(batch);
+        if answers.send().is_err() {
+            self.counts.ipc_errors += 1;
+            return 0;
+        }
+        let sent = self.agents.len();
+        self.counts.commands += sent as u64;
+        if self
+            .ready
+            .notify_with_custom_event_id(EventId::new(self.host))
+            .is_err()
+        {
+            self.counts.ipc_errors += 1;
         }
         sent
     }

@@ -44,7 +44,7 @@ fn without_physics_it_gives_up_after_the_connect_timeout_and_says_so() {
     ]);
     assert!(!ok);
     assert!(
-        err.contains("agents [3] could not connect") && err.contains("agent/3/measurement"),
+        err.contains("agents [3] could not connect") && err.contains("host/2/measurements"),
         "{err}"
     );
 }

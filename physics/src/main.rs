@@ -78,9 +78,14 @@ fn run(args: &Args) -> Result<RunStatus> {
     let ids = scenario.ids();
     let result_path = args.out.join("physics.json");
 
-    let ports = PhysicsPorts::create(&services, &ids)?;
-    let host_of: Vec<usize> = (0..shape.hosts)
-        .flat_map(|h| host_agents(n, per_process, h).map(move |_| h))
+    let hosts: Vec<_> = (0..shape.hosts)
+        .map(|h| host_agents(n, per_process, h))
+        .collect();
+    let ports = PhysicsPorts::create(&services, &hosts)?;
+    let host_of: Vec<usize> = hosts
+        .iter()
+        .enumerate()
+        .flat_map(|(h, agents)| agents.clone().map(move |_| h))
         .collect();
     let period_ns = scenario.period_ns();
     let pacing = Pacing::new(

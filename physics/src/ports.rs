@@ -14,9 +14,10 @@ pub struct PhysicsPorts {
     command_services: Vec<CommandService>,
     wake_services: Vec<EventService>,
     ready_service: EventService,
+    /// One each per agent process: its agents' measurements and commands as batches, in
+    /// scenario order.
     pub measurements: Vec<MeasurementPublisher>,
     pub commands: Vec<CommandSubscriber>,
-    /// One per agent process.
     pub wake: Vec<EventNotifier>,
     pub commands_ready: EventListener,
     // Dropped last: the ports and services above belong to it.
@@ -49,33 +50,29 @@ fn describe(missing: &[(u32, String)], notifiers: &(usize, usize)) -> String {
 }
 
 impl PhysicsPorts {
-    /// Creates the run's services and physics's ports. `ids` are by agent index; `hosts`
-    /// gives the agent indices of each agent process.
-    pub fn create(services: &RunServices, ids: &[u32]) -> Result<PhysicsPorts, IpcError> {
+    /// Creates the run's services and physics's ports; `hosts` gives the agent indices of each
+    /// agent process.
+    pub fn create(
+        services: &RunServices,
+        hosts: &[std::ops::Range<usize>],
+    ) -> Result<PhysicsPorts, IpcError> {
         let node = ipc::create_node("physics")?;
-        let mut measurement_services = Vec::with_capacity(ids.len());
-        let mut command_services = Vec::with_capacity(ids.len());
-        let mut measurements = Vec::with_capacity(ids.len());
-        let mut commands = Vec::with_capacity(ids.len());
-        for &id in ids {
-            let m = services.measurement(&node, id, true)?;
-            measurements.push(m.publisher_builder().create().map_err(IpcError::port(
-                "measurement publisher",
-                format!("agent {id}"),
-            ))?);
+        let mut measurement_services = Vec::with_capacity(hosts.len());
+        let mut command_services = Vec::with_capacity(hosts.len());
+        let mut measurements = Vec::with_capacity(hosts.len());
+        let mut commands = Vec::with_capacity(hosts.len());
+        let mut wake_services = Vec::with_capacity(hosts.len());
+        let mut wake = Vec::with_capacity(hosts.len());
+        for (h, agents) in hosts.iter().enumerate() {
+            let m = services.measurements(&node, h, true)?;
+            measurements.push(ipc::measurement_publisher(&m, h, agents.len())?);
             measurement_services.push(m);
-            let c = services.command(&node, id, true)?;
-            commands.push(
-                c.subscriber_builder()
-                    .create()
-                    .map_err(IpcError::port("command subscriber", format!("agent {id}")))?,
-            );
+            let c = services.commands(&node, h, true)?;
+            commands.push(c.subscriber_builder().create().map_err(IpcError::port(
+                "command subscriber",
+                format!("agent process {h}"),
+            ))?);
             command_services.push(c);
-        }
-        let hosts = services.shape().hosts;
-        let mut wake_services = Vec::with_capacity(hosts);
-        let mut wake = Vec::with_capacity(hosts);
-        for h in 0..hosts {
             let w = services.wake(&node, h, true)?;
             wake.push(w.notifier_builder().create().map_err(IpcError::port(
                 "wake notifier",
@@ -101,17 +98,17 @@ impl PhysicsPorts {
         })
     }
 
-    /// What agent index `a` (hosted by process `host`) still lacks, if anything.
-    fn missing(&self, a: usize, host: usize) -> Option<String> {
+    /// What agent process `host` still lacks, if anything.
+    fn missing(&self, host: usize) -> Option<String> {
         let mut lacks = Vec::new();
-        if self.measurement_services[a]
+        if self.measurement_services[host]
             .dynamic_config()
             .number_of_subscribers()
             < 1
         {
             lacks.push("measurement subscriber");
         }
-        if self.command_services[a]
+        if self.command_services[host]
             .dynamic_config()
             .number_of_publishers()
             < 1
@@ -128,8 +125,9 @@ impl PhysicsPorts {
         (!lacks.is_empty()).then(|| lacks.join(", "))
     }
 
-    /// Waits until every agent's ports are connected: with history 0, a measurement published
-    /// before its subscriber exists would be lost. `host_of[a]` is agent `a`'s process.
+    /// Waits until every agent process's ports are connected: with history 0, a batch
+    /// published before its subscriber exists would be lost. `host_of[a]` is agent `a`'s
+    /// process; what a process lacks is reported for each of its agents.
     pub fn wait_for_agents(
         &self,
         ids: &[u32],
@@ -139,8 +137,10 @@ impl PhysicsPorts {
     ) -> Result<(), ConnectTimeout> {
         let start = Instant::now();
         loop {
+            let lacking: Vec<Option<String>> =
+                (0..self.wake.len()).map(|h| self.missing(h)).collect();
             let missing: Vec<(u32, String)> = (0..ids.len())
-                .filter_map(|a| self.missing(a, host_of[a]).map(|m| (ids[a], m)))
+                .filter_map(|a| lacking[host_of[a]].clone().map(|m| (ids[a], m)))
                 .collect();
             let notifiers = self.ready_service.dynamic_config().number_of_notifiers();
             if missing.is_empty() && notifiers >= self.wake.len() {

@@ -1,7 +1,7 @@
-//! The agent processes as the pipeline's [`CommandSource`]: measurements sensed straight into
-//! loaned iceoryx2 samples and published, each agent process woken as soon as its own are out;
-//! commands read from the ports of the processes that notified, until every expected command is
-//! in or the deadline passes. Every timestamp of the control loop is taken here, on physics's
+//! The agent processes as the pipeline's [`CommandSource`]: each process's measurements sensed
+//! straight into one loaned iceoryx2 batch and published, the process woken as soon as its batch
+//! is out; command batches read from the processes that notified, until every expected command
+//! is in or the deadline passes. Every timestamp of the control loop is taken here, on physics's
 //! clock. The per-tick path does not allocate.
 
 use crate::latency::LatencyRecorder;
@@ -65,8 +65,8 @@ impl IpcCommandSource {
         &self.ports
     }
 
-    /// Reads the command ports of the agent processes that notified (or of all). Returns how
-    /// many of this tick's commands were accepted.
+    /// Reads the command batches of the agent processes that notified (or of all). Returns
+    /// how many of this tick's commands were accepted.
     fn drain(&mut self, inbox: &mut Inbox<'_>, timing: &mut TickTiming, all: bool) -> usize {
         let mut accepted = 0;
         for (h, range) in self.hosts.iter().enumerate() {
@@ -74,12 +74,13 @@ impl IpcCommandSource {
                 continue;
             }
             self.woken_hosts[h] = false;
-            for a in range.clone() {
-                loop {
-                    match self.ports.commands[a].receive() {
-                        Ok(Some(sample)) => {
-                            let received = now_ns();
-                            let command = &sample.payload().0;
+            loop {
+                match self.ports.commands[h].receive() {
+                    Ok(Some(batch)) => {
+                        let received = now_ns();
+                        // Slot k is the process's k-th agent; a command in the wrong slot is
+                        // refused by the inbox's agent check, as a wrong agent.
+                        for (a, command) in range.clone().zip(batch.payload()) {
                             if inbox.offer(a, command, received) {
                                 timing.control_loop_ns[a] =
                                     self.latency.record_command(a, command, received);
@@ -87,11 +88,11 @@ impl IpcCommandSource {
                                 accepted += 1;
                             }
                         }
-                        Ok(None) => break,
-                        Err(_) => {
-                            self.counts.ipc_errors += 1;
-                            break;
-                        }
+                    }
+                    Ok(None) => break,
+                    Err(_) => {
+                        self.counts.ipc_errors += 1;
+                        break;
                     }
                 }
             }
@@ -109,23 +110,29 @@ impl CommandSource for IpcCommandSource {
         self.release_ns = release_ns;
         self.started_ns = started;
         for (h, range) in self.hosts.iter().enumerate() {
-            for a in range.clone() {
-                let Ok(mut sample) = self.ports.measurements[a].loan() else {
-                    self.counts.ipc_errors += 1;
-                    continue;
-                };
-                let m = &mut sample.payload_mut().0;
-                world.sense(a, m);
-                m.release_ns = release_ns;
-                m.published_ns = now_ns();
-                let published = m.published_ns;
-                match sample.send() {
-                    Ok(_) => self.published_ns[a] = published,
-                    Err(_) => {
-                        self.published_ns[a] = 0;
-                        self.counts.ipc_errors += 1;
-                    }
+            let Ok(mut batch) = self.ports.measurements[h].loan_slice(range.len()) else {
+                self.counts.ipc_errors += 1;
+                for a in range.clone() {
+                    self.published_ns[a] = 0;
                 }
+                continue;
+            };
+            let slots = batch.payload_mut();
+            for (slot, a) in slots.iter_mut().zip(range.clone()) {
+                world.sense(a, slot);
+                slot.release_ns = release_ns;
+            }
+            // The batch goes out at once: every measurement in it is published now.
+            let published = now_ns();
+            for slot in slots.iter_mut() {
+                slot.published_ns = published;
+            }
+            let sent = batch.send().is_ok();
+            for a in range.clone() {
+                self.published_ns[a] = if sent { published } else { 0 };
+            }
+            if !sent {
+                self.counts.ipc_errors += 1;
             }
             if self.ports.wake[h].notify().is_err() {
                 self.counts.ipc_errors += 1;

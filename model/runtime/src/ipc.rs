@@ -1,12 +1,17 @@
 //! The run's iceoryx2 services, named and sized in one place so that physics (which creates
 //! them) and the agent processes (which open them) always agree.
 //!
-//! Per agent `a`: `<prefix>/agent/<a>/measurement` (physics -> agent) and
-//! `<prefix>/agent/<a>/command` (agent -> physics), each with exactly one publisher and one
-//! subscriber. Per agent process `h`: the event `<prefix>/host/<h>/wake` that physics
-//! notifies once that process's measurements are out. One event `<prefix>/commands-ready`
-//! that every agent process notifies after publishing its commands. The per-run prefix keeps
-//! two runs on one machine apart.
+//! Per agent process `h`: `<prefix>/host/<h>/measurements` (physics -> process) and
+//! `<prefix>/host/<h>/commands` (process -> physics), each a slice with one element per agent
+//! the process hosts, in scenario order, and exactly one publisher and one subscriber; and the
+//! event `<prefix>/host/<h>/wake` that physics notifies once that process's measurements are
+//! out. One event `<prefix>/commands-ready` that every agent process notifies after publishing
+//! its commands. The per-run prefix keeps two runs on one machine apart.
+//!
+//! The services are per process, not per agent, because each port costs physics a loan, a send
+//! or a receive every tick and each service its shared-memory files at start-up: a batch per
+//! process is the same bytes at a fraction of the calls (BENCHMARKS.md, "Over processes at
+//! scale").
 
 use crate::payload::{CommandPayload, MeasurementPayload};
 use iceoryx2::port::listener::Listener;
@@ -19,21 +24,21 @@ use std::time::{Duration, Instant};
 
 pub type Ipc = ipc::Service;
 pub type IpcNode = Node<Ipc>;
-pub type MeasurementPublisher = Publisher<Ipc, MeasurementPayload, ()>;
-pub type MeasurementSubscriber = Subscriber<Ipc, MeasurementPayload, ()>;
-pub type CommandPublisher = Publisher<Ipc, CommandPayload, ()>;
-pub type CommandSubscriber = Subscriber<Ipc, CommandPayload, ()>;
-pub type MeasurementService = publish_subscribe::PortFactory<Ipc, MeasurementPayload, ()>;
-pub type CommandService = publish_subscribe::PortFactory<Ipc, CommandPayload, ()>;
+pub type MeasurementPublisher = Publisher<Ipc, [MeasurementPayload], ()>;
+pub type MeasurementSubscriber = Subscriber<Ipc, [MeasurementPayload], ()>;
+pub type CommandPublisher = Publisher<Ipc, [CommandPayload], ()>;
+pub type CommandSubscriber = Subscriber<Ipc, [CommandPayload], ()>;
+pub type MeasurementService = publish_subscribe::PortFactory<Ipc, [MeasurementPayload], ()>;
+pub type CommandService = publish_subscribe::PortFactory<Ipc, [CommandPayload], ()>;
 pub type EventService = event::PortFactory<Ipc>;
 pub type EventNotifier = Notifier<Ipc>;
 pub type EventListener = Listener<Ipc>;
 
-/// Commands an agent may have in flight towards physics: the current one and a few late ones,
-/// which physics discards and counts.
+/// Command batches an agent process may have in flight towards physics: the current one and a
+/// few late ones, which physics discards and counts.
 const COMMAND_BUFFER: usize = 4;
-/// Measurements waiting for an agent: when it falls behind, the oldest is overwritten, so it
-/// always computes on the newest state.
+/// Measurement batches waiting for an agent process: when it falls behind, the oldest is
+/// overwritten, so it always computes on the newest state.
 const MEASUREMENT_BUFFER: usize = 2;
 
 /// The iceoryx2 error behind an [`IpcError`], kept whole as its source.
@@ -168,7 +173,7 @@ impl RunServices {
         })
     }
 
-    /// A one-to-one publish-subscribe service: exactly one publisher and one subscriber,
+    /// A one-to-one publish-subscribe service of slices of `T`: exactly one publisher and one subscriber,
     /// history 0, safe overflow. `create` on the physics side, open otherwise.
     fn one_to_one<T: std::fmt::Debug + ZeroCopySend>(
         &self,
@@ -177,11 +182,11 @@ impl RunServices {
         buffer: usize,
         borrowed: usize,
         create: bool,
-    ) -> Result<publish_subscribe::PortFactory<Ipc, T, ()>, IpcError> {
+    ) -> Result<publish_subscribe::PortFactory<Ipc, [T], ()>, IpcError> {
         let name = self.name(tail)?;
         let builder = node
             .service_builder(&name)
-            .publish_subscribe::<T>()
+            .publish_subscribe::<[T]>()
             .max_publishers(1)
             .max_subscribers(1)
             .max_nodes(2)
@@ -196,33 +201,33 @@ impl RunServices {
         }
     }
 
-    /// The measurement service of agent `id`. The agent holds the newest sample while it
-    /// reads past older ones, hence two borrowed samples.
-    pub fn measurement(
+    /// The measurement batches of agent process `host`. The process holds the newest batch
+    /// while it reads past older ones, hence two borrowed samples.
+    pub fn measurements(
         &self,
         node: &Node<Ipc>,
-        id: u32,
+        host: usize,
         create: bool,
     ) -> Result<MeasurementService, IpcError> {
         self.one_to_one(
             node,
-            &format!("agent/{id}/measurement"),
+            &format!("host/{host}/measurements"),
             MEASUREMENT_BUFFER,
             2,
             create,
         )
     }
 
-    /// The command service of agent `id`.
-    pub fn command(
+    /// The command batches of agent process `host`.
+    pub fn commands(
         &self,
         node: &Node<Ipc>,
-        id: u32,
+        host: usize,
         create: bool,
     ) -> Result<CommandService, IpcError> {
         self.one_to_one(
             node,
-            &format!("agent/{id}/command"),
+            &format!("host/{host}/commands"),
             COMMAND_BUFFER,
             1,
             create,
@@ -285,6 +290,40 @@ pub fn create_node(name: &str) -> Result<Node<Ipc>, IpcError> {
             name: name.to_string(),
             source,
         })
+}
+
+/// Physics's publisher of process `host`'s measurement batches, `agents` long.
+pub fn measurement_publisher(
+    service: &MeasurementService,
+    host: usize,
+    agents: usize,
+) -> Result<MeasurementPublisher, IpcError> {
+    service
+        .publisher_builder()
+        .initial_max_slice_len(agents)
+        .allocation_strategy(AllocationStrategy::Static)
+        .create()
+        .map_err(IpcError::port(
+            "measurement publisher",
+            format!("agent process {host}"),
+        ))
+}
+
+/// Process `host`'s publisher of its command batches, `agents` long.
+pub fn command_publisher(
+    service: &CommandService,
+    host: usize,
+    agents: usize,
+) -> Result<CommandPublisher, IpcError> {
+    service
+        .publisher_builder()
+        .initial_max_slice_len(agents)
+        .allocation_strategy(AllocationStrategy::Static)
+        .create()
+        .map_err(IpcError::port(
+            "command publisher",
+            format!("agent process {host}"),
+        ))
 }
 
 /// The timeout to hand an iceoryx2 listener for `remaining_ns` more nanoseconds of waiting, or
