@@ -231,7 +231,8 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     )
     .unwrap();
     let ids = scenario.ids();
-    let ports = PhysicsPorts::create(&services, &[0..n]).unwrap();
+    let one_process = std::iter::once(0..n).collect::<Vec<_>>();
+    let ports = PhysicsPorts::create(&services, &one_process).unwrap();
     let mut host =
         AgentHost::connect(&scenario, &services, 0, 0..n, false, Duration::from_secs(5)).unwrap();
     ports
