@@ -4,8 +4,8 @@
 
 use crate::plots::{ensure_font, FONT};
 use anyhow::{Context, Result};
-use hdrhistogram::Histogram;
-use physics::latency::{empty_histogram, HistogramData, AGENT_KINDS};
+use hdrhistogram::{Counter, Histogram};
+use physics::latency::{empty_histogram, AgentHistogram};
 use physics::{Pacing, PhysicsResult};
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -73,23 +73,24 @@ pub const PERCENTILES: [(&str, f64); 5] = [
     ("p99_99", 99.99),
 ];
 
-/// The run's histograms: per agent and overall (the agents' merged).
+/// The run's histograms: per agent (at 2 significant digits) and overall (the swarm's, recorded
+/// by physics at full resolution, then the tick kinds).
 pub struct LatencySet {
     /// `(kind, agent id, histogram)` for the per-agent kinds.
-    pub per_agent: Vec<(String, u32, Histogram<u64>)>,
-    /// `(kind, histogram)`: merged per-agent kinds, then the tick kinds.
+    pub per_agent: Vec<(String, u32, AgentHistogram)>,
+    /// `(kind, histogram)`: the swarm's agent kinds, then the tick kinds.
     pub overall: Vec<(String, Histogram<u64>)>,
 }
 
 impl LatencySet {
     pub fn from_result(result: &PhysicsResult) -> Self {
         let mut per_agent = Vec::new();
-        let mut overall: Vec<(String, Histogram<u64>)> = AGENT_KINDS
-            .iter()
-            .map(|k| (k.to_string(), empty_histogram()))
-            .collect();
+        let mut overall = Vec::new();
         for d in &result.histograms {
-            add(d, &mut per_agent, &mut overall);
+            match d.agent {
+                Some(id) => per_agent.push((d.kind.clone(), id, d.agent_histogram())),
+                None => overall.push((d.kind.clone(), d.histogram())),
+            }
         }
         LatencySet { per_agent, overall }
     }
@@ -99,25 +100,9 @@ impl LatencySet {
     }
 }
 
-fn add(
-    d: &HistogramData,
-    per_agent: &mut Vec<(String, u32, Histogram<u64>)>,
-    overall: &mut Vec<(String, Histogram<u64>)>,
-) {
-    match d.agent {
-        Some(id) => {
-            if let Some((_, total)) = overall.iter_mut().find(|(k, _)| *k == d.kind) {
-                d.add_to(total);
-            }
-            per_agent.push((d.kind.clone(), id, d.histogram()));
-        }
-        None => overall.push((d.kind.clone(), d.histogram())),
-    }
-}
-
 impl LatencyStats {
     /// count, percentiles, max and mean of `h`, in nanoseconds (0 for an empty histogram).
-    pub fn of(h: &Histogram<u64>) -> LatencyStats {
+    pub fn of<T: Counter>(h: &Histogram<T>) -> LatencyStats {
         let at = |p: f64| {
             if h.is_empty() {
                 0
@@ -146,16 +131,18 @@ impl LatencyReport {
             .iter()
             .map(|(k, h)| (k.clone(), LatencyStats::of(h)))
             .collect();
+        let mut by_agent: BTreeMap<u32, BTreeMap<String, LatencyStats>> = BTreeMap::new();
+        for (kind, id, h) in &set.per_agent {
+            by_agent
+                .entry(*id)
+                .or_default()
+                .insert(kind.clone(), LatencyStats::of(h));
+        }
         let agents = result
             .agents
             .iter()
             .map(|c| {
-                let histograms = set
-                    .per_agent
-                    .iter()
-                    .filter(|(_, id, _)| *id == c.id)
-                    .map(|(kind, _, h)| (kind.clone(), LatencyStats::of(h)))
-                    .collect();
+                let histograms = by_agent.remove(&c.id).unwrap_or_default();
                 let entry = AgentLatency {
                     histograms,
                     deadline_misses: c.deadline_misses,
@@ -214,7 +201,7 @@ impl LatencyReport {
 }
 
 /// Writes `h` in HdrHistogram's percentile-distribution format, values in microseconds.
-pub fn write_hgrm(h: &Histogram<u64>, path: &Path) -> Result<()> {
+pub fn write_hgrm<T: Counter>(h: &Histogram<T>, path: &Path) -> Result<()> {
     let mut out = String::new();
     let _ = writeln!(
         out,
