@@ -1,16 +1,17 @@
 //! `.run/liveness.json`: when physics last accepted a command of each agent. The loop keeps the
-//! figures in a [`LivenessBoard`] of atomics as it ticks (no lock, no allocation); the recorder
-//! thread copies them out every 20 ms and rewrites the file. The board, not the frames, so that
-//! a recorder thread running behind (it is low priority, and may lag by up to its frame pool)
-//! does not delay what the supervisor sees. The orchestrator's supervisor reads the file to tell
+//! figures in a [`LivenessBoard`] of atomics as it ticks (no lock, no allocation); a thread of
+//! its own copies them out every 20 ms and rewrites the file. The board, not the frames, and not
+//! the recorder thread: that one is low priority and may spend seconds on one frame of a large
+//! swarm (a time-series flush, the rigidity monitor) while the machine is busy, and a file it
+//! failed to rewrite would read as a hung physics to the supervisor. The orchestrator's supervisor reads the file to tell
 //! a hung agent process (alive, answering nothing) and to time a restarted one's first accepted
 //! command.
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use swarm_runtime::files::{read_json, write_json_line, FileError};
 use swarm_world::TickTiming;
 
@@ -92,13 +93,11 @@ impl Liveness {
     }
 }
 
-/// Rewrites the file from the board every `every` of wall time, checked at each frame the
-/// recorder thread takes (in lockstep, where a tick may wait 2 s for a silent agent, that is
-/// every tick), and at the end.
+/// Rewrites the file from the board every `every` of wall time, on its own thread
+/// ([`LivenessTracker::spawn`]), and once more at the end.
 pub struct LivenessTracker {
     path: PathBuf,
     every: Duration,
-    last_write: Option<Instant>,
     board: Arc<LivenessBoard>,
     state: Liveness,
 }
@@ -114,7 +113,6 @@ impl LivenessTracker {
         LivenessTracker {
             path,
             every,
-            last_write: None,
             board,
             state: Liveness {
                 schema_version: LIVENESS_SCHEMA_VERSION,
@@ -127,16 +125,56 @@ impl LivenessTracker {
         }
     }
 
-    /// At each frame (`is_final` for the last).
-    pub fn observe(&mut self, is_final: bool) {
-        let due = self.last_write.is_none_or(|at| at.elapsed() >= self.every);
-        if is_final || due {
-            self.board.copy_into(&mut self.state);
-            // Best effort: supervision reads the last complete file; a full disk must not stop
-            // the run.
-            let _ = write_json_line(&self.path, "liveness", &self.state);
-            self.last_write = Some(Instant::now());
+    fn write(&mut self) {
+        self.board.copy_into(&mut self.state);
+        // Best effort: supervision reads the last complete file; a full disk must not stop the
+        // run.
+        let _ = write_json_line(&self.path, "liveness", &self.state);
+    }
+
+    /// Starts the thread that rewrites the file every `every` until [`LivenessWriter::finish`].
+    /// It inherits the caller's scheduling: start it before the real-time settings.
+    pub fn spawn(mut self) -> std::io::Result<LivenessWriter> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let stopping = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("liveness".into())
+            .spawn(move || loop {
+                // Read before writing: a stop that comes after still gets one more write.
+                let last = stopping.load(Ordering::Acquire);
+                self.write();
+                if last {
+                    return;
+                }
+                std::thread::park_timeout(self.every);
+            })?;
+        Ok(LivenessWriter {
+            stop,
+            thread: Some(thread),
+        })
+    }
+}
+
+/// The running liveness thread; finishing (or dropping) it writes the final state.
+pub struct LivenessWriter {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl LivenessWriter {
+    /// Writes the board's final state and stops the thread.
+    pub fn finish(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(thread) = self.thread.take() {
+            thread.thread().unpark();
+            let _ = thread.join();
         }
+    }
+}
+
+impl Drop for LivenessWriter {
+    fn drop(&mut self) {
+        self.finish();
     }
 }
 
@@ -169,5 +207,46 @@ mod tests {
             vec![1, 2],
             "the coasted tick is no one's silence"
         );
+    }
+
+    #[test]
+    fn the_writer_keeps_the_file_current_on_its_own_and_writes_the_end() {
+        let dir = std::env::temp_dir().join(format!("liveness-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("liveness.json");
+        let board = Arc::new(LivenessBoard::new(1));
+        let tracker = LivenessTracker::new(
+            path.clone(),
+            vec![4],
+            Duration::from_millis(1),
+            board.clone(),
+        );
+        let mut writer = tracker.spawn().unwrap();
+        let mut timing = TickTiming::new(1);
+        timing.accepted_ns = vec![900];
+        board.record(41, &timing);
+        // No frame, no recorder: the file still follows the board.
+        let read = || {
+            read_json::<Liveness>(&path, "liveness")
+                .map(|l| l.tick)
+                .ok()
+        };
+        let mut seen = None;
+        for _ in 0..5000 {
+            seen = read();
+            if seen == Some(41) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert_eq!(seen, Some(41));
+        board.record(42, &timing);
+        writer.finish();
+        assert_eq!(
+            read(),
+            Some(42),
+            "the final state is written before finish returns"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

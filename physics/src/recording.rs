@@ -19,8 +19,17 @@ use swarm_world::recorder::write_rows;
 use swarm_world::{Frame, FrameSink, Recorder, RunSummary, Settled, TimeSeries};
 
 /// Frames in flight: about a quarter second at 1 kHz, so a slow disk or a busy core never
-/// stalls the loop.
+/// stalls the loop; fewer when that many would hold more than [`POOL_BYTES`] (a frame of a
+/// 10 000-agent swarm is several MB: 256 of them were gigabytes, faulted in page by page on
+/// the tick as the frames were first used), but never fewer than [`MIN_POOL`].
 const POOL: usize = 256;
+const MIN_POOL: usize = 8;
+const POOL_BYTES: usize = 64 << 20;
+
+/// How many frames of `frame_bytes` each the pool holds.
+fn pool_size(frame_bytes: usize) -> usize {
+    (POOL_BYTES / frame_bytes.max(1)).clamp(MIN_POOL, POOL)
+}
 /// Nice value of the recorder thread.
 const RECORDER_NICE: i32 = 10;
 
@@ -85,10 +94,13 @@ impl RecordingLink {
         liveness: Arc<LivenessBoard>,
     ) -> Result<Self, RecordingError> {
         let n = scenario.agents.len();
-        let (free_tx, free_rx) = bounded::<Frame>(POOL);
-        let (full_tx, full_rx) = bounded::<Frame>(POOL);
-        for _ in 0..POOL {
-            // Room for POOL frames was just made, and the receiver is alive.
+        let first = Frame::new(n);
+        let pool = pool_size(first.heap_bytes());
+        let (free_tx, free_rx) = bounded::<Frame>(pool);
+        let (full_tx, full_rx) = bounded::<Frame>(pool);
+        // Room for `pool` frames was just made, and the receiver is alive.
+        let _ = free_tx.send(first);
+        for _ in 1..pool {
             let _ = free_tx.send(Frame::new(n));
         }
         let mut recorder = Recorder::new(scenario);
@@ -239,5 +251,22 @@ impl CsvStream {
     /// Returns the first failure, if any.
     fn close(self) -> Option<RecordingError> {
         self.error
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pool_holds_a_quarter_second_of_small_frames_and_a_bounded_size_of_large_ones() {
+        assert_eq!(pool_size(Frame::new(8).heap_bytes()), POOL);
+        let large = Frame::new(10_000).heap_bytes();
+        let pool = pool_size(large);
+        assert!(
+            (MIN_POOL..POOL).contains(&pool),
+            "{pool} frames of {large} B"
+        );
+        assert!(pool == MIN_POOL || pool * large <= POOL_BYTES);
     }
 }

@@ -4,7 +4,7 @@
 //! entry per histogram in an HdrHistogram interval log (`latency-intervals.hlog`).
 
 use crate::latency::empty_histogram;
-use crate::liveness::{LivenessBoard, LivenessTracker};
+use crate::liveness::{LivenessBoard, LivenessTracker, LivenessWriter};
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::Histogram;
@@ -63,7 +63,9 @@ pub struct Telemetry {
     interval_start: u64,
     serializer: V2DeflateSerializer,
     started: SystemTime,
-    liveness: LivenessTracker,
+    /// `None` when its thread could not start: the supervisor then sees no liveness and says
+    /// so, and the run goes on.
+    liveness: Option<LivenessWriter>,
 }
 
 impl Telemetry {
@@ -75,7 +77,9 @@ impl Telemetry {
                 config.ids.clone(),
                 config.liveness_every,
                 board,
-            ),
+            )
+            .spawn()
+            .ok(),
             config,
             status: LiveStatus {
                 schema_version: LIVE_STATUS_SCHEMA_VERSION,
@@ -92,8 +96,10 @@ impl Telemetry {
 
     /// Takes one frame (after the recorder observed it).
     pub fn observe(&mut self, frame: &Frame, recorder: &Recorder) {
-        self.liveness.observe(frame.is_final);
         if frame.is_final {
+            if let Some(l) = self.liveness.as_mut() {
+                l.finish();
+            }
             self.write_interval(frame.tick);
             self.write_status(frame, recorder);
             return;

@@ -36,6 +36,11 @@ pub struct OfferLog {
 }
 
 impl OfferLog {
+    /// The bytes its buffer holds.
+    pub fn heap_bytes(&self) -> usize {
+        self.offers.capacity() * std::mem::size_of::<Offer>()
+    }
+
     /// Room for two commands per agent (this tick's and a late one) and a few more.
     pub fn for_swarm(agents: usize) -> OfferLog {
         OfferLog {

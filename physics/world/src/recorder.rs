@@ -281,6 +281,22 @@ impl Frame {
         }
     }
 
+    /// The bytes its buffers hold, as allocated (what a pool of frames costs).
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        let t = &self.timing;
+        self.positions.capacity() * size_of_val(&Vec2::zeros())
+            + self.edges.capacity() * std::mem::size_of::<(usize, usize)>()
+            + self.bodies.capacity() * std::mem::size_of::<BodyState>()
+            + self.last_inputs.capacity() * std::mem::size_of::<Vec2>()
+            + self.commands.capacity() * std::mem::size_of::<Command>()
+            + self.inputs.capacity() * std::mem::size_of::<Vec2>()
+            + self.applied.capacity() * std::mem::size_of::<Applied>()
+            + self.offers.heap_bytes()
+            + (t.published_ns.capacity() + t.control_loop_ns.capacity() + t.accepted_ns.capacity())
+                * std::mem::size_of::<u64>()
+    }
+
     /// Copies a settled tick in. Allocation-free; the frame must be sized for the swarm.
     pub fn capture(&mut self, tick: &Settled<'_>) {
         let world = tick.world;
