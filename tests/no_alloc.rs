@@ -163,7 +163,7 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
     .unwrap();
     let node = ipc::create_node("loan-check").unwrap();
     let m = services.measurements(&node, 0, true).unwrap();
-    let publisher = ipc::measurement_publisher(&m, 0, 3).unwrap();
+    let publisher = ipc::batch_publisher(&m, "measurement publisher", 0, 3).unwrap();
     let subscriber = m.subscriber_builder().create().unwrap();
     let wake = services.wake(&node, 0, true).unwrap();
     let notifier = wake.notifier_builder().create().unwrap();

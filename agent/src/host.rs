@@ -88,7 +88,7 @@ impl AgentHost {
             "measurement subscriber",
             format!("agent process {host}"),
         ))?;
-        let commands = ipc::command_publisher(&c, host, agents.len())?;
+        let commands = ipc::batch_publisher(&c, "command publisher", host, agents.len())?;
         let wake_service = open_with_retry(timeout, || services.wake(&node, host, false))?;
         let ready_service = open_with_retry(timeout, || services.commands_ready(&node, false))?;
         let wake = wake_service

@@ -65,7 +65,12 @@ impl PhysicsPorts {
         let mut wake = Vec::with_capacity(hosts.len());
         for (h, agents) in hosts.iter().enumerate() {
             let m = services.measurements(&node, h, true)?;
-            measurements.push(ipc::measurement_publisher(&m, h, agents.len())?);
+            measurements.push(ipc::batch_publisher(
+                &m,
+                "measurement publisher",
+                h,
+                agents.len(),
+            )?);
             measurement_services.push(m);
             let c = services.commands(&node, h, true)?;
             commands.push(c.subscriber_builder().create().map_err(IpcError::port(

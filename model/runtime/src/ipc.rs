@@ -292,38 +292,21 @@ pub fn create_node(name: &str) -> Result<Node<Ipc>, IpcError> {
         })
 }
 
-/// Physics's publisher of process `host`'s measurement batches, `agents` long.
-pub fn measurement_publisher(
-    service: &MeasurementService,
+/// The `port` (e.g. "measurement publisher") of agent process `host`'s batches, exactly
+/// `agents` long: a static slice length, so a loan never reallocates the data segment on the
+/// tick.
+pub fn batch_publisher<T: std::fmt::Debug + ZeroCopySend>(
+    service: &publish_subscribe::PortFactory<Ipc, [T], ()>,
+    port: &'static str,
     host: usize,
     agents: usize,
-) -> Result<MeasurementPublisher, IpcError> {
+) -> Result<Publisher<Ipc, [T], ()>, IpcError> {
     service
         .publisher_builder()
         .initial_max_slice_len(agents)
         .allocation_strategy(AllocationStrategy::Static)
         .create()
-        .map_err(IpcError::port(
-            "measurement publisher",
-            format!("agent process {host}"),
-        ))
-}
-
-/// Process `host`'s publisher of its command batches, `agents` long.
-pub fn command_publisher(
-    service: &CommandService,
-    host: usize,
-    agents: usize,
-) -> Result<CommandPublisher, IpcError> {
-    service
-        .publisher_builder()
-        .initial_max_slice_len(agents)
-        .allocation_strategy(AllocationStrategy::Static)
-        .create()
-        .map_err(IpcError::port(
-            "command publisher",
-            format!("agent process {host}"),
-        ))
+        .map_err(IpcError::port(port, format!("agent process {host}")))
 }
 
 /// The timeout to hand an iceoryx2 listener for `remaining_ns` more nanoseconds of waiting, or
