@@ -188,23 +188,12 @@ impl SensingGrid {
     /// Calls `f(j)` for every agent `j != i` that agent `i` senses, in the grid's order (by
     /// cell, then index); `positions` must be those of the last [`SensingGrid::rebuild`].
     pub fn for_each_neighbour(&self, positions: &[Vec2], i: usize, mut f: impl FnMut(usize)) {
-        self.for_each_candidate(positions[i], i, |j| j != i, &mut f);
-    }
-
-    /// Calls `f(j)` for every agent `j` in range of `p` that `keep(j)` lets through (tested
-    /// before the distance).
-    fn for_each_candidate(
-        &self,
-        p: Vec2,
-        i: usize,
-        keep: impl Fn(usize) -> bool,
-        mut f: impl FnMut(usize),
-    ) {
+        let p = positions[i];
         for &(from, to) in &self.neighbourhoods[self.cell_of[i] as usize] {
             let (from, to) = (from as usize, to as usize);
             for (&j, &q) in self.agents[from..to].iter().zip(&self.positions[from..to]) {
                 let j = j as usize;
-                if keep(j) && self.range.senses(p, q) {
+                if j != i && self.range.senses(p, q) {
                     f(j);
                 }
             }
