@@ -170,11 +170,10 @@ pub(crate) fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessSt
         .collect()
 }
 
-/// Reads `timeseries.csv` back (for the plots); a last row cut short is dropped.
+/// Reads `timeseries.csv` back for the plots, a line at a time and thinned to the rows they
+/// need (a long run's file may not fit in memory); a last row cut short is dropped.
 pub fn read_series(path: &Path) -> Result<swarm_world::TimeSeries> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    swarm_world::TimeSeries::parse_csv(&text)
+    swarm_world::Thinned::read_csv(path, swarm_world::timeseries::plot_rows)
         .map(|(series, _cut)| series)
         .map_err(|e| anyhow!("{}: {e}", path.display()))
 }

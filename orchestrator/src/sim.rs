@@ -3,14 +3,16 @@
 //! [`CommandSource`] and the recorder inline as its sink.
 
 use formation_controller::{formation_controller, Controller, ControllerConfig, ControllerError};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::Scenario;
 use swarm_recording::{FlightError, FlightRecorder, Observed, RecordingStats};
 use swarm_world::recorder::InlineRecording;
+use swarm_world::timeseries::plot_rows;
 use swarm_world::{
-    CommandSource, FrameSink, Inbox, RunSummary, Settled, TickPipeline, TickTiming, TimeSeries,
-    World,
+    CommandSource, CsvError, CsvStream, FrameSink, Inbox, RunSummary, Settled, Thinned,
+    TickPipeline, TickTiming, TimeSeries, World,
 };
 
 /// Misses in a row before the safe stop brakes a robot: the runtime's default. In process every
@@ -65,17 +67,34 @@ impl CommandSource for InProcessControllers {
 /// What a simulation produced.
 pub struct SimulationOutput {
     pub summary: RunSummary,
+    /// Every row; when the series was streamed to a file, the rows [`Thinned`] keeps for the
+    /// plots (at most [`plot_rows`], the last included).
     pub series: TimeSeries,
+    /// Why the streamed file is incomplete, if it is.
+    pub csv_error: Option<CsvError>,
     /// Wall-clock time of the loop.
     pub elapsed: Duration,
     /// How the flight recording went, when there was one.
     pub flight: Option<(RecordingStats, Option<FlightError>)>,
 }
 
-/// The recorder inline, and the flight recorder after it on the same frame.
+/// The recorder inline, and the flight recorder after it on the same frame; with a stream, the
+/// rows go to the file every simulated second and only a thinned copy stays.
 struct SimSink {
     inline: InlineRecording,
     flight: Option<FlightRecorder>,
+    stream: Option<(CsvStream, Thinned)>,
+    flush_every: u64,
+}
+
+impl SimSink {
+    fn flush(&mut self) {
+        if let Some((csv, thinned)) = self.stream.as_mut() {
+            let rows = self.inline.take_rows();
+            csv.append(&rows);
+            rows.into_iter().for_each(|r| thinned.push(r));
+        }
+    }
 }
 
 impl FrameSink for SimSink {
@@ -85,6 +104,9 @@ impl FrameSink for SimSink {
             let (frame, recorder) = self.inline.last();
             flight.observe(frame, Observed::of(recorder));
         }
+        if (tick.world.tick() + 1).is_multiple_of(self.flush_every) {
+            self.flush();
+        }
     }
 }
 
@@ -93,20 +115,31 @@ pub fn simulate(
     scenario: &Scenario,
     progress: impl FnMut(f64),
 ) -> Result<SimulationOutput, ControllerError> {
-    simulate_recorded(scenario, None, progress)
+    simulate_recorded(scenario, None, None, progress)
 }
 
-/// [`simulate`], writing every tick to `flight` as well.
+/// [`simulate`], writing every tick to `flight` as well, and the time series to `csv` as it
+/// goes (then [`SimulationOutput::series`] holds only the rows the plots need).
 pub fn simulate_recorded(
     scenario: &Scenario,
     flight: Option<FlightRecorder>,
+    csv: Option<PathBuf>,
     mut progress: impl FnMut(f64),
 ) -> Result<SimulationOutput, ControllerError> {
     let mut source = InProcessControllers::new(scenario)?;
     let mut pipeline = TickPipeline::new(scenario, SAFE_STOP_AFTER);
+    let inline = InlineRecording::new(scenario);
+    let columns = inline.last().1.columns().to_vec();
     let mut recording = SimSink {
-        inline: InlineRecording::new(scenario),
+        inline,
         flight,
+        stream: csv.map(|path| {
+            (
+                CsvStream::create(path, &columns),
+                Thinned::new(columns.clone(), plot_rows(columns.len())),
+            )
+        }),
+        flush_every: ((1.0 / scenario.simulation.dt).round() as u64).max(1),
     };
     let steps = scenario.steps();
     let report_every = (steps / 100).max(1);
@@ -121,9 +154,19 @@ pub fn simulate_recorded(
     let elapsed = start.elapsed();
     let flight = recording.flight.map(FlightRecorder::finish);
     let (summary, series) = recording.inline.finish();
+    let (series, csv_error) = match recording.stream {
+        // The rows since the last flush, the final state's among them.
+        Some((mut csv, mut thinned)) => {
+            csv.append(&series.rows);
+            series.rows.into_iter().for_each(|r| thinned.push(r));
+            (thinned.into_series(), csv.close())
+        }
+        None => (series, None),
+    };
     Ok(SimulationOutput {
         summary,
         series,
+        csv_error,
         elapsed,
         flight,
     })

@@ -8,15 +8,14 @@
 use crate::liveness::LivenessBoard;
 use crate::telemetry::{Telemetry, TelemetryConfig};
 use crossbeam::channel::{bounded, Receiver, Sender, TryRecvError};
-use std::fs::File;
-use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use swarm_model::Scenario;
 use swarm_recording::{FlightError, FlightRecorder, Observed, RecordingStats};
-use swarm_world::recorder::write_rows;
-use swarm_world::{Frame, FrameSink, Recorder, RunSummary, Settled, TimeSeries};
+use swarm_world::{
+    CsvError, CsvStream, Frame, FrameSink, Recorder, RunSummary, Settled, TimeSeries,
+};
 
 /// Frames in flight: about a quarter second at 1 kHz, so a slow disk or a busy core never
 /// stalls the loop; fewer when that many would hold more than [`POOL_BYTES`] (a frame of a
@@ -42,20 +41,9 @@ pub enum RecordingError {
         #[source]
         source: std::io::Error,
     },
-    /// The streamed time series could not be created.
-    #[error("cannot create {}", path.display())]
-    CreateCsv {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    /// The streamed time series could not be written to the end: the file stops short.
-    #[error("cannot write {}: the file stops short", path.display())]
-    WriteCsv {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The streamed time series could not be created, or stops short.
+    #[error(transparent)]
+    Csv(#[from] CsvError),
     /// The recorder thread panicked: no summary.
     #[error("the recorder thread panicked: the run's summary is lost")]
     Panicked,
@@ -111,7 +99,7 @@ impl RecordingLink {
             .spawn(move || {
                 // Below the loop and the agents: recording may lag, they may not.
                 swarm_runtime::realtime::set_thread_nice(RECORDER_NICE);
-                let mut stream = csv.map(|path| CsvStream::create(path, &recorder));
+                let mut stream = csv.map(|path| CsvStream::create(path, recorder.columns()));
                 for frame in full_rx {
                     recorder.observe(&frame);
                     if let Some(f) = flight.as_mut() {
@@ -122,7 +110,7 @@ impl RecordingLink {
                     }
                     if let Some(s) = stream.as_mut() {
                         if (frame.tick + 1).is_multiple_of(flush_every) {
-                            s.append(recorder.take_rows());
+                            s.append(&recorder.take_rows());
                         }
                     }
                     // The loop may already be gone at the end of the run.
@@ -131,8 +119,8 @@ impl RecordingLink {
                 let flight = flight.map(FlightRecorder::finish);
                 let (summary, mut series) = recorder.finish();
                 let csv_error = stream.and_then(|mut s| {
-                    s.append(std::mem::take(&mut series.rows));
-                    s.close()
+                    s.append(&std::mem::take(&mut series.rows));
+                    s.close().map(RecordingError::from)
                 });
                 Recorded {
                     summary,
@@ -181,76 +169,6 @@ impl FrameSink for RecordingLink {
         if let Some(tx) = &self.full {
             let _ = tx.send(frame);
         }
-    }
-}
-
-/// `timeseries.csv` written as the run goes.
-struct CsvStream {
-    file: Option<File>,
-    error: Option<RecordingError>,
-    path: PathBuf,
-    /// Reused for each chunk of rows.
-    chunk: Vec<u8>,
-}
-
-impl CsvStream {
-    fn create(path: PathBuf, recorder: &Recorder) -> Self {
-        let mut s = CsvStream {
-            file: None,
-            error: None,
-            path,
-            chunk: Vec::new(),
-        };
-        match File::create(&s.path) {
-            Ok(f) => {
-                s.file = Some(f);
-                let header = TimeSeries {
-                    columns: recorder.columns().to_vec(),
-                    rows: Vec::new(),
-                };
-                let mut text = Vec::new();
-                // Writing into memory cannot fail.
-                let _ = header.write_header(&mut text);
-                s.write(&text);
-            }
-            Err(source) => {
-                s.error = Some(RecordingError::CreateCsv {
-                    path: s.path.clone(),
-                    source,
-                })
-            }
-        }
-        s
-    }
-
-    /// Writes whole rows with one `write_all` on an unbuffered file, so a process killed
-    /// between chunks leaves only whole rows behind. The first failure is kept; once the file
-    /// has a gap, nothing more is written.
-    fn write(&mut self, bytes: &[u8]) {
-        let Some(f) = self.file.as_mut() else {
-            return;
-        };
-        if let Err(source) = f.write_all(bytes) {
-            self.error.get_or_insert(RecordingError::WriteCsv {
-                path: self.path.clone(),
-                source,
-            });
-            self.file = None;
-        }
-    }
-
-    fn append(&mut self, rows: Vec<Vec<f64>>) {
-        let mut chunk = std::mem::take(&mut self.chunk);
-        chunk.clear();
-        // Writing into memory cannot fail.
-        let _ = write_rows(&mut chunk, &rows);
-        self.write(&chunk);
-        self.chunk = chunk;
-    }
-
-    /// Returns the first failure, if any.
-    fn close(self) -> Option<RecordingError> {
-        self.error
     }
 }
 

@@ -34,7 +34,8 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     let mut last_print = Instant::now();
     let duration = scenario.simulation.duration;
     let quiet = args.quiet;
-    let output = sim::simulate_recorded(&scenario, flight, |fraction| {
+    let csv_path = out.join("timeseries.csv");
+    let output = sim::simulate_recorded(&scenario, flight, Some(csv_path.clone()), |fraction| {
         // Long runs show progress: in place on a terminal, every 5 s in a log.
         let every = if terminal {
             Duration::from_millis(200)
@@ -64,18 +65,21 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     }
     let wall = output.elapsed.as_secs_f64();
 
-    // The report first, so it exists whatever fails after; again at the end with what failed.
+    // The time series was streamed during the run. If it failed (a full disk), the incomplete
+    // file goes before anything else is written: it would read as a shorter run, and its space
+    // is what the report needs.
+    let csv = match output.csv_error {
+        Some(e) => {
+            let _ = std::fs::remove_file(&csv_path);
+            Err(anyhow::Error::new(e))
+        }
+        None => Ok(()),
+    };
+    // The report next, so it exists whatever fails after; again at the end with what failed.
     let report_path = out.join("report.json");
     let mut report = report::RunReport::new(&scenario, &output.summary, "sim", wall);
     report.write(&report_path)?;
-    let csv_path = out.join("timeseries.csv");
-    let mut outputs: Vec<(&str, Result<()>)> = vec![(
-        "timeseries.csv",
-        output
-            .series
-            .write_csv(&csv_path)
-            .with_context(|| format!("cannot write {}", csv_path.display())),
-    )];
+    let mut outputs: Vec<(&str, Result<()>)> = vec![("timeseries.csv", csv)];
     if !args.no_plots {
         outputs.push((
             "trajectories.png",

@@ -8,9 +8,11 @@ pub mod dynamics;
 pub mod metrics;
 pub mod pipeline;
 pub mod recorder;
+pub mod timeseries;
 pub mod world;
 
 pub use commands::{Applied, CommandBook, Rejection};
 pub use pipeline::{CommandSource, FrameSink, Inbox, Offer, OfferLog, Settled, TickPipeline};
-pub use recorder::{Frame, Recorder, RunSummary, TickTiming, TimeSeries};
+pub use recorder::{Frame, Recorder, RunSummary, TickTiming};
+pub use timeseries::{CsvError, CsvStream, Thinned, TimeSeries};
 pub use world::World;

@@ -6,9 +6,8 @@ use crate::commands::Applied;
 use crate::dynamics::BodyState;
 use crate::metrics::FormationGeometry;
 use crate::pipeline::{FrameSink, OfferLog, Settled};
+use crate::timeseries::TimeSeries;
 use serde::{Deserialize, Serialize};
-use std::io::{self, BufWriter, Write};
-use std::path::Path;
 use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
 use swarm_model::messages::{Command, Mode, QpStatus, MAX_NEIGHBOURS};
 use swarm_model::plan::Plan;
@@ -97,79 +96,6 @@ pub struct RunSummary {
     pub crowded_agent_ticks: u64,
     pub followers: Vec<FollowerCounts>,
     pub qp: QpCounts,
-}
-
-/// The time series: `t, formation_error_mean, bearing_error_mean, log10_det_bff, lambda_min_bff`, then
-/// `x_<id>, y_<id>` per agent and `mode_<id>` per follower (0 bearing, 1 rigidity).
-#[derive(Clone, Debug, Default)]
-pub struct TimeSeries {
-    pub columns: Vec<String>,
-    pub rows: Vec<Vec<f64>>,
-}
-
-impl TimeSeries {
-    pub fn column(&self, name: &str) -> Option<usize> {
-        self.columns.iter().position(|c| c == name)
-    }
-
-    /// Writes `timeseries.csv`: a header row, then one line per row, each value in the
-    /// shortest text that reads back to the same `f64`.
-    pub fn write_csv(&self, path: &Path) -> io::Result<()> {
-        let mut w = BufWriter::new(std::fs::File::create(path)?);
-        self.write_header(&mut w)?;
-        write_rows(&mut w, &self.rows)?;
-        w.flush()
-    }
-
-    pub fn write_header(&self, w: &mut impl Write) -> io::Result<()> {
-        writeln!(w, "{}", self.columns.join(","))
-    }
-
-    /// Reads `timeseries.csv` text back. A last line cut short (a process killed mid-write, a
-    /// full disk) is dropped and reported as `true`; a bad line elsewhere is an error naming it.
-    pub fn parse_csv(text: &str) -> Result<(TimeSeries, bool), String> {
-        let mut lines = text.lines();
-        let columns: Vec<String> = lines
-            .next()
-            .ok_or("the file is empty")?
-            .split(',')
-            .map(str::to_string)
-            .collect();
-        let lines: Vec<&str> = lines.collect();
-        let mut rows = Vec::with_capacity(lines.len());
-        let mut cut = false;
-        for (k, line) in lines.iter().enumerate() {
-            let row: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
-            match row {
-                Ok(row) if row.len() == columns.len() => rows.push(row),
-                _ if k + 1 == lines.len() => cut = true,
-                Ok(row) => {
-                    return Err(format!(
-                        "line {} has {} values for {} columns",
-                        k + 2,
-                        row.len(),
-                        columns.len()
-                    ))
-                }
-                Err(e) => return Err(format!("line {}: {e}", k + 2)),
-            }
-        }
-        Ok((TimeSeries { columns, rows }, cut))
-    }
-}
-
-/// Writes time-series rows as CSV lines (see [`TimeSeries::write_csv`]).
-pub fn write_rows(w: &mut impl Write, rows: &[Vec<f64>]) -> io::Result<()> {
-    for row in rows {
-        for (k, v) in row.iter().enumerate() {
-            if k > 0 {
-                w.write_all(b",")?;
-            }
-            write!(w, "{v}")?;
-        }
-        w.write_all(b"\n")?;
-    }
-    Ok(())
 }
 
 /// What the recorders need of one tick, copied out of the world and the command book so that
@@ -676,6 +602,11 @@ impl InlineRecording {
     /// The run's summary and time series.
     pub fn finish(self) -> (RunSummary, TimeSeries) {
         self.recorder.finish()
+    }
+
+    /// The rows recorded since the last call (see [`Recorder::take_rows`]).
+    pub fn take_rows(&mut self) -> Vec<Vec<f64>> {
+        self.recorder.take_rows()
     }
 
     /// The last tick as recorded, and the recorder that saw it.
