@@ -209,8 +209,18 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
         hgrm.contains(&format!("Total count    = {ticks:>12}]")),
         "{hgrm}"
     );
+    // The platform's floor, measured on the run's cores while the loop ran: one histogram per
+    // core and their merge, beside the run's own.
+    let floor = typed_latency.floor.as_ref().expect("the floor was probed");
+    assert!(!floor.cores.is_empty());
+    assert!(floor.cores.values().all(|c| c.count > 0));
+    assert_eq!(
+        typed_latency.overall["platform_floor"].count,
+        floor.cores.values().map(|c| c.count).sum::<u64>()
+    );
+    assert!(floor.late_wakeups <= typed_latency.overall["platform_floor"].count);
     let files = std::fs::read_dir(out.join("hgrm")).unwrap().count();
-    assert_eq!(files, 5 + 3 * 8);
+    assert_eq!(files, 5 + 1 + floor.cores.len() + 3 * 8);
     let rows = std::fs::read_to_string(out.join("timeseries.csv"))
         .unwrap()
         .lines()

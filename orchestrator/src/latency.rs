@@ -2,6 +2,7 @@
 //! overall), one HdrHistogram percentile-distribution file (`.hgrm`) per histogram, which the
 //! standard HdrHistogram plotters read, and `latency.png` with the percentile curves.
 
+use crate::floor::CoreFloor;
 use crate::plots::{ensure_font, FONT};
 use anyhow::{Context, Result};
 use hdrhistogram::{Counter, Histogram};
@@ -13,6 +14,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 use swarm_runtime::files::{read_json, write_json, FileError};
+use swarm_runtime::realtime::RealtimeReport;
 use swarm_world::commands::RejectionCounts;
 
 /// Raised whenever a field of `latency.json` changes meaning or is removed.
@@ -37,6 +39,9 @@ pub struct LatencyReport {
     pub overall: BTreeMap<String, LatencyStats>,
     /// Agent id -> its histograms' figures and command counts.
     pub agents: BTreeMap<String, AgentLatency>,
+    /// The platform's own timer floor measured in the same run, when it was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub floor: Option<FloorReport>,
 }
 
 /// One histogram's figures (ns).
@@ -74,12 +79,34 @@ pub const PERCENTILES: [(&str, f64); 5] = [
 ];
 
 /// The run's histograms: per agent (at 2 significant digits) and overall (the swarm's, recorded
-/// by physics at full resolution, then the tick kinds).
+/// by physics at full resolution, then the tick kinds, then the platform's floor over every
+/// probed core); and the floor of each core.
 pub struct LatencySet {
     /// `(kind, agent id, histogram)` for the per-agent kinds.
     pub per_agent: Vec<(String, u32, AgentHistogram)>,
-    /// `(kind, histogram)`: the swarm's agent kinds, then the tick kinds.
+    /// `(kind, histogram)`: the swarm's agent kinds, then the tick kinds, then [`FLOOR_KIND`].
     pub overall: Vec<(String, Histogram<u64>)>,
+    /// What the probe on each core the run used measured ([`crate::floor`]).
+    pub floor: Vec<CoreFloor>,
+}
+
+/// The name of the platform floor's histogram.
+pub const FLOOR_KIND: &str = "platform_floor";
+
+/// `latency.json`'s account of the platform floor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FloorReport {
+    /// The probe's period (the tick's) and the deadline its wake-ups are held to (the run's
+    /// command deadline; none in lockstep).
+    pub period_ns: u64,
+    pub deadline_ns: Option<u64>,
+    /// Wake-ups later than the deadline, over every core, and their share of all wake-ups.
+    pub late_wakeups: u64,
+    pub late_fraction: f64,
+    /// Core -> its probe's figures.
+    pub cores: BTreeMap<String, LatencyStats>,
+    /// Each probe's pinning and priority, applied or not.
+    pub settings: Vec<RealtimeReport>,
 }
 
 impl LatencySet {
@@ -92,7 +119,25 @@ impl LatencySet {
                 None => overall.push((d.kind.clone(), d.histogram())),
             }
         }
-        LatencySet { per_agent, overall }
+        LatencySet {
+            per_agent,
+            overall,
+            floor: Vec::new(),
+        }
+    }
+
+    /// Adds the platform floor the probes measured: each core's, and all merged as
+    /// [`FLOOR_KIND`].
+    pub fn with_floor(mut self, floor: Vec<CoreFloor>) -> Self {
+        if !floor.is_empty() {
+            let mut all = empty_histogram();
+            for f in &floor {
+                let _ = all.add(&f.lateness);
+            }
+            self.overall.push((FLOOR_KIND.to_string(), all));
+        }
+        self.floor = floor;
+        self
     }
 
     pub fn overall(&self, kind: &str) -> Option<&Histogram<u64>> {
@@ -172,6 +217,10 @@ impl LatencyReport {
                 "scheduled release -> every expected command received (or the deadline)",
             ),
             ("release_jitter", "actual tick start - scheduled release"),
+            (
+                FLOOR_KIND,
+                "a thread on each core the run uses, at the tick period and physics's priority, doing nothing but sleep to absolute deadlines: wake-up - deadline",
+            ),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v.to_string()))
@@ -188,6 +237,7 @@ impl LatencyReport {
             definitions,
             overall,
             agents,
+            floor: floor_report(result, set),
         }
     }
 
@@ -201,6 +251,40 @@ impl LatencyReport {
 }
 
 /// Writes `h` in HdrHistogram's percentile-distribution format, values in microseconds.
+/// The floor's figures of a run, with the share of wake-ups later than its deadline.
+pub fn floor_report(result: &PhysicsResult, set: &LatencySet) -> Option<FloorReport> {
+    if set.floor.is_empty() {
+        return None;
+    }
+    let deadline_ns = match result.pacing {
+        Some(Pacing::Realtime { deadline_ns }) => Some(deadline_ns),
+        _ => None,
+    };
+    let (mut late, mut all) = (0u64, 0u64);
+    for f in &set.floor {
+        all += f.lateness.len();
+        if let Some(d) = deadline_ns {
+            late += f.lateness.count_between(d.saturating_add(1), u64::MAX);
+        }
+    }
+    Some(FloorReport {
+        period_ns: result.period_ns,
+        deadline_ns,
+        late_wakeups: late,
+        late_fraction: if all == 0 {
+            0.0
+        } else {
+            late as f64 / all as f64
+        },
+        cores: set
+            .floor
+            .iter()
+            .map(|f| (f.core.to_string(), LatencyStats::of(&f.lateness)))
+            .collect(),
+        settings: set.floor.iter().map(|f| f.settings.clone()).collect(),
+    })
+}
+
 pub fn write_hgrm<T: Counter>(h: &Histogram<T>, path: &Path) -> Result<()> {
     let mut out = String::new();
     let _ = writeln!(
@@ -273,6 +357,11 @@ pub fn write_all_hgrm(set: &LatencySet, dir: &Path) -> Result<Vec<String>> {
     for (kind, h) in &set.overall {
         let name = format!("{kind}.hgrm");
         write_hgrm(h, &dir.join(&name))?;
+        names.push(name);
+    }
+    for f in &set.floor {
+        let name = format!("{FLOOR_KIND}-core{}.hgrm", f.core);
+        write_hgrm(&f.lateness, &dir.join(&name))?;
         names.push(name);
     }
     for (kind, id, h) in &set.per_agent {

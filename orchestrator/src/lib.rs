@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod chaos;
 pub mod console;
+pub mod floor;
 pub mod generate;
 pub mod latency;
 pub mod launch;

@@ -2,6 +2,7 @@
 //! and the agent processes left into the run's report and latency outputs.
 
 use crate::chaos::{Chaos, ChaosSpec};
+use crate::floor::{run_cores, FloorProbe, ProbeWindow};
 use crate::latency::LatencySet;
 use crate::launch::{default_bin_dir, AgentDeath, LaunchPlan};
 use crate::report::{
@@ -261,12 +262,24 @@ pub fn run_swarm_monitored(
     };
     // After iceoryx2's node listing, which registers its own SIGINT/SIGTERM handlers.
     swarm_runtime::signals::install_stop_handler();
+    // The platform's floor on the run's cores, while physics's loop runs.
+    let probe = FloorProbe::start(
+        &run_cores(plan.physics_core, &plan.agent_cores),
+        plan.period_ns,
+        plan.fifo_priority,
+        ProbeWindow {
+            from: status_dir.join("physics-started"),
+            until: physics_json.clone(),
+        },
+    );
     let supervision = launch_and_supervise(
         &plan,
         &opts.restart,
         opts.chaos.as_ref().map(Chaos::new),
         monitor,
-    )?;
+    );
+    let floor = probe.finish();
+    let supervision = supervision?;
     // An agent process that was killed left its files; every process is reaped now, so
     // its node reads as dead and is removed here rather than by the next run.
     let after = remove_dead_nodes_settled()?;
@@ -293,7 +306,7 @@ pub fn run_swarm_monitored(
     }
     let summary = result.summary.clone().unwrap_or_default();
     let hosts_status = read_host_statuses(&status_dir, hosts);
-    let set = LatencySet::from_result(&result);
+    let set = LatencySet::from_result(&result).with_floor(floor);
 
     let mut report = RunReport::new(
         scenario,

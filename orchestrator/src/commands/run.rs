@@ -192,6 +192,25 @@ pub fn runtime_table(o: &RunOutcome) -> String {
             .collect();
         let _ = writeln!(s, "  {kind:<16}{cols}{:>9.1}", h.max() as f64 / 1000.0);
     }
+    if let Some(f) = orchestrator::latency::floor_report(&o.result, &o.latency) {
+        let cores: Vec<&str> = f.cores.keys().map(String::as_str).collect();
+        let wakeups: u64 = f.cores.values().map(|c| c.count).sum();
+        let _ = match f.deadline_ns {
+            Some(d) => writeln!(
+                s,
+                "  platform floor (cores {}, the loop's period and priority): {} of {wakeups} wake-ups ({:.3} %) later than the {} us deadline",
+                cores.join(", "),
+                f.late_wakeups,
+                100.0 * f.late_fraction,
+                d / 1000
+            ),
+            None => writeln!(
+                s,
+                "  platform floor (cores {}): {wakeups} wake-ups",
+                cores.join(", ")
+            ),
+        };
+    }
     let restarts = &o.supervision.restarts;
     if !restarts.is_empty() {
         let hangs = restarts
