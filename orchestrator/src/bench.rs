@@ -2,6 +2,8 @@
 //! a null controller (the same IPC, no computation) beside the full controller with each QP
 //! solver, so the runtime's own cost is visible next to the controller's.
 
+use crate::cyclictest::CyclictestReport;
+use crate::latency::{floor_report, FLOOR_KIND};
 use crate::runner::{run_swarm, RunOptions, RunOutcome};
 use anyhow::{anyhow, Context, Result};
 use serde::{Deserialize, Serialize};
@@ -45,6 +47,9 @@ pub struct BenchReport {
     pub duration_s: f64,
     pub deadline_us: f64,
     pub rows: Vec<BenchRow>,
+    /// `--cyclictest`: what cyclictest measured on the same cores before the variants.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cyclictest: Option<CyclictestReport>,
 }
 
 impl BenchReport {
@@ -76,6 +81,16 @@ pub struct BenchRow {
     pub jitter_p99_us: f64,
     /// CPU time of every process of the run over its wall time, in % of one core.
     pub cpu_pct_of_one_core: f64,
+    /// The platform's floor probed during this variant's run: lateness percentiles and the
+    /// share of wake-ups later than the deadline (%).
+    #[serde(default)]
+    pub floor_p50_us: f64,
+    #[serde(default)]
+    pub floor_p99_us: f64,
+    #[serde(default)]
+    pub floor_max_us: f64,
+    #[serde(default)]
+    pub floor_late_pct: f64,
     pub realtime_failures: Vec<String>,
 }
 
@@ -187,6 +202,12 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
         compute_p99_us: us(l.overall("agent_compute"), 99.0),
         jitter_p99_us: us(l.overall("release_jitter"), 99.0),
         cpu_pct_of_one_core: 100.0 * cpu_s / r.loop_wall_time_s.max(1e-9),
+        floor_p50_us: us(l.overall(FLOOR_KIND), 50.0),
+        floor_p99_us: us(l.overall(FLOOR_KIND), 99.0),
+        floor_max_us: l
+            .overall(FLOOR_KIND)
+            .map_or(0.0, |h| h.max() as f64 / 1000.0),
+        floor_late_pct: floor_report(r, l).map_or(0.0, |f| 100.0 * f.late_fraction),
         realtime_failures: failures,
     }
 }
@@ -240,21 +261,22 @@ pub fn table(
         "machine: {} ({} cores), Linux {}, sched_rt_runtime_us {}; {rate_hz} Hz for {duration_s} s, deadline {deadline_us} us",
         machine.cpu, machine.cores, machine.kernel, machine.sched_rt_runtime_us
     );
-    let _ = writeln!(s, "\n| variant | agents | procs | ticks | misses | overruns | tick p50 | tick p99 | tick p99.9 | tick max | loop p50 | loop p99 | compute p99 | jitter p99 | CPU % of 1 core |");
+    let _ = writeln!(s, "\n| variant | agents | procs | ticks | misses | overruns | tick p50 | tick p99 | tick p99.9 | tick max | loop p50 | loop p99 | compute p99 | jitter p99 | CPU % of 1 core | floor p50 | floor p99 | floor max | floor late % |");
     let _ = writeln!(
         s,
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.0} | {:.0} |",
+            "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.3} |",
             r.variant.name(), r.agents, r.agent_processes, r.ticks, r.deadline_misses, r.overruns,
             r.tick_p50_us, r.tick_p99_us, r.tick_p999_us, r.tick_max_us, r.loop_p50_us, r.loop_p99_us,
-            r.compute_p99_us, r.jitter_p99_us, r.cpu_pct_of_one_core
+            r.compute_p99_us, r.jitter_p99_us, r.cpu_pct_of_one_core,
+            r.floor_p50_us, r.floor_p99_us, r.floor_max_us, r.floor_late_pct
         );
     }
-    let _ = writeln!(s, "\nlatencies in us; tick = scheduled release -> all commands in; loop = measurement published -> command received");
+    let _ = writeln!(s, "\nlatencies in us; tick = scheduled release -> all commands in; loop = measurement published -> command received; floor = the platform's own wake-up lateness, probed on the run's cores during the same run (late: past the deadline)");
     for f in rows.iter().flat_map(|r| r.realtime_failures.iter()).take(3) {
         let _ = writeln!(s, "real-time setting not applied: {f}");
     }

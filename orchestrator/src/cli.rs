@@ -153,6 +153,11 @@ pub struct BenchArgs {
     /// Variants to run, in order.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [orchestrator::bench::Variant::Null, orchestrator::bench::Variant::Projection, orchestrator::bench::Variant::Clarabel])]
     pub variants: Vec<orchestrator::bench::Variant>,
+    /// Before the variants, run Debian's `cyclictest` (rt-tests) on the run's cores at the
+    /// tick interval and the loop's priority for as long as one variant, and report its figures
+    /// beside the runs' own floor probe.
+    #[arg(long)]
+    pub cyclictest: bool,
     #[command(flatten)]
     pub process: ProcessArgs,
     /// Output folder (one sub-folder per variant, plus bench.json and bench.md); default:

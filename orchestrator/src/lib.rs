@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod chaos;
 pub mod console;
+pub mod cyclictest;
 pub mod floor;
 pub mod generate;
 pub mod latency;

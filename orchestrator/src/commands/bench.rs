@@ -3,6 +3,9 @@
 use crate::cli::BenchArgs;
 use anyhow::{bail, Context, Result};
 use orchestrator::bench::{run_bench, table, BenchReport, Machine, BENCH_SCHEMA_VERSION};
+use orchestrator::cyclictest::{self, CyclictestReport};
+use orchestrator::floor::run_cores;
+use orchestrator::runner::Pinning;
 use orchestrator::swarms::lattice_toml;
 use orchestrator::{errln, out};
 use std::path::PathBuf;
@@ -51,6 +54,33 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         machine.cpu,
         machine.cores
     );
+    let cyclictest = if args.cyclictest {
+        if !cyclictest::available() {
+            bail!(
+                "--cyclictest: cyclictest is not installed here (Debian: apt-get install rt-tests)"
+            );
+        }
+        let cores = match &opts.pinning {
+            Pinning::Cores { physics, agents } => run_cores(
+                Some(*physics),
+                &agents.iter().map(|&a| Some(a)).collect::<Vec<_>>(),
+            ),
+            Pinning::None => run_cores(None, &[]),
+        };
+        errln!(
+            "  cyclictest on cores {cores:?} for {} s first",
+            args.duration_s.ceil()
+        );
+        Some(cyclictest::run(
+            &cores,
+            period_us.round() as u64,
+            opts.fifo_priority,
+            args.duration_s.ceil() as u64,
+            deadline_us.round() as u64,
+        )?)
+    } else {
+        None
+    };
     let rows = run_bench(
         &base,
         args.rate_hz,
@@ -69,7 +99,10 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             );
         },
     )?;
-    let text = table(&machine, &rows, args.rate_hz, args.duration_s, deadline_us);
+    let mut text = table(&machine, &rows, args.rate_hz, args.duration_s, deadline_us);
+    if let Some(c) = &cyclictest {
+        text.push_str(&cyclictest_lines(c));
+    }
     out!("{text}");
     std::fs::write(out.join("bench.md"), &text)
         .with_context(|| format!("cannot write {}", out.join("bench.md").display()))?;
@@ -81,7 +114,33 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         duration_s: args.duration_s,
         deadline_us,
         rows,
+        cyclictest,
     }
     .write(&out.join("bench.json"))?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// cyclictest's figures, under the table.
+fn cyclictest_lines(c: &CyclictestReport) -> String {
+    use std::fmt::Write as _;
+    let mut s = format!(
+        "\ncyclictest before the variants (`{}`): {:.3} % of wake-ups later than the {} us deadline\n",
+        c.command,
+        100.0 * c.late_fraction,
+        c.deadline_us
+    );
+    for k in &c.cores {
+        let _ = writeln!(
+            s,
+            "  core {}: {} wake-ups, p50 {} us, p99 {} us, p99.9 {} us, max {} us, {} later than the deadline",
+            k.core,
+            k.count + k.overflows,
+            k.p50_us,
+            k.p99_us,
+            k.p99_9_us,
+            k.max_us,
+            k.later_than_deadline
+        );
+    }
+    s
 }
