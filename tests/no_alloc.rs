@@ -243,6 +243,7 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     // crossbeam channel registers a waker, which can allocate.)
     let pacing = Pacing::Realtime {
         deadline_ns: 1_000_000_000,
+        spin_ns: 0,
     };
     let mut physics =
         PhysicsLoop::new(&scenario, ports, n, pacing, 100, Default::default()).unwrap();

@@ -69,6 +69,11 @@ pub struct ProcessArgs {
     /// Command deadline after each tick's release, in microseconds (default: half the period).
     #[arg(long)]
     pub deadline_us: Option<u64>,
+    /// Physics sleeps until this many microseconds before each release, then spins to it: the
+    /// timer's wake-up lateness is spent before the release, for a core kept busy that long
+    /// every period (0: sleep to the release).
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
     /// Misses in a row after which physics brakes an agent to a safe stop.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..))]
     pub safe_stop_after: u32,

@@ -257,7 +257,7 @@ pub fn floor_report(result: &PhysicsResult, set: &LatencySet) -> Option<FloorRep
         return None;
     }
     let deadline_ns = match result.pacing {
-        Some(Pacing::Realtime { deadline_ns }) => Some(deadline_ns),
+        Some(Pacing::Realtime { deadline_ns, .. }) => Some(deadline_ns),
         _ => None,
     };
     let (mut late, mut all) = (0u64, 0u64);

@@ -45,6 +45,7 @@ pub struct LaunchPlan {
     pub agents_per_process: usize,
     pub lockstep: bool,
     pub deadline_us: Option<u64>,
+    pub spin_us: u64,
     pub safe_stop_after: u32,
     pub connect_timeout: Duration,
     pub null_controller: bool,
@@ -158,6 +159,9 @@ pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
     }
     if let Some(d) = plan.deadline_us {
         cmd.args(["--deadline-us", &d.to_string()]);
+    }
+    if plan.spin_us > 0 {
+        cmd.args(["--spin-us", &plan.spin_us.to_string()]);
     }
     if let Some(mode) = plan.record {
         cmd.args(["--record", &mode.to_string()]);

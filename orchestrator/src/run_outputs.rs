@@ -72,7 +72,7 @@ pub(crate) fn write_outputs(
     attempt("hgrm/", &mut files, hgrm);
     if opts.plots {
         let deadline_ns = match result.pacing {
-            Some(Pacing::Realtime { deadline_ns }) => Some(deadline_ns),
+            Some(Pacing::Realtime { deadline_ns, .. }) => Some(deadline_ns),
             _ => None,
         };
         let png = latency::plot_latency(set, title, deadline_ns, &out.join("latency.png"))
@@ -151,6 +151,7 @@ pub(crate) fn physics_died(
     result.pacing = Some(Pacing::new(
         opts.mode == RunMode::Lockstep,
         opts.deadline_us,
+        opts.spin_us,
         DEFAULT_LOCKSTEP_TIMEOUT_MS,
         period_ns,
     ));

@@ -88,6 +88,8 @@ pub struct RunOptions {
     /// `None`: [`auto_agents_per_process`].
     pub agents_per_process: Option<usize>,
     pub deadline_us: Option<u64>,
+    /// Physics spins this long before each release (0: sleeps to it).
+    pub spin_us: u64,
     pub safe_stop_after: u32,
     pub connect_timeout: Duration,
     pub pinning: Pinning,
@@ -109,6 +111,7 @@ impl Default for RunOptions {
             mode: RunMode::Realtime,
             agents_per_process: None,
             deadline_us: None,
+            spin_us: 0,
             safe_stop_after: 100,
             connect_timeout: Duration::from_secs(20),
             pinning: Pinning::default_plan(),
@@ -210,6 +213,7 @@ pub fn run_swarm_monitored(
     monitor: &mut dyn FnMut(&RunView),
 ) -> Result<RunOutcome> {
     check_deadline(opts.deadline_us, scenario.period_ns())?;
+    check_spin(opts.spin_us, scenario.period_ns())?;
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
     let status_dir = out.join(".run");
@@ -249,6 +253,7 @@ pub fn run_swarm_monitored(
         agents_per_process: per_process,
         lockstep: opts.mode == RunMode::Lockstep,
         deadline_us: opts.deadline_us,
+        spin_us: opts.spin_us,
         safe_stop_after: opts.safe_stop_after,
         connect_timeout: opts.connect_timeout,
         null_controller: opts.null_controller,
@@ -441,9 +446,32 @@ fn check_deadline(deadline_us: Option<u64>, period_ns: u64) -> Result<()> {
     Ok(())
 }
 
+/// A spin shorter than the period: a longer one would keep physics's core busy for good.
+fn check_spin(spin_us: u64, period_ns: u64) -> Result<()> {
+    if spin_us.checked_mul(1000).is_none_or(|ns| ns >= period_ns) {
+        bail!(
+            "--spin-us is {spin_us}: the spin before each release must be shorter than the tick period ({} us)",
+            period_ns / 1000
+        );
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_spin_must_be_shorter_than_the_period() {
+        assert!(check_spin(0, 1_000_000).is_ok());
+        assert!(check_spin(999, 1_000_000).is_ok());
+        let e = check_spin(1000, 1_000_000).unwrap_err().to_string();
+        assert!(
+            e.contains("--spin-us is 1000") && e.contains("shorter than the tick period (1000 us)"),
+            "{e}"
+        );
+        assert!(check_spin(u64::MAX, 1_000_000).is_err());
+    }
 
     #[test]
     fn automatic_grouping_keeps_small_swarms_one_per_process_and_caps_the_processes() {

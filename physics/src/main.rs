@@ -36,6 +36,9 @@ struct Args {
     /// Command deadline after each tick's release, in microseconds (default: half the period).
     #[arg(long)]
     deadline_us: Option<u64>,
+    /// Sleep until this many microseconds before each release, then spin to it (0: no spin).
+    #[arg(long, default_value_t = 0)]
+    spin_us: u64,
     /// Lockstep: how long to wait for an agent before it misses the tick, in milliseconds.
     #[arg(long, default_value_t = DEFAULT_LOCKSTEP_TIMEOUT_MS)]
     lockstep_timeout_ms: u64,
@@ -91,6 +94,7 @@ fn run(args: &Args) -> Result<RunStatus> {
     let pacing = Pacing::new(
         args.lockstep,
         args.deadline_us,
+        args.spin_us,
         args.lockstep_timeout_ms,
         period_ns,
     );

@@ -26,10 +26,31 @@ pub enum Pacing {
     Realtime {
         /// After the scheduled release.
         deadline_ns: u64,
+        /// Sleep until this long before each release, then spin to it: the timer's wake-up
+        /// lateness is spent before the release instead of after, at the cost of a core busy
+        /// that long every period (0: sleep to the release itself).
+        #[serde(default, skip_serializing_if = "is_zero")]
+        spin_ns: u64,
     },
     /// Every tick waits for every command, as fast as the processes allow. An agent that does
     /// not answer within `timeout_ns` misses the tick.
     Lockstep { timeout_ns: u64 },
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
+}
+
+/// Sleeps to `release`, or to `spin_ns` before it and then spins to it.
+fn wait_for_release(release: u64, spin_ns: u64) {
+    if spin_ns == 0 {
+        sleep_until_ns(release);
+        return;
+    }
+    sleep_until_ns(release.saturating_sub(spin_ns));
+    while now_ns() < release {
+        std::hint::spin_loop();
+    }
 }
 
 /// How long a lockstep tick waits for a silent agent by default (ms).
@@ -41,6 +62,7 @@ impl Pacing {
     pub fn new(
         lockstep: bool,
         deadline_us: Option<u64>,
+        spin_us: u64,
         lockstep_timeout_ms: u64,
         period_ns: u64,
     ) -> Pacing {
@@ -51,6 +73,7 @@ impl Pacing {
         } else {
             Pacing::Realtime {
                 deadline_ns: deadline_us.map_or(period_ns / 2, |us| us.saturating_mul(1000)),
+                spin_ns: spin_us.saturating_mul(1000),
             }
         }
     }
@@ -187,9 +210,9 @@ impl PhysicsLoop {
                 return RunStatus::Stopped;
             }
             let release = match self.pacing {
-                Pacing::Realtime { .. } => {
+                Pacing::Realtime { spin_ns, .. } => {
                     let release = start + k * self.period_ns;
-                    sleep_until_ns(release);
+                    wait_for_release(release, spin_ns);
                     let woke = now_ns();
                     let late = woke.saturating_sub(release);
                     let behind = (late / self.period_ns).min(steps - k - 1);
@@ -253,4 +276,18 @@ pub struct Finished {
     pub counts: LoopCounts,
     pub book: CommandBook,
     pub latency: LatencyRecorder,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_spun_release_never_comes_early() {
+        for spin_ns in [0, 200_000] {
+            let release = now_ns() + 2_000_000;
+            wait_for_release(release, spin_ns);
+            assert!(now_ns() >= release, "spin {spin_ns} ns");
+        }
+    }
 }

@@ -144,7 +144,7 @@ impl CommandSource for IpcCommandSource {
     /// in lockstep `start + timeout`.
     fn collect(&mut self, inbox: &mut Inbox<'_>, timing: &mut TickTiming) {
         let until_ns = match self.pacing {
-            Pacing::Realtime { deadline_ns } => self.release_ns.saturating_add(deadline_ns),
+            Pacing::Realtime { deadline_ns, .. } => self.release_ns.saturating_add(deadline_ns),
             Pacing::Lockstep { timeout_ns } => self.started_ns.saturating_add(timeout_ns),
         };
         // Commands may have arrived before any notification was read (or from a previous

@@ -56,6 +56,7 @@ impl ProcessArgs {
                 AgentsPerProcess::Count(n) => Some(n as usize),
             },
             deadline_us: self.deadline_us,
+            spin_us: self.spin_us,
             safe_stop_after: self.safe_stop_after,
             connect_timeout,
             restart: RestartPolicy {
