@@ -122,7 +122,14 @@ impl AgentHost {
     /// Waits up to `timeout` for a wake-up, then answers every hosted agent's newest
     /// measurement. Returns how many commands it published.
     pub fn serve_once(&mut self, timeout: Duration) -> usize {
-        match self.wake.timed_wait(|_| {}, timeout) {
+        // An agent waits for physics with no deadline of its own: where a timed wait would
+        // poll, it blocks (a stop signal still interrupts it).
+        let waited = if ipc::TIMED_WAIT_POLLS {
+            self.wake.blocking_wait(|_| {})
+        } else {
+            self.wake.timed_wait(|_| {}, timeout)
+        };
+        match waited {
             Ok(0) => {}
             Ok(_) => self.counts.wakeups += 1,
             // A stop signal interrupts the wait; that is no IPC failure.

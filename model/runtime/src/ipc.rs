@@ -22,7 +22,19 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use std::time::{Duration, Instant};
 
+/// The service variant of every port of the run: iceoryx2's default (Unix datagram socket
+/// events), or with the `semaphore-event` feature a semaphore in shared memory.
+#[cfg(not(feature = "semaphore-event"))]
 pub type Ipc = ipc::Service;
+#[cfg(feature = "semaphore-event")]
+pub type Ipc = variant::SemaphoreIpc;
+
+pub mod variant;
+
+/// Whether a listener's timed wait polls (the semaphore event's does, yielding and sleeping in
+/// turn, because POSIX semaphores wait with a timeout only on the wall clock): a process that
+/// waits with no deadline of its own should then block instead.
+pub const TIMED_WAIT_POLLS: bool = cfg!(feature = "semaphore-event");
 pub type IpcNode = Node<Ipc>;
 pub type MeasurementPublisher = Publisher<Ipc, [MeasurementPayload], ()>;
 pub type MeasurementSubscriber = Subscriber<Ipc, [MeasurementPayload], ()>;
