@@ -3,7 +3,7 @@
 //! a thinned copy, a bounded number of rows evenly spread over the run, for the plots.
 
 use std::fs::File;
-use std::io::{self, BufRead, BufWriter, Write};
+use std::io::{self, BufRead, Write};
 use std::path::{Path, PathBuf};
 
 /// The time series: `t, formation_error_mean, bearing_error_mean, log10_det_bff, lambda_min_bff`, then
@@ -17,19 +17,6 @@ pub struct TimeSeries {
 impl TimeSeries {
     pub fn column(&self, name: &str) -> Option<usize> {
         self.columns.iter().position(|c| c == name)
-    }
-
-    /// Writes `timeseries.csv`: a header row, then one line per row, each value in the
-    /// shortest text that reads back to the same `f64`.
-    pub fn write_csv(&self, path: &Path) -> io::Result<()> {
-        let mut w = BufWriter::new(std::fs::File::create(path)?);
-        self.write_header(&mut w)?;
-        write_rows(&mut w, &self.rows)?;
-        w.flush()
-    }
-
-    pub fn write_header(&self, w: &mut impl Write) -> io::Result<()> {
-        writeln!(w, "{}", self.columns.join(","))
     }
 
     /// Reads `timeseries.csv` text back. A last line cut short (a process killed mid-write, a
@@ -65,7 +52,8 @@ impl TimeSeries {
     }
 }
 
-/// Writes time-series rows as CSV lines (see [`TimeSeries::write_csv`]).
+/// Writes time-series rows as CSV lines, each value in the shortest text that reads back to the
+/// same `f64` (the header is the columns joined by commas: [`CsvStream::create`]).
 pub fn write_rows(w: &mut impl Write, rows: &[Vec<f64>]) -> io::Result<()> {
     for row in rows {
         for (k, v) in row.iter().enumerate() {
