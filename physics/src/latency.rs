@@ -169,13 +169,6 @@ impl HistogramData {
         }
         h
     }
-
-    /// Adds these counts to `total`.
-    pub fn add_to(&self, total: &mut Histogram<u64>) {
-        for &[value, count] in &self.counts {
-            total.saturating_record_n(value, count);
-        }
-    }
 }
 
 /// An empty histogram with the bounds every run uses.
