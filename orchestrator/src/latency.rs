@@ -250,7 +250,6 @@ impl LatencyReport {
     }
 }
 
-/// Writes `h` in HdrHistogram's percentile-distribution format, values in microseconds.
 /// The floor's figures of a run, with the share of wake-ups later than its deadline.
 pub fn floor_report(result: &PhysicsResult, set: &LatencySet) -> Option<FloorReport> {
     if set.floor.is_empty() {
@@ -285,6 +284,7 @@ pub fn floor_report(result: &PhysicsResult, set: &LatencySet) -> Option<FloorRep
     })
 }
 
+/// Writes `h` in HdrHistogram's percentile-distribution format, values in microseconds.
 pub fn write_hgrm<T: Counter>(h: &Histogram<T>, path: &Path) -> Result<()> {
     let mut out = String::new();
     let _ = writeln!(

@@ -49,6 +49,17 @@ impl Pinning {
         }
     }
 
+    /// Every core the plan may put a process on (all of them when nothing is pinned).
+    pub fn cores(&self) -> Vec<usize> {
+        match self {
+            Pinning::Cores { physics, agents } => run_cores(
+                Some(*physics),
+                &agents.iter().map(|&a| Some(a)).collect::<Vec<_>>(),
+            ),
+            Pinning::None => run_cores(None, &[]),
+        }
+    }
+
     fn physics_core(&self) -> Option<usize> {
         match self {
             Pinning::Cores { physics, .. } => Some(*physics),

@@ -89,12 +89,16 @@ struct SimSink {
 
 impl SimSink {
     fn flush(&mut self) {
-        if let Some((csv, thinned)) = self.stream.as_mut() {
-            let rows = self.inline.take_rows();
-            csv.append(&rows);
-            rows.into_iter().for_each(|r| thinned.push(r));
+        if let Some(stream) = self.stream.as_mut() {
+            append(stream, self.inline.take_rows());
         }
     }
+}
+
+/// Rows to the file, and to the thinned copy.
+fn append((csv, thinned): &mut (CsvStream, Thinned), rows: Vec<Vec<f64>>) {
+    csv.append(&rows);
+    rows.into_iter().for_each(|r| thinned.push(r));
 }
 
 impl FrameSink for SimSink {
@@ -139,7 +143,7 @@ pub fn simulate_recorded(
                 Thinned::new(columns.clone(), plot_rows(columns.len())),
             )
         }),
-        flush_every: ((1.0 / scenario.simulation.dt).round() as u64).max(1),
+        flush_every: scenario.ticks_per_second(),
     };
     let steps = scenario.steps();
     let report_every = (steps / 100).max(1);
@@ -156,9 +160,9 @@ pub fn simulate_recorded(
     let (summary, series) = recording.inline.finish();
     let (series, csv_error) = match recording.stream {
         // The rows since the last flush, the final state's among them.
-        Some((mut csv, mut thinned)) => {
-            csv.append(&series.rows);
-            series.rows.into_iter().for_each(|r| thinned.push(r));
+        Some(mut stream) => {
+            append(&mut stream, series.rows);
+            let (csv, thinned) = stream;
             (thinned.into_series(), csv.close())
         }
         None => (series, None),

@@ -3,9 +3,9 @@
 //! its own copies them out every 20 ms and rewrites the file. The board, not the frames, and not
 //! the recorder thread: that one is low priority and may spend seconds on one frame of a large
 //! swarm (a time-series flush, the rigidity monitor) while the machine is busy, and a file it
-//! failed to rewrite would read as a hung physics to the supervisor. The orchestrator's supervisor reads the file to tell
-//! a hung agent process (alive, answering nothing) and to time a restarted one's first accepted
-//! command.
+//! failed to rewrite would read as a hung physics to the supervisor. The orchestrator's
+//! supervisor reads the file to tell a hung agent process (alive, answering nothing) and to time
+//! a restarted one's first accepted command.
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

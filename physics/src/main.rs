@@ -109,7 +109,7 @@ fn run(args: &Args) -> Result<RunStatus> {
         liveness_every: Duration::from_millis(20),
         ids: ids.clone(),
         log_path: args.out.join("latency-intervals.hlog"),
-        status_every_ticks: ((1.0 / dt).round() as u64).max(1),
+        status_every_ticks: scenario.ticks_per_second(),
         interval_ticks: ((args.interval_s / dt).round() as u64).max(1),
         dt,
     };

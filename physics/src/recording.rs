@@ -93,7 +93,7 @@ impl RecordingLink {
         }
         let mut recorder = Recorder::new(scenario);
         let mut telemetry = telemetry.map(|t| Telemetry::new(t, liveness));
-        let flush_every = ((1.0 / scenario.simulation.dt).round() as u64).max(1);
+        let flush_every = scenario.ticks_per_second();
         let thread = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || {

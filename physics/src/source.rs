@@ -112,9 +112,7 @@ impl CommandSource for IpcCommandSource {
         for (h, range) in self.hosts.iter().enumerate() {
             let Ok(mut batch) = self.ports.measurements[h].loan_slice(range.len()) else {
                 self.counts.ipc_errors += 1;
-                for a in range.clone() {
-                    self.published_ns[a] = 0;
-                }
+                self.published_ns[range.clone()].fill(0);
                 continue;
             };
             let slots = batch.payload_mut();
@@ -128,9 +126,7 @@ impl CommandSource for IpcCommandSource {
                 slot.published_ns = published;
             }
             let sent = batch.send().is_ok();
-            for a in range.clone() {
-                self.published_ns[a] = if sent { published } else { 0 };
-            }
+            self.published_ns[range.clone()].fill(if sent { published } else { 0 });
             if !sent {
                 self.counts.ipc_errors += 1;
             }

@@ -185,8 +185,8 @@ impl RunServices {
         })
     }
 
-    /// A one-to-one publish-subscribe service of slices of `T`: exactly one publisher and one subscriber,
-    /// history 0, safe overflow. `create` on the physics side, open otherwise.
+    /// A one-to-one publish-subscribe service of slices of `T`: exactly one publisher and one
+    /// subscriber, history 0, safe overflow. `create` on the physics side, open otherwise.
     fn one_to_one<T: std::fmt::Debug + ZeroCopySend>(
         &self,
         node: &Node<Ipc>,

@@ -138,6 +138,12 @@ impl Scenario {
         (self.simulation.dt * 1e9).round() as u64
     }
 
+    /// Steps in one second of mission time (at least 1): how often the runtime flushes and
+    /// reports.
+    pub fn ticks_per_second(&self) -> u64 {
+        ((1.0 / self.simulation.dt).round() as u64).max(1)
+    }
+
     /// Steps between rows of the time series.
     pub fn record_every(&self) -> u64 {
         let period = self.simulation.record_period.unwrap_or(0.01);

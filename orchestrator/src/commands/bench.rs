@@ -4,8 +4,6 @@ use crate::cli::BenchArgs;
 use anyhow::{bail, Context, Result};
 use orchestrator::bench::{run_bench, table, BenchReport, Machine, BENCH_SCHEMA_VERSION};
 use orchestrator::cyclictest::{self, CyclictestReport};
-use orchestrator::floor::run_cores;
-use orchestrator::runner::Pinning;
 use orchestrator::swarms::lattice_toml;
 use orchestrator::{errln, out};
 use std::path::PathBuf;
@@ -60,13 +58,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
                 "--cyclictest: cyclictest is not installed here (Debian: apt-get install rt-tests)"
             );
         }
-        let cores = match &opts.pinning {
-            Pinning::Cores { physics, agents } => run_cores(
-                Some(*physics),
-                &agents.iter().map(|&a| Some(a)).collect::<Vec<_>>(),
-            ),
-            Pinning::None => run_cores(None, &[]),
-        };
+        let cores = opts.pinning.cores();
         errln!(
             "  cyclictest on cores {cores:?} for {} s first",
             args.duration_s.ceil()

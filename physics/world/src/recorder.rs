@@ -209,9 +209,8 @@ impl Frame {
 
     /// The bytes its buffers hold, as allocated (what a pool of frames costs).
     pub fn heap_bytes(&self) -> usize {
-        use std::mem::size_of_val;
         let t = &self.timing;
-        self.positions.capacity() * size_of_val(&Vec2::zeros())
+        self.positions.capacity() * std::mem::size_of::<Vec2>()
             + self.edges.capacity() * std::mem::size_of::<(usize, usize)>()
             + self.bodies.capacity() * std::mem::size_of::<BodyState>()
             + self.last_inputs.capacity() * std::mem::size_of::<Vec2>()
