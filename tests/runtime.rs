@@ -107,6 +107,75 @@ fn grouped_agents_in_lockstep_reproduce_sim() {
     );
 }
 
+/// Time-triggered actuation: the one-tick input delay is the world's, so `sim` and lockstep
+/// still agree bit for bit, and a real-time run's deadline becomes the next release.
+#[test]
+fn next_tick_actuation_in_lockstep_reproduces_sim_and_runs_in_real_time() {
+    let _guard = serial();
+    let before = iceoryx2_files();
+    let dir = scratch("next-tick");
+    let scenario = dir.join("case-iii-5s.toml");
+    std::fs::write(&scenario, with_duration("paper-case-iii.toml", 5.0)).unwrap();
+    let path = scenario.to_str().unwrap();
+    let next_tick = ["--actuation", "next-tick"];
+    let at_sample = simulate(&scenario, &dir.join("at-sample"));
+    assert!(at_sample.status.success(), "{}", stderr(&at_sample));
+    let sim = dir.join("sim");
+    let s = run(&[
+        &[
+            "sim",
+            path,
+            "--out",
+            sim.to_str().unwrap(),
+            "--quiet",
+            "--no-plots",
+        ],
+        next_tick.as_slice(),
+    ]
+    .concat());
+    assert!(s.status.success(), "{}", stderr(&s));
+    let lock = dir.join("run");
+    let r = run_swarm(
+        &scenario,
+        &lock,
+        &[QUIET_LOCKSTEP.as_slice(), &next_tick].concat(),
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    let csv = |d: &Path| std::fs::read(d.join("timeseries.csv")).unwrap();
+    assert!(
+        csv(&sim) == csv(&lock),
+        "timeseries.csv differs between sim and lockstep"
+    );
+    assert!(
+        csv(&sim) != csv(&dir.join("at-sample")),
+        "the delay changed nothing"
+    );
+    assert_eq!(
+        comparable(&sim.join("report.json")),
+        comparable(&lock.join("report.json"))
+    );
+    assert_eq!(json(&lock.join("report.json"))["actuation"], "next-tick");
+    assert!(
+        std::fs::read_to_string(lock.join("scenario.toml"))
+            .unwrap()
+            .contains("actuation = \"next-tick\""),
+        "the run's copy of the scenario says what ran"
+    );
+
+    let realtime = dir.join("realtime");
+    std::fs::write(&scenario, with_duration("paper-case-iii.toml", 1.0)).unwrap();
+    let r = run_swarm(
+        &scenario,
+        &realtime,
+        &[&["--quiet", "--no-plots"], next_tick.as_slice()].concat(),
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    let rt = &json(&realtime.join("report.json"))["runtime"];
+    assert_eq!(rt["pacing"]["realtime"]["deadline_ns"], rt["period_ns"]);
+    assert_eq!(rt["ticks"], rt["ticks_planned"]);
+    assert_eq!(iceoryx2_files(), before, "files of the run stayed behind");
+}
+
 #[test]
 fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
     let _guard = serial();

@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
+use swarm_model::scenario::Actuation;
 use swarm_recording::RecordMode;
 
 #[derive(Parser, Debug)]
@@ -58,15 +59,25 @@ pub struct SimArgs {
     /// Write recording.mcap: `full` (every tick) or `blackbox=10s` (the 10 s around each fault).
     #[arg(long)]
     pub record: Option<RecordMode>,
+    /// When a tick's command acts: `at-sample` (the tick it answers) or `next-tick`
+    /// (time-triggered: the next release); default: the scenario's `simulation.actuation`.
+    #[arg(long, value_parser = parse_actuation)]
+    pub actuation: Option<Actuation>,
 }
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ProcessArgs {
+    /// When a tick's command acts: `at-sample` (the tick it answers, by the deadline) or
+    /// `next-tick` (time-triggered: at the next release, which is then the default deadline);
+    /// default: the scenario's `simulation.actuation`.
+    #[arg(long, value_parser = parse_actuation)]
+    pub actuation: Option<Actuation>,
     /// Agent controllers hosted by one agent process, or `auto`: one per process up to
     /// `max(8, cores)` agents, beyond that the agents shared evenly by that many processes.
     #[arg(long, default_value = "auto", value_parser = parse_agents_per_process)]
     pub agents_per_process: AgentsPerProcess,
-    /// Command deadline after each tick's release, in microseconds (default: half the period).
+    /// Command deadline after each tick's release, in microseconds (default: half the period,
+    /// or the whole period with `next-tick` actuation).
     #[arg(long)]
     pub deadline_us: Option<u64>,
     /// Physics sleeps until this many microseconds before each release, then spins to it: the
@@ -273,4 +284,11 @@ fn parse_agents_per_process(text: &str) -> Result<AgentsPerProcess, String> {
             "`{text}` is neither `auto` nor a whole number of agents of at least 1"
         )),
     }
+}
+
+fn parse_actuation(s: &str) -> Result<Actuation, String> {
+    [Actuation::AtSample, Actuation::NextTick]
+        .into_iter()
+        .find(|a| a.name() == s)
+        .ok_or_else(|| format!("`{s}` is not an actuation: use `at-sample` or `next-tick`"))
 }

@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 use swarm_model::geometry::LOG10_DET_FLOOR;
-use swarm_model::scenario::{DynamicsKind, QpSolverKind, Role};
+use swarm_model::scenario::{Actuation, DynamicsKind, QpSolverKind, Role};
 use swarm_model::Scenario;
 use swarm_recording::RecordingStats;
 use swarm_runtime::files::{read_json, write_json, FileError};
@@ -32,6 +32,9 @@ pub struct RunReport {
     pub run: String,
     pub duration_s: f64,
     pub dt_s: f64,
+    /// When a tick's command acts on the world (`simulation.actuation`).
+    #[serde(default)]
+    pub actuation: Actuation,
     pub ticks: u64,
     pub agents: Vec<AgentEntry>,
     pub rigidity_maintenance: bool,
@@ -261,6 +264,7 @@ impl RunReport {
             run: run.to_string(),
             duration_s: summary.final_time,
             dt_s: dt,
+            actuation: scenario.simulation.actuation,
             ticks: summary.ticks,
             agents: scenario
                 .agents

@@ -154,6 +154,7 @@ pub(crate) fn physics_died(
         opts.spin_us,
         DEFAULT_LOCKSTEP_TIMEOUT_MS,
         period_ns,
+        scenario.simulation.actuation,
     ));
     result.summary = Some(summary);
     result

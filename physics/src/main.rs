@@ -97,6 +97,7 @@ fn run(args: &Args) -> Result<RunStatus> {
         args.spin_us,
         args.lockstep_timeout_ms,
         period_ns,
+        scenario.simulation.actuation,
     );
     let steps = scenario.steps();
     // Built before the real-time settings, so the recorder thread it starts keeps normal

@@ -13,6 +13,7 @@ use crate::telemetry::TelemetryConfig;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
+use swarm_model::scenario::Actuation;
 use swarm_model::Scenario;
 use swarm_recording::{FlightError, FlightRecorder, RecordingStats};
 use swarm_runtime::clock::{now_ns, sleep_until_ns};
@@ -58,13 +59,16 @@ pub const DEFAULT_LOCKSTEP_TIMEOUT_MS: u64 = 2000;
 
 impl Pacing {
     /// The pacing a run asks for: lockstep with its per-tick timeout, or real time with its
-    /// deadline after the release (default half the period).
+    /// deadline after the release. The deadline defaults to half the period when a command acts
+    /// on the tick it answers, and to the whole period, the next release, when it acts on the
+    /// next tick (time-triggered).
     pub fn new(
         lockstep: bool,
         deadline_us: Option<u64>,
         spin_us: u64,
         lockstep_timeout_ms: u64,
         period_ns: u64,
+        actuation: Actuation,
     ) -> Pacing {
         if lockstep {
             Pacing::Lockstep {
@@ -72,7 +76,13 @@ impl Pacing {
             }
         } else {
             Pacing::Realtime {
-                deadline_ns: deadline_us.map_or(period_ns / 2, |us| us.saturating_mul(1000)),
+                deadline_ns: deadline_us.map_or(
+                    match actuation {
+                        Actuation::AtSample => period_ns / 2,
+                        Actuation::NextTick => period_ns,
+                    },
+                    |us| us.saturating_mul(1000),
+                ),
                 spin_ns: spin_us.saturating_mul(1000),
             }
         }

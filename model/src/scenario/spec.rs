@@ -37,6 +37,42 @@ pub struct SimulationSpec {
     /// Time between rows of the time series (s); default 10 ms (or `dt` if larger).
     #[serde(default)]
     pub record_period: Option<f64>,
+    /// When a tick's command acts on the world.
+    #[serde(default)]
+    pub actuation: Actuation,
+}
+
+/// When the command answering tick `k`'s measurement acts on the world.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Actuation {
+    /// Over `[t_k, t_k+1)`, as if computed the instant tick `k` was sensed: the paper's
+    /// sampled-data reading. In real time a command counts only until the deadline within
+    /// the period.
+    #[default]
+    AtSample,
+    /// Over `[t_k+1, t_k+2)`: logical execution time, as time-triggered embedded control runs.
+    /// The controller gets the whole period, and the world sees the same one-tick input
+    /// delay in the simulator, in lockstep and in real time.
+    NextTick,
+}
+
+impl Actuation {
+    /// The name a scenario file and the command line use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Actuation::AtSample => "at-sample",
+            Actuation::NextTick => "next-tick",
+        }
+    }
+
+    /// Ticks between a command's measurement and the first tick it acts on.
+    pub fn delay_ticks(self) -> u64 {
+        match self {
+            Actuation::AtSample => 0,
+            Actuation::NextTick => 1,
+        }
+    }
 }
 
 /// `[sensing]`: range and the rigidity-maintenance thresholds (paper Sec. V-B).

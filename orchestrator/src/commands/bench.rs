@@ -8,6 +8,8 @@ use orchestrator::swarms::lattice_toml;
 use orchestrator::{errln, out};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use swarm_model::scenario::Actuation;
+use swarm_model::Scenario;
 
 pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     if !(args.rate_hz.is_finite() && args.rate_hz >= 1.0 && args.rate_hz <= 20_000.0) {
@@ -25,20 +27,29 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             lattice_toml(n as usize, args.duration_s, "projection"),
         ),
         None => {
-            let (scenario, text) = super::load_with_text(args.scenario.as_deref())?;
+            let (scenario, text) = super::load_with_text(args.scenario.as_deref(), None)?;
             (scenario.name, text)
         }
     };
+    let (scenario, base) = super::with_actuation(
+        Scenario::from_toml(&base, &name)?,
+        base,
+        args.process.actuation,
+        &name,
+    )?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(format!("bench-{name}")));
     let opts = args.process.options()?;
     let period_us = 1e6 / args.rate_hz;
-    let deadline_us = args
-        .process
-        .deadline_us
-        .map_or(period_us / 2.0, |d| d as f64);
+    let deadline_us = args.process.deadline_us.map_or(
+        match scenario.simulation.actuation {
+            Actuation::AtSample => period_us / 2.0,
+            Actuation::NextTick => period_us,
+        },
+        |d| d as f64,
+    );
     let machine = Machine::read();
     errln!(
         "bench {name}: {} for {} s each at {} Hz on {} ({} cores)",

@@ -8,10 +8,45 @@ pub mod validate;
 
 use anyhow::Result;
 use std::path::Path;
+use swarm_model::scenario::Actuation;
 use swarm_model::{Scenario, DEFAULT_SCENARIO, DEFAULT_SCENARIO_ORIGIN};
 
-/// Loads the scenario at `path` with its text, or the embedded default.
-pub fn load_with_text(path: Option<&Path>) -> Result<(Scenario, String)> {
+/// Loads the scenario at `path` with its text, or the embedded default, with its actuation
+/// replaced when the command line gives one.
+pub fn load_with_text(
+    path: Option<&Path>,
+    actuation: Option<Actuation>,
+) -> Result<(Scenario, String)> {
+    let (scenario, text) = load_as_written(path)?;
+    let origin = path.map_or(DEFAULT_SCENARIO_ORIGIN.to_string(), |p| {
+        p.display().to_string()
+    });
+    with_actuation(scenario, text, actuation, &origin)
+}
+
+/// `scenario` (whose TOML is `text`) with `simulation.actuation` set to `actuation`, in the
+/// text too, so the run's copy of the scenario says what ran.
+pub fn with_actuation(
+    scenario: Scenario,
+    text: String,
+    actuation: Option<Actuation>,
+    origin: &str,
+) -> Result<(Scenario, String)> {
+    let Some(actuation) = actuation.filter(|&a| a != scenario.simulation.actuation) else {
+        return Ok((scenario, text));
+    };
+    let text = orchestrator::bench::set_fields(
+        &text,
+        &[(
+            "simulation",
+            "actuation",
+            toml::Value::String(actuation.name().into()),
+        )],
+    )?;
+    Ok((Scenario::from_toml(&text, origin)?, text))
+}
+
+fn load_as_written(path: Option<&Path>) -> Result<(Scenario, String)> {
     Ok(match path {
         Some(p) => {
             let scenario = Scenario::from_path(p)?;

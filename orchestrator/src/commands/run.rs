@@ -75,7 +75,7 @@ impl ProcessArgs {
 }
 
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
-    let (scenario, text) = super::load_with_text(args.scenario.as_deref())?;
+    let (scenario, text) = super::load_with_text(args.scenario.as_deref(), args.process.actuation)?;
     let out = args
         .out
         .clone()

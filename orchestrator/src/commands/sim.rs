@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use swarm_recording::{FlightRecorder, RECORDING_FILE};
 
 pub fn run(args: &SimArgs) -> Result<ExitCode> {
-    let (scenario, text) = super::load_with_text(args.scenario.as_deref())?;
+    let (scenario, text) = super::load_with_text(args.scenario.as_deref(), args.actuation)?;
     let out = args
         .out
         .clone()

@@ -31,7 +31,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
             bail!("--max-rss-growth-pct is {p}: it must be a percentage of at least 0");
         }
     }
-    let (base, text) = super::load_with_text(args.scenario.as_deref())?;
+    let (base, text) = super::load_with_text(args.scenario.as_deref(), args.process.actuation)?;
     let text = set_fields(
         &text,
         &[(

@@ -5,7 +5,7 @@
 use crate::dynamics::BodyState;
 use serde::{Deserialize, Serialize};
 use swarm_model::messages::{Command, MESSAGE_FORMAT_VERSION};
-use swarm_model::scenario::Scenario;
+use swarm_model::scenario::{Actuation, Scenario};
 use swarm_model::{InputBox, Vec2};
 
 /// Deceleration gain of the safe stop (1/s): `u = -SAFE_STOP_GAIN * v`, within the bounds.
@@ -231,6 +231,8 @@ pub struct CommandBook {
     /// The input applied to each agent this tick, and which it was.
     inputs: Vec<Vec2>,
     applied: Vec<Applied>,
+    /// With [`Actuation::NextTick`]: the inputs decided this tick, applied from the next one.
+    decided: Option<(Vec<Vec2>, Vec<Applied>)>,
     /// The last valid command of each agent (what the recorder sees).
     held: Vec<Command>,
     fresh: Vec<bool>,
@@ -257,7 +259,17 @@ impl CommandBook {
                 .map(|a| InputBox::for_dynamics(&scenario.input_bounds, a.dynamics))
                 .collect(),
             inputs: vec![Vec2::zeros(); n],
-            applied: vec![Applied::Fresh; n],
+            // Under next-tick actuation nothing is decided before tick 0: the first tick holds
+            // the zero command every agent's held command starts as.
+            applied: vec![
+                match scenario.simulation.actuation {
+                    Actuation::AtSample => Applied::Fresh,
+                    Actuation::NextTick => Applied::Held,
+                };
+                n
+            ],
+            decided: (scenario.simulation.actuation == Actuation::NextTick)
+                .then(|| (vec![Vec2::zeros(); n], vec![Applied::Held; n])),
             held: ids
                 .iter()
                 .map(|&id| Command {
@@ -390,8 +402,18 @@ impl CommandBook {
         }
     }
 
-    /// Settles the tick: counts misses, decides the inputs (see [`CommandBook::inputs`]).
+    /// Settles the tick: counts misses, decides the inputs (see [`CommandBook::inputs`]), and
+    /// under next-tick actuation applies the ones decided last tick.
     pub fn settle(&mut self, tick: u64, t: f64, bodies: &[BodyState]) {
+        self.decide(tick, t, bodies);
+        if let Some((inputs, applied)) = &mut self.decided {
+            std::mem::swap(&mut self.inputs, inputs);
+            std::mem::swap(&mut self.applied, applied);
+        }
+    }
+
+    /// This tick's decision, into `inputs` and `applied`.
+    fn decide(&mut self, tick: u64, t: f64, bodies: &[BodyState]) {
         for (a, body) in bodies.iter().enumerate().take(self.ids.len()) {
             if self.fresh[a] {
                 self.counts[a].accepted += 1;
@@ -422,9 +444,17 @@ impl CommandBook {
         }
     }
 
-    /// Keeps every input as applied last, but brakes a safe-stopped agent anew for its current
-    /// state: for ticks physics itself could not serve (no agent is charged).
+    /// Keeps every input as applied last (under next-tick actuation: as decided last, which
+    /// was due now), but brakes a safe-stopped agent anew for its current state: for ticks
+    /// physics itself could not serve (no agent is charged).
     pub fn coast(&mut self, bodies: &[BodyState]) {
+        if let Some((inputs, applied)) = &mut self.decided {
+            self.inputs.copy_from_slice(inputs);
+            // Acting now, it will be a hold when the next served tick applies it again.
+            for how in applied.iter_mut().filter(|h| **h == Applied::Fresh) {
+                *how = Applied::Held;
+            }
+        }
         for (a, body) in bodies.iter().enumerate().take(self.ids.len()) {
             self.counts[a].coasted_ticks += 1;
             self.applied[a] = Applied::Coasted;
@@ -454,7 +484,8 @@ impl CommandBook {
         (brake + (command - brake) * w, Applied::Ramp)
     }
 
-    /// The input applied to each agent this tick, by agent index.
+    /// The input applied to each agent this tick, by agent index: this tick's decision, or
+    /// under next-tick actuation the last tick's.
     pub fn inputs(&self) -> &[Vec2] {
         &self.inputs
     }

@@ -236,3 +236,58 @@ fn recorded_codes_of_rejections_and_applied_inputs_read_back() {
     }
     assert_eq!(Applied::from_u8(5), None);
 }
+
+#[test]
+fn next_tick_actuation_applies_each_decision_one_tick_later_and_coasts_on_it() {
+    let mut s = scenario();
+    s.simulation.actuation = Actuation::NextTick;
+    let b = bodies(&s);
+    let mut book = CommandBook::new(&s, 10);
+    let offer = |book: &mut CommandBook, tick: u64, x: f64| {
+        book.begin_tick();
+        assert!(book
+            .offer(0, tick, 0.0, &command(&s, 0, tick, [x, 0.0]))
+            .is_ok());
+        book.settle(tick, 0.0, &b);
+    };
+    offer(&mut book, 0, 0.1);
+    assert_eq!(
+        book.inputs()[0],
+        Vec2::zeros(),
+        "nothing decided before tick 0"
+    );
+    assert_eq!(book.applied()[0], Applied::Held);
+    assert_eq!(
+        book.counts[0].accepted, 1,
+        "counted when it came, not when it acts"
+    );
+    offer(&mut book, 1, 0.2);
+    assert_eq!(
+        book.inputs()[0],
+        Vec2::new(0.1, 0.0),
+        "tick 0's command acts at tick 1"
+    );
+    assert_eq!(book.applied()[0], Applied::Fresh);
+    // Physics stalls: the decision that was due (tick 1's) acts, and keeps acting.
+    book.coast(&b);
+    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
+    book.coast(&b);
+    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
+    assert_eq!(book.applied()[0], Applied::Coasted);
+    // A miss is decided as a hold and acts a tick later too.
+    book.begin_tick();
+    book.settle(4, 0.0, &b);
+    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
+    assert_eq!(
+        book.applied()[0],
+        Applied::Held,
+        "tick 1's, acting again after the stall"
+    );
+    offer(&mut book, 5, 0.3);
+    assert_eq!(
+        book.applied()[0],
+        Applied::Held,
+        "tick 4's hold acts at tick 5"
+    );
+    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
+}
