@@ -78,6 +78,14 @@ fn a_dead_agent_is_detected_reported_and_survived() {
         missed >= 1000 && safe + 50 <= missed + 1,
         "missed {missed}, safe stop {safe}"
     );
+    // Every miss is explained; the dead agent's as no answer, a fault of the agent's.
+    let split = &rt["misses"];
+    assert_eq!(split["total"], rt["deadline_misses"]);
+    assert!(
+        split["agent_down"].as_u64().unwrap() >= missed - 50,
+        "{split}"
+    );
+    assert_eq!(split["unexplained"], 0, "{split}");
     assert_eq!(
         iceoryx2_files(),
         before,
@@ -278,5 +286,37 @@ fn more_deadline_misses_than_allowed_fail_the_run_after_writing_its_report() {
     assert!(
         late > 0,
         "commands that missed their tick arrive later and are discarded"
+    );
+    // No loop fits in 1 us: physics's own publishing takes the whole deadline, the runtime's.
+    let split = &report["runtime"]["misses"];
+    assert_eq!(split["total"].as_u64().unwrap(), misses, "{split}");
+    // (An agent the machine stalled for the run's last ticks may have had no answer out.)
+    let runtime = split["runtime"].as_u64().unwrap();
+    assert_eq!(
+        runtime + split["agent_down"].as_u64().unwrap(),
+        misses,
+        "{split}"
+    );
+    assert!(runtime > misses / 2, "{split}");
+    let rows = std::fs::read_to_string(out.join("misses.csv")).unwrap();
+    assert!(rows
+        .lines()
+        .skip(1)
+        .all(|l| l.ends_with(",runtime") || l.ends_with(",agent-down")));
+
+    let o = run_swarm(
+        &scenario,
+        &dir.join("runtime"),
+        &[
+            QUIET.as_slice(),
+            &["--deadline-us", "1", "--max-runtime-misses", "10"],
+        ]
+        .concat(),
+    );
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("misses caused by the runtime, more than --max-runtime-misses 10"),
+        "{err}"
     );
 }

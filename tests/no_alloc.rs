@@ -241,18 +241,29 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     // Real-time pacing, as on a robot; the deadline is generous because the commands are in
     // before collection starts. (Lockstep may block on a recorder that lags, and blocking on a
     // crossbeam channel registers a waker, which can allocate.)
+    // Every 50th tick the agents stay silent: physics waits out the 5 ms deadline, records
+    // the misses, and resolves them when the next command comes (a skipped measurement).
     let pacing = Pacing::Realtime {
-        deadline_ns: 1_000_000_000,
+        deadline_ns: 5_000_000,
         spin_ns: 0,
     };
-    let mut physics =
-        PhysicsLoop::new(&scenario, ports, n, pacing, 100, Default::default()).unwrap();
-    let tick = |physics: &mut PhysicsLoop, host: &mut AgentHost| {
+    let misses = std::env::temp_dir().join(format!("noalloc-misses-{}.csv", std::process::id()));
+    let outputs = physics::physics_loop::LoopOutputs {
+        misses: Some(misses.clone()),
+        ..Default::default()
+    };
+    let mut physics = PhysicsLoop::new(&scenario, ports, n, pacing, 100, outputs).unwrap();
+    let mut k = 0u64;
+    let mut tick = |physics: &mut PhysicsLoop, host: &mut AgentHost| {
+        let silent = k % 50 == 49;
+        k += 1;
         let release = now_ns();
         let a0 = allocations();
         physics.start_tick(release);
         let a1 = allocations();
-        assert_eq!(host.serve_once(Duration::from_secs(1)), n);
+        if !silent {
+            assert_eq!(host.serve_once(Duration::from_secs(1)), n);
+        }
         let a2 = allocations();
         physics.complete_tick();
         let a3 = allocations();
@@ -270,14 +281,32 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     let allocated = allocations() - before;
     let done = physics.finish().unwrap();
     let accepted: u64 = done.book.counts.iter().map(|c| c.accepted).sum();
+    let silent_ticks = 2100 / 50;
     assert_eq!(
         accepted,
-        2100 * n as u64,
-        "every command arrives in lockstep"
+        (2100 - silent_ticks) * n as u64,
+        "every command but the silent ticks' is accepted"
     );
     assert!(done.summary.qp.solves > 1000, "the window exercises the QP");
-    // One measurement batch and one command batch per tick for the one agent process.
-    let loans = 2000 * 2;
+    let records = std::fs::read_to_string(&misses).unwrap();
+    let _ = std::fs::remove_file(&misses);
+    let count = |answer: &str| {
+        records
+            .lines()
+            .skip(1)
+            .filter(|l| l.contains(answer))
+            .count() as u64
+    };
+    // The last tick is silent too, and no command comes after it.
+    assert_eq!(
+        count(",skipped,"),
+        (silent_ticks - 1) * n as u64,
+        "each missed agent-tick is recorded, resolved by the next command"
+    );
+    assert_eq!(count(",none,"), n as u64, "the last one never answered");
+    // One measurement batch per tick and one command batch per answered tick for the one
+    // agent process.
+    let loans = 2000 + (2000 - 2000 / 50);
     assert_eq!(
         allocated, loans,
         "the per-tick path allocated {allocated} times; iceoryx2's loans account for {loans}"

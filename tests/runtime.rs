@@ -199,6 +199,7 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
         "trajectories.png",
         "errors.png",
         "scenario.toml",
+        "misses.csv",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
@@ -240,6 +241,30 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
         misses += missed;
     }
     assert_eq!(latency["deadline_misses"].as_u64().unwrap(), misses);
+    // Every miss explained, each charged once.
+    let split = &latency["misses"];
+    assert_eq!(split["total"].as_u64().unwrap(), misses, "{split}");
+    let charged: u64 = [
+        "platform",
+        "runtime",
+        "controller",
+        "agent_down",
+        "unexplained",
+    ]
+    .iter()
+    .map(|k| split[k].as_u64().unwrap())
+    .sum();
+    assert_eq!(charged, misses, "{split}");
+    assert_eq!(split["unexplained"], 0, "{split}");
+    assert_eq!(rt["misses"], *split);
+    let rows = std::fs::read_to_string(out.join("misses.csv")).unwrap();
+    let listed: u64 = rows
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(listed, misses, "misses.csv lists every missed agent-tick");
+    assert!(text.contains("misses caused by the runtime"), "{text}");
     // Both files read back through their one type, losslessly; the rejections add up.
     let typed = orchestrator::report::RunReport::read(&out.join("report.json")).unwrap();
     assert_eq!(serde_json::to_value(&typed).unwrap(), report);

@@ -9,6 +9,7 @@ use formation_controller::{
 };
 use iceoryx2::prelude::EventId;
 use std::time::Duration;
+use swarm_model::messages::{Command, MESSAGE_FORMAT_VERSION, WARM_UP_TICK};
 use swarm_model::Scenario;
 use swarm_runtime::clock::now_ns;
 use swarm_runtime::ipc::{
@@ -164,12 +165,22 @@ impl AgentHost {
             self.counts.ipc_errors += 1;
             return 0;
         };
+        let warm_up = measurements.first().is_some_and(|m| m.tick == WARM_UP_TICK);
         for ((agent, measurement), command) in self
             .agents
             .iter_mut()
             .zip(measurements)
             .zip(answers.payload_mut())
         {
+            if warm_up {
+                command.0 = Command {
+                    format_version: MESSAGE_FORMAT_VERSION,
+                    agent_id: measurement.agent_id,
+                    tick: WARM_UP_TICK,
+                    ..Command::default()
+                };
+                continue;
+            }
             let started = now_ns();
             agent.controller.step(measurement, command);
             agent.steps += 1;
@@ -183,7 +194,7 @@ impl AgentHost {
             self.counts.ipc_errors += 1;
             return 0;
         }
-        let sent = self.agents.len();
+        let sent = if warm_up { 0 } else { self.agents.len() };
         self.counts.commands += sent as u64;
         if self
             .ready

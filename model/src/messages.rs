@@ -6,6 +6,12 @@
 /// Raised whenever the layout or meaning of a message changes.
 pub const MESSAGE_FORMAT_VERSION: u32 = 3;
 
+/// The tick of a warm-up measurement: before the first release, physics sends a few so that
+/// the first real tick does not pay for cold caches, first page faults and first wake-ups of
+/// every process (hundreds of microseconds here). An agent answers one without stepping its
+/// controller, so nothing of the run's state changes.
+pub const WARM_UP_TICK: u64 = u64::MAX;
+
 /// Most neighbours one measurement can carry. Scenarios whose agents could sense more at the
 /// start are rejected at load; at run time the nearest ones are kept and the rest counted.
 pub const MAX_NEIGHBOURS: usize = 32;

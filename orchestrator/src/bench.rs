@@ -70,6 +70,16 @@ pub struct BenchRow {
     pub agent_processes: usize,
     pub ticks: u64,
     pub deadline_misses: u64,
+    /// The misses charged to the runtime, the platform and the controller.
+    #[serde(default)]
+    pub runtime_misses: u64,
+    #[serde(default)]
+    pub platform_misses: u64,
+    #[serde(default)]
+    pub controller_misses: u64,
+    /// Ticks with at least one miss, in % of ticks.
+    #[serde(default)]
+    pub ticks_missed_pct: f64,
     pub overruns: u64,
     pub tick_p50_us: f64,
     pub tick_p99_us: f64,
@@ -182,6 +192,7 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
         .map(|f| format!("physics {}: {}", f.setting, f.detail))
         .collect();
     failures.dedup();
+    let split = l.misses.clone().unwrap_or_default();
     BenchRow {
         variant,
         agents: r.agents.len(),
@@ -192,6 +203,10 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
             .map_or(0, |rt| rt.processes.agent_processes),
         ticks: r.counts.ticks,
         deadline_misses: o.deadline_misses(),
+        runtime_misses: split.runtime,
+        platform_misses: split.platform,
+        controller_misses: split.controller,
+        ticks_missed_pct: 100.0 * r.counts.ticks_with_misses as f64 / r.counts.ticks.max(1) as f64,
         overruns: r.counts.overruns,
         tick_p50_us: us(tick, 50.0),
         tick_p99_us: us(tick, 99.0),
@@ -261,16 +276,17 @@ pub fn table(
         "machine: {} ({} cores), Linux {}, sched_rt_runtime_us {}; {rate_hz} Hz for {duration_s} s, deadline {deadline_us} us",
         machine.cpu, machine.cores, machine.kernel, machine.sched_rt_runtime_us
     );
-    let _ = writeln!(s, "\n| variant | agents | procs | ticks | misses | overruns | tick p50 | tick p99 | tick p99.9 | tick max | loop p50 | loop p99 | compute p99 | jitter p99 | CPU % of 1 core | floor p50 | floor p99 | floor max | floor late % |");
+    let _ = writeln!(s, "\n| variant | agents | procs | ticks | misses | runtime | platform | controller | ticks missed % | overruns | tick p50 | tick p99 | tick p99.9 | tick max | loop p50 | loop p99 | compute p99 | jitter p99 | CPU % of 1 core | floor p50 | floor p99 | floor max | floor late % |");
     let _ = writeln!(
         s,
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.3} |",
-            r.variant.name(), r.agents, r.agent_processes, r.ticks, r.deadline_misses, r.overruns,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.3} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.3} |",
+            r.variant.name(), r.agents, r.agent_processes, r.ticks, r.deadline_misses,
+            r.runtime_misses, r.platform_misses, r.controller_misses, r.ticks_missed_pct, r.overruns,
             r.tick_p50_us, r.tick_p99_us, r.tick_p999_us, r.tick_max_us, r.loop_p50_us, r.loop_p99_us,
             r.compute_p99_us, r.jitter_p99_us, r.cpu_pct_of_one_core,
             r.floor_p50_us, r.floor_p99_us, r.floor_max_us, r.floor_late_pct

@@ -141,6 +141,10 @@ pub struct RunArgs {
     /// Exit non-zero when the run has more deadline misses than this.
     #[arg(long)]
     pub max_deadline_misses: Option<u64>,
+    /// Exit non-zero when more misses than this are charged to the runtime itself (not to
+    /// the platform's stalls, the controller or a dead agent; see misses.csv).
+    #[arg(long)]
+    pub max_runtime_misses: Option<u64>,
     /// Answer every measurement with a zero input (runtime overhead only).
     #[arg(long)]
     pub null_controller: bool,
@@ -243,6 +247,9 @@ pub struct SoakArgs {
     /// Fail above this many deadline misses.
     #[arg(long)]
     pub max_deadline_misses: Option<u64>,
+    /// Fail above this many misses charged to the runtime itself (see misses.csv).
+    #[arg(long)]
+    pub max_runtime_misses: Option<u64>,
     /// Fail when any process's resident memory grows by more than this, from the first
     /// sample (after start-up) to the last.
     #[arg(long)]

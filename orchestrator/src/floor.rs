@@ -6,6 +6,12 @@
 //!
 //! The probe records while physics's loop runs: from physics's start-up marker to its result
 //! file, both checked between wake-ups.
+//!
+//! It runs at SCHED_FIFO even when the run does not (priority 1 then, below any real-time
+//! thread of the run): a probe the run's own processes can delay would count their load as the
+//! platform's, and the misses it explains ([`crate::misses`]) would be charged to the wrong
+//! side. A wake-up later than [`STALL_MIN_NS`] marks its core stalled from the deadline to the
+//! wake-up.
 
 use hdrhistogram::Histogram;
 use physics::latency::empty_histogram;
@@ -18,6 +24,20 @@ use swarm_runtime::realtime::{self, RealtimeReport, RealtimeRequest};
 
 /// Wake-ups between two looks at the marker files: 64 ms at 1 kHz.
 const CHECK_EVERY: u64 = 64;
+/// A wake-up this late marks a stall: above the floor's usual lateness here (p50 40-50 us,
+/// p99 about 200 us), below half the smallest stage a miss is charged to at 1 kHz (125 us).
+pub const STALL_MIN_NS: u64 = 100_000;
+/// Stalls kept per core (16 MB); later ones are counted only.
+const MAX_STALLS: usize = 1 << 20;
+/// The probe's priority when the run asks for none.
+const DEFAULT_PROBE_PRIORITY: i32 = 1;
+
+/// A stretch of time a core did not run the probe when it should have.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Stall {
+    pub start_ns: u64,
+    pub end_ns: u64,
+}
 
 /// What one core's probe measured.
 pub struct CoreFloor {
@@ -26,7 +46,15 @@ pub struct CoreFloor {
     pub lateness: Histogram<u64>,
     /// How the probe's own pinning and priority went.
     pub settings: RealtimeReport,
+    /// Every stall while the loop ran, in time order (the first [`MAX_STALLS`]).
+    pub stalls: Vec<Stall>,
+    /// Stalls beyond those kept.
+    pub stalls_not_kept: u64,
 }
+
+/// Stalls as they happen, for a live account of the misses (best effort: a full channel
+/// drops them; the final account uses [`CoreFloor::stalls`]).
+pub type LiveStalls = crossbeam::channel::Receiver<(usize, Stall)>;
 
 /// When the probe records.
 #[derive(Clone, Debug)]
@@ -41,12 +69,13 @@ pub struct ProbeWindow {
 pub struct FloorProbe {
     stop: Arc<AtomicBool>,
     threads: Vec<JoinHandle<CoreFloor>>,
+    live: LiveStalls,
 }
 
 impl FloorProbe {
     /// One thread per core of `cores`, waking every `period_ns`, at SCHED_FIFO `fifo_priority`
-    /// when given (as physics is), with a 1 ns timer slack (as physics has). A core whose thread
-    /// cannot start is left out.
+    /// when given (as physics is; 1 otherwise), with a 1 ns timer slack (as physics has). A
+    /// core whose thread cannot start is left out.
     pub fn start(
         cores: &[usize],
         period_ns: u64,
@@ -54,17 +83,28 @@ impl FloorProbe {
         window: ProbeWindow,
     ) -> FloorProbe {
         let stop = Arc::new(AtomicBool::new(false));
+        let (tx, live) = crossbeam::channel::bounded(65_536);
+        let priority = Some(fifo_priority.unwrap_or(DEFAULT_PROBE_PRIORITY));
         let threads = cores
             .iter()
             .filter_map(|&core| {
-                let (stop, window) = (stop.clone(), window.clone());
+                let (stop, window, tx) = (stop.clone(), window.clone(), tx.clone());
                 std::thread::Builder::new()
                     .name(format!("floor-{core}"))
-                    .spawn(move || probe(core, period_ns.max(1), fifo_priority, &window, &stop))
+                    .spawn(move || probe(core, period_ns.max(1), priority, &window, &stop, &tx))
                     .ok()
             })
             .collect();
-        FloorProbe { stop, threads }
+        FloorProbe {
+            stop,
+            threads,
+            live,
+        }
+    }
+
+    /// The stalls as they happen.
+    pub fn live(&self) -> &LiveStalls {
+        &self.live
     }
 
     /// Whether every thread has ended on its own (its window closed).
@@ -88,6 +128,7 @@ fn probe(
     fifo_priority: Option<i32>,
     window: &ProbeWindow,
     stop: &AtomicBool,
+    live: &crossbeam::channel::Sender<(usize, Stall)>,
 ) -> CoreFloor {
     let settings = realtime::apply(
         &format!("floor probe on core {core}"),
@@ -99,6 +140,8 @@ fn probe(
         },
     );
     let mut lateness = empty_histogram();
+    let mut stalls = Vec::with_capacity(65_536);
+    let mut stalls_not_kept = 0;
     let mut recording = false;
     let mut next = now_ns() + period_ns;
     let mut wakeups = 0u64;
@@ -106,7 +149,20 @@ fn probe(
         sleep_until_ns(next);
         let now = now_ns();
         if recording {
-            lateness.saturating_record(now.saturating_sub(next));
+            let late = now.saturating_sub(next);
+            lateness.saturating_record(late);
+            if late >= STALL_MIN_NS {
+                let stall = Stall {
+                    start_ns: next,
+                    end_ns: now,
+                };
+                let _ = live.try_send((core, stall));
+                if stalls.len() < MAX_STALLS {
+                    stalls.push(stall);
+                } else {
+                    stalls_not_kept += 1;
+                }
+            }
         }
         wakeups += 1;
         if wakeups.is_multiple_of(CHECK_EVERY) {
@@ -126,6 +182,8 @@ fn probe(
         core,
         lateness,
         settings,
+        stalls,
+        stalls_not_kept,
     }
 }
 

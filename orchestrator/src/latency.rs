@@ -3,6 +3,7 @@
 //! standard HdrHistogram plotters read, and `latency.png` with the percentile curves.
 
 use crate::floor::CoreFloor;
+use crate::misses::MissSplit;
 use crate::plots::{ensure_font, FONT};
 use anyhow::{Context, Result};
 use hdrhistogram::{Counter, Histogram};
@@ -42,6 +43,9 @@ pub struct LatencyReport {
     /// The platform's own timer floor measured in the same run, when it was.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub floor: Option<FloorReport>,
+    /// Every missed agent-tick by whom it is charged to and why (`misses.csv` lists each).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub misses: Option<MissSplit>,
 }
 
 /// One histogram's figures (ns).
@@ -88,6 +92,8 @@ pub struct LatencySet {
     pub overall: Vec<(String, Histogram<u64>)>,
     /// What the probe on each core the run used measured ([`crate::floor`]).
     pub floor: Vec<CoreFloor>,
+    /// The run's misses explained ([`crate::misses`]).
+    pub misses: Option<MissSplit>,
 }
 
 /// The name of the platform floor's histogram.
@@ -123,6 +129,7 @@ impl LatencySet {
             per_agent,
             overall,
             floor: Vec::new(),
+            misses: None,
         }
     }
 
@@ -137,6 +144,12 @@ impl LatencySet {
             self.overall.push((FLOOR_KIND.to_string(), all));
         }
         self.floor = floor;
+        self
+    }
+
+    /// Adds the run's misses, explained.
+    pub fn with_misses(mut self, misses: MissSplit) -> Self {
+        self.misses = Some(misses);
         self
     }
 
@@ -238,6 +251,7 @@ impl LatencyReport {
             overall,
             agents,
             floor: floor_report(result, set),
+            misses: set.misses.clone(),
         }
     }
 

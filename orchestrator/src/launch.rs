@@ -67,6 +67,21 @@ impl LaunchPlan {
         host_count(self.agents.len(), self.agents_per_process)
     }
 
+    /// Which core physics and each agent run on, for explaining misses.
+    pub fn run_cores(&self) -> crate::misses::RunCores {
+        let n = self.agents.len();
+        crate::misses::RunCores {
+            physics: self.physics_core,
+            agents: (0..self.hosts())
+                .flat_map(|h| {
+                    let core = self.agent_cores.get(h).copied().flatten();
+                    host_agents(n, self.agents_per_process, h).map(move |a| (a, core))
+                })
+                .map(|(a, core)| (self.agents[a], core))
+                .collect(),
+        }
+    }
+
     /// The flags every process of the run shares, for a process pinned to `core`.
     fn process_args(&self, core: Option<usize>) -> ProcessArgs {
         ProcessArgs {

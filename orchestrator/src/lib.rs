@@ -9,6 +9,7 @@ pub mod floor;
 pub mod generate;
 pub mod latency;
 pub mod launch;
+pub mod misses;
 pub mod plots;
 pub mod recorded;
 pub mod replay;

@@ -162,6 +162,9 @@ pub struct RuntimeReport {
     pub loop_wall_time_s: f64,
     /// Agent-ticks without a valid command by the deadline, over every agent.
     pub deadline_misses: u64,
+    /// The same misses by whom they are charged to (`runtime` is the headline) and why.
+    #[serde(default)]
+    pub misses: crate::misses::MissSplit,
     /// Discarded commands by reason, over every agent.
     pub rejections: RejectionCounts,
     pub agents: Vec<AgentCounts>,

@@ -5,6 +5,7 @@ use crate::chaos::{Chaos, ChaosSpec};
 use crate::floor::{run_cores, FloorProbe, ProbeWindow};
 use crate::latency::LatencySet;
 use crate::launch::{default_bin_dir, AgentDeath, LaunchPlan};
+use crate::misses::MissAccount;
 use crate::report::{
     Completion, FaultReport, ProcessCounts, RealtimeSection, RestartPolicyReport, RunReport,
     RuntimeReport,
@@ -13,6 +14,7 @@ pub use crate::run_outputs::read_series;
 use crate::run_outputs::{ended, physics_died, read_host_statuses, write_outputs};
 use crate::supervise::{launch_and_supervise, RestartPolicy, RunView, Supervision};
 use anyhow::{bail, Context, Result};
+use physics::misses::MISSES_FILE;
 use physics::{PhysicsResult, RunStatus};
 use std::path::Path;
 use std::time::Duration;
@@ -288,11 +290,23 @@ pub fn run_swarm_monitored(
             until: physics_json.clone(),
         },
     );
+    let cores = plan.run_cores();
+    let raw_misses = status_dir.join(MISSES_FILE);
+    let mut live = MissAccount::new(&raw_misses, cores.clone());
     let supervision = launch_and_supervise(
         &plan,
         &opts.restart,
         opts.chaos.as_ref().map(Chaos::new),
-        monitor,
+        &mut |view| {
+            for (core, stall) in probe.live().try_iter() {
+                live.classifier.add_stalls(core, [stall]);
+            }
+            live.update();
+            monitor(&RunView {
+                misses: Some(&live.split),
+                ..*view
+            });
+        },
     );
     let floor = probe.finish();
     let supervision = supervision?;
@@ -322,7 +336,11 @@ pub fn run_swarm_monitored(
     }
     let summary = result.summary.clone().unwrap_or_default();
     let hosts_status = read_host_statuses(&status_dir, hosts);
-    let set = LatencySet::from_result(&result).with_floor(floor);
+    let book_misses = result.agents.iter().map(|a| a.deadline_misses).sum();
+    let misses = MissAccount::of_run(&raw_misses, cores, &floor, book_misses);
+    let set = LatencySet::from_result(&result)
+        .with_floor(floor)
+        .with_misses(misses.split.clone());
 
     let mut report = RunReport::new(
         scenario,
@@ -353,7 +371,8 @@ pub fn run_swarm_monitored(
         ticks_planned: result.steps_planned,
         loop_counts: result.counts,
         loop_wall_time_s: result.loop_wall_time_s,
-        deadline_misses: result.agents.iter().map(|a| a.deadline_misses).sum(),
+        deadline_misses: book_misses,
+        misses: misses.split.clone(),
         rejections: swarm_world::commands::RejectionCounts::total(&result.agents),
         agents: result.agents.clone(),
         faults: FaultReport {
@@ -385,7 +404,7 @@ pub fn run_swarm_monitored(
         hosts,
         mode_name(opts.mode)
     );
-    let files = write_outputs(
+    let mut files = write_outputs(
         scenario,
         out,
         opts,
@@ -396,6 +415,12 @@ pub fn run_swarm_monitored(
         &supervision,
         &mut report,
     );
+    match misses.write_csv(&out.join("misses.csv")) {
+        Ok(()) => files.push("misses.csv".into()),
+        Err(e) => report
+            .completion
+            .failed("misses.csv", &anyhow::Error::new(e)),
+    }
     if opts.record.is_some() {
         crate::recorded::close(&mut report, &report_path, out, result.recording.clone())?;
     }

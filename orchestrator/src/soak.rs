@@ -35,6 +35,9 @@ pub struct Sample {
     pub restarts: usize,
     #[serde(default)]
     pub last_rejoin_ms: Option<f64>,
+    /// The misses explained so far (those physics has written out).
+    #[serde(default)]
+    pub misses: Option<crate::misses::MissSplit>,
 }
 
 /// Resident set size in KiB, from `/proc/<pid>/status`.
@@ -121,6 +124,7 @@ impl SoakMonitor {
             processes,
             restarts: view.restarts.len(),
             last_rejoin_ms: view.restarts.iter().rev().find_map(|r| r.rejoin_ms()),
+            misses: view.misses.cloned(),
         };
         if !self.quiet {
             errln!("{}", status_line(&sample));
@@ -138,7 +142,7 @@ fn sample_process(process: String, pid: u32) -> ProcessSample {
     }
 }
 
-/// `t 10 s | ticks 10000 | misses 3 | tick p99 412 us max 2.1 ms | rss physics 9.8 MiB, agents 3.9-4.1 MiB | log10 det B_ff -1.18 (min -1.20)`
+/// `t 10 s | ticks 10000 | misses 3 (runtime 1, platform 2, controller 0) | tick p99 412 us max 2.1 ms | rss physics 9.8 MiB, agents 3.9-4.1 MiB | log10 det B_ff -1.18 (min -1.20)`
 pub fn status_line(s: &Sample) -> String {
     let physics = s.processes.iter().find(|p| p.process == "physics");
     let agents: Vec<u64> = s
@@ -161,10 +165,13 @@ pub fn status_line(s: &Sample) -> String {
     };
     match &s.status {
         Some(st) => format!(
-            "t {:>6.0} s | ticks {} | misses {} | tick p99 {:.0} us, max {:.2} ms | {rss} | log10 det B_ff {:.2} (min {:.2}){restarts}{}",
+            "t {:>6.0} s | ticks {} | misses {}{} | tick p99 {:.0} us, max {:.2} ms | {rss} | log10 det B_ff {:.2} (min {:.2}){restarts}{}",
             s.t_s,
             st.ticks,
             st.deadline_misses,
+            s.misses
+                .as_ref()
+                .map_or(String::new(), |m| format!(" ({})", m.brief())),
             st.tick_latency_p99_ns as f64 / 1e3,
             st.tick_latency_max_ns as f64 / 1e6,
             st.log10_det_bff,
@@ -234,6 +241,9 @@ pub struct SoakReport {
     pub status_every_s: f64,
     pub ticks: u64,
     pub deadline_misses: u64,
+    /// The misses by whom they are charged to (`runtime` is the headline).
+    #[serde(default)]
+    pub misses: crate::misses::MissSplit,
     pub min_log10_det_bff: f64,
     pub rigidity_lost_intervals: Vec<[f64; 2]>,
     pub processes: Vec<ProcessTrend>,
@@ -262,6 +272,8 @@ pub struct SharedMemoryFiles {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SoakLimits {
     pub max_deadline_misses: Option<u64>,
+    #[serde(default)]
+    pub max_runtime_misses: Option<u64>,
     #[serde(default)]
     pub max_rejoin_ms: Option<f64>,
     pub max_rss_growth_pct: Option<f64>,
@@ -351,6 +363,32 @@ mod tests {
     }
 
     #[test]
+    fn the_status_line_splits_the_misses_when_they_are_explained() {
+        let split = crate::misses::MissSplit {
+            total: 3,
+            runtime: 1,
+            platform: 2,
+            ..Default::default()
+        };
+        let sample = Sample {
+            t_s: 10.0,
+            status: Some(LiveStatus {
+                deadline_misses: 3,
+                ..LiveStatus::default()
+            }),
+            processes: Vec::new(),
+            restarts: 0,
+            last_rejoin_ms: None,
+            misses: Some(split),
+        };
+        let line = status_line(&sample);
+        assert!(
+            line.contains("misses 3 (runtime 1, platform 2, controller 0)"),
+            "{line}"
+        );
+    }
+
+    #[test]
     fn growth_is_from_the_first_sample_to_the_last() {
         let sample = |t: f64, kib: u64, files: usize| Sample {
             t_s: t,
@@ -363,6 +401,7 @@ mod tests {
             }],
             restarts: 0,
             last_rejoin_ms: None,
+            misses: None,
         };
         let t = trends(&[
             sample(10.0, 1000, 9),

@@ -117,6 +117,7 @@ impl Restart {
 }
 
 /// What a monitor sees of a run while it goes.
+#[derive(Clone, Copy)]
 pub struct RunView<'a> {
     pub elapsed: Duration,
     /// Whether physics has started ticking.
@@ -126,6 +127,8 @@ pub struct RunView<'a> {
     pub agent_pids: &'a [(usize, u32)],
     /// Every failure so far, in order.
     pub restarts: &'a [Restart],
+    /// The misses explained so far (the runner fills it in).
+    pub misses: Option<&'a crate::misses::MissSplit>,
 }
 
 /// How the processes ended.
@@ -426,6 +429,7 @@ pub fn launch_and_supervise(
             physics_pid: physics.id(),
             agent_pids: &alive,
             restarts: &restarts,
+            misses: None,
         });
         std::thread::sleep(POLL);
     };

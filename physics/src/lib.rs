@@ -6,6 +6,7 @@
 
 pub mod latency;
 pub mod liveness;
+pub mod misses;
 pub mod physics_loop;
 pub mod ports;
 pub mod recording;

@@ -4,6 +4,10 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use physics::misses::MISSES_FILE;
+
+/// Warm-up exchanges before the first release: the first pays the cold start, the rest settle.
+const WARM_UP_ROUNDS: u32 = 3;
 use physics::physics_loop::LoopOutputs;
 use physics::physics_loop::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::ports::PhysicsPorts;
@@ -138,6 +142,7 @@ fn run(args: &Args) -> Result<RunStatus> {
             telemetry: Some(telemetry),
             csv: Some(args.out.join("timeseries.csv")),
             flight,
+            misses: Some(p.status_dir.join(MISSES_FILE)),
         },
     )?;
     let rt = realtime::apply("physics", &p.realtime.request());
@@ -149,6 +154,8 @@ fn run(args: &Args) -> Result<RunStatus> {
         eprintln!("physics: {e}");
         return Ok(RunStatus::StartupFailed);
     }
+    // Before the marker: the probe's window and every count start after the warm-up.
+    physics.warm_up(WARM_UP_ROUNDS);
     let marker = p.status_dir.join("physics-started");
     std::fs::write(&marker, b"").with_context(|| format!("cannot write {}", marker.display()))?;
 
@@ -183,6 +190,10 @@ fn run(args: &Args) -> Result<RunStatus> {
         histograms: done.latency.export(),
         loop_wall_time_s,
         recording,
+        misses_error: done.misses_error.map(|e| {
+            eprintln!("physics: misses.csv is incomplete: {e}");
+            e.to_string()
+        }),
     }
     .write(&result_path)?;
     Ok(status)

@@ -5,6 +5,7 @@
 
 use crate::latency::LatencyRecorder;
 use crate::liveness::LivenessBoard;
+use crate::misses::MissLog;
 use crate::ports::PhysicsPorts;
 use crate::recording::{RecordingError, RecordingLink};
 use crate::result::RunStatus;
@@ -108,6 +109,13 @@ pub struct LoopCounts {
     /// The longest stall (ns).
     #[serde(default)]
     pub max_stall_ns: u64,
+    /// Ticks on which at least one agent missed its deadline.
+    #[serde(default)]
+    pub ticks_with_misses: u64,
+    /// Missed agent-ticks whose record the `misses.csv` writer could not take (they are
+    /// counted as misses, but cannot be explained).
+    #[serde(default)]
+    pub miss_records_dropped: u64,
 }
 
 /// What the recorder thread writes besides the run's summary.
@@ -119,6 +127,8 @@ pub struct LoopOutputs {
     pub csv: Option<PathBuf>,
     /// `recording.mcap`.
     pub flight: Option<FlightRecorder>,
+    /// `misses.csv`: every missed agent-tick with the timestamps that explain it.
+    pub misses: Option<PathBuf>,
 }
 
 pub struct PhysicsLoop {
@@ -131,6 +141,7 @@ pub struct PhysicsLoop {
     period_ns: u64,
     /// Ticks and stalls; the transport's and the recorder's counts join them at the end.
     counts: LoopCounts,
+    miss_log: Option<MissLog>,
 }
 
 impl PhysicsLoop {
@@ -147,6 +158,14 @@ impl PhysicsLoop {
         // Lockstep must record every tick; real time drops a frame rather than wait.
         let wait = matches!(pacing, Pacing::Lockstep { .. });
         let liveness = Arc::new(LivenessBoard::new(scenario.agents.len()));
+        let (miss_log, misses) = match &outputs.misses {
+            Some(path) => {
+                let (log, sender) =
+                    MissLog::start(path).map_err(|source| RecordingError::Spawn { source })?;
+                (Some(log), Some(sender))
+            }
+            None => (None, None),
+        };
         Ok(PhysicsLoop {
             pipeline: TickPipeline::new(scenario, safe_stop_after),
             source: IpcCommandSource::new(
@@ -155,6 +174,7 @@ impl PhysicsLoop {
                 agents_per_process,
                 pacing,
                 period_ns,
+                misses,
             ),
             recording: RecordingLink::start(
                 scenario,
@@ -168,6 +188,7 @@ impl PhysicsLoop {
             pacing,
             period_ns,
             counts: LoopCounts::default(),
+            miss_log,
         })
     }
 
@@ -184,6 +205,15 @@ impl PhysicsLoop {
             .wait_for_agents(ids, host_of, timeout, stop)
     }
 
+    /// Warm-up exchanges with every agent process before the first release (see
+    /// [`IpcCommandSource::warm_up`]); how many of `rounds` every process answered.
+    pub fn warm_up(&mut self, rounds: u32) -> u32 {
+        let world = self.pipeline.world();
+        (0..rounds)
+            .filter(|_| self.source.warm_up(world, 100_000_000))
+            .count() as u32
+    }
+
     /// Sense and publish: the first half of a tick released at `release_ns`.
     pub fn start_tick(&mut self, release_ns: u64) {
         self.pipeline.start_tick(&mut self.source, release_ns);
@@ -196,6 +226,7 @@ impl PhysicsLoop {
             .complete_tick(&mut self.source, &mut self.recording);
         self.liveness.record(tick, self.pipeline.timing());
         self.counts.ticks += 1;
+        self.counts.ticks_with_misses += u64::from(self.pipeline.timing().misses > 0);
     }
 
     /// One whole tick released at `release_ns`.
@@ -258,15 +289,22 @@ impl PhysicsLoop {
         let book = self.pipeline.finish(&mut self.recording);
         let frames_dropped = self.recording.dropped;
         let recorded = self.recording.finish()?;
+        if let Pacing::Realtime { deadline_ns, .. } = self.pacing {
+            self.source.collect_stragglers(deadline_ns.max(20_000_000));
+        }
+        self.source.misses.finish();
+        let misses_error = self.miss_log.map(MissLog::finish).and_then(Result::err);
         Ok(Finished {
             summary: recorded.summary,
             series: recorded.series,
             recording_error: recorded.csv_error,
+            misses_error,
             flight: recorded.flight,
             counts: LoopCounts {
                 overruns: self.source.counts.overruns,
                 ipc_errors: self.source.counts.ipc_errors,
                 frames_dropped,
+                miss_records_dropped: self.source.misses.dropped,
                 ..self.counts
             },
             book,
@@ -283,6 +321,8 @@ pub struct Finished {
     pub recording_error: Option<RecordingError>,
     /// How `recording.mcap` went, when the run was recorded.
     pub flight: Option<(RecordingStats, Option<FlightError>)>,
+    /// Why `misses.csv` is incomplete, if it is (the run goes on without it).
+    pub misses_error: Option<std::io::Error>,
     pub counts: LoopCounts,
     pub book: CommandBook,
     pub latency: LatencyRecorder,

@@ -49,6 +49,9 @@ pub struct PhysicsResult {
     /// How `recording.mcap` went, when the run was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recording: Option<RecordingStats>,
+    /// Why `misses.csv` is incomplete, if it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub misses_error: Option<String>,
 }
 
 impl PhysicsResult {
@@ -84,6 +87,7 @@ impl PhysicsResult {
             histograms: Vec::new(),
             loop_wall_time_s: 0.0,
             recording: None,
+            misses_error: None,
         }
     }
 

@@ -5,9 +5,11 @@
 //! clock. The per-tick path does not allocate.
 
 use crate::latency::LatencyRecorder;
+use crate::misses::{MissRecord, MissTracker};
 use crate::physics_loop::Pacing;
 use crate::ports::PhysicsPorts;
 use std::ops::Range;
+use swarm_model::messages::WARM_UP_TICK;
 use swarm_runtime::clock::now_ns;
 use swarm_runtime::ipc::{host_agents, listener_timeout};
 use swarm_world::{CommandSource, Inbox, TickTiming, World};
@@ -33,6 +35,10 @@ pub struct IpcCommandSource {
     started_ns: u64,
     /// When each agent's measurement went out this tick (0: it did not).
     published_ns: Vec<u64>,
+    /// Whether an IPC call for each agent process failed this tick.
+    host_ipc_error: Vec<bool>,
+    /// Every missed agent-tick, until its answer explains it.
+    pub misses: MissTracker,
     pub counts: SourceCounts,
 }
 
@@ -43,20 +49,23 @@ impl IpcCommandSource {
         agents_per_process: usize,
         pacing: Pacing,
         period_ns: u64,
+        misses: Option<crossbeam::channel::Sender<MissRecord>>,
     ) -> IpcCommandSource {
-        let hosts: Vec<_> = (0..ports.wake.len())
+        let hosts: Vec<Range<usize>> = (0..ports.wake.len())
             .map(|h| host_agents(ids.len(), agents_per_process, h))
             .collect();
         IpcCommandSource {
             ports,
             latency: LatencyRecorder::new(ids),
             woken_hosts: vec![false; hosts.len()],
+            host_ipc_error: vec![false; hosts.len()],
             hosts,
             pacing,
             period_ns,
             release_ns: 0,
             started_ns: 0,
             published_ns: vec![0; ids.len()],
+            misses: MissTracker::new(ids, misses),
             counts: SourceCounts::default(),
         }
     }
@@ -81,7 +90,12 @@ impl IpcCommandSource {
                         // Slot k is the process's k-th agent; a command in the wrong slot is
                         // refused by the inbox's agent check, as a wrong agent.
                         for (a, command) in range.clone().zip(batch.payload()) {
-                            if inbox.offer(a, command, received) {
+                            if command.tick == WARM_UP_TICK {
+                                continue;
+                            }
+                            let verdict = inbox.offer_with_verdict(a, command, received);
+                            self.misses.on_command(a, command, verdict, received);
+                            if verdict.is_ok() {
                                 timing.control_loop_ns[a] =
                                     self.latency.record_command(a, command, received);
                                 timing.accepted_ns[a] = received;
@@ -92,12 +106,73 @@ impl IpcCommandSource {
                     Ok(None) => break,
                     Err(_) => {
                         self.counts.ipc_errors += 1;
+                        self.host_ipc_error[h] = true;
                         break;
                     }
                 }
             }
         }
         accepted
+    }
+}
+
+impl IpcCommandSource {
+    /// One warm-up exchange before the first release: every agent process gets a batch of
+    /// [`WARM_UP_TICK`] measurements and answers it without stepping a controller. True when
+    /// every process answered within `timeout_ns`. Nothing is counted or recorded.
+    pub fn warm_up(&mut self, world: &World, timeout_ns: u64) -> bool {
+        let mut answered = vec![false; self.hosts.len()];
+        for (h, range) in self.hosts.iter().enumerate() {
+            let Ok(mut batch) = self.ports.measurements[h].loan_slice(range.len()) else {
+                answered[h] = true;
+                continue;
+            };
+            for (slot, a) in batch.payload_mut().iter_mut().zip(range.clone()) {
+                world.sense(a, slot);
+                slot.tick = WARM_UP_TICK;
+            }
+            if batch.send().is_err() || self.ports.wake[h].notify().is_err() {
+                answered[h] = true;
+            }
+        }
+        let until = now_ns() + timeout_ns;
+        while answered.contains(&false) && now_ns() < until {
+            for (h, done) in answered.iter_mut().enumerate() {
+                while let Ok(Some(batch)) = self.ports.commands[h].receive() {
+                    *done |= batch.payload().iter().all(|c| c.tick == WARM_UP_TICK);
+                }
+            }
+            if let Some(timeout) = listener_timeout(until.saturating_sub(now_ns())) {
+                let _ = self
+                    .ports
+                    .commands_ready
+                    .timed_wait(|_| {}, timeout.min(std::time::Duration::from_millis(1)));
+            }
+        }
+        !answered.contains(&false)
+    }
+}
+
+impl IpcCommandSource {
+    /// After the last tick: waits `wait_ns` for the answers still on their way and hands them to
+    /// the miss tracker (they are late by now), so a miss of the last ticks is explained too.
+    pub fn collect_stragglers(&mut self, wait_ns: u64) {
+        std::thread::sleep(std::time::Duration::from_nanos(wait_ns));
+        for (h, range) in self.hosts.iter().enumerate() {
+            while let Ok(Some(batch)) = self.ports.commands[h].receive() {
+                let received = now_ns();
+                for (a, command) in range.clone().zip(batch.payload()) {
+                    if command.tick != WARM_UP_TICK {
+                        self.misses.on_command(
+                            a,
+                            command,
+                            Err(swarm_world::Rejection::Stale),
+                            received,
+                        );
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -109,9 +184,11 @@ impl CommandSource for IpcCommandSource {
         }
         self.release_ns = release_ns;
         self.started_ns = started;
+        self.host_ipc_error.fill(false);
         for (h, range) in self.hosts.iter().enumerate() {
             let Ok(mut batch) = self.ports.measurements[h].loan_slice(range.len()) else {
                 self.counts.ipc_errors += 1;
+                self.host_ipc_error[h] = true;
                 self.published_ns[range.clone()].fill(0);
                 continue;
             };
@@ -132,7 +209,9 @@ impl CommandSource for IpcCommandSource {
             }
             if self.ports.wake[h].notify().is_err() {
                 self.counts.ipc_errors += 1;
+                self.host_ipc_error[h] = true;
             }
+            self.host_ipc_error[h] |= !sent;
         }
     }
 
@@ -173,6 +252,15 @@ impl CommandSource for IpcCommandSource {
         };
         self.latency
             .record_tick(self.release_ns, self.started_ns, complete);
+        for (h, range) in self.hosts.iter().enumerate() {
+            for a in range.clone().filter(|&a| timing.accepted_ns[a] == 0) {
+                let published = self.published_ns[a];
+                let error = self.host_ipc_error[h];
+                let (tick, release) = (inbox.tick(), self.release_ns);
+                self.misses
+                    .on_miss(a, tick, release, published, until_ns, error);
+            }
+        }
         timing.tick_latency_ns = complete.saturating_sub(self.release_ns);
         timing.release_ns = self.release_ns;
         timing.published_ns.copy_from_slice(&self.published_ns);

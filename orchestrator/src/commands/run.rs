@@ -118,6 +118,16 @@ fn verdict(args: &RunArgs, outcome: &RunOutcome) -> Result<ExitCode> {
             bail!("{misses} deadline misses, more than --max-deadline-misses {max}");
         }
     }
+    if let Some(max) = args.max_runtime_misses {
+        let runtime = outcome
+            .report
+            .runtime
+            .as_ref()
+            .map_or(0, |rt| rt.misses.runtime);
+        if runtime > max {
+            bail!("{runtime} misses caused by the runtime, more than --max-runtime-misses {max}; misses.csv lists each with its cause");
+        }
+    }
     if !outcome.agent_deaths().is_empty() {
         let who = outcome
             .agent_deaths()
@@ -146,6 +156,34 @@ fn verdict(args: &RunArgs, outcome: &RunOutcome) -> Result<ExitCode> {
         return Ok(ExitCode::from(EXIT_INTERRUPTED));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The headline (misses caused by the runtime), the split, and the share of ticks with a miss
+/// beside the floor's share of late wake-ups.
+fn misses_lines(o: &RunOutcome) -> Option<String> {
+    let rt = o.report.runtime.as_ref()?;
+    let ticks = rt.ticks;
+    let m = &rt.misses;
+    let agent_ticks = ticks.saturating_mul(rt.agents.len() as u64).max(1);
+    let mut s = format!(
+        "  misses caused by the runtime: {} of {} agent-ticks ({:.4} %); all {} misses: {} (misses.csv)",
+        m.runtime,
+        agent_ticks,
+        100.0 * m.runtime as f64 / agent_ticks as f64,
+        m.total,
+        m.brief()
+    );
+    let with_misses = rt.loop_counts.ticks_with_misses;
+    let share = 100.0 * with_misses as f64 / ticks.max(1) as f64;
+    s += &format!("\n  ticks with a miss: {with_misses} ({share:.3} %)");
+    if let Some(f) = orchestrator::latency::floor_report(&o.result, &o.latency) {
+        s += &format!(
+            ", {:.2}x the floor's {:.3} % of late wake-ups",
+            share / (100.0 * f.late_fraction).max(1e-9),
+            100.0 * f.late_fraction
+        );
+    }
+    Some(s)
 }
 
 /// The run's timing figures for the terminal.
@@ -199,7 +237,7 @@ pub fn runtime_table(o: &RunOutcome) -> String {
         let _ = match f.deadline_ns {
             Some(d) => writeln!(
                 s,
-                "  platform floor (cores {}, the loop's period and priority): {} of {wakeups} wake-ups ({:.3} %) later than the {} us deadline",
+                "  platform floor (cores {}, the loop's period, SCHED_FIFO): {} of {wakeups} wake-ups ({:.3} %) later than the {} us deadline",
                 cores.join(", "),
                 f.late_wakeups,
                 100.0 * f.late_fraction,
@@ -211,6 +249,9 @@ pub fn runtime_table(o: &RunOutcome) -> String {
                 cores.join(", ")
             ),
         };
+    }
+    if let Some(lines) = misses_lines(o) {
+        let _ = writeln!(s, "{lines}");
     }
     let restarts = &o.supervision.restarts;
     if !restarts.is_empty() {

@@ -96,6 +96,20 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
             ));
         }
     }
+    let split = outcome
+        .report
+        .runtime
+        .as_ref()
+        .map(|rt| rt.misses.clone())
+        .unwrap_or_default();
+    if let Some(max) = args.max_runtime_misses {
+        if split.runtime > max {
+            failures.push(format!(
+                "{} misses caused by the runtime > --max-runtime-misses {max} (misses.csv)",
+                split.runtime
+            ));
+        }
+    }
     if let Some(max) = args.max_rss_growth_pct {
         for t in trend.iter().filter(|t| t.rss_growth_pct > max) {
             failures.push(format!(
@@ -158,6 +172,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         status_every_s: args.status_every_s,
         ticks: outcome.result.counts.ticks,
         deadline_misses: misses,
+        misses: split,
         min_log10_det_bff: summary.min_log10_det_bff,
         rigidity_lost_intervals: summary.rigidity_lost_intervals.clone(),
         processes: trend.clone(),
@@ -171,6 +186,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         },
         limits: SoakLimits {
             max_deadline_misses: args.max_deadline_misses,
+            max_runtime_misses: args.max_runtime_misses,
             max_rejoin_ms: args.max_rejoin_ms,
             max_rss_growth_pct: args.max_rss_growth_pct,
             require_rigid: args.require_rigid,

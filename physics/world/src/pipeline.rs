@@ -99,6 +99,16 @@ impl Inbox<'_> {
     /// Offers a command received for agent index `agent` at `received_ns`; true when it was
     /// accepted as this tick's command (see [`CommandBook::offer`] for why one is not).
     pub fn offer(&mut self, agent: usize, command: &Command, received_ns: u64) -> bool {
+        self.offer_with_verdict(agent, command, received_ns).is_ok()
+    }
+
+    /// [`Inbox::offer`], with why a refused command was refused.
+    pub fn offer_with_verdict(
+        &mut self,
+        agent: usize,
+        command: &Command,
+        received_ns: u64,
+    ) -> Result<(), Rejection> {
         let verdict = self.book.offer(agent, self.tick, self.t, command);
         self.log.push(Offer {
             agent,
@@ -106,7 +116,7 @@ impl Inbox<'_> {
             verdict,
             command: *command,
         });
-        verdict.is_ok()
+        verdict
     }
 
     /// How many expected agents have not answered this tick yet (safe-stopped agents are no
