@@ -200,6 +200,7 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
         "errors.png",
         "scenario.toml",
         "misses.csv",
+        "stalls.csv",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }

@@ -222,7 +222,7 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
         floor_max_us: l
             .overall(FLOOR_KIND)
             .map_or(0.0, |h| h.max() as f64 / 1000.0),
-        floor_late_pct: floor_report(r, l).map_or(0.0, |f| 100.0 * f.late_fraction),
+        floor_late_pct: floor_report(r, l).map_or(0.0, |f| 100.0 * f.late_period_fraction),
         realtime_failures: failures,
     }
 }
@@ -276,7 +276,7 @@ pub fn table(
         "machine: {} ({} cores), Linux {}, sched_rt_runtime_us {}; {rate_hz} Hz for {duration_s} s, deadline {deadline_us} us",
         machine.cpu, machine.cores, machine.kernel, machine.sched_rt_runtime_us
     );
-    let _ = writeln!(s, "\n| variant | agents | procs | ticks | misses | runtime | platform | controller | ticks missed % | overruns | tick p50 | tick p99 | tick p99.9 | tick max | loop p50 | loop p99 | compute p99 | jitter p99 | CPU % of 1 core | floor p50 | floor p99 | floor max | floor late % |");
+    let _ = writeln!(s, "\n| variant | agents | procs | ticks | misses | runtime | platform | controller | ticks missed % | overruns | tick p50 | tick p99 | tick p99.9 | tick max | loop p50 | loop p99 | compute p99 | jitter p99 | CPU % of 1 core | floor p50 | floor p99 | floor max | floor late periods % |");
     let _ = writeln!(
         s,
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"

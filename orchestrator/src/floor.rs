@@ -1,16 +1,17 @@
 //! The platform's own timer floor, measured in the same run: one thread per core the run uses,
-//! at physics's period and priority, doing nothing but sleep to absolute deadlines
-//! (`clock_nanosleep(TIMER_ABSTIME)`, cyclictest's method) and record how late each wake-up is.
+//! four times a tick period, above physics's priority, doing nothing but sleep to absolute
+//! deadlines (`clock_nanosleep(TIMER_ABSTIME)`, cyclictest's method) and record how late each
+//! wake-up is.
 //! A run's latency means something only beside what the machine gives a loop that does
 //! nothing; on this VM that is tens of microseconds at the median and milliseconds in its stalls.
 //!
 //! The probe records while physics's loop runs: from physics's start-up marker to its result
 //! file, both checked between wake-ups.
 //!
-//! It runs at SCHED_FIFO even when the run does not (priority 1 then, below any real-time
-//! thread of the run): a probe the run's own processes can delay would count their load as the
-//! platform's, and the misses it explains ([`crate::misses`]) would be charged to the wrong
-//! side. A wake-up later than [`STALL_MIN_NS`] marks its core stalled from the deadline to the
+//! It runs at SCHED_FIFO one above the run's priority (1 when the run has none): a probe the
+//! run's own processes can delay would count their load as the platform's, and the misses it
+//! explains ([`crate::misses`]) would be charged to the wrong side. Waking once a period for a
+//! few microseconds, it costs the run next to nothing. A wake-up later than [`STALL_MIN_NS`] marks its core stalled from the deadline to the
 //! wake-up.
 
 use hdrhistogram::Histogram;
@@ -22,15 +23,24 @@ use std::thread::JoinHandle;
 use swarm_runtime::clock::{now_ns, sleep_until_ns};
 use swarm_runtime::realtime::{self, RealtimeReport, RealtimeRequest};
 
+/// Wake-ups per tick period. Once a period would see a stall shorter than a period only when
+/// one of its deadlines falls inside it, and this VM's stalls of 0.5-2 ms came at a phase the
+/// probe's deadlines often missed: in one 10-minute run the agents of a core woke 1-5 ms late
+/// while its probe, once a period, saw nothing. Four times a period sees every stall longer than
+/// a quarter period, for a few microseconds of a core per wake-up.
+pub const SAMPLES_PER_PERIOD: u64 = 4;
 /// Wake-ups between two looks at the marker files: 64 ms at 1 kHz.
-const CHECK_EVERY: u64 = 64;
+const CHECK_EVERY: u64 = 64 * SAMPLES_PER_PERIOD;
 /// A wake-up this late marks a stall: above the floor's usual lateness here (p50 40-50 us,
 /// p99 about 200 us), below half the smallest stage a miss is charged to at 1 kHz (125 us).
 pub const STALL_MIN_NS: u64 = 100_000;
 /// Stalls kept per core (16 MB); later ones are counted only.
 const MAX_STALLS: usize = 1 << 20;
-/// The probe's priority when the run asks for none.
-const DEFAULT_PROBE_PRIORITY: i32 = 1;
+/// The probe's SCHED_FIFO priority: one above the run's (the agents share physics's), 1 when the
+/// run has none, so nothing of the run can delay it.
+fn probe_priority(run: Option<i32>) -> i32 {
+    run.map_or(1, |p| (p + 1).min(99))
+}
 
 /// A stretch of time a core did not run the probe when it should have.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -73,9 +83,10 @@ pub struct FloorProbe {
 }
 
 impl FloorProbe {
-    /// One thread per core of `cores`, waking every `period_ns`, at SCHED_FIFO `fifo_priority`
-    /// when given (as physics is; 1 otherwise), with a 1 ns timer slack (as physics has). A
-    /// core whose thread cannot start is left out.
+    /// One thread per core of `cores`, waking [`SAMPLES_PER_PERIOD`] times every `period_ns`,
+    /// at SCHED_FIFO one above
+    /// `fifo_priority` (physics's; 1 without), with a 1 ns timer slack (as physics has). A core
+    /// whose thread cannot start is left out.
     pub fn start(
         cores: &[usize],
         period_ns: u64,
@@ -84,14 +95,17 @@ impl FloorProbe {
     ) -> FloorProbe {
         let stop = Arc::new(AtomicBool::new(false));
         let (tx, live) = crossbeam::channel::bounded(65_536);
-        let priority = Some(fifo_priority.unwrap_or(DEFAULT_PROBE_PRIORITY));
+        let priority = Some(probe_priority(fifo_priority));
         let threads = cores
             .iter()
             .filter_map(|&core| {
                 let (stop, window, tx) = (stop.clone(), window.clone(), tx.clone());
                 std::thread::Builder::new()
                     .name(format!("floor-{core}"))
-                    .spawn(move || probe(core, period_ns.max(1), priority, &window, &stop, &tx))
+                    .spawn(move || {
+                        let every = (period_ns / SAMPLES_PER_PERIOD).max(1);
+                        probe(core, every, priority, &window, &stop, &tx)
+                    })
                     .ok()
             })
             .collect();
@@ -124,7 +138,7 @@ impl FloorProbe {
 
 fn probe(
     core: usize,
-    period_ns: u64,
+    every_ns: u64,
     fifo_priority: Option<i32>,
     window: &ProbeWindow,
     stop: &AtomicBool,
@@ -143,7 +157,7 @@ fn probe(
     let mut stalls = Vec::with_capacity(65_536);
     let mut stalls_not_kept = 0;
     let mut recording = false;
-    let mut next = now_ns() + period_ns;
+    let mut next = now_ns() + every_ns;
     let mut wakeups = 0u64;
     while !stop.load(Ordering::Relaxed) {
         sleep_until_ns(next);
@@ -173,9 +187,9 @@ fn probe(
         }
         // A stall longer than a period is one late wake-up, not a burst of catching up: the
         // next deadline is the first one still ahead, as physics's next release is.
-        next += period_ns;
+        next += every_ns;
         if next <= now {
-            next += (now - next) / period_ns * period_ns + period_ns;
+            next += (now - next) / every_ns * every_ns + every_ns;
         }
     }
     CoreFloor {
@@ -209,6 +223,13 @@ pub fn run_cores(physics: Option<usize>, agents: &[Option<usize>]) -> Vec<usize>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_probe_runs_above_the_run() {
+        assert_eq!(probe_priority(None), 1);
+        assert_eq!(probe_priority(Some(50)), 51);
+        assert_eq!(probe_priority(Some(99)), 99);
+    }
 
     #[test]
     fn the_run_cores_are_physics_and_the_agents_once_each() {

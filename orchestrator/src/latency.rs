@@ -109,6 +109,13 @@ pub struct FloorReport {
     /// Wake-ups later than the deadline, over every core, and their share of all wake-ups.
     pub late_wakeups: u64,
     pub late_fraction: f64,
+    /// Tick periods in which the probe of at least one core woke later than the deadline, and
+    /// their share of the periods probed: what the platform alone would make the run miss, the
+    /// figure to hold the run's share of ticks with a miss against.
+    #[serde(default)]
+    pub late_periods: u64,
+    #[serde(default)]
+    pub late_period_fraction: f64,
     /// Core -> its probe's figures.
     pub cores: BTreeMap<String, LatencyStats>,
     /// Each probe's pinning and priority, applied or not.
@@ -232,7 +239,7 @@ impl LatencyReport {
             ("release_jitter", "actual tick start - scheduled release"),
             (
                 FLOOR_KIND,
-                "a thread on each core the run uses, at the tick period and physics's priority, doing nothing but sleep to absolute deadlines: wake-up - deadline",
+                "a thread on each core the run uses, four times a tick period, at SCHED_FIFO above the run's priority, doing nothing but sleep to absolute deadlines: wake-up - deadline",
             ),
         ]
         .into_iter()
@@ -280,6 +287,28 @@ pub fn floor_report(result: &PhysicsResult, set: &LatencySet) -> Option<FloorRep
             late += f.lateness.count_between(d.saturating_add(1), u64::MAX);
         }
     }
+    let period = result.period_ns.max(1);
+    let mut late_periods: Vec<u64> = set
+        .floor
+        .iter()
+        .flat_map(|f| f.stalls.iter())
+        .filter(|s| deadline_ns.is_some_and(|d| s.end_ns - s.start_ns > d))
+        .map(|s| s.end_ns / period)
+        .collect();
+    late_periods.sort_unstable();
+    late_periods.dedup();
+    let periods = set
+        .floor
+        .iter()
+        .map(|f| f.lateness.len() / crate::floor::SAMPLES_PER_PERIOD)
+        .max()
+        .unwrap_or(0);
+    // Only stalls of at least STALL_MIN_NS are kept; below, every late wake-up is a period.
+    let counted_late_periods = if deadline_ns.is_some_and(|d| d < crate::floor::STALL_MIN_NS) {
+        late.min(periods)
+    } else {
+        late_periods.len() as u64
+    };
     Some(FloorReport {
         period_ns: result.period_ns,
         deadline_ns,
@@ -289,6 +318,8 @@ pub fn floor_report(result: &PhysicsResult, set: &LatencySet) -> Option<FloorRep
         } else {
             late as f64 / all as f64
         },
+        late_periods: counted_late_periods,
+        late_period_fraction: counted_late_periods as f64 / periods.max(1) as f64,
         cores: set
             .floor
             .iter()

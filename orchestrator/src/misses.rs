@@ -11,7 +11,8 @@
 //! | read | the command is sent | the deadline | physics | platform | runtime |
 //!
 //! each stage cut at the deadline. The core counts as stalled when the probe's stalls cover
-//! at least half of the stage. An agent that answered a later tick first never took the
+//! at least half of the stage; when only another core of the run was, the miss is the
+//! platform's too (`other-core-stalled`: on a VM a descheduled vCPU holds up the others). An agent that answered a later tick first never took the
 //! measurement: it was still computing an earlier one (compute, to when it sent that) or
 //! asleep (wake, to when it woke). A refused command is the controller's; a failed IPC call
 //! the runtime's; no answer at all (dead, hung, restarting, safe-stopped) a fault of the agent.
@@ -43,6 +44,9 @@ pub enum Cause {
     ReadStalled,
     /// The command was sent in time, physics read it late on a free core.
     ReadLate,
+    /// The stage's own core was free, but another core of the run was stalled over it: on a
+    /// VM one descheduled vCPU holds up the others (TLB shootdowns, kernel locks it holds).
+    OtherCoreStalled,
     /// A loan, send or notify for the agent's process failed.
     IpcError,
     /// The command came in time and was refused (NaN, out of bounds, wrong agent or format).
@@ -78,7 +82,7 @@ impl Charge {
 }
 
 impl Cause {
-    pub const ALL: [Cause; 12] = [
+    pub const ALL: [Cause; 13] = [
         Cause::PhysicsStalled,
         Cause::PhysicsLate,
         Cause::AgentStalled,
@@ -87,6 +91,7 @@ impl Cause {
         Cause::ComputeOverBudget,
         Cause::ReadStalled,
         Cause::ReadLate,
+        Cause::OtherCoreStalled,
         Cause::IpcError,
         Cause::RejectedCommand,
         Cause::NoAnswer,
@@ -103,6 +108,7 @@ impl Cause {
             Cause::ComputeOverBudget => "compute-over-budget",
             Cause::ReadStalled => "read-stalled",
             Cause::ReadLate => "read-late",
+            Cause::OtherCoreStalled => "other-core-stalled",
             Cause::IpcError => "ipc-error",
             Cause::RejectedCommand => "rejected-command",
             Cause::NoAnswer => "no-answer",
@@ -115,7 +121,8 @@ impl Cause {
             Cause::PhysicsStalled
             | Cause::AgentStalled
             | Cause::ComputeStalled
-            | Cause::ReadStalled => Charge::Platform,
+            | Cause::ReadStalled
+            | Cause::OtherCoreStalled => Charge::Platform,
             Cause::PhysicsLate | Cause::AgentWokeLate | Cause::ReadLate | Cause::IpcError => {
                 Charge::Runtime
             }
@@ -274,7 +281,11 @@ impl MissClassifier {
             Stage::Physics | Stage::Read => self.cores.physics,
             Stage::Wake | Stage::Compute => self.cores.agents.get(&r.agent_id).copied().flatten(),
         };
-        let stalled = 2 * self.stalled_ns(core, from, to) >= (to - from).max(1);
+        let covers = |ns: u64| 2 * ns >= (to - from).max(1);
+        let stalled = covers(self.stalled_ns(core, from, to));
+        if !stalled && covers(self.stalled_ns(None, from, to)) {
+            return Cause::OtherCoreStalled;
+        }
         match (stage, stalled) {
             (Stage::Physics, true) => Cause::PhysicsStalled,
             (Stage::Physics, false) => Cause::PhysicsLate,
@@ -333,19 +344,23 @@ pub struct MissAccount {
     pub classifier: MissClassifier,
     reader: MissReader,
     pub split: MissSplit,
+    /// Every record with its cause, for `misses.csv` (none in a live account).
     pub explained: Vec<(MissRecord, Cause)>,
+    keep: usize,
 }
 
 /// Records kept for `misses.csv`; beyond, misses are only counted.
 const KEEP_RECORDS: usize = 1 << 20;
 
 impl MissAccount {
-    pub fn new(raw: &Path, cores: RunCores) -> MissAccount {
+    /// An account that keeps only the split, as a run goes.
+    pub fn live(raw: &Path, cores: RunCores) -> MissAccount {
         MissAccount {
             classifier: MissClassifier::new(cores),
             reader: MissReader::new(raw),
             split: MissSplit::default(),
             explained: Vec::new(),
+            keep: 0,
         }
     }
 
@@ -357,7 +372,10 @@ impl MissAccount {
         floor: &[CoreFloor],
         book_misses: u64,
     ) -> MissAccount {
-        let mut account = MissAccount::new(raw, cores);
+        let mut account = MissAccount {
+            keep: KEEP_RECORDS,
+            ..MissAccount::live(raw, cores)
+        };
         for f in floor {
             account
                 .classifier
@@ -373,7 +391,7 @@ impl MissAccount {
         for r in self.reader.read_new() {
             let cause = self.classifier.classify(&r);
             self.split.add(cause, r.ticks);
-            if self.explained.len() < KEEP_RECORDS {
+            if self.explained.len() < self.keep {
                 self.explained.push((r, cause));
             }
         }
@@ -395,6 +413,20 @@ impl MissAccount {
         }
         out.flush()
     }
+}
+
+/// `stalls.csv`: every stall the probes saw (`core,start_ns,end_ns`), what the misses were held
+/// against.
+pub fn write_stalls(floor: &[CoreFloor], path: &Path) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(out, "core,start_ns,end_ns")?;
+    for f in floor {
+        for s in &f.stalls {
+            writeln!(out, "{},{},{}", f.core, s.start_ns, s.end_ns)?;
+        }
+    }
+    out.flush()
 }
 
 #[cfg(test)]

@@ -292,7 +292,7 @@ pub fn run_swarm_monitored(
     );
     let cores = plan.run_cores();
     let raw_misses = status_dir.join(MISSES_FILE);
-    let mut live = MissAccount::new(&raw_misses, cores.clone());
+    let mut live = MissAccount::live(&raw_misses, cores.clone());
     let supervision = launch_and_supervise(
         &plan,
         &opts.restart,
@@ -338,6 +338,7 @@ pub fn run_swarm_monitored(
     let hosts_status = read_host_statuses(&status_dir, hosts);
     let book_misses = result.agents.iter().map(|a| a.deadline_misses).sum();
     let misses = MissAccount::of_run(&raw_misses, cores, &floor, book_misses);
+    let stalls = crate::misses::write_stalls(&floor, &out.join("stalls.csv"));
     let set = LatencySet::from_result(&result)
         .with_floor(floor)
         .with_misses(misses.split.clone());
@@ -415,11 +416,14 @@ pub fn run_swarm_monitored(
         &supervision,
         &mut report,
     );
-    match misses.write_csv(&out.join("misses.csv")) {
-        Ok(()) => files.push("misses.csv".into()),
-        Err(e) => report
-            .completion
-            .failed("misses.csv", &anyhow::Error::new(e)),
+    for (file, written) in [
+        ("misses.csv", misses.write_csv(&out.join("misses.csv"))),
+        ("stalls.csv", stalls),
+    ] {
+        match written {
+            Ok(()) => files.push(file.into()),
+            Err(e) => report.completion.failed(file, &anyhow::Error::new(e)),
+        }
     }
     if opts.record.is_some() {
         crate::recorded::close(&mut report, &report_path, out, result.recording.clone())?;

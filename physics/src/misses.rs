@@ -229,7 +229,7 @@ impl MissTracker {
             Ok(()) | Err(Rejection::Stale) => {}
             Err(Rejection::Duplicate | Rejection::FutureTick) => return,
             Err(_) => {
-                self.rejected_tick[agent] = command.tick + 1;
+                self.rejected_tick[agent] = command.tick.wrapping_add(1);
                 return;
             }
         }
@@ -305,7 +305,7 @@ impl MissTracker {
             deadline_ns,
             ipc_error,
         };
-        if self.rejected_tick[agent] == tick + 1 {
+        if self.rejected_tick[agent] == tick.wrapping_add(1) {
             let record = MissRecord {
                 answer: Answer::Rejected,
                 answered_tick: tick,

@@ -175,12 +175,12 @@ fn misses_lines(o: &RunOutcome) -> Option<String> {
     );
     let with_misses = rt.loop_counts.ticks_with_misses;
     let share = 100.0 * with_misses as f64 / ticks.max(1) as f64;
-    s += &format!("\n  ticks with a miss: {with_misses} ({share:.3} %)");
+    s += &format!("\n  ticks with a miss: {with_misses} ({share:.5} %)");
     if let Some(f) = orchestrator::latency::floor_report(&o.result, &o.latency) {
         s += &format!(
-            ", {:.2}x the floor's {:.3} % of late wake-ups",
-            share / (100.0 * f.late_fraction).max(1e-9),
-            100.0 * f.late_fraction
+            ", {:.2}x the floor's {:.5} % of periods with a late wake-up",
+            share / (100.0 * f.late_period_fraction).max(1e-9),
+            100.0 * f.late_period_fraction
         );
     }
     Some(s)
@@ -237,7 +237,7 @@ pub fn runtime_table(o: &RunOutcome) -> String {
         let _ = match f.deadline_ns {
             Some(d) => writeln!(
                 s,
-                "  platform floor (cores {}, the loop's period, SCHED_FIFO): {} of {wakeups} wake-ups ({:.3} %) later than the {} us deadline",
+                "  platform floor (cores {}, 4x a period, SCHED_FIFO above the run): {} of {wakeups} wake-ups ({:.5} %) later than the {} us deadline",
                 cores.join(", "),
                 f.late_wakeups,
                 100.0 * f.late_fraction,

@@ -66,11 +66,15 @@ fn a_stall_on_the_stages_core_makes_it_the_platforms() {
         c.classify(&late(20 * US, 450 * US, 520 * US)),
         Cause::AgentStalled
     );
-    // The same stall on the agent's core says nothing about physics's read.
+    // A stall of the agent's core over half of physics's read held it up only through the
+    // machine: another core's stall, the platform's still.
+    let mut c = classifier();
+    c.add_stalls(1, [stall(250, 480)]);
     assert_eq!(
         c.classify(&late(20 * US, 60 * US, 100 * US)),
-        Cause::ReadLate
+        Cause::OtherCoreStalled
     );
+    assert_eq!(Cause::OtherCoreStalled.charge(), Charge::Platform);
     c.add_stalls(0, [stall(120, 480)]);
     assert_eq!(
         c.classify(&late(20 * US, 60 * US, 100 * US)),
@@ -136,10 +140,17 @@ fn the_split_counts_merged_runs_and_settles_against_the_books_count() {
         &late(20 * US, 60 * US, 900 * US).csv_line()[..10]
     );
     std::fs::write(&raw, text).unwrap();
-    let mut account = MissAccount::new(&raw, RunCores::default());
-    account.update();
-    assert_eq!((account.split.runtime, account.split.agent_down), (1, 5));
-    account.split.settle(8);
+    let live = {
+        let mut live = MissAccount::live(&raw, RunCores::default());
+        live.update();
+        live
+    };
+    assert_eq!((live.split.runtime, live.split.agent_down), (1, 5));
+    assert!(
+        live.explained.is_empty(),
+        "a live account keeps the split only"
+    );
+    let account = MissAccount::of_run(&raw, RunCores::default(), &[], 8);
     assert_eq!(account.split.total, 8);
     assert_eq!(account.split.unexplained, 2);
     assert_eq!(account.split.by_cause["agent-woke-late"], 1);
