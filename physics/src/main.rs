@@ -155,7 +155,10 @@ fn run(args: &Args) -> Result<RunStatus> {
         return Ok(RunStatus::StartupFailed);
     }
     // Before the marker: the probe's window and every count start after the warm-up.
-    physics.warm_up(WARM_UP_ROUNDS);
+    let warmed = physics.warm_up(WARM_UP_ROUNDS);
+    if warmed < WARM_UP_ROUNDS {
+        eprintln!("physics: {warmed} of {WARM_UP_ROUNDS} warm-up rounds answered by every agent process in time");
+    }
     let marker = p.status_dir.join("physics-started");
     std::fs::write(&marker, b"").with_context(|| format!("cannot write {}", marker.display()))?;
 

@@ -114,9 +114,7 @@ impl IpcCommandSource {
         }
         accepted
     }
-}
 
-impl IpcCommandSource {
     /// One warm-up exchange before the first release: every agent process gets a batch of
     /// [`WARM_UP_TICK`] measurements and answers it without stepping a controller. True when
     /// every process answered within `timeout_ns`. Nothing is counted or recorded.
@@ -151,9 +149,7 @@ impl IpcCommandSource {
         }
         !answered.contains(&false)
     }
-}
 
-impl IpcCommandSource {
     /// After the last tick: waits `wait_ns` for the answers still on their way and hands them to
     /// the miss tracker (they are late by now), so a miss of the last ticks is explained too.
     pub fn collect_stragglers(&mut self, wait_ns: u64) {
@@ -252,11 +248,10 @@ impl CommandSource for IpcCommandSource {
         };
         self.latency
             .record_tick(self.release_ns, self.started_ns, complete);
+        let (tick, release) = (inbox.tick(), self.release_ns);
         for (h, range) in self.hosts.iter().enumerate() {
             for a in range.clone().filter(|&a| timing.accepted_ns[a] == 0) {
-                let published = self.published_ns[a];
-                let error = self.host_ipc_error[h];
-                let (tick, release) = (inbox.tick(), self.release_ns);
+                let (published, error) = (self.published_ns[a], self.host_ipc_error[h]);
                 self.misses
                     .on_miss(a, tick, release, published, until_ns, error);
             }
