@@ -6,8 +6,8 @@
 //! | stage | from | to | on the core of | stalled there | not stalled |
 //! |---|---|---|---|---|---|
 //! | physics | release | measurement published | physics | platform | runtime |
-//! | wake | published | the agent's controller starts | the agent | platform | runtime |
-//! | compute | the controller starts | the command is sent | the agent | platform | controller |
+//! | wake | published | the agent's process starts on the batch | the agent | platform | runtime |
+//! | compute | the process starts | the command is sent | the agent | platform | controller |
 //! | read | the command is sent | the deadline | physics | platform | runtime |
 //!
 //! each stage cut at the deadline. The core counts as stalled when the probe's stalls cover
@@ -249,25 +249,31 @@ impl MissClassifier {
         let deadline = r.deadline_ns.max(r.release_ns);
         let cut = |t: u64| t.clamp(r.release_ns, deadline);
         let (p, w, x) = (cut(r.published_ns), cut(r.woke_ns), cut(r.sent_ns));
+        // The agent's process woke at `pw`; the controllers it stepped before this agent's ran
+        // from then to `w`: compute, not wake-up.
+        let pw = match r.process_woke_ns {
+            0 => w,
+            t => cut(t).clamp(p, w.max(p)),
+        };
         let busy = cut(r.busy_until_ns);
         let stages: [(Stage, u64, u64); 4] = match r.answer {
             Answer::Skipped if busy > p => [
                 (Stage::Physics, r.release_ns, p),
                 (Stage::Compute, p, busy),
-                (Stage::Wake, busy, w.max(busy)),
+                (Stage::Wake, busy, pw.max(busy)),
                 (Stage::Read, deadline, deadline),
             ],
             Answer::Skipped => [
                 (Stage::Physics, r.release_ns, p),
-                (Stage::Wake, p, w.max(p)),
+                (Stage::Wake, p, pw),
                 (Stage::Compute, deadline, deadline),
                 (Stage::Read, deadline, deadline),
             ],
             _ => [
                 (Stage::Physics, r.release_ns, p),
-                (Stage::Wake, p, w.max(p)),
-                (Stage::Compute, w.max(p), x.max(w).max(p)),
-                (Stage::Read, x.max(w).max(p), deadline),
+                (Stage::Wake, p, pw),
+                (Stage::Compute, pw, x.max(pw)),
+                (Stage::Read, x.max(pw), deadline),
             ],
         };
         let (stage, from, to) = stages.into_iter().fold(stages[0], |best, s| {

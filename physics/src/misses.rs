@@ -26,7 +26,7 @@ const CHANNEL_CAPACITY: usize = 16_384;
 pub const MISSES_FILE: &str = "misses-raw.csv";
 /// The header of `misses.csv`.
 pub const MISSES_HEADER: &str = "agent_id,tick,ticks,answer,release_ns,published_ns,deadline_ns,\
-answered_tick,woke_ns,sent_ns,received_ns,busy_until_ns,ipc_error";
+answered_tick,woke_ns,process_woke_ns,sent_ns,received_ns,busy_until_ns,ipc_error";
 
 /// What became of the command a miss was missing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -83,6 +83,10 @@ pub struct MissRecord {
     /// The tick the answer was for (a skipped miss: the later one), 0 without an answer.
     pub answered_tick: u64,
     pub woke_ns: u64,
+    /// When the agent's process started on the batch the answer came from (its first
+    /// controller's start): with several agents per process, the controllers before this one
+    /// ran from then to `woke_ns`.
+    pub process_woke_ns: u64,
     pub sent_ns: u64,
     pub received_ns: u64,
     /// When the agent sent the answer before this one (0: none yet).
@@ -95,7 +99,7 @@ impl MissRecord {
     /// The record as one line of `misses.csv` (see [`MISSES_HEADER`]).
     pub fn csv_line(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.agent_id,
             self.tick,
             self.ticks,
@@ -105,6 +109,7 @@ impl MissRecord {
             self.deadline_ns,
             self.answered_tick,
             self.woke_ns,
+            self.process_woke_ns,
             self.sent_ns,
             self.received_ns,
             self.busy_until_ns,
@@ -115,7 +120,7 @@ impl MissRecord {
     /// A line of `misses.csv` read back; `None` if it is not one.
     pub fn parse_csv_line(line: &str) -> Option<MissRecord> {
         let f: Vec<&str> = line.trim_end().split(',').collect();
-        if f.len() != 13 {
+        if f.len() != 14 {
             return None;
         }
         let n = |i: usize| f[i].parse::<u64>().ok();
@@ -129,10 +134,11 @@ impl MissRecord {
             deadline_ns: n(6)?,
             answered_tick: n(7)?,
             woke_ns: n(8)?,
-            sent_ns: n(9)?,
-            received_ns: n(10)?,
-            busy_until_ns: n(11)?,
-            ipc_error: match f[12] {
+            process_woke_ns: n(9)?,
+            sent_ns: n(10)?,
+            received_ns: n(11)?,
+            busy_until_ns: n(12)?,
+            ipc_error: match f[13] {
                 "0" => false,
                 "1" => true,
                 _ => return None,
@@ -151,6 +157,7 @@ impl MissRecord {
             deadline_ns: open.deadline_ns,
             answered_tick: 0,
             woke_ns: 0,
+            process_woke_ns: 0,
             sent_ns: 0,
             received_ns: 0,
             busy_until_ns: 0,
@@ -217,13 +224,15 @@ impl MissTracker {
         &mut self.open[agent * OPEN_PER_AGENT..(agent + 1) * OPEN_PER_AGENT]
     }
 
-    /// A command read for agent index `agent` (whatever its verdict) at `received_ns`.
+    /// A command read for agent index `agent` (whatever its verdict) at `received_ns`, from a
+    /// batch whose process started on it at `process_woke_ns`.
     pub fn on_command(
         &mut self,
         agent: usize,
         command: &Command,
         verdict: Result<(), Rejection>,
         received_ns: u64,
+        process_woke_ns: u64,
     ) {
         match verdict {
             Ok(()) | Err(Rejection::Stale) => {}
@@ -249,6 +258,7 @@ impl MissTracker {
                     answer: Answer::Skipped,
                     answered_tick: command.tick,
                     woke_ns: command.woke_ns,
+                    process_woke_ns,
                     sent_ns: command.sent_ns,
                     received_ns,
                     busy_until_ns,
@@ -276,6 +286,7 @@ impl MissTracker {
                 answer,
                 answered_tick: command.tick,
                 woke_ns: command.woke_ns,
+                process_woke_ns,
                 sent_ns: command.sent_ns,
                 received_ns,
                 busy_until_ns,

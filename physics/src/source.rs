@@ -87,6 +87,8 @@ impl IpcCommandSource {
                 match self.ports.commands[h].receive() {
                     Ok(Some(batch)) => {
                         let received = now_ns();
+                        // The process steps its controllers in slot order from its wake-up.
+                        let process_woke = batch.payload().first().map_or(0, |c| c.woke_ns);
                         // Slot k is the process's k-th agent; a command in the wrong slot is
                         // refused by the inbox's agent check, as a wrong agent.
                         for (a, command) in range.clone().zip(batch.payload()) {
@@ -94,7 +96,8 @@ impl IpcCommandSource {
                                 continue;
                             }
                             let verdict = inbox.offer_with_verdict(a, command, received);
-                            self.misses.on_command(a, command, verdict, received);
+                            self.misses
+                                .on_command(a, command, verdict, received, process_woke);
                             if verdict.is_ok() {
                                 timing.control_loop_ns[a] =
                                     self.latency.record_command(a, command, received);
@@ -157,14 +160,12 @@ impl IpcCommandSource {
         for (h, range) in self.hosts.iter().enumerate() {
             while let Ok(Some(batch)) = self.ports.commands[h].receive() {
                 let received = now_ns();
+                let process_woke = batch.payload().first().map_or(0, |c| c.woke_ns);
                 for (a, command) in range.clone().zip(batch.payload()) {
                     if command.tick != WARM_UP_TICK {
-                        self.misses.on_command(
-                            a,
-                            command,
-                            Err(swarm_world::Rejection::Stale),
-                            received,
-                        );
+                        let stale = Err(swarm_world::Rejection::Stale);
+                        self.misses
+                            .on_command(a, command, stale, received, process_woke);
                     }
                 }
             }

@@ -14,6 +14,7 @@ fn late(published: u64, woke: u64, sent: u64) -> MissRecord {
         deadline_ns: 1_000_000 + 500 * US,
         answered_tick: 10,
         woke_ns: 1_000_000 + woke,
+        process_woke_ns: 1_000_000 + woke,
         sent_ns: 1_000_000 + sent,
         received_ns: 1_000_000 + sent + 20 * US,
         busy_until_ns: 0,
@@ -86,6 +87,21 @@ fn a_stall_on_the_stages_core_makes_it_the_platforms() {
     assert_eq!(
         c.classify(&late(20 * US, 450 * US, 520 * US)),
         Cause::AgentWokeLate
+    );
+}
+
+#[test]
+fn the_controllers_stepped_before_an_agent_in_its_process_are_compute_not_wake() {
+    let c = classifier();
+    // The process woke 40 us after the publish; its earlier controllers took 400 us.
+    let mut r = late(20 * US, 460 * US, 470 * US);
+    r.process_woke_ns = r.release_ns + 60 * US;
+    assert_eq!(c.classify(&r), Cause::ComputeOverBudget);
+    r.process_woke_ns = r.woke_ns;
+    assert_eq!(
+        c.classify(&r),
+        Cause::AgentWokeLate,
+        "one agent per process"
     );
 }
 

@@ -21,16 +21,26 @@ fn tracker() -> (MissTracker, Receiver<MissRecord>) {
 #[test]
 fn a_late_answer_resolves_its_miss_with_its_own_stamps() {
     let (mut t, rx) = tracker();
-    t.on_command(0, &command(4, 10, 20), Ok(()), 25);
+    t.on_command(0, &command(4, 10, 20), Ok(()), 25, 10);
     t.on_miss(0, 5, 1000, 1010, 1500, false);
     assert!(rx.try_recv().is_err(), "open until the answer comes");
-    t.on_command(0, &command(5, 1100, 1700), Err(Rejection::Stale), 1800);
+    t.on_command(
+        0,
+        &command(5, 1100, 1700),
+        Err(Rejection::Stale),
+        1800,
+        1050,
+    );
     let r = rx.try_recv().unwrap();
     assert_eq!(
         (r.agent_id, r.tick, r.answer, r.answered_tick),
         (7, 5, Answer::Late, 5)
     );
     assert_eq!((r.woke_ns, r.sent_ns, r.received_ns), (1100, 1700, 1800));
+    assert_eq!(
+        r.process_woke_ns, 1050,
+        "its process started on the batch before it"
+    );
     assert_eq!(
         (r.release_ns, r.published_ns, r.deadline_ns),
         (1000, 1010, 1500)
@@ -43,7 +53,7 @@ fn answering_a_later_tick_first_resolves_the_earlier_misses_as_skipped() {
     let (mut t, rx) = tracker();
     t.on_miss(1, 3, 0, 1, 2, false);
     t.on_miss(1, 4, 0, 1, 2, true);
-    t.on_command(1, &command(5, 900, 950), Ok(()), 960);
+    t.on_command(1, &command(5, 900, 950), Ok(()), 960, 900);
     let got: Vec<_> = rx.try_iter().collect();
     assert_eq!(got.len(), 2);
     assert!(got
@@ -56,11 +66,11 @@ fn answering_a_later_tick_first_resolves_the_earlier_misses_as_skipped() {
 #[test]
 fn a_refused_command_makes_its_miss_rejected_and_duplicates_change_nothing() {
     let (mut t, rx) = tracker();
-    t.on_command(0, &command(6, 1, 2), Err(Rejection::NotFinite), 3);
+    t.on_command(0, &command(6, 1, 2), Err(Rejection::NotFinite), 3, 1);
     t.on_miss(0, 6, 0, 1, 2, false);
     assert_eq!(rx.try_recv().unwrap().answer, Answer::Rejected);
     t.on_miss(0, 7, 0, 1, 2, false);
-    t.on_command(0, &command(7, 1, 2), Err(Rejection::Duplicate), 3);
+    t.on_command(0, &command(7, 1, 2), Err(Rejection::Duplicate), 3, 1);
     assert!(rx.try_recv().is_err(), "a duplicate is no answer");
 }
 
@@ -92,7 +102,7 @@ fn a_slow_agent_skips_and_a_restarted_one_never_answered() {
     let answer = |t: &mut MissTracker, tick: u64, sequence: u64| {
         let mut c = command(tick, 100, 200);
         c.sequence = sequence;
-        t.on_command(0, &c, Ok(()), 300);
+        t.on_command(0, &c, Ok(()), 300, 100);
     };
     answer(&mut t, 0, 1);
     for tick in 1..21 {
