@@ -207,6 +207,9 @@ fn mode_name(mode: RunMode) -> &'static str {
     }
 }
 
+/// How often the misses are explained while a run goes.
+const LIVE_MISSES_EVERY: Duration = Duration::from_millis(500);
+
 /// Runs `scenario` (whose TOML is `scenario_text`) over processes, writing into `out`.
 pub fn run_swarm(
     scenario_text: &str,
@@ -293,15 +296,21 @@ pub fn run_swarm_monitored(
     let cores = plan.run_cores();
     let raw_misses = status_dir.join(MISSES_FILE);
     let mut live = MissAccount::live(&raw_misses, cores.clone());
+    let mut explained_at = std::time::Instant::now();
     let supervision = launch_and_supervise(
         &plan,
         &opts.restart,
         opts.chaos.as_ref().map(Chaos::new),
         &mut |view| {
-            for (core, stall) in probe.live().try_iter() {
-                live.classifier.add_stalls(core, [stall]);
+            // The live split is for status lines: twice a second is plenty, where the
+            // supervisor polls every 5 ms.
+            if explained_at.elapsed() >= LIVE_MISSES_EVERY {
+                explained_at = std::time::Instant::now();
+                for (core, stall) in probe.live().try_iter() {
+                    live.classifier.add_stalls(core, [stall]);
+                }
+                live.update();
             }
-            live.update();
             monitor(&RunView {
                 misses: Some(&live.split),
                 ..*view
