@@ -287,22 +287,21 @@ fn more_deadline_misses_than_allowed_fail_the_run_after_writing_its_report() {
         late > 0,
         "commands that missed their tick arrive later and are discarded"
     );
-    // No loop fits in 1 us: physics's own publishing takes the whole deadline, the runtime's.
+    // No loop fits in 1 us: physics's own publishing takes the whole deadline, the runtime's,
+    // but for ticks released into a stall of the machine (the platform's), and an agent the
+    // machine stalled over the run's last ticks, with no answer out.
     let split = &report["runtime"]["misses"];
     assert_eq!(split["total"].as_u64().unwrap(), misses, "{split}");
-    // (An agent the machine stalled for the run's last ticks may have had no answer out.)
-    let runtime = split["runtime"].as_u64().unwrap();
+    let count = |k: &str| split[k].as_u64().unwrap();
+    assert_eq!(count("controller"), 0, "{split}");
     assert_eq!(
-        runtime + split["agent_down"].as_u64().unwrap(),
+        count("runtime") + count("platform") + count("agent_down"),
         misses,
         "{split}"
     );
-    assert!(runtime > misses / 2, "{split}");
+    assert!(count("runtime") > misses / 2, "{split}");
     let rows = std::fs::read_to_string(out.join("misses.csv")).unwrap();
-    assert!(rows
-        .lines()
-        .skip(1)
-        .all(|l| l.ends_with(",runtime") || l.ends_with(",agent-down")));
+    assert!(rows.lines().skip(1).all(|l| !l.ends_with(",controller")));
 
     let o = run_swarm(
         &scenario,
