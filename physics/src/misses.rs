@@ -146,6 +146,28 @@ impl MissRecord {
         })
     }
 
+    /// `ticks` consecutive unanswered misses from `first`.
+    fn unanswered_run(first: &OpenMiss, agent_id: u32, ticks: u64) -> MissRecord {
+        MissRecord {
+            ticks,
+            ..MissRecord::unanswered(first, agent_id)
+        }
+    }
+
+    /// This record resolved as `answer` by `command`, with the stamps physics took of it.
+    fn resolved(self, answer: Answer, command: &Command, stamps: AnswerStamps) -> MissRecord {
+        MissRecord {
+            answer,
+            answered_tick: command.tick,
+            woke_ns: command.woke_ns,
+            process_woke_ns: stamps.process_woke_ns,
+            sent_ns: command.sent_ns,
+            received_ns: stamps.received_ns,
+            busy_until_ns: stamps.busy_until_ns,
+            ..self
+        }
+    }
+
     fn unanswered(open: &OpenMiss, agent_id: u32) -> MissRecord {
         MissRecord {
             agent_id,
@@ -164,6 +186,14 @@ impl MissRecord {
             ipc_error: open.ipc_error,
         }
     }
+}
+
+/// What physics knows of an answer besides the command itself.
+#[derive(Clone, Copy)]
+struct AnswerStamps {
+    received_ns: u64,
+    process_woke_ns: u64,
+    busy_until_ns: u64,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -242,28 +272,20 @@ impl MissTracker {
                 return;
             }
         }
-        let busy_until_ns = self.last_sent_ns[agent];
+        let stamps = AnswerStamps {
+            received_ns,
+            process_woke_ns,
+            busy_until_ns: self.last_sent_ns[agent],
+        };
         self.last_sent_ns[agent] = command.sent_ns;
         let restarted = command.sequence <= self.last_sequence[agent];
         self.last_sequence[agent] = command.sequence;
         if let Some((first, ticks)) = self.overflow[agent].take() {
-            let record = MissRecord {
-                ticks,
-                ..MissRecord::unanswered(&first, self.ids[agent])
-            };
+            let record = MissRecord::unanswered_run(&first, self.ids[agent], ticks);
             self.emit(if restarted {
                 record
             } else {
-                MissRecord {
-                    answer: Answer::Skipped,
-                    answered_tick: command.tick,
-                    woke_ns: command.woke_ns,
-                    process_woke_ns,
-                    sent_ns: command.sent_ns,
-                    received_ns,
-                    busy_until_ns,
-                    ..record
-                }
+                record.resolved(Answer::Skipped, command, stamps)
             });
         }
         let len = self.open_len[agent];
@@ -278,21 +300,12 @@ impl MissTracker {
             } else {
                 Answer::Skipped
             };
-            if restarted && answer == Answer::Skipped {
-                self.emit(MissRecord::unanswered(&m, self.ids[agent]));
-                continue;
-            }
-            let record = MissRecord {
-                answer,
-                answered_tick: command.tick,
-                woke_ns: command.woke_ns,
-                process_woke_ns,
-                sent_ns: command.sent_ns,
-                received_ns,
-                busy_until_ns,
-                ..MissRecord::unanswered(&m, self.ids[agent])
-            };
-            self.emit(record);
+            let record = MissRecord::unanswered(&m, self.ids[agent]);
+            self.emit(if restarted && answer == Answer::Skipped {
+                record
+            } else {
+                record.resolved(answer, command, stamps)
+            });
         }
         self.slots(agent).copy_within(resolved..len, 0);
         self.open_len[agent] = len - resolved;
@@ -332,11 +345,7 @@ impl MissTracker {
                 Some((first, ticks)) if first.tick + *ticks == oldest.tick => *ticks += 1,
                 run => {
                     if let Some((first, ticks)) = run.take() {
-                        let record = MissRecord {
-                            ticks,
-                            ..MissRecord::unanswered(&first, self.ids[agent])
-                        };
-                        self.emit(record);
+                        self.emit(MissRecord::unanswered_run(&first, self.ids[agent], ticks));
                     }
                     self.overflow[agent] = Some((oldest, 1));
                 }
@@ -353,11 +362,7 @@ impl MissTracker {
     pub fn finish(&mut self) {
         for a in 0..self.ids.len() {
             if let Some((first, ticks)) = self.overflow[a].take() {
-                let record = MissRecord {
-                    ticks,
-                    ..MissRecord::unanswered(&first, self.ids[a])
-                };
-                self.emit(record);
+                self.emit(MissRecord::unanswered_run(&first, self.ids[a], ticks));
             }
             for k in 0..self.open_len[a] {
                 let m = self.slots(a)[k];
