@@ -8,8 +8,9 @@ use formation_controller::{
     formation_controller, Controller, ControllerConfig, ControllerError, NullController,
 };
 use iceoryx2::prelude::EventId;
+use std::borrow::Borrow;
 use std::time::Duration;
-use swarm_model::messages::{Command, MESSAGE_FORMAT_VERSION, WARM_UP_TICK};
+use swarm_model::messages::{Command, Measurement, MESSAGE_FORMAT_VERSION, WARM_UP_TICK};
 use swarm_model::Scenario;
 use swarm_runtime::clock::now_ns;
 use swarm_runtime::ipc::{
@@ -44,9 +45,87 @@ pub enum HostError {
     Controller(#[from] ControllerError),
 }
 
+/// The controllers one agent process hosts, and how they answer a batch: the same for an
+/// agent process on iceoryx2 and for agents served over a network link (the `bridge` crate).
+pub struct HostedControllers {
+    agents: Vec<HostedAgent>,
+}
+
+impl HostedControllers {
+    /// The controllers of the agents at `indices` of the scenario (or null controllers).
+    pub fn build(
+        scenario: &Scenario,
+        indices: std::ops::Range<usize>,
+        null_controller: bool,
+    ) -> Result<HostedControllers, ControllerError> {
+        let mut agents = Vec::with_capacity(indices.len());
+        for i in indices {
+            let config = ControllerConfig::from_scenario(scenario, i)?;
+            let controller: Box<dyn Controller> = if null_controller {
+                Box::new(NullController::new(config.id))
+            } else {
+                formation_controller(&config)?
+            };
+            agents.push(HostedAgent {
+                controller,
+                steps: 0,
+            });
+        }
+        Ok(HostedControllers { agents })
+    }
+
+    pub fn len(&self) -> usize {
+        self.agents.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.agents.is_empty()
+    }
+
+    /// Answers one batch: each controller steps on its measurement and writes its command in
+    /// place, stamped with its sequence and its own clock's wake and send times. A warm-up
+    /// batch is answered without stepping. Returns the commands that count (0 for a warm-up).
+    /// Does not allocate.
+    pub fn answer<'a, M: Borrow<Measurement>>(
+        &mut self,
+        measurements: &[M],
+        commands: impl Iterator<Item = &'a mut Command>,
+    ) -> usize {
+        let warm_up = measurements
+            .first()
+            .is_some_and(|m| m.borrow().tick == WARM_UP_TICK);
+        for ((agent, measurement), command) in
+            self.agents.iter_mut().zip(measurements).zip(commands)
+        {
+            let measurement = measurement.borrow();
+            if warm_up {
+                *command = Command {
+                    format_version: MESSAGE_FORMAT_VERSION,
+                    agent_id: measurement.agent_id,
+                    tick: WARM_UP_TICK,
+                    ..Command::default()
+                };
+                continue;
+            }
+            let started = now_ns();
+            agent.controller.step(measurement, command);
+            agent.steps += 1;
+            command.sequence = agent.steps;
+            command.measurement_published_ns = measurement.published_ns;
+            command.woke_ns = started;
+            command.sent_ns = now_ns();
+        }
+        if warm_up {
+            0
+        } else {
+            self.agents.len()
+        }
+    }
+}
+
 pub struct AgentHost {
     host: usize,
-    agents: Vec<HostedAgent>,
+    agents: HostedControllers,
     measurements: MeasurementSubscriber,
     commands: CommandPublisher,
     wake: EventListener,
@@ -70,19 +149,7 @@ impl AgentHost {
         timeout: Duration,
     ) -> Result<AgentHost, HostError> {
         let node = ipc::create_node(&format!("agents-{host}"))?;
-        let mut agents = Vec::with_capacity(indices.len());
-        for i in indices {
-            let config = ControllerConfig::from_scenario(scenario, i)?;
-            let controller: Box<dyn Controller> = if null_controller {
-                Box::new(NullController::new(config.id))
-            } else {
-                formation_controller(&config)?
-            };
-            agents.push(HostedAgent {
-                controller,
-                steps: 0,
-            });
-        }
+        let agents = HostedControllers::build(scenario, indices, null_controller)?;
         let m = open_with_retry(timeout, || services.measurements(&node, host, false))?;
         let c = open_with_retry(timeout, || services.commands(&node, host, false))?;
         let measurements = m.subscriber_builder().create().map_err(IpcError::port(
@@ -165,36 +232,15 @@ impl AgentHost {
             self.counts.ipc_errors += 1;
             return 0;
         };
-        let warm_up = measurements.first().is_some_and(|m| m.tick == WARM_UP_TICK);
-        for ((agent, measurement), command) in self
-            .agents
-            .iter_mut()
-            .zip(measurements)
-            .zip(answers.payload_mut())
-        {
-            if warm_up {
-                command.0 = Command {
-                    format_version: MESSAGE_FORMAT_VERSION,
-                    agent_id: measurement.agent_id,
-                    tick: WARM_UP_TICK,
-                    ..Command::default()
-                };
-                continue;
-            }
-            let started = now_ns();
-            agent.controller.step(measurement, command);
-            agent.steps += 1;
-            command.sequence = agent.steps;
-            command.measurement_published_ns = measurement.published_ns;
-            command.woke_ns = started;
-            command.sent_ns = now_ns();
-        }
+        let sent = self.agents.answer(
+            measurements,
+            answers.payload_mut().iter_mut().map(|c| &mut c.0),
+        );
         drop(batch);
         if answers.send().is_err() {
             self.counts.ipc_errors += 1;
             return 0;
         }
-        let sent = if warm_up { 0 } else { self.agents.len() };
         self.counts.commands += sent as u64;
         if self
             .ready

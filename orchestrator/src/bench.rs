@@ -25,7 +25,7 @@ pub enum Variant {
 }
 
 impl Variant {
-    fn name(self) -> &'static str {
+    pub fn name(self) -> &'static str {
         match self {
             Variant::Null => "null",
             Variant::Projection => "projection",
@@ -102,6 +102,15 @@ pub struct BenchRow {
     #[serde(default)]
     pub floor_late_pct: f64,
     pub realtime_failures: Vec<String>,
+    /// The sensing margin the worst follower's measured staleness needs at p99, p99.99 and max
+    /// (m), and the scenario's delta_safe (m).
+    #[serde(default)]
+    pub margin_need_m: [f64; 3],
+    #[serde(default)]
+    pub delta_safe_m: f64,
+    /// With `--remote-counts`: the remote agents, the link and what it did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remote: Option<crate::remote::RemoteRow>,
 }
 
 /// The machine the figures come from.
@@ -193,6 +202,7 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
         .collect();
     failures.dedup();
     let split = l.misses.clone().unwrap_or_default();
+    let margin = o.report.runtime.as_ref().and_then(|rt| rt.margin.as_ref());
     BenchRow {
         variant,
         agents: r.agents.len(),
@@ -224,20 +234,39 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
             .map_or(0.0, |h| h.max() as f64 / 1000.0),
         floor_late_pct: floor_report(r, l).map_or(0.0, |f| 100.0 * f.late_period_fraction),
         realtime_failures: failures,
+        margin_need_m: margin.map_or([0.0; 3], |m| m.worst()),
+        delta_safe_m: margin.map_or(0.0, |m| m.delta_safe),
+        remote: None,
     }
 }
 
 /// Runs every variant of `base` (scenario TOML) in turn, each into `out/<variant>`.
+/// What one `bench` runs: the swarm, its rate and length, the variants and the remote counts.
+pub struct BenchPlan<'a> {
+    /// Scenario TOML.
+    pub base: &'a str,
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    pub variants: &'a [Variant],
+    pub opts: &'a RunOptions,
+    pub remote: Option<&'a crate::remote::RemoteBench>,
+}
+
 pub fn run_bench(
-    base: &str,
-    rate_hz: f64,
-    duration_s: f64,
-    variants: &[Variant],
-    opts: &RunOptions,
+    plan: &BenchPlan,
     out: &Path,
     mut progress: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>> {
+    let BenchPlan {
+        base,
+        rate_hz,
+        duration_s,
+        variants,
+        opts,
+        remote,
+    } = *plan;
     let mut rows = Vec::new();
+    let counts = remote.map_or(vec![0], |r| r.counts.clone());
     for &v in variants {
         let solver = if v == Variant::Clarabel {
             "clarabel"
@@ -246,17 +275,28 @@ pub fn run_bench(
         };
         let text = variant_text(base, rate_hz, duration_s, solver)?;
         let scenario = Scenario::from_toml(&text, "bench variant")?;
-        let mut o = opts.clone();
-        o.null_controller = v == Variant::Null;
-        o.plots = false;
-        let dir: PathBuf = out.join(v.name());
-        let cpu0 = children_cpu_s();
-        let outcome = run_swarm(&text, &scenario, &dir, &o)?;
-        let r = row(v, &outcome, children_cpu_s() - cpu0);
-        progress(&r);
-        rows.push(r);
-        if outcome.supervision.interrupted {
-            break;
+        for &count in &counts {
+            let mut o = opts.clone();
+            o.null_controller = v == Variant::Null;
+            o.plots = false;
+            if let Some(r) = remote {
+                o.remote = r.run(&scenario.ids(), count);
+            }
+            let dir: PathBuf = match remote {
+                Some(_) => out.join(format!("{}-remote-{count}", v.name())),
+                None => out.join(v.name()),
+            };
+            let cpu0 = children_cpu_s();
+            let outcome = run_swarm(&text, &scenario, &dir, &o)?;
+            let mut r = row(v, &outcome, children_cpu_s() - cpu0);
+            if remote.is_some() {
+                r.remote = Some(crate::remote::RemoteRow::of(&outcome, count));
+            }
+            progress(&r);
+            rows.push(r);
+            if outcome.supervision.interrupted {
+                return Ok(rows);
+            }
         }
     }
     Ok(rows)
@@ -293,6 +333,14 @@ pub fn table(
         );
     }
     let _ = writeln!(s, "\nlatencies in us; tick = scheduled release -> all commands in; loop = measurement published -> command received; floor = the platform's own wake-up lateness, probed on the run's cores during the same run (late: past the deadline)");
+    let remote: Vec<(&str, &crate::remote::RemoteRow)> = rows
+        .iter()
+        .filter_map(|r| r.remote.as_ref().map(|x| (r.variant.name(), x)))
+        .collect();
+    s.push_str(&crate::remote::remote_table(&remote));
+    if !remote.is_empty() {
+        let _ = writeln!(s, "\nremote: the last agents in scenario order, each served by an `orchestrator agents` process on this machine over Zenoh; local loop = the iceoryx2 agents' control loop; margin = the sensing margin the worst follower's measured staleness needs (docs/METHOD.md)");
+    }
     for f in rows.iter().flat_map(|r| r.realtime_failures.iter()).take(3) {
         let _ = writeln!(s, "real-time setting not applied: {f}");
     }

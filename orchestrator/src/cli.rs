@@ -36,11 +36,36 @@ pub enum Command {
     /// Feed a recording's measurements to fresh controllers and compare every command bit for
     /// bit; exit 1 at the first divergence.
     Replay(ReplayArgs),
+    /// Serve a run's remote agents on this host: claim an agent process from the run's router
+    /// and run its controllers until the run ends.
+    Agents(AgentsArgs),
     /// Check a scenario against every rule and print its reference assignment.
     Validate {
         /// Scenario TOML file.
         scenario: PathBuf,
     },
+}
+
+#[derive(clap::Args, Debug)]
+pub struct AgentsArgs {
+    /// The run's link endpoint, as this host reaches it (e.g. tcp/10.0.0.1:7447).
+    #[arg(long)]
+    pub connect: String,
+    /// Serve this agent process of the run (default: any the run has not given out).
+    #[arg(long)]
+    pub host: Option<usize>,
+    /// How long to keep asking the run for agents, in seconds.
+    #[arg(long, default_value_t = 60.0)]
+    pub claim_timeout_s: f64,
+    /// Pin the serving thread to this core.
+    #[arg(long)]
+    pub core: Option<usize>,
+    /// SCHED_FIFO priority of the serving thread (1-99).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub fifo_priority: Option<i32>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 #[derive(clap::Args, Debug, Default)]
@@ -125,6 +150,29 @@ pub struct ProcessArgs {
     /// fault), off physics's tick on its recorder thread.
     #[arg(long)]
     pub record: Option<RecordMode>,
+    /// Agents served on other hosts over Zenoh, by scenario id, comma-separated (whole agent
+    /// processes); each needs `orchestrator agents --connect <the link>` running there.
+    #[arg(long, value_delimiter = ',')]
+    pub remote_agents: Option<Vec<u32>>,
+    /// Where the run's Zenoh router listens for remote hosts.
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    pub link: String,
+    /// Start the remote agents' commands on this machine too (loopback tests and benchmarks).
+    #[arg(long, requires = "remote_agents")]
+    pub launch_remote: bool,
+    /// With --launch-remote (or bench's --remote-counts): relay the link through a proxy that
+    /// delays and loses, e.g.
+    /// `delay=2ms,jitter=1ms,loss=0.01` (this kernel has no netem).
+    #[arg(long, value_parser = parse_link_shape)]
+    pub link_shape: Option<bridge::proxy::LinkShape>,
+    /// Fail when the sensing margin the worst measured control-loop latency needs exceeds the
+    /// scenario's delta_safe (it is always reported, and warned of).
+    #[arg(long)]
+    pub require_margin: bool,
+}
+
+fn parse_link_shape(s: &str) -> Result<bridge::proxy::LinkShape, String> {
+    s.parse()
 }
 
 #[derive(clap::Args, Debug)]
@@ -178,6 +226,11 @@ pub struct BenchArgs {
     /// beside the runs' own floor probe.
     #[arg(long)]
     pub cyclictest: bool,
+    /// Run each variant with this many agents remote (the last in scenario order), e.g.
+    /// `0,2,4,8`: each served by an `orchestrator agents` process on this machine over Zenoh,
+    /// through `--link-shape` when given.
+    #[arg(long, value_delimiter = ',')]
+    pub remote_counts: Option<Vec<usize>>,
     #[command(flatten)]
     pub process: ProcessArgs,
     /// Output folder (one sub-folder per variant, plus bench.json and bench.md); default:

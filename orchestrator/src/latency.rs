@@ -160,6 +160,28 @@ impl LatencySet {
         self
     }
 
+    /// With agents on other hosts: the control loop of each transport, merged from its agents'
+    /// histograms (`control_loop-iceoryx2`, `control_loop-zenoh`), beside the swarm's.
+    pub fn with_transports(mut self, remote: &[u32]) -> Self {
+        if remote.is_empty() {
+            return self;
+        }
+        for transport in ["iceoryx2", "zenoh"] {
+            let mut merged = empty_histogram();
+            for (kind, id, h) in &self.per_agent {
+                if kind == "control_loop" && crate::margin::transport(remote, *id) == transport {
+                    // Each recorded value's bucket, at the agent histogram's own precision.
+                    for v in h.iter_recorded() {
+                        let _ = merged.record_n(v.value_iterated_to(), v.count_at_value() as u64);
+                    }
+                }
+            }
+            self.overall
+                .push((format!("control_loop-{transport}"), merged));
+        }
+        self
+    }
+
     pub fn overall(&self, kind: &str) -> Option<&Histogram<u64>> {
         self.overall.iter().find(|(k, _)| k == kind).map(|(_, h)| h)
     }

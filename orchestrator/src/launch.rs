@@ -60,6 +60,10 @@ pub struct LaunchPlan {
     pub period_ns: u64,
     /// Whether physics writes `recording.mcap`.
     pub record: Option<RecordMode>,
+    /// Agent processes served on other hosts: a gateway stands in for each, connected to the
+    /// run's Zenoh router at `link` (as this host reaches it).
+    pub remote_hosts: Vec<usize>,
+    pub link: Option<String>,
 }
 
 impl LaunchPlan {
@@ -78,6 +82,11 @@ impl LaunchPlan {
                     host_agents(n, self.agents_per_process, h).map(move |a| (a, core))
                 })
                 .map(|(a, core)| (self.agents[a], core))
+                .collect(),
+            remote: self
+                .remote_hosts
+                .iter()
+                .flat_map(|&h| self.host_ids(h))
                 .collect(),
         }
     }
@@ -184,8 +193,18 @@ pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
     spawn(cmd, "the physics process")
 }
 
-/// Starts agent process `host`; a restart runs exactly the same command.
+/// Starts agent process `host` (or, for a remote one, its gateway); a restart runs exactly the
+/// same command.
 pub(crate) fn spawn_agent(plan: &LaunchPlan, host: usize) -> Result<Child, LaunchError> {
+    if let (true, Some(link)) = (plan.remote_hosts.contains(&host), &plan.link) {
+        let mut cmd = Command::new(binary(&plan.bin_dir, "gateway")?);
+        cmd.args(
+            plan.process_args(plan.agent_cores.get(host).copied().flatten())
+                .to_args(),
+        )
+        .args(["--host", &host.to_string(), "--link", link]);
+        return spawn(cmd, &format!("the gateway of remote agent process {host}"));
+    }
     let mut cmd = Command::new(binary(&plan.bin_dir, "agent")?);
     cmd.args(
         plan.process_args(plan.agent_cores.get(host).copied().flatten())
@@ -202,6 +221,9 @@ pub(crate) fn spawn_agent(plan: &LaunchPlan, host: usize) -> Result<Child, Launc
 pub(crate) fn check_binaries(plan: &LaunchPlan) -> Result<(), LaunchError> {
     binary(&plan.bin_dir, "physics")?;
     binary(&plan.bin_dir, "agent")?;
+    if !plan.remote_hosts.is_empty() {
+        binary(&plan.bin_dir, "gateway")?;
+    }
     Ok(())
 }
 

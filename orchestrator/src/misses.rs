@@ -16,6 +16,9 @@
 //! measurement: it was still computing an earlier one (compute, to when it sent that) or
 //! asleep (wake, to when it woke). A refused command is the controller's; a failed IPC call
 //! the runtime's; no answer at all (dead, hung, restarting, safe-stopped) a fault of the agent.
+//! A remote agent's wake and read stages cross the network: when one of them is the largest,
+//! the miss is the link's (`link-slow`); its compute is its controller's (its host's cores are
+//! not probed).
 
 use crate::floor::{CoreFloor, Stall};
 use physics::misses::{Answer, MissRecord};
@@ -47,6 +50,9 @@ pub enum Cause {
     /// The stage's own core was free, but another core of the run was stalled over it: on a
     /// VM one descheduled vCPU holds up the others (TLB shootdowns, kernel locks it holds).
     OtherCoreStalled,
+    /// A remote agent's measurement or command crossed the network link late (its wake or
+    /// read stage, which the link is part of, took the most of the deadline).
+    LinkSlow,
     /// A loan, send or notify for the agent's process failed.
     IpcError,
     /// The command came in time and was refused (NaN, out of bounds, wrong agent or format).
@@ -66,6 +72,8 @@ pub enum Charge {
     Controller,
     /// A fault of the agent (supervision's business).
     AgentDown,
+    /// The network link to a remote agent.
+    Link,
     Unexplained,
 }
 
@@ -76,13 +84,14 @@ impl Charge {
             Charge::Runtime => "runtime",
             Charge::Controller => "controller",
             Charge::AgentDown => "agent-down",
+            Charge::Link => "link",
             Charge::Unexplained => "unexplained",
         }
     }
 }
 
 impl Cause {
-    pub const ALL: [Cause; 13] = [
+    pub const ALL: [Cause; 14] = [
         Cause::PhysicsStalled,
         Cause::PhysicsLate,
         Cause::AgentStalled,
@@ -92,6 +101,7 @@ impl Cause {
         Cause::ReadStalled,
         Cause::ReadLate,
         Cause::OtherCoreStalled,
+        Cause::LinkSlow,
         Cause::IpcError,
         Cause::RejectedCommand,
         Cause::NoAnswer,
@@ -109,6 +119,7 @@ impl Cause {
             Cause::ReadStalled => "read-stalled",
             Cause::ReadLate => "read-late",
             Cause::OtherCoreStalled => "other-core-stalled",
+            Cause::LinkSlow => "link-slow",
             Cause::IpcError => "ipc-error",
             Cause::RejectedCommand => "rejected-command",
             Cause::NoAnswer => "no-answer",
@@ -128,6 +139,7 @@ impl Cause {
             }
             Cause::ComputeOverBudget | Cause::RejectedCommand => Charge::Controller,
             Cause::NoAnswer => Charge::AgentDown,
+            Cause::LinkSlow => Charge::Link,
             Cause::Unexplained => Charge::Unexplained,
         }
     }
@@ -143,6 +155,9 @@ pub struct MissSplit {
     pub runtime: u64,
     pub controller: u64,
     pub agent_down: u64,
+    /// Misses of remote agents whose network link was the slow part.
+    #[serde(default)]
+    pub link: u64,
     pub unexplained: u64,
     /// Cause name -> agent-ticks.
     pub by_cause: BTreeMap<String, u64>,
@@ -155,6 +170,7 @@ impl MissSplit {
             Charge::Runtime => &mut self.runtime,
             Charge::Controller => &mut self.controller,
             Charge::AgentDown => &mut self.agent_down,
+            Charge::Link => &mut self.link,
             Charge::Unexplained => &mut self.unexplained,
         };
         *slot += ticks;
@@ -163,7 +179,8 @@ impl MissSplit {
 
     /// Settles against the command book's count: misses without a record are unexplained.
     pub fn settle(&mut self, book_misses: u64) {
-        let explained = self.platform + self.runtime + self.controller + self.agent_down;
+        let explained =
+            self.platform + self.runtime + self.controller + self.agent_down + self.link;
         let recorded = explained + self.unexplained;
         if book_misses > recorded {
             self.add(Cause::Unexplained, book_misses - recorded);
@@ -180,6 +197,9 @@ impl MissSplit {
         if self.agent_down > 0 {
             s += &format!(", agent down {}", self.agent_down);
         }
+        if self.link > 0 {
+            s += &format!(", link {}", self.link);
+        }
         if self.unexplained > 0 {
             s += &format!(", unexplained {}", self.unexplained);
         }
@@ -193,6 +213,9 @@ pub struct RunCores {
     pub physics: Option<usize>,
     /// Agent id -> its process's core.
     pub agents: HashMap<u32, Option<usize>>,
+    /// Agents served on other hosts: their wake-up and read stages cross the network link,
+    /// and their own cores are not probed.
+    pub remote: Vec<u32>,
 }
 
 /// Charges misses to their causes from the probe's stalls.
@@ -283,6 +306,18 @@ impl MissClassifier {
                 best
             }
         });
+        if self.cores.remote.contains(&r.agent_id) {
+            // A remote agent's stamps are placed on physics's clock by an estimate, so its
+            // wake-up can read as before the publish and the stages beside physics's as empty:
+            // physics counts only when it took half the deadline itself.
+            let physics_late = 2 * (p - r.release_ns) >= deadline - r.release_ns;
+            match stage {
+                Stage::Physics if physics_late => {}
+                // The remote host's cores are not probed: its compute is its controller's.
+                Stage::Compute => return Cause::ComputeOverBudget,
+                _ => return Cause::LinkSlow,
+            }
+        }
         let core = match stage {
             Stage::Physics | Stage::Read => self.cores.physics,
             Stage::Wake | Stage::Compute => self.cores.agents.get(&r.agent_id).copied().flatten(),

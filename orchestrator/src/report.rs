@@ -179,6 +179,13 @@ pub struct RuntimeReport {
     pub stale_iceoryx2_nodes_not_removed: usize,
     pub dead_iceoryx2_nodes_removed_after_run: usize,
     pub null_controller: bool,
+    /// The sensing margin the measured control-loop latency needs, per follower, beside
+    /// `delta_safe`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub margin: Option<crate::margin::MarginReport>,
+    /// Only for runs with agents on other hosts: the link and each remote agent process.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remote: Option<crate::remote::RemoteReport>,
 }
 
 /// The restart policy the run had.

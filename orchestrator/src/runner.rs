@@ -5,14 +5,16 @@ use crate::chaos::{Chaos, ChaosSpec};
 use crate::floor::{run_cores, FloorProbe, ProbeWindow};
 use crate::latency::LatencySet;
 use crate::launch::{default_bin_dir, AgentDeath, LaunchPlan};
+use crate::margin::MarginReport;
 use crate::misses::MissAccount;
+use crate::remote::{RemoteLink, RemoteRun};
 use crate::report::{
     Completion, FaultReport, ProcessCounts, RealtimeSection, RestartPolicyReport, RunReport,
     RuntimeReport,
 };
 pub use crate::run_outputs::read_series;
 use crate::run_outputs::{ended, physics_died, read_host_statuses, write_outputs};
-use crate::supervise::{launch_and_supervise, RestartPolicy, RunView, Supervision};
+use crate::supervise::{launch_and_supervise, Restart, RestartPolicy, RunView, Supervision};
 use anyhow::{bail, Context, Result};
 use physics::misses::MISSES_FILE;
 use physics::{PhysicsResult, RunStatus};
@@ -116,6 +118,8 @@ pub struct RunOptions {
     pub chaos: Option<ChaosSpec>,
     /// Write `recording.mcap`.
     pub record: Option<RecordMode>,
+    /// Agents served on other hosts over Zenoh.
+    pub remote: Option<RemoteRun>,
 }
 
 impl Default for RunOptions {
@@ -135,6 +139,7 @@ impl Default for RunOptions {
             restart: RestartPolicy::default(),
             chaos: None,
             record: None,
+            remote: None,
         }
     }
 }
@@ -183,20 +188,21 @@ impl RunOutcome {
         })
     }
 
-    /// Agent processes restarted but not answering by the end, although they failed long enough
-    /// before it (a restart in the last seconds may still be starting).
+    /// Agent processes restarted but not answering by the end, although their last failure
+    /// was long enough before it (a restart in the last seconds may still be starting). A
+    /// process whose earlier restart failed again and whose last one rejoined is not among
+    /// them.
     pub fn unrejoined(&self) -> Vec<usize> {
         let end = self.supervision.ended_ns;
-        let mut hosts: Vec<usize> = self
-            .supervision
-            .restarts
-            .iter()
+        let mut last: std::collections::BTreeMap<usize, &Restart> = Default::default();
+        for r in &self.supervision.restarts {
+            last.insert(r.host, r);
+        }
+        last.into_values()
             .filter(|r| r.spawned_ns.is_some() && r.first_accepted_ns.is_none())
             .filter(|r| end.saturating_sub(r.failed_ns) > UNREJOINED_AFTER.as_nanos() as u64)
             .map(|r| r.host)
-            .collect();
-        hosts.dedup();
-        hosts
+            .collect()
     }
 }
 
@@ -258,6 +264,14 @@ pub fn run_swarm_monitored(
         .unwrap_or_else(|| auto_agents_per_process(agents.len(), available_cores()))
         .max(1);
     let hosts = ipc::host_count(agents.len(), per_process);
+    let remote_ids = opts
+        .remote
+        .as_ref()
+        .map_or(Vec::new(), |r| r.agents.clone());
+    let remote_hosts = match &opts.remote {
+        Some(r) => crate::remote::remote_hosts(&agents, per_process, hosts, &r.agents)?,
+        None => Vec::new(),
+    };
     let plan = LaunchPlan {
         scenario_path: scenario_path
             .canonicalize()
@@ -280,6 +294,25 @@ pub fn run_swarm_monitored(
         bin_dir: default_bin_dir()?,
         period_ns: scenario.period_ns(),
         record: opts.record,
+        link: opts
+            .remote
+            .as_ref()
+            .map(|r| crate::remote::local_endpoint(&r.link)),
+        remote_hosts,
+    };
+    let link = match &opts.remote {
+        Some(r) => Some(RemoteLink::open(
+            r,
+            &plan.run_id,
+            scenario_text,
+            per_process,
+            plan.remote_hosts
+                .iter()
+                .map(|&h| (h, plan.host_ids(h)))
+                .collect(),
+            opts.null_controller,
+        )?),
+        None => None,
     };
     // After iceoryx2's node listing, which registers its own SIGINT/SIGTERM handlers.
     swarm_runtime::signals::install_stop_handler();
@@ -318,6 +351,7 @@ pub fn run_swarm_monitored(
         },
     );
     let floor = probe.finish();
+    let remote = link.map(|l| l.finish(&status_dir));
     let supervision = supervision?;
     // An agent process that was killed left its files; every process is reaped now, so
     // its node reads as dead and is removed here rather than by the next run.
@@ -350,7 +384,16 @@ pub fn run_swarm_monitored(
     let stalls = crate::misses::write_stalls(&floor, &out.join("stalls.csv"));
     let set = LatencySet::from_result(&result)
         .with_floor(floor)
-        .with_misses(misses.split.clone());
+        .with_misses(misses.split.clone())
+        .with_transports(&remote_ids);
+    let margin = MarginReport::of_run(
+        scenario,
+        &summary,
+        &set,
+        &misses.explained,
+        &remote_ids,
+        opts.safe_stop_after,
+    );
 
     let mut report = RunReport::new(
         scenario,
@@ -402,6 +445,8 @@ pub fn run_swarm_monitored(
         stale_iceoryx2_nodes_not_removed: cleanup.failed,
         dead_iceoryx2_nodes_removed_after_run: after.removed,
         null_controller: opts.null_controller,
+        margin: Some(margin),
+        remote,
     });
     // The report first, so that it exists whatever fails after; again at the end, with what
     // could not be written.

@@ -29,6 +29,12 @@ macro_rules! payload {
             }
         }
 
+        impl std::borrow::Borrow<$message> for $name {
+            fn borrow(&self) -> &$message {
+                &self.0
+            }
+        }
+
         impl DerefMut for $name {
             fn deref_mut(&mut self) -> &mut $message {
                 &mut self.0

@@ -2,8 +2,11 @@
 
 use crate::cli::BenchArgs;
 use anyhow::{bail, Context, Result};
-use orchestrator::bench::{run_bench, table, BenchReport, Machine, BENCH_SCHEMA_VERSION};
+use orchestrator::bench::{
+    run_bench, table, BenchPlan, BenchReport, Machine, BENCH_SCHEMA_VERSION,
+};
 use orchestrator::cyclictest::{self, CyclictestReport};
+use orchestrator::remote::RemoteBench;
 use orchestrator::swarms::lattice_toml;
 use orchestrator::{errln, out};
 use std::path::PathBuf;
@@ -84,29 +87,49 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
     } else {
         None
     };
-    let rows = run_bench(
-        &base,
-        args.rate_hz,
-        args.duration_s,
-        &args.variants,
-        &opts,
-        &out,
-        |r| {
-            errln!(
-                "  {:?}: {} misses, tick p99 {:.0} us, max {:.0} us, CPU {:.0} %",
-                r.variant,
-                r.deadline_misses,
-                r.tick_p99_us,
-                r.tick_max_us,
-                r.cpu_pct_of_one_core
-            );
-        },
-    )?;
+    let remote = args.remote_counts.as_ref().map(|counts| RemoteBench {
+        counts: counts.clone(),
+        link: args.process.link.clone(),
+        shape: args.process.link_shape,
+    });
+    let plan = BenchPlan {
+        base: &base,
+        rate_hz: args.rate_hz,
+        duration_s: args.duration_s,
+        variants: &args.variants,
+        opts: &opts,
+        remote: remote.as_ref(),
+    };
+    let rows = run_bench(&plan, &out, |r| {
+        errln!(
+            "  {:?}: {} misses, tick p99 {:.0} us, max {:.0} us, CPU {:.0} %",
+            r.variant,
+            r.deadline_misses,
+            r.tick_p99_us,
+            r.tick_max_us,
+            r.cpu_pct_of_one_core
+        );
+    })?;
     let mut text = table(&machine, &rows, args.rate_hz, args.duration_s, deadline_us);
     if let Some(c) = &cyclictest {
         text.push_str(&cyclictest_lines(c));
     }
     out!("{text}");
+    // Each variant's margin, warned of; --require-margin fails the bench on any.
+    let mut margin_failures = Vec::new();
+    for r in rows.iter().filter(|r| r.margin_need_m[2] > r.delta_safe_m) {
+        let what = format!(
+            "{}{}: the worst staleness needs {:.4} m of sensing margin, more than delta_safe = {} m",
+            r.variant.name(),
+            r.remote
+                .as_ref()
+                .map_or(String::new(), |m| format!(" with {} remote", m.remote_agents)),
+            r.margin_need_m[2],
+            r.delta_safe_m
+        );
+        errln!("warning: margin: {what}");
+        margin_failures.push(what);
+    }
     std::fs::write(out.join("bench.md"), &text)
         .with_context(|| format!("cannot write {}", out.join("bench.md").display()))?;
     BenchReport {
@@ -120,6 +143,9 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         cyclictest,
     }
     .write(&out.join("bench.json"))?;
+    if args.process.require_margin && !margin_failures.is_empty() {
+        bail!("--require-margin: {}", margin_failures.join("; "));
+    }
     Ok(ExitCode::SUCCESS)
 }
 

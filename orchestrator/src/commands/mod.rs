@@ -1,3 +1,4 @@
+pub mod agents;
 pub mod bench;
 pub mod generate;
 pub mod replay;
@@ -66,4 +67,23 @@ pub fn load(path: Option<&Path>) -> Result<Scenario> {
         Some(p) => Scenario::from_path(p)?,
         None => Scenario::from_toml(DEFAULT_SCENARIO, DEFAULT_SCENARIO_ORIGIN)?,
     })
+}
+
+/// Prints the margin's line, warns when the measured latency needs more than `delta_safe`, and
+/// fails when `require` and the worst latency does.
+pub fn margin_verdict(report: &orchestrator::report::RunReport, require: bool) -> Result<()> {
+    let Some(margin) = report.runtime.as_ref().and_then(|rt| rt.margin.as_ref()) else {
+        return Ok(());
+    };
+    if let Some(warning) = margin.warning() {
+        orchestrator::errln!("warning: {warning}");
+    }
+    if require && margin.max_exceeded() {
+        anyhow::bail!(
+            "--require-margin: the worst control-loop latency needs {:.4} m of sensing margin, more than delta_safe = {} m (report.json runtime.margin has each follower)",
+            margin.worst()[2],
+            margin.delta_safe
+        );
+    }
+    Ok(())
 }

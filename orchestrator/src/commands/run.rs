@@ -3,6 +3,7 @@
 use crate::cli::{AgentsPerProcess, ProcessArgs, RunArgs};
 use anyhow::{anyhow, bail, Result};
 use orchestrator::latency::PERCENTILES;
+use orchestrator::remote::RemoteRun;
 use orchestrator::report;
 use orchestrator::runner::{run_swarm, Pinning, RunOptions, RunOutcome};
 use orchestrator::soak::{parse_duration_flag, seconds};
@@ -20,6 +21,14 @@ const MAX_CONNECT_TIMEOUT_S: u64 = 3600;
 const MAX_BACKOFF_MS: u64 = 2000;
 
 impl ProcessArgs {
+    /// `run` and `soak`: a relay only shapes remote agents launched here.
+    pub fn check_link_flags(&self) -> Result<()> {
+        if self.link_shape.is_some() && !self.launch_remote {
+            bail!("--link-shape shapes the link of remote agents started here: it needs --launch-remote (and --remote-agents)");
+        }
+        Ok(())
+    }
+
     pub fn options(&self) -> Result<RunOptions> {
         let connect_timeout = seconds("--connect-timeout-s", self.connect_timeout_s)
             .ok()
@@ -69,6 +78,12 @@ impl ProcessArgs {
             fifo_priority: self.fifo_priority,
             lock_memory: self.lock_memory,
             record: self.record,
+            remote: self.remote_agents.as_ref().map(|agents| RemoteRun {
+                agents: agents.clone(),
+                link: self.link.clone(),
+                launch_here: self.launch_remote,
+                shape: self.link_shape,
+            }),
             ..RunOptions::default()
         })
     }
@@ -80,6 +95,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-run", scenario.name)));
+    args.process.check_link_flags()?;
     let mut opts = args.process.options()?;
     opts.mode = args.mode;
     opts.null_controller = args.null_controller;
@@ -128,6 +144,7 @@ fn verdict(args: &RunArgs, outcome: &RunOutcome) -> Result<ExitCode> {
             bail!("{runtime} misses caused by the runtime, more than --max-runtime-misses {max}; misses.csv lists each with its cause");
         }
     }
+    super::margin_verdict(&outcome.report, args.process.require_margin)?;
     if !outcome.agent_deaths().is_empty() {
         let who = outcome
             .agent_deaths()
@@ -177,11 +194,15 @@ fn misses_lines(o: &RunOutcome) -> Option<String> {
     let share = 100.0 * with_misses as f64 / ticks.max(1) as f64;
     s += &format!("\n  ticks with a miss: {with_misses} ({share:.5} %)");
     if let Some(f) = orchestrator::latency::floor_report(&o.result, &o.latency) {
-        s += &format!(
-            ", {:.2}x the floor's {:.5} % of periods with a late wake-up",
-            share / (100.0 * f.late_period_fraction).max(1e-9),
-            100.0 * f.late_period_fraction
-        );
+        if f.late_periods == 0 {
+            s += ", where the floor had no period with a late wake-up";
+        } else {
+            s += &format!(
+                ", {:.2}x the floor's {:.5} % of periods with a late wake-up",
+                share / (100.0 * f.late_period_fraction),
+                100.0 * f.late_period_fraction
+            );
+        }
     }
     Some(s)
 }
@@ -289,6 +310,33 @@ pub fn runtime_table(o: &RunOutcome) -> String {
         .collect();
     for f in failures {
         let _ = writeln!(s, "  real-time setting failed: {f}");
+    }
+    if let Some(rt) = &o.report.runtime {
+        if let Some(remote) = &rt.remote {
+            let clocks: Vec<String> = remote
+                .hosts
+                .iter()
+                .filter_map(|h| h.gateway.as_ref()?.clock.map(|c| (h.slot.host, c)))
+                .map(|(h, c)| {
+                    format!(
+                        "{h}: {:+.1} +- {:.1} us",
+                        c.offset_ns as f64 / 1e3,
+                        c.uncertainty_ns as f64 / 1e3
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "  remote: agents {:?} over {} ({:.1} kB/s on the link); remote clock offset by agent process {}",
+                remote.agents,
+                remote.remote_connect,
+                remote.link_bytes_per_s / 1e3,
+                clocks.join(", ")
+            );
+        }
+        if let Some(m) = &rt.margin {
+            let _ = writeln!(s, "  {}", m.line());
+        }
     }
     s
 }

@@ -45,6 +45,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-soak", scenario.name)));
+    args.process.check_link_flags()?;
     let mut opts = args.process.options()?;
     opts.plots = !args.no_plots;
     opts.chaos = args
@@ -109,6 +110,9 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
                 split.runtime
             ));
         }
+    }
+    if let Err(e) = super::margin_verdict(&outcome.report, args.process.require_margin) {
+        failures.push(format!("{e:#}"));
     }
     if let Some(max) = args.max_rss_growth_pct {
         for t in trend.iter().filter(|t| t.rss_growth_pct > max) {

@@ -27,6 +27,7 @@ fn classifier() -> MissClassifier {
     MissClassifier::new(RunCores {
         physics: Some(0),
         agents: [(1, Some(1))].into_iter().collect(),
+        remote: Vec::new(),
     })
 }
 
@@ -179,4 +180,23 @@ fn the_split_counts_merged_runs_and_settles_against_the_books_count() {
         .unwrap()
         .ends_with(",agent-woke-late,runtime"));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_remote_agents_late_wake_or_read_is_the_links_and_its_compute_its_controllers() {
+    let c = MissClassifier::new(RunCores {
+        physics: Some(0),
+        agents: [(1, None)].into_iter().collect(),
+        remote: vec![1],
+    });
+    // Measurement out at 10 us, the remote started at 400 us: the link took the deadline.
+    let mut r = late(10 * US, 400 * US, 420 * US);
+    assert_eq!(c.classify(&r), Cause::LinkSlow);
+    assert_eq!(Cause::LinkSlow.charge(), Charge::Link);
+    // Started at 20 us, sent at 480 us: its own compute.
+    r = late(10 * US, 20 * US, 480 * US);
+    assert_eq!(c.classify(&r), Cause::ComputeOverBudget);
+    // Sent at 60 us, never read by the deadline: the way back.
+    r = late(10 * US, 20 * US, 60 * US);
+    assert_eq!(c.classify(&r), Cause::LinkSlow);
 }

@@ -238,6 +238,8 @@ pub struct CommandBook {
     fresh: Vec<bool>,
     consecutive_misses: Vec<u32>,
     safe_stopped: Vec<bool>,
+    /// A command of any kind came from the agent this tick.
+    heard: Vec<bool>,
     safe_stop_after: u32,
     /// Ticks of the recovery ramp, and how many each agent has left.
     ramp_ticks: u32,
@@ -281,6 +283,7 @@ impl CommandBook {
             fresh: vec![false; n],
             consecutive_misses: vec![0; n],
             safe_stopped: vec![false; n],
+            heard: vec![false; n],
             safe_stop_after: safe_stop_after.max(1),
             ramp_ticks: ((RECOVERY_RAMP_S / scenario.simulation.dt).round() as u32).max(1),
             ramp_left: vec![0; n],
@@ -299,6 +302,7 @@ impl CommandBook {
 
     pub fn begin_tick(&mut self) {
         self.fresh.fill(false);
+        self.heard.fill(false);
     }
 
     pub fn has_fresh(&self, agent: usize) -> bool {
@@ -315,9 +319,13 @@ impl CommandBook {
     }
 
     /// Agents the collection still waits for this tick: expected, and without a command yet.
+    /// A safe-stopped agent is not waited for (each tick would wait its whole deadline for a
+    /// dead one) until it is heard from again: a command of its for an earlier tick, read at
+    /// the start of this one, says it lives but answers late in the tick (a remote agent over
+    /// a slow link), and it is then waited for like the others, so it can rejoin.
     pub fn pending(&self) -> usize {
         (0..self.ids.len())
-            .filter(|&a| !self.fresh[a] && !self.safe_stopped[a])
+            .filter(|&a| !self.fresh[a] && (!self.safe_stopped[a] || self.heard[a]))
             .count()
     }
 
@@ -351,6 +359,7 @@ impl CommandBook {
     /// Takes a command received for agent `agent` during tick `tick`: `Ok` when it was accepted
     /// as this tick's command, otherwise why not.
     pub fn offer(&mut self, agent: usize, tick: u64, t: f64, c: &Command) -> Result<(), Rejection> {
+        self.heard[agent] = true;
         if c.tick < tick {
             self.counts[agent].late_discarded += 1;
             self.counts[agent].rejections.count(Rejection::Stale);

@@ -119,8 +119,8 @@ impl Inbox<'_> {
         verdict
     }
 
-    /// How many expected agents have not answered this tick yet (safe-stopped agents are no
-    /// longer expected).
+    /// How many expected agents have not answered this tick yet (a safe-stopped agent is
+    /// expected again once it is heard from: see [`CommandBook::pending`]).
     pub fn pending(&self) -> usize {
         self.book.pending()
     }

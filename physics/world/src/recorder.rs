@@ -64,6 +64,10 @@ pub struct FollowerCounts {
     pub stale_reference_ticks: u64,
     pub target_fallback_ticks: u64,
     pub qp: QpCounts,
+    /// Largest speed at which a reference link's length changed, `|d/dt ||p_j - p_i|||` over
+    /// both references: how fast the link opens while a command is late (the margin check).
+    #[serde(default)]
+    pub max_reference_speed: f64,
 }
 
 /// The figures of a run's report.
@@ -353,7 +357,7 @@ impl Recorder {
         let s = &mut self.summary;
         s.max_formation_error = s.max_formation_error.max(fe_mean);
         s.max_agent_formation_error = s.max_agent_formation_error.max(fe_max);
-        self.track_links(t);
+        self.track_links(t, &frame.bodies);
         if let Some(cmds) = commands {
             self.count_commands(cmds);
         }
@@ -448,11 +452,18 @@ impl Recorder {
         }
     }
 
-    fn track_links(&mut self, t: f64) {
+    fn track_links(&mut self, t: f64, bodies: &[BodyState]) {
         let range = self.geometry.range();
         for (k, &(f, refs)) in self.references.iter().enumerate() {
             for (r, &j) in refs.iter().enumerate() {
-                let d = (self.positions[j] - self.positions[f]).norm();
+                let offset = self.positions[j] - self.positions[f];
+                let d = offset.norm();
+                if d > 0.0 {
+                    // The link's length changes at the relative velocity along it.
+                    let rate = (bodies[j].velocity() - bodies[f].velocity()).dot(&offset) / d;
+                    let c = &mut self.summary.followers[k];
+                    c.max_reference_speed = c.max_reference_speed.max(rate.abs());
+                }
                 self.summary.max_reference_distance = self.summary.max_reference_distance.max(d);
                 let up = range.reaches(d);
                 if self.links_up[k][r] && !up {

@@ -291,3 +291,41 @@ fn next_tick_actuation_applies_each_decision_one_tick_later_and_coasts_on_it() {
     );
     assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
 }
+
+#[test]
+fn a_safe_stopped_agent_is_waited_for_again_once_a_late_command_of_its_arrives() {
+    let s = scenario();
+    let b = bodies(&s);
+    let n = s.agents.len();
+    let mut book = CommandBook::new(&s, 2);
+    for tick in 0..2 {
+        book.begin_tick();
+        for a in 1..n {
+            assert!(book
+                .offer(a, tick, 0.0, &command(&s, a, tick, [0.1, 0.1]))
+                .is_ok());
+        }
+        book.settle(tick, 0.0, &b);
+    }
+    assert!(book.is_safe_stopped(0));
+    book.begin_tick();
+    assert_eq!(book.pending(), n - 1, "the braked agent is not waited for");
+    for a in 1..n {
+        assert!(book
+            .offer(a, 2, 0.0, &command(&s, a, 2, [0.1, 0.1]))
+            .is_ok());
+    }
+    assert_eq!(book.pending(), 0, "a silent braked agent is not waited for");
+    // Its answer to tick 1 comes in during tick 2: it lives, only late.
+    assert_eq!(
+        book.offer(0, 2, 0.0, &command(&s, 0, 1, [0.1, 0.1])),
+        Err(Rejection::Stale)
+    );
+    assert_eq!(book.pending(), 1, "now tick 2 waits for it");
+    assert!(book
+        .offer(0, 2, 0.0, &command(&s, 0, 2, [0.1, 0.1]))
+        .is_ok());
+    assert_eq!(book.pending(), 0);
+    book.settle(2, 0.0, &b);
+    assert!(!book.is_safe_stopped(0), "and it rejoined");
+}

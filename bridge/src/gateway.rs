@@ -1,0 +1,414 @@
+//! The gateway: on the physics host, stands in for one remote agent process. Towards physics it
+//! is that agent process (the same iceoryx2 services, ports and wake-ups), so physics, its
+//! deadlines, misses, holds and safe stops, and the supervisor's restarts are those of every
+//! local agent; towards the remote host it forwards each measurement batch over Zenoh and
+//! each command batch back.
+//!
+//! Two threads, each with its own iceoryx2 node: `out` waits for physics's wake-up and puts the
+//! batch on the link; `in` takes command batches off the link, places the remote's stamps on
+//! physics's clock, publishes them and notifies physics. Zenoh's own threads stay at normal
+//! priority, whatever the run asks of this process.
+
+use crate::clock::{ClockEstimate, ClockOffset};
+use crate::link::{self, LinkError, Role, RunKeys};
+use crate::wire;
+use agent::host::HostCounts;
+use iceoryx2::prelude::EventId;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use swarm_model::messages::WARM_UP_TICK;
+use swarm_runtime::clock::now_ns;
+use swarm_runtime::files::{read_json, write_json_line, FileError};
+use swarm_runtime::ipc::{self, open_with_retry, IpcError, RunServices};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+use zenoh::Wait;
+
+/// How often the status file is rewritten while the gateway runs.
+const STATUS_EVERY: Duration = Duration::from_millis(500);
+
+/// Why a gateway could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum GatewayError {
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error("no remote host served agent process {host} within {waited:?} (start `orchestrator agents --connect <the run's link endpoint>` there)")]
+    NoRemote { host: usize, waited: Duration },
+    #[error("the gateway's {thread} thread could not start")]
+    Thread {
+        thread: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    File(#[from] FileError),
+}
+
+/// The link's side of one gateway: `gateway-<h>.json`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LinkStatus {
+    pub host: usize,
+    pub agents: Vec<u32>,
+    pub endpoint: String,
+    /// Whether the remote's liveliness token is up now.
+    pub connected: bool,
+    /// Times the remote's token appeared, and vanished (a lost link or a remote that ended).
+    pub connects: u64,
+    pub disconnects: u64,
+    /// Measurement batches put on the link, and their bytes (payload, without Zenoh's framing).
+    pub batches_out: u64,
+    pub bytes_out: u64,
+    /// Command batches taken off the link and published to physics, and their bytes.
+    pub batches_in: u64,
+    pub bytes_in: u64,
+    /// Commands in those batches (warm-up answers not counted).
+    pub commands_in: u64,
+    /// Batches from the link that were not ours or not whole (`wire::WireError`).
+    pub wire_errors: u64,
+    /// Failed puts, loans, sends or notifications.
+    pub ipc_errors: u64,
+    /// The remote's clock against physics's (absent before the first round trip).
+    pub clock: Option<ClockEstimate>,
+    pub finished: bool,
+}
+
+impl LinkStatus {
+    pub fn path(dir: &Path, host: usize) -> PathBuf {
+        dir.join(format!("gateway-{host}.json"))
+    }
+
+    pub fn read(path: &Path) -> Result<LinkStatus, FileError> {
+        read_json(path, "gateway status")
+    }
+
+    /// The counts of the agent process the gateway stands for, as `host-<h>.json` keeps them.
+    pub fn host_counts(&self) -> HostCounts {
+        HostCounts {
+            wakeups: self.batches_out,
+            commands: self.commands_in,
+            skipped_measurements: 0,
+            ipc_errors: self.ipc_errors + self.wire_errors,
+        }
+    }
+}
+
+/// Counters both threads write.
+#[derive(Default)]
+struct Shared {
+    /// The tick and time (physics's clock) of the last batch put on the link, for the round trip.
+    out_tick: AtomicU64,
+    out_ns: AtomicU64,
+    batches_out: AtomicU64,
+    bytes_out: AtomicU64,
+    batches_in: AtomicU64,
+    bytes_in: AtomicU64,
+    commands_in: AtomicU64,
+    wire_errors: AtomicU64,
+    ipc_errors: AtomicU64,
+    skipped: AtomicU64,
+    wakeups: AtomicU64,
+    /// The clock estimate, published by the inbound thread (no lock on the loop's path).
+    clock_offset_ns: AtomicI64,
+    clock_uncertainty_ns: AtomicU64,
+    clock_samples: AtomicU64,
+    stop: AtomicBool,
+}
+
+/// What the gateway serves.
+pub struct GatewayPlan<'a> {
+    pub services: &'a RunServices,
+    pub run_id: &'a str,
+    pub host: usize,
+    pub agents: Vec<u32>,
+    pub endpoint: &'a str,
+    pub connect_timeout: Duration,
+    pub status_dir: &'a Path,
+    /// Called once the remote is there and every port is up, before forwarding starts (the
+    /// process applies its real-time settings and writes its status there).
+    pub on_connected: &'a mut dyn FnMut(),
+    pub stop: &'a dyn Fn() -> bool,
+}
+
+/// Runs a gateway until `stop` says so. Returns its final status.
+pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
+    let h = plan.host;
+    let keys = RunKeys::new(plan.run_id);
+    let session = link::open(Role::Client, plan.endpoint)?;
+    let alive = session
+        .liveliness()
+        .declare_subscriber(keys.remote_alive(h))
+        .history(true)
+        .wait()
+        .map_err(|source| LinkError::Declare {
+            what: format!("liveliness subscriber of agent process {h}"),
+            source,
+        })?;
+    let mut status = LinkStatus {
+        host: h,
+        agents: plan.agents.clone(),
+        endpoint: plan.endpoint.to_string(),
+        ..LinkStatus::default()
+    };
+    let track = |status: &mut LinkStatus, kind: SampleKind| match kind {
+        SampleKind::Put => {
+            status.connected = true;
+            status.connects += 1;
+        }
+        SampleKind::Delete => {
+            status.connected = false;
+            status.disconnects += 1;
+        }
+    };
+    // Physics waits for this process's ports before its first tick: open them only once the
+    // remote serves, so that the run starts with every agent there.
+    let waited = Instant::now();
+    while !status.connected {
+        if waited.elapsed() >= plan.connect_timeout || (plan.stop)() {
+            return Err(GatewayError::NoRemote {
+                host: h,
+                waited: plan.connect_timeout,
+            });
+        }
+        if let Ok(Some(sample)) = alive.recv_timeout(Duration::from_millis(50)) {
+            track(&mut status, sample.kind());
+        }
+    }
+
+    let node = ipc::create_node(&format!("gateway-{h}-out"))?;
+    let timeout = plan.connect_timeout;
+    let m = open_with_retry(timeout, || plan.services.measurements(&node, h, false))?;
+    let measurements = m.subscriber_builder().create().map_err(IpcError::port(
+        "measurement subscriber",
+        format!("gateway {h}"),
+    ))?;
+    let wake_service = open_with_retry(timeout, || plan.services.wake(&node, h, false))?;
+    let wake = wake_service
+        .listener_builder()
+        .create()
+        .map_err(IpcError::port("wake listener", format!("gateway {h}")))?;
+    let publisher = session
+        .declare_publisher(keys.measurements(h))
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|source| LinkError::Declare {
+            what: format!("measurement publisher of agent process {h}"),
+            source,
+        })?;
+
+    let shared = Arc::new(Shared::default());
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let inbound = {
+        let shared = shared.clone();
+        let services = plan.services.clone();
+        let session = session.clone();
+        let key = keys.commands(h);
+        let agents = plan.agents.len();
+        std::thread::Builder::new()
+            .name(format!("gateway-{h}-in"))
+            .spawn(move || {
+                inbound(
+                    &services, &session, &key, h, agents, timeout, &shared, ready_tx,
+                )
+            })
+            .map_err(|source| GatewayError::Thread {
+                thread: "inbound",
+                source,
+            })?
+    };
+    // The inbound side's ports are up (or failed) before physics may start.
+    if let Ok(Err(e)) = ready_rx.recv() {
+        shared.stop.store(true, Ordering::Relaxed);
+        let _ = inbound.join();
+        return Err(e);
+    }
+    (plan.on_connected)();
+
+    let mut bytes = Vec::with_capacity(wire::max_batch_bytes(plan.agents.len()));
+    let mut last_status = Instant::now();
+    let status_path = LinkStatus::path(plan.status_dir, h);
+    while !(plan.stop)() && !shared.stop.load(Ordering::Relaxed) {
+        match wake.timed_wait(|_| {}, Duration::from_millis(100)) {
+            Ok(0) => {}
+            Ok(_) => {
+                shared.wakeups.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(_) if (plan.stop)() => break,
+            Err(_) => {
+                shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        let mut newest = None;
+        while let Ok(Some(batch)) = measurements.receive() {
+            if newest.is_some() {
+                shared
+                    .skipped
+                    .fetch_add(plan.agents.len() as u64, Ordering::Relaxed);
+            }
+            newest = Some(batch);
+        }
+        if let Some(batch) = newest {
+            let payload = batch.payload();
+            wire::encode_measurements(&mut bytes, h as u32, payload.iter().map(|m| &m.0));
+            let tick = payload.first().map_or(WARM_UP_TICK, |m| m.tick);
+            drop(batch);
+            shared.out_ns.store(now_ns(), Ordering::Relaxed);
+            shared.out_tick.store(tick, Ordering::Release);
+            if publisher.put(bytes.as_slice()).wait().is_ok() {
+                shared.batches_out.fetch_add(1, Ordering::Relaxed);
+                shared
+                    .bytes_out
+                    .fetch_add(bytes.len() as u64, Ordering::Relaxed);
+            } else {
+                shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        while let Ok(Some(sample)) = alive.try_recv() {
+            track(&mut status, sample.kind());
+        }
+        if last_status.elapsed() >= STATUS_EVERY {
+            last_status = Instant::now();
+            fill(&mut status, &shared);
+            let _ = write_json_line(&status_path, "gateway status", &status);
+        }
+    }
+    shared.stop.store(true, Ordering::Relaxed);
+    let _ = inbound.join();
+    while let Ok(Some(sample)) = alive.try_recv() {
+        track(&mut status, sample.kind());
+    }
+    fill(&mut status, &shared);
+    status.finished = true;
+    write_json_line(&status_path, "gateway status", &status)?;
+    Ok(status)
+}
+
+fn fill(status: &mut LinkStatus, shared: &Shared) {
+    status.batches_out = shared.batches_out.load(Ordering::Relaxed);
+    status.bytes_out = shared.bytes_out.load(Ordering::Relaxed);
+    status.batches_in = shared.batches_in.load(Ordering::Relaxed);
+    status.bytes_in = shared.bytes_in.load(Ordering::Relaxed);
+    status.wire_errors = shared.wire_errors.load(Ordering::Relaxed);
+    status.ipc_errors = shared.ipc_errors.load(Ordering::Relaxed);
+    status.commands_in = shared.commands_in.load(Ordering::Relaxed);
+    status.clock = match shared.clock_samples.load(Ordering::Acquire) {
+        0 => None,
+        samples => Some(ClockEstimate {
+            offset_ns: shared.clock_offset_ns.load(Ordering::Relaxed),
+            uncertainty_ns: shared.clock_uncertainty_ns.load(Ordering::Relaxed),
+            samples,
+        }),
+    };
+}
+
+/// The inbound thread: command batches from the link to physics.
+#[allow(clippy::too_many_arguments)]
+fn inbound(
+    services: &RunServices,
+    session: &zenoh::Session,
+    key: &str,
+    h: usize,
+    agents: usize,
+    timeout: Duration,
+    shared: &Shared,
+    ready: std::sync::mpsc::Sender<Result<(), GatewayError>>,
+) {
+    let ports = (|| -> Result<_, GatewayError> {
+        let node = ipc::create_node(&format!("gateway-{h}-in"))?;
+        let c = open_with_retry(timeout, || services.commands(&node, h, false))?;
+        let publisher = ipc::batch_publisher(&c, "command publisher", h, agents)?;
+        let ready_service = open_with_retry(timeout, || services.commands_ready(&node, false))?;
+        let notifier = ready_service
+            .notifier_builder()
+            .create()
+            .map_err(IpcError::port(
+                "commands-ready notifier",
+                format!("gateway {h}"),
+            ))?;
+        let subscriber =
+            session
+                .declare_subscriber(key)
+                .wait()
+                .map_err(|source| LinkError::Declare {
+                    what: format!("command subscriber of agent process {h}"),
+                    source,
+                })?;
+        Ok((node, c, publisher, ready_service, notifier, subscriber))
+    })();
+    let (_node, _c, publisher, _ready_service, notifier, subscriber) = match ports {
+        Ok(p) => {
+            let _ = ready.send(Ok(()));
+            p
+        }
+        Err(e) => {
+            let _ = ready.send(Err(e));
+            return;
+        }
+    };
+    let mut clock = ClockOffset::default();
+    while !shared.stop.load(Ordering::Relaxed) {
+        let Ok(Some(sample)) = subscriber.recv_timeout(Duration::from_millis(100)) else {
+            continue;
+        };
+        let arrived = now_ns();
+        let bytes = sample.payload().to_bytes();
+        let Ok(mut loan) = publisher.loan_slice(agents) else {
+            shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
+            continue;
+        };
+        let decoded = wire::decode_commands(
+            &bytes,
+            h as u32,
+            loan.payload_mut().iter_mut().map(|c| &mut c.0),
+        );
+        if decoded.is_err() {
+            shared.wire_errors.fetch_add(1, Ordering::Relaxed);
+            continue;
+        }
+        let first = loan.payload()[0].0;
+        let out_tick = shared.out_tick.load(Ordering::Acquire);
+        if first.tick == out_tick && first.tick != WARM_UP_TICK {
+            let out_ns = shared.out_ns.load(Ordering::Relaxed);
+            clock.observe(out_ns, first.woke_ns, first.sent_ns, arrived);
+            if let Some(e) = clock.estimate() {
+                shared.clock_offset_ns.store(e.offset_ns, Ordering::Relaxed);
+                shared
+                    .clock_uncertainty_ns
+                    .store(e.uncertainty_ns, Ordering::Relaxed);
+                shared.clock_samples.store(e.samples, Ordering::Release);
+            }
+        }
+        for c in loan.payload_mut() {
+            if c.tick != WARM_UP_TICK {
+                c.woke_ns = clock.to_local(c.woke_ns);
+                c.sent_ns = clock.to_local(c.sent_ns);
+            }
+        }
+        let commands = loan
+            .payload()
+            .iter()
+            .filter(|c| c.tick != WARM_UP_TICK)
+            .count();
+        if loan.send().is_err()
+            || notifier
+                .notify_with_custom_event_id(EventId::new(h))
+                .is_err()
+        {
+            shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
+            continue;
+        }
+        shared.batches_in.fetch_add(1, Ordering::Relaxed);
+        shared
+            .bytes_in
+            .fetch_add(bytes.len() as u64, Ordering::Relaxed);
+        shared
+            .commands_in
+            .fetch_add(commands as u64, Ordering::Relaxed);
+    }
+}

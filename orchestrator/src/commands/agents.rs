@@ -1,0 +1,66 @@
+//! `orchestrator agents --connect <endpoint>`: serve one remote agent process of a run on this
+//! host (see `bridge::remote`).
+
+use crate::cli::AgentsArgs;
+use anyhow::{anyhow, Result};
+use bridge::remote::{serve, RemoteOptions};
+use orchestrator::soak::seconds;
+use orchestrator::{errln, outln};
+use std::process::ExitCode;
+use swarm_runtime::realtime::{self, RealtimeRequest};
+use swarm_runtime::signals;
+
+pub fn run(args: &AgentsArgs) -> Result<ExitCode> {
+    let claim_timeout =
+        seconds("--claim-timeout-s", args.claim_timeout_s).map_err(|e| anyhow!("{e}"))?;
+    signals::install_stop_handler();
+    let host_name = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .unwrap_or_else(|_| "unknown-host".into());
+    let request = RealtimeRequest {
+        core: args.core,
+        fifo_priority: args.fifo_priority,
+        lock_memory: false,
+        tight_timer_slack: true,
+    };
+    let quiet = args.quiet;
+    let mut on_ready = |a: &bridge::link::Assignment| {
+        let rt = realtime::apply(&format!("remote-agents-{}", a.host), &request);
+        if !quiet {
+            outln!(
+                "serving agent process {} of run {} (agents {:?}) from {}",
+                a.host,
+                a.run_id,
+                a.agents,
+                args.connect
+            );
+            for s in rt.settings.iter().filter(|s| !s.applied) {
+                errln!("warning: {} not applied: {}", s.setting, s.detail);
+            }
+        }
+    };
+    let summary = serve(RemoteOptions {
+        endpoint: &args.connect,
+        host: args.host,
+        name: format!("{host_name} pid {}", std::process::id()),
+        claim_timeout,
+        on_ready: &mut on_ready,
+        stop: &signals::stop_requested,
+    })?;
+    if !quiet {
+        outln!(
+            "agent process {}: {} batches answered, {} skipped, {} malformed, {} sends failed; {}",
+            summary.host,
+            summary.batches,
+            summary.skipped,
+            summary.wire_errors,
+            summary.put_errors,
+            if summary.run_finished {
+                "the run finished"
+            } else {
+                "stopped by request"
+            }
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,359 @@
+//! A run with agents on other hosts: which agent processes are remote, the run's Zenoh router,
+//! the remote `agents` commands started here for loopback tests and benchmarks (optionally
+//! behind a delaying, lossy relay), and what the run reports of its link.
+
+use anyhow::{bail, Context, Result};
+use bridge::gateway::LinkStatus;
+use bridge::link::{check_endpoint, Assignment};
+use bridge::proxy::{LinkShape, Proxy, ProxyCounts};
+use bridge::router::{RemoteSlot, RunRouter};
+use bridge::wire::WIRE_VERSION;
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use swarm_model::messages::MESSAGE_FORMAT_VERSION;
+use swarm_runtime::ipc::host_agents;
+
+/// Which agents are served elsewhere, and how.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RemoteRun {
+    /// Scenario ids of the remote agents: whole agent processes.
+    pub agents: Vec<u32>,
+    /// Where the run's router listens (e.g. `tcp/0.0.0.0:7447`).
+    pub link: String,
+    /// Start one `orchestrator agents` command per remote agent process on this machine.
+    pub launch_here: bool,
+    /// With `launch_here`: put a relay that delays and loses between them and the router.
+    pub shape: Option<LinkShape>,
+}
+
+/// The agent processes `remote` names, checked: every agent known, and no process split
+/// between this host and another.
+pub fn remote_hosts(
+    ids: &[u32],
+    per_process: usize,
+    hosts: usize,
+    remote: &[u32],
+) -> Result<Vec<usize>> {
+    for id in remote {
+        if !ids.contains(id) {
+            bail!("--remote-agents: agent {id} is not in the scenario (agents: {ids:?})");
+        }
+    }
+    let mut out = Vec::new();
+    for h in 0..hosts {
+        let members: Vec<u32> = host_agents(ids.len(), per_process, h)
+            .map(|i| ids[i])
+            .collect();
+        let far = members.iter().filter(|id| remote.contains(id)).count();
+        if far == members.len() {
+            out.push(h);
+        } else if far > 0 {
+            bail!(
+                "--remote-agents: agent process {h} hosts agents {members:?} and only some are remote; at {per_process} agents per process, name all of them or none"
+            );
+        }
+    }
+    Ok(out)
+}
+
+/// The address a gateway on this host dials for the router listening on `link`.
+pub fn local_endpoint(link: &str) -> String {
+    link.replacen("/0.0.0.0:", "/127.0.0.1:", 1)
+        .replacen("/[::]:", "/[::1]:", 1)
+}
+
+fn socket_of(endpoint: &str) -> Result<SocketAddr> {
+    let addr = endpoint
+        .strip_prefix("tcp/")
+        .with_context(|| format!("the link relay needs a tcp/ endpoint, not {endpoint:?}"))?;
+    addr.parse()
+        .with_context(|| format!("{addr:?} is not an address and port"))
+}
+
+/// The link's side of a run while it goes.
+pub struct RemoteLink {
+    router: Option<RunRouter>,
+    proxy: Option<Proxy>,
+    children: Vec<Child>,
+    spec: RemoteRun,
+    remote_connect: String,
+    opened: Instant,
+}
+
+/// What the run reports of its link.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RemoteReport {
+    pub link: String,
+    /// Where the remote hosts connected (the relay's address when there was one).
+    pub remote_connect: String,
+    pub agents: Vec<u32>,
+    pub hosts: Vec<RemoteHostReport>,
+    pub relay: Option<RelayReport>,
+    /// Payload bytes per second over the link, both ways, over the run's wall time (the relay's
+    /// count, Zenoh's framing and keep-alives included, when there was one).
+    pub link_bytes_per_s: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RemoteHostReport {
+    #[serde(flatten)]
+    pub slot: RemoteSlot,
+    /// The gateway's own account, with the remote clock's estimated offset.
+    pub gateway: Option<LinkStatus>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelayReport {
+    pub shape: String,
+    pub counts: ProxyCounts,
+}
+
+impl RemoteLink {
+    /// Opens the router and, with `launch_here`, starts the relay and the remote commands.
+    pub fn open(
+        spec: &RemoteRun,
+        run_id: &str,
+        scenario_text: &str,
+        per_process: usize,
+        slots: Vec<(usize, Vec<u32>)>,
+        null_controller: bool,
+    ) -> Result<RemoteLink> {
+        check_endpoint(&spec.link)?;
+        let template = Assignment {
+            run_id: run_id.to_string(),
+            host: 0,
+            agents: Vec::new(),
+            agents_per_process: per_process,
+            scenario_toml: scenario_text.to_string(),
+            null_controller,
+            message_format_version: MESSAGE_FORMAT_VERSION,
+            wire_version: WIRE_VERSION,
+        };
+        let hosts: Vec<usize> = slots.iter().map(|(h, _)| *h).collect();
+        let router = RunRouter::open(&spec.link, template, slots)
+            .with_context(|| format!("cannot open the run's link on {}", spec.link))?;
+        let mut remote_connect = local_endpoint(&spec.link);
+        let proxy = match (spec.launch_here, spec.shape) {
+            (true, Some(shape)) => {
+                let upstream = socket_of(&remote_connect)?;
+                let proxy = Proxy::start("127.0.0.1:0".parse()?, upstream, shape, 0x5eed)
+                    .context("cannot start the link relay")?;
+                remote_connect = format!("tcp/{}", proxy.addr());
+                Some(proxy)
+            }
+            _ => None,
+        };
+        let mut children = Vec::new();
+        if spec.launch_here {
+            let exe = std::env::current_exe().context("cannot locate the orchestrator binary")?;
+            for h in hosts {
+                let child = Command::new(&exe)
+                    .args(["agents", "--connect", &remote_connect, "--host"])
+                    .arg(h.to_string())
+                    .arg("--quiet")
+                    .stdin(Stdio::null())
+                    .spawn()
+                    .with_context(|| format!("cannot start the remote agents of process {h}"))?;
+                children.push(child);
+            }
+        }
+        Ok(RemoteLink {
+            router: Some(router),
+            proxy,
+            children,
+            spec: spec.clone(),
+            remote_connect,
+            opened: Instant::now(),
+        })
+    }
+
+    /// The relay, to cut the link (tests).
+    pub fn proxy(&self) -> Option<&Proxy> {
+        self.proxy.as_ref()
+    }
+
+    /// Tells the remote hosts the run is over, reaps those started here, and reports.
+    pub fn finish(mut self, status_dir: &Path) -> RemoteReport {
+        let wall = self.opened.elapsed().as_secs_f64().max(1e-9);
+        let slots = self.router.take().map_or(Vec::new(), RunRouter::finish);
+        let deadline = Instant::now() + Duration::from_secs(3);
+        for child in &mut self.children {
+            while Instant::now() < deadline {
+                if let Ok(Some(_)) = child.try_wait() {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            if let Ok(None) = child.try_wait() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+        let hosts: Vec<RemoteHostReport> = slots
+            .into_iter()
+            .map(|slot| RemoteHostReport {
+                gateway: LinkStatus::read(&LinkStatus::path(status_dir, slot.host)).ok(),
+                slot,
+            })
+            .collect();
+        let relay = self.proxy.take().map(|p| RelayReport {
+            shape: self.spec.shape.map(|s| s.to_string()).unwrap_or_default(),
+            counts: p.counts(),
+        });
+        let bytes = match &relay {
+            Some(r) => r.counts.bytes_up + r.counts.bytes_down,
+            None => hosts
+                .iter()
+                .filter_map(|h| h.gateway.as_ref())
+                .map(|g| g.bytes_in + g.bytes_out)
+                .sum(),
+        };
+        RemoteReport {
+            link: self.spec.link.clone(),
+            remote_connect: self.remote_connect.clone(),
+            agents: self.spec.agents.clone(),
+            hosts,
+            relay,
+            link_bytes_per_s: bytes as f64 / wall,
+        }
+    }
+}
+
+/// However the run ended, no remote command started here outlives it.
+impl Drop for RemoteLink {
+    fn drop(&mut self) {
+        for child in &mut self.children {
+            if let Ok(None) = child.try_wait() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+}
+
+/// How `bench` runs remote agents: the same swarm with each count of them remote (the last
+/// agents in scenario order), launched here, over the link as shaped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RemoteBench {
+    pub counts: Vec<usize>,
+    pub link: String,
+    pub shape: Option<LinkShape>,
+}
+
+impl RemoteBench {
+    /// The remote part of a run with the last `count` of `ids` remote (none for 0).
+    pub fn run(&self, ids: &[u32], count: usize) -> Option<RemoteRun> {
+        (count > 0).then(|| RemoteRun {
+            agents: ids[ids.len().saturating_sub(count)..].to_vec(),
+            link: self.link.clone(),
+            launch_here: true,
+            shape: self.shape,
+        })
+    }
+}
+
+/// A bench row's remote figures.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RemoteRow {
+    pub remote_agents: usize,
+    /// `loopback`, or the relay's shape.
+    pub link: String,
+    /// Control loop of the local (iceoryx2) and the remote (Zenoh) agents (us).
+    pub local_loop_p50_us: f64,
+    pub local_loop_p99_us: f64,
+    pub zenoh_loop_p50_us: f64,
+    pub zenoh_loop_p99_us: f64,
+    pub zenoh_loop_p9999_us: f64,
+    pub zenoh_loop_max_us: f64,
+    /// Misses charged to the link.
+    pub link_misses: u64,
+    /// Bytes per second over the link, both ways (kB/s).
+    pub link_kbytes_per_s: f64,
+    /// The worst follower's need at p99, p99.99 and max (m), and the scenario's delta_safe.
+    pub margin_need_m: [f64; 3],
+    pub delta_safe_m: f64,
+}
+
+impl RemoteRow {
+    pub fn of(o: &crate::runner::RunOutcome, remote_agents: usize) -> RemoteRow {
+        let l = &o.latency;
+        let at = |kind: &str, q: f64| {
+            l.overall(kind)
+                .filter(|h| !h.is_empty())
+                .map_or(0.0, |h| h.value_at_quantile(q) as f64 / 1e3)
+        };
+        let local = if remote_agents > 0 {
+            "control_loop-iceoryx2"
+        } else {
+            "control_loop"
+        };
+        let rt = o.report.runtime.as_ref();
+        let remote = rt.and_then(|rt| rt.remote.as_ref());
+        let margin = rt.and_then(|rt| rt.margin.as_ref());
+        RemoteRow {
+            remote_agents,
+            link: remote
+                .and_then(|r| r.relay.as_ref())
+                .map_or("loopback".to_string(), |r| r.shape.clone()),
+            local_loop_p50_us: at(local, 0.5),
+            local_loop_p99_us: at(local, 0.99),
+            zenoh_loop_p50_us: at("control_loop-zenoh", 0.5),
+            zenoh_loop_p99_us: at("control_loop-zenoh", 0.99),
+            zenoh_loop_p9999_us: at("control_loop-zenoh", 0.9999),
+            zenoh_loop_max_us: at("control_loop-zenoh", 1.0),
+            link_misses: rt.map_or(0, |rt| rt.misses.link),
+            link_kbytes_per_s: remote.map_or(0.0, |r| r.link_bytes_per_s / 1e3),
+            margin_need_m: margin.map_or([0.0; 3], |m| m.worst()),
+            delta_safe_m: margin.map_or(0.0, |m| m.delta_safe),
+        }
+    }
+}
+
+/// The bench table of the rows with remote figures (empty when none has them).
+pub fn remote_table(rows: &[(&str, &RemoteRow)]) -> String {
+    use std::fmt::Write as _;
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from("
+| variant | remote | link | local loop p50 | local loop p99 | zenoh loop p50 | p99 | p99.99 | max | link misses | link kB/s | margin needed p99 / p99.99 / max (mm) | delta_safe (mm) |\n|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|\n");
+    for (variant, r) in rows {
+        let [a, b, c] = r.margin_need_m.map(|m| m * 1e3);
+        let _ = writeln!(
+            s,
+            "| {variant} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.1} | {a:.2} / {b:.2} / {c:.2} | {:.0} |",
+            r.remote_agents, r.link, r.local_loop_p50_us, r.local_loop_p99_us,
+            r.zenoh_loop_p50_us, r.zenoh_loop_p99_us, r.zenoh_loop_p9999_us, r.zenoh_loop_max_us,
+            r.link_misses, r.link_kbytes_per_s, r.delta_safe_m * 1e3
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn remote_agents_must_fill_whole_agent_processes() {
+        let ids = [1, 2, 3, 4, 5];
+        assert_eq!(remote_hosts(&ids, 1, 5, &[2, 5]).unwrap(), vec![1, 4]);
+        assert_eq!(remote_hosts(&ids, 2, 3, &[3, 4, 5]).unwrap(), vec![1, 2]);
+        let split = remote_hosts(&ids, 2, 3, &[4]).unwrap_err().to_string();
+        assert!(
+            split.contains("agent process 1") && split.contains("[3, 4]"),
+            "{split}"
+        );
+        let unknown = remote_hosts(&ids, 1, 5, &[9]).unwrap_err().to_string();
+        assert!(unknown.contains("agent 9"), "{unknown}");
+    }
+
+    #[test]
+    fn a_gateway_dials_the_loopback_address_of_a_router_on_every_interface() {
+        assert_eq!(local_endpoint("tcp/0.0.0.0:7447"), "tcp/127.0.0.1:7447");
+        assert_eq!(local_endpoint("tcp/10.0.0.2:7447"), "tcp/10.0.0.2:7447");
+    }
+}

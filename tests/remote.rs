@@ -1,0 +1,259 @@
+//! Agents on another host, tested as two groups of processes on this machine that share no
+//! memory: the physics host (physics, local agents, a gateway per remote agent process, the
+//! run's Zenoh router in the orchestrator) and the remote host (`orchestrator agents`, which
+//! opens no iceoryx2 service at all), joined only by TCP through a relay that delays and loses
+//! like a network (2 ms +- 1 ms, 1 % of chunks lost).
+
+use bridge::proxy::{LinkShape, Proxy};
+use integration_tests::{json, orchestrator, run_args, stderr, wait_for, Isolated};
+use std::net::TcpListener;
+use std::process::{Child, Stdio};
+use std::time::Duration;
+
+/// A free TCP port on loopback (bound and released: the router takes it a moment later).
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Case (iii) at 100 Hz for `seconds`.
+fn case_iii_100hz(dir: &std::path::Path, seconds: f64) -> std::path::PathBuf {
+    let text = integration_tests::with_duration("paper-case-iii.toml", seconds);
+    let mut table: toml::Table = text.parse().unwrap();
+    table["simulation"]
+        .as_table_mut()
+        .unwrap()
+        .insert("dt".into(), toml::Value::Float(0.01));
+    let path = dir.join("case-iii-100hz.toml");
+    std::fs::write(&path, toml::to_string(&table).unwrap()).unwrap();
+    path
+}
+
+fn remote_host(endpoint: &str) -> Child {
+    orchestrator()
+        .args(["agents", "--connect", endpoint, "--claim-timeout-s", "30"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn remote_agents_over_a_delaying_lossy_link_keep_the_swarm_rigid_and_leave_nothing_behind() {
+    let iso = Isolated::new("remote-lossy");
+    let scenario = case_iii_100hz(&iso.dir, 8.0);
+    let out = iso.dir.join("out");
+    let port = free_port();
+    let link = format!("tcp/127.0.0.1:{port}");
+    let shape: LinkShape = "delay=2ms,jitter=1ms,loss=0.01".parse().unwrap();
+    let proxy = Proxy::start(
+        "127.0.0.1:0".parse().unwrap(),
+        format!("127.0.0.1:{port}").parse().unwrap(),
+        shape,
+        11,
+    )
+    .unwrap();
+    let remote_endpoint = format!("tcp/{}", proxy.addr());
+    let run = orchestrator()
+        .args(run_args(
+            &scenario,
+            &out,
+            &[
+                "--quiet",
+                "--no-plots",
+                "--remote-agents",
+                "4,7",
+                "--link",
+                &link,
+            ],
+        ))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The remote host starts after the run, as a person would start it there.
+    let remotes = [remote_host(&remote_endpoint), remote_host(&remote_endpoint)];
+    let o = run.wait_with_output().unwrap();
+    let remote_outputs: Vec<_> = remotes
+        .into_iter()
+        .map(|r| r.wait_with_output().unwrap())
+        .collect();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for r in &remote_outputs {
+        let said = String::from_utf8_lossy(&r.stdout);
+        assert!(r.status.success(), "{said}{}", stderr(r));
+        assert!(said.contains("the run finished"), "{said}");
+    }
+
+    let report = json(&out.join("report.json"));
+    assert_eq!(report["rigidity_lost_intervals"], serde_json::json!([]));
+    assert_eq!(report["reference_link_breaks"], serde_json::json!([]));
+    let rt = &report["runtime"];
+    assert_eq!(rt["ticks"], 800);
+    let remote = &rt["remote"];
+    let hosts = remote["hosts"].as_array().unwrap();
+    let mut served: Vec<u64> = hosts.iter().map(|h| h["host"].as_u64().unwrap()).collect();
+    served.sort();
+    assert_eq!(
+        served,
+        vec![3, 6],
+        "agents 4 and 7 are agent processes 3 and 6"
+    );
+    for h in hosts {
+        assert_eq!(h["connects"], 1, "{h}");
+        let g = &h["gateway"];
+        assert!(g["commands_in"].as_u64().unwrap() > 700, "{g}");
+        assert_eq!(g["wire_errors"], 0);
+        // Both hosts read this machine's one clock: the estimate must contain 0.
+        let clock = &g["clock"];
+        let offset = clock["offset_ns"].as_i64().unwrap();
+        let within = clock["uncertainty_ns"].as_u64().unwrap();
+        assert!(offset.unsigned_abs() <= within, "{clock}");
+    }
+    let relay = proxy.counts();
+    assert!(
+        relay.lost > 0 && relay.bytes_up > 0 && relay.bytes_down > 0,
+        "{relay:?}"
+    );
+
+    // Every miss is counted and explained, whatever the link did.
+    let book = rt["deadline_misses"].as_u64().unwrap();
+    assert_eq!(rt["misses"]["total"].as_u64().unwrap(), book);
+    // A remote command crosses the relay twice: never under 2 * (delay - jitter).
+    let latency = json(&out.join("latency.json"));
+    let zenoh = &latency["overall"]["control_loop-zenoh"];
+    assert!(zenoh["count"].as_u64().unwrap() > 1000, "{zenoh}");
+    assert!(zenoh["p50_ns"].as_u64().unwrap() >= 2_000_000, "{zenoh}");
+    let local = &latency["overall"]["control_loop-iceoryx2"];
+    assert!(
+        local["p50_ns"].as_u64() < zenoh["p50_ns"].as_u64(),
+        "{local} {zenoh}"
+    );
+    for file in ["control_loop-zenoh.hgrm", "control_loop-iceoryx2.hgrm"] {
+        assert!(out.join("hgrm").join(file).is_file(), "{file}");
+    }
+    // The margin the measured latency needs, per follower, beside delta_safe.
+    let margin = &rt["margin"];
+    assert_eq!(margin["agents"].as_array().unwrap().len(), 6);
+    let agent7 = margin["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|a| a["id"] == 7)
+        .unwrap();
+    assert_eq!(agent7["transport"], "zenoh");
+    let need = agent7["need_m"].as_array().unwrap();
+    assert!(need[0].as_f64() <= need[2].as_f64(), "{agent7}");
+    iso.assert_no_files_left();
+}
+
+#[test]
+fn a_cut_link_is_a_fault_the_supervisor_handles_and_the_run_survives() {
+    let iso = Isolated::new("remote-cut");
+    let scenario = case_iii_100hz(&iso.dir, 10.0);
+    let out = iso.dir.join("out");
+    let port = free_port();
+    let link = format!("tcp/127.0.0.1:{port}");
+    let proxy = Proxy::start(
+        "127.0.0.1:0".parse().unwrap(),
+        format!("127.0.0.1:{port}").parse().unwrap(),
+        LinkShape::default(),
+        3,
+    )
+    .unwrap();
+    let run = orchestrator()
+        .args(run_args(
+            &scenario,
+            &out,
+            &[
+                "--quiet",
+                "--no-plots",
+                "--remote-agents",
+                "8",
+                "--link",
+                &link,
+            ],
+        ))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let remote = remote_host(&format!("tcp/{}", proxy.addr()));
+    wait_for("the run to start", Duration::from_secs(30), || {
+        out.join(".run/physics-started").exists()
+    });
+    std::thread::sleep(Duration::from_secs(2));
+    proxy.cut(Duration::from_millis(2500));
+    let o = run.wait_with_output().unwrap();
+    let r = remote.wait_with_output().unwrap();
+    assert!(
+        r.status.success(),
+        "the remote host waited the cut out: {}",
+        stderr(&r)
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let report = json(&out.join("report.json"));
+    let rt = &report["runtime"];
+    assert_eq!(rt["ticks"], 1000, "physics kept ticking through the cut");
+    let restarts = rt["restarts"].as_array().unwrap();
+    assert!(!restarts.is_empty(), "the silent link is a hang: {rt}");
+    assert_eq!(restarts[0]["agents"], serde_json::json!([8]));
+    assert_eq!(restarts[0]["kind"], "hang");
+    // Gateways restarted while the link was down are killed again as hung; the one restarted
+    // after it came back rejoins.
+    let last = restarts.last().unwrap();
+    assert!(
+        last["rejoined_after_ms"].as_f64().unwrap() >= 2000.0,
+        "{last}"
+    );
+    let host = &rt["remote"]["hosts"][0];
+    assert!(host["disconnects"].as_u64().unwrap() >= 1, "{host}");
+    assert!(
+        host["connects"].as_u64().unwrap() >= 2,
+        "the remote came back: {host}"
+    );
+    let agent8 = rt["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|a| a["id"] == 8)
+        .unwrap();
+    assert!(
+        agent8["deadline_misses"].as_u64().unwrap() > 100,
+        "{agent8}"
+    );
+    assert!(
+        agent8["safe_stop_ticks"].as_u64().unwrap() > 0,
+        "held, then braked: {agent8}"
+    );
+    iso.assert_no_files_left();
+}
+
+#[test]
+fn remote_agents_that_split_a_process_or_are_unknown_are_refused_by_name() {
+    let iso = Isolated::new("remote-refused");
+    let scenario = case_iii_100hz(&iso.dir, 1.0);
+    let out = iso.dir.join("out");
+    for (extra, names) in [
+        (vec!["--remote-agents", "9"], "agent 9"),
+        (
+            vec!["--remote-agents", "4", "--agents-per-process", "2"],
+            "agent process 1",
+        ),
+        (vec!["--remote-agents", "4", "--link", "nowhere"], "nowhere"),
+    ] {
+        let mut args: Vec<&str> = vec!["--quiet", "--no-plots"];
+        args.extend(extra);
+        let o = orchestrator()
+            .args(run_args(&scenario, &out, &args))
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        assert!(stderr(&o).contains(names), "{}", stderr(&o));
+    }
+    iso.assert_no_files_left();
+}
