@@ -41,39 +41,49 @@ fn remote_host(endpoint: &str) -> Child {
         .unwrap()
 }
 
+/// A run with `remote` agents whose router listens on a free port, and the relay in front of
+/// it shaped as `shape`: the endpoint the remote host dials is the relay's.
+fn start_remote_run(
+    scenario: &std::path::Path,
+    out: &std::path::Path,
+    remote: &str,
+    shape: LinkShape,
+    seed: u64,
+) -> (Child, Proxy, String) {
+    let port = free_port();
+    let link = format!("tcp/127.0.0.1:{port}");
+    let proxy = Proxy::start(
+        "127.0.0.1:0".parse().unwrap(),
+        format!("127.0.0.1:{port}").parse().unwrap(),
+        shape,
+        seed,
+    )
+    .unwrap();
+    let extra = [
+        "--quiet",
+        "--no-plots",
+        "--remote-agents",
+        remote,
+        "--link",
+        &link,
+    ];
+    let run = orchestrator()
+        .args(run_args(scenario, out, &extra))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let endpoint = format!("tcp/{}", proxy.addr());
+    (run, proxy, endpoint)
+}
+
 #[test]
 fn remote_agents_over_a_delaying_lossy_link_keep_the_swarm_rigid_and_leave_nothing_behind() {
     let iso = Isolated::new("remote-lossy");
     let scenario = case_iii_100hz(&iso.dir, 8.0);
     let out = iso.dir.join("out");
-    let port = free_port();
-    let link = format!("tcp/127.0.0.1:{port}");
     let shape: LinkShape = "delay=2ms,jitter=1ms,loss=0.01".parse().unwrap();
-    let proxy = Proxy::start(
-        "127.0.0.1:0".parse().unwrap(),
-        format!("127.0.0.1:{port}").parse().unwrap(),
-        shape,
-        11,
-    )
-    .unwrap();
-    let remote_endpoint = format!("tcp/{}", proxy.addr());
-    let run = orchestrator()
-        .args(run_args(
-            &scenario,
-            &out,
-            &[
-                "--quiet",
-                "--no-plots",
-                "--remote-agents",
-                "4,7",
-                "--link",
-                &link,
-            ],
-        ))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (run, proxy, remote_endpoint) = start_remote_run(&scenario, &out, "4,7", shape, 11);
     // The remote host starts after the run, as a person would start it there.
     let remotes = [remote_host(&remote_endpoint), remote_host(&remote_endpoint)];
     let o = run.wait_with_output().unwrap();
@@ -155,33 +165,8 @@ fn a_cut_link_is_a_fault_the_supervisor_handles_and_the_run_survives() {
     let iso = Isolated::new("remote-cut");
     let scenario = case_iii_100hz(&iso.dir, 10.0);
     let out = iso.dir.join("out");
-    let port = free_port();
-    let link = format!("tcp/127.0.0.1:{port}");
-    let proxy = Proxy::start(
-        "127.0.0.1:0".parse().unwrap(),
-        format!("127.0.0.1:{port}").parse().unwrap(),
-        LinkShape::default(),
-        3,
-    )
-    .unwrap();
-    let run = orchestrator()
-        .args(run_args(
-            &scenario,
-            &out,
-            &[
-                "--quiet",
-                "--no-plots",
-                "--remote-agents",
-                "8",
-                "--link",
-                &link,
-            ],
-        ))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let remote = remote_host(&format!("tcp/{}", proxy.addr()));
+    let (run, proxy, endpoint) = start_remote_run(&scenario, &out, "8", LinkShape::default(), 3);
+    let remote = remote_host(&endpoint);
     wait_for("the run to start", Duration::from_secs(30), || {
         out.join(".run/physics-started").exists()
     });

@@ -3,12 +3,11 @@
 //! until SIGTERM/SIGINT or until its parent dies.
 
 use agent::host::{AgentHost, HostCounts};
+use agent::process::{run_main, AgentProcess};
 use agent::status::{HostStatus, Startup, HOST_STATUS_SCHEMA_VERSION};
 use anyhow::{Context, Result};
 use clap::Parser;
 use std::time::Duration;
-use swarm_model::Scenario;
-use swarm_runtime::ipc::{self, host_agents, RunServices};
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::{realtime, signals};
 
@@ -32,30 +31,19 @@ struct Args {
 fn main() {
     let main_ns = swarm_runtime::clock::now_ns();
     let args = Args::parse();
-    ipc::quiet_logging();
-    signals::install_stop_handler();
-    signals::exit_with_parent();
-    if let Err(e) = run(&args, main_ns) {
-        eprintln!("agent process {}: {e:#}", args.host);
-        std::process::exit(1);
-    }
+    run_main(&format!("agent process {}", args.host), || {
+        run(&args, main_ns)
+    });
 }
 
 fn run(args: &Args, main_ns: u64) -> Result<()> {
     let p = &args.process;
-    let scenario = Scenario::from_path(&p.scenario)?;
-    let n = scenario.agents.len();
-    let shape = p.shape(n);
-    anyhow::ensure!(
-        args.host < shape.hosts,
-        "--host {} is out of range: {n} agents at {} per process make {} processes",
-        args.host,
-        p.agents_per_process,
-        shape.hosts
-    );
-    let indices = host_agents(n, p.agents_per_process(), args.host);
-    let ids: Vec<u32> = indices.clone().map(|i| scenario.agents[i].id).collect();
-    let services = RunServices::new(&p.run_id, shape)?;
+    let AgentProcess {
+        scenario,
+        indices,
+        ids,
+        services,
+    } = AgentProcess::open(p, args.host)?;
     let mut host = AgentHost::connect(
         &scenario,
         &services,

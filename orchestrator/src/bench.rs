@@ -322,10 +322,14 @@ pub fn table(
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     );
     for r in rows {
+        let label = match &r.remote {
+            Some(m) => format!("{}, {} remote", r.variant.name(), m.remote_agents),
+            None => r.variant.name().to_string(),
+        };
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {:.3} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.3} |",
-            r.variant.name(), r.agents, r.agent_processes, r.ticks, r.deadline_misses,
+            label, r.agents, r.agent_processes, r.ticks, r.deadline_misses,
             r.runtime_misses, r.platform_misses, r.controller_misses, r.ticks_missed_pct, r.overruns,
             r.tick_p50_us, r.tick_p99_us, r.tick_p999_us, r.tick_max_us, r.loop_p50_us, r.loop_p99_us,
             r.compute_p99_us, r.jitter_p99_us, r.cpu_pct_of_one_core,

@@ -13,8 +13,8 @@
 //! A missed tick holds the last command: on the `j`-th miss in a row it is staler by `j * dt`
 //! than a command that came at the deadline. So each follower's staleness is a histogram over
 //! all its ticks: accepted commands at their latency, missed ticks at the deadline plus `j`
-//! periods, up to the safe stop (from then the robot brakes instead of acting on a stale
-//! command).
+//! periods, through a safe stop too (a braked robot no more tracks its references than one
+//! acting on a stale command).
 //!
 //! The bound and its assumptions are in `docs/METHOD.md`, "The margin latency needs".
 
@@ -73,15 +73,13 @@ pub fn staleness(latency_s: f64, period_s: f64, actuation: Actuation) -> f64 {
 
 impl MarginReport {
     /// The margin of every follower of a run, from its control-loop histograms, its misses
-    /// and its summary. `remote` lists the agents served over Zenoh; `safe_stop_after` is the
-    /// run's misses in a row before a safe stop.
+    /// and its summary. `remote` lists the agents served over Zenoh.
     pub fn of_run(
         scenario: &Scenario,
         summary: &RunSummary,
         set: &LatencySet,
         misses: &[(MissRecord, Cause)],
         remote: &[u32],
-        safe_stop_after: u32,
     ) -> MarginReport {
         let period_s = scenario.simulation.dt;
         let actuation = scenario.simulation.actuation;
@@ -114,7 +112,7 @@ impl MarginReport {
                 for &(_, deadline_s, n) in runs.iter().filter(|(id, _, _)| *id == f.id) {
                     longest = longest.max(n);
                     let at_deadline = staleness(deadline_s, period_s, actuation);
-                    for j in 1..=n.min(u64::from(safe_stop_after)) {
+                    for j in 1..=n {
                         missed_ticks += 1;
                         let _ = stale.record(ns(at_deadline + j as f64 * period_s));
                     }

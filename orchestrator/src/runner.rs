@@ -386,14 +386,7 @@ pub fn run_swarm_monitored(
         .with_floor(floor)
         .with_misses(misses.split.clone())
         .with_transports(&remote_ids);
-    let margin = MarginReport::of_run(
-        scenario,
-        &summary,
-        &set,
-        &misses.explained,
-        &remote_ids,
-        opts.safe_stop_after,
-    );
+    let margin = MarginReport::of_run(scenario, &summary, &set, &misses.explained, &remote_ids);
 
     let mut report = RunReport::new(
         scenario,

@@ -2,12 +2,11 @@
 //! `bridge::gateway`). Started by `orchestrator run` in place of `agent --host <h>`, with the
 //! same flags and the run's link endpoint; restarted like it.
 
+use agent::process::{run_main, AgentProcess};
 use agent::status::{HostStatus, Startup, HOST_STATUS_SCHEMA_VERSION};
 use anyhow::Result;
 use bridge::gateway::{self, GatewayPlan, LinkStatus};
 use clap::Parser;
-use swarm_model::Scenario;
-use swarm_runtime::ipc::{self, host_agents, RunServices};
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::{realtime, signals};
 
@@ -31,30 +30,14 @@ struct Args {
 fn main() {
     let main_ns = swarm_runtime::clock::now_ns();
     let args = Args::parse();
-    ipc::quiet_logging();
-    signals::install_stop_handler();
-    signals::exit_with_parent();
-    if let Err(e) = run(&args, main_ns) {
-        eprintln!("gateway of agent process {}: {e:#}", args.host);
-        std::process::exit(1);
-    }
+    run_main(&format!("gateway of agent process {}", args.host), || {
+        run(&args, main_ns)
+    });
 }
 
 fn run(args: &Args, main_ns: u64) -> Result<()> {
     let p = &args.process;
-    let scenario = Scenario::from_path(&p.scenario)?;
-    let n = scenario.agents.len();
-    let shape = p.shape(n);
-    anyhow::ensure!(
-        args.host < shape.hosts,
-        "--host {} is out of range: the run has {} agent processes",
-        args.host,
-        shape.hosts
-    );
-    let ids: Vec<u32> = host_agents(n, p.agents_per_process(), args.host)
-        .map(|i| scenario.agents[i].id)
-        .collect();
-    let services = RunServices::new(&p.run_id, shape)?;
+    let AgentProcess { ids, services, .. } = AgentProcess::open(p, args.host)?;
     let status_path = HostStatus::path(&p.status_dir, args.host);
     let mut rt = None;
     let write_status = |rt: &realtime::RealtimeReport, link: &LinkStatus, startup, finished| {
