@@ -32,9 +32,12 @@ fn case_iii_100hz(dir: &std::path::Path, seconds: f64) -> std::path::PathBuf {
     path
 }
 
+/// A remote host's command; it gives up by itself if its run is gone, so a failed test leaves
+/// no process behind for long.
 fn remote_host(endpoint: &str) -> Child {
     orchestrator()
-        .args(["agents", "--connect", endpoint, "--claim-timeout-s", "30"])
+        .args(["agents", "--connect", endpoint])
+        .args(["--claim-timeout-s", "30", "--idle-timeout-s", "10"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

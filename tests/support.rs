@@ -26,7 +26,7 @@ pub fn bin_dir() -> PathBuf {
         .and_then(Path::parent)
         .expect("<profile>/deps/<test>")
         .to_path_buf();
-    for name in ["orchestrator", "physics", "agent"] {
+    for name in ["orchestrator", "physics", "agent", "gateway"] {
         assert!(
             dir.join(name).is_file(),
             "{} is missing: run the tests with `cargo test --workspace --release`",

@@ -138,7 +138,7 @@ pub struct GatewayPlan<'a> {
 pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
     let h = plan.host;
     let keys = RunKeys::new(plan.run_id);
-    let session = link::open(Role::Client, plan.endpoint)?;
+    let session = link::open(Role::Client, plan.endpoint, plan.connect_timeout)?;
     let alive = session
         .liveliness()
         .declare_subscriber(keys.remote_alive(h))

@@ -80,9 +80,10 @@ pub enum Role {
     Client,
 }
 
-/// Opens a session of `role` on `endpoint`. Multicast scouting is off: a run's parties find
-/// each other only through the endpoint they are given, never another run on the network.
-pub fn open(role: Role, endpoint: &str) -> Result<Session, LinkError> {
+/// Opens a session of `role` on `endpoint`; a client waits up to `wait` for the router.
+/// Multicast scouting is off: a run's parties find each other only through the endpoint they
+/// are given, never another run on the network.
+pub fn open(role: Role, endpoint: &str, wait: Duration) -> Result<Session, LinkError> {
     check_endpoint(endpoint)?;
     let mut config = Config::default();
     let quoted = serde_json::to_string(endpoint).expect("a string serializes");
@@ -100,9 +101,11 @@ pub fn open(role: Role, endpoint: &str) -> Result<Session, LinkError> {
         Role::Client => {
             set(&mut config, "mode", "\"client\"")?;
             set(&mut config, "connect/endpoints", &format!("[{quoted}]"))?;
-            // Keep trying: the router may not be up yet, and a cut link comes back.
-            set(&mut config, "connect/timeout_ms", "-1")?;
-            set(&mut config, "connect/exit_on_failure", "false")?;
+            // The router may not be up yet: keep trying for `wait`, then fail. A link cut later
+            // is reconnected at the retry period for as long as the session lives.
+            let wait_ms = wait.as_millis().max(1).to_string();
+            set(&mut config, "connect/timeout_ms", &wait_ms)?;
+            set(&mut config, "connect/exit_on_failure", "true")?;
             set(
                 &mut config,
                 "connect/retry",

@@ -33,6 +33,8 @@ pub enum RemoteError {
         "the run assigned agent process {host} with {agents:?}, which its scenario does not have"
     )]
     BadAssignment { host: usize, agents: Vec<u32> },
+    #[error("no measurements from run {run_id} for {idle:?}: the run is gone without saying so, or the link has been down that long")]
+    Idle { run_id: String, idle: Duration },
 }
 
 /// What a remote serve did, printed when it ends.
@@ -58,6 +60,8 @@ pub struct RemoteOptions<'a> {
     pub name: String,
     /// How long to keep asking for an assignment.
     pub claim_timeout: Duration,
+    /// Give up serving after this long without a measurement.
+    pub idle_timeout: Duration,
     /// Called once the controllers are built and the link is declared, before serving (the
     /// command applies its real-time settings there).
     pub on_ready: &'a mut dyn FnMut(&Assignment),
@@ -104,7 +108,7 @@ fn claim(session: &zenoh::Session, opts: &RemoteOptions) -> Result<Assignment, R
 
 /// Claims an agent process and serves it until the run is finished or `stop` says so.
 pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
-    let session = link::open(Role::Client, opts.endpoint)?;
+    let session = link::open(Role::Client, opts.endpoint, opts.claim_timeout)?;
     let a = claim(&session, &opts)?;
     if a.message_format_version != MESSAGE_FORMAT_VERSION || a.wire_version != WIRE_VERSION {
         return Err(RemoteError::Version {
@@ -161,7 +165,14 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
     let mut batch = vec![Measurement::default(); n];
     let mut answers = vec![Command::default(); n];
     let mut bytes = Vec::with_capacity(wire::max_batch_bytes(n));
+    let mut last_batch = Instant::now();
     while !(opts.stop)() {
+        if last_batch.elapsed() >= opts.idle_timeout {
+            return Err(RemoteError::Idle {
+                run_id: a.run_id.clone(),
+                idle: opts.idle_timeout,
+            });
+        }
         if finished.try_recv().ok().flatten().is_some() {
             summary.run_finished = true;
             break;
@@ -169,6 +180,7 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
         let Ok(Some(mut sample)) = measurements.recv_timeout(Duration::from_millis(100)) else {
             continue;
         };
+        last_batch = Instant::now();
         // Compute on the newest state: batches that queued behind it are skipped.
         while let Ok(Some(newer)) = measurements.try_recv() {
             summary.skipped += 1;

@@ -110,7 +110,7 @@ impl RunRouter {
         template: Assignment,
         remote: Vec<(usize, Vec<u32>)>,
     ) -> Result<RunRouter, LinkError> {
-        let session = link::open(Role::Router, endpoint)?;
+        let session = link::open(Role::Router, endpoint, Duration::ZERO)?;
         let keys = RunKeys::new(&template.run_id);
         let n = remote.len();
         let book = Arc::new(Mutex::new(Book {

@@ -57,6 +57,10 @@ pub struct AgentsArgs {
     /// How long to keep asking the run for agents, in seconds.
     #[arg(long, default_value_t = 60.0)]
     pub claim_timeout_s: f64,
+    /// Stop serving (with an error) after this many seconds without a measurement: the run
+    /// ended without saying so, or the link stayed down.
+    #[arg(long, default_value_t = 60.0)]
+    pub idle_timeout_s: f64,
     /// Pin the serving thread to this core.
     #[arg(long)]
     pub core: Option<usize>,

@@ -13,6 +13,8 @@ use swarm_runtime::signals;
 pub fn run(args: &AgentsArgs) -> Result<ExitCode> {
     let claim_timeout =
         seconds("--claim-timeout-s", args.claim_timeout_s).map_err(|e| anyhow!("{e}"))?;
+    let idle_timeout =
+        seconds("--idle-timeout-s", args.idle_timeout_s).map_err(|e| anyhow!("{e}"))?;
     signals::install_stop_handler();
     let host_name = std::fs::read_to_string("/proc/sys/kernel/hostname")
         .map(|h| h.trim().to_string())
@@ -44,6 +46,7 @@ pub fn run(args: &AgentsArgs) -> Result<ExitCode> {
         host: args.host,
         name: format!("{host_name} pid {}", std::process::id()),
         claim_timeout,
+        idle_timeout,
         on_ready: &mut on_ready,
         stop: &signals::stop_requested,
     })?;

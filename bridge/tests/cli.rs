@@ -1,0 +1,50 @@
+//! The gateway binary's own start-up errors (`tests/remote.rs` covers it in a run).
+
+use std::process::Command;
+
+fn gateway(host: &str, link: &str, dir: &std::path::Path) -> std::process::Output {
+    let scenario = format!(
+        "{}/../scenarios/paper-case-i.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    Command::new(env!("CARGO_BIN_EXE_gateway"))
+        .args(["--scenario", &scenario])
+        .args(["--run-id", &format!("gwcli{}", std::process::id())])
+        .arg("--status-dir")
+        .arg(dir)
+        .args([
+            "--connect-timeout-ms",
+            "300",
+            "--host",
+            host,
+            "--link",
+            link,
+        ])
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_gateway_names_what_it_could_not_start() {
+    let dir = std::env::temp_dir().join(format!("gateway-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (host, link, says) in [
+        ("99", "tcp/127.0.0.1:1", "--host 99 is out of range"),
+        ("2", "nowhere", "\"nowhere\" is not a Zenoh endpoint"),
+        // A router nobody opened: given up after the connect timeout.
+        (
+            "2",
+            "tcp/127.0.0.1:1",
+            "cannot open the Zenoh session of the client",
+        ),
+    ] {
+        let o = gateway(host, link, &dir);
+        assert_eq!(o.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains("gateway of agent process") && err.contains(says),
+            "{err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
