@@ -245,3 +245,48 @@ fn remote_agents_that_split_a_process_or_are_unknown_are_refused_by_name() {
     }
     iso.assert_no_files_left();
 }
+
+#[test]
+fn a_run_short_of_sensing_margin_is_warned_of_and_fails_under_require_margin() {
+    let iso = Isolated::new("margin");
+    let text = std::fs::read_to_string(case_iii_100hz(&iso.dir, 2.0)).unwrap();
+    let mut table: toml::Table = text.parse().unwrap();
+    // A link opens faster than 1 mm per 10 ms tick here: 0.1 mm of margin is short.
+    table["sensing"]
+        .as_table_mut()
+        .unwrap()
+        .insert("delta_safe".into(), toml::Value::Float(1e-4));
+    let scenario = iso.dir.join("thin-margin.toml");
+    std::fs::write(&scenario, toml::to_string(&table).unwrap()).unwrap();
+    let out = iso.dir.join("out");
+    let lockstep = ["--mode", "lockstep", "--quiet", "--no-plots"];
+    let warned = orchestrator()
+        .args(run_args(&scenario, &out, &lockstep))
+        .output()
+        .unwrap();
+    assert!(warned.status.success(), "{}", stderr(&warned));
+    assert!(
+        stderr(&warned).contains("warning: margin"),
+        "{}",
+        stderr(&warned)
+    );
+    let margin = &json(&out.join("report.json"))["runtime"]["margin"];
+    assert_eq!(margin["delta_safe"], 1e-4);
+    assert!(
+        !margin["exceeded"][2].as_array().unwrap().is_empty(),
+        "{margin}"
+    );
+    let mut strict: Vec<&str> = lockstep.to_vec();
+    strict.push("--require-margin");
+    let failed = orchestrator()
+        .args(run_args(&scenario, &out, &strict))
+        .output()
+        .unwrap();
+    assert!(!failed.status.success());
+    assert!(
+        stderr(&failed).contains("--require-margin"),
+        "{}",
+        stderr(&failed)
+    );
+    iso.assert_no_files_left();
+}
