@@ -68,6 +68,8 @@ pub struct LinkStatus {
     pub bytes_in: u64,
     /// Commands in those batches (warm-up answers not counted).
     pub commands_in: u64,
+    /// Measurements overtaken by a newer batch before the gateway forwarded them.
+    pub skipped_measurements: u64,
     /// Batches from the link that were not ours or not whole (`wire::WireError`).
     pub wire_errors: u64,
     /// Failed puts, loans, sends or notifications.
@@ -91,7 +93,7 @@ impl LinkStatus {
         HostCounts {
             wakeups: self.batches_out,
             commands: self.commands_in,
-            skipped_measurements: 0,
+            skipped_measurements: self.skipped_measurements,
             ipc_errors: self.ipc_errors + self.wire_errors,
         }
     }
@@ -111,7 +113,6 @@ struct Shared {
     wire_errors: AtomicU64,
     ipc_errors: AtomicU64,
     skipped: AtomicU64,
-    wakeups: AtomicU64,
     /// The clock estimate, published by the inbound thread (no lock on the loop's path).
     clock_offset_ns: AtomicI64,
     clock_uncertainty_ns: AtomicU64,
@@ -235,10 +236,7 @@ pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
     let status_path = LinkStatus::path(plan.status_dir, h);
     while !(plan.stop)() && !shared.stop.load(Ordering::Relaxed) {
         match wake.timed_wait(|_| {}, Duration::from_millis(100)) {
-            Ok(0) => {}
-            Ok(_) => {
-                shared.wakeups.fetch_add(1, Ordering::Relaxed);
-            }
+            Ok(_) => {}
             Err(_) if (plan.stop)() => break,
             Err(_) => {
                 shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
@@ -297,6 +295,7 @@ fn fill(status: &mut LinkStatus, shared: &Shared) {
     status.wire_errors = shared.wire_errors.load(Ordering::Relaxed);
     status.ipc_errors = shared.ipc_errors.load(Ordering::Relaxed);
     status.commands_in = shared.commands_in.load(Ordering::Relaxed);
+    status.skipped_measurements = shared.skipped.load(Ordering::Relaxed);
     status.clock = match shared.clock_samples.load(Ordering::Acquire) {
         0 => None,
         samples => Some(ClockEstimate {
