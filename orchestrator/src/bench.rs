@@ -337,11 +337,8 @@ pub fn table(
         );
     }
     let _ = writeln!(s, "\nlatencies in us; tick = scheduled release -> all commands in; loop = measurement published -> command received; floor = the platform's own wake-up lateness, probed on the run's cores during the same run (late: past the deadline)");
-    let remote: Vec<(&str, &crate::remote::RemoteRow)> = rows
-        .iter()
-        .filter_map(|r| r.remote.as_ref().map(|x| (r.variant.name(), x)))
-        .collect();
-    s.push_str(&crate::remote::remote_table(&remote));
+    let remote = crate::remote::remote_table(rows);
+    s.push_str(&remote);
     if !remote.is_empty() {
         let _ = writeln!(s, "\nremote: the last agents in scenario order, each served by an `orchestrator agents` process on this machine over Zenoh; local loop = the iceoryx2 agents' control loop; margin = the sensing margin the worst follower's measured staleness needs (docs/METHOD.md)");
     }

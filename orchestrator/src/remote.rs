@@ -170,11 +170,6 @@ impl RemoteLink {
         })
     }
 
-    /// The relay, to cut the link (tests).
-    pub fn proxy(&self) -> Option<&Proxy> {
-        self.proxy.as_ref()
-    }
-
     /// Tells the remote hosts the run is over, reaps those started here, and reports.
     pub fn finish(mut self, status_dir: &Path) -> RemoteReport {
         let wall = self.opened.elapsed().as_secs_f64().max(1e-9);
@@ -272,9 +267,6 @@ pub struct RemoteRow {
     pub link_misses: u64,
     /// Bytes per second over the link, both ways (kB/s).
     pub link_kbytes_per_s: f64,
-    /// The worst follower's need at p99, p99.99 and max (m), and the scenario's delta_safe.
-    pub margin_need_m: [f64; 3],
-    pub delta_safe_m: f64,
 }
 
 impl RemoteRow {
@@ -292,7 +284,6 @@ impl RemoteRow {
         };
         let rt = o.report.runtime.as_ref();
         let remote = rt.and_then(|rt| rt.remote.as_ref());
-        let margin = rt.and_then(|rt| rt.margin.as_ref());
         RemoteRow {
             remote_agents,
             link: remote
@@ -306,28 +297,26 @@ impl RemoteRow {
             zenoh_loop_max_us: at("control_loop-zenoh", 1.0),
             link_misses: rt.map_or(0, |rt| rt.misses.link),
             link_kbytes_per_s: remote.map_or(0.0, |r| r.link_bytes_per_s / 1e3),
-            margin_need_m: margin.map_or([0.0; 3], |m| m.worst()),
-            delta_safe_m: margin.map_or(0.0, |m| m.delta_safe),
         }
     }
 }
 
 /// The bench table of the rows with remote figures (empty when none has them).
-pub fn remote_table(rows: &[(&str, &RemoteRow)]) -> String {
+pub fn remote_table(rows: &[crate::bench::BenchRow]) -> String {
     use std::fmt::Write as _;
-    if rows.is_empty() {
-        return String::new();
-    }
-    let mut s = String::from("
-| variant | remote | link | local loop p50 | local loop p99 | zenoh loop p50 | p99 | p99.99 | max | link misses | link kB/s | margin needed p99 / p99.99 / max (mm) | delta_safe (mm) |\n|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|\n");
-    for (variant, r) in rows {
-        let [a, b, c] = r.margin_need_m.map(|m| m * 1e3);
+    let mut s = String::new();
+    for row in rows {
+        let Some(r) = &row.remote else { continue };
+        if s.is_empty() {
+            s.push_str("\n| variant | remote | link | local loop p50 | local loop p99 | zenoh loop p50 | p99 | p99.99 | max | link misses | link kB/s | margin needed p99 / p99.99 / max (mm) | delta_safe (mm) |\n|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|\n");
+        }
+        let [a, b, c] = row.margin_need_m.map(|m| m * 1e3);
         let _ = writeln!(
             s,
-            "| {variant} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.1} | {a:.2} / {b:.2} / {c:.2} | {:.0} |",
-            r.remote_agents, r.link, r.local_loop_p50_us, r.local_loop_p99_us,
+            "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.1} | {a:.2} / {b:.2} / {c:.2} | {:.0} |",
+            row.variant.name(), r.remote_agents, r.link, r.local_loop_p50_us, r.local_loop_p99_us,
             r.zenoh_loop_p50_us, r.zenoh_loop_p99_us, r.zenoh_loop_p9999_us, r.zenoh_loop_max_us,
-            r.link_misses, r.link_kbytes_per_s, r.delta_safe_m * 1e3
+            r.link_misses, r.link_kbytes_per_s, row.delta_safe_m * 1e3
         );
     }
     s
