@@ -3,8 +3,8 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use formation_controller::cbf::HalfSpace;
+use formation_controller::formation_controller;
 use formation_controller::qp::{ClarabelQp, ProjectionSolver, QpProblem, QpSolver};
-use formation_controller::{formation_controller, ControllerConfig};
 use std::hint::black_box;
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::scenario::QpSolverKind;
@@ -20,7 +20,7 @@ fn follower_step(c: &mut Criterion) {
         let mut scenario = Scenario::from_toml(DEFAULT_SCENARIO, "bench").unwrap();
         scenario.controller.qp_solver = kind;
         let three = scenario.index_of(3).unwrap();
-        let config = ControllerConfig::from_scenario(&scenario, three).unwrap();
+        let config = scenario.controller_config(three).unwrap();
         let mut measurement = Measurement::default();
         World::new(&scenario).sense(three, &mut measurement);
         // A fresh controller per step: its first step opens a reach-CBF interval and solves.

@@ -201,7 +201,7 @@ fn iceoryx2_agent(index: usize, agents: usize, run_id: &str) {
         &services,
         index,
         index..index + 1,
-        true,
+        &agent::factory::NullControllers,
         Duration::from_secs(20),
     )
     .expect("connect");

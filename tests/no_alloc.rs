@@ -2,7 +2,7 @@
 //! running. A counting global allocator proves it; this file is its own test binary so that
 //! nothing else shares the allocator.
 
-use formation_controller::{formation_controller, Controller, ControllerConfig};
+use formation_controller::{formation_controller, Controller};
 use integration_tests::shipped;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -45,9 +45,7 @@ fn count(solver: QpSolverKind, ticks: usize) -> (u64, u64) {
     scenario.controller.qp_solver = solver;
     let n = scenario.agents.len();
     let mut controllers: Vec<Box<dyn Controller>> = (0..n)
-        .map(|i| {
-            formation_controller(&ControllerConfig::from_scenario(&scenario, i).unwrap()).unwrap()
-        })
+        .map(|i| formation_controller(&scenario.controller_config(i).unwrap()).unwrap())
         .collect();
     let mut world = World::new(&scenario);
     let mut measurement = Measurement::default();
@@ -115,7 +113,8 @@ fn the_tick_pipeline_with_controllers_in_process_does_not_allocate() {
 
     let mut scenario = shipped("paper-case-iii.toml");
     scenario.controller.qp_solver = QpSolverKind::Projection;
-    let mut source = InProcessControllers::new(&scenario).unwrap();
+    let mut source =
+        InProcessControllers::new(&scenario, &agent::factory::PaperControllers).unwrap();
     let mut pipeline = TickPipeline::new(&scenario, 100);
     let mut sink = Capture(Frame::new(scenario.agents.len()));
     for _ in 0..50 {
@@ -233,8 +232,15 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     let ids = scenario.ids();
     let one_process = std::iter::once(0..n).collect::<Vec<_>>();
     let ports = PhysicsPorts::create(&services, &one_process).unwrap();
-    let mut host =
-        AgentHost::connect(&scenario, &services, 0, 0..n, false, Duration::from_secs(5)).unwrap();
+    let mut host = AgentHost::connect(
+        &scenario,
+        &services,
+        0,
+        0..n,
+        &agent::factory::PaperControllers,
+        Duration::from_secs(5),
+    )
+    .unwrap();
     ports
         .wait_for_agents(&ids, &vec![0; n], Duration::from_secs(5), || false)
         .unwrap();

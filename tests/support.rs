@@ -9,7 +9,7 @@ use swarm_model::Scenario;
 
 /// Loads a shipped scenario by file name (`paper-case-iii.toml`).
 pub fn shipped(name: &str) -> Scenario {
-    Scenario::from_path(&shipped_path(name)).unwrap_or_else(|e| panic!("{e}"))
+    swarm_runtime::files::read_scenario(&shipped_path(name)).unwrap_or_else(|e| panic!("{e}"))
 }
 
 pub fn shipped_path(name: &str) -> PathBuf {

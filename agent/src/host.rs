@@ -4,9 +4,8 @@
 //! memory (zero copy), publishes them as one batch, then tells physics its commands are out.
 //! The per-wake path does not allocate.
 
-use formation_controller::{
-    formation_controller, Controller, ControllerConfig, ControllerError, NullController,
-};
+use crate::factory::{BuildError, ControllerFactory};
+use formation_controller::Controller;
 use iceoryx2::prelude::EventId;
 use std::borrow::Borrow;
 use std::time::Duration;
@@ -42,7 +41,7 @@ pub enum HostError {
     #[error(transparent)]
     Ipc(#[from] IpcError),
     #[error(transparent)]
-    Controller(#[from] ControllerError),
+    Controller(#[from] BuildError),
 }
 
 /// The controllers one agent process hosts, and how they answer a batch: the same for an
@@ -52,22 +51,16 @@ pub struct HostedControllers {
 }
 
 impl HostedControllers {
-    /// The controllers of the agents at `indices` of the scenario (or null controllers).
+    /// The controllers `factory` builds for the agents at `indices` of the scenario.
     pub fn build(
         scenario: &Scenario,
         indices: std::ops::Range<usize>,
-        null_controller: bool,
-    ) -> Result<HostedControllers, ControllerError> {
+        factory: &dyn ControllerFactory,
+    ) -> Result<HostedControllers, BuildError> {
         let mut agents = Vec::with_capacity(indices.len());
         for i in indices {
-            let config = ControllerConfig::from_scenario(scenario, i)?;
-            let controller: Box<dyn Controller> = if null_controller {
-                Box::new(NullController::new(config.id))
-            } else {
-                formation_controller(&config)?
-            };
             agents.push(HostedAgent {
-                controller,
+                controller: factory.build(scenario, i)?,
                 steps: 0,
             });
         }
@@ -145,11 +138,11 @@ impl AgentHost {
         services: &RunServices,
         host: usize,
         indices: std::ops::Range<usize>,
-        null_controller: bool,
+        factory: &dyn ControllerFactory,
         timeout: Duration,
     ) -> Result<AgentHost, HostError> {
         let node = ipc::create_node(&format!("agents-{host}"))?;
-        let agents = HostedControllers::build(scenario, indices, null_controller)?;
+        let agents = HostedControllers::build(scenario, indices, factory)?;
         let m = open_with_retry(timeout, || services.measurements(&node, host, false))?;
         let c = open_with_retry(timeout, || services.commands(&node, host, false))?;
         let measurements = m.subscriber_builder().create().map_err(IpcError::port(

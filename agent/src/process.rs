@@ -1,21 +1,65 @@
-//! What every process that stands for an agent process does alike: the `agent` binary and
-//! the `gateway` (bridge crate), which takes its place for a remote one.
+//! What every process that stands for an agent process does alike (the `agent` binary and the
+//! `gateway` of the bridge crate, which takes its place for a remote one), and
+//! [`agent_main`], the whole of an agent binary: the project's own `agent` is
+//! `agent_main(&PaperControllers)`, and a binary of yours with your own factory is run by
+//! `orchestrator run --agent-binary`.
 
-use anyhow::Result;
+use crate::factory::{ControllerFactory, NullControllers};
+use crate::host::{AgentHost, HostCounts, HostError};
+use crate::status::{HostStatus, Startup, HOST_STATUS_SCHEMA_VERSION};
+use clap::Parser;
 use std::ops::Range;
-use swarm_model::Scenario;
-use swarm_runtime::ipc::{self, host_agents, RunServices};
+use std::time::Duration;
+use swarm_model::{Scenario, ScenarioError};
+use swarm_runtime::files::FileError;
+use swarm_runtime::ipc::{self, host_agents, IpcError, RunServices};
 use swarm_runtime::process::ProcessArgs;
-use swarm_runtime::signals;
+use swarm_runtime::{realtime, signals};
+
+/// Why an agent process could not start or finish.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// `--host` names no agent process of the run.
+    #[error("--host {host} is out of range: {agents} agents at {per_process} per process make {processes} processes")]
+    NoSuchProcess {
+        host: usize,
+        agents: usize,
+        per_process: u32,
+        processes: usize,
+    },
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// The agents could not connect to physics's services.
+    #[error("agents {ids:?} could not connect")]
+    Connect {
+        ids: Vec<u32>,
+        #[source]
+        source: HostError,
+    },
+    #[error(transparent)]
+    Status(#[from] FileError),
+}
 
 /// Quiets iceoryx2, stops on SIGTERM/SIGINT and with the parent, runs `run`, and on an error
 /// prints its whole chain after `label` and exits with code 1.
-pub fn run_main(label: &str, run: impl FnOnce() -> Result<()>) {
+pub fn run_main<E: Into<Box<dyn std::error::Error>>>(
+    label: &str,
+    run: impl FnOnce() -> Result<(), E>,
+) {
     ipc::quiet_logging();
     signals::install_stop_handler();
     signals::exit_with_parent();
     if let Err(e) = run() {
-        eprintln!("{label}: {e:#}");
+        let e: Box<dyn std::error::Error> = e.into();
+        let mut text = format!("{label}: {e}");
+        let mut cause = e.source();
+        while let Some(c) = cause {
+            text.push_str(&format!(": {c}"));
+            cause = c.source();
+        }
+        eprintln!("{text}");
         std::process::exit(1);
     }
 }
@@ -31,16 +75,18 @@ pub struct AgentProcess {
 
 impl AgentProcess {
     /// Reads the scenario and checks that the run has an agent process `host`.
-    pub fn open(p: &ProcessArgs, host: usize) -> Result<AgentProcess> {
-        let scenario = Scenario::from_path(&p.scenario)?;
+    pub fn open(p: &ProcessArgs, host: usize) -> Result<AgentProcess, ProcessError> {
+        let scenario = swarm_runtime::files::read_scenario(&p.scenario)?;
         let n = scenario.agents.len();
         let shape = p.shape(n);
-        anyhow::ensure!(
-            host < shape.hosts,
-            "--host {host} is out of range: {n} agents at {} per process make {} processes",
-            p.agents_per_process,
-            shape.hosts
-        );
+        if host >= shape.hosts {
+            return Err(ProcessError::NoSuchProcess {
+                host,
+                agents: n,
+                per_process: p.agents_per_process,
+                processes: shape.hosts,
+            });
+        }
         let indices = host_agents(n, p.agents_per_process(), host);
         let ids = indices.clone().map(|i| scenario.agents[i].id).collect();
         let services = RunServices::new(&p.run_id, shape)?;
@@ -51,4 +97,89 @@ impl AgentProcess {
             services,
         })
     }
+}
+
+/// The flags of an agent binary (the orchestrator passes them).
+#[derive(Parser, Debug)]
+#[command(
+    name = "agent",
+    version,
+    about = "An agent controller process of the swarm (started by `orchestrator run`)."
+)]
+pub struct AgentArgs {
+    #[command(flatten)]
+    pub process: ProcessArgs,
+    /// Which agent process this is (0-based); with `--agents-per-process` it picks the agents.
+    #[arg(long)]
+    pub host: usize,
+    /// Answer with zero inputs without computing (runtime-overhead benchmarks).
+    #[arg(long)]
+    pub null_controller: bool,
+}
+
+/// The whole of an agent binary: parses its flags, builds its controllers with `factory`
+/// (or null ones with `--null-controller`), serves physics until SIGTERM/SIGINT or its
+/// parent's death, and exits with code 1 and the error's chain if it cannot.
+pub fn agent_main(factory: &dyn ControllerFactory) {
+    let main_ns = swarm_runtime::clock::now_ns();
+    let args = AgentArgs::parse();
+    let factory = if args.null_controller {
+        &NullControllers
+    } else {
+        factory
+    };
+    run_main(&format!("agent process {}", args.host), || {
+        serve(&args, factory, main_ns)
+    });
+}
+
+fn serve(
+    args: &AgentArgs,
+    factory: &dyn ControllerFactory,
+    main_ns: u64,
+) -> Result<(), ProcessError> {
+    let p = &args.process;
+    let AgentProcess {
+        scenario,
+        indices,
+        ids,
+        services,
+    } = AgentProcess::open(p, args.host)?;
+    let mut host = AgentHost::connect(
+        &scenario,
+        &services,
+        args.host,
+        indices,
+        factory,
+        p.connect_timeout(),
+    )
+    .map_err(|source| ProcessError::Connect {
+        ids: ids.clone(),
+        source,
+    })?;
+    let startup = Startup {
+        main_ns,
+        connected_ns: swarm_runtime::clock::now_ns(),
+    };
+    let rt = realtime::apply(&format!("agents-{}", args.host), &p.realtime.request());
+    let status_path = HostStatus::path(&p.status_dir, args.host);
+    let write_status = |counts: HostCounts, finished: bool| {
+        HostStatus {
+            schema_version: HOST_STATUS_SCHEMA_VERSION,
+            host: args.host,
+            agents: ids.clone(),
+            realtime: rt.clone(),
+            counts,
+            finished,
+            startup: Some(startup),
+        }
+        .write(&status_path)
+    };
+    write_status(host.counts, false)?;
+    // The timeout only bounds how long a stop request waits to be seen.
+    while !signals::stop_requested() {
+        host.serve_once(Duration::from_millis(100));
+    }
+    write_status(host.counts, true)?;
+    Ok(())
 }

@@ -8,8 +8,8 @@ use crate::link::{
     self, Assignment, ClaimReply, ClaimRequest, LinkError, Role, RunKeys, CLAIM_KEY,
 };
 use crate::wire::{self, WIRE_VERSION};
+use agent::factory::{BuildError, NullControllers, PaperControllers};
 use agent::host::HostedControllers;
-use formation_controller::ControllerError;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement, MESSAGE_FORMAT_VERSION};
@@ -26,7 +26,7 @@ pub enum RemoteError {
     #[error("the run's scenario does not load here")]
     Scenario(#[from] ScenarioError),
     #[error("the run's controllers cannot be built here")]
-    Controller(#[from] ControllerError),
+    Controller(#[from] BuildError),
     #[error("the run speaks message format {run_messages} and link format {run_wire}; this build speaks {MESSAGE_FORMAT_VERSION} and {WIRE_VERSION}: run the same build on both hosts")]
     Version { run_messages: u32, run_wire: u8 },
     #[error(
@@ -125,7 +125,15 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
             agents: a.agents,
         });
     }
-    let mut controllers = HostedControllers::build(&scenario, indices, a.null_controller)?;
+    let mut controllers = HostedControllers::build(
+        &scenario,
+        indices,
+        if a.null_controller {
+            &NullControllers
+        } else {
+            &PaperControllers
+        },
+    )?;
     let keys = RunKeys::new(&a.run_id);
     let declare = |what: &str| {
         let what = format!("{what} of agent process {}", a.host);

@@ -1,10 +1,8 @@
 //! Planar geometry of bearing formations: bearings, projections, the bearing Laplacian and
 //! its follower block, and the rigidity measures derived from it.
 
-use nalgebra::{DMatrix, Matrix2, Vector2};
-
-/// A planar vector (metres, metres per second, ...), in the common orientation frame.
-pub type Vec2 = Vector2<f64>;
+use nalgebra::{DMatrix, Matrix2};
+pub use swarm_types::geometry::{bearing, cross, perp, Vec2};
 
 /// Floor for `log10|det B_ff|` in outputs: an exactly singular matrix would give `-inf`.
 pub const LOG10_DET_FLOOR: f64 = -16.0;
@@ -13,22 +11,6 @@ pub const LOG10_DET_FLOOR: f64 = -16.0;
 /// numerically singular (rank deficient). Partial pivoting puts a rank deficiency at the
 /// round-off level (~1e-16 relative), far below any pivot of a rigid formation.
 pub const SINGULAR_PIVOT_RATIO: f64 = 1e-9;
-
-/// The 2-D cross product `a x b` (the z component of the 3-D one).
-pub fn cross(a: &Vec2, b: &Vec2) -> f64 {
-    a.x * b.y - a.y * b.x
-}
-
-/// `a` turned by +90 degrees.
-pub fn perp(a: &Vec2) -> Vec2 {
-    Vec2::new(-a.y, a.x)
-}
-
-/// The unit bearing from the origin towards `relative`, or `None` for a zero vector.
-pub fn bearing(relative: &Vec2) -> Option<Vec2> {
-    let norm = relative.norm();
-    (norm > 0.0 && norm.is_finite()).then(|| relative / norm)
-}
 
 /// The orthogonal projection `P_g = I - g g^T` onto the line orthogonal to the unit vector `g`.
 pub fn projection(g: &Vec2) -> Matrix2<f64> {

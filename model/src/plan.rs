@@ -4,6 +4,7 @@
 
 use crate::geometry::Vec2;
 use serde::Deserialize;
+pub use swarm_types::plan::{Plan, PlanSample, TooManyWaypoints, MAX_PLAN_VERTICES};
 
 /// The planned path of the formation, as written in a scenario's `[plan]` table.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -30,122 +31,33 @@ pub enum PlanSpec {
     },
 }
 
-/// Where the formation's offset is at one instant, how fast it moves and accelerates.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PlanSample {
-    pub offset: Vec2,
-    pub velocity: Vec2,
-    pub acceleration: Vec2,
-}
-
-/// A validated plan, ready to be sampled without allocation.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Plan {
-    spec: PlanSpec,
-    /// Waypoints only: the vertices of the path, starting at the origin.
-    vertices: Vec<Vec2>,
-    /// Waypoints only: cumulative arc length at each vertex.
-    arc: Vec<f64>,
-}
-
-impl Plan {
-    /// Builds a plan; the caller has validated `spec` (see [`PlanSpec::violations`]).
-    pub fn new(spec: PlanSpec) -> Self {
-        let mut vertices = Vec::new();
-        let mut arc = Vec::new();
-        if let PlanSpec::Waypoints { points, repeat, .. } = &spec {
-            vertices.push(Vec2::zeros());
-            vertices.extend(points.iter().map(|p| Vec2::new(p[0], p[1])));
-            if *repeat {
-                vertices.push(Vec2::zeros());
+impl PlanSpec {
+    /// The plan this spec describes; the caller has validated it (see [`PlanSpec::violations`]).
+    pub fn plan(&self) -> Result<Plan, TooManyWaypoints> {
+        Ok(match self {
+            PlanSpec::ConstantVelocity { velocity } => Plan::ConstantVelocity {
+                velocity: Vec2::new(velocity[0], velocity[1]),
+            },
+            PlanSpec::Waypoints {
+                points,
+                speed,
+                repeat,
+            } => {
+                let points: Vec<Vec2> = points.iter().map(|p| Vec2::new(p[0], p[1])).collect();
+                Plan::waypoints(&points, *speed, *repeat)?
             }
-            arc.push(0.0);
-            for k in 1..vertices.len() {
-                arc.push(arc[k - 1] + (vertices[k] - vertices[k - 1]).norm());
-            }
-        }
-        Plan {
-            spec,
-            vertices,
-            arc,
-        }
-    }
-
-    pub fn spec(&self) -> &PlanSpec {
-        &self.spec
-    }
-
-    /// The plan at time `t` (seconds since the start; negative times read as 0).
-    pub fn sample(&self, t: f64) -> PlanSample {
-        let t = t.max(0.0);
-        match &self.spec {
-            PlanSpec::ConstantVelocity { velocity } => {
-                let v = Vec2::new(velocity[0], velocity[1]);
-                PlanSample {
-                    offset: v * t,
-                    velocity: v,
-                    acceleration: Vec2::zeros(),
-                }
-            }
-            PlanSpec::Waypoints { speed, repeat, .. } => self.sample_waypoints(*speed, *repeat, t),
             PlanSpec::Circle {
                 radius,
                 speed,
                 start_heading_deg,
                 clockwise,
-            } => {
-                let sign = if *clockwise { -1.0 } else { 1.0 };
-                let omega = sign * speed / radius;
-                let h0 = start_heading_deg.to_radians();
-                let heading = h0 + omega * t;
-                let dir = |a: f64| Vec2::new(a.cos(), a.sin());
-                // Centre sits a quarter turn from the start heading, towards the turn.
-                let to_centre = dir(h0 + sign * std::f64::consts::FRAC_PI_2) * *radius;
-                let radial = dir(heading - sign * std::f64::consts::FRAC_PI_2) * *radius;
-                PlanSample {
-                    offset: to_centre + radial,
-                    velocity: dir(heading) * *speed,
-                    acceleration: -radial * omega * omega,
-                }
-            }
-        }
-    }
-
-    fn sample_waypoints(&self, speed: f64, repeat: bool, t: f64) -> PlanSample {
-        let total = *self.arc.last().expect("waypoint plan has vertices");
-        let mut s = speed * t;
-        if repeat {
-            s %= total;
-        } else if s >= total {
-            return PlanSample {
-                offset: *self.vertices.last().expect("vertices"),
-                velocity: Vec2::zeros(),
-                acceleration: Vec2::zeros(),
-            };
-        }
-        // Few vertices: a linear scan is fast and allocation-free.
-        let k = self.arc.iter().rposition(|&a| a <= s).unwrap_or(0);
-        let k = k.min(self.vertices.len() - 2);
-        let seg = self.vertices[k + 1] - self.vertices[k];
-        let dir = seg / seg.norm();
-        PlanSample {
-            offset: self.vertices[k] + dir * (s - self.arc[k]),
-            velocity: dir * speed,
-            acceleration: Vec2::zeros(),
-        }
-    }
-
-    /// The time after which the plan repeats itself, if it does (for endless soak runs).
-    pub fn period(&self) -> Option<f64> {
-        match &self.spec {
-            PlanSpec::ConstantVelocity { .. } => None,
-            PlanSpec::Waypoints { speed, repeat, .. } => {
-                repeat.then(|| self.arc.last().copied().unwrap_or(0.0) / speed)
-            }
-            PlanSpec::Circle { radius, speed, .. } => {
-                Some(2.0 * std::f64::consts::PI * radius / speed)
-            }
-        }
+            } => Plan::Circle {
+                radius: *radius,
+                speed: *speed,
+                start_heading_deg: *start_heading_deg,
+                clockwise: *clockwise,
+            },
+        })
     }
 }
 
@@ -176,6 +88,13 @@ impl PlanSpec {
                     speed.is_finite() && *speed > 0.0,
                     "must be > 0",
                 );
+                if points.len() + 2 > MAX_PLAN_VERTICES {
+                    out.push((
+                        "plan.points".into(),
+                        format!("{} points", points.len()),
+                        "at most 62 points (a plan holds 64 vertices: the start, the points and the start again when it repeats)",
+                    ));
+                }
                 if points.is_empty() {
                     out.push((
                         "plan.points".into(),
@@ -231,6 +150,10 @@ impl PlanSpec {
 mod tests {
     use super::*;
 
+    fn plan_of(spec: PlanSpec) -> Plan {
+        spec.plan().unwrap()
+    }
+
     fn finite_difference(plan: &Plan, t: f64) -> (Vec2, Vec2) {
         let h = 1e-5;
         let (a, b, c) = (plan.sample(t - h), plan.sample(t), plan.sample(t + h));
@@ -242,7 +165,7 @@ mod tests {
     #[test]
     fn circle_starts_at_origin_along_heading_and_is_consistent() {
         for clockwise in [false, true] {
-            let plan = Plan::new(PlanSpec::Circle {
+            let plan = plan_of(PlanSpec::Circle {
                 radius: 2.0,
                 speed: 0.5,
                 start_heading_deg: 30.0,
@@ -266,7 +189,7 @@ mod tests {
 
     #[test]
     fn waypoints_move_at_speed_and_repeat() {
-        let plan = Plan::new(PlanSpec::Waypoints {
+        let plan = plan_of(PlanSpec::Waypoints {
             points: vec![[1.0, 0.0], [1.0, 1.0]],
             speed: 0.5,
             repeat: true,
@@ -282,7 +205,7 @@ mod tests {
 
     #[test]
     fn waypoints_without_repeat_stop_at_the_end() {
-        let plan = Plan::new(PlanSpec::Waypoints {
+        let plan = plan_of(PlanSpec::Waypoints {
             points: vec![[2.0, 0.0]],
             speed: 1.0,
             repeat: false,

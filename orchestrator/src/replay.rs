@@ -8,9 +8,8 @@
 //! their `sequence` numbers the steps (1 again: a restarted, fresh controller; a jump: commands
 //! lost after their step, from where the controller's state is unknown).
 
-use formation_controller::{
-    formation_controller, Controller, ControllerConfig, ControllerError, NullController,
-};
+use agent::factory::{BuildError, ControllerFactory, NullControllers, PaperControllers};
+use formation_controller::Controller;
 use std::collections::VecDeque;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -51,7 +50,7 @@ pub enum ReplayError {
         source: ScenarioError,
     },
     #[error("cannot build the controllers")]
-    Controller(#[from] ControllerError),
+    Controller(#[from] BuildError),
     #[error("{}: its agents {given:?} are not the recorded ones {recorded:?}", path.display())]
     OtherSwarm {
         path: std::path::PathBuf,
@@ -123,10 +122,10 @@ struct AgentReplay {
     compared: u64,
 }
 
-struct Replayer {
+struct Replayer<'f> {
     scenario: Scenario,
     dt: f64,
-    null_controller: bool,
+    factory: &'f dyn ControllerFactory,
     agents: Vec<AgentReplay>,
     only: Option<usize>,
     opts: ReplayOptions,
@@ -134,8 +133,18 @@ struct Replayer {
     world: Option<WorldReplay>,
 }
 
-/// Replays the recording in `folder` (or the file itself).
+/// Replays the recording in `folder` (or the file itself) with the paper's controllers.
 pub fn replay(folder: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, ReplayError> {
+    replay_with(folder, opts, &PaperControllers)
+}
+
+/// Replays the recording in `folder` (or the file itself), building the controllers with
+/// `factory` (null ones when the run recorded used null controllers).
+pub fn replay_with(
+    folder: &Path,
+    opts: &ReplayOptions,
+    factory: &dyn ControllerFactory,
+) -> Result<ReplayOutcome, ReplayError> {
     let path = if folder.is_dir() {
         folder.join(RECORDING_FILE)
     } else {
@@ -145,9 +154,11 @@ pub fn replay(folder: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, Repl
     let recording = Recording::open(&path)?;
     let scenario = match &opts.scenario {
         Some(other) => {
-            let s = Scenario::from_path(other).map_err(|source| ReplayError::Scenario {
-                path: other.clone(),
-                source,
+            let s = swarm_runtime::files::read_scenario(other).map_err(|source| {
+                ReplayError::Scenario {
+                    path: other.clone(),
+                    source,
+                }
             })?;
             let text = recording.attachment("scenario.toml")?;
             let recorded = recorded_scenario(&path, &text)?;
@@ -177,7 +188,11 @@ pub fn replay(folder: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome, Repl
         dt: scenario.simulation.dt,
         world: opts.world.then(|| WorldReplay::new(&scenario)),
         scenario,
-        null_controller,
+        factory: if null_controller {
+            &NullControllers
+        } else {
+            factory
+        },
         agents: (0..n)
             .map(|_| AgentReplay {
                 controller: None,
@@ -225,7 +240,7 @@ fn recorded_scenario(path: &Path, text: &[u8]) -> Result<Scenario, ReplayError> 
     })
 }
 
-impl Replayer {
+impl Replayer<'_> {
     fn index(&self, topic: &'static str, id: u32) -> Result<usize, ReplayError> {
         self.scenario
             .index_of(id)
@@ -302,12 +317,7 @@ impl Replayer {
         let expected = a.last_sequence + 1;
         a.last_sequence = c.sequence;
         if c.sequence == 1 {
-            let config = ControllerConfig::from_scenario(&self.scenario, i)?;
-            a.controller = Some(if self.null_controller {
-                Box::new(NullController::new(config.id))
-            } else {
-                formation_controller(&config)?
-            });
+            a.controller = Some(self.factory.build(&self.scenario, i)?);
         } else if a.controller.is_none() {
             let id = self.scenario.agents[i].id;
             match self.out.gaps.iter_mut().rev().find(|g| g.agent == id) {

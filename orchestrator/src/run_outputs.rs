@@ -10,7 +10,7 @@ use crate::runner::{RunMode, RunOptions};
 use crate::supervise::Supervision;
 use agent::status::HostStatus;
 use anyhow::{anyhow, Context, Result};
-use physics::physics_loop::DEFAULT_LOCKSTEP_TIMEOUT_MS;
+use physics::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::{Pacing, PhysicsResult, RunStatus};
 use std::path::Path;
 use swarm_model::Scenario;
@@ -175,7 +175,7 @@ pub(crate) fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessSt
 /// Reads `timeseries.csv` back for the plots, a line at a time and thinned to the rows they
 /// need (a long run's file may not fit in memory); a last row cut short is dropped.
 pub fn read_series(path: &Path) -> Result<swarm_world::TimeSeries> {
-    swarm_world::Thinned::read_csv(path, swarm_world::timeseries::plot_rows)
+    swarm_recording::read_thinned(path, swarm_world::timeseries::plot_rows)
         .map(|(series, _cut)| series)
         .map_err(|e| anyhow!("{}: {e}", path.display()))
 }

@@ -2,17 +2,18 @@
 //! [`TickPipeline`] as the physics process, with the controllers called in place as its
 //! [`CommandSource`] and the recorder inline as its sink.
 
-use formation_controller::{formation_controller, Controller, ControllerConfig, ControllerError};
+use agent::factory::{BuildError, ControllerFactory, PaperControllers};
+use formation_controller::Controller;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::Scenario;
-use swarm_recording::{FlightError, FlightRecorder, Observed, RecordingStats};
+use swarm_recording::{CsvError, CsvStream, FlightError, FlightRecorder, Observed, RecordingStats};
 use swarm_world::recorder::InlineRecording;
 use swarm_world::timeseries::plot_rows;
 use swarm_world::{
-    CommandSource, CsvError, CsvStream, FrameSink, Inbox, RunSummary, Settled, Thinned,
-    TickPipeline, TickTiming, TimeSeries, World,
+    CommandSource, FrameSink, Inbox, RunSummary, Settled, Thinned, TickPipeline, TickTiming,
+    TimeSeries, World,
 };
 
 /// Misses in a row before the safe stop brakes a robot: the runtime's default. In process every
@@ -27,10 +28,13 @@ pub struct InProcessControllers {
 }
 
 impl InProcessControllers {
-    /// The paper's controller for every agent of `scenario`.
-    pub fn new(scenario: &Scenario) -> Result<InProcessControllers, ControllerError> {
+    /// The controller `factory` builds for every agent of `scenario`.
+    pub fn new(
+        scenario: &Scenario,
+        factory: &dyn ControllerFactory,
+    ) -> Result<InProcessControllers, BuildError> {
         let controllers = (0..scenario.agents.len())
-            .map(|i| formation_controller(&ControllerConfig::from_scenario(scenario, i)?))
+            .map(|i| factory.build(scenario, i))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(InProcessControllers {
             commands: vec![Command::default(); controllers.len()],
@@ -118,19 +122,21 @@ impl FrameSink for SimSink {
 pub fn simulate(
     scenario: &Scenario,
     progress: impl FnMut(f64),
-) -> Result<SimulationOutput, ControllerError> {
-    simulate_recorded(scenario, None, None, progress)
+) -> Result<SimulationOutput, BuildError> {
+    simulate_recorded(scenario, &PaperControllers, None, None, progress)
 }
 
-/// [`simulate`], writing every tick to `flight` as well, and the time series to `csv` as it
-/// goes (then [`SimulationOutput::series`] holds only the rows the plots need).
+/// [`simulate`] with the controllers `factory` builds, writing every tick to `flight` as well,
+/// and the time series to `csv` as it goes (then [`SimulationOutput::series`] holds only the
+/// rows the plots need).
 pub fn simulate_recorded(
     scenario: &Scenario,
+    factory: &dyn ControllerFactory,
     flight: Option<FlightRecorder>,
     csv: Option<PathBuf>,
     mut progress: impl FnMut(f64),
-) -> Result<SimulationOutput, ControllerError> {
-    let mut source = InProcessControllers::new(scenario)?;
+) -> Result<SimulationOutput, BuildError> {
+    let mut source = InProcessControllers::new(scenario, factory)?;
     let mut pipeline = TickPipeline::new(scenario, SAFE_STOP_AFTER);
     let inline = InlineRecording::new(scenario);
     let columns = inline.last().1.columns().to_vec();

@@ -7,6 +7,7 @@
 pub mod latency;
 pub mod liveness;
 pub mod misses;
+pub mod pacing;
 pub mod physics_loop;
 pub mod ports;
 pub mod recording;
@@ -14,5 +15,6 @@ pub mod result;
 pub mod source;
 pub mod telemetry;
 
-pub use physics_loop::{Finished, LoopCounts, Pacing, PhysicsLoop};
+pub use pacing::{LoopCounts, Pacing, DEFAULT_LOCKSTEP_TIMEOUT_MS};
+pub use physics_loop::{Finished, PhysicsLoop};
 pub use result::{PhysicsResult, RunStatus};

@@ -9,14 +9,13 @@ use physics::misses::MISSES_FILE;
 /// Warm-up exchanges before the first release: the first pays the cold start, the rest settle.
 const WARM_UP_ROUNDS: u32 = 3;
 use physics::physics_loop::LoopOutputs;
-use physics::physics_loop::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::ports::PhysicsPorts;
 use physics::result::PHYSICS_RESULT_SCHEMA_VERSION;
 use physics::telemetry::TelemetryConfig;
+use physics::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use swarm_model::Scenario;
 use swarm_recording::{FlightRecorder, RecordMode, RECORDING_FILE};
 use swarm_runtime::ipc::{self, host_agents, RunServices};
 use swarm_runtime::process::ProcessArgs;
@@ -77,7 +76,7 @@ fn main() {
 
 fn run(args: &Args) -> Result<RunStatus> {
     let p = &args.process;
-    let scenario = Scenario::from_path(&p.scenario)?;
+    let scenario = swarm_runtime::files::read_scenario(&p.scenario)?;
     let n = scenario.agents.len();
     let per_process = p.agents_per_process();
     let shape = p.shape(n);

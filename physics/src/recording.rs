@@ -12,10 +12,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use swarm_model::Scenario;
-use swarm_recording::{FlightError, FlightRecorder, Observed, RecordingStats};
-use swarm_world::{
-    CsvError, CsvStream, Frame, FrameSink, Recorder, RunSummary, Settled, TimeSeries,
-};
+use swarm_recording::{CsvError, CsvStream, FlightError, FlightRecorder, Observed, RecordingStats};
+use swarm_world::{Frame, FrameSink, Recorder, RunSummary, Settled, TimeSeries};
 
 /// Frames in flight: about a quarter second at 1 kHz, so a slow disk or a busy core never
 /// stalls the loop; fewer when that many would hold more than [`POOL_BYTES`] (a frame of a

@@ -2,7 +2,7 @@
 //! the recorder's summary, every counter and the latency histograms' values.
 
 use crate::latency::HistogramData;
-use crate::physics_loop::{LoopCounts, Pacing};
+use crate::pacing::{LoopCounts, Pacing};
 use serde::{Deserialize, Serialize};
 use swarm_recording::RecordingStats;
 use swarm_runtime::files::{read_json, write_json_line, FileError};

@@ -6,7 +6,7 @@
 
 use crate::latency::LatencyRecorder;
 use crate::misses::{MissRecord, MissTracker};
-use crate::physics_loop::Pacing;
+use crate::pacing::Pacing;
 use crate::ports::PhysicsPorts;
 use std::ops::Range;
 use swarm_model::messages::WARM_UP_TICK;

@@ -4,8 +4,10 @@
 //! switch) and `mu = cos(gamma) - cos(theta_k)`.
 
 use nalgebra::Matrix2;
-use swarm_model::messages::CbfPhase;
-use swarm_model::Vec2;
+#[allow(unused_imports)]
+use swarm_types::float::*;
+use swarm_types::messages::CbfPhase;
+use swarm_types::Vec2;
 
 /// `||K_h||` below this: the single constraint cannot steer `b` (e.g. anti-alignment).
 pub const DEGENERATE_GAIN: f64 = 1e-9;

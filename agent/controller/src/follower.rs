@@ -14,17 +14,19 @@ use crate::cbf::{CbfDemand, ReachCbf};
 use crate::config::{ControllerConfig, FollowerConfig};
 use crate::input_map::input_map;
 use crate::nominal::backstepping_eq17;
-use crate::qp::{best_in_box, is_feasible, solver_for, QpProblem, QpSolver};
+use crate::qp::{best_in_box, is_feasible, solver_for, FollowerQp, QpProblem, QpSolver};
 use crate::targets::{bearing_guided, rigidity_critical};
 use crate::{Controller, ControllerError};
 use nalgebra::Matrix2;
-use swarm_model::geometry::{bearing, cross};
-use swarm_model::messages::{
+use swarm_types::config::DynamicsKind;
+#[allow(unused_imports)]
+use swarm_types::float::*;
+use swarm_types::geometry::{bearing, cross};
+use swarm_types::messages::{
     Command, Diagnostics, Measurement, Mode, QpStatus, MESSAGE_FORMAT_VERSION,
 };
-use swarm_model::plan::Plan;
-use swarm_model::scenario::DynamicsKind;
-use swarm_model::{InputBox, Vec2};
+use swarm_types::Plan;
+use swarm_types::{InputBox, Vec2};
 
 /// The last live measurement of a reference, for dead-reckoning it while out of range.
 #[derive(Clone, Copy, Debug)]
@@ -85,7 +87,7 @@ pub struct FollowerController {
     mode: Mode,
     started: bool,
     cbf: ReachCbf,
-    solver: Box<dyn QpSolver>,
+    solver: FollowerQp,
     /// Own displacement integrated from own velocity (trapezoidal), for dead-reckoning.
     odometry: Vec2,
     last_time: f64,
@@ -95,18 +97,12 @@ pub struct FollowerController {
 
 impl FollowerController {
     pub fn new(config: &ControllerConfig, f: &FollowerConfig) -> Result<Self, ControllerError> {
-        let solver =
-            solver_for(f.controller.qp_solver, config.bounds.is_some()).map_err(|source| {
-                ControllerError::Solver {
-                    id: config.id,
-                    source,
-                }
-            })?;
+        let solver = solver_for(f.controller.qp_solver, config.bounds.is_some(), config.id)?;
         Ok(FollowerController {
             id: config.id,
             dynamics: config.dynamics,
             bounds: config.bounds,
-            plan: config.plan.clone(),
+            plan: config.plan,
             config: f.clone(),
             sin_nu_safe: f.sensing.nu_safe_deg.to_radians().sin(),
             desired_side: cross(&f.desired_bearings[0], &f.desired_bearings[1]).signum(),
@@ -356,8 +352,8 @@ impl Controller for FollowerController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use swarm_model::messages::{CbfPhase, NeighbourMeasurement};
     use swarm_model::Scenario;
+    use swarm_types::messages::{CbfPhase, NeighbourMeasurement};
 
     const CASE_II: &str = include_str!("../../../scenarios/paper-case-ii.toml");
 
@@ -385,7 +381,7 @@ mod tests {
     fn a_lost_reference_is_dead_reckoned_from_its_last_sighting() {
         let scenario = Scenario::from_toml(CASE_II, "t").unwrap();
         let seven = scenario.index_of(7).unwrap();
-        let config = ControllerConfig::from_scenario(&scenario, seven).unwrap();
+        let config = scenario.controller_config(seven).unwrap();
         let crate::config::RoleConfig::Follower(f) = &config.role else {
             panic!("7 follows")
         };
@@ -425,7 +421,7 @@ mod tests {
     fn case_iii_seven() -> (Scenario, FollowerController) {
         let scenario = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "t").unwrap();
         let seven = scenario.index_of(7).unwrap();
-        let config = ControllerConfig::from_scenario(&scenario, seven).unwrap();
+        let config = scenario.controller_config(seven).unwrap();
         let crate::config::RoleConfig::Follower(f) = &config.role else {
             panic!("7 follows")
         };

@@ -2,7 +2,9 @@
 //! with `f = 0` for both models here.
 
 use nalgebra::Matrix2;
-use swarm_model::scenario::DynamicsKind;
+use swarm_types::config::DynamicsKind;
+#[allow(unused_imports)]
+use swarm_types::float::*;
 
 /// `h(v)` at the given heading and signed speed. For a differential drive
 /// `h = [[cos d, -beta sin d], [sin d, beta cos d]]`, singular at `beta = 0`: its speed is

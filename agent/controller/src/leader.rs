@@ -5,10 +5,12 @@
 use crate::config::{ControllerConfig, LeaderConfig};
 use crate::input_map::{input_map, inverse_input_map};
 use crate::Controller;
-use swarm_model::messages::{Command, Diagnostics, Measurement, Mode, MESSAGE_FORMAT_VERSION};
-use swarm_model::plan::Plan;
-use swarm_model::scenario::DynamicsKind;
-use swarm_model::{InputBox, Vec2};
+use swarm_types::config::DynamicsKind;
+#[allow(unused_imports)]
+use swarm_types::float::*;
+use swarm_types::messages::{Command, Diagnostics, Measurement, Mode, MESSAGE_FORMAT_VERSION};
+use swarm_types::Plan;
+use swarm_types::{InputBox, Vec2};
 
 pub struct LeaderController {
     id: u32,
@@ -24,7 +26,7 @@ impl LeaderController {
             id: config.id,
             dynamics: config.dynamics,
             bounds: config.bounds,
-            plan: config.plan.clone(),
+            plan: config.plan,
             config: leader.clone(),
         }
     }

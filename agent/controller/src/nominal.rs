@@ -9,8 +9,10 @@
 
 use crate::input_map::inverse_input_map;
 use nalgebra::Matrix2;
-use swarm_model::scenario::Gains;
-use swarm_model::Vec2;
+use swarm_types::config::Gains;
+#[allow(unused_imports)]
+use swarm_types::float::*;
+use swarm_types::Vec2;
 
 /// `u_iv` of eq. (17) for the target `target` (`p_T`, own frame) moving at `target_velocity`,
 /// own velocity `velocity` and the input map `h`.
@@ -31,7 +33,7 @@ pub fn backstepping_eq17(
 mod tests {
     use super::*;
     use crate::input_map::input_map;
-    use swarm_model::scenario::DynamicsKind;
+    use swarm_types::config::DynamicsKind;
 
     const GAINS: Gains = Gains {
         kappa1: 1.5,

@@ -2,7 +2,7 @@
 //! formation controller without its computation, so benchmarks show the runtime's own cost.
 
 use crate::Controller;
-use swarm_model::messages::{Command, Measurement, MESSAGE_FORMAT_VERSION};
+use swarm_types::messages::{Command, Measurement, MESSAGE_FORMAT_VERSION};
 
 pub struct NullController {
     id: u32,

@@ -2,14 +2,19 @@
 //! half-space and, optionally, box bounds on the input. Two solvers: the exact closed form
 //! (projection) and Clarabel, built once and updated in place each tick.
 
+#[cfg(feature = "clarabel")]
+mod clarabel_qp;
+
+#[cfg(feature = "clarabel")]
+pub use clarabel_qp::ClarabelQp;
+
 use crate::cbf::HalfSpace;
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
-};
-use swarm_model::messages::QpStatus;
-use swarm_model::scenario::QpSolverKind;
-use swarm_model::{InputBox, Vec2};
+use crate::ControllerError;
+use swarm_types::config::QpSolverKind;
+#[allow(unused_imports)]
+use swarm_types::float::*;
+use swarm_types::messages::QpStatus;
+use swarm_types::{InputBox, Vec2};
 
 /// One QP instance. The caller guarantees it is feasible (see [`is_feasible`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,7 +91,8 @@ impl QpSolver for ProjectionSolver {
                 }
             }
         }
-        breaks.sort_by(f64::total_cmp);
+        // Unstable is exact here: values equal under total_cmp are the same bits.
+        breaks.sort_unstable_by(f64::total_cmp);
         let mut left = 0.0;
         for &right in breaks.iter().filter(|&&l| l > 0.0) {
             if !right.is_finite() {
@@ -124,122 +130,44 @@ impl QpSolver for ProjectionSolver {
     }
 }
 
-/// Settings tight enough that Clarabel agrees with the exact projection within 1e-6
-/// (the defaults, 1e-8, miss it on ~0.1 % of problems near the boundary).
-fn settings() -> DefaultSettings<f64> {
-    DefaultSettings {
-        verbose: false,
-        presolve_enable: false, // data updates need the problem structure untouched
-        input_sparse_dropzeros: false,
-        tol_gap_abs: 1e-12,
-        tol_gap_rel: 1e-12,
-        tol_feas: 1e-12,
-        tol_ktratio: 1e-10,
-        // At the default 0.99 the interior-point iteration can jam on box-bounded instances
-        // (MaxIterations 0.1 off the optimum; see the qp tests); 0.9 converges on all tested.
-        max_step_fraction: 0.9,
-        ..DefaultSettings::default()
-    }
+/// The solver a follower runs: an enum rather than a boxed trait object, so a controller
+/// without the heap holds one.
+pub enum FollowerQp {
+    Projection(ProjectionSolver),
+    #[cfg(feature = "clarabel")]
+    Clarabel(alloc::boxed::Box<ClarabelQp>),
 }
 
-/// Clarabel on the QP with a fixed sparsity pattern: `P = I`, row 0 of `A` the half-space
-/// (`-a . q + s = -c`, `s >= 0`), rows 1-4 the box when there is one. Each solve writes the
-/// new numbers into the existing solver (`update_q/A/b`), without new setup.
-pub struct ClarabelQp {
-    solver: DefaultSolver<f64>,
-    has_box: bool,
-    // Fixed-length buffers, written in place each solve (Clarabel's update API takes Vecs).
-    q: Vec<f64>,
-    a_values: Vec<f64>,
-    b: Vec<f64>,
-}
-
-impl ClarabelQp {
-    /// Builds the solver for problems with (`with_box`) or without input bounds.
-    pub fn new(with_box: bool) -> Result<Self, clarabel::solver::SolverError> {
-        let p = CscMatrix::new(2, 2, vec![0, 1, 2], vec![0, 1], vec![1.0, 1.0]);
-        let (a, b, rows) = if with_box {
-            // Column 0: rows 0 (-a0), 1 (+1), 3 (-1); column 1: rows 0 (-a1), 2 (+1), 4 (-1).
-            let a = CscMatrix::new(
-                5,
-                2,
-                vec![0, 3, 6],
-                vec![0, 1, 3, 0, 2, 4],
-                vec![-1.0, 1.0, -1.0, -1.0, 1.0, -1.0],
-            );
-            (a, vec![-1.0, 1.0, 1.0, 1.0, 1.0], 5)
-        } else {
-            (
-                CscMatrix::new(1, 2, vec![0, 1, 2], vec![0, 0], vec![-1.0, -1.0]),
-                vec![-1.0],
-                1,
-            )
-        };
-        let cones: [SupportedConeT<f64>; 1] = [NonnegativeConeT(rows)];
-        let solver = DefaultSolver::new(&p, &[0.0, 0.0], &a, &b, &cones, settings())?;
-        Ok(ClarabelQp {
-            solver,
-            has_box: with_box,
-            q: vec![0.0; 2],
-            a_values: a.nzval.clone(),
-            b,
-        })
-    }
-}
-
-impl QpSolver for ClarabelQp {
-    fn solve(&mut self, p: &QpProblem) -> QpSolution {
-        let a = p.constraint.normal;
-        self.q.copy_from_slice(&[-p.nominal.x, -p.nominal.y]);
-        self.b[0] = -p.constraint.offset;
-        if self.has_box {
-            let Some(bx) = p.bounds else {
-                // Built for a box, given none: the fixed structure cannot hold this problem.
-                return QpSolution {
-                    input: p.nominal,
-                    status: QpStatus::DataRejected,
-                };
-            };
-            self.a_values[0] = -a.x;
-            self.a_values[3] = -a.y;
-            self.b[1..5].copy_from_slice(&[bx.upper.x, bx.upper.y, -bx.lower.x, -bx.lower.y]);
-        } else {
-            self.a_values[0] = -a.x;
-            self.a_values[1] = -a.y;
-        }
-        let updated = self
-            .solver
-            .update_q(&self.q)
-            .and_then(|_| self.solver.update_A(&self.a_values))
-            .and_then(|_| self.solver.update_b(&self.b));
-        if updated.is_err() {
-            return QpSolution {
-                input: p.nominal,
-                status: QpStatus::DataRejected,
-            };
-        }
-        self.solver.solve();
-        let x = &self.solver.solution.x;
-        QpSolution {
-            input: Vec2::new(x[0], x[1]),
-            status: match self.solver.solution.status {
-                SolverStatus::Solved => QpStatus::Optimal,
-                _ => QpStatus::NotConverged,
-            },
+impl QpSolver for FollowerQp {
+    fn solve(&mut self, problem: &QpProblem) -> QpSolution {
+        match self {
+            FollowerQp::Projection(s) => s.solve(problem),
+            #[cfg(feature = "clarabel")]
+            FollowerQp::Clarabel(s) => s.solve(problem),
         }
     }
 }
 
-/// The solver a scenario asks for, built for problems with (`with_box`) or without bounds.
+/// The solver a scenario asks for, built for agent `id`'s problems with (`with_box`) or
+/// without bounds.
 pub fn solver_for(
     kind: QpSolverKind,
     with_box: bool,
-) -> Result<Box<dyn QpSolver>, clarabel::solver::SolverError> {
-    Ok(match kind {
-        QpSolverKind::Projection => Box::new(ProjectionSolver),
-        QpSolverKind::Clarabel => Box::new(ClarabelQp::new(with_box)?),
-    })
+    id: u32,
+) -> Result<FollowerQp, ControllerError> {
+    match kind {
+        QpSolverKind::Projection => Ok(FollowerQp::Projection(ProjectionSolver)),
+        #[cfg(feature = "clarabel")]
+        QpSolverKind::Clarabel => ClarabelQp::new(with_box)
+            .map(|s| FollowerQp::Clarabel(alloc::boxed::Box::new(s)))
+            .map_err(|source| ControllerError::Solver { id, source }),
+        #[cfg(not(feature = "clarabel"))]
+        QpSolverKind::Clarabel => {
+            let _ = with_box;
+            Err(ControllerError::SolverNotBuilt { id })
+        }
+    }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "clarabel"))]
 mod tests;

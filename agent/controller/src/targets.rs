@@ -2,7 +2,9 @@
 //! references (paper Sec. V-A and V-B). Both use direction vectors and 2-D cross products,
 //! never slopes, so vertical bearings need no special case.
 
-use swarm_model::geometry::{cross, perp, Vec2};
+#[allow(unused_imports)]
+use swarm_types::float::*;
+use swarm_types::geometry::{cross, perp, Vec2};
 
 /// If the base `d` is at least `2 eta`, no isosceles apex with legs `eta` exists; the apex
 /// is then built with legs `APEX_FALLBACK_RATIO * d / 2`.
@@ -76,7 +78,7 @@ pub fn rigidity_critical(r1: Vec2, r2: Vec2, eta: f64, desired_side: f64) -> Tar
 mod tests {
     use super::*;
     use proptest::prelude::*;
-    use swarm_model::geometry::bearing;
+    use swarm_types::geometry::bearing;
 
     fn v(x: f64, y: f64) -> Vec2 {
         Vec2::new(x, y)

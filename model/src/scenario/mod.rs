@@ -1,15 +1,16 @@
 //! Scenarios: parsed from TOML (`spec`), checked against every assumption of the paper
 //! (`validate`), and resolved into the form the runtime uses ([`Scenario`]).
 
+mod controller_config;
 mod spec;
 mod validate;
 
+pub use controller_config::ConfigError;
 pub use spec::*;
 
 use crate::geometry::Vec2;
 use crate::plan::Plan;
 use std::fmt;
-use std::path::Path;
 
 /// One broken rule: which field, what it holds, and what it should satisfy.
 #[derive(Clone, Debug, PartialEq)]
@@ -106,15 +107,6 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// Reads, parses and validates a scenario file.
-    pub fn from_path(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Scenario::from_toml(&text, &path.display().to_string())
-    }
-
     /// Parses and validates scenario text; `origin` names it in messages.
     pub fn from_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
         let file: ScenarioFile = toml::from_str(text).map_err(|source| ScenarioError::Parse {

@@ -62,7 +62,14 @@ pub(super) fn resolve(file: ScenarioFile) -> Result<Scenario, Vec<Violation>> {
         return Err(r.violations);
     }
     // Numbers and ids are sound: the geometric assumptions can be checked.
-    let scenario = build(&mut r, file);
+    let plan = file.plan.plan().map_err(|e| {
+        vec![Violation {
+            field: "plan.points".into(),
+            value: format!("{} vertices", e.vertices),
+            rule: e.to_string(),
+        }]
+    })?;
+    let scenario = build(&mut r, file, plan);
     if r.violations.is_empty() {
         Ok(scenario)
     } else {
@@ -209,7 +216,10 @@ fn check_agents(r: &mut Rules, f: &ScenarioFile) {
         format!("{leaders} leader(s)"),
         "needs at least 2 leaders: one cannot fix a bearing formation's scale (Lemma 1)",
     );
-    let plan_v0 = Plan::new(f.plan.clone()).sample(0.0).velocity;
+    let plan_v0 = f
+        .plan
+        .plan()
+        .map_or(Vec2::zeros(), |p| p.sample(0.0).velocity);
     for (k, a) in f.agents.iter().enumerate() {
         let at = |field: &str| format!("agents[{k}].{field}");
         r.finite(&at("desired"), &a.desired);
@@ -275,8 +285,7 @@ fn check_agents(r: &mut Rules, f: &ScenarioFile) {
 }
 
 /// Resolves agents (sorted by id), assigns references and checks the geometric assumptions.
-fn build(r: &mut Rules, f: ScenarioFile) -> Scenario {
-    let plan = Plan::new(f.plan.clone());
+fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
     let plan_v0 = plan.sample(0.0).velocity;
     let mut specs = f.agents.clone();
     specs.sort_by_key(|a| a.id);

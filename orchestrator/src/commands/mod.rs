@@ -50,7 +50,7 @@ pub fn with_actuation(
 fn load_as_written(path: Option<&Path>) -> Result<(Scenario, String)> {
     Ok(match path {
         Some(p) => {
-            let scenario = Scenario::from_path(p)?;
+            let scenario = swarm_runtime::files::read_scenario(p)?;
             let text = std::fs::read_to_string(p)?;
             (scenario, text)
         }
@@ -64,7 +64,7 @@ fn load_as_written(path: Option<&Path>) -> Result<(Scenario, String)> {
 /// Loads the scenario at `path`, or the embedded default.
 pub fn load(path: Option<&Path>) -> Result<Scenario> {
     Ok(match path {
-        Some(p) => Scenario::from_path(p)?,
+        Some(p) => swarm_runtime::files::read_scenario(p)?,
         None => Scenario::from_toml(DEFAULT_SCENARIO, DEFAULT_SCENARIO_ORIGIN)?,
     })
 }

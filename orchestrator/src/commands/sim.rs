@@ -35,31 +35,37 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     let duration = scenario.simulation.duration;
     let quiet = args.quiet;
     let csv_path = out.join("timeseries.csv");
-    let output = sim::simulate_recorded(&scenario, flight, Some(csv_path.clone()), |fraction| {
-        // Long runs show progress: in place on a terminal, every 5 s in a log.
-        let every = if terminal {
-            Duration::from_millis(200)
-        } else {
-            Duration::from_secs(5)
-        };
-        if quiet || started.elapsed() < Duration::from_secs(1) || last_print.elapsed() < every {
-            return;
-        }
-        last_print = Instant::now();
-        let line = format!(
-            "simulating {}: {:5.1} % (t = {:.1} of {:.1} s)",
-            scenario.name,
-            100.0 * fraction,
-            fraction * duration,
-            duration
-        );
-        if terminal {
-            err!("\r{line}");
-            let _ = std::io::stderr().flush();
-        } else {
-            errln!("{line}");
-        }
-    })?;
+    let output = sim::simulate_recorded(
+        &scenario,
+        &agent::factory::PaperControllers,
+        flight,
+        Some(csv_path.clone()),
+        |fraction| {
+            // Long runs show progress: in place on a terminal, every 5 s in a log.
+            let every = if terminal {
+                Duration::from_millis(200)
+            } else {
+                Duration::from_secs(5)
+            };
+            if quiet || started.elapsed() < Duration::from_secs(1) || last_print.elapsed() < every {
+                return;
+            }
+            last_print = Instant::now();
+            let line = format!(
+                "simulating {}: {:5.1} % (t = {:.1} of {:.1} s)",
+                scenario.name,
+                100.0 * fraction,
+                fraction * duration,
+                duration
+            );
+            if terminal {
+                err!("\r{line}");
+                let _ = std::io::stderr().flush();
+            } else {
+                errln!("{line}");
+            }
+        },
+    )?;
     if terminal && !quiet && started.elapsed() >= Duration::from_secs(1) {
         errln!();
     }

@@ -134,7 +134,7 @@ impl SwarmFacts {
                 .map(|a| a.references.map(|r| r.indices))
                 .collect(),
             desired: scenario.desired_positions(),
-            plan: scenario.plan.clone(),
+            plan: scenario.plan,
             range: SensingRange::new(scenario.sensing.lambda),
         }
     }

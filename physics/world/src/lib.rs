@@ -9,10 +9,12 @@ pub mod metrics;
 pub mod pipeline;
 pub mod recorder;
 pub mod timeseries;
+pub mod timing;
 pub mod world;
 
 pub use commands::{Applied, CommandBook, Rejection};
 pub use pipeline::{CommandSource, FrameSink, Inbox, Offer, OfferLog, Settled, TickPipeline};
-pub use recorder::{Frame, Recorder, RunSummary, TickTiming};
-pub use timeseries::{CsvError, CsvStream, Thinned, TimeSeries};
+pub use recorder::{Frame, Recorder, RunSummary};
+pub use timeseries::{SeriesError, Thinned, TimeSeries};
+pub use timing::TickTiming;
 pub use world::World;

@@ -9,7 +9,7 @@
 //! pipeline has no clock.
 
 use crate::commands::{CommandBook, Rejection};
-use crate::recorder::TickTiming;
+use crate::timing::TickTiming;
 use crate::world::World;
 use swarm_model::messages::Command;
 use swarm_model::Scenario;

@@ -2,7 +2,7 @@
 //! and the physics process admits or rejects a command by them.
 
 use crate::geometry::Vec2;
-use crate::scenario::{DynamicsKind, InputBounds};
+use crate::parameters::{DynamicsKind, InputBounds};
 
 /// Relative slack when admitting a command: a bound met with equality by a QP solver may come
 /// out a few ulps over.
@@ -58,7 +58,7 @@ impl InputBox {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::{DifferentialDriveBounds, DoubleIntegratorBounds};
+    use crate::parameters::{DifferentialDriveBounds, DoubleIntegratorBounds};
 
     #[test]
     fn bounds_follow_the_dynamics_and_admit_round_off_on_the_bound_only() {

@@ -1,10 +1,12 @@
-//! The run's JSON files (`report.json`, `physics.json`, `host-<h>.json`, ...) are written and
-//! read back through their serde types with these functions, whose errors name the file. A file
-//! is replaced whole (written beside, then renamed), so a process reading it never sees half.
+//! The run's files: scenarios read from disk, and its JSON files (`report.json`,
+//! `physics.json`, `host-<h>.json`, ...) written and read back through their serde types, with
+//! errors that name the file. A file is replaced whole (written beside, then renamed), so a
+//! process reading it never sees half.
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use swarm_model::{Scenario, ScenarioError};
 
 /// Why a JSON file of the run could not be written or read.
 #[derive(Debug, thiserror::Error)]
@@ -84,6 +86,15 @@ pub fn read_json<T: DeserializeOwned>(path: &Path, what: &'static str) -> Result
         what,
         source,
     })
+}
+
+/// Reads, parses and validates a scenario file.
+pub fn read_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Scenario::from_toml(&text, &path.display().to_string())
 }
 
 #[cfg(test)]
