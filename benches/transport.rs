@@ -393,7 +393,7 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(10.0);
     let o = Options { agents, seconds };
-    let machine = orchestrator::bench::Machine::read();
+    let machine = orchestrator::runner::bench::Machine::read();
     println!(
         "transport baseline: {agents} agent processes, 1 kHz, deadline 500 us, {seconds} s each; {} ({} cores), Linux {}",
         machine.cpu, machine.cores, machine.kernel

@@ -267,7 +267,7 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
     assert_eq!(listed, misses, "misses.csv lists every missed agent-tick");
     assert!(text.contains("misses caused by the runtime"), "{text}");
     // Both files read back through their one type, losslessly; the rejections add up.
-    let typed = orchestrator::report::RunReport::read(&out.join("report.json")).unwrap();
+    let typed = orchestrator::contract::report::RunReport::read(&out.join("report.json")).unwrap();
     assert_eq!(serde_json::to_value(&typed).unwrap(), report);
     let typed_rt = typed.runtime.as_ref().expect("a run has a runtime section");
     for a in &typed_rt.agents {
@@ -282,9 +282,9 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
         .realtime
         .agent_processes
         .iter()
-        .all(|p| matches!(p, orchestrator::report::AgentProcessStatus::Reported(s) if s.finished)));
+        .all(|p| matches!(p, orchestrator::contract::report::AgentProcessStatus::Reported(s) if s.finished)));
     let typed_latency =
-        orchestrator::latency::LatencyReport::read(&out.join("latency.json")).unwrap();
+        orchestrator::analysis::latency::LatencyReport::read(&out.join("latency.json")).unwrap();
     assert_eq!(serde_json::to_value(&typed_latency).unwrap(), latency);
     assert_eq!(typed_latency.overall["tick_latency"].count, ticks);
     assert_eq!(rt["deadline_misses"].as_u64().unwrap(), misses);

@@ -41,7 +41,7 @@ fn a_60_s_soak_of_a_generated_8_agent_swarm_stays_rigid_and_does_not_grow() {
     assert!(lines >= 5, "a status line every 10 s: {err}");
 
     let soak = json(&out.join("soak.json"));
-    let typed = orchestrator::soak::SoakReport::read(&out.join("soak.json")).unwrap();
+    let typed = orchestrator::runner::soak::SoakReport::read(&out.join("soak.json")).unwrap();
     assert_eq!(
         serde_json::to_value(&typed).unwrap(),
         soak,

@@ -122,8 +122,8 @@ pub struct ProcessArgs {
     pub connect_timeout_s: f64,
     /// What a failed agent process leads to: `on-failure` starts it again (its robots are
     /// held, then braked, meanwhile); `never` leaves it dead and fails the run.
-    #[arg(long, value_enum, default_value_t = orchestrator::supervise::RestartMode::OnFailure)]
-    pub restart: orchestrator::supervise::RestartMode,
+    #[arg(long, value_enum, default_value_t = orchestrator::processes::supervise::RestartMode::OnFailure)]
+    pub restart: orchestrator::processes::supervise::RestartMode,
     /// Restarts allowed per agent process; past them, its robots stay braked and the run fails.
     #[arg(long, default_value_t = 10)]
     pub max_restarts: u32,
@@ -223,8 +223,8 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 1000.0)]
     pub rate_hz: f64,
     /// Variants to run, in order.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [orchestrator::bench::Variant::Null, orchestrator::bench::Variant::Projection, orchestrator::bench::Variant::Clarabel])]
-    pub variants: Vec<orchestrator::bench::Variant>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [orchestrator::runner::bench::Variant::Null, orchestrator::runner::bench::Variant::Projection, orchestrator::runner::bench::Variant::Clarabel])]
+    pub variants: Vec<orchestrator::runner::bench::Variant>,
     /// Before the variants, run Debian's `cyclictest` (rt-tests) on the run's cores at the
     /// tick interval and the loop's priority for as long as one variant, and report its figures
     /// beside the runs' own floor probe.

@@ -1,24 +1,21 @@
-//! The orchestrator: what users launch. This library holds the in-process simulator, the
-//! report and the plots, so that tests and benchmarks use exactly what the binary runs.
+//! The orchestrator: what users launch, as a library that tests, benchmarks and programs of
+//! your own use exactly as the binary does. Layers, each importing only those below it:
+//! - [`contract`]: every report and file type;
+//! - [`analysis`]: misses, margin, latency sets, plots;
+//! - [`processes`]: launching, supervising, fault injection, the floor probe, the remote link;
+//! - [`runner`]: a run of processes from start to report, and the bench and soak built on it;
+//! - the commands, in the binary.
+//!
+//! Beside them, the in-process runs ([`sim`], [`replay`]), scenario generation ([`generate`],
+//! [`swarms`]), terminal output ([`console`]) and the units of the command line ([`units`]).
 
-pub mod bench;
-pub mod chaos;
+pub mod analysis;
 pub mod console;
-pub mod cyclictest;
-pub mod floor;
+pub mod contract;
 pub mod generate;
-pub mod latency;
-pub mod launch;
-pub mod margin;
-pub mod misses;
-pub mod plots;
-pub mod recorded;
-pub mod remote;
+pub mod processes;
 pub mod replay;
-pub mod report;
-pub mod run_outputs;
 pub mod runner;
 pub mod sim;
-pub mod soak;
-pub mod supervise;
 pub mod swarms;
+pub mod units;

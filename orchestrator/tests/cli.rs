@@ -112,10 +112,10 @@ fn sim_writes_a_consistent_report_time_series_and_plots() {
     assert!(column_switches > 0);
 
     // The file reads back through its one type, losslessly.
-    let typed = orchestrator::report::RunReport::read(&dir.join("report.json")).unwrap();
+    let typed = orchestrator::contract::report::RunReport::read(&dir.join("report.json")).unwrap();
     assert_eq!(
         typed.schema_version,
-        orchestrator::report::REPORT_SCHEMA_VERSION
+        orchestrator::contract::report::REPORT_SCHEMA_VERSION
     );
     assert_eq!(serde_json::to_value(&typed).unwrap(), report);
     assert!(typed.runtime.is_none(), "sim has no runtime section");

@@ -4,7 +4,7 @@
 use crate::cli::AgentsArgs;
 use anyhow::{anyhow, Result};
 use bridge::remote::{serve, RemoteOptions};
-use orchestrator::soak::seconds;
+use orchestrator::units::seconds;
 use orchestrator::{errln, outln};
 use std::process::ExitCode;
 use swarm_runtime::realtime::{self, RealtimeRequest};

@@ -2,11 +2,11 @@
 
 use crate::cli::BenchArgs;
 use anyhow::{bail, Context, Result};
-use orchestrator::bench::{
+use orchestrator::processes::cyclictest::{self, CyclictestReport};
+use orchestrator::runner::bench::RemoteBench;
+use orchestrator::runner::bench::{
     run_bench, table, BenchPlan, BenchReport, Machine, BENCH_SCHEMA_VERSION,
 };
-use orchestrator::cyclictest::{self, CyclictestReport};
-use orchestrator::remote::RemoteBench;
 use orchestrator::swarms::lattice_toml;
 use orchestrator::{errln, out};
 use std::path::PathBuf;

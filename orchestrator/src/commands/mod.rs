@@ -36,7 +36,7 @@ pub fn with_actuation(
     let Some(actuation) = actuation.filter(|&a| a != scenario.simulation.actuation) else {
         return Ok((scenario, text));
     };
-    let text = orchestrator::bench::set_fields(
+    let text = orchestrator::runner::bench::set_fields(
         &text,
         &[(
             "simulation",
@@ -71,7 +71,10 @@ pub fn load(path: Option<&Path>) -> Result<Scenario> {
 
 /// Prints the margin's line, warns when the measured latency needs more than `delta_safe`, and
 /// fails when `require` and the worst latency does.
-pub fn margin_verdict(report: &orchestrator::report::RunReport, require: bool) -> Result<()> {
+pub fn margin_verdict(
+    report: &orchestrator::contract::report::RunReport,
+    require: bool,
+) -> Result<()> {
     let Some(margin) = report.runtime.as_ref().and_then(|rt| rt.margin.as_ref()) else {
         return Ok(());
     };

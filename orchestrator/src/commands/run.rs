@@ -2,12 +2,12 @@
 
 use crate::cli::{AgentsPerProcess, ProcessArgs, RunArgs};
 use anyhow::{anyhow, bail, Result};
-use orchestrator::latency::PERCENTILES;
-use orchestrator::remote::RemoteRun;
-use orchestrator::report;
+use orchestrator::analysis::latency::PERCENTILES;
+use orchestrator::contract::report;
+use orchestrator::processes::remote::RemoteRun;
+use orchestrator::processes::supervise::{FailureKind, RestartPolicy};
 use orchestrator::runner::{run_swarm, Pinning, RunOptions, RunOutcome};
-use orchestrator::soak::{parse_duration_flag, seconds};
-use orchestrator::supervise::{FailureKind, RestartPolicy};
+use orchestrator::units::{parse_duration_flag, seconds};
 use orchestrator::{errln, out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -193,7 +193,7 @@ fn misses_lines(o: &RunOutcome) -> Option<String> {
     let with_misses = rt.loop_counts.ticks_with_misses;
     let share = 100.0 * with_misses as f64 / ticks.max(1) as f64;
     s += &format!("\n  ticks with a miss: {with_misses} ({share:.5} %)");
-    if let Some(f) = orchestrator::latency::floor_report(&o.result, &o.latency) {
+    if let Some(f) = orchestrator::analysis::latency::floor_report(&o.result, &o.latency) {
         if f.late_periods == 0 {
             s += ", where the floor had no period with a late wake-up";
         } else {
@@ -252,7 +252,7 @@ pub fn runtime_table(o: &RunOutcome) -> String {
             .collect();
         let _ = writeln!(s, "  {kind:<16}{cols}{:>9.1}", h.max() as f64 / 1000.0);
     }
-    if let Some(f) = orchestrator::latency::floor_report(&o.result, &o.latency) {
+    if let Some(f) = orchestrator::analysis::latency::floor_report(&o.result, &o.latency) {
         let cores: Vec<&str> = f.cores.keys().map(String::as_str).collect();
         let wakeups: u64 = f.cores.values().map(|c| c.count).sum();
         let _ = match f.deadline_ns {

@@ -2,8 +2,10 @@
 
 use crate::cli::SimArgs;
 use anyhow::{bail, Context, Result};
+use orchestrator::analysis::plots;
+use orchestrator::contract::report;
+use orchestrator::sim;
 use orchestrator::{err, errln, out, outln};
-use orchestrator::{plots, report, sim};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -122,7 +124,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         }
     }
     if let Some((stats, _)) = output.flight {
-        orchestrator::recorded::close(&mut report, &report_path, &out, Some(stats))?;
+        orchestrator::runner::recorded::close(&mut report, &report_path, &out, Some(stats))?;
         if report.recording.as_ref().is_some_and(|s| s.complete) {
             written.push(RECORDING_FILE);
         }

@@ -2,13 +2,14 @@
 
 use crate::cli::SoakArgs;
 use anyhow::{anyhow, bail, Result};
-use orchestrator::bench::set_fields;
-use orchestrator::chaos::ChaosSpec;
+use orchestrator::processes::chaos::ChaosSpec;
+use orchestrator::runner::bench::set_fields;
 use orchestrator::runner::run_swarm_monitored;
-use orchestrator::soak::{
-    parse_duration, seconds, shared_memory_files, trends, SharedMemoryFiles, SoakLimits,
-    SoakMonitor, SoakReport, SOAK_SCHEMA_VERSION,
+use orchestrator::runner::soak::{
+    shared_memory_files, trends, SharedMemoryFiles, SoakLimits, SoakMonitor, SoakReport,
+    SOAK_SCHEMA_VERSION,
 };
+use orchestrator::units::{parse_duration, seconds};
 use orchestrator::{errln, out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -60,7 +61,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
         }
     }
 
-    let machine = orchestrator::bench::Machine::read();
+    let machine = orchestrator::runner::bench::Machine::read();
     let shm_before = shared_memory_files();
     let mut monitor = SoakMonitor::new(&out, status_every, args.quiet);
     if !args.quiet {

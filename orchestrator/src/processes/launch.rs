@@ -1,7 +1,8 @@
 //! Starts a run's processes (one physics, one per group of agents): the plan, the binaries, the
 //! command lines, and stopping the agents at the end. Supervising them is `supervise.rs`.
 
-use serde::{Deserialize, Serialize};
+pub use crate::contract::process::AgentDeath;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -72,9 +73,9 @@ impl LaunchPlan {
     }
 
     /// Which core physics and each agent run on, for explaining misses.
-    pub fn run_cores(&self) -> crate::misses::RunCores {
+    pub fn run_cores(&self) -> crate::analysis::misses::RunCores {
         let n = self.agents.len();
-        crate::misses::RunCores {
+        crate::analysis::misses::RunCores {
             physics: self.physics_core,
             agents: (0..self.hosts())
                 .flat_map(|h| {
@@ -133,19 +134,6 @@ fn binary(dir: &Path, name: &'static str) -> Result<PathBuf, LaunchError> {
     } else {
         Err(LaunchError::MissingBinary { name, path })
     }
-}
-
-/// An agent process that ended before it was asked to.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct AgentDeath {
-    pub host: usize,
-    pub agents: Vec<u32>,
-    pub pid: u32,
-    /// Seconds after launch.
-    pub after_s: f64,
-    pub status: String,
-    /// Whether physics had started ticking.
-    pub during_run: bool,
 }
 
 /// An exit status as people say it: `exit code 3`, `killed by signal 9`.

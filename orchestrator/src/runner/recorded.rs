@@ -2,7 +2,7 @@
 //! `recording.mcap` as an attachment, so the one file holds the scenario, every tick and how
 //! the run ended.
 
-use crate::report::RunReport;
+use crate::contract::report::RunReport;
 use std::path::Path;
 use swarm_recording::{RecordingStats, RECORDING_FILE};
 use swarm_runtime::files::FileError;

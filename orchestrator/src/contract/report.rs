@@ -1,8 +1,8 @@
 //! The run's report: `report.json` for machines ([`RunReport`], written and read back through
 //! this one type) and a short table for people ([`summary_table`]).
 
-use crate::launch::AgentDeath;
-use crate::supervise::{Restart, RestartMode, RestartPolicy};
+use crate::contract::process::AgentDeath;
+use crate::contract::restart::{Restart, RestartMode, RestartPolicy};
 use agent::status::HostStatus;
 use physics::{LoopCounts, Pacing, RunStatus};
 use serde::{Deserialize, Serialize};
@@ -164,7 +164,7 @@ pub struct RuntimeReport {
     pub deadline_misses: u64,
     /// The same misses by whom they are charged to (`runtime` is the headline) and why.
     #[serde(default)]
-    pub misses: crate::misses::MissSplit,
+    pub misses: crate::contract::misses::MissSplit,
     /// Discarded commands by reason, over every agent.
     pub rejections: RejectionCounts,
     pub agents: Vec<AgentCounts>,
@@ -182,10 +182,10 @@ pub struct RuntimeReport {
     /// The sensing margin the measured control-loop latency needs, per follower, beside
     /// `delta_safe`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub margin: Option<crate::margin::MarginReport>,
+    pub margin: Option<crate::contract::margin::MarginReport>,
     /// Only for runs with agents on other hosts: the link and each remote agent process.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub remote: Option<crate::remote::RemoteReport>,
+    pub remote: Option<crate::contract::remote::RemoteReport>,
 }
 
 /// The restart policy the run had.

@@ -1,20 +1,27 @@
 //! `orchestrator run` as a library call: validate, launch, supervise, then turn what physics
 //! and the agent processes left into the run's report and latency outputs.
 
-use crate::chaos::{Chaos, ChaosSpec};
-use crate::floor::{run_cores, FloorProbe, ProbeWindow};
-use crate::latency::LatencySet;
-use crate::launch::{default_bin_dir, AgentDeath, LaunchPlan};
-use crate::margin::MarginReport;
-use crate::misses::MissAccount;
-use crate::remote::{RemoteLink, RemoteRun};
-use crate::report::{
+pub mod bench;
+mod outputs;
+pub mod recorded;
+pub mod soak;
+
+use crate::analysis::latency::LatencySet;
+use crate::analysis::margin::MarginReport;
+use crate::analysis::misses::MissAccount;
+use crate::contract::report::{
     Completion, FaultReport, ProcessCounts, RealtimeSection, RestartPolicyReport, RunReport,
     RuntimeReport,
 };
-pub use crate::run_outputs::read_series;
-use crate::run_outputs::{ended, physics_died, read_host_statuses, write_outputs};
-use crate::supervise::{launch_and_supervise, Restart, RestartPolicy, RunView, Supervision};
+use crate::processes::chaos::{Chaos, ChaosSpec};
+use crate::processes::floor::{run_cores, FloorProbe, ProbeWindow};
+use crate::processes::launch::{default_bin_dir, AgentDeath, LaunchPlan};
+use crate::processes::remote::{RemoteLink, RemoteRun};
+use crate::processes::supervise::{
+    launch_and_supervise, Restart, RestartPolicy, RunView, Supervision,
+};
+pub use crate::runner::outputs::read_series;
+use crate::runner::outputs::{ended, physics_died, read_host_statuses, write_outputs};
 use anyhow::{bail, Context, Result};
 use physics::misses::MISSES_FILE;
 use physics::{PhysicsResult, RunStatus};
@@ -269,7 +276,7 @@ pub fn run_swarm_monitored(
         .as_ref()
         .map_or(Vec::new(), |r| r.agents.clone());
     let remote_hosts = match &opts.remote {
-        Some(r) => crate::remote::remote_hosts(&agents, per_process, hosts, &r.agents)?,
+        Some(r) => crate::processes::remote::remote_hosts(&agents, per_process, hosts, &r.agents)?,
         None => Vec::new(),
     };
     let plan = LaunchPlan {
@@ -297,7 +304,7 @@ pub fn run_swarm_monitored(
         link: opts
             .remote
             .as_ref()
-            .map(|r| crate::remote::local_endpoint(&r.link)),
+            .map(|r| crate::processes::remote::local_endpoint(&r.link)),
         remote_hosts,
     };
     let link = match &opts.remote {
@@ -381,7 +388,7 @@ pub fn run_swarm_monitored(
     let hosts_status = read_host_statuses(&status_dir, hosts);
     let book_misses = result.agents.iter().map(|a| a.deadline_misses).sum();
     let misses = MissAccount::of_run(&raw_misses, cores, &floor, book_misses);
-    let stalls = crate::misses::write_stalls(&floor, &out.join("stalls.csv"));
+    let stalls = crate::analysis::misses::write_stalls(&floor, &out.join("stalls.csv"));
     let set = LatencySet::from_result(&result)
         .with_floor(floor)
         .with_misses(misses.split.clone())
@@ -473,7 +480,7 @@ pub fn run_swarm_monitored(
         }
     }
     if opts.record.is_some() {
-        crate::recorded::close(&mut report, &report_path, out, result.recording.clone())?;
+        crate::runner::recorded::close(&mut report, &report_path, out, result.recording.clone())?;
     }
     report.write(&report_path)?;
     Ok(RunOutcome {

@@ -18,50 +18,18 @@
 //!
 //! The bound and its assumptions are in `docs/METHOD.md`, "The margin latency needs".
 
-use crate::latency::LatencySet;
-use crate::misses::Cause;
+pub use crate::contract::margin::{transport, AgentMargin, MarginReport};
+
+use crate::analysis::latency::LatencySet;
+use crate::analysis::misses::Cause;
 use hdrhistogram::Histogram;
 use physics::misses::MissRecord;
-use serde::{Deserialize, Serialize};
 use swarm_model::scenario::Actuation;
 use swarm_model::Scenario;
 use swarm_world::RunSummary;
 
 /// The quantiles reported, by name.
 const QUANTILES: [(&str, f64); 3] = [("p99", 0.99), ("p99.99", 0.9999), ("max", 1.0)];
-
-/// One follower's need.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct AgentMargin {
-    pub id: u32,
-    /// `iceoryx2` (local) or `zenoh` (remote).
-    pub transport: String,
-    /// The largest rate at which one of its reference links changed length (m/s).
-    pub max_reference_speed: f64,
-    /// Control-loop latency of its accepted commands (s), at each quantile.
-    pub latency_s: [f64; 3],
-    /// How stale the command in force was, over every tick, misses included (s).
-    pub staleness_s: [f64; 3],
-    /// Missed ticks counted in `staleness_s`, and the longest run of them.
-    pub missed_ticks: u64,
-    pub longest_miss_run: u64,
-    /// The distance a reference link can open over that staleness (m).
-    pub need_m: [f64; 3],
-}
-
-/// The run's margin check.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct MarginReport {
-    pub delta_safe: f64,
-    pub lambda: f64,
-    pub actuation: Actuation,
-    pub period_s: f64,
-    /// Names of the quantiles of `latency_s` and `need_m`.
-    pub quantiles: [String; 3],
-    pub agents: Vec<AgentMargin>,
-    /// Followers whose need exceeds `delta_safe`, at each quantile.
-    pub exceeded: [Vec<u32>; 3],
-}
 
 /// How long a command of latency `latency_s` stays in force past the state it was computed on.
 pub fn staleness(latency_s: f64, period_s: f64, actuation: Actuation) -> f64 {
@@ -209,15 +177,6 @@ fn miss_runs(misses: &[(MissRecord, Cause)]) -> Vec<(u32, f64, u64)> {
         }
     }
     runs.into_iter().map(|(a, _, d, n)| (a, d, n)).collect()
-}
-
-/// The transport an agent's commands come over.
-pub fn transport(remote: &[u32], id: u32) -> &'static str {
-    if remote.contains(&id) {
-        "zenoh"
-    } else {
-        "iceoryx2"
-    }
 }
 
 #[cfg(test)]

@@ -2,13 +2,14 @@
 //! the remote `agents` commands started here for loopback tests and benchmarks (optionally
 //! behind a delaying, lossy relay), and what the run reports of its link.
 
+pub use crate::contract::remote::{RelayReport, RemoteHostReport, RemoteReport};
+
 use anyhow::{bail, Context, Result};
 use bridge::gateway::LinkStatus;
 use bridge::link::{check_endpoint, Assignment};
-use bridge::proxy::{LinkShape, Proxy, ProxyCounts};
-use bridge::router::{RemoteSlot, RunRouter};
+use bridge::proxy::{LinkShape, Proxy};
+use bridge::router::RunRouter;
 use bridge::wire::WIRE_VERSION;
-use serde::{Deserialize, Serialize};
 use std::net::SocketAddr;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -81,34 +82,6 @@ pub struct RemoteLink {
     spec: RemoteRun,
     remote_connect: String,
     opened: Instant,
-}
-
-/// What the run reports of its link.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RemoteReport {
-    pub link: String,
-    /// Where the remote hosts connected (the relay's address when there was one).
-    pub remote_connect: String,
-    pub agents: Vec<u32>,
-    pub hosts: Vec<RemoteHostReport>,
-    pub relay: Option<RelayReport>,
-    /// Payload bytes per second over the link, both ways, over the run's wall time (the relay's
-    /// count, Zenoh's framing and keep-alives included, when there was one).
-    pub link_bytes_per_s: f64,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RemoteHostReport {
-    #[serde(flatten)]
-    pub slot: RemoteSlot,
-    /// The gateway's own account, with the remote clock's estimated offset.
-    pub gateway: Option<LinkStatus>,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RelayReport {
-    pub shape: String,
-    pub counts: ProxyCounts,
 }
 
 impl RemoteLink {
@@ -227,99 +200,6 @@ impl Drop for RemoteLink {
             }
         }
     }
-}
-
-/// How `bench` runs remote agents: the same swarm with each count of them remote (the last
-/// agents in scenario order), launched here, over the link as shaped.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RemoteBench {
-    pub counts: Vec<usize>,
-    pub link: String,
-    pub shape: Option<LinkShape>,
-}
-
-impl RemoteBench {
-    /// The remote part of a run with the last `count` of `ids` remote (none for 0).
-    pub fn run(&self, ids: &[u32], count: usize) -> Option<RemoteRun> {
-        (count > 0).then(|| RemoteRun {
-            agents: ids[ids.len().saturating_sub(count)..].to_vec(),
-            link: self.link.clone(),
-            launch_here: true,
-            shape: self.shape,
-        })
-    }
-}
-
-/// A bench row's remote figures.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct RemoteRow {
-    pub remote_agents: usize,
-    /// `loopback`, or the relay's shape.
-    pub link: String,
-    /// Control loop of the local (iceoryx2) and the remote (Zenoh) agents (us).
-    pub local_loop_p50_us: f64,
-    pub local_loop_p99_us: f64,
-    pub zenoh_loop_p50_us: f64,
-    pub zenoh_loop_p99_us: f64,
-    pub zenoh_loop_p9999_us: f64,
-    pub zenoh_loop_max_us: f64,
-    /// Misses charged to the link.
-    pub link_misses: u64,
-    /// Bytes per second over the link, both ways (kB/s).
-    pub link_kbytes_per_s: f64,
-}
-
-impl RemoteRow {
-    pub fn of(o: &crate::runner::RunOutcome, remote_agents: usize) -> RemoteRow {
-        let l = &o.latency;
-        let at = |kind: &str, q: f64| {
-            l.overall(kind)
-                .filter(|h| !h.is_empty())
-                .map_or(0.0, |h| h.value_at_quantile(q) as f64 / 1e3)
-        };
-        let local = if remote_agents > 0 {
-            "control_loop-iceoryx2"
-        } else {
-            "control_loop"
-        };
-        let rt = o.report.runtime.as_ref();
-        let remote = rt.and_then(|rt| rt.remote.as_ref());
-        RemoteRow {
-            remote_agents,
-            link: remote
-                .and_then(|r| r.relay.as_ref())
-                .map_or("loopback".to_string(), |r| r.shape.clone()),
-            local_loop_p50_us: at(local, 0.5),
-            local_loop_p99_us: at(local, 0.99),
-            zenoh_loop_p50_us: at("control_loop-zenoh", 0.5),
-            zenoh_loop_p99_us: at("control_loop-zenoh", 0.99),
-            zenoh_loop_p9999_us: at("control_loop-zenoh", 0.9999),
-            zenoh_loop_max_us: at("control_loop-zenoh", 1.0),
-            link_misses: rt.map_or(0, |rt| rt.misses.link),
-            link_kbytes_per_s: remote.map_or(0.0, |r| r.link_bytes_per_s / 1e3),
-        }
-    }
-}
-
-/// The bench table of the rows with remote figures (empty when none has them).
-pub fn remote_table(rows: &[crate::bench::BenchRow]) -> String {
-    use std::fmt::Write as _;
-    let mut s = String::new();
-    for row in rows {
-        let Some(r) = &row.remote else { continue };
-        if s.is_empty() {
-            s.push_str("\n| variant | remote | link | local loop p50 | local loop p99 | zenoh loop p50 | p99 | p99.99 | max | link misses | link kB/s | margin needed p99 / p99.99 / max (mm) | delta_safe (mm) |\n|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|\n");
-        }
-        let [a, b, c] = row.margin_need_m.map(|m| m * 1e3);
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.1} | {a:.2} / {b:.2} / {c:.2} | {:.0} |",
-            row.variant.name(), r.remote_agents, r.link, r.local_loop_p50_us, r.local_loop_p99_us,
-            r.zenoh_loop_p50_us, r.zenoh_loop_p99_us, r.zenoh_loop_p9999_us, r.zenoh_loop_max_us,
-            r.link_misses, r.link_kbytes_per_s, row.delta_safe_m * 1e3
-        );
-    }
-    s
 }
 
 #[cfg(test)]

@@ -2,28 +2,11 @@
 //! randomly chosen agent process at the kill period and SIGSTOPs one at the hang period. The
 //! choice is seeded, so a run can be repeated fault for fault.
 
+pub use crate::contract::restart::Injection;
+pub use crate::contract::soak::ChaosSpec;
 use crate::generate::SplitMix;
-use crate::soak::parse_duration_flag;
-use serde::{Deserialize, Serialize};
+use crate::units::parse_duration_flag;
 use std::time::Duration;
-
-/// A fault the chaos schedule injects.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Injection {
-    /// SIGKILL: a crash.
-    Kill,
-    /// SIGSTOP: a hang (alive, silent).
-    Stop,
-}
-
-/// The schedule as given on the command line.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ChaosSpec {
-    pub kill_every_s: f64,
-    pub hang_every_s: Option<f64>,
-    pub seed: u64,
-}
 
 impl ChaosSpec {
     /// Parses `kill-every=10s[,hang-every=60s][,seed=S]`.

@@ -2,55 +2,19 @@
 //! a null controller (the same IPC, no computation) beside the full controller with each QP
 //! solver, so the runtime's own cost is visible next to the controller's.
 
-use crate::cyclictest::CyclictestReport;
-use crate::latency::{floor_report, FLOOR_KIND};
+pub use crate::contract::bench::{
+    BenchReport, BenchRow, Machine, RemoteRow, Variant, BENCH_SCHEMA_VERSION,
+};
+
+use crate::analysis::latency::{floor_report, FLOOR_KIND};
+use crate::processes::remote::RemoteRun;
 use crate::runner::{run_swarm, RunOptions, RunOutcome};
 use anyhow::{anyhow, Context, Result};
-use serde::{Deserialize, Serialize};
+use bridge::proxy::LinkShape;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use swarm_model::Scenario;
 use swarm_runtime::files::{read_json, write_json, FileError};
-
-/// What computes the commands in one variant.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Variant {
-    /// Zero inputs at once: the runtime alone.
-    Null,
-    /// The controller with the exact projection QP solver.
-    Projection,
-    /// The controller with Clarabel.
-    Clarabel,
-}
-
-impl Variant {
-    pub fn name(self) -> &'static str {
-        match self {
-            Variant::Null => "null",
-            Variant::Projection => "projection",
-            Variant::Clarabel => "clarabel",
-        }
-    }
-}
-
-/// Raised whenever a field of `bench.json` changes meaning or is removed.
-pub const BENCH_SCHEMA_VERSION: u32 = 1;
-
-/// `bench.json`: every variant's figures with the machine they come from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct BenchReport {
-    pub schema_version: u32,
-    pub swarm: String,
-    pub machine: Machine,
-    pub rate_hz: f64,
-    pub duration_s: f64,
-    pub deadline_us: f64,
-    pub rows: Vec<BenchRow>,
-    /// `--cyclictest`: what cyclictest measured on the same cores before the variants.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cyclictest: Option<CyclictestReport>,
-}
 
 impl BenchReport {
     pub fn write(&self, path: &Path) -> Result<(), FileError> {
@@ -60,66 +24,6 @@ impl BenchReport {
     pub fn read(path: &Path) -> Result<BenchReport, FileError> {
         read_json(path, "bench report")
     }
-}
-
-/// One variant's figures. Latencies in microseconds.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct BenchRow {
-    pub variant: Variant,
-    pub agents: usize,
-    pub agent_processes: usize,
-    pub ticks: u64,
-    pub deadline_misses: u64,
-    /// The misses charged to the runtime, the platform and the controller.
-    #[serde(default)]
-    pub runtime_misses: u64,
-    #[serde(default)]
-    pub platform_misses: u64,
-    #[serde(default)]
-    pub controller_misses: u64,
-    /// Ticks with at least one miss, in % of ticks.
-    #[serde(default)]
-    pub ticks_missed_pct: f64,
-    pub overruns: u64,
-    pub tick_p50_us: f64,
-    pub tick_p99_us: f64,
-    pub tick_p999_us: f64,
-    pub tick_max_us: f64,
-    pub loop_p50_us: f64,
-    pub loop_p99_us: f64,
-    pub compute_p99_us: f64,
-    pub jitter_p99_us: f64,
-    /// CPU time of every process of the run over its wall time, in % of one core.
-    pub cpu_pct_of_one_core: f64,
-    /// The platform's floor probed during this variant's run: lateness percentiles and the
-    /// share of wake-ups later than the deadline (%).
-    #[serde(default)]
-    pub floor_p50_us: f64,
-    #[serde(default)]
-    pub floor_p99_us: f64,
-    #[serde(default)]
-    pub floor_max_us: f64,
-    #[serde(default)]
-    pub floor_late_pct: f64,
-    pub realtime_failures: Vec<String>,
-    /// The sensing margin the worst follower's measured staleness needs at p99, p99.99 and max
-    /// (m), and the scenario's delta_safe (m).
-    #[serde(default)]
-    pub margin_need_m: [f64; 3],
-    #[serde(default)]
-    pub delta_safe_m: f64,
-    /// With `--remote-counts`: the remote agents, the link and what it did.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub remote: Option<crate::remote::RemoteRow>,
-}
-
-/// The machine the figures come from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Machine {
-    pub cpu: String,
-    pub cores: usize,
-    pub kernel: String,
-    pub sched_rt_runtime_us: String,
 }
 
 impl Machine {
@@ -249,7 +153,7 @@ pub struct BenchPlan<'a> {
     pub duration_s: f64,
     pub variants: &'a [Variant],
     pub opts: &'a RunOptions,
-    pub remote: Option<&'a crate::remote::RemoteBench>,
+    pub remote: Option<&'a RemoteBench>,
 }
 
 pub fn run_bench(
@@ -290,7 +194,7 @@ pub fn run_bench(
             let outcome = run_swarm(&text, &scenario, &dir, &o)?;
             let mut r = row(v, &outcome, children_cpu_s() - cpu0);
             if remote.is_some() {
-                r.remote = Some(crate::remote::RemoteRow::of(&outcome, count));
+                r.remote = Some(RemoteRow::of(&outcome, count));
             }
             progress(&r);
             rows.push(r);
@@ -337,13 +241,87 @@ pub fn table(
         );
     }
     let _ = writeln!(s, "\nlatencies in us; tick = scheduled release -> all commands in; loop = measurement published -> command received; floor = the platform's own wake-up lateness, probed on the run's cores during the same run (late: past the deadline)");
-    let remote = crate::remote::remote_table(rows);
+    let remote = remote_table(rows);
     s.push_str(&remote);
     if !remote.is_empty() {
         let _ = writeln!(s, "\nremote: the last agents in scenario order, each served by an `orchestrator agents` process on this machine over Zenoh; local loop = the iceoryx2 agents' control loop; margin = the sensing margin the worst follower's measured staleness needs (docs/METHOD.md)");
     }
     for f in rows.iter().flat_map(|r| r.realtime_failures.iter()).take(3) {
         let _ = writeln!(s, "real-time setting not applied: {f}");
+    }
+    s
+}
+
+/// How `bench` runs remote agents: the same swarm with each count of them remote (the last
+/// agents in scenario order), launched here, over the link as shaped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RemoteBench {
+    pub counts: Vec<usize>,
+    pub link: String,
+    pub shape: Option<LinkShape>,
+}
+
+impl RemoteBench {
+    /// The remote part of a run with the last `count` of `ids` remote (none for 0).
+    pub fn run(&self, ids: &[u32], count: usize) -> Option<RemoteRun> {
+        (count > 0).then(|| RemoteRun {
+            agents: ids[ids.len().saturating_sub(count)..].to_vec(),
+            link: self.link.clone(),
+            launch_here: true,
+            shape: self.shape,
+        })
+    }
+}
+
+impl RemoteRow {
+    pub fn of(o: &crate::runner::RunOutcome, remote_agents: usize) -> RemoteRow {
+        let l = &o.latency;
+        let at = |kind: &str, q: f64| {
+            l.overall(kind)
+                .filter(|h| !h.is_empty())
+                .map_or(0.0, |h| h.value_at_quantile(q) as f64 / 1e3)
+        };
+        let local = if remote_agents > 0 {
+            "control_loop-iceoryx2"
+        } else {
+            "control_loop"
+        };
+        let rt = o.report.runtime.as_ref();
+        let remote = rt.and_then(|rt| rt.remote.as_ref());
+        RemoteRow {
+            remote_agents,
+            link: remote
+                .and_then(|r| r.relay.as_ref())
+                .map_or("loopback".to_string(), |r| r.shape.clone()),
+            local_loop_p50_us: at(local, 0.5),
+            local_loop_p99_us: at(local, 0.99),
+            zenoh_loop_p50_us: at("control_loop-zenoh", 0.5),
+            zenoh_loop_p99_us: at("control_loop-zenoh", 0.99),
+            zenoh_loop_p9999_us: at("control_loop-zenoh", 0.9999),
+            zenoh_loop_max_us: at("control_loop-zenoh", 1.0),
+            link_misses: rt.map_or(0, |rt| rt.misses.link),
+            link_kbytes_per_s: remote.map_or(0.0, |r| r.link_bytes_per_s / 1e3),
+        }
+    }
+}
+
+/// The bench table of the rows with remote figures (empty when none has them).
+pub fn remote_table(rows: &[crate::runner::bench::BenchRow]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    for row in rows {
+        let Some(r) = &row.remote else { continue };
+        if s.is_empty() {
+            s.push_str("\n| variant | remote | link | local loop p50 | local loop p99 | zenoh loop p50 | p99 | p99.99 | max | link misses | link kB/s | margin needed p99 / p99.99 / max (mm) | delta_safe (mm) |\n|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|\n");
+        }
+        let [a, b, c] = row.margin_need_m.map(|m| m * 1e3);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.1} | {a:.2} / {b:.2} / {c:.2} | {:.0} |",
+            row.variant.name(), r.remote_agents, r.link, r.local_loop_p50_us, r.local_loop_p99_us,
+            r.zenoh_loop_p50_us, r.zenoh_loop_p99_us, r.zenoh_loop_p9999_us, r.zenoh_loop_max_us,
+            r.link_misses, r.link_kbytes_per_s, row.delta_safe_m * 1e3
+        );
     }
     s
 }

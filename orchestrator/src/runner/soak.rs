@@ -2,43 +2,18 @@
 //! physics's live status and every process's resident memory and open files, prints a status
 //! line, and keeps the samples; at the end it checks the pass/fail limits.
 
-use crate::bench::Machine;
-use crate::chaos::ChaosSpec;
+pub use crate::contract::soak::{
+    ProcessSample, ProcessTrend, Sample, SharedMemoryFiles, SoakLimits, SoakReport,
+    SOAK_SCHEMA_VERSION,
+};
+
 use crate::errln;
-use crate::report::RealtimeSection;
-use crate::supervise::{Restart, RunView};
+use crate::processes::supervise::RunView;
 use physics::telemetry::LiveStatus;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use swarm_runtime::files::{read_json, write_json, FileError};
-
-/// One process's resident memory and open files at one sample.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ProcessSample {
-    pub process: String,
-    pub pid: u32,
-    pub rss_kib: u64,
-    pub open_files: usize,
-}
-
-/// Everything sampled at one status period.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Sample {
-    /// Seconds since launch.
-    pub t_s: f64,
-    pub status: Option<LiveStatus>,
-    pub processes: Vec<ProcessSample>,
-    /// Agent-process failures so far, and the last rejoin latency (ms) of a restarted one.
-    #[serde(default)]
-    pub restarts: usize,
-    #[serde(default)]
-    pub last_rejoin_ms: Option<f64>,
-    /// The misses explained so far (those physics has written out).
-    #[serde(default)]
-    pub misses: Option<crate::misses::MissSplit>,
-}
 
 /// Resident set size in KiB, from `/proc/<pid>/status`.
 pub fn rss_kib(pid: u32) -> Option<u64> {
@@ -185,18 +160,6 @@ pub fn status_line(s: &Sample) -> String {
     }
 }
 
-/// Per process: the first and the last sample's memory and open files, and the growth.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ProcessTrend {
-    pub process: String,
-    pub first_rss_kib: u64,
-    pub last_rss_kib: u64,
-    pub max_rss_kib: u64,
-    pub rss_growth_pct: f64,
-    pub first_open_files: usize,
-    pub last_open_files: usize,
-}
-
 /// Memory growth is measured from the first sample (after start-up) to the last.
 pub fn trends(samples: &[Sample]) -> Vec<ProcessTrend> {
     let mut by: BTreeMap<String, Vec<&ProcessSample>> = BTreeMap::new();
@@ -226,60 +189,6 @@ pub fn trends(samples: &[Sample]) -> Vec<ProcessTrend> {
         .collect()
 }
 
-/// Raised whenever a field of `soak.json` changes meaning or is removed.
-pub const SOAK_SCHEMA_VERSION: u32 = 1;
-
-/// `soak.json`: the soak's samples, trends, limits and verdict. Documented field by field in
-/// `docs/OUTPUTS.md`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SoakReport {
-    pub schema_version: u32,
-    pub scenario: String,
-    pub machine: Machine,
-    pub realtime: Option<RealtimeSection>,
-    pub duration_s: f64,
-    pub status_every_s: f64,
-    pub ticks: u64,
-    pub deadline_misses: u64,
-    /// The misses by whom they are charged to (`runtime` is the headline).
-    #[serde(default)]
-    pub misses: crate::misses::MissSplit,
-    pub min_log10_det_bff: f64,
-    pub rigidity_lost_intervals: Vec<[f64; 2]>,
-    pub processes: Vec<ProcessTrend>,
-    pub samples: Vec<Sample>,
-    /// The injected fault schedule, if any.
-    pub chaos: Option<ChaosSpec>,
-    /// Every agent-process failure with its rejoin figures (as `report.json`'s
-    /// `runtime.restarts`).
-    pub faults: Vec<Restart>,
-    pub shared_memory_files: SharedMemoryFiles,
-    pub limits: SoakLimits,
-    pub failures: Vec<String>,
-    pub passed: bool,
-}
-
-/// iceoryx2's files on the host before and after the soak.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SharedMemoryFiles {
-    pub before: usize,
-    pub after: usize,
-    /// Files present after the soak that were not before it.
-    pub left_by_the_run: Vec<String>,
-}
-
-/// The pass/fail limits the soak was run with.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SoakLimits {
-    pub max_deadline_misses: Option<u64>,
-    #[serde(default)]
-    pub max_runtime_misses: Option<u64>,
-    #[serde(default)]
-    pub max_rejoin_ms: Option<f64>,
-    pub max_rss_growth_pct: Option<f64>,
-    pub require_rigid: bool,
-}
-
 impl SoakReport {
     pub fn write(&self, path: &Path) -> Result<(), FileError> {
         write_json(path, "soak report", self)
@@ -290,81 +199,13 @@ impl SoakReport {
     }
 }
 
-/// The longest duration any flag takes (a year): beyond, a number is a typo, not a plan.
-pub const MAX_DURATION_S: f64 = 365.0 * 24.0 * 3600.0;
-
-/// Parses `90`, `90s`, `10m`, `1h`, `1h30m` given to `--duration`.
-pub fn parse_duration(text: &str) -> Result<Duration, String> {
-    parse_duration_flag("--duration", text)
-}
-
-/// Parses a positive duration given to `flag` as seconds or `90s`, `10m`, `1h`, `1h30m`, at most
-/// [`MAX_DURATION_S`].
-pub fn parse_duration_flag(flag: &str, text: &str) -> Result<Duration, String> {
-    let bad = || {
-        format!("{flag} {text:?}: expected seconds or a duration like 200ms, 90s, 10m, 1h, 1h30m")
-    };
-    let millis = text.strip_suffix("ms").map(str::parse::<f64>);
-    let total = match (millis, text.parse::<f64>()) {
-        (Some(Ok(ms)), _) => ms / 1000.0,
-        (Some(Err(_)), _) => return Err(bad()),
-        (None, Ok(s)) => s,
-        (None, Err(_)) => {
-            let mut total = 0.0;
-            let mut number = String::new();
-            for c in text.chars() {
-                if c.is_ascii_digit() || c == '.' {
-                    number.push(c);
-                    continue;
-                }
-                let unit = match c {
-                    'h' => 3600.0,
-                    'm' => 60.0,
-                    's' => 1.0,
-                    _ => return Err(bad()),
-                };
-                total += number.parse::<f64>().map_err(|_| bad())? * unit;
-                number.clear();
-            }
-            if !number.is_empty() {
-                return Err(bad());
-            }
-            total
-        }
-    };
-    seconds(flag, total).map_err(|rule| format!("{flag} {text:?}: {rule}"))
-}
-
-/// `value` seconds as a duration, if it is positive, finite and at most [`MAX_DURATION_S`];
-/// otherwise the rule it breaks.
-pub fn seconds(flag: &str, value: f64) -> Result<Duration, String> {
-    if !(value.is_finite() && value > 0.0 && value <= MAX_DURATION_S) {
-        return Err(format!(
-            "{flag} must be a positive number of seconds of at most {MAX_DURATION_S} (a year), not {value:?}"
-        ));
-    }
-    Ok(Duration::from_secs_f64(value))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn durations_read_as_people_write_them() {
-        assert_eq!(parse_duration("90").unwrap(), Duration::from_secs(90));
-        assert_eq!(parse_duration("1h30m").unwrap(), Duration::from_secs(5400));
-        assert_eq!(parse_duration("10m").unwrap(), Duration::from_secs(600));
-        assert_eq!(parse_duration("2.5s").unwrap(), Duration::from_millis(2500));
-        for bad in ["", "0", "-5", "1x", "1h5", "h"] {
-            let e = parse_duration(bad).unwrap_err();
-            assert!(e.contains("--duration"), "{bad}: {e}");
-        }
-    }
-
-    #[test]
     fn the_status_line_splits_the_misses_when_they_are_explained() {
-        let split = crate::misses::MissSplit {
+        let split = crate::analysis::misses::MissSplit {
             total: 3,
             runtime: 1,
             platform: 2,

@@ -1,4 +1,5 @@
 use super::*;
+use crate::contract::misses::Charge;
 
 const US: u64 = 1000;
 

@@ -10,56 +10,28 @@
 //!
 //! It runs at SCHED_FIFO one above the run's priority (1 when the run has none): a probe the
 //! run's own processes can delay would count their load as the platform's, and the misses it
-//! explains ([`crate::misses`]) would be charged to the wrong side. Waking once a period for a
+//! explains ([`crate::analysis::misses`]) would be charged to the wrong side. Waking once a period for a
 //! few microseconds, it costs the run next to nothing. A wake-up later than [`STALL_MIN_NS`] marks its core stalled from the deadline to the
 //! wake-up.
 
-use hdrhistogram::Histogram;
+pub use crate::contract::floor::{CoreFloor, Stall, SAMPLES_PER_PERIOD, STALL_MIN_NS};
+
 use physics::latency::empty_histogram;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use swarm_runtime::clock::{now_ns, sleep_until_ns};
-use swarm_runtime::realtime::{self, RealtimeReport, RealtimeRequest};
+use swarm_runtime::realtime::{self, RealtimeRequest};
 
-/// Wake-ups per tick period. Once a period would see a stall shorter than a period only when
-/// one of its deadlines falls inside it, and this VM's stalls of 0.5-2 ms came at a phase the
-/// probe's deadlines often missed: in one 10-minute run the agents of a core woke 1-5 ms late
-/// while its probe, once a period, saw nothing. Four times a period sees every stall longer than
-/// a quarter period, for a few microseconds of a core per wake-up.
-pub const SAMPLES_PER_PERIOD: u64 = 4;
 /// Wake-ups between two looks at the marker files: 64 ms at 1 kHz.
 const CHECK_EVERY: u64 = 64 * SAMPLES_PER_PERIOD;
-/// A wake-up this late marks a stall: above the floor's usual lateness here (p50 40-50 us,
-/// p99 about 200 us), below half the smallest stage a miss is charged to at 1 kHz (125 us).
-pub const STALL_MIN_NS: u64 = 100_000;
 /// Stalls kept per core (16 MB); later ones are counted only.
 const MAX_STALLS: usize = 1 << 20;
 /// The probe's SCHED_FIFO priority: one above the run's (the agents share physics's), 1 when the
 /// run has none, so nothing of the run can delay it.
 fn probe_priority(run: Option<i32>) -> i32 {
     run.map_or(1, |p| (p + 1).min(99))
-}
-
-/// A stretch of time a core did not run the probe when it should have.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Stall {
-    pub start_ns: u64,
-    pub end_ns: u64,
-}
-
-/// What one core's probe measured.
-pub struct CoreFloor {
-    pub core: usize,
-    /// Lateness of every wake-up while the loop ran (ns).
-    pub lateness: Histogram<u64>,
-    /// How the probe's own pinning and priority went.
-    pub settings: RealtimeReport,
-    /// Every stall while the loop ran, in time order (the first [`MAX_STALLS`]).
-    pub stalls: Vec<Stall>,
-    /// Stalls beyond those kept.
-    pub stalls_not_kept: u64,
 }
 
 /// Stalls as they happen, for a live account of the misses (best effort: a full channel
@@ -122,7 +94,8 @@ impl FloorProbe {
     }
 
     /// Whether every thread has ended on its own (its window closed).
-    pub fn ended(&self) -> bool {
+    #[cfg(test)]
+    fn ended(&self) -> bool {
         self.threads.iter().all(|t| t.is_finished())
     }
 

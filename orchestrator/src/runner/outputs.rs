@@ -3,11 +3,11 @@
 //! that died without writing one; the agent processes' status files; the streamed time series
 //! read back.
 
-use crate::latency::{self, LatencyReport, LatencySet};
-use crate::plots;
-use crate::report::{AgentProcessStatus, RunReport};
+use crate::analysis::latency::{self, LatencyReport, LatencySet};
+use crate::analysis::plots;
+use crate::contract::report::{AgentProcessStatus, RunReport};
+use crate::processes::supervise::Supervision;
 use crate::runner::{RunMode, RunOptions};
-use crate::supervise::Supervision;
 use agent::status::HostStatus;
 use anyhow::{anyhow, Context, Result};
 use physics::DEFAULT_LOCKSTEP_TIMEOUT_MS;
@@ -116,7 +116,7 @@ pub(crate) fn ended(result: &PhysicsResult, supervision: &Supervision) -> String
         }
         RunStatus::Died => format!(
             "physics died ({})",
-            crate::launch::describe(supervision.physics_status)
+            crate::processes::launch::describe(supervision.physics_status)
         ),
     }
 }
@@ -141,7 +141,7 @@ pub(crate) fn physics_died(
         RunStatus::Died,
         format!(
             "the physics process ended ({}) without its result: {why:#}",
-            crate::launch::describe(supervision.physics_status)
+            crate::processes::launch::describe(supervision.physics_status)
         ),
     );
     result.period_ns = period_ns;

@@ -5,14 +5,15 @@
 //! ticking; its iceoryx2 resources are removed first, so the new process takes the same ports.
 //! Every restart is timed: failure, detection, new process, first accepted command.
 
-use crate::chaos::{Chaos, Injection};
-use crate::launch::{
+pub use crate::contract::restart::{FailureKind, Restart, RestartMode, RestartPolicy};
+
+use crate::processes::chaos::{Chaos, Injection};
+use crate::processes::launch::{
     check_binaries, describe, signal, spawn_agent, spawn_physics, stop_agents, AgentDeath,
     LaunchError, LaunchPlan,
 };
-use agent::status::{HostStatus, Startup};
+use agent::status::HostStatus;
 use physics::liveness::Liveness;
-use serde::{Deserialize, Serialize};
 use std::process::{Child, ExitStatus};
 use std::time::{Duration, Instant};
 use swarm_runtime::clock::now_ns;
@@ -31,91 +32,6 @@ const MAX_BACKOFF: Duration = Duration::from_secs(2);
 /// silent agent): it is killed, and the run ends as if it had died.
 const PHYSICS_SILENT: Duration = Duration::from_secs(5);
 
-/// What to do when an agent process fails during the run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RestartMode {
-    /// Leave it dead: its robots brake to a safe stop and the run exits non-zero.
-    Never,
-    /// Start it again (up to `max_restarts` times per agent process).
-    #[default]
-    OnFailure,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RestartPolicy {
-    pub mode: RestartMode,
-    /// Per agent process.
-    pub max_restarts: u32,
-    /// Wait before restarting a process that failed again less than a second after its own
-    /// start; doubled on each further failure in a row (up to 2 s). A process that ran well
-    /// restarts at once.
-    pub backoff: Duration,
-    /// None of a process's agents accepted for this long while it is alive: hung.
-    pub hang_after: Duration,
-}
-
-impl Default for RestartPolicy {
-    fn default() -> Self {
-        RestartPolicy {
-            mode: RestartMode::OnFailure,
-            max_restarts: 10,
-            backoff: Duration::from_millis(10),
-            hang_after: Duration::from_millis(200),
-        }
-    }
-}
-
-/// How an agent process failed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum FailureKind {
-    /// It exited or was killed.
-    Crash,
-    /// It was alive but answered nothing for `--hang-after`, and was killed.
-    Hang,
-}
-
-/// One failure of an agent process and, if it was restarted, its rejoin.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Restart {
-    pub host: usize,
-    pub agents: Vec<u32>,
-    pub kind: FailureKind,
-    /// Injected by `--chaos` (`kill` or `stop`), or `None` for a real failure.
-    pub injected: Option<Injection>,
-    /// The exit status of the failed process.
-    pub status: String,
-    /// When it failed: the injection, the last accepted command of a hung process, or (for a
-    /// crash) when its exit was seen (ns of `CLOCK_MONOTONIC`).
-    pub failed_ns: u64,
-    pub detected_ns: u64,
-    /// When the new process was started; `None`: not restarted (budget spent, or run over).
-    pub spawned_ns: Option<u64>,
-    /// The new process's own start-up times, from its status file.
-    pub startup: Option<Startup>,
-    /// When physics accepted the new process's first command, and at which tick.
-    pub first_accepted_ns: Option<u64>,
-    pub first_accepted_tick: Option<u64>,
-    /// The physics tick at the failure, at the detection and at the new process's start (as
-    /// far as the liveness file shows).
-    pub failed_tick: u64,
-    pub detected_tick: u64,
-    pub spawned_tick: Option<u64>,
-    /// The same times in ms after the failure: detected, new process started, rejoined (its
-    /// first command accepted).
-    pub detected_after_ms: f64,
-    pub spawned_after_ms: Option<f64>,
-    pub rejoined_after_ms: Option<f64>,
-}
-
-impl Restart {
-    /// Failure -> first accepted command of the new process (ms): the rejoin latency.
-    pub fn rejoin_ms(&self) -> Option<f64> {
-        self.rejoined_after_ms
-    }
-}
-
 /// What a monitor sees of a run while it goes.
 #[derive(Clone, Copy)]
 pub struct RunView<'a> {
@@ -128,7 +44,7 @@ pub struct RunView<'a> {
     /// Every failure so far, in order.
     pub restarts: &'a [Restart],
     /// The misses explained so far (the runner fills it in).
-    pub misses: Option<&'a crate::misses::MissSplit>,
+    pub misses: Option<&'a crate::analysis::misses::MissSplit>,
 }
 
 /// How the processes ended.

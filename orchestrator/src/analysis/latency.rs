@@ -2,85 +2,23 @@
 //! overall), one HdrHistogram percentile-distribution file (`.hgrm`) per histogram, which the
 //! standard HdrHistogram plotters read, and `latency.png` with the percentile curves.
 
-use crate::floor::CoreFloor;
-use crate::misses::MissSplit;
-use crate::plots::{ensure_font, FONT};
+pub use crate::contract::latency::{
+    AgentLatency, FloorReport, LatencyReport, LatencyStats, FLOOR_KIND, LATENCY_SCHEMA_VERSION,
+    PERCENTILES,
+};
+
+use crate::analysis::misses::MissSplit;
+use crate::analysis::plots::{ensure_font, FONT};
+use crate::contract::floor::CoreFloor;
 use anyhow::{Context, Result};
 use hdrhistogram::{Counter, Histogram};
 use physics::latency::{empty_histogram, AgentHistogram};
 use physics::{Pacing, PhysicsResult};
 use plotters::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 use swarm_runtime::files::{read_json, write_json, FileError};
-use swarm_runtime::realtime::RealtimeReport;
-use swarm_world::commands::RejectionCounts;
-
-/// Raised whenever a field of `latency.json` changes meaning or is removed.
-pub const LATENCY_SCHEMA_VERSION: u32 = 1;
-
-/// `latency.json`: every histogram's figures per agent and overall, in nanoseconds of
-/// `CLOCK_MONOTONIC`, with the deadline misses. Documented field by field in `docs/OUTPUTS.md`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct LatencyReport {
-    pub schema_version: u32,
-    /// Always `ns`.
-    pub unit: String,
-    pub clock: String,
-    pub pacing: Option<Pacing>,
-    pub period_ns: u64,
-    pub ticks: u64,
-    pub overruns: u64,
-    pub deadline_misses: u64,
-    /// Histogram name -> what it measures, from which timestamp to which.
-    pub definitions: BTreeMap<String, String>,
-    /// Histogram name -> figures over every agent (merged) or of the tick.
-    pub overall: BTreeMap<String, LatencyStats>,
-    /// Agent id -> its histograms' figures and command counts.
-    pub agents: BTreeMap<String, AgentLatency>,
-    /// The platform's own timer floor measured in the same run, when it was.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub floor: Option<FloorReport>,
-    /// Every missed agent-tick by whom it is charged to and why (`misses.csv` lists each).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub misses: Option<MissSplit>,
-}
-
-/// One histogram's figures (ns).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct LatencyStats {
-    pub count: u64,
-    pub p50_ns: u64,
-    pub p90_ns: u64,
-    pub p99_ns: u64,
-    pub p99_9_ns: u64,
-    pub p99_99_ns: u64,
-    pub max_ns: u64,
-    pub mean_ns: f64,
-}
-
-/// One agent's histograms (`control_loop`, `agent_wake`, `agent_compute`) and command counts.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct AgentLatency {
-    #[serde(flatten)]
-    pub histograms: BTreeMap<String, LatencyStats>,
-    pub deadline_misses: u64,
-    pub late_discarded: u64,
-    pub rejected: u64,
-    pub rejections: RejectionCounts,
-    pub safe_stop_ticks: u64,
-}
-
-/// The percentiles every table reports.
-pub const PERCENTILES: [(&str, f64); 5] = [
-    ("p50", 50.0),
-    ("p90", 90.0),
-    ("p99", 99.0),
-    ("p99_9", 99.9),
-    ("p99_99", 99.99),
-];
 
 /// The run's histograms: per agent (at 2 significant digits) and overall (the swarm's, recorded
 /// by physics at full resolution, then the tick kinds, then the platform's floor over every
@@ -90,36 +28,10 @@ pub struct LatencySet {
     pub per_agent: Vec<(String, u32, AgentHistogram)>,
     /// `(kind, histogram)`: the swarm's agent kinds, then the tick kinds, then [`FLOOR_KIND`].
     pub overall: Vec<(String, Histogram<u64>)>,
-    /// What the probe on each core the run used measured ([`crate::floor`]).
+    /// What the probe on each core the run used measured (the floor probe of the processes layer).
     pub floor: Vec<CoreFloor>,
-    /// The run's misses explained ([`crate::misses`]).
+    /// The run's misses explained ([`crate::analysis::misses`]).
     pub misses: Option<MissSplit>,
-}
-
-/// The name of the platform floor's histogram.
-pub const FLOOR_KIND: &str = "platform_floor";
-
-/// `latency.json`'s account of the platform floor.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FloorReport {
-    /// The probe's period (the tick's) and the deadline its wake-ups are held to (the run's
-    /// command deadline; none in lockstep).
-    pub period_ns: u64,
-    pub deadline_ns: Option<u64>,
-    /// Wake-ups later than the deadline, over every core, and their share of all wake-ups.
-    pub late_wakeups: u64,
-    pub late_fraction: f64,
-    /// Tick periods in which the probe of at least one core woke later than the deadline, and
-    /// their share of the periods probed: what the platform alone would make the run miss, the
-    /// figure to hold the run's share of ticks with a miss against.
-    #[serde(default)]
-    pub late_periods: u64,
-    #[serde(default)]
-    pub late_period_fraction: f64,
-    /// Core -> its probe's figures.
-    pub cores: BTreeMap<String, LatencyStats>,
-    /// Each probe's pinning and priority, applied or not.
-    pub settings: Vec<RealtimeReport>,
 }
 
 impl LatencySet {
@@ -169,7 +81,9 @@ impl LatencySet {
         for transport in ["iceoryx2", "zenoh"] {
             let mut merged = empty_histogram();
             for (kind, id, h) in &self.per_agent {
-                if kind == "control_loop" && crate::margin::transport(remote, *id) == transport {
+                if kind == "control_loop"
+                    && crate::contract::margin::transport(remote, *id) == transport
+                {
                     // Each recorded value's bucket, at the agent histogram's own precision.
                     for v in h.iter_recorded() {
                         let _ = merged.record_n(v.value_iterated_to(), v.count_at_value() as u64);
@@ -322,15 +236,16 @@ pub fn floor_report(result: &PhysicsResult, set: &LatencySet) -> Option<FloorRep
     let periods = set
         .floor
         .iter()
-        .map(|f| f.lateness.len() / crate::floor::SAMPLES_PER_PERIOD)
+        .map(|f| f.lateness.len() / crate::contract::floor::SAMPLES_PER_PERIOD)
         .max()
         .unwrap_or(0);
     // Only stalls of at least STALL_MIN_NS are kept; below, every late wake-up is a period.
-    let counted_late_periods = if deadline_ns.is_some_and(|d| d < crate::floor::STALL_MIN_NS) {
-        late.min(periods)
-    } else {
-        late_periods.len() as u64
-    };
+    let counted_late_periods =
+        if deadline_ns.is_some_and(|d| d < crate::contract::floor::STALL_MIN_NS) {
+            late.min(periods)
+        } else {
+            late_periods.len() as u64
+        };
     Some(FloorReport {
         period_ns: result.period_ns,
         deadline_ns,
@@ -407,7 +322,7 @@ pub fn write_hgrm<T: Counter>(h: &Histogram<T>, path: &Path) -> Result<()> {
 }
 
 /// Failure -> first accepted command of every restart that rejoined (ns).
-pub fn rejoin_histogram(restarts: &[crate::supervise::Restart]) -> Histogram<u64> {
+pub fn rejoin_histogram(restarts: &[crate::contract::restart::Restart]) -> Histogram<u64> {
     let mut h = empty_histogram();
     for r in restarts {
         if let Some(ns) = r.first_accepted_ns {

@@ -1,0 +1,35 @@
+//! What the remote link did in a run (`report.json` `runtime.remote`).
+
+use bridge::gateway::LinkStatus;
+use bridge::proxy::ProxyCounts;
+use bridge::router::RemoteSlot;
+
+use serde::{Deserialize, Serialize};
+
+/// What the run reports of its link.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RemoteReport {
+    pub link: String,
+    /// Where the remote hosts connected (the relay's address when there was one).
+    pub remote_connect: String,
+    pub agents: Vec<u32>,
+    pub hosts: Vec<RemoteHostReport>,
+    pub relay: Option<RelayReport>,
+    /// Payload bytes per second over the link, both ways, over the run's wall time (the relay's
+    /// count, Zenoh's framing and keep-alives included, when there was one).
+    pub link_bytes_per_s: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RemoteHostReport {
+    #[serde(flatten)]
+    pub slot: RemoteSlot,
+    /// The gateway's own account, with the remote clock's estimated offset.
+    pub gateway: Option<LinkStatus>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelayReport {
+    pub shape: String,
+    pub counts: ProxyCounts,
+}

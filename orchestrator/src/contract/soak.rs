@@ -1,0 +1,108 @@
+//! `soak.json`: the samples of a soak run, the trends over them, and its limits.
+
+use crate::contract::bench::Machine;
+use crate::contract::restart::Restart;
+use physics::telemetry::LiveStatus;
+
+use crate::contract::report::RealtimeSection;
+use serde::{Deserialize, Serialize};
+
+/// One process's resident memory and open files at one sample.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProcessSample {
+    pub process: String,
+    pub pid: u32,
+    pub rss_kib: u64,
+    pub open_files: usize,
+}
+
+/// Everything sampled at one status period.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Seconds since launch.
+    pub t_s: f64,
+    pub status: Option<LiveStatus>,
+    pub processes: Vec<ProcessSample>,
+    /// Agent-process failures so far, and the last rejoin latency (ms) of a restarted one.
+    #[serde(default)]
+    pub restarts: usize,
+    #[serde(default)]
+    pub last_rejoin_ms: Option<f64>,
+    /// The misses explained so far (those physics has written out).
+    #[serde(default)]
+    pub misses: Option<crate::contract::misses::MissSplit>,
+}
+
+/// Per process: the first and the last sample's memory and open files, and the growth.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProcessTrend {
+    pub process: String,
+    pub first_rss_kib: u64,
+    pub last_rss_kib: u64,
+    pub max_rss_kib: u64,
+    pub rss_growth_pct: f64,
+    pub first_open_files: usize,
+    pub last_open_files: usize,
+}
+
+/// Raised whenever a field of `soak.json` changes meaning or is removed.
+pub const SOAK_SCHEMA_VERSION: u32 = 1;
+
+/// `soak.json`: the soak's samples, trends, limits and verdict. Documented field by field in
+/// `docs/OUTPUTS.md`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SoakReport {
+    pub schema_version: u32,
+    pub scenario: String,
+    pub machine: Machine,
+    pub realtime: Option<RealtimeSection>,
+    pub duration_s: f64,
+    pub status_every_s: f64,
+    pub ticks: u64,
+    pub deadline_misses: u64,
+    /// The misses by whom they are charged to (`runtime` is the headline).
+    #[serde(default)]
+    pub misses: crate::contract::misses::MissSplit,
+    pub min_log10_det_bff: f64,
+    pub rigidity_lost_intervals: Vec<[f64; 2]>,
+    pub processes: Vec<ProcessTrend>,
+    pub samples: Vec<Sample>,
+    /// The injected fault schedule, if any.
+    pub chaos: Option<ChaosSpec>,
+    /// Every agent-process failure with its rejoin figures (as `report.json`'s
+    /// `runtime.restarts`).
+    pub faults: Vec<Restart>,
+    pub shared_memory_files: SharedMemoryFiles,
+    pub limits: SoakLimits,
+    pub failures: Vec<String>,
+    pub passed: bool,
+}
+
+/// iceoryx2's files on the host before and after the soak.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SharedMemoryFiles {
+    pub before: usize,
+    pub after: usize,
+    /// Files present after the soak that were not before it.
+    pub left_by_the_run: Vec<String>,
+}
+
+/// The pass/fail limits the soak was run with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SoakLimits {
+    pub max_deadline_misses: Option<u64>,
+    #[serde(default)]
+    pub max_runtime_misses: Option<u64>,
+    #[serde(default)]
+    pub max_rejoin_ms: Option<f64>,
+    pub max_rss_growth_pct: Option<f64>,
+    pub require_rigid: bool,
+}
+
+/// The schedule as given on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChaosSpec {
+    pub kill_every_s: f64,
+    pub hang_every_s: Option<f64>,
+    pub seed: u64,
+}

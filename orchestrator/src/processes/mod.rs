@@ -1,0 +1,10 @@
+//! The processes of a run and what watches them: launching the binaries, supervising them
+//! (restarts, hang detection, rejoin timing), fault injection, the platform-floor probe, the
+//! remote link and cyclictest.
+
+pub mod chaos;
+pub mod cyclictest;
+pub(crate) mod floor;
+pub(crate) mod launch;
+pub mod remote;
+pub mod supervise;
