@@ -200,6 +200,10 @@ pub struct RunArgs {
     /// Answer every measurement with a zero input (runtime overhead only).
     #[arg(long)]
     pub null_controller: bool,
+    /// Run the agent processes with this binary instead of the project's `agent`: a program
+    /// of yours that calls `agent::process::agent_main` with your own controller factory.
+    #[arg(long, value_name = "PATH")]
+    pub agent_binary: Option<PathBuf>,
     /// Skip latency.png, trajectories.png and errors.png.
     #[arg(long)]
     pub no_plots: bool,

@@ -99,6 +99,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let mut opts = args.process.options()?;
     opts.mode = args.mode;
     opts.null_controller = args.null_controller;
+    opts.agent_binary = args.agent_binary.clone();
     opts.plots = !args.no_plots;
     let outcome = run_swarm(&text, &scenario, &out, &opts)?;
     if !args.quiet {

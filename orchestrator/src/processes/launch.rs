@@ -26,6 +26,9 @@ pub enum LaunchError {
     /// A sibling binary is missing.
     #[error("cannot find the `{name}` binary at {} (it is built next to the orchestrator by `cargo build --release`; SWARM_BIN_DIR overrides the folder)", path.display())]
     MissingBinary { name: &'static str, path: PathBuf },
+    /// `--agent-binary` names no file.
+    #[error("--agent-binary {}: no such file (build your agent binary first)", path.display())]
+    MissingAgentBinary { path: PathBuf },
     /// The operating system refused to start a process.
     #[error("cannot start {what}")]
     Spawn {
@@ -50,6 +53,8 @@ pub struct LaunchPlan {
     pub safe_stop_after: u32,
     pub connect_timeout: Duration,
     pub null_controller: bool,
+    /// The agent binary, when not `agent` in `bin_dir`.
+    pub agent_binary: Option<PathBuf>,
     /// Core of physics and of each agent process (`None`: not pinned).
     pub physics_core: Option<usize>,
     pub agent_cores: Vec<Option<usize>>,
@@ -136,6 +141,15 @@ fn binary(dir: &Path, name: &'static str) -> Result<PathBuf, LaunchError> {
     }
 }
 
+/// The binary the agent processes run: the one the run names, or `agent` beside physics.
+fn agent_binary(plan: &LaunchPlan) -> Result<PathBuf, LaunchError> {
+    match &plan.agent_binary {
+        Some(path) if path.is_file() => Ok(path.clone()),
+        Some(path) => Err(LaunchError::MissingAgentBinary { path: path.clone() }),
+        None => binary(&plan.bin_dir, "agent"),
+    }
+}
+
 /// An exit status as people say it: `exit code 3`, `killed by signal 9`.
 pub fn describe(status: ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
@@ -193,7 +207,7 @@ pub(crate) fn spawn_agent(plan: &LaunchPlan, host: usize) -> Result<Child, Launc
         .args(["--host", &host.to_string(), "--link", link]);
         return spawn(cmd, &format!("the gateway of remote agent process {host}"));
     }
-    let mut cmd = Command::new(binary(&plan.bin_dir, "agent")?);
+    let mut cmd = Command::new(agent_binary(plan)?);
     cmd.args(
         plan.process_args(plan.agent_cores.get(host).copied().flatten())
             .to_args(),
@@ -208,7 +222,7 @@ pub(crate) fn spawn_agent(plan: &LaunchPlan, host: usize) -> Result<Child, Launc
 /// Checks that both binaries are there before anything starts.
 pub(crate) fn check_binaries(plan: &LaunchPlan) -> Result<(), LaunchError> {
     binary(&plan.bin_dir, "physics")?;
-    binary(&plan.bin_dir, "agent")?;
+    agent_binary(plan)?;
     if !plan.remote_hosts.is_empty() {
         binary(&plan.bin_dir, "gateway")?;
     }

@@ -25,7 +25,7 @@ use crate::runner::outputs::{ended, physics_died, read_host_statuses, write_outp
 use anyhow::{bail, Context, Result};
 use physics::misses::MISSES_FILE;
 use physics::{PhysicsResult, RunStatus};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 use swarm_model::Scenario;
 use swarm_recording::RecordMode;
@@ -118,6 +118,11 @@ pub struct RunOptions {
     pub fifo_priority: Option<i32>,
     pub lock_memory: bool,
     pub null_controller: bool,
+    /// The agent binary, when not the project's own `agent` beside the orchestrator.
+    pub agent_binary: Option<PathBuf>,
+    /// The folder of the `physics`, `agent` and `gateway` binaries, when not the
+    /// orchestrator's own (or `SWARM_BIN_DIR`).
+    pub bin_dir: Option<PathBuf>,
     pub plots: bool,
     /// What a failed agent process leads to.
     pub restart: RestartPolicy,
@@ -142,6 +147,8 @@ impl Default for RunOptions {
             fifo_priority: None,
             lock_memory: false,
             null_controller: false,
+            agent_binary: None,
+            bin_dir: None,
             plots: true,
             restart: RestartPolicy::default(),
             chaos: None,
@@ -294,11 +301,15 @@ pub fn run_swarm_monitored(
         safe_stop_after: opts.safe_stop_after,
         connect_timeout: opts.connect_timeout,
         null_controller: opts.null_controller,
+        agent_binary: opts.agent_binary.clone(),
         physics_core: opts.pinning.physics_core(),
         agent_cores: (0..hosts).map(|h| opts.pinning.agent_core(h)).collect(),
         fifo_priority: opts.fifo_priority,
         lock_memory: opts.lock_memory,
-        bin_dir: default_bin_dir()?,
+        bin_dir: match &opts.bin_dir {
+            Some(dir) => dir.clone(),
+            None => default_bin_dir()?,
+        },
         period_ns: scenario.period_ns(),
         record: opts.record,
         link: opts
