@@ -31,14 +31,7 @@ pub struct NullControllers;
 
 impl ControllerFactory for NullControllers {
     fn build(&self, scenario: &Scenario, index: usize) -> Result<Box<dyn Controller>, BuildError> {
-        let id = scenario
-            .agents
-            .get(index)
-            .ok_or(ConfigError::NoAgent {
-                index,
-                agents: scenario.agents.len(),
-            })?
-            .id;
+        let id = scenario.controller_config(index)?.id;
         Ok(Box::new(NullController::new(id)))
     }
 }
