@@ -232,7 +232,12 @@ fn a_full_disk_is_reported_not_hidden() {
         .status()
         .is_ok_and(|s| s.success());
     if !mounted {
-        eprintln!("skipped: cannot mount a small tmpfs here (needs root)");
+        // Never a silent pass: only a run that says it has no root skips this test.
+        assert!(
+            std::env::var_os("SWARM_TESTS_WITHOUT_ROOT").is_some(),
+            "cannot mount a 64 KiB tmpfs to fill (needs root); set SWARM_TESTS_WITHOUT_ROOT=1 to skip this test"
+        );
+        eprintln!("skipped: cannot mount a small tmpfs here (SWARM_TESTS_WITHOUT_ROOT is set)");
         return;
     }
     let o = orchestrator()

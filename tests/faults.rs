@@ -80,7 +80,10 @@ fn a_dead_agent_is_detected_reported_and_survived() {
     );
     // Every miss is explained; the dead agent's as no answer, a fault of the agent's.
     let split = &rt["misses"];
-    assert_eq!(split["total"], rt["deadline_misses"]);
+    assert_eq!(
+        split["total"].as_u64().unwrap(),
+        rt["deadline_misses"].as_u64().unwrap()
+    );
     assert!(
         split["agent_down"].as_u64().unwrap() >= missed - 50,
         "{split}"

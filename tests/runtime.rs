@@ -6,6 +6,9 @@ use integration_tests::{
     iceoryx2_files, json, orchestrator, run, run_args, run_swarm, scratch, serial, shipped_path,
     stderr, with_duration, QUIET_LOCKSTEP,
 };
+use orchestrator::contract::misses::MissSplit;
+use orchestrator::contract::report::{RunReport, RuntimeReport};
+use physics::Pacing;
 use std::path::Path;
 use std::process::{Output, Stdio};
 
@@ -58,11 +61,11 @@ fn assert_lockstep_equals_sim(name: &str) {
         comparable(&dir.join("sim/report.json")),
         comparable(&dir.join("run/report.json"))
     );
-    let report = json(&dir.join("run/report.json"));
-    let rt = &report["runtime"];
-    assert_eq!(rt["deadline_misses"], 0);
-    assert_eq!(rt["ticks"], rt["ticks_planned"]);
-    assert_eq!(rt["processes"]["agent_processes"], 8);
+    let rt = runtime_of(&dir.join("run/report.json"));
+    assert_eq!(rt.deadline_misses, 0);
+    assert_eq!(rt.ticks, rt.ticks_planned);
+    assert!(rt.ticks > 0);
+    assert_eq!(rt.processes.agent_processes, 8);
     assert_eq!(iceoryx2_files(), before, "files of the run stayed behind");
 }
 
@@ -170,9 +173,13 @@ fn next_tick_actuation_in_lockstep_reproduces_sim_and_runs_in_real_time() {
         &[&["--quiet", "--no-plots"], next_tick.as_slice()].concat(),
     );
     assert!(r.status.success(), "{}", stderr(&r));
-    let rt = &json(&realtime.join("report.json"))["runtime"];
-    assert_eq!(rt["pacing"]["realtime"]["deadline_ns"], rt["period_ns"]);
-    assert_eq!(rt["ticks"], rt["ticks_planned"]);
+    let rt = runtime_of(&realtime.join("report.json"));
+    let Some(Pacing::Realtime { deadline_ns, .. }) = rt.pacing else {
+        panic!("a real-time run's pacing: {:?}", rt.pacing);
+    };
+    assert_eq!(deadline_ns, rt.period_ns);
+    assert!(rt.ticks > 0);
+    assert_eq!(rt.ticks, rt.ticks_planned);
     assert_eq!(iceoryx2_files(), before, "files of the run stayed behind");
 }
 
@@ -257,7 +264,10 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
     .sum();
     assert_eq!(charged, misses, "{split}");
     assert_eq!(split["unexplained"], 0, "{split}");
-    assert_eq!(rt["misses"], *split);
+    assert_eq!(
+        runtime_of(&out.join("report.json")).misses,
+        serde_json::from_value::<MissSplit>(split.clone()).unwrap()
+    );
     let rows = std::fs::read_to_string(out.join("misses.csv")).unwrap();
     let listed: u64 = rows
         .lines()
@@ -373,4 +383,13 @@ fn two_concurrent_runs_do_not_see_each_other() {
         );
     }
     assert_eq!(iceoryx2_files(), before);
+}
+
+/// The runtime section of a run's report, read through its type: a renamed field fails here
+/// instead of comparing as null.
+fn runtime_of(report: &Path) -> RuntimeReport {
+    RunReport::read(report)
+        .unwrap_or_else(|e| panic!("{}: {e}", report.display()))
+        .runtime
+        .expect("a run's report has a runtime section")
 }

@@ -56,7 +56,11 @@ fn a_60_s_soak_of_a_generated_8_agent_swarm_stays_rigid_and_does_not_grow() {
     for p in processes {
         assert!(p["first_rss_kib"].as_u64().unwrap() > 0, "{p}");
         assert!(p["rss_growth_pct"].as_f64().unwrap() <= 10.0, "{p}");
-        assert_eq!(p["first_open_files"], p["last_open_files"], "{p}");
+        assert_eq!(
+            p["first_open_files"].as_u64().unwrap(),
+            p["last_open_files"].as_u64().unwrap(),
+            "{p}"
+        );
     }
     assert_eq!(
         soak["shared_memory_files"]["left_by_the_run"]

@@ -190,13 +190,8 @@ pub struct RunArgs {
     pub mode: orchestrator::runner::RunMode,
     #[command(flatten)]
     pub process: ProcessArgs,
-    /// Exit non-zero when the run has more deadline misses than this.
-    #[arg(long)]
-    pub max_deadline_misses: Option<u64>,
-    /// Exit non-zero when more misses than this are charged to the runtime itself (not to
-    /// the platform's stalls, the controller or a dead agent; see misses.csv).
-    #[arg(long)]
-    pub max_runtime_misses: Option<u64>,
+    #[command(flatten)]
+    pub limits: LimitArgs,
     /// Answer every measurement with a zero input (runtime overhead only).
     #[arg(long)]
     pub null_controller: bool,
@@ -289,6 +284,25 @@ pub struct GenerateArgs {
     pub out: PathBuf,
 }
 
+/// The pass/fail limits of `run` and `soak`: a run that breaks one exits non-zero.
+#[derive(clap::Args, Debug)]
+pub struct LimitArgs {
+    /// Fail above this many deadline misses.
+    #[arg(long)]
+    pub max_deadline_misses: Option<u64>,
+    /// Fail above this many misses charged to the runtime itself (not to the platform's
+    /// stalls, the controller or a dead agent; see misses.csv).
+    #[arg(long)]
+    pub max_runtime_misses: Option<u64>,
+    /// Fail when a restarted agent process took longer than this (ms) from its failure to its
+    /// first accepted command, or never answered again.
+    #[arg(long)]
+    pub max_rejoin_ms: Option<f64>,
+    /// Fail when the formation's rigidity is lost at any time.
+    #[arg(long)]
+    pub require_rigid: bool,
+}
+
 #[derive(clap::Args, Debug)]
 pub struct SoakArgs {
     /// Scenario TOML file (its leaders' path should repeat: circle or repeating waypoints);
@@ -305,27 +319,16 @@ pub struct SoakArgs {
     pub status_every_s: f64,
     #[command(flatten)]
     pub process: ProcessArgs,
-    /// Fail above this many deadline misses.
-    #[arg(long)]
-    pub max_deadline_misses: Option<u64>,
-    /// Fail above this many misses charged to the runtime itself (see misses.csv).
-    #[arg(long)]
-    pub max_runtime_misses: Option<u64>,
+    #[command(flatten)]
+    pub limits: LimitArgs,
     /// Fail when any process's resident memory grows by more than this, from the first
     /// sample (after start-up) to the last.
     #[arg(long)]
     pub max_rss_growth_pct: Option<f64>,
-    /// Fail when the formation's rigidity is lost at any time.
-    #[arg(long)]
-    pub require_rigid: bool,
     /// Inject faults: `kill-every=10s[,hang-every=60s][,seed=S]` SIGKILLs a random agent
     /// process every 10 s (and SIGSTOPs one every 60 s); the seed makes it repeatable.
     #[arg(long)]
     pub chaos: Option<String>,
-    /// Fail when a restarted agent process took longer than this (ms) from its failure to its
-    /// first accepted command, or never answered again.
-    #[arg(long)]
-    pub max_rejoin_ms: Option<f64>,
     /// Skip latency.png, trajectories.png and errors.png.
     #[arg(long)]
     pub no_plots: bool,

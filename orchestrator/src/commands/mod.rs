@@ -8,6 +8,7 @@ pub mod soak;
 pub mod validate;
 
 use anyhow::Result;
+use orchestrator::runner::limits::Limits;
 use std::path::Path;
 use swarm_model::scenario::Actuation;
 use swarm_model::{Scenario, DEFAULT_SCENARIO, DEFAULT_SCENARIO_ORIGIN};
@@ -69,24 +70,36 @@ pub fn load(path: Option<&Path>) -> Result<Scenario> {
     })
 }
 
-/// Prints the margin's line, warns when the measured latency needs more than `delta_safe`, and
-/// fails when `require` and the worst latency does.
-pub fn margin_verdict(
-    report: &orchestrator::contract::report::RunReport,
-    require: bool,
-) -> Result<()> {
-    let Some(margin) = report.runtime.as_ref().and_then(|rt| rt.margin.as_ref()) else {
-        return Ok(());
-    };
-    if let Some(warning) = margin.warning() {
+/// Warns when the measured latency needs more sensing margin than `delta_safe`.
+pub fn margin_warning(report: &orchestrator::contract::report::RunReport) {
+    let margin = report.runtime.as_ref().and_then(|rt| rt.margin.as_ref());
+    if let Some(warning) = margin.and_then(|m| m.warning()) {
         orchestrator::errln!("warning: {warning}");
     }
-    if require && margin.max_exceeded() {
-        anyhow::bail!(
-            "--require-margin: the worst control-loop latency needs {:.4} m of sensing margin, more than delta_safe = {} m (report.json runtime.margin has each follower)",
-            margin.worst()[2],
-            margin.delta_safe
-        );
+}
+
+/// The limits the command line sets, each checked for a value it can hold.
+pub fn limits(
+    args: &crate::cli::LimitArgs,
+    require_margin: bool,
+    max_rss_growth_pct: Option<f64>,
+) -> Result<Limits> {
+    if let Some(ms) = args.max_rejoin_ms {
+        if !(ms.is_finite() && ms > 0.0) {
+            anyhow::bail!("--max-rejoin-ms is {ms}: it must be a positive number of milliseconds");
+        }
     }
-    Ok(())
+    if let Some(p) = max_rss_growth_pct {
+        if !(p.is_finite() && p >= 0.0) {
+            anyhow::bail!("--max-rss-growth-pct is {p}: it must be a percentage of at least 0");
+        }
+    }
+    Ok(Limits {
+        max_deadline_misses: args.max_deadline_misses,
+        max_runtime_misses: args.max_runtime_misses,
+        max_rejoin_ms: args.max_rejoin_ms,
+        max_rss_growth_pct,
+        require_rigid: args.require_rigid,
+        require_margin,
+    })
 }

@@ -6,6 +6,7 @@ use orchestrator::analysis::latency::PERCENTILES;
 use orchestrator::contract::report;
 use orchestrator::processes::remote::RemoteRun;
 use orchestrator::processes::supervise::{FailureKind, RestartPolicy};
+use orchestrator::runner::limits::violations;
 use orchestrator::runner::{run_swarm, Pinning, RunOptions, RunOutcome};
 use orchestrator::units::{parse_duration_flag, seconds};
 use orchestrator::{errln, out, outln};
@@ -126,45 +127,17 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
 
 /// What the run's exit code says: faults and limits first, then Ctrl-C.
 fn verdict(args: &RunArgs, outcome: &RunOutcome) -> Result<ExitCode> {
-    if let Some(why) = outcome.run_failure() {
-        bail!("{why}; report.json says what was recorded");
+    super::margin_warning(&outcome.report);
+    let limits = super::limits(&args.limits, args.process.require_margin, None)?;
+    let failures = violations(&limits, outcome, None);
+    if let [only] = failures.as_slice() {
+        bail!("{only}");
     }
-    let misses = outcome.deadline_misses();
-    if let Some(max) = args.max_deadline_misses {
-        if misses > max {
-            bail!("{misses} deadline misses, more than --max-deadline-misses {max}");
+    if !failures.is_empty() {
+        for f in &failures {
+            errln!("FAILED: {f}");
         }
-    }
-    if let Some(max) = args.max_runtime_misses {
-        let runtime = outcome
-            .report
-            .runtime
-            .as_ref()
-            .map_or(0, |rt| rt.misses.runtime);
-        if runtime > max {
-            bail!("{runtime} misses caused by the runtime, more than --max-runtime-misses {max}; misses.csv lists each with its cause");
-        }
-    }
-    super::margin_verdict(&outcome.report, args.process.require_margin)?;
-    if !outcome.agent_deaths().is_empty() {
-        let who = outcome
-            .agent_deaths()
-            .iter()
-            .map(|d| {
-                format!(
-                    "agents {:?} ({}, {:.2} s after launch)",
-                    d.agents, d.status, d.after_s
-                )
-            })
-            .collect::<Vec<_>>()
-            .join("; ");
-        bail!("the run finished with faults: agent process died: {who}; see runtime.faults in report.json");
-    }
-    let stragglers = outcome.unrejoined();
-    if !stragglers.is_empty() {
-        bail!(
-            "the run finished with faults: agent process(es) {stragglers:?} restarted but never answered again; see runtime.restarts in report.json"
-        );
+        bail!("the run failed {} check(s)", failures.len());
     }
     if outcome.supervision.interrupted {
         errln!(

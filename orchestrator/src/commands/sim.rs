@@ -3,6 +3,7 @@
 use crate::cli::SimArgs;
 use anyhow::{bail, Context, Result};
 use orchestrator::analysis::plots;
+use orchestrator::contract::ending::RunKind;
 use orchestrator::contract::report;
 use orchestrator::sim;
 use orchestrator::{err, errln, out, outln};
@@ -27,7 +28,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
             &scenario,
             &text,
             mode,
-            "sim",
+            RunKind::Sim.name(),
         )?),
         None => None,
     };
@@ -85,7 +86,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     };
     // The report next, so it exists whatever fails after; again at the end with what failed.
     let report_path = out.join("report.json");
-    let mut report = report::RunReport::new(&scenario, &output.summary, "sim", wall);
+    let mut report = report::RunReport::new(&scenario, &output.summary, RunKind::Sim, wall);
     report.write(&report_path)?;
     let mut outputs: Vec<(&str, Result<()>)> = vec![("timeseries.csv", csv)];
     if !args.no_plots {

@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod cyclictest;
+pub mod ending;
 pub mod floor;
 pub mod latency;
 pub mod margin;

@@ -1,6 +1,7 @@
 //! The run's report: `report.json` for machines ([`RunReport`], written and read back through
 //! this one type) and a short table for people ([`summary_table`]).
 
+use crate::contract::ending::{RunEnding, RunKind, SummarySource};
 use crate::contract::process::AgentDeath;
 use crate::contract::restart::{Restart, RestartMode, RestartPolicy};
 use agent::status::HostStatus;
@@ -29,7 +30,7 @@ pub struct RunReport {
     pub scenario: String,
     pub description: String,
     /// How it was produced: `sim`, `run-realtime`, `run-lockstep`.
-    pub run: String,
+    pub run: RunKind,
     pub duration_s: f64,
     pub dt_s: f64,
     /// When a tick's command acts on the world (`simulation.actuation`).
@@ -82,14 +83,14 @@ pub struct RunReport {
 pub struct Completion {
     /// `completed`, `stopped by request`, `physics stopped by a signal from outside`,
     /// `physics died (killed by signal 9)`, ...
-    pub ended: String,
+    pub ended: RunEnding,
     /// Every planned tick ran and every output was written.
     pub complete: bool,
     pub ticks: u64,
     pub ticks_planned: u64,
     /// Where the figures come from: `recorder` (every tick) or `timeseries` (rebuilt from the
     /// streamed rows after physics died: at the record period's resolution).
-    pub summary_source: String,
+    pub summary_source: SummarySource,
     /// Outputs that could not be written, with why.
     pub failed_outputs: Vec<FailedOutput>,
 }
@@ -102,13 +103,13 @@ pub struct FailedOutput {
 
 impl Completion {
     /// A run that ran `ticks` of `ticks_planned` and ended as `ended`.
-    pub fn new(ended: &str, ticks: u64, ticks_planned: u64) -> Completion {
+    pub fn new(ended: RunEnding, ticks: u64, ticks_planned: u64) -> Completion {
         Completion {
-            ended: ended.to_string(),
-            complete: ended == "completed" && ticks == ticks_planned,
+            complete: ended == RunEnding::Completed && ticks == ticks_planned,
+            ended,
             ticks,
             ticks_planned,
-            summary_source: "recorder".into(),
+            summary_source: SummarySource::Recorder,
             failed_outputs: Vec::new(),
         }
     }
@@ -242,7 +243,7 @@ pub enum AgentProcessStatus {
 impl RunReport {
     /// The report of a run of `scenario` that `summary` condenses; `run` names how it was
     /// produced.
-    pub fn new(scenario: &Scenario, summary: &RunSummary, run: &str, wall_time_s: f64) -> Self {
+    pub fn new(scenario: &Scenario, summary: &RunSummary, run: RunKind, wall_time_s: f64) -> Self {
         let dt = scenario.simulation.dt;
         let mut references = BTreeMap::new();
         let mut levels = BTreeMap::new();
@@ -271,7 +272,7 @@ impl RunReport {
             schema_version: REPORT_SCHEMA_VERSION,
             scenario: scenario.name.clone(),
             description: scenario.description.clone(),
-            run: run.to_string(),
+            run,
             duration_s: summary.final_time,
             dt_s: dt,
             actuation: scenario.simulation.actuation,
@@ -308,7 +309,7 @@ impl RunReport {
             followers,
             qp: summary.qp,
             wall_time_s,
-            completion: Completion::new("completed", summary.ticks, scenario.steps()),
+            completion: Completion::new(RunEnding::Completed, summary.ticks, scenario.steps()),
             runtime: None,
             recording: None,
         }

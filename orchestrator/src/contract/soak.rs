@@ -73,7 +73,7 @@ pub struct SoakReport {
     /// `runtime.restarts`).
     pub faults: Vec<Restart>,
     pub shared_memory_files: SharedMemoryFiles,
-    pub limits: SoakLimits,
+    pub limits: Limits,
     pub failures: Vec<String>,
     pub passed: bool,
 }
@@ -87,16 +87,20 @@ pub struct SharedMemoryFiles {
     pub left_by_the_run: Vec<String>,
 }
 
-/// The pass/fail limits the soak was run with.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SoakLimits {
+/// The pass/fail limits a `run` or a `soak` is held to (`soak.json` `limits`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Limits {
     pub max_deadline_misses: Option<u64>,
     #[serde(default)]
     pub max_runtime_misses: Option<u64>,
     #[serde(default)]
     pub max_rejoin_ms: Option<f64>,
+    /// Soak only: resident memory growth of any process, first sample to last (%).
     pub max_rss_growth_pct: Option<f64>,
     pub require_rigid: bool,
+    /// Fail when the worst control-loop latency needs more sensing margin than `delta_safe`.
+    #[serde(default)]
+    pub require_margin: bool,
 }
 
 /// The schedule as given on the command line.

@@ -30,7 +30,7 @@ const STABLE_AFTER: Duration = Duration::from_secs(1);
 const MAX_BACKOFF: Duration = Duration::from_secs(2);
 /// Physics that records no tick for this long is hung (a lockstep tick waits at most 2 s for a
 /// silent agent): it is killed, and the run ends as if it had died.
-const PHYSICS_SILENT: Duration = Duration::from_secs(5);
+pub(crate) const PHYSICS_SILENT: Duration = Duration::from_secs(5);
 
 /// What a monitor sees of a run while it goes.
 #[derive(Clone, Copy)]
@@ -102,269 +102,353 @@ struct Slot {
 pub fn launch_and_supervise(
     plan: &LaunchPlan,
     policy: &RestartPolicy,
-    mut chaos: Option<Chaos>,
+    chaos: Option<Chaos>,
     monitor: &mut dyn FnMut(&RunView),
 ) -> Result<Supervision, LaunchError> {
-    check_binaries(plan)?;
-    let started = Instant::now();
-    let mut physics = spawn_physics(plan)?;
-    let mut slots: Vec<Slot> = Vec::with_capacity(plan.hosts());
-    for h in 0..plan.hosts() {
-        let spawned_ns = now_ns();
-        match spawn_agent(plan, h) {
-            Ok(child) => slots.push(Slot {
-                child: Some(child),
-                spawned_ns,
-                respawn_at: None,
-                streak: 0,
-                restarts: 0,
-                killed_for: None,
-                awaiting: None,
-                agents: ipc::host_agents(plan.agents.len(), plan.agents_per_process, h),
-            }),
+    let mut s = Supervisor::start(plan, policy, chaos)?;
+    let physics_status = loop {
+        if let Ok(Some(status)) = s.physics.try_wait() {
+            break status;
+        }
+        let liveness = s.watch_physics();
+        let now = now_ns();
+        if let (Some(c), Some(since)) = (s.chaos.as_mut(), s.running_since) {
+            let tick = liveness.as_ref().map_or(0, |l| l.tick);
+            inject(c, &mut s.slots, now.saturating_sub(since), tick);
+        }
+        for h in 0..s.slots.len() {
+            s.check_agent(h, liveness.as_ref(), now);
+        }
+        for h in 0..s.slots.len() {
+            s.respawn_if_due(h, liveness.as_ref());
+            s.note_rejoin(h, liveness.as_ref());
+        }
+        s.report_to(monitor);
+        std::thread::sleep(POLL);
+    };
+    Ok(s.finish(physics_status))
+}
+
+/// The supervisor's state over a run: physics, each agent process's slot, and what happened.
+struct Supervisor<'a> {
+    plan: &'a LaunchPlan,
+    policy: &'a RestartPolicy,
+    chaos: Option<Chaos>,
+    physics: Child,
+    slots: Vec<Slot>,
+    started: Instant,
+    /// Ticks physics must serve without an agent's answer before it counts as hung.
+    silent_ticks: u64,
+    deaths: Vec<AgentDeath>,
+    restarts: Vec<Restart>,
+    interrupted: bool,
+    aborted_startup: bool,
+    running_since: Option<u64>,
+    /// The last liveness tick seen and since when it has not moved.
+    physics_progress: Option<(u64, u64)>,
+    physics_hung_since_ns: Option<u64>,
+}
+
+impl<'a> Supervisor<'a> {
+    /// Starts physics and every agent process; if one cannot be started, stops those that were.
+    fn start(
+        plan: &'a LaunchPlan,
+        policy: &'a RestartPolicy,
+        chaos: Option<Chaos>,
+    ) -> Result<Supervisor<'a>, LaunchError> {
+        check_binaries(plan)?;
+        let started = Instant::now();
+        let mut physics = spawn_physics(plan)?;
+        let mut slots: Vec<Slot> = Vec::with_capacity(plan.hosts());
+        for h in 0..plan.hosts() {
+            let spawned_ns = now_ns();
+            match spawn_agent(plan, h) {
+                Ok(child) => slots.push(Slot {
+                    child: Some(child),
+                    spawned_ns,
+                    respawn_at: None,
+                    streak: 0,
+                    restarts: 0,
+                    killed_for: None,
+                    awaiting: None,
+                    agents: ipc::host_agents(plan.agents.len(), plan.agents_per_process, h),
+                }),
+                Err(e) => {
+                    signal(&physics, libc::SIGTERM);
+                    let _ = physics.wait();
+                    let mut children: Vec<Option<Child>> =
+                        slots.iter_mut().map(|s| s.child.take()).collect();
+                    stop_agents(&mut children);
+                    return Err(e);
+                }
+            }
+        }
+        // Silence is counted in ticks physics served too, so that a stall of physics itself
+        // (whose ticks are coasted: a live agent answers the first tick after it) is nobody's
+        // hang. A tenth of the ticks the hang limit spans is plenty for that, and does not slow
+        // detection when physics, loaded, coasts many ticks; in lockstep (a tick waits for a
+        // silent agent) one.
+        let silent_ticks = if plan.lockstep {
+            1
+        } else {
+            (policy.hang_after.as_nanos() as u64 / plan.period_ns.max(1) / 10).max(1)
+        };
+        Ok(Supervisor {
+            plan,
+            policy,
+            chaos,
+            physics,
+            slots,
+            started,
+            silent_ticks,
+            deaths: Vec::new(),
+            restarts: Vec::new(),
+            interrupted: false,
+            aborted_startup: false,
+            running_since: None,
+            physics_progress: None,
+            physics_hung_since_ns: None,
+        })
+    }
+
+    /// Passes a stop request on to physics, notes when it started running, reads its liveness
+    /// and kills it when it has recorded no tick for [`PHYSICS_SILENT`].
+    fn watch_physics(&mut self) -> Option<Liveness> {
+        if signals::stop_requested() && !self.interrupted {
+            self.interrupted = true;
+            signal(&self.physics, libc::SIGTERM);
+        }
+        let status_dir = &self.plan.status_dir;
+        if self.running_since.is_none() && status_dir.join("physics-started").exists() {
+            self.running_since = Some(now_ns());
+        }
+        let since = self.running_since?;
+        let liveness = Liveness::read(&status_dir.join("liveness.json")).ok();
+        let now = now_ns();
+        let tick = liveness.as_ref().map(|l| l.tick);
+        match (self.physics_progress, tick) {
+            (Some((seen, _)), Some(t)) if t == seen => {}
+            (None, None) => self.physics_progress = Some((u64::MAX, since)),
+            (_, t) => self.physics_progress = Some((t.unwrap_or(u64::MAX), now)),
+        }
+        let stuck_since = self.physics_progress.map_or(now, |(_, at)| at);
+        let stuck = now.saturating_sub(stuck_since) > PHYSICS_SILENT.as_nanos() as u64;
+        if stuck && self.physics_hung_since_ns.is_none() && !self.interrupted {
+            self.physics_hung_since_ns = Some(stuck_since);
+            signal(&self.physics, libc::SIGKILL);
+        }
+        liveness
+    }
+
+    /// Reaps agent process `h` if it exited, or kills it if it hangs.
+    fn check_agent(&mut self, h: usize, liveness: Option<&Liveness>, now: u64) {
+        let Some(child) = self.slots[h].child.as_mut() else {
+            return;
+        };
+        match child.try_wait() {
+            Ok(Some(status)) => {
+                let pid = child.id();
+                self.slots[h].child = None;
+                // Ctrl-C reached the whole process group: agents stop with physics.
+                if !signals::stop_requested() {
+                    self.on_exit(h, pid, status, liveness, now);
+                }
+            }
+            Ok(None) => self.kill_if_hung(h, liveness, now),
+            Err(_) => {}
+        }
+    }
+
+    /// Records the exit of agent process `h` and schedules its restart, or its death when the
+    /// policy gives none (a death before the run started aborts the start-up).
+    fn on_exit(
+        &mut self,
+        h: usize,
+        pid: u32,
+        status: ExitStatus,
+        liveness: Option<&Liveness>,
+        now: u64,
+    ) {
+        let running = self.running_since.is_some();
+        let tick = liveness.map_or(0, |l| l.tick);
+        let slot = &mut self.slots[h];
+        let killed = slot.killed_for.take().unwrap_or(Killed {
+            kind: FailureKind::Crash,
+            injected: None,
+            failed_ns: now,
+            failed_tick: tick,
+        });
+        let may_restart = running
+            && self.policy.mode == RestartMode::OnFailure
+            && slot.restarts < self.policy.max_restarts
+            && !self.interrupted;
+        self.restarts.push(Restart {
+            host: h,
+            agents: self.plan.host_ids(h),
+            kind: killed.kind,
+            injected: killed.injected,
+            status: describe(status),
+            failed_ns: killed.failed_ns,
+            detected_ns: now,
+            spawned_ns: None,
+            startup: None,
+            first_accepted_ns: None,
+            first_accepted_tick: None,
+            failed_tick: killed.failed_tick,
+            detected_tick: tick,
+            spawned_tick: None,
+            detected_after_ms: ms_between(killed.failed_ns, now),
+            spawned_after_ms: None,
+            rejoined_after_ms: None,
+        });
+        if may_restart {
+            // A process that ran well restarts at once; failures in a row wait the backoff,
+            // doubled each time.
+            let stable = Duration::from_nanos(now.saturating_sub(slot.spawned_ns));
+            slot.streak = if stable >= STABLE_AFTER {
+                0
+            } else {
+                slot.streak + 1
+            };
+            let backoff = match slot.streak {
+                0 => Duration::ZERO,
+                n => self
+                    .policy
+                    .backoff
+                    .saturating_mul(1 << (n - 1).min(16))
+                    .min(MAX_BACKOFF.max(self.policy.backoff)),
+            };
+            slot.respawn_at = Some(Instant::now() + backoff);
+            slot.awaiting = Some(self.restarts.len() - 1);
+            return;
+        }
+        self.deaths.push(AgentDeath {
+            host: h,
+            agents: self.plan.host_ids(h),
+            pid,
+            after_s: self.started.elapsed().as_secs_f64(),
+            status: describe(status),
+            during_run: running,
+        });
+        if !running && !self.aborted_startup {
+            // Physics would wait for this agent until its connect timeout.
+            self.aborted_startup = true;
+            signal(&self.physics, libc::SIGTERM);
+        }
+    }
+
+    /// SIGKILLs agent process `h` when it is hung, noting why and since when.
+    fn kill_if_hung(&mut self, h: usize, liveness: Option<&Liveness>, now: u64) {
+        let slot = &mut self.slots[h];
+        let (Some(l), Some(since), None) = (liveness, self.running_since, &slot.killed_for) else {
+            return;
+        };
+        let silent = hung(slot, l, since, now, self.policy, self.silent_ticks);
+        if let (Some(silent_since), Some(child)) = (silent, &slot.child) {
+            signal(child, libc::SIGKILL);
+            // A hang chaos caused dates from its SIGSTOP.
+            let stopped = self.chaos.as_mut().and_then(|c| c.take_stopped(h));
+            slot.killed_for = Some(Killed {
+                kind: FailureKind::Hang,
+                injected: stopped.map(|_| Injection::Stop),
+                failed_ns: stopped.map_or(silent_since, |(ns, _)| ns),
+                failed_tick: stopped.map_or_else(|| last_answer_tick(slot, l), |(_, t)| t),
+            });
+        }
+    }
+
+    /// Starts agent process `h` again once its backoff has passed; one that cannot be started
+    /// is lost like one past its budget, and said so.
+    fn respawn_if_due(&mut self, h: usize, liveness: Option<&Liveness>) {
+        let slot = &mut self.slots[h];
+        if slot.respawn_at.is_none_or(|at| Instant::now() < at) || self.interrupted {
+            return;
+        }
+        slot.respawn_at = None;
+        // The dead process is reaped: its node reads as dead and its ports are freed, so the
+        // new one can take them (one publisher per service stays enforced).
+        let _ = ipc::remove_dead_nodes();
+        slot.spawned_ns = now_ns();
+        match spawn_agent(self.plan, h) {
+            Ok(child) => {
+                slot.child = Some(child);
+                slot.restarts += 1;
+                if let Some(k) = slot.awaiting {
+                    let r = &mut self.restarts[k];
+                    r.spawned_ns = Some(slot.spawned_ns);
+                    r.spawned_tick = liveness.map(|l| l.tick);
+                    r.spawned_after_ms = Some(ms_between(r.failed_ns, slot.spawned_ns));
+                }
+            }
             Err(e) => {
-                signal(&physics, libc::SIGTERM);
-                let _ = physics.wait();
-                let mut children: Vec<Option<Child>> =
-                    slots.iter_mut().map(|s| s.child.take()).collect();
-                stop_agents(&mut children);
-                return Err(e);
+                slot.awaiting = None;
+                self.deaths.push(AgentDeath {
+                    host: h,
+                    agents: self.plan.host_ids(h),
+                    pid: 0,
+                    after_s: self.started.elapsed().as_secs_f64(),
+                    status: format!("could not be restarted: {:#}", anyhow::Error::new(e)),
+                    during_run: true,
+                });
             }
         }
     }
 
-    // Silence is counted in ticks physics served too, so that a stall of physics itself (whose
-    // ticks are coasted: a live agent answers the first tick after it) is nobody's hang. A tenth
-    // of the ticks the hang limit spans is plenty for that, and does not slow detection when
-    // physics, loaded, coasts many ticks; in lockstep (a tick waits for a silent agent) one.
-    let silent_ticks = if plan.lockstep {
-        1
-    } else {
-        (policy.hang_after.as_nanos() as u64 / plan.period_ns.max(1) / 10).max(1)
-    };
-    let marker = plan.status_dir.join("physics-started");
-    let liveness_path = plan.status_dir.join("liveness.json");
-    let mut deaths = Vec::new();
-    let mut restarts: Vec<Restart> = Vec::new();
-    let mut interrupted = false;
-    let mut aborted_startup = false;
-    let mut running_since: Option<u64> = None;
-    // The last liveness tick seen and since when it has not moved.
-    let mut physics_progress: Option<(u64, u64)> = None;
-    let mut physics_hung_since_ns = None;
-    let physics_status = loop {
-        if let Ok(Some(status)) = physics.try_wait() {
-            break status;
-        }
-        if signals::stop_requested() && !interrupted {
-            interrupted = true;
-            signal(&physics, libc::SIGTERM);
-        }
-        if running_since.is_none() && marker.exists() {
-            running_since = Some(now_ns());
-        }
-        let running = running_since.is_some();
-        let liveness = if running {
-            Liveness::read(&liveness_path).ok()
-        } else {
-            None
+    /// Times the rejoin of restarted agent process `h` at its first accepted command.
+    fn note_rejoin(&mut self, h: usize, liveness: Option<&Liveness>) {
+        let slot = &mut self.slots[h];
+        let (Some(k), Some(l), Some(_)) = (slot.awaiting, liveness, &slot.child) else {
+            return;
         };
-        let now = now_ns();
-        if let Some(since) = running_since {
-            let tick = liveness.as_ref().map(|l| l.tick);
-            match (physics_progress, tick) {
-                (Some((seen, _)), Some(t)) if t == seen => {}
-                (None, None) => physics_progress = Some((u64::MAX, since)),
-                (_, t) => physics_progress = Some((t.unwrap_or(u64::MAX), now)),
-            }
-            let stuck_since = physics_progress.map_or(now, |(_, at)| at);
-            let stuck = now.saturating_sub(stuck_since) > PHYSICS_SILENT.as_nanos() as u64;
-            if stuck && physics_hung_since_ns.is_none() && !interrupted {
-                physics_hung_since_ns = Some(stuck_since);
-                signal(&physics, libc::SIGKILL);
-            }
+        if let Some((ns, tick)) = first_answer(slot, l) {
+            let r = &mut self.restarts[k];
+            r.first_accepted_ns = Some(ns);
+            r.first_accepted_tick = Some(tick);
+            r.rejoined_after_ms = Some(ms_between(r.failed_ns, ns));
+            r.startup = HostStatus::read(&HostStatus::path(&self.plan.status_dir, h))
+                .ok()
+                .and_then(|s| s.startup);
+            slot.awaiting = None;
         }
-        if let (Some(c), Some(since)) = (chaos.as_mut(), running_since) {
-            let tick = liveness.as_ref().map_or(0, |l| l.tick);
-            inject(c, &mut slots, now.saturating_sub(since), tick);
-        }
-        for (h, slot) in slots.iter_mut().enumerate() {
-            let Some(child) = slot.child.as_mut() else {
-                continue;
-            };
-            match child.try_wait() {
-                Ok(Some(status)) => {
-                    let pid = child.id();
-                    slot.child = None;
-                    if signals::stop_requested() {
-                        // Ctrl-C reached the whole process group: agents stop with physics.
-                        continue;
-                    }
-                    let tick = liveness.as_ref().map_or(0, |l| l.tick);
-                    let killed = slot.killed_for.take().unwrap_or(Killed {
-                        kind: FailureKind::Crash,
-                        injected: None,
-                        failed_ns: now,
-                        failed_tick: tick,
-                    });
-                    let may_restart = running
-                        && policy.mode == RestartMode::OnFailure
-                        && slot.restarts < policy.max_restarts
-                        && !interrupted;
-                    restarts.push(Restart {
-                        host: h,
-                        agents: plan.host_ids(h),
-                        kind: killed.kind,
-                        injected: killed.injected,
-                        status: describe(status),
-                        failed_ns: killed.failed_ns,
-                        detected_ns: now,
-                        spawned_ns: None,
-                        startup: None,
-                        first_accepted_ns: None,
-                        first_accepted_tick: None,
-                        failed_tick: killed.failed_tick,
-                        detected_tick: tick,
-                        spawned_tick: None,
-                        detected_after_ms: ms_between(killed.failed_ns, now),
-                        spawned_after_ms: None,
-                        rejoined_after_ms: None,
-                    });
-                    if may_restart {
-                        // A process that ran well restarts at once; failures in a row wait
-                        // the backoff, doubled each time.
-                        let stable = Duration::from_nanos(now.saturating_sub(slot.spawned_ns));
-                        slot.streak = if stable >= STABLE_AFTER {
-                            0
-                        } else {
-                            slot.streak + 1
-                        };
-                        let backoff = match slot.streak {
-                            0 => Duration::ZERO,
-                            n => policy
-                                .backoff
-                                .saturating_mul(1 << (n - 1).min(16))
-                                .min(MAX_BACKOFF.max(policy.backoff)),
-                        };
-                        slot.respawn_at = Some(Instant::now() + backoff);
-                        slot.awaiting = Some(restarts.len() - 1);
-                        continue;
-                    }
-                    deaths.push(AgentDeath {
-                        host: h,
-                        agents: plan.host_ids(h),
-                        pid,
-                        after_s: started.elapsed().as_secs_f64(),
-                        status: describe(status),
-                        during_run: running,
-                    });
-                    if !running && !aborted_startup {
-                        // Physics would wait for this agent until its connect timeout.
-                        aborted_startup = true;
-                        signal(&physics, libc::SIGTERM);
-                    }
-                }
-                Ok(None) => {
-                    if slot.killed_for.is_none() {
-                        if let (Some(l), Some(since)) = (&liveness, running_since) {
-                            let silent = hung(slot, l, since, now, policy, silent_ticks);
-                            if let (Some(silent_since), Some(child)) = (silent, &slot.child) {
-                                signal(child, libc::SIGKILL);
-                                // A hang chaos caused dates from its SIGSTOP.
-                                let stopped = chaos.as_mut().and_then(|c| c.take_stopped(h));
-                                slot.killed_for = Some(Killed {
-                                    kind: FailureKind::Hang,
-                                    injected: stopped.map(|_| Injection::Stop),
-                                    failed_ns: stopped.map_or(silent_since, |(ns, _)| ns),
-                                    failed_tick: stopped
-                                        .map_or_else(|| last_answer_tick(slot, l), |(_, t)| t),
-                                });
-                            }
-                        }
-                    }
-                }
-                Err(_) => {}
-            }
-        }
-        for (h, slot) in slots.iter_mut().enumerate() {
-            if slot.respawn_at.is_some_and(|at| Instant::now() >= at) && !interrupted {
-                slot.respawn_at = None;
-                // The dead process is reaped: its node reads as dead and its ports are freed,
-                // so the new one can take them (one publisher per service stays enforced).
-                let _ = ipc::remove_dead_nodes();
-                slot.spawned_ns = now_ns();
-                match spawn_agent(plan, h) {
-                    Ok(child) => {
-                        slot.child = Some(child);
-                        slot.restarts += 1;
-                        if let Some(k) = slot.awaiting {
-                            let r = &mut restarts[k];
-                            r.spawned_ns = Some(slot.spawned_ns);
-                            r.spawned_tick = liveness.as_ref().map(|l| l.tick);
-                            r.spawned_after_ms = Some(ms_between(r.failed_ns, slot.spawned_ns));
-                        }
-                    }
-                    // The process cannot be started again: it is lost like one past its
-                    // budget, and said so.
-                    Err(e) => {
-                        slot.awaiting = None;
-                        deaths.push(AgentDeath {
-                            host: h,
-                            agents: plan.host_ids(h),
-                            pid: 0,
-                            after_s: started.elapsed().as_secs_f64(),
-                            status: format!("could not be restarted: {:#}", anyhow::Error::new(e)),
-                            during_run: true,
-                        });
-                    }
-                }
-            }
-            if let (Some(k), Some(l)) = (slot.awaiting, &liveness) {
-                if slot.child.is_some() {
-                    if let Some((ns, tick)) = first_answer(slot, l) {
-                        let r = &mut restarts[k];
-                        r.first_accepted_ns = Some(ns);
-                        r.first_accepted_tick = Some(tick);
-                        r.rejoined_after_ms = Some(ms_between(r.failed_ns, ns));
-                        r.startup = HostStatus::read(&HostStatus::path(&plan.status_dir, h))
-                            .ok()
-                            .and_then(|s| s.startup);
-                        slot.awaiting = None;
-                    }
-                }
-            }
-        }
-        let alive: Vec<(usize, u32)> = slots
+    }
+
+    fn report_to(&self, monitor: &mut dyn FnMut(&RunView)) {
+        let alive: Vec<(usize, u32)> = self
+            .slots
             .iter()
             .enumerate()
             .filter_map(|(h, s)| s.child.as_ref().map(|c| (h, c.id())))
             .collect();
         monitor(&RunView {
-            elapsed: started.elapsed(),
-            running,
-            physics_pid: physics.id(),
+            elapsed: self.started.elapsed(),
+            running: self.running_since.is_some(),
+            physics_pid: self.physics.id(),
             agent_pids: &alive,
-            restarts: &restarts,
+            restarts: &self.restarts,
             misses: None,
         });
-        std::thread::sleep(POLL);
-    };
-    let ended_ns = now_ns();
-    let restart_counts = slots.iter().map(|s| s.restarts).collect();
-    let mut children: Vec<Option<Child>> = slots.iter_mut().map(|s| s.child.take()).collect();
-    let agents_killed = stop_agents(&mut children);
-    Ok(Supervision {
-        physics_status,
-        agent_deaths: deaths,
-        restarts,
-        restart_counts,
-        agents_killed,
-        interrupted,
-        aborted_startup,
-        wall_time_s: started.elapsed().as_secs_f64(),
-        ended_ns,
-        physics_hung_since_ns,
-    })
+    }
+
+    /// Stops the agent processes left and says what the run's processes did.
+    fn finish(mut self, physics_status: ExitStatus) -> Supervision {
+        let ended_ns = now_ns();
+        let restart_counts = self.slots.iter().map(|s| s.restarts).collect();
+        let mut children: Vec<Option<Child>> =
+            self.slots.iter_mut().map(|s| s.child.take()).collect();
+        let agents_killed = stop_agents(&mut children);
+        Supervision {
+            physics_status,
+            agent_deaths: self.deaths,
+            restarts: self.restarts,
+            restart_counts,
+            agents_killed,
+            interrupted: self.interrupted,
+            aborted_startup: self.aborted_startup,
+            wall_time_s: self.started.elapsed().as_secs_f64(),
+            ended_ns,
+            physics_hung_since_ns: self.physics_hung_since_ns,
+        }
+    }
 }
 
 /// If the process in `slot` is hung, since when (ns): none of its agents' commands accepted for

@@ -2,6 +2,7 @@
 //! and the agent processes left into the run's report and latency outputs.
 
 pub mod bench;
+pub mod limits;
 mod outputs;
 pub mod recorded;
 pub mod soak;
@@ -9,13 +10,17 @@ pub mod soak;
 use crate::analysis::latency::LatencySet;
 use crate::analysis::margin::MarginReport;
 use crate::analysis::misses::MissAccount;
+use crate::contract::ending::{RunKind, SummarySource};
+use crate::contract::floor::CoreFloor;
+use crate::contract::misses::MissSplit;
+use crate::contract::remote::RemoteReport;
 use crate::contract::report::{
     Completion, FaultReport, ProcessCounts, RealtimeSection, RestartPolicyReport, RunReport,
     RuntimeReport,
 };
 use crate::processes::chaos::{Chaos, ChaosSpec};
 use crate::processes::floor::{run_cores, FloorProbe, ProbeWindow};
-use crate::processes::launch::{default_bin_dir, AgentDeath, LaunchPlan};
+use crate::processes::launch::{default_bin_dir, AgentDeath, LaunchError, LaunchPlan};
 use crate::processes::remote::{RemoteLink, RemoteRun};
 use crate::processes::supervise::{
     launch_and_supervise, Restart, RestartPolicy, RunView, Supervision,
@@ -187,7 +192,7 @@ impl RunOutcome {
     pub fn run_failure(&self) -> Option<String> {
         let c = &self.report.completion;
         match self.result.status {
-            RunStatus::Died | RunStatus::StartupFailed => return Some(c.ended.clone()),
+            RunStatus::Died | RunStatus::StartupFailed => return Some(c.ended.to_string()),
             RunStatus::Stopped if !self.supervision.interrupted => {
                 return Some(format!(
                     "{} after {} of {} ticks",
@@ -220,10 +225,10 @@ impl RunOutcome {
     }
 }
 
-fn mode_name(mode: RunMode) -> &'static str {
+fn run_kind(mode: RunMode) -> RunKind {
     match mode {
-        RunMode::Realtime => "run-realtime",
-        RunMode::Lockstep => "run-lockstep",
+        RunMode::Realtime => RunKind::RunRealtime,
+        RunMode::Lockstep => RunKind::RunLockstep,
     }
 }
 
@@ -250,80 +255,21 @@ pub fn run_swarm_monitored(
 ) -> Result<RunOutcome> {
     check_deadline(opts.deadline_us, scenario.period_ns())?;
     check_spin(opts.spin_us, scenario.period_ns())?;
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create output folder {}", out.display()))?;
-    let status_dir = out.join(".run");
-    if status_dir.exists() {
-        std::fs::remove_dir_all(&status_dir)
-            .with_context(|| format!("cannot clear {}", status_dir.display()))?;
-    }
-    std::fs::create_dir_all(&status_dir)
-        .with_context(|| format!("cannot create {}", status_dir.display()))?;
-    let scenario_path = out.join("scenario.toml");
-    std::fs::write(&scenario_path, scenario_text)
-        .with_context(|| format!("cannot write {}", scenario_path.display()))?;
-    let physics_json = out.join("physics.json");
-    let _ = std::fs::remove_file(&physics_json);
+    let folder = RunFolder::prepare(out, scenario_text)?;
     // Whatever happens next, the run's hand-over files go.
     let _handover = Handover {
-        status_dir: &status_dir,
-        physics_json: &physics_json,
+        status_dir: &folder.status_dir,
+        physics_json: &folder.physics_json,
     };
-
     ipc::quiet_logging();
     let cleanup = ipc::remove_dead_nodes()?;
-    let agents = scenario.ids();
-    let per_process = opts
-        .agents_per_process
-        .unwrap_or_else(|| auto_agents_per_process(agents.len(), available_cores()))
-        .max(1);
-    let hosts = ipc::host_count(agents.len(), per_process);
-    let remote_ids = opts
-        .remote
-        .as_ref()
-        .map_or(Vec::new(), |r| r.agents.clone());
-    let remote_hosts = match &opts.remote {
-        Some(r) => crate::processes::remote::remote_hosts(&agents, per_process, hosts, &r.agents)?,
-        None => Vec::new(),
-    };
-    let plan = LaunchPlan {
-        scenario_path: scenario_path
-            .canonicalize()
-            .unwrap_or(scenario_path.clone()),
-        run_id: ipc::new_run_id(),
-        out: out.to_path_buf(),
-        status_dir: status_dir.clone(),
-        agents,
-        agents_per_process: per_process,
-        lockstep: opts.mode == RunMode::Lockstep,
-        deadline_us: opts.deadline_us,
-        spin_us: opts.spin_us,
-        safe_stop_after: opts.safe_stop_after,
-        connect_timeout: opts.connect_timeout,
-        null_controller: opts.null_controller,
-        agent_binary: opts.agent_binary.clone(),
-        physics_core: opts.pinning.physics_core(),
-        agent_cores: (0..hosts).map(|h| opts.pinning.agent_core(h)).collect(),
-        fifo_priority: opts.fifo_priority,
-        lock_memory: opts.lock_memory,
-        bin_dir: match &opts.bin_dir {
-            Some(dir) => dir.clone(),
-            None => default_bin_dir()?,
-        },
-        period_ns: scenario.period_ns(),
-        record: opts.record,
-        link: opts
-            .remote
-            .as_ref()
-            .map(|r| crate::processes::remote::local_endpoint(&r.link)),
-        remote_hosts,
-    };
+    let plan = launch_plan(scenario, opts, out, &folder)?;
     let link = match &opts.remote {
         Some(r) => Some(RemoteLink::open(
             r,
             &plan.run_id,
             scenario_text,
-            per_process,
+            plan.agents_per_process,
             plan.remote_hosts
                 .iter()
                 .map(|&h| (h, plan.host_ids(h)))
@@ -334,61 +280,19 @@ pub fn run_swarm_monitored(
     };
     // After iceoryx2's node listing, which registers its own SIGINT/SIGTERM handlers.
     swarm_runtime::signals::install_stop_handler();
-    // The platform's floor on the run's cores, while physics's loop runs.
-    let probe = FloorProbe::start(
-        &run_cores(plan.physics_core, &plan.agent_cores),
-        plan.period_ns,
-        plan.fifo_priority,
-        ProbeWindow {
-            from: status_dir.join("physics-started"),
-            until: physics_json.clone(),
-        },
-    );
-    let cores = plan.run_cores();
-    let raw_misses = status_dir.join(MISSES_FILE);
-    let mut live = MissAccount::live(&raw_misses, cores.clone());
-    let mut explained_at = std::time::Instant::now();
-    let supervision = launch_and_supervise(
-        &plan,
-        &opts.restart,
-        opts.chaos.as_ref().map(Chaos::new),
-        &mut |view| {
-            // The live split is for status lines: twice a second is plenty, where the
-            // supervisor polls every 5 ms.
-            if explained_at.elapsed() >= LIVE_MISSES_EVERY {
-                explained_at = std::time::Instant::now();
-                for (core, stall) in probe.live().try_iter() {
-                    live.classifier.add_stalls(core, [stall]);
-                }
-                live.update();
-            }
-            monitor(&RunView {
-                misses: Some(&live.split),
-                ..*view
-            });
-        },
-    );
-    let floor = probe.finish();
-    let remote = link.map(|l| l.finish(&status_dir));
+    let (supervision, floor) = supervise_probed(&plan, opts, &folder, monitor);
+    let remote = link.map(|l| l.finish(&folder.status_dir));
     let supervision = supervision?;
     // An agent process that was killed left its files; every process is reaped now, so
     // its node reads as dead and is removed here rather than by the next run.
     let after = remove_dead_nodes_settled()?;
     if supervision.aborted_startup {
-        let who = supervision
-            .agent_deaths
-            .iter()
-            .map(|d| {
-                format!(
-                    "agent process {} (agents {:?}): {}",
-                    d.host, d.agents, d.status
-                )
-            })
-            .collect::<Vec<_>>()
-            .join("; ");
-        bail!("start-up failed: {who} before every agent connected (its own message is above)");
+        bail!(
+            "start-up failed: {} before every agent connected (its own message is above)",
+            describe_deaths(&supervision.agent_deaths)
+        );
     }
-    let result = match PhysicsResult::read(&physics_json) {
+    let result = match PhysicsResult::read(&folder.physics_json) {
         Ok(result) => result,
         Err(e) => physics_died(scenario, out, &supervision, opts, anyhow::Error::new(e)),
     };
@@ -396,69 +300,35 @@ pub fn run_swarm_monitored(
         bail!("start-up failed: {}", result.message);
     }
     let summary = result.summary.clone().unwrap_or_default();
-    let hosts_status = read_host_statuses(&status_dir, hosts);
+    let raw_misses = folder.status_dir.join(MISSES_FILE);
     let book_misses = result.agents.iter().map(|a| a.deadline_misses).sum();
-    let misses = MissAccount::of_run(&raw_misses, cores, &floor, book_misses);
+    let misses = MissAccount::of_run(&raw_misses, plan.run_cores(), &floor, book_misses);
     let stalls = crate::analysis::misses::write_stalls(&floor, &out.join("stalls.csv"));
+    let remote_ids = opts
+        .remote
+        .as_ref()
+        .map_or(Vec::new(), |r| r.agents.clone());
     let set = LatencySet::from_result(&result)
         .with_floor(floor)
         .with_misses(misses.split.clone())
         .with_transports(&remote_ids);
     let margin = MarginReport::of_run(scenario, &summary, &set, &misses.explained, &remote_ids);
-
-    let mut report = RunReport::new(
-        scenario,
-        &summary,
-        mode_name(opts.mode),
-        supervision.wall_time_s,
-    );
-    report.completion = Completion::new(
-        &ended(&result, &supervision),
-        result.counts.ticks,
-        result.steps_planned,
-    );
-    if result.status == RunStatus::Died {
-        report.completion.summary_source = "timeseries".into();
-    }
-    report.runtime = Some(RuntimeReport {
-        run_id: plan.run_id.clone(),
-        status: result.status,
-        interrupted: supervision.interrupted,
-        processes: ProcessCounts {
-            physics: 1,
-            agent_processes: hosts,
-            agents_per_process: per_process,
-        },
-        pacing: result.pacing,
-        period_ns: result.period_ns,
-        ticks: result.counts.ticks,
-        ticks_planned: result.steps_planned,
-        loop_counts: result.counts,
-        loop_wall_time_s: result.loop_wall_time_s,
-        deadline_misses: book_misses,
+    let extras = RuntimeExtras {
         misses: misses.split.clone(),
-        rejections: swarm_world::commands::RejectionCounts::total(&result.agents),
-        agents: result.agents.clone(),
-        faults: FaultReport {
-            events: result.faults.clone(),
-            events_not_kept: result.faults_not_kept,
-            agent_process_deaths: supervision.agent_deaths.clone(),
-            agent_processes_killed_at_shutdown: supervision.agents_killed.clone(),
-        },
-        restart_policy: RestartPolicyReport::of(&opts.restart),
-        restarts: supervision.restarts.clone(),
-        restart_counts: supervision.restart_counts.clone(),
-        realtime: RealtimeSection {
-            physics: result.realtime.clone(),
-            agent_processes: hosts_status,
-        },
-        stale_iceoryx2_nodes_removed: cleanup.removed,
-        stale_iceoryx2_nodes_not_removed: cleanup.failed,
-        dead_iceoryx2_nodes_removed_after_run: after.removed,
-        null_controller: opts.null_controller,
-        margin: Some(margin),
+        margin,
         remote,
-    });
+        cleanup,
+        after,
+    };
+    let mut report = run_report(
+        scenario,
+        opts,
+        &plan,
+        &folder,
+        &result,
+        &supervision,
+        extras,
+    );
     // The report first, so that it exists whatever fails after; again at the end, with what
     // could not be written.
     let report_path = out.join("report.json");
@@ -467,8 +337,8 @@ pub fn run_swarm_monitored(
         "{}: {} agents, {} agent process(es), {}",
         scenario.name,
         scenario.agents.len(),
-        hosts,
-        mode_name(opts.mode)
+        plan.hosts(),
+        run_kind(opts.mode).name()
     );
     let mut files = write_outputs(
         scenario,
@@ -503,6 +373,226 @@ pub fn run_swarm_monitored(
         cleanup,
         files,
     })
+}
+
+/// The run's folder, made ready: the scenario written, the hand-over folder empty and no
+/// `physics.json` of an earlier run.
+struct RunFolder {
+    status_dir: PathBuf,
+    scenario_path: PathBuf,
+    physics_json: PathBuf,
+}
+
+impl RunFolder {
+    fn prepare(out: &Path, scenario_text: &str) -> Result<RunFolder> {
+        std::fs::create_dir_all(out)
+            .with_context(|| format!("cannot create output folder {}", out.display()))?;
+        let status_dir = out.join(".run");
+        if status_dir.exists() {
+            std::fs::remove_dir_all(&status_dir)
+                .with_context(|| format!("cannot clear {}", status_dir.display()))?;
+        }
+        std::fs::create_dir_all(&status_dir)
+            .with_context(|| format!("cannot create {}", status_dir.display()))?;
+        let scenario_path = out.join("scenario.toml");
+        std::fs::write(&scenario_path, scenario_text)
+            .with_context(|| format!("cannot write {}", scenario_path.display()))?;
+        let physics_json = out.join("physics.json");
+        let _ = std::fs::remove_file(&physics_json);
+        Ok(RunFolder {
+            status_dir,
+            scenario_path,
+            physics_json,
+        })
+    }
+}
+
+/// Which processes the run starts, where, and how.
+fn launch_plan(
+    scenario: &Scenario,
+    opts: &RunOptions,
+    out: &Path,
+    folder: &RunFolder,
+) -> Result<LaunchPlan> {
+    let agents = scenario.ids();
+    let per_process = opts
+        .agents_per_process
+        .unwrap_or_else(|| auto_agents_per_process(agents.len(), available_cores()))
+        .max(1);
+    let hosts = ipc::host_count(agents.len(), per_process);
+    let remote_hosts = match &opts.remote {
+        Some(r) => crate::processes::remote::remote_hosts(&agents, per_process, hosts, &r.agents)?,
+        None => Vec::new(),
+    };
+    Ok(LaunchPlan {
+        scenario_path: folder
+            .scenario_path
+            .canonicalize()
+            .unwrap_or(folder.scenario_path.clone()),
+        run_id: ipc::new_run_id(),
+        out: out.to_path_buf(),
+        status_dir: folder.status_dir.clone(),
+        agents,
+        agents_per_process: per_process,
+        lockstep: opts.mode == RunMode::Lockstep,
+        deadline_us: opts.deadline_us,
+        spin_us: opts.spin_us,
+        safe_stop_after: opts.safe_stop_after,
+        connect_timeout: opts.connect_timeout,
+        null_controller: opts.null_controller,
+        agent_binary: opts.agent_binary.clone(),
+        physics_core: opts.pinning.physics_core(),
+        agent_cores: (0..hosts).map(|h| opts.pinning.agent_core(h)).collect(),
+        fifo_priority: opts.fifo_priority,
+        lock_memory: opts.lock_memory,
+        bin_dir: match &opts.bin_dir {
+            Some(dir) => dir.clone(),
+            None => default_bin_dir()?,
+        },
+        period_ns: scenario.period_ns(),
+        record: opts.record,
+        link: opts
+            .remote
+            .as_ref()
+            .map(|r| crate::processes::remote::local_endpoint(&r.link)),
+        remote_hosts,
+    })
+}
+
+/// Launches and supervises the run with the platform-floor probe on its cores, keeping the
+/// live miss split of the monitor's views up to date. Returns the supervision and what each
+/// core's probe measured.
+fn supervise_probed(
+    plan: &LaunchPlan,
+    opts: &RunOptions,
+    folder: &RunFolder,
+    monitor: &mut dyn FnMut(&RunView),
+) -> (Result<Supervision, LaunchError>, Vec<CoreFloor>) {
+    let probe = FloorProbe::start(
+        &run_cores(plan.physics_core, &plan.agent_cores),
+        plan.period_ns,
+        plan.fifo_priority,
+        ProbeWindow {
+            from: folder.status_dir.join("physics-started"),
+            until: folder.physics_json.clone(),
+        },
+    );
+    let mut live = MissAccount::live(&folder.status_dir.join(MISSES_FILE), plan.run_cores());
+    let mut explained_at = std::time::Instant::now();
+    let supervision = launch_and_supervise(
+        plan,
+        &opts.restart,
+        opts.chaos.as_ref().map(Chaos::new),
+        &mut |view| {
+            // The live split is for status lines: twice a second is plenty, where the
+            // supervisor polls every 5 ms.
+            if explained_at.elapsed() >= LIVE_MISSES_EVERY {
+                explained_at = std::time::Instant::now();
+                for (core, stall) in probe.live().try_iter() {
+                    live.classifier.add_stalls(core, [stall]);
+                }
+                live.update();
+            }
+            monitor(&RunView {
+                misses: Some(&live.split),
+                ..*view
+            });
+        },
+    );
+    (supervision, probe.finish())
+}
+
+/// `agent process 3 (agents [4]): killed by signal 9; ...`
+fn describe_deaths(deaths: &[AgentDeath]) -> String {
+    deaths
+        .iter()
+        .map(|d| {
+            format!(
+                "agent process {} (agents {:?}): {}",
+                d.host, d.agents, d.status
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// What the runtime section of a report holds besides what physics and the supervisor
+/// recorded.
+struct RuntimeExtras {
+    misses: MissSplit,
+    margin: MarginReport,
+    remote: Option<RemoteReport>,
+    /// Stale nodes removed before the run, and dead ones after it.
+    cleanup: Cleanup,
+    after: Cleanup,
+}
+
+/// `report.json` of a run of processes.
+fn run_report(
+    scenario: &Scenario,
+    opts: &RunOptions,
+    plan: &LaunchPlan,
+    folder: &RunFolder,
+    result: &PhysicsResult,
+    supervision: &Supervision,
+    extras: RuntimeExtras,
+) -> RunReport {
+    let summary = result.summary.clone().unwrap_or_default();
+    let mut report = RunReport::new(
+        scenario,
+        &summary,
+        run_kind(opts.mode),
+        supervision.wall_time_s,
+    );
+    report.completion = Completion::new(
+        ended(result, supervision),
+        result.counts.ticks,
+        result.steps_planned,
+    );
+    if result.status == RunStatus::Died {
+        report.completion.summary_source = SummarySource::Timeseries;
+    }
+    let hosts = plan.hosts();
+    report.runtime = Some(RuntimeReport {
+        run_id: plan.run_id.clone(),
+        status: result.status,
+        interrupted: supervision.interrupted,
+        processes: ProcessCounts {
+            physics: 1,
+            agent_processes: hosts,
+            agents_per_process: plan.agents_per_process,
+        },
+        pacing: result.pacing,
+        period_ns: result.period_ns,
+        ticks: result.counts.ticks,
+        ticks_planned: result.steps_planned,
+        loop_counts: result.counts,
+        loop_wall_time_s: result.loop_wall_time_s,
+        deadline_misses: result.agents.iter().map(|a| a.deadline_misses).sum(),
+        misses: extras.misses,
+        rejections: swarm_world::commands::RejectionCounts::total(&result.agents),
+        agents: result.agents.clone(),
+        faults: FaultReport {
+            events: result.faults.clone(),
+            events_not_kept: result.faults_not_kept,
+            agent_process_deaths: supervision.agent_deaths.clone(),
+            agent_processes_killed_at_shutdown: supervision.agents_killed.clone(),
+        },
+        restart_policy: RestartPolicyReport::of(&opts.restart),
+        restarts: supervision.restarts.clone(),
+        restart_counts: supervision.restart_counts.clone(),
+        realtime: RealtimeSection {
+            physics: result.realtime.clone(),
+            agent_processes: read_host_statuses(&folder.status_dir, hosts),
+        },
+        stale_iceoryx2_nodes_removed: extras.cleanup.removed,
+        stale_iceoryx2_nodes_not_removed: extras.cleanup.failed,
+        dead_iceoryx2_nodes_removed_after_run: extras.after.removed,
+        null_controller: opts.null_controller,
+        margin: Some(extras.margin),
+        remote: extras.remote,
+    });
+    report
 }
 
 /// The processes' hand-over files (`.run/`, `physics.json`), removed when the run is over,

@@ -5,8 +5,10 @@
 
 use crate::analysis::latency::{self, LatencyReport, LatencySet};
 use crate::analysis::plots;
+use crate::contract::ending::RunEnding;
 use crate::contract::report::{AgentProcessStatus, RunReport};
 use crate::processes::supervise::Supervision;
+use crate::processes::supervise::PHYSICS_SILENT;
 use crate::runner::{RunMode, RunOptions};
 use agent::status::HostStatus;
 use anyhow::{anyhow, Context, Result};
@@ -104,20 +106,19 @@ pub(crate) fn write_outputs(
     files
 }
 
-/// How the run ended, in words.
-pub(crate) fn ended(result: &PhysicsResult, supervision: &Supervision) -> String {
+/// How the run ended.
+pub(crate) fn ended(result: &PhysicsResult, supervision: &Supervision) -> RunEnding {
     match result.status {
-        RunStatus::Completed => "completed".into(),
-        RunStatus::Stopped if supervision.interrupted => "stopped by request".into(),
-        RunStatus::Stopped => "physics stopped by a signal from outside the orchestrator".into(),
-        RunStatus::StartupFailed => "start-up failed".into(),
-        RunStatus::Died if supervision.physics_hung_since_ns.is_some() => {
-            "physics hung (no tick recorded for 5 s) and was killed".into()
-        }
-        RunStatus::Died => format!(
-            "physics died ({})",
-            crate::processes::launch::describe(supervision.physics_status)
-        ),
+        RunStatus::Completed => RunEnding::Completed,
+        RunStatus::Stopped if supervision.interrupted => RunEnding::StoppedByRequest,
+        RunStatus::Stopped => RunEnding::StoppedFromOutside,
+        RunStatus::StartupFailed => RunEnding::StartupFailed,
+        RunStatus::Died if supervision.physics_hung_since_ns.is_some() => RunEnding::PhysicsHung {
+            silent_s: PHYSICS_SILENT.as_secs(),
+        },
+        RunStatus::Died => RunEnding::PhysicsDied {
+            status: crate::processes::launch::describe(supervision.physics_status),
+        },
     }
 }
 

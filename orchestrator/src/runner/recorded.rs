@@ -58,6 +58,7 @@ pub fn close(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::contract::ending::RunKind;
     use swarm_model::Scenario;
     use swarm_world::RunSummary;
 
@@ -70,7 +71,7 @@ mod tests {
             ticks: s.steps(),
             ..RunSummary::default()
         };
-        let mut report = RunReport::new(&s, &summary, "sim", 0.0);
+        let mut report = RunReport::new(&s, &summary, RunKind::Sim, 0.0);
         assert!(report.completion.complete);
         let stats = RecordingStats {
             complete: true,
@@ -85,7 +86,7 @@ mod tests {
         let on_disk = RunReport::read(&dir.join("report.json")).unwrap();
         assert_eq!(on_disk.recording.unwrap().ticks_missing, 7);
 
-        let mut report = RunReport::new(&s, &summary, "sim", 0.0);
+        let mut report = RunReport::new(&s, &summary, RunKind::Sim, 0.0);
         close(&mut report, &dir.join("report.json"), &dir, None).unwrap();
         assert!(report.completion.failed_outputs[0]
             .error

@@ -3,8 +3,7 @@
 //! line, and keeps the samples; at the end it checks the pass/fail limits.
 
 pub use crate::contract::soak::{
-    ProcessSample, ProcessTrend, Sample, SharedMemoryFiles, SoakLimits, SoakReport,
-    SOAK_SCHEMA_VERSION,
+    Limits, ProcessSample, ProcessTrend, Sample, SharedMemoryFiles, SoakReport, SOAK_SCHEMA_VERSION,
 };
 
 use crate::errln;
