@@ -75,8 +75,8 @@ pub fn violations(
     }
     for d in outcome.agent_deaths() {
         failures.push(format!(
-            "agent process {} (agents {:?}) died: {}, {:.2} s after launch; see runtime.faults in report.json",
-            d.host, d.agents, d.status, d.after_s
+            "agent process died: agents {:?} (process {}, {}, {:.2} s after launch); see runtime.faults in report.json",
+            d.agents, d.host, d.status, d.after_s
         ));
     }
     failures

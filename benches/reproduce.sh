@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# Regenerates the summary table at the top of docs/BENCHMARKS.md on this machine.
+#   benches/reproduce.sh quick   # about 3 minutes after the build: short runs, 8 and 1 024 agents
+#   benches/reproduce.sh full    # about 15 minutes: longer runs, up to 10 000 agents
+# Needs a release build (it runs `cargo build --release` first) and python3 to read the JSON.
+# Every latency figure stands beside the platform floor measured in the same run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+mode="${1:-quick}"
+case "$mode" in
+  quick) bench_s=10; sizes="64 1024"; sim_s=2 ;;
+  full) bench_s=30; sizes="64 1024 10000"; sim_s=10 ;;
+  *) echo "usage: $0 [quick|full]" >&2; exit 2 ;;
+esac
+cargo build --release --workspace --quiet
+bin=target/release/orchestrator
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')
+echo "Machine: $cpu, $(nproc) cores, Linux $(uname -r); $(date -u +%Y-%m-%d); mode $mode."
+echo
+echo "| figure | value | beside | command |"
+echo "|---|---|---|---|"
+
+# The paper's cases against the paper's qualitative results.
+for c in i ii iii; do
+  "$bin" sim "scenarios/paper-case-$c.toml" --out "$work/case-$c" --no-plots -q >/dev/null
+  python3 - "$work/case-$c/report.json" "$c" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1])); c = sys.argv[2]
+lost = len(r["rigidity_lost_intervals"]); breaks = len(r["reference_link_breaks"])
+anchor = {"i": "paper: rigid, no breaks", "ii": "paper: rigidity lost (maintenance off)",
+          "iii": "paper: rigidity kept (maintenance on)"}[c]
+print(f"| case ({c}): final formation error, min log10 det B_ff, rigidity lost, link breaks "
+      f"| {r['final']['formation_error_mean']:.1e} m, {r['min_log10_det_bff']:.2f}, {lost}x, {breaks} "
+      f"| {anchor} | `orchestrator sim scenarios/paper-case-{c}.toml` |")
+PY
+done
+
+# The in-process simulator, 1 kHz, exact projection: wall time per simulated second.
+for n in $sizes; do
+  "$bin" generate --agents "$n" --seed 1 --duration-s "$sim_s" --solver projection \
+    --out "$work/swarm-$n.toml" >/dev/null
+  "$bin" sim "$work/swarm-$n.toml" --out "$work/sim-$n" --no-plots -q >/dev/null
+  python3 - "$work/sim-$n/report.json" "$n" "$sim_s" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1])); n, d = sys.argv[2], float(sys.argv[3])
+w = r["wall_time_s"] / d
+print(f"| sim, {n} agents at 1 kHz (projection) | {w:.3f} s per simulated s "
+      f"| real time is 1.0 | `orchestrator generate --agents {n} --seed 1`, then `sim` |")
+PY
+done
+
+# Processes at 1 kHz, 8 agents (case iii), each QP variant, beside the floor of the same run.
+"$bin" bench scenarios/paper-case-iii.toml --duration-s "$bench_s" --out "$work/bench" >/dev/null 2>&1
+python3 - "$work/bench/bench.json" "$bench_s" <<'PY'
+import json, sys
+b = json.load(open(sys.argv[1]))
+for r in b["rows"]:
+    print(f"| processes, 8 agents at 1 kHz, {r['variant']}: tick p99, control loop p99 "
+          f"| {r['tick_p99_us']:.0f} us, {r['loop_p99_us']:.0f} us; {r['deadline_misses']} misses "
+          f"({r['runtime_misses']} the runtime's) of {r['ticks'] * r['agents']} agent-ticks, "
+          f"{r['cpu_pct_of_one_core']:.0f} % of a core "
+          f"| platform floor p99 {r['floor_p99_us']:.0f} us, max {r['floor_max_us']:.0f} us; deadline {b['deadline_us']:.0f} us "
+          f"| `orchestrator bench scenarios/paper-case-iii.toml --duration-s {sys.argv[2]}` |")
+PY
