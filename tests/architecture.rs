@@ -292,3 +292,46 @@ fn no_crate_has_an_import_circle() {
         }
     }
 }
+
+/// `(package, features)` of every package a cargo tree of `args` resolves.
+fn resolved_features(args: &[&str]) -> BTreeSet<String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| env!("CARGO").to_string());
+    let o = Command::new(cargo)
+        .args([
+            "tree",
+            "--offline",
+            "--prefix",
+            "none",
+            "--format",
+            "{p} {f}",
+        ])
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run cargo tree");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| {
+            // "name vX (path) features" -> "name vX features"
+            let l = l.trim_end_matches(" (*)");
+            match (l.find(" ("), l.find(") ")) {
+                (Some(a), Some(b)) if a < b => format!("{}{}", &l[..a], &l[b + 1..]),
+                _ => l.to_string(),
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn the_readme_commands_share_one_build() {
+    // Every package `cargo run -p orchestrator` builds must be built with the features
+    // `cargo test --workspace` gives it, or the second command compiles it again.
+    let test = resolved_features(&["--workspace", "-e", "normal,build,dev"]);
+    let run = resolved_features(&["-p", "orchestrator", "-e", "normal,build"]);
+    let differ: Vec<&String> = run.difference(&test).collect();
+    assert!(
+        differ.is_empty(),
+        "built with other features by `cargo run -p orchestrator` than by the tests (align them in orchestrator/feature-alignment): {differ:?}"
+    );
+}
