@@ -53,13 +53,7 @@ pub fn run_main<E: Into<Box<dyn std::error::Error>>>(
     signals::exit_with_parent();
     if let Err(e) = run() {
         let e: Box<dyn std::error::Error> = e.into();
-        let mut text = format!("{label}: {e}");
-        let mut cause = e.source();
-        while let Some(c) = cause {
-            text.push_str(&format!(": {c}"));
-            cause = c.source();
-        }
-        eprintln!("{text}");
+        eprintln!("{label}: {}", swarm_runtime::errors::chain(e.as_ref()));
         std::process::exit(1);
     }
 }

@@ -4,7 +4,6 @@
 //! (non-parallel) and well within sensing range. The leaders follow an endless circle, so a
 //! run can last hours. The same seed gives the same scenario on every machine.
 
-use anyhow::{bail, Result};
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use swarm_model::Scenario;
@@ -125,20 +124,28 @@ fn grow(n: usize, rng: &mut SplitMix) -> Vec<(Site, Option<[Site; 2]>)> {
     placed
 }
 
+/// A swarm that cannot be generated.
+#[derive(Debug, thiserror::Error)]
+pub enum GenerateError {
+    #[error("--agents is {0}: a leader-follower formation needs at least 3 agents")]
+    TooFewAgents(usize),
+    #[error("--leaders is {leaders}: it must be at least 2 (two leaders fix scale and position) and fewer than --agents ({agents})")]
+    Leaders { leaders: usize, agents: usize },
+    /// The generator wrote a scenario validation refuses: a bug of the generator.
+    #[error("the generated scenario does not validate")]
+    Invalid(#[from] swarm_model::ScenarioError),
+}
+
 /// The scenario text. It passes the same validation as a hand-written scenario.
-pub fn generate(spec: &SwarmSpec) -> Result<String> {
+pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
     if spec.agents < 3 {
-        bail!(
-            "--agents is {}: a leader-follower formation needs at least 3 agents",
-            spec.agents
-        );
+        return Err(GenerateError::TooFewAgents(spec.agents));
     }
     if spec.leaders < 2 || spec.leaders >= spec.agents {
-        bail!(
-            "--leaders is {}: it must be at least 2 (two leaders fix scale and position) and fewer than --agents ({})",
-            spec.leaders,
-            spec.agents
-        );
+        return Err(GenerateError::Leaders {
+            leaders: spec.leaders,
+            agents: spec.agents,
+        });
     }
     let mut rng = SplitMix(spec.seed);
     let sites = grow(spec.agents, &mut rng);

@@ -8,9 +8,8 @@ pub use crate::contract::latency::{
 };
 
 use crate::analysis::misses::MissSplit;
-use crate::analysis::plots::{ensure_font, FONT};
+use crate::analysis::plots::{ensure_font, PlotError, FONT};
 use crate::contract::floor::CoreFloor;
-use anyhow::{Context, Result};
 use hdrhistogram::{Counter, Histogram};
 use physics::latency::{empty_histogram, AgentHistogram};
 use physics::{Pacing, PhysicsResult};
@@ -267,7 +266,7 @@ pub fn floor_report(result: &PhysicsResult, set: &LatencySet) -> Option<FloorRep
 }
 
 /// Writes `h` in HdrHistogram's percentile-distribution format, values in microseconds.
-pub fn write_hgrm<T: Counter>(h: &Histogram<T>, path: &Path) -> Result<()> {
+pub fn write_hgrm<T: Counter>(h: &Histogram<T>, path: &Path) -> Result<(), HgrmError> {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -318,7 +317,21 @@ pub fn write_hgrm<T: Counter>(h: &Histogram<T>, path: &Path) -> Result<()> {
         h.buckets(),
         h.distinct_values()
     );
-    std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))
+    std::fs::write(path, out).map_err(|source| HgrmError {
+        action: "write",
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// A `.hgrm` file or its folder could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot {action} {}", path.display())]
+pub struct HgrmError {
+    action: &'static str,
+    path: std::path::PathBuf,
+    #[source]
+    source: std::io::Error,
 }
 
 /// Failure -> first accepted command of every restart that rejoined (ns).
@@ -333,8 +346,12 @@ pub fn rejoin_histogram(restarts: &[crate::contract::restart::Restart]) -> Histo
 }
 
 /// Writes every `.hgrm` file into `dir`; returns their names.
-pub fn write_all_hgrm(set: &LatencySet, dir: &Path) -> Result<Vec<String>> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+pub fn write_all_hgrm(set: &LatencySet, dir: &Path) -> Result<Vec<String>, HgrmError> {
+    std::fs::create_dir_all(dir).map_err(|source| HgrmError {
+        action: "create",
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let mut names = Vec::new();
     for (kind, h) in &set.overall {
         let name = format!("{kind}.hgrm");
@@ -360,7 +377,7 @@ pub fn plot_latency(
     title: &str,
     deadline_ns: Option<u64>,
     path: &Path,
-) -> Result<()> {
+) -> Result<(), PlotError> {
     ensure_font()?;
     let curves: Vec<(String, Vec<(f64, f64)>)> = set
         .overall
@@ -439,6 +456,6 @@ pub fn plot_latency(
         .label_font((FONT, 15))
         .position(SeriesLabelPosition::UpperLeft)
         .draw()?;
-    root.present().context("writing latency plot")?;
+    root.present()?;
     Ok(())
 }

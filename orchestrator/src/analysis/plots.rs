@@ -2,7 +2,6 @@
 //! reader sees the paths, the formation and its sensing links at a few instants, and the
 //! errors and rigidity against time, without reading numbers.
 
-use anyhow::{anyhow, bail, Context, Result};
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;
@@ -18,8 +17,29 @@ const FONT_PATHS: &[&str] = &[
     "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
 ];
 
+/// Why a plot could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// No usable font: the message says which were looked for.
+    #[error("{0}")]
+    Font(String),
+    #[error("no time series rows to plot")]
+    NoRows,
+    #[error("time series has no column {0}")]
+    NoColumn(String),
+    /// plotters' own error, as it tells it (its type is generic over the backend).
+    #[error("{0}")]
+    Draw(String),
+}
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {
+    fn from(e: DrawingAreaErrorKind<E>) -> Self {
+        PlotError::Draw(e.to_string())
+    }
+}
+
 /// Plots draw text with a TrueType font from the system, registered once per process.
-pub(crate) fn ensure_font() -> Result<()> {
+pub(crate) fn ensure_font() -> Result<(), PlotError> {
     static FONT_READY: OnceLock<Result<(), String>> = OnceLock::new();
     FONT_READY
         .get_or_init(|| {
@@ -39,7 +59,7 @@ pub(crate) fn ensure_font() -> Result<()> {
                 .map_err(|_| format!("{path} is not a usable TrueType font"))
         })
         .clone()
-        .map_err(|e| anyhow!(e))
+        .map_err(PlotError::Font)
 }
 
 fn agent_colour(k: usize, leader: bool, leader_rank: usize) -> RGBColor {
@@ -65,7 +85,7 @@ type Chart<'a> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
-fn draw_legend(chart: &mut Chart<'_>, position: SeriesLabelPosition) -> Result<()> {
+fn draw_legend(chart: &mut Chart<'_>, position: SeriesLabelPosition) -> Result<(), PlotError> {
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
@@ -81,11 +101,11 @@ struct Columns {
     xy: Vec<(usize, usize)>,
 }
 
-fn columns(scenario: &Scenario, series: &TimeSeries) -> Result<Columns> {
+fn columns(scenario: &Scenario, series: &TimeSeries) -> Result<Columns, PlotError> {
     let col = |name: &str| {
         series
             .column(name)
-            .with_context(|| format!("time series has no column {name}"))
+            .ok_or_else(|| PlotError::NoColumn(name.to_string()))
     };
     let mut xy = Vec::new();
     for a in &scenario.agents {
@@ -115,10 +135,10 @@ pub fn plot_trajectories(
     series: &TimeSeries,
     summary: &RunSummary,
     path: &Path,
-) -> Result<()> {
+) -> Result<(), PlotError> {
     ensure_font()?;
     if series.rows.is_empty() {
-        bail!("no time series rows to plot");
+        return Err(PlotError::NoRows);
     }
     let c = columns(scenario, series)?;
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
@@ -251,7 +271,7 @@ pub fn plot_trajectories(
         )])?;
     }
     draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
-    root.present().context("writing trajectories plot")?;
+    root.present()?;
     Ok(())
 }
 
@@ -260,10 +280,10 @@ pub fn plot_errors(
     series: &TimeSeries,
     summary: &RunSummary,
     path: &Path,
-) -> Result<()> {
+) -> Result<(), PlotError> {
     ensure_font()?;
     if series.rows.is_empty() {
-        bail!("no time series rows to plot");
+        return Err(PlotError::NoRows);
     }
     let t_end = series.rows.last().expect("rows")[0].max(1e-9);
     let root = BitMapBackend::new(path, (1400, 1100)).into_drawing_area();
@@ -332,6 +352,6 @@ pub fn plot_errors(
         }
         draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
-    root.present().context("writing errors plot")?;
+    root.present()?;
     Ok(())
 }

@@ -41,7 +41,7 @@ impl ProcessArgs {
                 )
             })?;
         let hang_after =
-            parse_duration_flag("--hang-after", &self.hang_after).map_err(|e| anyhow!(e))?;
+            parse_duration_flag("--hang-after", &self.hang_after)?;
         if self.restart_backoff_ms > MAX_BACKOFF_MS {
             bail!(
                 "--restart-backoff-ms is {}: it must be at most {MAX_BACKOFF_MS} ms",

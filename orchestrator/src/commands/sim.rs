@@ -120,7 +120,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
                 let _ = std::fs::remove_file(out.join(file));
                 report
                     .completion
-                    .failed(file, &e.context("the incomplete file was removed"));
+                    .failed(file, e.context("the incomplete file was removed").as_ref());
             }
         }
     }

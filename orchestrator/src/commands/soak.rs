@@ -33,7 +33,7 @@ struct SoakPlan {
 
 impl SoakPlan {
     fn of(args: &SoakArgs) -> Result<SoakPlan> {
-        let duration = parse_duration(&args.duration).map_err(|e| anyhow!(e))?;
+        let duration = parse_duration(&args.duration)?;
         let status_every = seconds("--status-every-s", args.status_every_s)
             .ok()
             .filter(|d| d.as_secs_f64() >= 1.0 && *d <= duration)
@@ -66,12 +66,7 @@ impl SoakPlan {
         args.process.check_link_flags()?;
         let mut opts = args.process.options()?;
         opts.plots = !args.no_plots;
-        opts.chaos = args
-            .chaos
-            .as_deref()
-            .map(ChaosSpec::parse)
-            .transpose()
-            .map_err(|e| anyhow!(e))?;
+        opts.chaos = args.chaos.as_deref().map(ChaosSpec::parse).transpose()?;
         Ok(SoakPlan {
             duration,
             status_every,

@@ -115,11 +115,11 @@ impl Completion {
     }
 
     /// Notes an output that could not be written; the run is then incomplete.
-    pub fn failed(&mut self, file: &str, error: &anyhow::Error) {
+    pub fn failed(&mut self, file: &str, error: &dyn std::error::Error) {
         self.complete = false;
         self.failed_outputs.push(FailedOutput {
             file: file.to_string(),
-            error: format!("{error:#}"),
+            error: swarm_runtime::errors::chain(error),
         });
     }
 }

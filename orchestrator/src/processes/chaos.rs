@@ -5,36 +5,40 @@
 pub use crate::contract::restart::Injection;
 pub use crate::contract::soak::ChaosSpec;
 use crate::generate::SplitMix;
-use crate::units::parse_duration_flag;
+use crate::units::{parse_duration_flag, UnitError};
 use std::time::Duration;
 
 impl ChaosSpec {
     /// Parses `kill-every=10s[,hang-every=60s][,seed=S]`.
-    pub fn parse(text: &str) -> Result<ChaosSpec, String> {
+    pub fn parse(text: &str) -> Result<ChaosSpec, ChaosError> {
         let mut kill = None;
         let mut hang = None;
         let mut seed = 1;
         for part in text.split(',') {
-            let (key, value) = part.split_once('=').ok_or_else(|| {
-                format!("--chaos {text:?}: {part:?} is not key=value; expected kill-every=10s[,hang-every=60s][,seed=S]")
-            })?;
+            let (key, value) = part
+                .split_once('=')
+                .ok_or_else(|| ChaosError::NotKeyValue {
+                    text: text.to_string(),
+                    part: part.to_string(),
+                })?;
             match key {
                 "kill-every" => kill = Some(parse_duration_flag("--chaos kill-every", value)?),
                 "hang-every" => hang = Some(parse_duration_flag("--chaos hang-every", value)?),
                 "seed" => {
-                    seed = value.parse().map_err(|_| {
-                        format!("--chaos seed={value:?}: the seed is a whole number")
+                    seed = value.parse().map_err(|_| ChaosError::Seed {
+                        value: value.to_string(),
                     })?
                 }
                 _ => {
-                    return Err(format!(
-                        "--chaos {text:?}: unknown key {key:?}; the keys are kill-every, hang-every and seed"
-                    ))
+                    return Err(ChaosError::UnknownKey {
+                        text: text.to_string(),
+                        key: key.to_string(),
+                    })
                 }
             }
         }
-        let kill: Duration = kill.ok_or_else(|| {
-            format!("--chaos {text:?}: kill-every is required (e.g. kill-every=10s)")
+        let kill: Duration = kill.ok_or_else(|| ChaosError::NoKill {
+            text: text.to_string(),
         })?;
         Ok(ChaosSpec {
             kill_every_s: kill.as_secs_f64(),
@@ -42,6 +46,21 @@ impl ChaosSpec {
             seed,
         })
     }
+}
+
+/// A `--chaos` schedule that does not read.
+#[derive(Debug, thiserror::Error)]
+pub enum ChaosError {
+    #[error("--chaos {text:?}: {part:?} is not key=value; expected kill-every=10s[,hang-every=60s][,seed=S]")]
+    NotKeyValue { text: String, part: String },
+    #[error("--chaos seed={value:?}: the seed is a whole number")]
+    Seed { value: String },
+    #[error("--chaos {text:?}: unknown key {key:?}; the keys are kill-every, hang-every and seed")]
+    UnknownKey { text: String, key: String },
+    #[error("--chaos {text:?}: kill-every is required (e.g. kill-every=10s)")]
+    NoKill { text: String },
+    #[error(transparent)]
+    Duration(#[from] UnitError),
 }
 
 /// The schedule while a run goes.
@@ -114,11 +133,15 @@ mod tests {
         assert_eq!(s.hang_every_s, Some(60.0));
         assert_eq!(s.seed, 7);
         assert_eq!(ChaosSpec::parse("kill-every=2").unwrap().hang_every_s, None);
-        let e = ChaosSpec::parse("kill-every=2s,often=3").unwrap_err();
+        let e = ChaosSpec::parse("kill-every=2s,often=3")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown key \"often\""), "{e}");
-        let e = ChaosSpec::parse("hang-every=2s").unwrap_err();
+        let e = ChaosSpec::parse("hang-every=2s").unwrap_err().to_string();
         assert!(e.contains("kill-every is required"), "{e}");
-        let e = ChaosSpec::parse("kill-every=1e300").unwrap_err();
+        let e = ChaosSpec::parse("kill-every=1e300")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("at most"), "{e}");
     }
 

@@ -6,7 +6,6 @@
 
 pub use crate::contract::cyclictest::{CyclictestCore, CyclictestReport};
 
-use anyhow::{bail, Context, Result};
 use std::process::Command;
 
 /// Latencies above this (us) are counted as overflows, not binned.
@@ -22,15 +21,55 @@ pub fn available() -> bool {
 
 /// Runs cyclictest for `duration_s` on `cores`, one thread each, every `interval_us`, at
 /// SCHED_FIFO `priority` (SCHED_OTHER without one), and parses its histogram.
+/// Why cyclictest gave no figures.
+#[derive(Debug, thiserror::Error)]
+pub enum CyclictestError {
+    #[error("no core to run cyclictest on")]
+    NoCore,
+    #[error("cannot run `{command}`")]
+    Start {
+        command: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("`{command}` failed ({status}): {stderr}")]
+    Failed {
+        command: String,
+        status: std::process::ExitStatus,
+        stderr: String,
+    },
+    #[error("cannot read the output of `{command}`")]
+    Output {
+        command: String,
+        #[source]
+        source: ParseError,
+    },
+}
+
+/// cyclictest's output is not what `-h` writes.
+#[derive(Debug, thiserror::Error)]
+pub enum ParseError {
+    #[error("{0:?} is no number")]
+    Number(String),
+    #[error("a histogram line has {counts} counts for {threads} threads: {line:?}")]
+    Counts {
+        counts: usize,
+        threads: usize,
+        line: String,
+    },
+    #[error("no `# Max Latencies` and `# Histogram Overflows` for {0} threads")]
+    Summary(usize),
+}
+
 pub fn run(
     cores: &[usize],
     interval_us: u64,
     priority: Option<i32>,
     duration_s: u64,
     deadline_us: u64,
-) -> Result<CyclictestReport> {
+) -> Result<CyclictestReport, CyclictestError> {
     if cores.is_empty() {
-        bail!("no core to run cyclictest on");
+        return Err(CyclictestError::NoCore);
     }
     let affinity = cores
         .iter()
@@ -59,34 +98,41 @@ pub fn run(
     let output = Command::new("cyclictest")
         .args(&args)
         .output()
-        .with_context(|| format!("cannot run `{command}`"))?;
+        .map_err(|source| CyclictestError::Start {
+            command: command.clone(),
+            source,
+        })?;
     if !output.status.success() {
-        bail!(
-            "`{command}` failed ({}): {}",
-            output.status,
-            String::from_utf8_lossy(&output.stderr).trim()
-        );
+        return Err(CyclictestError::Failed {
+            command,
+            status: output.status,
+            stderr: String::from_utf8_lossy(&output.stderr).trim().to_string(),
+        });
     }
     let text = String::from_utf8_lossy(&output.stdout);
-    let mut report = parse(&text, cores, deadline_us)
-        .with_context(|| format!("cannot read the output of `{command}`"))?;
+    let mut report =
+        parse(&text, cores, deadline_us).map_err(|source| CyclictestError::Output {
+            command: command.clone(),
+            source,
+        })?;
     report.command = command;
     Ok(report)
 }
 
 /// Reads cyclictest's `-h` output: a line per microsecond (`latency count count ...`, one count
 /// per thread), then `# Max Latencies:` and `# Histogram Overflows:` with a value per thread.
-pub fn parse(text: &str, cores: &[usize], deadline_us: u64) -> Result<CyclictestReport> {
+pub fn parse(
+    text: &str,
+    cores: &[usize],
+    deadline_us: u64,
+) -> Result<CyclictestReport, ParseError> {
     let threads = cores.len();
     let mut bins: Vec<Vec<(u64, u64)>> = vec![Vec::new(); threads];
     let mut max = None;
     let mut overflows = None;
-    let numbers = |rest: &str| -> Result<Vec<u64>> {
+    let numbers = |rest: &str| -> Result<Vec<u64>, ParseError> {
         rest.split_whitespace()
-            .map(|v| {
-                v.parse::<u64>()
-                    .with_context(|| format!("{v:?} is no number"))
-            })
+            .map(|v| v.parse::<u64>().map_err(|_| ParseError::Number(v.into())))
             .collect()
     };
     for line in text.lines() {
@@ -100,10 +146,11 @@ pub fn parse(text: &str, cores: &[usize], deadline_us: u64) -> Result<Cyclictest
                 continue;
             };
             if counts.len() != threads {
-                bail!(
-                    "a histogram line has {} counts for {threads} threads: {line:?}",
-                    counts.len()
-                );
+                return Err(ParseError::Counts {
+                    counts: counts.len(),
+                    threads,
+                    line: line.to_string(),
+                });
             }
             for (t, &c) in counts.iter().enumerate() {
                 if c > 0 {
@@ -116,7 +163,7 @@ pub fn parse(text: &str, cores: &[usize], deadline_us: u64) -> Result<Cyclictest
         .zip(overflows)
         .filter(|(m, o)| m.len() == threads && o.len() == threads)
     else {
-        bail!("no `# Max Latencies` and `# Histogram Overflows` for {threads} threads");
+        return Err(ParseError::Summary(threads));
     };
     let mut late = 0;
     let mut all = 0;

@@ -4,7 +4,6 @@
 
 pub use crate::contract::remote::{RelayReport, RemoteHostReport, RemoteReport};
 
-use anyhow::{bail, Context, Result};
 use bridge::gateway::LinkStatus;
 use bridge::link::{check_endpoint, Assignment};
 use bridge::proxy::{LinkShape, Proxy};
@@ -37,10 +36,13 @@ pub fn remote_hosts(
     per_process: usize,
     hosts: usize,
     remote: &[u32],
-) -> Result<Vec<usize>> {
+) -> Result<Vec<usize>, RemoteSetupError> {
     for id in remote {
         if !ids.contains(id) {
-            bail!("--remote-agents: agent {id} is not in the scenario (agents: {ids:?})");
+            return Err(RemoteSetupError::UnknownAgent {
+                id: *id,
+                ids: ids.to_vec(),
+            });
         }
     }
     let mut out = Vec::new();
@@ -52,9 +54,11 @@ pub fn remote_hosts(
         if far == members.len() {
             out.push(h);
         } else if far > 0 {
-            bail!(
-                "--remote-agents: agent process {h} hosts agents {members:?} and only some are remote; at {per_process} agents per process, name all of them or none"
-            );
+            return Err(RemoteSetupError::SplitProcess {
+                host: h,
+                members,
+                per_process,
+            });
         }
     }
     Ok(out)
@@ -66,12 +70,55 @@ pub fn local_endpoint(link: &str) -> String {
         .replacen("/[::]:", "/[::1]:", 1)
 }
 
-fn socket_of(endpoint: &str) -> Result<SocketAddr> {
+fn socket_of(endpoint: &str) -> Result<SocketAddr, RemoteSetupError> {
     let addr = endpoint
         .strip_prefix("tcp/")
-        .with_context(|| format!("the link relay needs a tcp/ endpoint, not {endpoint:?}"))?;
-    addr.parse()
-        .with_context(|| format!("{addr:?} is not an address and port"))
+        .ok_or_else(|| RemoteSetupError::NotTcp {
+            endpoint: endpoint.to_string(),
+        })?;
+    addr.parse().map_err(|source| RemoteSetupError::Address {
+        addr: addr.to_string(),
+        source,
+    })
+}
+
+/// Why a run's remote agents or its link cannot be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum RemoteSetupError {
+    #[error("--remote-agents: agent {id} is not in the scenario (agents: {ids:?})")]
+    UnknownAgent { id: u32, ids: Vec<u32> },
+    #[error("--remote-agents: agent process {host} hosts agents {members:?} and only some are remote; at {per_process} agents per process, name all of them or none")]
+    SplitProcess {
+        host: usize,
+        members: Vec<u32>,
+        per_process: usize,
+    },
+    #[error("the link relay needs a tcp/ endpoint, not {endpoint:?}")]
+    NotTcp { endpoint: String },
+    #[error("{addr:?} is not an address and port")]
+    Address {
+        addr: String,
+        #[source]
+        source: std::net::AddrParseError,
+    },
+    #[error(transparent)]
+    Endpoint(bridge::link::LinkError),
+    #[error("cannot open the run's link on {link}")]
+    Router {
+        link: String,
+        #[source]
+        source: bridge::link::LinkError,
+    },
+    #[error("cannot start the link relay")]
+    Relay(#[source] std::io::Error),
+    #[error("cannot locate the orchestrator binary")]
+    CurrentExe(#[source] std::io::Error),
+    #[error("cannot start the remote agents of process {host}")]
+    Spawn {
+        host: usize,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 /// The link's side of a run while it goes.
@@ -93,8 +140,8 @@ impl RemoteLink {
         per_process: usize,
         slots: Vec<(usize, Vec<u32>)>,
         null_controller: bool,
-    ) -> Result<RemoteLink> {
-        check_endpoint(&spec.link)?;
+    ) -> Result<RemoteLink, RemoteSetupError> {
+        check_endpoint(&spec.link).map_err(RemoteSetupError::Endpoint)?;
         let template = Assignment {
             run_id: run_id.to_string(),
             host: 0,
@@ -106,14 +153,19 @@ impl RemoteLink {
             wire_version: WIRE_VERSION,
         };
         let hosts: Vec<usize> = slots.iter().map(|(h, _)| *h).collect();
-        let router = RunRouter::open(&spec.link, template, slots)
-            .with_context(|| format!("cannot open the run's link on {}", spec.link))?;
+        let router = RunRouter::open(&spec.link, template, slots).map_err(|source| {
+            RemoteSetupError::Router {
+                link: spec.link.clone(),
+                source,
+            }
+        })?;
         let mut remote_connect = local_endpoint(&spec.link);
         let proxy = match (spec.launch_here, spec.shape) {
             (true, Some(shape)) => {
                 let upstream = socket_of(&remote_connect)?;
-                let proxy = Proxy::start("127.0.0.1:0".parse()?, upstream, shape, 0x5eed)
-                    .context("cannot start the link relay")?;
+                let loopback = SocketAddr::from(([127, 0, 0, 1], 0));
+                let proxy = Proxy::start(loopback, upstream, shape, 0x5eed)
+                    .map_err(RemoteSetupError::Relay)?;
                 remote_connect = format!("tcp/{}", proxy.addr());
                 Some(proxy)
             }
@@ -121,7 +173,7 @@ impl RemoteLink {
         };
         let mut children = Vec::new();
         if spec.launch_here {
-            let exe = std::env::current_exe().context("cannot locate the orchestrator binary")?;
+            let exe = std::env::current_exe().map_err(RemoteSetupError::CurrentExe)?;
             for h in hosts {
                 let child = Command::new(&exe)
                     .args(["agents", "--connect", &remote_connect, "--host"])
@@ -129,7 +181,7 @@ impl RemoteLink {
                     .arg("--quiet")
                     .stdin(Stdio::null())
                     .spawn()
-                    .with_context(|| format!("cannot start the remote agents of process {h}"))?;
+                    .map_err(|source| RemoteSetupError::Spawn { host: h, source })?;
                 children.push(child);
             }
         }

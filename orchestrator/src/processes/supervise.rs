@@ -387,7 +387,10 @@ impl<'a> Supervisor<'a> {
                     agents: self.plan.host_ids(h),
                     pid: 0,
                     after_s: self.started.elapsed().as_secs_f64(),
-                    status: format!("could not be restarted: {:#}", anyhow::Error::new(e)),
+                    status: format!(
+                        "could not be restarted: {}",
+                        swarm_runtime::errors::chain(&e)
+                    ),
                     during_run: true,
                 });
             }

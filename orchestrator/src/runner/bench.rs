@@ -9,7 +9,6 @@ pub use crate::contract::bench::{
 use crate::analysis::latency::{floor_report, FLOOR_KIND};
 use crate::processes::remote::RemoteRun;
 use crate::runner::{run_swarm, RunOptions, RunOutcome};
-use anyhow::{anyhow, Context, Result};
 use bridge::proxy::LinkShape;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -50,16 +49,31 @@ impl Machine {
     }
 }
 
+/// Why a benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error("the scenario is not valid TOML")]
+    Toml(#[from] toml::de::Error),
+    #[error("[{0}] is not a table")]
+    NotATable(String),
+    #[error("cannot write the scenario back as TOML")]
+    Write(#[from] toml::ser::Error),
+    #[error(transparent)]
+    Scenario(#[from] swarm_model::ScenarioError),
+    #[error(transparent)]
+    Run(#[from] crate::runner::RunError),
+}
+
 /// The scenario text with `[section] key = value` set (other comments and layout are lost;
 /// the values are not).
-pub fn set_fields(base: &str, fields: &[(&str, &str, toml::Value)]) -> Result<String> {
-    let mut table: toml::Table = base.parse().context("the scenario is not valid TOML")?;
+pub fn set_fields(base: &str, fields: &[(&str, &str, toml::Value)]) -> Result<String, BenchError> {
+    let mut table: toml::Table = base.parse()?;
     for (section, key, value) in fields {
         let entry = table
             .entry(section.to_string())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         let toml::Value::Table(t) = entry else {
-            return Err(anyhow!("[{section}] is not a table"));
+            return Err(BenchError::NotATable(section.to_string()));
         };
         t.insert(key.to_string(), value.clone());
     }
@@ -67,7 +81,12 @@ pub fn set_fields(base: &str, fields: &[(&str, &str, toml::Value)]) -> Result<St
 }
 
 /// The scenario text with the rate, the duration and the solver set.
-pub fn variant_text(base: &str, rate_hz: f64, duration_s: f64, solver: &str) -> Result<String> {
+pub fn variant_text(
+    base: &str,
+    rate_hz: f64,
+    duration_s: f64,
+    solver: &str,
+) -> Result<String, BenchError> {
     set_fields(
         base,
         &[
@@ -160,7 +179,7 @@ pub fn run_bench(
     plan: &BenchPlan,
     out: &Path,
     mut progress: impl FnMut(&BenchRow),
-) -> Result<Vec<BenchRow>> {
+) -> Result<Vec<BenchRow>, BenchError> {
     let BenchPlan {
         base,
         rate_hz,

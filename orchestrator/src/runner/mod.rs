@@ -21,19 +21,21 @@ use crate::contract::report::{
 use crate::processes::chaos::{Chaos, ChaosSpec};
 use crate::processes::floor::{run_cores, FloorProbe, ProbeWindow};
 use crate::processes::launch::{default_bin_dir, AgentDeath, LaunchError, LaunchPlan};
+use crate::processes::remote::RemoteSetupError;
 use crate::processes::remote::{RemoteLink, RemoteRun};
 use crate::processes::supervise::{
     launch_and_supervise, Restart, RestartPolicy, RunView, Supervision,
 };
 pub use crate::runner::outputs::read_series;
 use crate::runner::outputs::{ended, physics_died, read_host_statuses, write_outputs};
-use anyhow::{bail, Context, Result};
 use physics::misses::MISSES_FILE;
 use physics::{PhysicsResult, RunStatus};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use swarm_model::Scenario;
 use swarm_recording::RecordMode;
+use swarm_runtime::files::FileError;
+use swarm_runtime::ipc::IpcError;
 use swarm_runtime::ipc::{self, Cleanup};
 
 /// How tick times are kept.
@@ -241,7 +243,7 @@ pub fn run_swarm(
     scenario: &Scenario,
     out: &Path,
     opts: &RunOptions,
-) -> Result<RunOutcome> {
+) -> Result<RunOutcome, RunError> {
     run_swarm_monitored(scenario_text, scenario, out, opts, &mut |_| {})
 }
 
@@ -252,7 +254,7 @@ pub fn run_swarm_monitored(
     out: &Path,
     opts: &RunOptions,
     monitor: &mut dyn FnMut(&RunView),
-) -> Result<RunOutcome> {
+) -> Result<RunOutcome, RunError> {
     check_deadline(opts.deadline_us, scenario.period_ns())?;
     check_spin(opts.spin_us, scenario.period_ns())?;
     let folder = RunFolder::prepare(out, scenario_text)?;
@@ -287,17 +289,21 @@ pub fn run_swarm_monitored(
     // its node reads as dead and is removed here rather than by the next run.
     let after = remove_dead_nodes_settled()?;
     if supervision.aborted_startup {
-        bail!(
-            "start-up failed: {} before every agent connected (its own message is above)",
-            describe_deaths(&supervision.agent_deaths)
-        );
+        return Err(RunError::StartupFailed {
+            why: format!(
+                "{} before every agent connected (its own message is above)",
+                describe_deaths(&supervision.agent_deaths)
+            ),
+        });
     }
     let result = match PhysicsResult::read(&folder.physics_json) {
         Ok(result) => result,
-        Err(e) => physics_died(scenario, out, &supervision, opts, anyhow::Error::new(e)),
+        Err(e) => physics_died(scenario, out, &supervision, opts, &e),
     };
     if result.status == RunStatus::StartupFailed {
-        bail!("start-up failed: {}", result.message);
+        return Err(RunError::StartupFailed {
+            why: result.message.clone(),
+        });
     }
     let summary = result.summary.clone().unwrap_or_default();
     let raw_misses = folder.status_dir.join(MISSES_FILE);
@@ -357,7 +363,7 @@ pub fn run_swarm_monitored(
     ] {
         match written {
             Ok(()) => files.push(file.into()),
-            Err(e) => report.completion.failed(file, &anyhow::Error::new(e)),
+            Err(e) => report.completion.failed(file, &e),
         }
     }
     if opts.record.is_some() {
@@ -375,6 +381,35 @@ pub fn run_swarm_monitored(
     })
 }
 
+/// Why a run of processes could not start or finish.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// A run option cannot hold for this scenario.
+    #[error("{flag} is {value}: {rule}")]
+    Option {
+        flag: &'static str,
+        value: u64,
+        rule: String,
+    },
+    #[error("cannot {action} {}", path.display())]
+    Folder {
+        action: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error(transparent)]
+    Launch(#[from] LaunchError),
+    #[error(transparent)]
+    Remote(#[from] RemoteSetupError),
+    #[error("start-up failed: {why}")]
+    StartupFailed { why: String },
+    #[error(transparent)]
+    File(#[from] FileError),
+}
+
 /// The run's folder, made ready: the scenario written, the hand-over folder empty and no
 /// `physics.json` of an earlier run.
 struct RunFolder {
@@ -384,19 +419,23 @@ struct RunFolder {
 }
 
 impl RunFolder {
-    fn prepare(out: &Path, scenario_text: &str) -> Result<RunFolder> {
-        std::fs::create_dir_all(out)
-            .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    fn prepare(out: &Path, scenario_text: &str) -> Result<RunFolder, RunError> {
+        let folder = |action: &'static str, path: &Path| {
+            let path = path.to_path_buf();
+            move |source| RunError::Folder {
+                action,
+                path,
+                source,
+            }
+        };
+        std::fs::create_dir_all(out).map_err(folder("create output folder", out))?;
         let status_dir = out.join(".run");
         if status_dir.exists() {
-            std::fs::remove_dir_all(&status_dir)
-                .with_context(|| format!("cannot clear {}", status_dir.display()))?;
+            std::fs::remove_dir_all(&status_dir).map_err(folder("clear", &status_dir))?;
         }
-        std::fs::create_dir_all(&status_dir)
-            .with_context(|| format!("cannot create {}", status_dir.display()))?;
+        std::fs::create_dir_all(&status_dir).map_err(folder("create", &status_dir))?;
         let scenario_path = out.join("scenario.toml");
-        std::fs::write(&scenario_path, scenario_text)
-            .with_context(|| format!("cannot write {}", scenario_path.display()))?;
+        std::fs::write(&scenario_path, scenario_text).map_err(folder("write", &scenario_path))?;
         let physics_json = out.join("physics.json");
         let _ = std::fs::remove_file(&physics_json);
         Ok(RunFolder {
@@ -413,7 +452,7 @@ fn launch_plan(
     opts: &RunOptions,
     out: &Path,
     folder: &RunFolder,
-) -> Result<LaunchPlan> {
+) -> Result<LaunchPlan, RunError> {
     let agents = scenario.ids();
     let per_process = opts
         .agents_per_process
@@ -611,7 +650,7 @@ impl Drop for Handover<'_> {
 
 /// Removes the dead nodes the run left (a killed agent's or physics's), until none is left: a
 /// removal can fail while another process of the run is still closing its own ports.
-fn remove_dead_nodes_settled() -> Result<Cleanup> {
+fn remove_dead_nodes_settled() -> Result<Cleanup, IpcError> {
     let mut total = Cleanup::default();
     for _ in 0..20 {
         let round = ipc::remove_dead_nodes()?;
@@ -627,27 +666,35 @@ fn remove_dead_nodes_settled() -> Result<Cleanup> {
 
 /// A deadline is at least 1 us after the release and at most the period: later, the command
 /// would be for a tick that is over.
-fn check_deadline(deadline_us: Option<u64>, period_ns: u64) -> Result<()> {
+fn check_deadline(deadline_us: Option<u64>, period_ns: u64) -> Result<(), RunError> {
     let Some(us) = deadline_us else {
         return Ok(());
     };
     let fits = us.checked_mul(1000).is_some_and(|ns| ns <= period_ns);
     if us == 0 || !fits {
-        bail!(
-            "--deadline-us is {us}: the deadline must be at least 1 us and at most the tick period ({} us), or a command would answer a tick that is over",
-            period_ns / 1000
-        );
+        return Err(RunError::Option {
+            flag: "--deadline-us",
+            value: us,
+            rule: format!(
+                "the deadline must be at least 1 us and at most the tick period ({} us), or a command would answer a tick that is over",
+                period_ns / 1000
+            ),
+        });
     }
     Ok(())
 }
 
 /// A spin shorter than the period: a longer one would keep physics's core busy for good.
-fn check_spin(spin_us: u64, period_ns: u64) -> Result<()> {
+fn check_spin(spin_us: u64, period_ns: u64) -> Result<(), RunError> {
     if spin_us.checked_mul(1000).is_none_or(|ns| ns >= period_ns) {
-        bail!(
-            "--spin-us is {spin_us}: the spin before each release must be shorter than the tick period ({} us)",
-            period_ns / 1000
-        );
+        return Err(RunError::Option {
+            flag: "--spin-us",
+            value: spin_us,
+            rule: format!(
+                "the spin before each release must be shorter than the tick period ({} us)",
+                period_ns / 1000
+            ),
+        });
     }
     Ok(())
 }

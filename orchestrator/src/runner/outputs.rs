@@ -3,19 +3,56 @@
 //! that died without writing one; the agent processes' status files; the streamed time series
 //! read back.
 
+use crate::analysis::latency::HgrmError;
 use crate::analysis::latency::{self, LatencyReport, LatencySet};
 use crate::analysis::plots;
+use crate::analysis::plots::PlotError;
 use crate::contract::ending::RunEnding;
 use crate::contract::report::{AgentProcessStatus, RunReport};
 use crate::processes::supervise::Supervision;
 use crate::processes::supervise::PHYSICS_SILENT;
 use crate::runner::{RunMode, RunOptions};
 use agent::status::HostStatus;
-use anyhow::{anyhow, Context, Result};
 use physics::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::{Pacing, PhysicsResult, RunStatus};
 use std::path::Path;
 use swarm_model::Scenario;
+use swarm_runtime::errors::chain;
+use swarm_runtime::files::FileError;
+
+/// Why one output of a run is missing.
+#[derive(Debug, thiserror::Error)]
+enum OutputError {
+    #[error("the physics process did not write it")]
+    NotWritten,
+    #[error(transparent)]
+    File(#[from] FileError),
+    #[error(transparent)]
+    Hgrm(#[from] HgrmError),
+    #[error("cannot draw {file}")]
+    Plot {
+        file: &'static str,
+        #[source]
+        source: PlotError,
+    },
+    /// `timeseries.csv` could not be read back (its error, told).
+    #[error("{why}")]
+    NoSeries { why: String },
+}
+
+/// `timeseries.csv` could not be read back.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", path.display())]
+pub struct SeriesFileError {
+    path: std::path::PathBuf,
+    source: swarm_recording::ReadCsvError,
+}
+
+fn drawn(file: &'static str, drawn: Result<(), PlotError>) -> Result<Vec<String>, OutputError> {
+    drawn
+        .map(|()| vec![file.to_string()])
+        .map_err(|source| OutputError::Plot { file, source })
+}
 
 /// Writes latency.json, the .hgrm files and the plots, noting each that fails in the report's
 /// completion; returns the files written.
@@ -34,9 +71,11 @@ pub(crate) fn write_outputs(
     let mut files = vec!["report.json".to_string()];
     let completion = &mut report.completion;
     let mut attempt =
-        |file: &str, files: &mut Vec<String>, written: Result<Vec<String>>| match written {
-            Ok(names) => files.extend(names),
-            Err(e) => completion.failed(file, &e),
+        |file: &str, files: &mut Vec<String>, written: Result<Vec<String>, OutputError>| {
+            match written {
+                Ok(names) => files.extend(names),
+                Err(e) => completion.failed(file, &e),
+            }
         };
     for (file, present) in [
         ("timeseries.csv", out.join("timeseries.csv").is_file()),
@@ -45,7 +84,7 @@ pub(crate) fn write_outputs(
             out.join("latency-intervals.hlog").is_file(),
         ),
     ] {
-        let missing = Err(anyhow!("the physics process did not write it"));
+        let missing = Err(OutputError::NotWritten);
         attempt(
             file,
             &mut files,
@@ -59,47 +98,56 @@ pub(crate) fn write_outputs(
     let latency_json = LatencyReport::new(result, set)
         .write(&out.join("latency.json"))
         .map(|()| vec!["latency.json".to_string()])
-        .map_err(anyhow::Error::new);
+        .map_err(OutputError::from);
     attempt("latency.json", &mut files, latency_json);
-    let hgrm = latency::write_all_hgrm(set, &out.join("hgrm")).and_then(|mut names| {
-        if !supervision.restarts.is_empty() {
-            latency::write_hgrm(
-                &latency::rejoin_histogram(&supervision.restarts),
-                &out.join("hgrm/rejoin.hgrm"),
-            )?;
-            names.push("rejoin.hgrm".into());
-        }
-        Ok(names.into_iter().map(|n| format!("hgrm/{n}")).collect())
-    });
+    let hgrm = latency::write_all_hgrm(set, &out.join("hgrm"))
+        .and_then(|mut names| {
+            if !supervision.restarts.is_empty() {
+                latency::write_hgrm(
+                    &latency::rejoin_histogram(&supervision.restarts),
+                    &out.join("hgrm/rejoin.hgrm"),
+                )?;
+                names.push("rejoin.hgrm".into());
+            }
+            Ok(names.into_iter().map(|n| format!("hgrm/{n}")).collect())
+        })
+        .map_err(OutputError::from);
     attempt("hgrm/", &mut files, hgrm);
     if opts.plots {
         let deadline_ns = match result.pacing {
             Some(Pacing::Realtime { deadline_ns, .. }) => Some(deadline_ns),
             _ => None,
         };
-        let png = latency::plot_latency(set, title, deadline_ns, &out.join("latency.png"))
-            .context("cannot draw latency.png")
-            .map(|()| vec!["latency.png".to_string()]);
+        let png = drawn(
+            "latency.png",
+            latency::plot_latency(set, title, deadline_ns, &out.join("latency.png")),
+        );
         attempt("latency.png", &mut files, png);
         match read_series(&out.join("timeseries.csv")) {
             Ok(series) => {
-                let t = plots::plot_trajectories(
-                    scenario,
-                    &series,
-                    summary,
-                    &out.join("trajectories.png"),
-                )
-                .context("cannot draw trajectories.png")
-                .map(|()| vec!["trajectories.png".to_string()]);
+                let t = drawn(
+                    "trajectories.png",
+                    plots::plot_trajectories(
+                        scenario,
+                        &series,
+                        summary,
+                        &out.join("trajectories.png"),
+                    ),
+                );
                 attempt("trajectories.png", &mut files, t);
-                let e = plots::plot_errors(scenario, &series, summary, &out.join("errors.png"))
-                    .context("cannot draw errors.png")
-                    .map(|()| vec!["errors.png".to_string()]);
+                let e = drawn(
+                    "errors.png",
+                    plots::plot_errors(scenario, &series, summary, &out.join("errors.png")),
+                );
                 attempt("errors.png", &mut files, e);
             }
             Err(e) => {
-                attempt("trajectories.png", &mut files, Err(anyhow!("{e:#}")));
-                attempt("errors.png", &mut files, Err(e));
+                // Both plots are missing for the one reason.
+                let why = chain(&e);
+                for file in ["trajectories.png", "errors.png"] {
+                    let e = OutputError::NoSeries { why: why.clone() };
+                    attempt(file, &mut files, Err(e));
+                }
             }
         }
     }
@@ -129,7 +177,7 @@ pub(crate) fn physics_died(
     out: &Path,
     supervision: &Supervision,
     opts: &RunOptions,
-    why: anyhow::Error,
+    why: &dyn std::error::Error,
 ) -> PhysicsResult {
     let series = std::fs::read_to_string(out.join("timeseries.csv"))
         .ok()
@@ -141,8 +189,9 @@ pub(crate) fn physics_died(
     let mut result = PhysicsResult::empty(
         RunStatus::Died,
         format!(
-            "the physics process ended ({}) without its result: {why:#}",
-            crate::processes::launch::describe(supervision.physics_status)
+            "the physics process ended ({}) without its result: {}",
+            crate::processes::launch::describe(supervision.physics_status),
+            chain(why)
         ),
     );
     result.period_ns = period_ns;
@@ -167,7 +216,7 @@ pub(crate) fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessSt
             Ok(status) => AgentProcessStatus::Reported(status),
             Err(e) => AgentProcessStatus::Missing {
                 host: h,
-                missing: format!("{:#}", anyhow::Error::new(e)),
+                missing: chain(&e),
             },
         })
         .collect()
@@ -175,8 +224,11 @@ pub(crate) fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessSt
 
 /// Reads `timeseries.csv` back for the plots, a line at a time and thinned to the rows they
 /// need (a long run's file may not fit in memory); a last row cut short is dropped.
-pub fn read_series(path: &Path) -> Result<swarm_world::TimeSeries> {
+pub fn read_series(path: &Path) -> Result<swarm_world::TimeSeries, SeriesFileError> {
     swarm_recording::read_thinned(path, swarm_world::timeseries::plot_rows)
         .map(|(series, _cut)| series)
-        .map_err(|e| anyhow!("{}: {e}", path.display()))
+        .map_err(|source| SeriesFileError {
+            path: path.to_path_buf(),
+            source,
+        })
 }

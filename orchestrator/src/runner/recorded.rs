@@ -7,6 +7,20 @@ use std::path::Path;
 use swarm_recording::{RecordingStats, RECORDING_FILE};
 use swarm_runtime::files::FileError;
 
+/// Why `recording.mcap` is not the whole run.
+#[derive(Debug, thiserror::Error)]
+enum Incomplete {
+    #[error("the recorder never closed {}: it stops short (physics died or could not finish)", path.display())]
+    NeverClosed { path: std::path::PathBuf },
+    /// The flight recorder's own account.
+    #[error("{why}")]
+    Failed { why: String },
+    #[error("{ticks} ticks are missing: the recorder fell behind and their frames were dropped")]
+    TicksMissing { ticks: u64 },
+    #[error("cannot attach report.json")]
+    Attach(#[source] swarm_recording::AttachError),
+}
+
 /// Puts `stats` (what the flight recorder said; `None` when it never closed the file) into the
 /// report, writes the report to `report_path` and attaches it to the recording. Whatever fails is
 /// in the report's completion; only a report that cannot be written is an error.
@@ -17,26 +31,20 @@ pub fn close(
     stats: Option<RecordingStats>,
 ) -> Result<(), FileError> {
     let recording = out.join(RECORDING_FILE);
-    match &stats {
-        None => report.completion.failed(
-            RECORDING_FILE,
-            &anyhow::anyhow!(
-                "the recorder never closed {}: it stops short (physics died or could not finish)",
-                recording.display()
-            ),
-        ),
-        Some(s) if !s.complete => report.completion.failed(
-            RECORDING_FILE,
-            &anyhow::anyhow!("{}", s.error.clone().unwrap_or_else(|| "not closed".into())),
-        ),
-        Some(s) if s.ticks_missing > 0 => report.completion.failed(
-            RECORDING_FILE,
-            &anyhow::anyhow!(
-                "{} ticks are missing: the recorder fell behind and their frames were dropped",
-                s.ticks_missing
-            ),
-        ),
-        Some(_) => {}
+    let incomplete = match &stats {
+        None => Some(Incomplete::NeverClosed {
+            path: recording.clone(),
+        }),
+        Some(s) if !s.complete => Some(Incomplete::Failed {
+            why: s.error.clone().unwrap_or_else(|| "not closed".into()),
+        }),
+        Some(s) if s.ticks_missing > 0 => Some(Incomplete::TicksMissing {
+            ticks: s.ticks_missing,
+        }),
+        Some(_) => None,
+    };
+    if let Some(why) = incomplete {
+        report.completion.failed(RECORDING_FILE, &why);
     }
     let closed = stats.as_ref().is_some_and(|s| s.complete);
     report.recording = stats;
@@ -46,10 +54,9 @@ pub fn close(
     }
     let text = serde_json::to_vec_pretty(report).unwrap_or_default();
     if let Err(e) = swarm_recording::attach(&recording, "report.json", "application/json", &text) {
-        report.completion.failed(
-            RECORDING_FILE,
-            &anyhow::Error::new(e).context("cannot attach report.json"),
-        );
+        report
+            .completion
+            .failed(RECORDING_FILE, &Incomplete::Attach(e));
         report.write(report_path)?;
     }
     Ok(())
