@@ -24,22 +24,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             args.duration_s
         );
     }
-    let (name, base) = match args.agents {
-        Some(n) => (
-            format!("lattice-{n}"),
-            lattice_toml(n as usize, args.duration_s, "projection"),
-        ),
-        None => {
-            let (scenario, text) = super::load_with_text(args.scenario.as_deref(), None)?;
-            (scenario.name, text)
-        }
-    };
-    let (scenario, base) = super::with_actuation(
-        Scenario::from_toml(&base, &name)?,
-        base,
-        args.process.actuation,
-        &name,
-    )?;
+    let (name, scenario, base) = bench_swarm(args)?;
     let out = args
         .out
         .clone()
@@ -66,27 +51,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         machine.cpu,
         machine.cores
     );
-    let cyclictest = if args.cyclictest {
-        if !cyclictest::available() {
-            bail!(
-                "--cyclictest: cyclictest is not installed here (Debian: apt-get install rt-tests)"
-            );
-        }
-        let cores = opts.pinning.cores();
-        errln!(
-            "  cyclictest on cores {cores:?} for {} s first",
-            args.duration_s.ceil()
-        );
-        Some(cyclictest::run(
-            &cores,
-            period_us.round() as u64,
-            opts.fifo_priority,
-            args.duration_s.ceil() as u64,
-            deadline_us.round() as u64,
-        )?)
-    } else {
-        None
-    };
+    let cyclictest = cyclictest_first(args, &opts, period_us, deadline_us)?;
     let remote = args.remote_counts.as_ref().map(|counts| RemoteBench {
         counts: counts.clone(),
         link: args.process.link.clone(),
@@ -172,4 +137,57 @@ fn cyclictest_lines(c: &CyclictestReport) -> String {
         );
     }
     s
+}
+
+/// With `--cyclictest`, cyclictest on the run's cores at its period and priority, before the
+/// variants.
+fn cyclictest_first(
+    args: &BenchArgs,
+    opts: &orchestrator::runner::RunOptions,
+    period_us: f64,
+    deadline_us: f64,
+) -> Result<Option<CyclictestReport>> {
+    Ok(if args.cyclictest {
+        if !cyclictest::available() {
+            bail!(
+                "--cyclictest: cyclictest is not installed here (Debian: apt-get install rt-tests)"
+            );
+        }
+        let cores = opts.pinning.cores();
+        errln!(
+            "  cyclictest on cores {cores:?} for {} s first",
+            args.duration_s.ceil()
+        );
+        Some(cyclictest::run(
+            &cores,
+            period_us.round() as u64,
+            opts.fifo_priority,
+            args.duration_s.ceil() as u64,
+            deadline_us.round() as u64,
+        )?)
+    } else {
+        None
+    })
+}
+
+/// The swarm a bench runs: a lattice of `--agents`, or the scenario given (or embedded), with
+/// the actuation the command line asks for.
+fn bench_swarm(args: &BenchArgs) -> Result<(String, Scenario, String)> {
+    let (name, base) = match args.agents {
+        Some(n) => (
+            format!("lattice-{n}"),
+            lattice_toml(n as usize, args.duration_s, "projection"),
+        ),
+        None => {
+            let (scenario, text) = super::load_with_text(args.scenario.as_deref(), None)?;
+            (scenario.name, text)
+        }
+    };
+    let (scenario, base) = super::with_actuation(
+        Scenario::from_toml(&base, &name)?,
+        base,
+        args.process.actuation,
+        &name,
+    )?;
+    Ok((name, scenario, base))
 }

@@ -10,6 +10,7 @@ use orchestrator::runner::limits::violations;
 use orchestrator::runner::{run_swarm, Pinning, RunOptions, RunOutcome};
 use orchestrator::units::{parse_duration_flag, seconds};
 use orchestrator::{errln, out, outln};
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -40,8 +41,7 @@ impl ProcessArgs {
                     self.connect_timeout_s
                 )
             })?;
-        let hang_after =
-            parse_duration_flag("--hang-after", &self.hang_after)?;
+        let hang_after = parse_duration_flag("--hang-after", &self.hang_after)?;
         if self.restart_backoff_ms > MAX_BACKOFF_MS {
             bail!(
                 "--restart-backoff-ms is {}: it must be at most {MAX_BACKOFF_MS} ms",
@@ -183,8 +183,20 @@ fn misses_lines(o: &RunOutcome) -> Option<String> {
 
 /// The run's timing figures for the terminal.
 pub fn runtime_table(o: &RunOutcome) -> String {
-    use std::fmt::Write as _;
     let mut s = String::new();
+    counts_lines(&mut s, o);
+    latency_lines(&mut s, o);
+    if let Some(lines) = misses_lines(o) {
+        let _ = writeln!(s, "{lines}");
+    }
+    restart_line(&mut s, o);
+    fault_lines(&mut s, o);
+    link_and_margin_lines(&mut s, o);
+    s
+}
+
+/// Ticks, misses and every rejected command by reason.
+fn counts_lines(s: &mut String, o: &RunOutcome) {
     let r = &o.result;
     let _ = writeln!(
         s,
@@ -214,6 +226,10 @@ pub fn runtime_table(o: &RunOutcome) -> String {
         rejected.future_tick,
         rejected.stale,
     );
+}
+
+/// Latency percentiles of every histogram, and the platform floor beside them.
+fn latency_lines(s: &mut String, o: &RunOutcome) {
     let header: String = PERCENTILES.iter().map(|(n, _)| format!("{n:>9}")).collect();
     let _ = writeln!(s, "  {:<16}{header}{:>9}  (us)", "latency", "max");
     for (kind, h) in &o.latency.overall {
@@ -245,9 +261,10 @@ pub fn runtime_table(o: &RunOutcome) -> String {
             ),
         };
     }
-    if let Some(lines) = misses_lines(o) {
-        let _ = writeln!(s, "{lines}");
-    }
+}
+
+/// How many agent processes failed, and how fast they rejoined.
+fn restart_line(s: &mut String, o: &RunOutcome) {
     let restarts = &o.supervision.restarts;
     if !restarts.is_empty() {
         let hangs = restarts
@@ -268,6 +285,11 @@ pub fn runtime_table(o: &RunOutcome) -> String {
             rejoin.last().map_or("-".into(), |v| format!("{v:.1}")),
         );
     }
+}
+
+/// The first faults, and real-time settings that could not be applied.
+fn fault_lines(s: &mut String, o: &RunOutcome) {
+    let r = &o.result;
     for f in r.faults.iter().take(5) {
         let reason = f.reason.map(|r| format!(" ({r:?})")).unwrap_or_default();
         let _ = writeln!(
@@ -285,6 +307,10 @@ pub fn runtime_table(o: &RunOutcome) -> String {
     for f in failures {
         let _ = writeln!(s, "  real-time setting failed: {f}");
     }
+}
+
+/// The remote link and the sensing margin latency needs.
+fn link_and_margin_lines(s: &mut String, o: &RunOutcome) {
     if let Some(rt) = &o.report.runtime {
         if let Some(remote) = &rt.remote {
             let clocks: Vec<String> = remote
@@ -312,5 +338,4 @@ pub fn runtime_table(o: &RunOutcome) -> String {
             let _ = writeln!(s, "  {}", m.line());
         }
     }
-    s
 }

@@ -8,9 +8,10 @@ use orchestrator::contract::report;
 use orchestrator::sim;
 use orchestrator::{err, errln, out, outln};
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
+use swarm_model::Scenario;
 use swarm_recording::{FlightRecorder, RECORDING_FILE};
 
 pub fn run(args: &SimArgs) -> Result<ExitCode> {
@@ -32,17 +33,75 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         )?),
         None => None,
     };
+    let csv_path = out.join("timeseries.csv");
+    let mut output = simulate_with_progress(&scenario, flight, &csv_path, args.quiet)?;
+    let wall = output.elapsed.as_secs_f64();
+
+    // The time series was streamed during the run. If it failed (a full disk), the incomplete
+    // file goes before anything else is written: it would read as a shorter run, and its space
+    // is what the report needs.
+    let csv = match output.csv_error.take() {
+        Some(e) => {
+            let _ = std::fs::remove_file(&csv_path);
+            Err(anyhow::Error::new(e))
+        }
+        None => Ok(()),
+    };
+    // The report next, so it exists whatever fails after; again at the end with what failed.
+    let report_path = out.join("report.json");
+    let mut report = report::RunReport::new(&scenario, &output.summary, RunKind::Sim, wall);
+    report.write(&report_path)?;
+    let mut written = vec!["report.json"];
+    write_sim_files(
+        args,
+        &scenario,
+        &output,
+        csv,
+        &out,
+        &mut report,
+        &mut written,
+    );
+    if let Some((stats, _)) = output.flight.take() {
+        orchestrator::runner::recorded::close(&mut report, &report_path, &out, Some(stats))?;
+        if report.recording.as_ref().is_some_and(|s| s.complete) {
+            written.push(RECORDING_FILE);
+        }
+    }
+    report.write(&report_path)?;
+    if !args.quiet {
+        out!(
+            "{}",
+            report::summary_table(&scenario, &output.summary, wall)
+        );
+        outln!("  wrote {} in {}", written.join(", "), out.display());
+    }
+    if let Some(f) = report.completion.failed_outputs.first() {
+        bail!(
+            "{} (and {} more output(s)); report.json lists what is missing",
+            f.error,
+            report.completion.failed_outputs.len() - 1
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs the simulation, streaming the time series to `csv_path`, and shows its progress on
+/// standard error unless `quiet`: in place on a terminal, every 5 s in a log.
+fn simulate_with_progress(
+    scenario: &Scenario,
+    flight: Option<FlightRecorder>,
+    csv_path: &Path,
+    quiet: bool,
+) -> Result<sim::SimulationOutput> {
     let terminal = std::io::stderr().is_terminal();
     let started = Instant::now();
     let mut last_print = Instant::now();
     let duration = scenario.simulation.duration;
-    let quiet = args.quiet;
-    let csv_path = out.join("timeseries.csv");
     let output = sim::simulate_recorded(
         &scenario,
         &agent::factory::PaperControllers,
         flight,
-        Some(csv_path.clone()),
+        Some(csv_path.to_path_buf()),
         |fraction| {
             // Long runs show progress: in place on a terminal, every 5 s in a log.
             let every = if terminal {
@@ -72,28 +131,26 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     if terminal && !quiet && started.elapsed() >= Duration::from_secs(1) {
         errln!();
     }
-    let wall = output.elapsed.as_secs_f64();
+    Ok(output)
+}
 
-    // The time series was streamed during the run. If it failed (a full disk), the incomplete
-    // file goes before anything else is written: it would read as a shorter run, and its space
-    // is what the report needs.
-    let csv = match output.csv_error {
-        Some(e) => {
-            let _ = std::fs::remove_file(&csv_path);
-            Err(anyhow::Error::new(e))
-        }
-        None => Ok(()),
-    };
-    // The report next, so it exists whatever fails after; again at the end with what failed.
-    let report_path = out.join("report.json");
-    let mut report = report::RunReport::new(&scenario, &output.summary, RunKind::Sim, wall);
-    report.write(&report_path)?;
+/// The time series' outcome and the plots: each written is added to `written`; each that failed
+/// is removed (an incomplete file would read as a shorter run) and noted in the report.
+fn write_sim_files(
+    args: &SimArgs,
+    scenario: &Scenario,
+    output: &sim::SimulationOutput,
+    csv: Result<()>,
+    out: &Path,
+    report: &mut report::RunReport,
+    written: &mut Vec<&'static str>,
+) {
     let mut outputs: Vec<(&str, Result<()>)> = vec![("timeseries.csv", csv)];
     if !args.no_plots {
         outputs.push((
             "trajectories.png",
             plots::plot_trajectories(
-                &scenario,
+                scenario,
                 &output.series,
                 &output.summary,
                 &out.join("trajectories.png"),
@@ -103,7 +160,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         outputs.push((
             "errors.png",
             plots::plot_errors(
-                &scenario,
+                scenario,
                 &output.series,
                 &output.summary,
                 &out.join("errors.png"),
@@ -111,7 +168,6 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
             .context("cannot draw errors.png"),
         ));
     }
-    let mut written = vec!["report.json"];
     for (file, result) in outputs {
         match result {
             Ok(()) => written.push(file),
@@ -124,26 +180,4 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
             }
         }
     }
-    if let Some((stats, _)) = output.flight {
-        orchestrator::runner::recorded::close(&mut report, &report_path, &out, Some(stats))?;
-        if report.recording.as_ref().is_some_and(|s| s.complete) {
-            written.push(RECORDING_FILE);
-        }
-    }
-    report.write(&report_path)?;
-    if !args.quiet {
-        out!(
-            "{}",
-            report::summary_table(&scenario, &output.summary, wall)
-        );
-        outln!("  wrote {} in {}", written.join(", "), out.display());
-    }
-    if let Some(f) = report.completion.failed_outputs.first() {
-        bail!(
-            "{} (and {} more output(s)); report.json lists what is missing",
-            f.error,
-            report.completion.failed_outputs.len() - 1
-        );
-    }
-    Ok(ExitCode::SUCCESS)
 }

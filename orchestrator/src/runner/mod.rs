@@ -306,22 +306,10 @@ pub fn run_swarm_monitored(
         });
     }
     let summary = result.summary.clone().unwrap_or_default();
-    let raw_misses = folder.status_dir.join(MISSES_FILE);
-    let book_misses = result.agents.iter().map(|a| a.deadline_misses).sum();
-    let misses = MissAccount::of_run(&raw_misses, plan.run_cores(), &floor, book_misses);
-    let stalls = crate::analysis::misses::write_stalls(&floor, &out.join("stalls.csv"));
-    let remote_ids = opts
-        .remote
-        .as_ref()
-        .map_or(Vec::new(), |r| r.agents.clone());
-    let set = LatencySet::from_result(&result)
-        .with_floor(floor)
-        .with_misses(misses.split.clone())
-        .with_transports(&remote_ids);
-    let margin = MarginReport::of_run(scenario, &summary, &set, &misses.explained, &remote_ids);
+    let accounts = Accounts::of_run(scenario, opts, &plan, &folder, &result, &summary, floor);
     let extras = RuntimeExtras {
-        misses: misses.split.clone(),
-        margin,
+        misses: accounts.misses.split.clone(),
+        margin: accounts.margin.clone(),
         remote,
         cleanup,
         after,
@@ -335,41 +323,17 @@ pub fn run_swarm_monitored(
         &supervision,
         extras,
     );
-    // The report first, so that it exists whatever fails after; again at the end, with what
-    // could not be written.
-    let report_path = out.join("report.json");
-    report.write(&report_path)?;
-    let title = format!(
-        "{}: {} agents, {} agent process(es), {}",
-        scenario.name,
-        scenario.agents.len(),
-        plan.hosts(),
-        run_kind(opts.mode).name()
-    );
-    let mut files = write_outputs(
+    let files = write_run_files(
         scenario,
         out,
         opts,
-        &title,
+        &plan,
         &result,
-        &summary,
-        &set,
         &supervision,
+        &accounts,
         &mut report,
-    );
-    for (file, written) in [
-        ("misses.csv", misses.write_csv(&out.join("misses.csv"))),
-        ("stalls.csv", stalls),
-    ] {
-        match written {
-            Ok(()) => files.push(file.into()),
-            Err(e) => report.completion.failed(file, &e),
-        }
-    }
-    if opts.record.is_some() {
-        crate::runner::recorded::close(&mut report, &report_path, out, result.recording.clone())?;
-    }
-    report.write(&report_path)?;
+    )?;
+    let set = accounts.set;
     Ok(RunOutcome {
         summary,
         result,
@@ -379,6 +343,100 @@ pub fn run_swarm_monitored(
         cleanup,
         files,
     })
+}
+
+/// What the run's records say: every miss explained, the latency set with the floor beside it,
+/// and the sensing margin that latency needs.
+struct Accounts {
+    misses: MissAccount,
+    /// How writing `stalls.csv` went.
+    stalls: std::io::Result<()>,
+    set: LatencySet,
+    margin: MarginReport,
+}
+
+impl Accounts {
+    fn of_run(
+        scenario: &Scenario,
+        opts: &RunOptions,
+        plan: &LaunchPlan,
+        folder: &RunFolder,
+        result: &PhysicsResult,
+        summary: &swarm_world::RunSummary,
+        floor: Vec<CoreFloor>,
+    ) -> Accounts {
+        let raw_misses = folder.status_dir.join(MISSES_FILE);
+        let book_misses = result.agents.iter().map(|a| a.deadline_misses).sum();
+        let misses = MissAccount::of_run(&raw_misses, plan.run_cores(), &floor, book_misses);
+        let stalls = crate::analysis::misses::write_stalls(&floor, &plan.out.join("stalls.csv"));
+        let remote_ids = opts
+            .remote
+            .as_ref()
+            .map_or(Vec::new(), |r| r.agents.clone());
+        let set = LatencySet::from_result(result)
+            .with_floor(floor)
+            .with_misses(misses.split.clone())
+            .with_transports(&remote_ids);
+        let margin = MarginReport::of_run(scenario, summary, &set, &misses.explained, &remote_ids);
+        Accounts {
+            misses,
+            stalls,
+            set,
+            margin,
+        }
+    }
+}
+
+/// Writes `report.json` first, so that it exists whatever fails after, then every other output
+/// (closing the recording), then the report again with what could not be written. Returns the
+/// files written.
+#[allow(clippy::too_many_arguments)]
+fn write_run_files(
+    scenario: &Scenario,
+    out: &Path,
+    opts: &RunOptions,
+    plan: &LaunchPlan,
+    result: &PhysicsResult,
+    supervision: &Supervision,
+    accounts: &Accounts,
+    report: &mut RunReport,
+) -> Result<Vec<String>, RunError> {
+    let report_path = out.join("report.json");
+    report.write(&report_path)?;
+    let title = format!(
+        "{}: {} agents, {} agent process(es), {}",
+        scenario.name,
+        scenario.agents.len(),
+        plan.hosts(),
+        run_kind(opts.mode).name()
+    );
+    let summary = result.summary.clone().unwrap_or_default();
+    let mut files = write_outputs(
+        scenario,
+        out,
+        opts,
+        &title,
+        result,
+        &summary,
+        &accounts.set,
+        supervision,
+        report,
+    );
+    let misses_csv = accounts.misses.write_csv(&out.join("misses.csv"));
+    for (file, written) in [
+        ("misses.csv", &misses_csv),
+        ("stalls.csv", &accounts.stalls),
+    ] {
+        match written {
+            Ok(()) => files.push(file.into()),
+            Err(e) => report.completion.failed(file, e),
+        }
+    }
+    if opts.record.is_some() {
+        crate::runner::recorded::close(report, &report_path, out, result.recording.clone())?;
+    }
+    report.write(&report_path)?;
+    Ok(files)
 }
 
 /// Why a run of processes could not start or finish.
