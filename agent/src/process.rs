@@ -53,7 +53,7 @@ pub fn run_main<E: Into<Box<dyn std::error::Error>>>(
     signals::exit_with_parent();
     if let Err(e) = run() {
         let e: Box<dyn std::error::Error> = e.into();
-        eprintln!("{label}: {}", swarm_runtime::errors::chain(e.as_ref()));
+        eprintln!("{label}: {}", swarm_model::errors::DisplayChain(e.as_ref()));
         std::process::exit(1);
     }
 }

@@ -4,6 +4,7 @@
 //! `swarm-types`, re-exported here). No IPC, clock, OS or process code lives here
 //! (that is `swarm-runtime`), so the controller and the world build on this alone.
 
+pub mod errors;
 pub mod geometry;
 pub mod plan;
 pub mod references;

@@ -171,7 +171,7 @@ fn run(args: &Args) -> Result<RunStatus> {
     }
     let recording = done.flight.map(|(stats, error)| {
         if let Some(e) = error {
-            eprintln!("physics: {}", swarm_recording::flight::DisplayChain(&e));
+            eprintln!("physics: {}", swarm_model::errors::DisplayChain(&e));
         }
         stats
     });

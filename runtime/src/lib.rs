@@ -4,7 +4,6 @@
 //! and `agent` processes both take. The controller and the world never depend on this crate.
 
 pub mod clock;
-pub mod errors;
 pub mod files;
 pub mod ipc;
 pub mod payload;

@@ -119,7 +119,7 @@ impl Completion {
         self.complete = false;
         self.failed_outputs.push(FailedOutput {
             file: file.to_string(),
-            error: swarm_runtime::errors::chain(error),
+            error: swarm_model::errors::DisplayChain(error).to_string(),
         });
     }
 }

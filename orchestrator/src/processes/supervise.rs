@@ -389,7 +389,7 @@ impl<'a> Supervisor<'a> {
                     after_s: self.started.elapsed().as_secs_f64(),
                     status: format!(
                         "could not be restarted: {}",
-                        swarm_runtime::errors::chain(&e)
+                        swarm_model::errors::DisplayChain(&e)
                     ),
                     during_run: true,
                 });

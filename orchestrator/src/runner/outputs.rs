@@ -17,7 +17,6 @@ use physics::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::{Pacing, PhysicsResult, RunStatus};
 use std::path::Path;
 use swarm_model::Scenario;
-use swarm_runtime::errors::chain;
 use swarm_runtime::files::FileError;
 
 /// Why one output of a run is missing.
@@ -143,7 +142,7 @@ pub(crate) fn write_outputs(
             }
             Err(e) => {
                 // Both plots are missing for the one reason.
-                let why = chain(&e);
+                let why = swarm_model::errors::DisplayChain(&e).to_string();
                 for file in ["trajectories.png", "errors.png"] {
                     let e = OutputError::NoSeries { why: why.clone() };
                     attempt(file, &mut files, Err(e));
@@ -191,7 +190,7 @@ pub(crate) fn physics_died(
         format!(
             "the physics process ended ({}) without its result: {}",
             crate::processes::launch::describe(supervision.physics_status),
-            chain(why)
+            swarm_model::errors::DisplayChain(why).to_string()
         ),
     );
     result.period_ns = period_ns;
@@ -216,7 +215,7 @@ pub(crate) fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessSt
             Ok(status) => AgentProcessStatus::Reported(status),
             Err(e) => AgentProcessStatus::Missing {
                 host: h,
-                missing: chain(&e),
+                missing: swarm_model::errors::DisplayChain(&e).to_string(),
             },
         })
         .collect()

@@ -490,7 +490,7 @@ impl FlightRecorder {
         }
         self.stats.bytes = std::fs::metadata(&self.path).map_or(0, |m| m.len());
         if let Some(e) = &self.error {
-            self.stats.error = Some(DisplayChain(e).to_string());
+            self.stats.error = Some(swarm_model::errors::DisplayChain(e).to_string());
         }
         (self.stats, self.error)
     }
@@ -501,21 +501,6 @@ fn nonzero_or(ns: u64, fallback: u64) -> u64 {
         fallback
     } else {
         ns
-    }
-}
-
-/// An error with its causes on one line.
-pub struct DisplayChain<'a>(pub &'a dyn std::error::Error);
-
-impl std::fmt::Display for DisplayChain<'_> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}", self.0)?;
-        let mut source = self.0.source();
-        while let Some(s) = source {
-            write!(f, ": {s}")?;
-            source = s.source();
-        }
-        Ok(())
     }
 }
 
