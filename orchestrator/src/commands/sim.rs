@@ -98,7 +98,7 @@ fn simulate_with_progress(
     let mut last_print = Instant::now();
     let duration = scenario.simulation.duration;
     let output = sim::simulate_recorded(
-        &scenario,
+        scenario,
         &agent::factory::PaperControllers,
         flight,
         Some(csv_path.to_path_buf()),

@@ -190,7 +190,7 @@ pub(crate) fn physics_died(
         format!(
             "the physics process ended ({}) without its result: {}",
             crate::processes::launch::describe(supervision.physics_status),
-            swarm_model::errors::DisplayChain(why).to_string()
+            swarm_model::errors::DisplayChain(why)
         ),
     );
     result.period_ns = period_ns;
