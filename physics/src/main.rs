@@ -105,32 +105,8 @@ fn run(args: &Args) -> Result<RunStatus> {
     let steps = scenario.steps();
     // Built before the real-time settings, so the recorder thread it starts keeps normal
     // priority and no pinning: it must never compete with the loop on its core.
-    let dt = scenario.simulation.dt;
-    let telemetry = TelemetryConfig {
-        status_path: p.status_dir.join("status.json"),
-        liveness_path: p.status_dir.join("liveness.json"),
-        // Every 20 ms: a hang is seen within this of the limit, at little cost to the loop.
-        liveness_every: Duration::from_millis(20),
-        ids: ids.clone(),
-        log_path: args.out.join("latency-intervals.hlog"),
-        status_every_ticks: scenario.ticks_per_second(),
-        interval_ticks: ((args.interval_s / dt).round() as u64).max(1),
-        dt,
-    };
-    let flight = match args.record {
-        Some(mode) => {
-            let text = std::fs::read_to_string(&p.scenario)
-                .with_context(|| format!("cannot read {}", p.scenario.display()))?;
-            let run = if args.lockstep {
-                "lockstep"
-            } else {
-                "realtime"
-            };
-            let path = args.out.join(RECORDING_FILE);
-            Some(FlightRecorder::create(&path, &scenario, &text, mode, run)?)
-        }
-        None => None,
-    };
+    let telemetry = telemetry_config(args, &scenario);
+    let flight = flight_recorder(args, &scenario)?;
     let mut physics = PhysicsLoop::new(
         &scenario,
         ports,
@@ -169,6 +145,60 @@ fn run(args: &Args) -> Result<RunStatus> {
     if let Some(e) = done.recording_error {
         return Err(e.into());
     }
+    finished_result(done, status, pacing, period_ns, steps, rt, loop_wall_time_s)
+        .write(&result_path)?;
+    Ok(status)
+}
+
+/// Live telemetry and liveness, written by the recorder thread.
+fn telemetry_config(args: &Args, scenario: &swarm_model::Scenario) -> TelemetryConfig {
+    let p = &args.process;
+    let dt = scenario.simulation.dt;
+    TelemetryConfig {
+        status_path: p.status_dir.join("status.json"),
+        liveness_path: p.status_dir.join("liveness.json"),
+        // Every 20 ms: a hang is seen within this of the limit, at little cost to the loop.
+        liveness_every: Duration::from_millis(20),
+        ids: scenario.ids(),
+        log_path: args.out.join("latency-intervals.hlog"),
+        status_every_ticks: scenario.ticks_per_second(),
+        interval_ticks: ((args.interval_s / dt).round() as u64).max(1),
+        dt,
+    }
+}
+
+/// `recording.mcap`, with `--record`.
+fn flight_recorder(
+    args: &Args,
+    scenario: &swarm_model::Scenario,
+) -> Result<Option<FlightRecorder>> {
+    let p = &args.process;
+    Ok(match args.record {
+        Some(mode) => {
+            let text = std::fs::read_to_string(&p.scenario)
+                .with_context(|| format!("cannot read {}", p.scenario.display()))?;
+            let run = if args.lockstep {
+                "lockstep"
+            } else {
+                "realtime"
+            };
+            let path = args.out.join(RECORDING_FILE);
+            Some(FlightRecorder::create(&path, scenario, &text, mode, run)?)
+        }
+        None => None,
+    })
+}
+
+/// `physics.json` of a run that ran its loop, from what the loop finished with.
+fn finished_result(
+    done: physics::Finished,
+    status: RunStatus,
+    pacing: Pacing,
+    period_ns: u64,
+    steps: u64,
+    rt: swarm_runtime::realtime::RealtimeReport,
+    loop_wall_time_s: f64,
+) -> PhysicsResult {
     let recording = done.flight.map(|(stats, error)| {
         if let Some(e) = error {
             eprintln!("physics: {}", swarm_model::errors::DisplayChain(&e));
@@ -197,6 +227,4 @@ fn run(args: &Args) -> Result<RunStatus> {
             e.to_string()
         }),
     }
-    .write(&result_path)?;
-    Ok(status)
 }

@@ -89,7 +89,20 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
         &f.name,
         "must be a plain file name of 1 to 100 ASCII letters, digits, '-', '_' and '.', not starting with '.' (it names the output folder)",
     );
-    let sim = &f.simulation;
+    check_simulation(r, &f.simulation);
+    check_sensing_and_gains(r, f);
+    check_controller(r, f);
+    for (field, value, rule) in f.plan.violations() {
+        r.violations.push(Violation {
+            field,
+            value,
+            rule: rule.to_string(),
+        });
+    }
+}
+
+/// `[simulation]`: the step, the mission and the record period.
+fn check_simulation(r: &mut Rules, sim: &SimulationSpec) {
     r.positive("simulation.dt", sim.dt);
     r.positive("simulation.duration", sim.duration);
     if sim.dt.is_finite() && sim.duration.is_finite() && sim.dt > 0.0 {
@@ -114,7 +127,10 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
             &format!("must be finite and >= dt ({})", sim.dt),
         );
     }
+}
 
+/// `[sensing]` and `[gains]`: the paper's thresholds and Theorem 3's gain conditions.
+fn check_sensing_and_gains(r: &mut Rules, f: &ScenarioFile) {
     let s = &f.sensing;
     r.positive("sensing.lambda", s.lambda);
     r.check(
@@ -161,7 +177,10 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
             1.0 + g.kappa1 / 2.0
         ),
     );
+}
 
+/// `[reach_cbf]`, `[controller]`, `[leader_tracking]` and `[input_bounds]`.
+fn check_controller(r: &mut Rules, f: &ScenarioFile) {
     r.positive("reach_cbf.tau", f.reach_cbf.tau);
     r.check(
         f.reach_cbf.gamma_deg > 0.0 && f.reach_cbf.gamma_deg < 90.0,
@@ -187,13 +206,6 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
                 dd.max_turn_rate,
             );
         }
-    }
-    for (field, value, rule) in f.plan.violations() {
-        r.violations.push(Violation {
-            field,
-            value,
-            rule: rule.to_string(),
-        });
     }
 }
 
@@ -319,22 +331,7 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
     let assignment = match assignment {
         Ok(a) => a,
         Err(errors) => {
-            for e in errors {
-                match e {
-                    AssignmentError::NoReferencePair { follower } => r.fail(
-                        field_of(follower),
-                        format!("agent {}", specs[follower].id),
-                        format!(
-                            "no two non-parallel lower-level neighbours within lambda ({lambda}) in the desired formation (Lemma 2 needs them)"
-                        ),
-                    ),
-                    AssignmentError::PinnedPairUnusable { follower, reason } => r.fail(
-                        format!("{}.references", field_of(follower)),
-                        specs[follower].references,
-                        reason,
-                    ),
-                }
-            }
+            report_assignment(r, errors, &specs, &field_of, lambda);
             vec![None; specs.len()]
         }
     };
@@ -383,6 +380,37 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
             references,
         });
     }
+    resolved(f, plan, agents)
+}
+
+/// Every reason the reference assignment failed, as violations naming the follower.
+fn report_assignment(
+    r: &mut Rules,
+    errors: Vec<AssignmentError>,
+    specs: &[AgentSpec],
+    field_of: &dyn Fn(usize) -> String,
+    lambda: f64,
+) {
+    for e in errors {
+        match e {
+            AssignmentError::NoReferencePair { follower } => r.fail(
+                field_of(follower),
+                format!("agent {}", specs[follower].id),
+                format!(
+                    "no two non-parallel lower-level neighbours within lambda ({lambda}) in the desired formation (Lemma 2 needs them)"
+                ),
+            ),
+            AssignmentError::PinnedPairUnusable { follower, reason } => r.fail(
+                format!("{}.references", field_of(follower)),
+                specs[follower].references,
+                reason,
+            ),
+        }
+    }
+}
+
+/// The scenario as the runtime uses it, from the file's tables and the resolved agents.
+fn resolved(f: ScenarioFile, plan: Plan, agents: Vec<Agent>) -> Scenario {
     Scenario {
         name: f.name,
         description: f.description,

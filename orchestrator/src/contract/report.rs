@@ -347,8 +347,32 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
         solver_name(scenario.controller.qp_solver),
         wall_time_s,
     );
+    let rows = summary_rows(scenario, s);
+    for (k, v) in rows {
+        let _ = writeln!(out, "  {k:<32} {v}");
+    }
+    follower_rows(&mut out, scenario, s);
+    for b in s.reference_link_breaks.iter().take(5) {
+        let _ = writeln!(
+            out,
+            "  link break: follower {} lost reference {} at t = {:.3} s",
+            b.follower, b.reference, b.t
+        );
+    }
+    if s.reference_link_breaks.len() > 5 {
+        let _ = writeln!(
+            out,
+            "  ... {} more link breaks in report.json",
+            s.reference_link_breaks.len() - 5
+        );
+    }
+    out
+}
+
+/// The run's figures, a `(name, value)` row each.
+fn summary_rows(scenario: &Scenario, s: &RunSummary) -> [(&'static str, String); 10] {
     let lost: f64 = s.rigidity_lost_intervals.iter().map(|[a, b]| b - a).sum();
-    let rows = [
+    [
         (
             "final formation error (mean)",
             format!("{:.3e} m", s.final_formation_error_mean),
@@ -405,10 +429,11 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
                 s.qp.not_converged, s.qp.infeasible_in_bounds, s.qp.data_rejected
             ),
         ),
-    ];
-    for (k, v) in rows {
-        let _ = writeln!(out, "  {k:<32} {v}");
-    }
+    ]
+}
+
+/// One row per follower: its references, switches, time in r-mode, time stale, QP solves.
+fn follower_rows(out: &mut String, scenario: &Scenario, s: &RunSummary) {
     let _ = writeln!(
         out,
         "  {:<9} {:>6} {:>9} {:>12} {:>10} {:>10}",
@@ -432,19 +457,4 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
             f.qp.solves
         );
     }
-    for b in s.reference_link_breaks.iter().take(5) {
-        let _ = writeln!(
-            out,
-            "  link break: follower {} lost reference {} at t = {:.3} s",
-            b.follower, b.reference, b.t
-        );
-    }
-    if s.reference_link_breaks.len() > 5 {
-        let _ = writeln!(
-            out,
-            "  ... {} more link breaks in report.json",
-            s.reference_link_breaks.len() - 5
-        );
-    }
-    out
 }
