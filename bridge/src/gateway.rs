@@ -19,10 +19,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use swarm_model::messages::WARM_UP_TICK;
+use swarm_model::messages::{Command, WARM_UP_TICK};
 use swarm_runtime::clock::now_ns;
 use swarm_runtime::files::{read_json, write_json_line, FileError};
-use swarm_runtime::ipc::{self, open_with_retry, IpcError, RunServices};
+use swarm_runtime::ipc::{self, open_with_retry, IpcError, MeasurementSubscriber, RunServices};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
@@ -155,16 +155,6 @@ pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
         endpoint: plan.endpoint.to_string(),
         ..LinkStatus::default()
     };
-    let track = |status: &mut LinkStatus, kind: SampleKind| match kind {
-        SampleKind::Put => {
-            status.connected = true;
-            status.connects += 1;
-        }
-        SampleKind::Delete => {
-            status.connected = false;
-            status.disconnects += 1;
-        }
-    };
     // Physics waits for this process's ports before its first tick: open them only once the
     // remote serves, so that the run starts with every agent there.
     let waited = Instant::now();
@@ -204,9 +194,60 @@ pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
         })?;
 
     let shared = Arc::new(Shared::default());
+    let inbound = spawn_inbound(&plan, &session, &keys, &shared)?;
+    (plan.on_connected)();
+
+    let mut bytes = Vec::with_capacity(wire::max_batch_bytes(plan.agents.len()));
+    let mut last_status = Instant::now();
+    let status_path = LinkStatus::path(plan.status_dir, h);
+    while !(plan.stop)() && !shared.stop.load(Ordering::Relaxed) {
+        match wake.timed_wait(|_| {}, Duration::from_millis(100)) {
+            Ok(_) => {}
+            Err(_) if (plan.stop)() => break,
+            Err(_) => {
+                shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        forward_newest(
+            &measurements,
+            &publisher,
+            &mut bytes,
+            (h, plan.agents.len()),
+            &shared,
+        );
+        while let Ok(Some(sample)) = alive.try_recv() {
+            track(&mut status, sample.kind());
+        }
+        if last_status.elapsed() >= STATUS_EVERY {
+            last_status = Instant::now();
+            fill(&mut status, &shared);
+            let _ = write_json_line(&status_path, "gateway status", &status);
+        }
+    }
+    shared.stop.store(true, Ordering::Relaxed);
+    let _ = inbound.join();
+    while let Ok(Some(sample)) = alive.try_recv() {
+        track(&mut status, sample.kind());
+    }
+    fill(&mut status, &shared);
+    status.finished = true;
+    write_json_line(&status_path, "gateway status", &status)?;
+    Ok(status)
+}
+
+/// Starts the thread that takes the remote's commands to physics, and waits until its ports are
+/// up (or failed).
+fn spawn_inbound(
+    plan: &GatewayPlan,
+    session: &zenoh::Session,
+    keys: &RunKeys,
+    shared: &Arc<Shared>,
+) -> Result<std::thread::JoinHandle<()>, GatewayError> {
+    let h = plan.host;
+    let timeout = plan.connect_timeout;
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let inbound = {
-        let shared = shared.clone();
+        let shared = Arc::clone(shared);
         let services = plan.services.clone();
         let session = session.clone();
         let key = keys.commands(h);
@@ -229,62 +270,54 @@ pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
         let _ = inbound.join();
         return Err(e);
     }
-    (plan.on_connected)();
+    Ok(inbound)
+}
 
-    let mut bytes = Vec::with_capacity(wire::max_batch_bytes(plan.agents.len()));
-    let mut last_status = Instant::now();
-    let status_path = LinkStatus::path(plan.status_dir, h);
-    while !(plan.stop)() && !shared.stop.load(Ordering::Relaxed) {
-        match wake.timed_wait(|_| {}, Duration::from_millis(100)) {
-            Ok(_) => {}
-            Err(_) if (plan.stop)() => break,
-            Err(_) => {
-                shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
-            }
+/// A change of the remote's liveliness token: it connected or left.
+fn track(status: &mut LinkStatus, kind: SampleKind) {
+    match kind {
+        SampleKind::Put => {
+            status.connected = true;
+            status.connects += 1;
         }
-        let mut newest = None;
-        while let Ok(Some(batch)) = measurements.receive() {
-            if newest.is_some() {
-                shared
-                    .skipped
-                    .fetch_add(plan.agents.len() as u64, Ordering::Relaxed);
-            }
-            newest = Some(batch);
-        }
-        if let Some(batch) = newest {
-            let payload = batch.payload();
-            wire::encode_measurements(&mut bytes, h as u32, payload.iter().map(|m| &m.0));
-            let tick = payload.first().map_or(WARM_UP_TICK, |m| m.tick);
-            drop(batch);
-            shared.out_ns.store(now_ns(), Ordering::Relaxed);
-            shared.out_tick.store(tick, Ordering::Release);
-            if publisher.put(bytes.as_slice()).wait().is_ok() {
-                shared.batches_out.fetch_add(1, Ordering::Relaxed);
-                shared
-                    .bytes_out
-                    .fetch_add(bytes.len() as u64, Ordering::Relaxed);
-            } else {
-                shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
-            }
-        }
-        while let Ok(Some(sample)) = alive.try_recv() {
-            track(&mut status, sample.kind());
-        }
-        if last_status.elapsed() >= STATUS_EVERY {
-            last_status = Instant::now();
-            fill(&mut status, &shared);
-            let _ = write_json_line(&status_path, "gateway status", &status);
+        SampleKind::Delete => {
+            status.connected = false;
+            status.disconnects += 1;
         }
     }
-    shared.stop.store(true, Ordering::Relaxed);
-    let _ = inbound.join();
-    while let Ok(Some(sample)) = alive.try_recv() {
-        track(&mut status, sample.kind());
+}
+
+/// Sends the newest measurement batch of agent process `h` (of `agents` agents) over the link;
+/// older ones still queued are counted as skipped.
+fn forward_newest(
+    measurements: &MeasurementSubscriber,
+    publisher: &zenoh::pubsub::Publisher<'_>,
+    bytes: &mut Vec<u8>,
+    (h, agents): (usize, usize),
+    shared: &Shared,
+) {
+    let mut newest = None;
+    while let Ok(Some(batch)) = measurements.receive() {
+        if newest.is_some() {
+            shared.skipped.fetch_add(agents as u64, Ordering::Relaxed);
+        }
+        newest = Some(batch);
     }
-    fill(&mut status, &shared);
-    status.finished = true;
-    write_json_line(&status_path, "gateway status", &status)?;
-    Ok(status)
+    let Some(batch) = newest else { return };
+    let payload = batch.payload();
+    wire::encode_measurements(bytes, h as u32, payload.iter().map(|m| &m.0));
+    let tick = payload.first().map_or(WARM_UP_TICK, |m| m.tick);
+    drop(batch);
+    shared.out_ns.store(now_ns(), Ordering::Relaxed);
+    shared.out_tick.store(tick, Ordering::Release);
+    if publisher.put(bytes.as_slice()).wait().is_ok() {
+        shared.batches_out.fetch_add(1, Ordering::Relaxed);
+        shared
+            .bytes_out
+            .fetch_add(bytes.len() as u64, Ordering::Relaxed);
+    } else {
+        shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
+    }
 }
 
 fn fill(status: &mut LinkStatus, shared: &Shared) {
@@ -304,6 +337,23 @@ fn fill(status: &mut LinkStatus, shared: &Shared) {
             samples,
         }),
     };
+}
+
+/// A command answering the batch sent last times the round trip: one more sample of the remote
+/// clock's offset.
+fn observe_clock(clock: &mut ClockOffset, first: &Command, arrived: u64, shared: &Shared) {
+    let out_tick = shared.out_tick.load(Ordering::Acquire);
+    if first.tick == out_tick && first.tick != WARM_UP_TICK {
+        let out_ns = shared.out_ns.load(Ordering::Relaxed);
+        clock.observe(out_ns, first.woke_ns, first.sent_ns, arrived);
+        if let Some(e) = clock.estimate() {
+            shared.clock_offset_ns.store(e.offset_ns, Ordering::Relaxed);
+            shared
+                .clock_uncertainty_ns
+                .store(e.uncertainty_ns, Ordering::Relaxed);
+            shared.clock_samples.store(e.samples, Ordering::Release);
+        }
+    }
 }
 
 /// The inbound thread: command batches from the link to physics.
@@ -370,19 +420,7 @@ fn inbound(
             shared.wire_errors.fetch_add(1, Ordering::Relaxed);
             continue;
         }
-        let first = loan.payload()[0].0;
-        let out_tick = shared.out_tick.load(Ordering::Acquire);
-        if first.tick == out_tick && first.tick != WARM_UP_TICK {
-            let out_ns = shared.out_ns.load(Ordering::Relaxed);
-            clock.observe(out_ns, first.woke_ns, first.sent_ns, arrived);
-            if let Some(e) = clock.estimate() {
-                shared.clock_offset_ns.store(e.offset_ns, Ordering::Relaxed);
-                shared
-                    .clock_uncertainty_ns
-                    .store(e.uncertainty_ns, Ordering::Relaxed);
-                shared.clock_samples.store(e.samples, Ordering::Release);
-            }
-        }
+        observe_clock(&mut clock, &loan.payload()[0].0, arrived, shared);
         for c in loan.payload_mut() {
             if c.tick != WARM_UP_TICK {
                 c.woke_ns = clock.to_local(c.woke_ns);

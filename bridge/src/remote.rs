@@ -106,6 +106,30 @@ fn claim(session: &zenoh::Session, opts: &RemoteOptions) -> Result<Assignment, R
     }
 }
 
+/// The controllers of the agents the run assigned this process, checked against the run's
+/// scenario.
+fn assigned_controllers(a: &Assignment) -> Result<(Vec<u32>, HostedControllers), RemoteError> {
+    let scenario = Scenario::from_toml(&a.scenario_toml, &format!("run {}", a.run_id))?;
+    let indices = host_agents(scenario.agents.len(), a.agents_per_process, a.host);
+    let ids: Vec<u32> = indices.clone().map(|i| scenario.agents[i].id).collect();
+    if ids != a.agents || ids.is_empty() {
+        return Err(RemoteError::BadAssignment {
+            host: a.host,
+            agents: a.agents.clone(),
+        });
+    }
+    let controllers = HostedControllers::build(
+        &scenario,
+        indices,
+        if a.null_controller {
+            &NullControllers
+        } else {
+            &PaperControllers
+        },
+    )?;
+    Ok((ids, controllers))
+}
+
 /// Claims an agent process and serves it until the run is finished or `stop` says so.
 pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
     let session = link::open(Role::Client, opts.endpoint, opts.claim_timeout)?;
@@ -116,24 +140,7 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
             run_wire: a.wire_version,
         });
     }
-    let scenario = Scenario::from_toml(&a.scenario_toml, &format!("run {}", a.run_id))?;
-    let indices = host_agents(scenario.agents.len(), a.agents_per_process, a.host);
-    let ids: Vec<u32> = indices.clone().map(|i| scenario.agents[i].id).collect();
-    if ids != a.agents || ids.is_empty() {
-        return Err(RemoteError::BadAssignment {
-            host: a.host,
-            agents: a.agents,
-        });
-    }
-    let mut controllers = HostedControllers::build(
-        &scenario,
-        indices,
-        if a.null_controller {
-            &NullControllers
-        } else {
-            &PaperControllers
-        },
-    )?;
+    let (ids, mut controllers) = assigned_controllers(&a)?;
     let keys = RunKeys::new(&a.run_id);
     let declare = |what: &str| {
         let what = format!("{what} of agent process {}", a.host);
