@@ -78,20 +78,12 @@ pub fn attach(path: &Path, name: &str, media_type: &str, data: &[u8]) -> Result<
     done
 }
 
-fn copy_with_attachment(
+/// Where the data section's DataEnd record starts, and the summary section's bytes, checked to
+/// be laid out as the writer lays them.
+fn data_end_and_summary(
     path: &Path,
-    tmp: &Path,
-    name: &str,
-    media_type: &str,
-    data: &[u8],
-) -> Result<(), AttachError> {
-    let recording = Recording::open(path)?;
-    if recording.attachment_names().any(|n| n == name) {
-        return Err(AttachError::Exists {
-            path: path.to_path_buf(),
-            name: name.into(),
-        });
-    }
+    recording: &Recording,
+) -> Result<(File, u64, Vec<u8>), AttachError> {
     let layout = |what: &str| AttachError::Layout {
         path: path.to_path_buf(),
         what: what.into(),
@@ -126,6 +118,66 @@ fn copy_with_attachment(
     file.seek(SeekFrom::Start(recording.summary_start))
         .map_err(read_io)?;
     file.read_exact(&mut summary).map_err(read_io)?;
+    Ok((file, data_end_at, summary))
+}
+
+/// The summary offset of each group of summary records, the footer and the closing magic.
+fn write_offsets_and_footer(
+    out: &mut BufWriter<File>,
+    offsets: &[(u8, u64, u64)],
+    summary_start: u64,
+    summary_offset_start: u64,
+) -> std::io::Result<()> {
+    for (opcode, start, length) in offsets.iter().copied() {
+        let mut body = vec![opcode];
+        body.extend_from_slice(&start.to_le_bytes());
+        body.extend_from_slice(&length.to_le_bytes());
+        record(out, OP_SUMMARY_OFFSET, &body)?;
+    }
+    let mut footer = Vec::with_capacity(20);
+    footer.extend_from_slice(&summary_start.to_le_bytes());
+    footer.extend_from_slice(&summary_offset_start.to_le_bytes());
+    footer.extend_from_slice(&0u32.to_le_bytes()); // CRC: not computed
+    record(out, OP_FOOTER, &footer)?;
+    out.write_all(MAGIC)
+}
+
+/// An Attachment record's body.
+fn attachment_body(name: &str, media_type: &str, data: &[u8]) -> Vec<u8> {
+    let mut body = Vec::with_capacity(data.len() + 64);
+    body.extend_from_slice(&0u64.to_le_bytes()); // log_time
+    body.extend_from_slice(&0u64.to_le_bytes()); // create_time
+    string(&mut body, name);
+    string(&mut body, media_type);
+    body.extend_from_slice(&(data.len() as u64).to_le_bytes());
+    body.extend_from_slice(data);
+    body.extend_from_slice(&0u32.to_le_bytes()); // CRC: not computed
+    body
+}
+
+fn copy_with_attachment(
+    path: &Path,
+    tmp: &Path,
+    name: &str,
+    media_type: &str,
+    data: &[u8],
+) -> Result<(), AttachError> {
+    let recording = Recording::open(path)?;
+    if recording.attachment_names().any(|n| n == name) {
+        return Err(AttachError::Exists {
+            path: path.to_path_buf(),
+            name: name.into(),
+        });
+    }
+    let layout = |what: &str| AttachError::Layout {
+        path: path.to_path_buf(),
+        what: what.into(),
+    };
+    let read_io = |source| AttachError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let (mut file, data_end_at, summary) = data_end_and_summary(path, &recording)?;
     let groups = records(&summary).ok_or_else(|| layout("the summary section is malformed"))?;
 
     let io = |source| AttachError::Io {
@@ -138,14 +190,7 @@ fn copy_with_attachment(
     if copied != data_end_at {
         return Err(layout("the file changed while it was copied"));
     }
-    let mut body = Vec::with_capacity(data.len() + 64);
-    body.extend_from_slice(&0u64.to_le_bytes()); // log_time
-    body.extend_from_slice(&0u64.to_le_bytes()); // create_time
-    string(&mut body, name);
-    string(&mut body, media_type);
-    body.extend_from_slice(&(data.len() as u64).to_le_bytes());
-    body.extend_from_slice(data);
-    body.extend_from_slice(&0u32.to_le_bytes()); // CRC: not computed
+    let body = attachment_body(name, media_type, data);
     let attachment_at = data_end_at;
     let attachment_len = record(&mut out, OP_ATTACHMENT, &body).map_err(io)?;
     let mut at = attachment_at + attachment_len;
@@ -192,19 +237,7 @@ fn copy_with_attachment(
     if !inserted {
         write(&mut out, OP_ATTACHMENT_INDEX, &index, &mut at).map_err(io)?;
     }
-    let summary_offset_start = at;
-    for (opcode, start, length) in offsets.clone() {
-        let mut body = vec![opcode];
-        body.extend_from_slice(&start.to_le_bytes());
-        body.extend_from_slice(&length.to_le_bytes());
-        record(&mut out, OP_SUMMARY_OFFSET, &body).map_err(io)?;
-    }
-    let mut footer = Vec::with_capacity(20);
-    footer.extend_from_slice(&summary_start.to_le_bytes());
-    footer.extend_from_slice(&summary_offset_start.to_le_bytes());
-    footer.extend_from_slice(&0u32.to_le_bytes()); // CRC: not computed
-    record(&mut out, OP_FOOTER, &footer).map_err(io)?;
-    out.write_all(MAGIC).map_err(io)?;
+    write_offsets_and_footer(&mut out, &offsets, summary_start, at).map_err(io)?;
     out.into_inner()
         .map_err(|e| io(e.into_error()))?
         .sync_all()

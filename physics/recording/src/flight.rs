@@ -142,73 +142,10 @@ impl FlightRecorder {
             .compression_threads(0)
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(write_err)?;
-        let no_meta = BTreeMap::new();
-        let ros1 = |w: &mut Writer<_>, (name, text): (&str, &str), topic: &str| {
-            let schema = w.add_schema(name, "ros1msg", text.as_bytes())?;
-            w.add_channel(schema, topic, "ros1", &no_meta)
-        };
-        let measurement = ros1(&mut w, schema::MEASUREMENT_SCHEMA, MEASUREMENT_TOPIC);
-        let command = ros1(&mut w, schema::COMMAND_SCHEMA, COMMAND_TOPIC);
-        let tick = ros1(&mut w, schema::TICK_SCHEMA, TICK_TOPIC);
-        let state = ros1(&mut w, schema::STATE_SCHEMA, STATE_TOPIC);
-        let json = |w: &mut Writer<_>, name: &str, topic: &str| {
-            let text = foxglove::json_schema(name).to_string();
-            let schema = w.add_schema(name, "jsonschema", text.as_bytes())?;
-            w.add_channel(schema, topic, "json", &BTreeMap::new())
-        };
-        let scene = json(&mut w, foxglove::SCENE_SCHEMA, foxglove::SCENE_TOPIC);
-        let rigidity = json(&mut w, foxglove::RIGIDITY_SCHEMA, foxglove::RIGIDITY_TOPIC);
-        let log = json(&mut w, foxglove::LOG_SCHEMA, foxglove::LOG_TOPIC);
-        let ids = scenario.ids();
-        let agent_state: Result<Vec<u16>, _> = ids
-            .iter()
-            .map(|&id| {
-                json(
-                    &mut w,
-                    foxglove::AGENT_STATE_SCHEMA,
-                    &foxglove::agent_state_topic(id),
-                )
-            })
-            .collect();
-        let channels = Channels {
-            measurement: measurement.map_err(write_err)?,
-            command: command.map_err(write_err)?,
-            tick: tick.map_err(write_err)?,
-            state: state.map_err(write_err)?,
-            scene: scene.map_err(write_err)?,
-            rigidity: rigidity.map_err(write_err)?,
-            log: log.map_err(write_err)?,
-            agent_state: agent_state.map_err(write_err)?,
-        };
-        w.attach(&Attachment {
-            log_time: 0,
-            create_time: 0,
-            name: "scenario.toml".into(),
-            media_type: "application/toml".into(),
-            data: scenario_toml.as_bytes().into(),
-        })
-        .map_err(write_err)?;
+        let channels = Channels::declare(&mut w, &scenario.ids()).map_err(write_err)?;
+        write_header(&mut w, scenario, scenario_toml, mode, run).map_err(write_err)?;
         let period_ns = scenario.period_ns();
-        w.write_metadata(&Metadata {
-            name: "run".into(),
-            metadata: BTreeMap::from([
-                (
-                    "recording_format".into(),
-                    RECORDING_FORMAT_VERSION.to_string(),
-                ),
-                (
-                    "message_format".into(),
-                    swarm_model::messages::MESSAGE_FORMAT_VERSION.to_string(),
-                ),
-                ("scenario".into(), scenario.name.clone()),
-                ("period_ns".into(), period_ns.to_string()),
-                ("run".into(), run.into()),
-                ("record".into(), mode.to_string()),
-                ("log_time".into(), "mission time, tick * period_ns".into()),
-            ]),
-        })
-        .map_err(write_err)?;
-        let n = ids.len();
+        let n = scenario.agents.len();
         let blackbox = match mode {
             RecordMode::Full => None,
             RecordMode::Blackbox { window_s } => Some(Blackbox::new(
@@ -502,6 +439,89 @@ fn nonzero_or(ns: u64, fallback: u64) -> u64 {
     } else {
         ns
     }
+}
+
+impl Channels {
+    /// Declares every topic's schema and channel, the agents' state topics for `ids`.
+    fn declare<W: std::io::Write + std::io::Seek>(
+        w: &mut Writer<W>,
+        ids: &[u32],
+    ) -> Result<Channels, mcap::McapError> {
+        let no_meta = BTreeMap::new();
+        let ros1 = |w: &mut Writer<_>, (name, text): (&str, &str), topic: &str| {
+            let schema = w.add_schema(name, "ros1msg", text.as_bytes())?;
+            w.add_channel(schema, topic, "ros1", &no_meta)
+        };
+        let measurement = ros1(w, schema::MEASUREMENT_SCHEMA, MEASUREMENT_TOPIC);
+        let command = ros1(w, schema::COMMAND_SCHEMA, COMMAND_TOPIC);
+        let tick = ros1(w, schema::TICK_SCHEMA, TICK_TOPIC);
+        let state = ros1(w, schema::STATE_SCHEMA, STATE_TOPIC);
+        let json = |w: &mut Writer<_>, name: &str, topic: &str| {
+            let text = foxglove::json_schema(name).to_string();
+            let schema = w.add_schema(name, "jsonschema", text.as_bytes())?;
+            w.add_channel(schema, topic, "json", &BTreeMap::new())
+        };
+        let scene = json(w, foxglove::SCENE_SCHEMA, foxglove::SCENE_TOPIC);
+        let rigidity = json(w, foxglove::RIGIDITY_SCHEMA, foxglove::RIGIDITY_TOPIC);
+        let log = json(w, foxglove::LOG_SCHEMA, foxglove::LOG_TOPIC);
+        let agent_state: Result<Vec<u16>, _> = ids
+            .iter()
+            .map(|&id| {
+                json(
+                    w,
+                    foxglove::AGENT_STATE_SCHEMA,
+                    &foxglove::agent_state_topic(id),
+                )
+            })
+            .collect();
+        Ok(Channels {
+            measurement: measurement?,
+            command: command?,
+            tick: tick?,
+            state: state?,
+            scene: scene?,
+            rigidity: rigidity?,
+            log: log?,
+            agent_state: agent_state?,
+        })
+    }
+}
+
+/// The scenario's text as an attachment and the run's metadata, before any message.
+fn write_header<W: std::io::Write + std::io::Seek>(
+    w: &mut Writer<W>,
+    scenario: &Scenario,
+    scenario_toml: &str,
+    mode: RecordMode,
+    run: &str,
+) -> Result<(), mcap::McapError> {
+    w.attach(&Attachment {
+        log_time: 0,
+        create_time: 0,
+        name: "scenario.toml".into(),
+        media_type: "application/toml".into(),
+        data: scenario_toml.as_bytes().into(),
+    })?;
+    let period_ns = scenario.period_ns();
+    w.write_metadata(&Metadata {
+        name: "run".into(),
+        metadata: BTreeMap::from([
+            (
+                "recording_format".into(),
+                RECORDING_FORMAT_VERSION.to_string(),
+            ),
+            (
+                "message_format".into(),
+                swarm_model::messages::MESSAGE_FORMAT_VERSION.to_string(),
+            ),
+            ("scenario".into(), scenario.name.clone()),
+            ("period_ns".into(), period_ns.to_string()),
+            ("run".into(), run.into()),
+            ("record".into(), mode.to_string()),
+            ("log_time".into(), "mission time, tick * period_ns".into()),
+        ]),
+    })?;
+    Ok(())
 }
 
 #[cfg(test)]
