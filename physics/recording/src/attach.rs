@@ -78,20 +78,29 @@ pub fn attach(path: &Path, name: &str, media_type: &str, data: &[u8]) -> Result<
     done
 }
 
+/// `what` is not where the layout puts it in the recording at `path`.
+fn layout_error(path: &Path) -> impl Fn(&str) -> AttachError + Copy + '_ {
+    move |what| AttachError::Layout {
+        path: path.to_path_buf(),
+        what: what.into(),
+    }
+}
+
+/// Reading or writing the file at `path` failed.
+fn io_error(path: &Path) -> impl Fn(std::io::Error) -> AttachError + Copy + '_ {
+    move |source| AttachError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
 /// Where the data section's DataEnd record starts, and the summary section's bytes, checked to
 /// be laid out as the writer lays them.
 fn data_end_and_summary(
     path: &Path,
     recording: &Recording,
 ) -> Result<(File, u64, Vec<u8>), AttachError> {
-    let layout = |what: &str| AttachError::Layout {
-        path: path.to_path_buf(),
-        what: what.into(),
-    };
-    let read_io = |source| AttachError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let (layout, read_io) = (layout_error(path), io_error(path));
     let mut file = File::open(path).map_err(read_io)?;
     // The data section ends with a DataEnd record (opcode, length 4, CRC) right before the
     // summary.
@@ -169,21 +178,11 @@ fn copy_with_attachment(
             name: name.into(),
         });
     }
-    let layout = |what: &str| AttachError::Layout {
-        path: path.to_path_buf(),
-        what: what.into(),
-    };
-    let read_io = |source| AttachError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let (layout, read_io) = (layout_error(path), io_error(path));
     let (mut file, data_end_at, summary) = data_end_and_summary(path, &recording)?;
     let groups = records(&summary).ok_or_else(|| layout("the summary section is malformed"))?;
 
-    let io = |source| AttachError::Io {
-        path: tmp.to_path_buf(),
-        source,
-    };
+    let io = io_error(tmp);
     let mut out = BufWriter::with_capacity(1 << 20, File::create(tmp).map_err(io)?);
     file.seek(SeekFrom::Start(0)).map_err(read_io)?;
     let copied = std::io::copy(&mut (&mut file).take(data_end_at), &mut out).map_err(io)?;
