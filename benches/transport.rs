@@ -1,5 +1,5 @@
 //! Transport baseline: the runtime's fan-out loop with no physics and no controller, once over
-//! iceoryx2 (the runtime's own services and agent host with the null controller) and once over
+//! iceoryx2 (the runtime's own services and agent process with the null controller) and once over
 //! Unix domain datagram sockets carrying the same bytes between the same processes. Each tick:
 //! at the absolute release, send every agent its measurement, then wait until every command is
 //! back or the deadline passes. Same pinning (hub on core 0, agents alternating cores), same
@@ -10,7 +10,7 @@
 //! ```
 //! The binary re-runs itself as the agent processes (`--role ...`).
 
-use agent::host::AgentHost;
+use agent::server::AgentServer;
 use hdrhistogram::Histogram;
 use physics::ports::PhysicsPorts;
 use std::os::unix::net::UnixDatagram;
@@ -117,15 +117,15 @@ fn iceoryx2_hub(o: &Options) -> Figures {
         &run_id,
         RunShape {
             agents: n,
-            hosts: n,
+            processes: n,
         },
     )
     .unwrap();
     let s = scenario(n);
     let ids: Vec<u32> = s.ids()[..n].to_vec();
     // One agent per process: each process's batch holds one measurement.
-    let hosts: Vec<_> = (0..n).map(|a| a..a + 1).collect();
-    let ports = PhysicsPorts::create(&services, &hosts).unwrap();
+    let processes: Vec<_> = (0..n).map(|a| a..a + 1).collect();
+    let ports = PhysicsPorts::create(&services, &processes).unwrap();
     let children = spawn_agents("iceoryx2", n, &["--run-id".into(), run_id]);
     ports
         .wait_for_agents(
@@ -192,11 +192,11 @@ fn iceoryx2_agent(index: usize, agents: usize, run_id: &str) {
         run_id,
         RunShape {
             agents,
-            hosts: agents,
+            processes: agents,
         },
     )
     .unwrap();
-    let mut host = AgentHost::connect(
+    let mut server = AgentServer::connect(
         &s,
         &services,
         index,
@@ -207,7 +207,7 @@ fn iceoryx2_agent(index: usize, agents: usize, run_id: &str) {
     .expect("connect");
     pin(&format!("agent-{index}"), (index + 1) % cores());
     while !swarm_runtime::signals::stop_requested() {
-        host.serve_once(Duration::from_millis(100));
+        server.serve_once(Duration::from_millis(100));
     }
 }
 

@@ -38,7 +38,7 @@ fn a_dead_agent_is_detected_reported_and_survived() {
         out.join(".run/physics-started").exists()
     });
     std::thread::sleep(Duration::from_millis(1000));
-    let victim = child_with(child.id(), "--host 3 ").expect("agent process 3 (agent 4)");
+    let victim = child_with(child.id(), "--process 3 ").expect("agent process 3 (agent 4)");
     // SAFETY: kill(2) on a pid we just read; the test only sends SIGKILL.
     unsafe { libc::kill(victim as i32, libc::SIGKILL) };
     let o = child.wait_with_output().unwrap();

@@ -156,7 +156,7 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
         &run_id,
         RunShape {
             agents: 1,
-            hosts: 1,
+            processes: 1,
         },
     )
     .unwrap();
@@ -202,14 +202,14 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
 }
 
 /// Physics's tick and an agent process's wake-up, over real iceoryx2 services: both sides
-/// run on this thread in turn (physics publishes, the agent host answers, physics collects),
+/// run on this thread in turn (physics publishes, the agent process answers, physics collects),
 /// so the thread-local count covers exactly the two per-tick paths. The recorder thread
 /// allocates its time-series rows on its own thread, off the hot path. The only allocations
 /// are iceoryx2's one per loaned sample (see above): one per measurement batch and one per
 /// command batch.
 #[test]
 fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
-    use agent::host::AgentHost;
+    use agent::server::AgentServer;
     use physics::ports::PhysicsPorts;
     use physics::{Pacing, PhysicsLoop};
     use std::time::Duration;
@@ -225,14 +225,14 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
         &run_id,
         RunShape {
             agents: n,
-            hosts: 1,
+            processes: 1,
         },
     )
     .unwrap();
     let ids = scenario.ids();
     let one_process = std::iter::once(0..n).collect::<Vec<_>>();
     let ports = PhysicsPorts::create(&services, &one_process).unwrap();
-    let mut host = AgentHost::connect(
+    let mut server = AgentServer::connect(
         &scenario,
         &services,
         0,
@@ -260,7 +260,7 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     };
     let mut physics = PhysicsLoop::new(&scenario, ports, n, pacing, 100, outputs).unwrap();
     let mut k = 0u64;
-    let mut tick = |physics: &mut PhysicsLoop, host: &mut AgentHost| {
+    let mut tick = |physics: &mut PhysicsLoop, server: &mut AgentServer| {
         let silent = k % 50 == 49;
         k += 1;
         let release = now_ns();
@@ -268,7 +268,7 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
         physics.start_tick(release);
         let a1 = allocations();
         if !silent {
-            assert_eq!(host.serve_once(Duration::from_secs(1)), n);
+            assert_eq!(server.serve_once(Duration::from_secs(1)), n);
         }
         let a2 = allocations();
         physics.complete_tick();
@@ -278,11 +278,11 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
         }
     };
     for _ in 0..100 {
-        tick(&mut physics, &mut host);
+        tick(&mut physics, &mut server);
     }
     let before = allocations();
     for _ in 0..2000 {
-        tick(&mut physics, &mut host);
+        tick(&mut physics, &mut server);
     }
     let allocated = allocations() - before;
     let done = physics.finish().unwrap();

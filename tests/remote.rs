@@ -107,15 +107,18 @@ fn remote_agents_over_a_delaying_lossy_link_keep_the_swarm_rigid_and_leave_nothi
     let rt = &report["runtime"];
     assert_eq!(rt["ticks"], 800);
     let remote = &rt["remote"];
-    let hosts = remote["hosts"].as_array().unwrap();
-    let mut served: Vec<u64> = hosts.iter().map(|h| h["host"].as_u64().unwrap()).collect();
+    let processes = remote["processes"].as_array().unwrap();
+    let mut served: Vec<u64> = processes
+        .iter()
+        .map(|h| h["process"].as_u64().unwrap())
+        .collect();
     served.sort();
     assert_eq!(
         served,
         vec![3, 6],
         "agents 4 and 7 are agent processes 3 and 6"
     );
-    for h in hosts {
+    for h in processes {
         assert_eq!(h["connects"], 1, "{h}");
         let g = &h["gateway"];
         assert!(g["commands_in"].as_u64().unwrap() > 700, "{g}");
@@ -198,11 +201,11 @@ fn a_cut_link_is_a_fault_the_supervisor_handles_and_the_run_survives() {
         last["rejoined_after_ms"].as_f64().unwrap() >= 2000.0,
         "{last}"
     );
-    let host = &rt["remote"]["hosts"][0];
-    assert!(host["disconnects"].as_u64().unwrap() >= 1, "{host}");
+    let process = &rt["remote"]["processes"][0];
+    assert!(process["disconnects"].as_u64().unwrap() >= 1, "{process}");
     assert!(
-        host["connects"].as_u64().unwrap() >= 2,
-        "the remote came back: {host}"
+        process["connects"].as_u64().unwrap() >= 2,
+        "the remote came back: {process}"
     );
     let agent8 = rt["agents"]
         .as_array()

@@ -16,16 +16,16 @@ fn start(dir: &Path, seconds: f64, extra: &[&str]) -> (Child, PathBuf) {
     (start_run(&case_iii(dir, seconds), &out, extra), out)
 }
 
-/// The pid of agent process `host` of the run whose orchestrator is `parent`.
-fn agent_process(parent: u32, host: usize) -> u32 {
-    child_with(parent, &format!("--host {host} ")).expect("the agent process runs")
+/// The pid of agent process `process` of the run whose orchestrator is `parent`.
+fn agent_process(parent: u32, process: usize) -> u32 {
+    child_with(parent, &format!("--process {process} ")).expect("the agent process runs")
 }
 
-/// Waits until agent process `host` runs with another pid than `old`; returns it.
-fn restarted(parent: u32, host: usize, old: u32) -> u32 {
+/// Waits until agent process `process` runs with another pid than `old`; returns it.
+fn restarted(parent: u32, process: usize, old: u32) -> u32 {
     let mut new = old;
     wait_for("the restart", Duration::from_secs(10), || {
-        new = child_with(parent, &format!("--host {host} ")).unwrap_or(old);
+        new = child_with(parent, &format!("--process {process} ")).unwrap_or(old);
         new != old
     });
     new
@@ -68,7 +68,7 @@ fn a_killed_agent_process_is_restarted_and_rejoins_before_the_end() {
     assert_eq!(restarts.len(), 1, "{restarts:?}");
     let x = &restarts[0];
     assert_eq!(
-        (x["host"].as_u64(), x["kind"].as_str()),
+        (x["process"].as_u64(), x["kind"].as_str()),
         (Some(3), Some("crash"))
     );
     assert!(x["status"].as_str().unwrap().contains("signal 9"));
@@ -118,7 +118,7 @@ fn a_stopped_agent_process_is_found_hung_killed_and_restarted() {
     assert_eq!(restarts.len(), 1, "{restarts:?}");
     let x = &restarts[0];
     assert_eq!(
-        (x["host"].as_u64(), x["kind"].as_str()),
+        (x["process"].as_u64(), x["kind"].as_str()),
         (Some(2), Some("hang"))
     );
     assert!(x["status"].as_str().unwrap().contains("signal 9"), "killed");

@@ -1,4 +1,4 @@
-//! An agent process: hosts one or more agents' controllers (`--agents-per-process`), each
+//! An agent process: runs one or more agents' controllers (`--agents-per-process`), each
 //! seeing only its own local measurements from physics. Started by `orchestrator run`; runs
 //! until SIGTERM/SIGINT or until its parent dies.
 

@@ -5,14 +5,14 @@
 //! `orchestrator run --agent-binary`.
 
 use crate::factory::{ControllerFactory, NullControllers};
-use crate::host::{AgentHost, HostCounts, HostError};
-use crate::status::{HostStatus, Startup, HOST_STATUS_SCHEMA_VERSION};
+use crate::server::{AgentServer, ServeCounts, ServerError};
+use crate::status::{ProcessStatus, Startup, PROCESS_STATUS_SCHEMA_VERSION};
 use clap::Parser;
 use std::ops::Range;
 use std::time::Duration;
 use swarm_model::{Scenario, ScenarioError};
 use swarm_runtime::files::FileError;
-use swarm_runtime::ipc::{self, host_agents, IpcError, RunServices};
+use swarm_runtime::ipc::{self, process_agents, IpcError, RunServices};
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::{realtime, signals};
 
@@ -21,10 +21,10 @@ use swarm_runtime::{realtime, signals};
 pub enum ProcessError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    /// `--host` names no agent process of the run.
-    #[error("--host {host} is out of range: {agents} agents at {per_process} per process make {processes} processes")]
+    /// `--process` names no agent process of the run.
+    #[error("--process {process} is out of range: {agents} agents at {per_process} per process make {processes} processes")]
     NoSuchProcess {
-        host: usize,
+        process: usize,
         agents: usize,
         per_process: u32,
         processes: usize,
@@ -36,7 +36,7 @@ pub enum ProcessError {
     Connect {
         ids: Vec<u32>,
         #[source]
-        source: HostError,
+        source: ServerError,
     },
     #[error(transparent)]
     Status(#[from] FileError),
@@ -58,7 +58,7 @@ pub fn run_main<E: Into<Box<dyn std::error::Error>>>(
     }
 }
 
-/// Agent process `host` of a run: its scenario, its agents and the run's services.
+/// Agent process `process` of a run: its scenario, its agents and the run's services.
 pub struct AgentProcess {
     pub scenario: Scenario,
     /// Its agents' indices in the scenario, and their ids.
@@ -68,20 +68,20 @@ pub struct AgentProcess {
 }
 
 impl AgentProcess {
-    /// Reads the scenario and checks that the run has an agent process `host`.
-    pub fn open(p: &ProcessArgs, host: usize) -> Result<AgentProcess, ProcessError> {
+    /// Reads the scenario and checks that the run has an agent process `process`.
+    pub fn open(p: &ProcessArgs, process: usize) -> Result<AgentProcess, ProcessError> {
         let scenario = swarm_runtime::files::read_scenario(&p.scenario)?;
         let n = scenario.agents.len();
         let shape = p.shape(n);
-        if host >= shape.hosts {
+        if process >= shape.processes {
             return Err(ProcessError::NoSuchProcess {
-                host,
+                process,
                 agents: n,
                 per_process: p.agents_per_process,
-                processes: shape.hosts,
+                processes: shape.processes,
             });
         }
-        let indices = host_agents(n, p.agents_per_process(), host);
+        let indices = process_agents(n, p.agents_per_process(), process);
         let ids = indices.clone().map(|i| scenario.agents[i].id).collect();
         let services = RunServices::new(&p.run_id, shape)?;
         Ok(AgentProcess {
@@ -104,8 +104,8 @@ pub struct AgentArgs {
     #[command(flatten)]
     pub process: ProcessArgs,
     /// Which agent process this is (0-based); with `--agents-per-process` it picks the agents.
-    #[arg(long)]
-    pub host: usize,
+    #[arg(long = "process")]
+    pub index: usize,
     /// Answer with zero inputs without computing (runtime-overhead benchmarks).
     #[arg(long)]
     pub null_controller: bool,
@@ -122,7 +122,7 @@ pub fn agent_main(factory: &dyn ControllerFactory) {
     } else {
         factory
     };
-    run_main(&format!("agent process {}", args.host), || {
+    run_main(&format!("agent process {}", args.index), || {
         serve(&args, factory, main_ns)
     });
 }
@@ -138,11 +138,11 @@ fn serve(
         indices,
         ids,
         services,
-    } = AgentProcess::open(p, args.host)?;
-    let mut host = AgentHost::connect(
+    } = AgentProcess::open(p, args.index)?;
+    let mut server = AgentServer::connect(
         &scenario,
         &services,
-        args.host,
+        args.index,
         indices,
         factory,
         p.connect_timeout(),
@@ -155,12 +155,12 @@ fn serve(
         main_ns,
         connected_ns: swarm_runtime::clock::now_ns(),
     };
-    let rt = realtime::apply(&format!("agents-{}", args.host), &p.realtime.request());
-    let status_path = HostStatus::path(&p.status_dir, args.host);
-    let write_status = |counts: HostCounts, finished: bool| {
-        HostStatus {
-            schema_version: HOST_STATUS_SCHEMA_VERSION,
-            host: args.host,
+    let rt = realtime::apply(&format!("agents-{}", args.index), &p.realtime.request());
+    let status_path = ProcessStatus::path(&p.status_dir, args.index);
+    let write_status = |counts: ServeCounts, finished: bool| {
+        ProcessStatus {
+            schema_version: PROCESS_STATUS_SCHEMA_VERSION,
+            process: args.index,
             agents: ids.clone(),
             realtime: rt.clone(),
             counts,
@@ -169,11 +169,11 @@ fn serve(
         }
         .write(&status_path)
     };
-    write_status(host.counts, false)?;
+    write_status(server.counts, false)?;
     // The timeout only bounds how long a stop request waits to be seen.
     while !signals::stop_requested() {
-        host.serve_once(Duration::from_millis(100));
+        server.serve_once(Duration::from_millis(100));
     }
-    write_status(host.counts, true)?;
+    write_status(server.counts, true)?;
     Ok(())
 }

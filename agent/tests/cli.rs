@@ -23,11 +23,11 @@ fn agent(args: &[&str]) -> (bool, String) {
 }
 
 #[test]
-fn a_host_index_beyond_the_swarm_is_refused() {
-    let (ok, err) = agent(&["--scenario", &scenario(), "--host", "8"]);
+fn a_process_index_beyond_the_swarm_is_refused() {
+    let (ok, err) = agent(&["--scenario", &scenario(), "--process", "8"]);
     assert!(!ok);
     assert!(
-        err.contains("--host 8 is out of range: 8 agents at 1 per process make 8 processes"),
+        err.contains("--process 8 is out of range: 8 agents at 1 per process make 8 processes"),
         "{err}"
     );
 }
@@ -37,21 +37,21 @@ fn without_physics_it_gives_up_after_the_connect_timeout_and_says_so() {
     let (ok, err) = agent(&[
         "--scenario",
         &scenario(),
-        "--host",
+        "--process",
         "2",
         "--connect-timeout-ms",
         "200",
     ]);
     assert!(!ok);
     assert!(
-        err.contains("agents [3] could not connect") && err.contains("host/2/measurements"),
+        err.contains("agents [3] could not connect") && err.contains("process/2/measurements"),
         "{err}"
     );
 }
 
 #[test]
 fn a_missing_scenario_file_is_named() {
-    let (ok, err) = agent(&["--scenario", "/nonexistent/s.toml", "--host", "0"]);
+    let (ok, err) = agent(&["--scenario", "/nonexistent/s.toml", "--process", "0"]);
     assert!(!ok);
     assert!(err.contains("/nonexistent/s.toml"), "{err}");
 }

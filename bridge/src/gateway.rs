@@ -12,7 +12,7 @@
 use crate::clock::{ClockEstimate, ClockOffset};
 use crate::link::{self, LinkError, Role, RunKeys};
 use crate::wire;
-use agent::host::HostCounts;
+use agent::server::ServeCounts;
 use iceoryx2::prelude::EventId;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -37,8 +37,8 @@ pub enum GatewayError {
     Link(#[from] LinkError),
     #[error(transparent)]
     Ipc(#[from] IpcError),
-    #[error("no remote host served agent process {host} within {waited:?} (start `orchestrator agents --connect <the run's link endpoint>` there)")]
-    NoRemote { host: usize, waited: Duration },
+    #[error("no remote host served agent process {process} within {waited:?} (start `orchestrator agents --connect <the run's link endpoint>` there)")]
+    NoRemote { process: usize, waited: Duration },
     #[error("the gateway's {thread} thread could not start")]
     Thread {
         thread: &'static str,
@@ -52,7 +52,7 @@ pub enum GatewayError {
 /// The link's side of one gateway: `gateway-<h>.json`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LinkStatus {
-    pub host: usize,
+    pub process: usize,
     pub agents: Vec<u32>,
     pub endpoint: String,
     /// Whether the remote's liveliness token is up now.
@@ -80,17 +80,17 @@ pub struct LinkStatus {
 }
 
 impl LinkStatus {
-    pub fn path(dir: &Path, host: usize) -> PathBuf {
-        dir.join(format!("gateway-{host}.json"))
+    pub fn path(dir: &Path, process: usize) -> PathBuf {
+        dir.join(format!("gateway-{process}.json"))
     }
 
     pub fn read(path: &Path) -> Result<LinkStatus, FileError> {
         read_json(path, "gateway status")
     }
 
-    /// The counts of the agent process the gateway stands for, as `host-<h>.json` keeps them.
-    pub fn host_counts(&self) -> HostCounts {
-        HostCounts {
+    /// The counts of the agent process the gateway stands for, as `process-<p>.json` keeps them.
+    pub fn serve_counts(&self) -> ServeCounts {
+        ServeCounts {
             wakeups: self.batches_out,
             commands: self.commands_in,
             skipped_measurements: self.skipped_measurements,
@@ -124,7 +124,7 @@ struct Shared {
 pub struct GatewayPlan<'a> {
     pub services: &'a RunServices,
     pub run_id: &'a str,
-    pub host: usize,
+    pub process: usize,
     pub agents: Vec<u32>,
     pub endpoint: &'a str,
     pub connect_timeout: Duration,
@@ -137,7 +137,7 @@ pub struct GatewayPlan<'a> {
 
 /// Runs a gateway until `stop` says so. Returns its final status.
 pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
-    let h = plan.host;
+    let h = plan.process;
     let keys = RunKeys::new(plan.run_id);
     let session = link::open(Role::Client, plan.endpoint, plan.connect_timeout)?;
     let alive = session
@@ -150,7 +150,7 @@ pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
             source,
         })?;
     let mut status = LinkStatus {
-        host: h,
+        process: h,
         agents: plan.agents.clone(),
         endpoint: plan.endpoint.to_string(),
         ..LinkStatus::default()
@@ -161,7 +161,7 @@ pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
     while !status.connected {
         if waited.elapsed() >= plan.connect_timeout || (plan.stop)() {
             return Err(GatewayError::NoRemote {
-                host: h,
+                process: h,
                 waited: plan.connect_timeout,
             });
         }
@@ -243,7 +243,7 @@ fn spawn_inbound(
     keys: &RunKeys,
     shared: &Arc<Shared>,
 ) -> Result<std::thread::JoinHandle<()>, GatewayError> {
-    let h = plan.host;
+    let h = plan.process;
     let timeout = plan.connect_timeout;
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let inbound = {

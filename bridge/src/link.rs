@@ -138,20 +138,20 @@ impl RunKeys {
         }
     }
 
-    /// Physics -> remote agent process `host`.
-    pub fn measurements(&self, host: usize) -> String {
-        format!("{}/host/{host}/measurements", self.prefix)
+    /// Physics -> remote agent process `process`.
+    pub fn measurements(&self, process: usize) -> String {
+        format!("{}/process/{process}/measurements", self.prefix)
     }
 
-    /// Remote agent process `host` -> physics.
-    pub fn commands(&self, host: usize) -> String {
-        format!("{}/host/{host}/commands", self.prefix)
+    /// Remote agent process `process` -> physics.
+    pub fn commands(&self, process: usize) -> String {
+        format!("{}/process/{process}/commands", self.prefix)
     }
 
-    /// The liveliness token of the remote serving `host`: it vanishes when that process ends or
+    /// The liveliness token of the remote serving `process`: it vanishes when that process ends or
     /// its link is lost.
-    pub fn remote_alive(&self, host: usize) -> String {
-        format!("{}/remote/{host}", self.prefix)
+    pub fn remote_alive(&self, process: usize) -> String {
+        format!("{}/remote/{process}", self.prefix)
     }
 
     pub fn remote_alive_any(&self) -> String {
@@ -168,7 +168,7 @@ impl RunKeys {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ClaimRequest {
     /// A particular agent process of the run, or any one not yet served.
-    pub host: Option<usize>,
+    pub process: Option<usize>,
     /// Who asks (host name and pid), for the run's report.
     pub name: String,
 }
@@ -177,8 +177,8 @@ pub struct ClaimRequest {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Assignment {
     pub run_id: String,
-    pub host: usize,
-    /// Scenario ids of the agents the process hosts, in batch order.
+    pub process: usize,
+    /// Scenario ids of the agents the process runs, in batch order.
     pub agents: Vec<u32>,
     pub agents_per_process: usize,
     /// The validated scenario, as TOML: the remote builds the same controllers from it.

@@ -1,6 +1,6 @@
 //! The remote host's side: claim one agent process of a run from its router, build that
 //! process's controllers from the scenario the run sends, and answer every measurement batch
-//! with a command batch, exactly as a local agent process does (`agent::host`), until the run
+//! with a command batch, exactly as a local agent process does (`agent::server`), until the run
 //! says it is finished or this process is asked to stop. A lost link is waited out: the Zenoh
 //! client reconnects, and the run's supervisor decides what the silence meant.
 
@@ -9,12 +9,12 @@ use crate::link::{
 };
 use crate::wire::{self, WIRE_VERSION};
 use agent::factory::{BuildError, NullControllers, PaperControllers};
-use agent::host::HostedControllers;
+use agent::server::ProcessControllers;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement, MESSAGE_FORMAT_VERSION};
 use swarm_model::{Scenario, ScenarioError};
-use swarm_runtime::ipc::host_agents;
+use swarm_runtime::ipc::process_agents;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::Wait;
 
@@ -30,9 +30,9 @@ pub enum RemoteError {
     #[error("the run speaks message format {run_messages} and link format {run_wire}; this build speaks {MESSAGE_FORMAT_VERSION} and {WIRE_VERSION}: run the same build on both hosts")]
     Version { run_messages: u32, run_wire: u8 },
     #[error(
-        "the run assigned agent process {host} with {agents:?}, which its scenario does not have"
+        "the run assigned agent process {process} with {agents:?}, which its scenario does not have"
     )]
-    BadAssignment { host: usize, agents: Vec<u32> },
+    BadAssignment { process: usize, agents: Vec<u32> },
     #[error("no measurements from run {run_id} for {idle:?}: the run is gone without saying so, or the link has been down that long")]
     Idle { run_id: String, idle: Duration },
 }
@@ -41,7 +41,7 @@ pub enum RemoteError {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RemoteSummary {
     pub run_id: String,
-    pub host: usize,
+    pub process: usize,
     pub agents: Vec<u32>,
     /// Measurement batches answered, and those overtaken by a newer one before they were read.
     pub batches: u64,
@@ -56,7 +56,7 @@ pub struct RemoteSummary {
 pub struct RemoteOptions<'a> {
     pub endpoint: &'a str,
     /// A particular agent process, or any the run has not given out.
-    pub host: Option<usize>,
+    pub process: Option<usize>,
     pub name: String,
     /// How long to keep asking for an assignment.
     pub claim_timeout: Duration,
@@ -70,7 +70,7 @@ pub struct RemoteOptions<'a> {
 
 fn claim(session: &zenoh::Session, opts: &RemoteOptions) -> Result<Assignment, RemoteError> {
     let request = serde_json::to_vec(&ClaimRequest {
-        host: opts.host,
+        process: opts.process,
         name: opts.name.clone(),
     })
     .expect("a claim serializes");
@@ -108,17 +108,17 @@ fn claim(session: &zenoh::Session, opts: &RemoteOptions) -> Result<Assignment, R
 
 /// The controllers of the agents the run assigned this process, checked against the run's
 /// scenario.
-fn assigned_controllers(a: &Assignment) -> Result<(Vec<u32>, HostedControllers), RemoteError> {
+fn assigned_controllers(a: &Assignment) -> Result<(Vec<u32>, ProcessControllers), RemoteError> {
     let scenario = Scenario::from_toml(&a.scenario_toml, &format!("run {}", a.run_id))?;
-    let indices = host_agents(scenario.agents.len(), a.agents_per_process, a.host);
+    let indices = process_agents(scenario.agents.len(), a.agents_per_process, a.process);
     let ids: Vec<u32> = indices.clone().map(|i| scenario.agents[i].id).collect();
     if ids != a.agents || ids.is_empty() {
         return Err(RemoteError::BadAssignment {
-            host: a.host,
+            process: a.process,
             agents: a.agents.clone(),
         });
     }
-    let controllers = HostedControllers::build(
+    let controllers = ProcessControllers::build(
         &scenario,
         indices,
         if a.null_controller {
@@ -143,11 +143,11 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
     let (ids, mut controllers) = assigned_controllers(&a)?;
     let keys = RunKeys::new(&a.run_id);
     let declare = |what: &str| {
-        let what = format!("{what} of agent process {}", a.host);
+        let what = format!("{what} of agent process {}", a.process);
         move |source| LinkError::Declare { what, source }
     };
     let measurements = session
-        .declare_subscriber(keys.measurements(a.host))
+        .declare_subscriber(keys.measurements(a.process))
         .wait()
         .map_err(declare("measurement subscriber"))?;
     let finished = session
@@ -155,7 +155,7 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
         .wait()
         .map_err(declare("end-of-run subscriber"))?;
     let publisher = session
-        .declare_publisher(keys.commands(a.host))
+        .declare_publisher(keys.commands(a.process))
         .congestion_control(CongestionControl::Drop)
         .priority(Priority::RealTime)
         .express(true)
@@ -165,14 +165,14 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
     // must already be there.
     let _token = session
         .liveliness()
-        .declare_token(keys.remote_alive(a.host))
+        .declare_token(keys.remote_alive(a.process))
         .wait()
         .map_err(declare("liveliness token"))?;
     (opts.on_ready)(&a);
 
     let mut summary = RemoteSummary {
         run_id: a.run_id.clone(),
-        host: a.host,
+        process: a.process,
         agents: ids,
         ..RemoteSummary::default()
     };
@@ -202,12 +202,12 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
             sample = newer;
         }
         let payload = sample.payload().to_bytes();
-        if wire::decode_measurements(&payload, a.host as u32, batch.iter_mut()).is_err() {
+        if wire::decode_measurements(&payload, a.process as u32, batch.iter_mut()).is_err() {
             summary.wire_errors += 1;
             continue;
         }
         controllers.answer(&batch, answers.iter_mut());
-        wire::encode_commands(&mut bytes, a.host as u32, answers.iter());
+        wire::encode_commands(&mut bytes, a.process as u32, answers.iter());
         if publisher.put(bytes.as_slice()).wait().is_err() {
             summary.put_errors += 1;
             continue;

@@ -19,7 +19,7 @@ const CLAIM_HOLD: Duration = Duration::from_secs(5);
 /// One remote agent process as the run saw it.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RemoteSlot {
-    pub host: usize,
+    pub process: usize,
     pub agents: Vec<u32>,
     /// Who claimed it last (the remote's host name and pid).
     pub served_by: Option<String>,
@@ -41,10 +41,10 @@ impl Book {
             !book.slots[k].connected
                 && book.claimed_at[k].is_none_or(|at| at.elapsed() >= CLAIM_HOLD)
         };
-        let pick = match request.host {
-            Some(h) => match self.slots.iter().position(|s| s.host == h) {
+        let pick = match request.process {
+            Some(h) => match self.slots.iter().position(|s| s.process == h) {
                 None => {
-                    let remote: Vec<usize> = self.slots.iter().map(|s| s.host).collect();
+                    let remote: Vec<usize> = self.slots.iter().map(|s| s.process).collect();
                     return ClaimReply::Refused(format!(
                         "agent process {h} is not remote in this run (remote: {remote:?})"
                     ));
@@ -68,14 +68,14 @@ impl Book {
         slot.claims += 1;
         slot.served_by = Some(request.name.clone());
         ClaimReply::Assigned(Assignment {
-            host: slot.host,
+            process: slot.process,
             agents: slot.agents.clone(),
             ..self.template.clone()
         })
     }
 
-    fn liveliness(&mut self, host: usize, kind: SampleKind) {
-        let Some(k) = self.slots.iter().position(|s| s.host == host) else {
+    fn liveliness(&mut self, process: usize, kind: SampleKind) {
+        let Some(k) = self.slots.iter().position(|s| s.process == process) else {
             return;
         };
         let slot = &mut self.slots[k];
@@ -116,8 +116,8 @@ impl RunRouter {
         let book = Arc::new(Mutex::new(Book {
             slots: remote
                 .into_iter()
-                .map(|(host, agents)| RemoteSlot {
-                    host,
+                .map(|(process, agents)| RemoteSlot {
+                    process,
                     agents,
                     ..RemoteSlot::default()
                 })
@@ -156,13 +156,13 @@ impl RunRouter {
                 .liveliness()
                 .declare_subscriber(keys.remote_alive_any())
                 .callback(move |sample| {
-                    let host = sample
+                    let process = sample
                         .key_expr()
                         .as_str()
                         .rsplit('/')
                         .next()
                         .and_then(|h| h.parse().ok());
-                    if let Some(h) = host {
+                    if let Some(h) = process {
                         book.lock()
                             .unwrap_or_else(PoisonError::into_inner)
                             .liveliness(h, sample.kind());
@@ -211,12 +211,12 @@ mod tests {
         Book {
             slots: vec![
                 RemoteSlot {
-                    host: 2,
+                    process: 2,
                     agents: vec![3],
                     ..RemoteSlot::default()
                 },
                 RemoteSlot {
-                    host: 5,
+                    process: 5,
                     agents: vec![6],
                     ..RemoteSlot::default()
                 },
@@ -224,7 +224,7 @@ mod tests {
             claimed_at: vec![None; 2],
             template: Assignment {
                 run_id: "r".into(),
-                host: 0,
+                process: 0,
                 agents: vec![],
                 agents_per_process: 1,
                 scenario_toml: String::new(),
@@ -235,9 +235,9 @@ mod tests {
         }
     }
 
-    fn ask(host: Option<usize>) -> ClaimRequest {
+    fn ask(process: Option<usize>) -> ClaimRequest {
         ClaimRequest {
-            host,
+            process,
             name: "robot".into(),
         }
     }
@@ -248,18 +248,21 @@ mod tests {
         let ClaimReply::Assigned(first) = b.claim(&ask(None)) else {
             panic!()
         };
-        assert_eq!((first.host, first.agents.clone()), (2, vec![3]));
+        assert_eq!((first.process, first.agents.clone()), (2, vec![3]));
         let ClaimReply::Assigned(second) = b.claim(&ask(None)) else {
             panic!()
         };
-        assert_eq!(second.host, 5);
+        assert_eq!(second.process, 5);
         assert!(matches!(b.claim(&ask(None)), ClaimReply::Refused(_)));
         b.liveliness(2, SampleKind::Put);
         b.liveliness(2, SampleKind::Delete);
         let ClaimReply::Assigned(again) = b.claim(&ask(Some(2))) else {
             panic!()
         };
-        assert_eq!(again.host, 2, "a lost remote's process is given out again");
+        assert_eq!(
+            again.process, 2,
+            "a lost remote's process is given out again"
+        );
         assert_eq!(b.slots[0].claims, 2);
         assert_eq!((b.slots[0].connects, b.slots[0].disconnects), (1, 1));
     }

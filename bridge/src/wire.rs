@@ -13,7 +13,7 @@ use swarm_model::messages::{
 
 /// `SWZ` and the link format's version: bumped when the layout below changes.
 const MAGIC: [u8; 3] = *b"SWZ";
-pub const WIRE_VERSION: u8 = 1;
+pub const WIRE_VERSION: u8 = 2;
 const HEADER_BYTES: usize = 16;
 /// Ids and version (8), tick and three times (32), own state (48), three counts (12).
 const MEASUREMENT_BYTES: usize = 100;
@@ -107,14 +107,14 @@ impl Reader<'_> {
     }
 }
 
-fn write_header(out: &mut Vec<u8>, kind: BatchKind, host: u32, count: usize) {
+fn write_header(out: &mut Vec<u8>, kind: BatchKind, process: u32, count: usize) {
     out.clear();
     out.extend_from_slice(&MAGIC);
     let mut w = Writer(out);
     w.u8(WIRE_VERSION);
     w.u8(kind as u8);
     w.0.extend_from_slice(&[0; 3]);
-    w.u32(host);
+    w.u32(process);
     w.u32(count as u32);
 }
 
@@ -125,7 +125,7 @@ pub fn batch_host(bytes: &[u8], want: BatchKind) -> Result<u32, WireError> {
         at: 0,
         what: "header",
     };
-    read_header(&mut r, want).map(|(host, _)| host)
+    read_header(&mut r, want).map(|(process, _)| process)
 }
 
 fn read_header(r: &mut Reader, want: BatchKind) -> Result<(u32, u32), WireError> {
@@ -141,17 +141,22 @@ fn read_header(r: &mut Reader, want: BatchKind) -> Result<(u32, u32), WireError>
         return Err(WireError::Kind { got: kind, want });
     }
     r.take::<3>()?;
-    let host = r.u32()?;
+    let process = r.u32()?;
     let count = r.u32()?;
-    Ok((host, count))
+    Ok((process, count))
 }
 
-fn check_header(r: &mut Reader, want: BatchKind, host: u32, slots: usize) -> Result<(), WireError> {
-    let (got_host, count) = read_header(r, want)?;
-    if got_host != host {
+fn check_header(
+    r: &mut Reader,
+    want: BatchKind,
+    process: u32,
+    slots: usize,
+) -> Result<(), WireError> {
+    let (got_process, count) = read_header(r, want)?;
+    if got_process != process {
         return Err(WireError::Host {
-            got: got_host,
-            want: host,
+            got: got_process,
+            want: process,
         });
     }
     if count as usize != slots {
@@ -163,14 +168,14 @@ fn check_header(r: &mut Reader, want: BatchKind, host: u32, slots: usize) -> Res
     Ok(())
 }
 
-/// Encodes agent process `host`'s measurement batch into `out` (cleared first; its capacity is
+/// Encodes agent process `process`'s measurement batch into `out` (cleared first; its capacity is
 /// kept, so a long-lived buffer stops allocating once it has seen the largest batch).
 pub fn encode_measurements<'a>(
     out: &mut Vec<u8>,
-    host: u32,
+    process: u32,
     batch: impl ExactSizeIterator<Item = &'a Measurement>,
 ) {
-    write_header(out, BatchKind::Measurements, host, batch.len());
+    write_header(out, BatchKind::Measurements, process, batch.len());
     let mut w = Writer(out);
     for m in batch {
         w.u32(m.format_version);
@@ -196,11 +201,11 @@ pub fn encode_measurements<'a>(
     }
 }
 
-/// Decodes a measurement batch of agent process `host` into `into`, one slot per agent. On an
+/// Decodes a measurement batch of agent process `process` into `into`, one slot per agent. On an
 /// error `into` may be partly written and must not be used.
 pub fn decode_measurements<'a>(
     bytes: &[u8],
-    host: u32,
+    process: u32,
     into: impl ExactSizeIterator<Item = &'a mut Measurement>,
 ) -> Result<(), WireError> {
     let mut r = Reader {
@@ -208,7 +213,7 @@ pub fn decode_measurements<'a>(
         at: 0,
         what: "measurement batch",
     };
-    check_header(&mut r, BatchKind::Measurements, host, into.len())?;
+    check_header(&mut r, BatchKind::Measurements, process, into.len())?;
     for m in into {
         m.format_version = r.u32()?;
         m.agent_id = r.u32()?;
@@ -245,13 +250,13 @@ pub fn decode_measurements<'a>(
     finish(&r)
 }
 
-/// Encodes agent process `host`'s command batch into `out` (cleared first).
+/// Encodes agent process `process`'s command batch into `out` (cleared first).
 pub fn encode_commands<'a>(
     out: &mut Vec<u8>,
-    host: u32,
+    process: u32,
     batch: impl ExactSizeIterator<Item = &'a Command>,
 ) {
-    write_header(out, BatchKind::Commands, host, batch.len());
+    write_header(out, BatchKind::Commands, process, batch.len());
     let mut w = Writer(out);
     for c in batch {
         w.u32(c.format_version);
@@ -325,10 +330,10 @@ fn qp_status(value: u8) -> Result<QpStatus, WireError> {
     })
 }
 
-/// Decodes a command batch of agent process `host` into `into`, one slot per agent.
+/// Decodes a command batch of agent process `process` into `into`, one slot per agent.
 pub fn decode_commands<'a>(
     bytes: &[u8],
-    host: u32,
+    process: u32,
     into: impl ExactSizeIterator<Item = &'a mut Command>,
 ) -> Result<(), WireError> {
     let mut r = Reader {
@@ -336,7 +341,7 @@ pub fn decode_commands<'a>(
         at: 0,
         what: "command batch",
     };
-    check_header(&mut r, BatchKind::Commands, host, into.len())?;
+    check_header(&mut r, BatchKind::Commands, process, into.len())?;
     for c in into {
         c.format_version = r.u32()?;
         c.agent_id = r.u32()?;

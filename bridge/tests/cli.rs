@@ -15,7 +15,7 @@ fn gateway(host: &str, link: &str, dir: &std::path::Path) -> std::process::Outpu
         .args([
             "--connect-timeout-ms",
             "300",
-            "--host",
+            "--process",
             host,
             "--link",
             link,
@@ -29,7 +29,7 @@ fn a_gateway_names_what_it_could_not_start() {
     let dir = std::env::temp_dir().join(format!("gateway-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for (host, link, says) in [
-        ("99", "tcp/127.0.0.1:1", "--host 99 is out of range"),
+        ("99", "tcp/127.0.0.1:1", "--process 99 is out of range"),
         ("2", "nowhere", "\"nowhere\" is not a Zenoh endpoint"),
         // A router nobody opened: given up after the connect timeout.
         (

@@ -53,7 +53,7 @@ pub struct AgentsArgs {
     pub connect: String,
     /// Serve this agent process of the run (default: any the run has not given out).
     #[arg(long)]
-    pub host: Option<usize>,
+    pub process: Option<usize>,
     /// How long to keep asking the run for agents, in seconds.
     #[arg(long, default_value_t = 60.0)]
     pub claim_timeout_s: f64,

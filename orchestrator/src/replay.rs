@@ -386,7 +386,7 @@ impl Replayer<'_> {
 }
 
 /// The first field the controller computes that differs, bit for bit. The runtime's own fields
-/// (`sequence` and the timestamps, set by the agent host) are not the controller's.
+/// (`sequence` and the timestamps, set by the agent process) are not the controller's.
 fn first_difference(recorded: &Command, replayed: &Command) -> Option<(String, String, String)> {
     let (a, b) = (recorded, replayed);
     let (da, db) = (&a.diagnostics, &b.diagnostics);

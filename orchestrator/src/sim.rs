@@ -56,7 +56,7 @@ impl CommandSource for InProcessControllers {
             let command = &mut self.commands[i];
             let sequence = command.sequence + 1;
             controller.step(&self.measurement, command);
-            // As an agent host numbers its controller's steps.
+            // As an agent process numbers its controller's steps.
             command.sequence = sequence;
         }
     }

@@ -17,7 +17,7 @@ use physics::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_recording::{FlightRecorder, RecordMode, RECORDING_FILE};
-use swarm_runtime::ipc::{self, host_agents, RunServices};
+use swarm_runtime::ipc::{self, process_agents, RunServices};
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::{realtime, signals};
 
@@ -84,11 +84,11 @@ fn run(args: &Args) -> Result<RunStatus> {
     let ids = scenario.ids();
     let result_path = args.out.join("physics.json");
 
-    let hosts: Vec<_> = (0..shape.hosts)
-        .map(|h| host_agents(n, per_process, h))
+    let processes: Vec<_> = (0..shape.processes)
+        .map(|h| process_agents(n, per_process, h))
         .collect();
-    let ports = PhysicsPorts::create(&services, &hosts)?;
-    let host_of: Vec<usize> = hosts
+    let ports = PhysicsPorts::create(&services, &processes)?;
+    let process_of: Vec<usize> = processes
         .iter()
         .enumerate()
         .flat_map(|(h, agents)| agents.clone().map(move |_| h))
@@ -121,9 +121,12 @@ fn run(args: &Args) -> Result<RunStatus> {
         },
     )?;
     let rt = realtime::apply("physics", &p.realtime.request());
-    if let Err(e) =
-        physics.wait_for_agents(&ids, &host_of, p.connect_timeout(), signals::stop_requested)
-    {
+    if let Err(e) = physics.wait_for_agents(
+        &ids,
+        &process_of,
+        p.connect_timeout(),
+        signals::stop_requested,
+    ) {
         let missing = e.missing.iter().map(|(id, _)| *id).collect();
         PhysicsResult::startup_failed(e.to_string(), missing, rt).write(&result_path)?;
         eprintln!("physics: {e}");

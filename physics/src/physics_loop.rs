@@ -110,13 +110,13 @@ impl PhysicsLoop {
     pub fn wait_for_agents(
         &self,
         ids: &[u32],
-        host_of: &[usize],
+        process_of: &[usize],
         timeout: Duration,
         stop: impl Fn() -> bool,
     ) -> Result<(), crate::ports::ConnectTimeout> {
         self.source
             .ports()
-            .wait_for_agents(ids, host_of, timeout, stop)
+            .wait_for_agents(ids, process_of, timeout, stop)
     }
 
     /// Warm-up exchanges with every agent process before the first release (see

@@ -50,20 +50,20 @@ fn describe(missing: &[(u32, String)], notifiers: &(usize, usize)) -> String {
 }
 
 impl PhysicsPorts {
-    /// Creates the run's services and physics's ports; `hosts` gives the agent indices of each
+    /// Creates the run's services and physics's ports; `processes` gives the agent indices of each
     /// agent process.
     pub fn create(
         services: &RunServices,
-        hosts: &[std::ops::Range<usize>],
+        processes: &[std::ops::Range<usize>],
     ) -> Result<PhysicsPorts, IpcError> {
         let node = ipc::create_node("physics")?;
-        let mut measurement_services = Vec::with_capacity(hosts.len());
-        let mut command_services = Vec::with_capacity(hosts.len());
-        let mut measurements = Vec::with_capacity(hosts.len());
-        let mut commands = Vec::with_capacity(hosts.len());
-        let mut wake_services = Vec::with_capacity(hosts.len());
-        let mut wake = Vec::with_capacity(hosts.len());
-        for (h, agents) in hosts.iter().enumerate() {
+        let mut measurement_services = Vec::with_capacity(processes.len());
+        let mut command_services = Vec::with_capacity(processes.len());
+        let mut measurements = Vec::with_capacity(processes.len());
+        let mut commands = Vec::with_capacity(processes.len());
+        let mut wake_services = Vec::with_capacity(processes.len());
+        let mut wake = Vec::with_capacity(processes.len());
+        for (h, agents) in processes.iter().enumerate() {
             let m = services.measurements(&node, h, true)?;
             measurements.push(ipc::batch_publisher(
                 &m,
@@ -103,24 +103,24 @@ impl PhysicsPorts {
         })
     }
 
-    /// What agent process `host` still lacks, if anything.
-    fn missing(&self, host: usize) -> Option<String> {
+    /// What agent process `process` still lacks, if anything.
+    fn missing(&self, process: usize) -> Option<String> {
         let mut lacks = Vec::new();
-        if self.measurement_services[host]
+        if self.measurement_services[process]
             .dynamic_config()
             .number_of_subscribers()
             < 1
         {
             lacks.push("measurement subscriber");
         }
-        if self.command_services[host]
+        if self.command_services[process]
             .dynamic_config()
             .number_of_publishers()
             < 1
         {
             lacks.push("command publisher");
         }
-        if self.wake_services[host]
+        if self.wake_services[process]
             .dynamic_config()
             .number_of_listeners()
             < 1
@@ -131,12 +131,12 @@ impl PhysicsPorts {
     }
 
     /// Waits until every agent process's ports are connected: with history 0, a batch
-    /// published before its subscriber exists would be lost. `host_of[a]` is agent `a`'s
+    /// published before its subscriber exists would be lost. `process_of[a]` is agent `a`'s
     /// process; what a process lacks is reported for each of its agents.
     pub fn wait_for_agents(
         &self,
         ids: &[u32],
-        host_of: &[usize],
+        process_of: &[usize],
         timeout: Duration,
         stop: impl Fn() -> bool,
     ) -> Result<(), ConnectTimeout> {
@@ -145,7 +145,7 @@ impl PhysicsPorts {
             let lacking: Vec<Option<String>> =
                 (0..self.wake.len()).map(|h| self.missing(h)).collect();
             let missing: Vec<(u32, String)> = (0..ids.len())
-                .filter_map(|a| lacking[host_of[a]].clone().map(|m| (ids[a], m)))
+                .filter_map(|a| lacking[process_of[a]].clone().map(|m| (ids[a], m)))
                 .collect();
             let notifiers = self.ready_service.dynamic_config().number_of_notifiers();
             if missing.is_empty() && notifiers >= self.wake.len() {

@@ -11,7 +11,7 @@ use crate::ports::PhysicsPorts;
 use std::ops::Range;
 use swarm_model::messages::WARM_UP_TICK;
 use swarm_runtime::clock::now_ns;
-use swarm_runtime::ipc::{host_agents, listener_timeout};
+use swarm_runtime::ipc::{listener_timeout, process_agents};
 use swarm_world::{CommandSource, Inbox, TickTiming, World};
 
 /// Counters of the transport.
@@ -27,8 +27,8 @@ pub struct IpcCommandSource {
     ports: PhysicsPorts,
     pub latency: LatencyRecorder,
     /// Agent index ranges of each agent process.
-    hosts: Vec<Range<usize>>,
-    woken_hosts: Vec<bool>,
+    processes: Vec<Range<usize>>,
+    woken_processes: Vec<bool>,
     pacing: Pacing,
     period_ns: u64,
     release_ns: u64,
@@ -36,7 +36,7 @@ pub struct IpcCommandSource {
     /// When each agent's measurement went out this tick (0: it did not).
     published_ns: Vec<u64>,
     /// Whether an IPC call for each agent process failed this tick.
-    host_ipc_error: Vec<bool>,
+    process_ipc_error: Vec<bool>,
     /// Every missed agent-tick, until its answer explains it.
     pub misses: MissTracker,
     pub counts: SourceCounts,
@@ -51,15 +51,15 @@ impl IpcCommandSource {
         period_ns: u64,
         misses: Option<crossbeam::channel::Sender<MissRecord>>,
     ) -> IpcCommandSource {
-        let hosts: Vec<Range<usize>> = (0..ports.wake.len())
-            .map(|h| host_agents(ids.len(), agents_per_process, h))
+        let processes: Vec<Range<usize>> = (0..ports.wake.len())
+            .map(|h| process_agents(ids.len(), agents_per_process, h))
             .collect();
         IpcCommandSource {
             ports,
             latency: LatencyRecorder::new(ids),
-            woken_hosts: vec![false; hosts.len()],
-            host_ipc_error: vec![false; hosts.len()],
-            hosts,
+            woken_processes: vec![false; processes.len()],
+            process_ipc_error: vec![false; processes.len()],
+            processes,
             pacing,
             period_ns,
             release_ns: 0,
@@ -78,11 +78,11 @@ impl IpcCommandSource {
     /// how many of this tick's commands were accepted.
     fn drain(&mut self, inbox: &mut Inbox<'_>, timing: &mut TickTiming, all: bool) -> usize {
         let mut accepted = 0;
-        for (h, range) in self.hosts.iter().enumerate() {
-            if !all && !self.woken_hosts[h] {
+        for (h, range) in self.processes.iter().enumerate() {
+            if !all && !self.woken_processes[h] {
                 continue;
             }
-            self.woken_hosts[h] = false;
+            self.woken_processes[h] = false;
             loop {
                 match self.ports.commands[h].receive() {
                     Ok(Some(batch)) => {
@@ -109,7 +109,7 @@ impl IpcCommandSource {
                     Ok(None) => break,
                     Err(_) => {
                         self.counts.ipc_errors += 1;
-                        self.host_ipc_error[h] = true;
+                        self.process_ipc_error[h] = true;
                         break;
                     }
                 }
@@ -122,8 +122,8 @@ impl IpcCommandSource {
     /// [`WARM_UP_TICK`] measurements and answers it without stepping a controller. True when
     /// every process answered within `timeout_ns`. Nothing is counted or recorded.
     pub fn warm_up(&mut self, world: &World, timeout_ns: u64) -> bool {
-        let mut answered = vec![false; self.hosts.len()];
-        for (h, range) in self.hosts.iter().enumerate() {
+        let mut answered = vec![false; self.processes.len()];
+        for (h, range) in self.processes.iter().enumerate() {
             let Ok(mut batch) = self.ports.measurements[h].loan_slice(range.len()) else {
                 answered[h] = true;
                 continue;
@@ -157,7 +157,7 @@ impl IpcCommandSource {
     /// the miss tracker (they are late by now), so a miss of the last ticks is explained too.
     pub fn collect_stragglers(&mut self, wait_ns: u64) {
         std::thread::sleep(std::time::Duration::from_nanos(wait_ns));
-        for (h, range) in self.hosts.iter().enumerate() {
+        for (h, range) in self.processes.iter().enumerate() {
             while let Ok(Some(batch)) = self.ports.commands[h].receive() {
                 let received = now_ns();
                 let process_woke = batch.payload().first().map_or(0, |c| c.woke_ns);
@@ -181,11 +181,11 @@ impl CommandSource for IpcCommandSource {
         }
         self.release_ns = release_ns;
         self.started_ns = started;
-        self.host_ipc_error.fill(false);
-        for (h, range) in self.hosts.iter().enumerate() {
+        self.process_ipc_error.fill(false);
+        for (h, range) in self.processes.iter().enumerate() {
             let Ok(mut batch) = self.ports.measurements[h].loan_slice(range.len()) else {
                 self.counts.ipc_errors += 1;
-                self.host_ipc_error[h] = true;
+                self.process_ipc_error[h] = true;
                 self.published_ns[range.clone()].fill(0);
                 continue;
             };
@@ -206,9 +206,9 @@ impl CommandSource for IpcCommandSource {
             }
             if self.ports.wake[h].notify().is_err() {
                 self.counts.ipc_errors += 1;
-                self.host_ipc_error[h] = true;
+                self.process_ipc_error[h] = true;
             }
-            self.host_ipc_error[h] |= !sent;
+            self.process_ipc_error[h] |= !sent;
         }
     }
 
@@ -230,7 +230,7 @@ impl CommandSource for IpcCommandSource {
             let Some(timeout) = listener_timeout(until_ns - now) else {
                 break now;
             };
-            let woken = &mut self.woken_hosts;
+            let woken = &mut self.woken_processes;
             let waited = self.ports.commands_ready.timed_wait(
                 |event| {
                     if let Some(w) = woken.get_mut(event.id.as_value()) {
@@ -250,9 +250,9 @@ impl CommandSource for IpcCommandSource {
         self.latency
             .record_tick(self.release_ns, self.started_ns, complete);
         let (tick, release) = (inbox.tick(), self.release_ns);
-        for (h, range) in self.hosts.iter().enumerate() {
+        for (h, range) in self.processes.iter().enumerate() {
             for a in range.clone().filter(|&a| timing.accepted_ns[a] == 0) {
-                let (published, error) = (self.published_ns[a], self.host_ipc_error[h]);
+                let (published, error) = (self.published_ns[a], self.process_ipc_error[h]);
                 self.misses
                     .on_miss(a, tick, release, published, until_ns, error);
             }

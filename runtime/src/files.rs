@@ -1,5 +1,5 @@
 //! The run's files: scenarios read from disk, and its JSON files (`report.json`,
-//! `physics.json`, `host-<h>.json`, ...) written and read back through their serde types, with
+//! `physics.json`, `process-<p>.json`, ...) written and read back through their serde types, with
 //! errors that name the file. A file is replaced whole (written beside, then renamed), so a
 //! process reading it never sees half.
 

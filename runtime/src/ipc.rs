@@ -1,10 +1,10 @@
 //! The run's iceoryx2 services, named and sized in one place so that physics (which creates
 //! them) and the agent processes (which open them) always agree.
 //!
-//! Per agent process `h`: `<prefix>/host/<h>/measurements` (physics -> process) and
-//! `<prefix>/host/<h>/commands` (process -> physics), each a slice with one element per agent
-//! the process hosts, in scenario order, and exactly one publisher and one subscriber; and the
-//! event `<prefix>/host/<h>/wake` that physics notifies once that process's measurements are
+//! Per agent process `p`: `<prefix>/process/<p>/measurements` (physics -> process) and
+//! `<prefix>/process/<p>/commands` (process -> physics), each a slice with one element per agent
+//! the process runs, in scenario order, and exactly one publisher and one subscriber; and the
+//! event `<prefix>/process/<p>/wake` that physics notifies once that process's measurements are
 //! out. One event `<prefix>/commands-ready` that every agent process notifies after publishing
 //! its commands. The per-run prefix keeps two runs on one machine apart.
 //!
@@ -145,7 +145,7 @@ pub fn new_run_id() -> String {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RunShape {
     pub agents: usize,
-    pub hosts: usize,
+    pub processes: usize,
 }
 
 /// The names of one run's services.
@@ -213,47 +213,47 @@ impl RunServices {
         }
     }
 
-    /// The measurement batches of agent process `host`. The process holds the newest batch
+    /// The measurement batches of agent process `process`. The process holds the newest batch
     /// while it reads past older ones, hence two borrowed samples.
     pub fn measurements(
         &self,
         node: &Node<Ipc>,
-        host: usize,
+        process: usize,
         create: bool,
     ) -> Result<MeasurementService, IpcError> {
         self.one_to_one(
             node,
-            &format!("host/{host}/measurements"),
+            &format!("process/{process}/measurements"),
             MEASUREMENT_BUFFER,
             2,
             create,
         )
     }
 
-    /// The command batches of agent process `host`.
+    /// The command batches of agent process `process`.
     pub fn commands(
         &self,
         node: &Node<Ipc>,
-        host: usize,
+        process: usize,
         create: bool,
     ) -> Result<CommandService, IpcError> {
         self.one_to_one(
             node,
-            &format!("host/{host}/commands"),
+            &format!("process/{process}/commands"),
             COMMAND_BUFFER,
             1,
             create,
         )
     }
 
-    /// The wake-up event of agent process `host`.
+    /// The wake-up event of agent process `process`.
     pub fn wake(
         &self,
         node: &Node<Ipc>,
-        host: usize,
+        process: usize,
         create: bool,
     ) -> Result<EventService, IpcError> {
-        let name = self.name(&format!("host/{host}/wake"))?;
+        let name = self.name(&format!("process/{process}/wake"))?;
         let builder = node
             .service_builder(&name)
             .event()
@@ -274,10 +274,10 @@ impl RunServices {
         let builder = node
             .service_builder(&name)
             .event()
-            .max_notifiers(self.shape.hosts)
+            .max_notifiers(self.shape.processes)
             .max_listeners(1)
-            .event_id_max_value(self.shape.hosts)
-            .max_nodes(self.shape.hosts + 1);
+            .event_id_max_value(self.shape.processes)
+            .max_nodes(self.shape.processes + 1);
         if create {
             builder.create().map_err(service_error(&name, true))
         } else {
@@ -304,13 +304,13 @@ pub fn create_node(name: &str) -> Result<Node<Ipc>, IpcError> {
         })
 }
 
-/// The `port` (e.g. "measurement publisher") of agent process `host`'s batches, exactly
+/// The `port` (e.g. "measurement publisher") of agent process `process`'s batches, exactly
 /// `agents` long: a static slice length, so a loan never reallocates the data segment on the
 /// tick.
 pub fn batch_publisher<T: std::fmt::Debug + ZeroCopySend>(
     service: &publish_subscribe::PortFactory<Ipc, [T], ()>,
     port: &'static str,
-    host: usize,
+    process: usize,
     agents: usize,
 ) -> Result<Publisher<Ipc, [T], ()>, IpcError> {
     service
@@ -318,7 +318,7 @@ pub fn batch_publisher<T: std::fmt::Debug + ZeroCopySend>(
         .initial_max_slice_len(agents)
         .allocation_strategy(AllocationStrategy::Static)
         .create()
-        .map_err(IpcError::port(port, format!("agent process {host}")))
+        .map_err(IpcError::port(port, format!("agent process {process}")))
 }
 
 /// The timeout to hand an iceoryx2 listener for `remaining_ns` more nanoseconds of waiting, or
@@ -348,13 +348,13 @@ pub fn open_with_retry<T>(
 
 /// The agent indices hosted by agent process `host` when each hosts `per_process` agents:
 /// contiguous runs in scenario order.
-pub fn host_agents(agents: usize, per_process: usize, host: usize) -> std::ops::Range<usize> {
-    let start = (host * per_process).min(agents);
+pub fn process_agents(agents: usize, per_process: usize, process: usize) -> std::ops::Range<usize> {
+    let start = (process * per_process).min(agents);
     start..(start + per_process).min(agents)
 }
 
-/// How many agent processes host `agents` agents at `per_process` each.
-pub fn host_count(agents: usize, per_process: usize) -> usize {
+/// How many agent processes run `agents` agents at `per_process` each.
+pub fn process_count(agents: usize, per_process: usize) -> usize {
     agents.div_ceil(per_process.max(1))
 }
 
@@ -408,7 +408,7 @@ mod tests {
             &format!("timeout{}", std::process::id()),
             RunShape {
                 agents: 1,
-                hosts: 1,
+                processes: 1,
             },
         )
         .unwrap();

@@ -2,7 +2,7 @@
 //! flatten [`ProcessArgs`] into their own command lines, and the orchestrator renders the same
 //! struct with [`ProcessArgs::to_args`], so the three can never disagree on a flag.
 
-use crate::ipc::{host_count, RunShape};
+use crate::ipc::{process_count, RunShape};
 use crate::realtime::RealtimeArgs;
 use std::ffi::OsString;
 use std::path::PathBuf;
@@ -39,7 +39,7 @@ impl ProcessArgs {
     pub fn shape(&self, agents: usize) -> RunShape {
         RunShape {
             agents,
-            hosts: host_count(agents, self.agents_per_process()),
+            processes: process_count(agents, self.agents_per_process()),
         }
     }
 
@@ -102,7 +102,7 @@ mod tests {
         };
         let parsed = Probe::parse_from(std::iter::once(OsString::from("p")).chain(args.to_args()));
         assert_eq!(parsed.process, args);
-        assert_eq!(args.shape(8).hosts, 3);
+        assert_eq!(args.shape(8).processes, 3);
         let zero = Probe::try_parse_from([
             "p",
             "--scenario",
@@ -114,6 +114,6 @@ mod tests {
             "--agents-per-process",
             "0",
         ]);
-        assert!(zero.is_err(), "a process hosts at least one agent");
+        assert!(zero.is_err(), "a process processes at least one agent");
     }
 }

@@ -1,9 +1,9 @@
 //! A gateway process: on the physics host, stands in for one remote agent process (see
-//! `bridge::gateway`). Started by `orchestrator run` in place of `agent --host <h>`, with the
+//! `bridge::gateway`). Started by `orchestrator run` in place of `agent --process <h>`, with the
 //! same flags and the run's link endpoint; restarted like it.
 
 use agent::process::{run_main, AgentProcess};
-use agent::status::{HostStatus, Startup, HOST_STATUS_SCHEMA_VERSION};
+use agent::status::{ProcessStatus, Startup, PROCESS_STATUS_SCHEMA_VERSION};
 use anyhow::Result;
 use bridge::gateway::{self, GatewayPlan, LinkStatus};
 use clap::Parser;
@@ -20,8 +20,8 @@ struct Args {
     #[command(flatten)]
     process: ProcessArgs,
     /// The agent process this gateway stands in for.
-    #[arg(long)]
-    host: usize,
+    #[arg(long = "process")]
+    index: usize,
     /// The run's Zenoh router, as this host reaches it (e.g. tcp/127.0.0.1:7447).
     #[arg(long)]
     link: String,
@@ -30,23 +30,23 @@ struct Args {
 fn main() {
     let main_ns = swarm_runtime::clock::now_ns();
     let args = Args::parse();
-    run_main(&format!("gateway of agent process {}", args.host), || {
+    run_main(&format!("gateway of agent process {}", args.index), || {
         run(&args, main_ns)
     });
 }
 
 fn run(args: &Args, main_ns: u64) -> Result<()> {
     let p = &args.process;
-    let AgentProcess { ids, services, .. } = AgentProcess::open(p, args.host)?;
-    let status_path = HostStatus::path(&p.status_dir, args.host);
+    let AgentProcess { ids, services, .. } = AgentProcess::open(p, args.index)?;
+    let status_path = ProcessStatus::path(&p.status_dir, args.index);
     let mut rt = None;
     let write_status = |rt: &realtime::RealtimeReport, link: &LinkStatus, startup, finished| {
-        HostStatus {
-            schema_version: HOST_STATUS_SCHEMA_VERSION,
-            host: args.host,
+        ProcessStatus {
+            schema_version: PROCESS_STATUS_SCHEMA_VERSION,
+            process: args.index,
             agents: ids.clone(),
             realtime: rt.clone(),
-            counts: link.host_counts(),
+            counts: link.serve_counts(),
             finished,
             startup,
         }
@@ -59,14 +59,14 @@ fn run(args: &Args, main_ns: u64) -> Result<()> {
         };
         // The forwarding threads take the run's real-time settings; Zenoh's own, already
         // running, keep normal priority.
-        let report = realtime::apply(&format!("gateway-{}", args.host), &p.realtime.request());
+        let report = realtime::apply(&format!("gateway-{}", args.index), &p.realtime.request());
         let _ = write_status(&report, &LinkStatus::default(), Some(startup), false);
         rt = Some((report, startup));
     };
     let status = gateway::run(GatewayPlan {
         services: &services,
         run_id: &p.run_id,
-        host: args.host,
+        process: args.index,
         agents: ids.clone(),
         endpoint: &args.link,
         connect_timeout: p.connect_timeout(),

@@ -27,11 +27,11 @@ pub fn run(args: &AgentsArgs) -> Result<ExitCode> {
     };
     let quiet = args.quiet;
     let mut on_ready = |a: &bridge::link::Assignment| {
-        let rt = realtime::apply(&format!("remote-agents-{}", a.host), &request);
+        let rt = realtime::apply(&format!("remote-agents-{}", a.process), &request);
         if !quiet {
             outln!(
                 "serving agent process {} of run {} (agents {:?}) from {}",
-                a.host,
+                a.process,
                 a.run_id,
                 a.agents,
                 args.connect
@@ -43,7 +43,7 @@ pub fn run(args: &AgentsArgs) -> Result<ExitCode> {
     };
     let summary = serve(RemoteOptions {
         endpoint: &args.connect,
-        host: args.host,
+        process: args.process,
         name: format!("{host_name} pid {}", std::process::id()),
         claim_timeout,
         idle_timeout,
@@ -53,7 +53,7 @@ pub fn run(args: &AgentsArgs) -> Result<ExitCode> {
     if !quiet {
         outln!(
             "agent process {}: {} batches answered, {} skipped, {} malformed, {} sends failed; {}",
-            summary.host,
+            summary.process,
             summary.batches,
             summary.skipped,
             summary.wire_errors,

@@ -314,9 +314,9 @@ fn link_and_margin_lines(s: &mut String, o: &RunOutcome) {
     if let Some(rt) = &o.report.runtime {
         if let Some(remote) = &rt.remote {
             let clocks: Vec<String> = remote
-                .hosts
+                .processes
                 .iter()
-                .filter_map(|h| h.gateway.as_ref()?.clock.map(|c| (h.slot.host, c)))
+                .filter_map(|h| h.gateway.as_ref()?.clock.map(|c| (h.slot.process, c)))
                 .map(|(h, c)| {
                     format!(
                         "{h}: {:+.1} +- {:.1} us",

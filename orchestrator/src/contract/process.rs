@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 /// An agent process that ended before it was asked to.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentDeath {
-    pub host: usize,
+    pub process: usize,
     pub agents: Vec<u32>,
     pub pid: u32,
     /// Seconds after launch.

@@ -13,7 +13,7 @@ pub struct RemoteReport {
     /// Where the remote hosts connected (the relay's address when there was one).
     pub remote_connect: String,
     pub agents: Vec<u32>,
-    pub hosts: Vec<RemoteHostReport>,
+    pub processes: Vec<RemoteProcessReport>,
     pub relay: Option<RelayReport>,
     /// Payload bytes per second over the link, both ways, over the run's wall time (the relay's
     /// count, Zenoh's framing and keep-alives included, when there was one).
@@ -21,7 +21,7 @@ pub struct RemoteReport {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RemoteHostReport {
+pub struct RemoteProcessReport {
     #[serde(flatten)]
     pub slot: RemoteSlot,
     /// The gateway's own account, with the remote clock's estimated offset.

@@ -4,7 +4,7 @@
 use crate::contract::ending::{RunEnding, RunKind, SummarySource};
 use crate::contract::process::AgentDeath;
 use crate::contract::restart::{Restart, RestartMode, RestartPolicy};
-use agent::status::HostStatus;
+use agent::status::ProcessStatus;
 use physics::{LoopCounts, Pacing, RunStatus};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -21,7 +21,7 @@ use swarm_world::recorder::{LinkBreak, QpCounts};
 use swarm_world::RunSummary;
 
 /// Raised whenever a field of `report.json` changes meaning or is removed.
-pub const REPORT_SCHEMA_VERSION: u32 = 1;
+pub const REPORT_SCHEMA_VERSION: u32 = 2;
 
 /// `report.json`. Every field is documented with its unit in `docs/OUTPUTS.md`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -236,8 +236,8 @@ pub struct RealtimeSection {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum AgentProcessStatus {
-    Reported(HostStatus),
-    Missing { host: usize, missing: String },
+    Reported(ProcessStatus),
+    Missing { process: usize, missing: String },
 }
 
 impl RunReport {

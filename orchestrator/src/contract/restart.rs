@@ -42,7 +42,7 @@ pub enum FailureKind {
 /// One failure of an agent process and, if it was restarted, its rejoin.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Restart {
-    pub host: usize,
+    pub process: usize,
     pub agents: Vec<u32>,
     pub kind: FailureKind,
     /// Injected by `--chaos` (`kill` or `stop`), or `None` for a real failure.

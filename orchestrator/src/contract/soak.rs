@@ -46,7 +46,7 @@ pub struct ProcessTrend {
 }
 
 /// Raised whenever a field of `soak.json` changes meaning or is removed.
-pub const SOAK_SCHEMA_VERSION: u32 = 1;
+pub const SOAK_SCHEMA_VERSION: u32 = 2;
 
 /// `soak.json`: the soak's samples, trends, limits and verdict. Documented field by field in
 /// `docs/OUTPUTS.md`.

@@ -106,17 +106,17 @@ impl Chaos {
         self.rng.below(n as u64) as usize
     }
 
-    pub fn note_stopped(&mut self, host: usize, at_ns: u64, tick: u64) {
-        self.stopped.push((host, at_ns, tick));
+    pub fn note_stopped(&mut self, process: usize, at_ns: u64, tick: u64) {
+        self.stopped.push((process, at_ns, tick));
     }
 
-    pub fn is_stopped(&self, host: usize) -> bool {
-        self.stopped.iter().any(|&(h, _, _)| h == host)
+    pub fn is_stopped(&self, process: usize) -> bool {
+        self.stopped.iter().any(|&(h, _, _)| h == process)
     }
 
-    /// When (ns, tick) `host` was stopped, if it was: the hang it caused is then found.
-    pub fn take_stopped(&mut self, host: usize) -> Option<(u64, u64)> {
-        let k = self.stopped.iter().position(|&(h, _, _)| h == host)?;
+    /// When (ns, tick) `process` was stopped, if it was: the hang it caused is then found.
+    pub fn take_stopped(&mut self, process: usize) -> Option<(u64, u64)> {
+        let k = self.stopped.iter().position(|&(h, _, _)| h == process)?;
         let (_, ns, tick) = self.stopped.swap_remove(k);
         Some((ns, tick))
     }

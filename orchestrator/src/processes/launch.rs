@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 use swarm_recording::RecordMode;
-use swarm_runtime::ipc::{host_agents, host_count};
+use swarm_runtime::ipc::{process_agents, process_count};
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::realtime::RealtimeArgs;
 
@@ -73,8 +73,8 @@ pub struct LaunchPlan {
 }
 
 impl LaunchPlan {
-    pub fn hosts(&self) -> usize {
-        host_count(self.agents.len(), self.agents_per_process)
+    pub fn processes(&self) -> usize {
+        process_count(self.agents.len(), self.agents_per_process)
     }
 
     /// Which core physics and each agent run on, for explaining misses.
@@ -82,17 +82,17 @@ impl LaunchPlan {
         let n = self.agents.len();
         crate::analysis::misses::RunCores {
             physics: self.physics_core,
-            agents: (0..self.hosts())
+            agents: (0..self.processes())
                 .flat_map(|h| {
                     let core = self.agent_cores.get(h).copied().flatten();
-                    host_agents(n, self.agents_per_process, h).map(move |a| (a, core))
+                    process_agents(n, self.agents_per_process, h).map(move |a| (a, core))
                 })
                 .map(|(a, core)| (self.agents[a], core))
                 .collect(),
             remote: self
                 .remote_hosts
                 .iter()
-                .flat_map(|&h| self.host_ids(h))
+                .flat_map(|&h| self.process_ids(h))
                 .collect(),
         }
     }
@@ -113,8 +113,8 @@ impl LaunchPlan {
         }
     }
 
-    pub fn host_ids(&self, host: usize) -> Vec<u32> {
-        host_agents(self.agents.len(), self.agents_per_process, host)
+    pub fn process_ids(&self, process: usize) -> Vec<u32> {
+        process_agents(self.agents.len(), self.agents_per_process, process)
             .map(|i| self.agents[i])
             .collect()
     }
@@ -195,28 +195,31 @@ pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
     spawn(cmd, "the physics process")
 }
 
-/// Starts agent process `host` (or, for a remote one, its gateway); a restart runs exactly the
+/// Starts agent process `process` (or, for a remote one, its gateway); a restart runs exactly the
 /// same command.
-pub(crate) fn spawn_agent(plan: &LaunchPlan, host: usize) -> Result<Child, LaunchError> {
-    if let (true, Some(link)) = (plan.remote_hosts.contains(&host), &plan.link) {
+pub(crate) fn spawn_agent(plan: &LaunchPlan, process: usize) -> Result<Child, LaunchError> {
+    if let (true, Some(link)) = (plan.remote_hosts.contains(&process), &plan.link) {
         let mut cmd = Command::new(binary(&plan.bin_dir, "gateway")?);
         cmd.args(
-            plan.process_args(plan.agent_cores.get(host).copied().flatten())
+            plan.process_args(plan.agent_cores.get(process).copied().flatten())
                 .to_args(),
         )
-        .args(["--host", &host.to_string(), "--link", link]);
-        return spawn(cmd, &format!("the gateway of remote agent process {host}"));
+        .args(["--process", &process.to_string(), "--link", link]);
+        return spawn(
+            cmd,
+            &format!("the gateway of remote agent process {process}"),
+        );
     }
     let mut cmd = Command::new(agent_binary(plan)?);
     cmd.args(
-        plan.process_args(plan.agent_cores.get(host).copied().flatten())
+        plan.process_args(plan.agent_cores.get(process).copied().flatten())
             .to_args(),
     )
-    .args(["--host", &host.to_string()]);
+    .args(["--process", &process.to_string()]);
     if plan.null_controller {
         cmd.arg("--null-controller");
     }
-    spawn(cmd, &format!("agent process {host}"))
+    spawn(cmd, &format!("agent process {process}"))
 }
 
 /// Checks that both binaries are there before anything starts.

@@ -2,7 +2,7 @@
 //! the remote `agents` commands started here for loopback tests and benchmarks (optionally
 //! behind a delaying, lossy relay), and what the run reports of its link.
 
-pub use crate::contract::remote::{RelayReport, RemoteHostReport, RemoteReport};
+pub use crate::contract::remote::{RelayReport, RemoteProcessReport, RemoteReport};
 
 use bridge::gateway::LinkStatus;
 use bridge::link::{check_endpoint, Assignment};
@@ -14,7 +14,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use swarm_model::messages::MESSAGE_FORMAT_VERSION;
-use swarm_runtime::ipc::host_agents;
+use swarm_runtime::ipc::process_agents;
 
 /// Which agents are served elsewhere, and how.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,7 +34,7 @@ pub struct RemoteRun {
 pub fn remote_hosts(
     ids: &[u32],
     per_process: usize,
-    hosts: usize,
+    processes: usize,
     remote: &[u32],
 ) -> Result<Vec<usize>, RemoteSetupError> {
     for id in remote {
@@ -46,8 +46,8 @@ pub fn remote_hosts(
         }
     }
     let mut out = Vec::new();
-    for h in 0..hosts {
-        let members: Vec<u32> = host_agents(ids.len(), per_process, h)
+    for h in 0..processes {
+        let members: Vec<u32> = process_agents(ids.len(), per_process, h)
             .map(|i| ids[i])
             .collect();
         let far = members.iter().filter(|id| remote.contains(id)).count();
@@ -55,7 +55,7 @@ pub fn remote_hosts(
             out.push(h);
         } else if far > 0 {
             return Err(RemoteSetupError::SplitProcess {
-                host: h,
+                process: h,
                 members,
                 per_process,
             });
@@ -87,9 +87,9 @@ fn socket_of(endpoint: &str) -> Result<SocketAddr, RemoteSetupError> {
 pub enum RemoteSetupError {
     #[error("--remote-agents: agent {id} is not in the scenario (agents: {ids:?})")]
     UnknownAgent { id: u32, ids: Vec<u32> },
-    #[error("--remote-agents: agent process {host} hosts agents {members:?} and only some are remote; at {per_process} agents per process, name all of them or none")]
+    #[error("--remote-agents: agent process {process} processes agents {members:?} and only some are remote; at {per_process} agents per process, name all of them or none")]
     SplitProcess {
-        host: usize,
+        process: usize,
         members: Vec<u32>,
         per_process: usize,
     },
@@ -113,9 +113,9 @@ pub enum RemoteSetupError {
     Relay(#[source] std::io::Error),
     #[error("cannot locate the orchestrator binary")]
     CurrentExe(#[source] std::io::Error),
-    #[error("cannot start the remote agents of process {host}")]
+    #[error("cannot start the remote agents of process {process}")]
     Spawn {
-        host: usize,
+        process: usize,
         #[source]
         source: std::io::Error,
     },
@@ -144,7 +144,7 @@ impl RemoteLink {
         check_endpoint(&spec.link).map_err(RemoteSetupError::Endpoint)?;
         let template = Assignment {
             run_id: run_id.to_string(),
-            host: 0,
+            process: 0,
             agents: Vec::new(),
             agents_per_process: per_process,
             scenario_toml: scenario_text.to_string(),
@@ -152,7 +152,7 @@ impl RemoteLink {
             message_format_version: MESSAGE_FORMAT_VERSION,
             wire_version: WIRE_VERSION,
         };
-        let hosts: Vec<usize> = slots.iter().map(|(h, _)| *h).collect();
+        let processes: Vec<usize> = slots.iter().map(|(h, _)| *h).collect();
         let router = RunRouter::open(&spec.link, template, slots).map_err(|source| {
             RemoteSetupError::Router {
                 link: spec.link.clone(),
@@ -174,14 +174,14 @@ impl RemoteLink {
         let mut children = Vec::new();
         if spec.launch_here {
             let exe = std::env::current_exe().map_err(RemoteSetupError::CurrentExe)?;
-            for h in hosts {
+            for h in processes {
                 let child = Command::new(&exe)
-                    .args(["agents", "--connect", &remote_connect, "--host"])
+                    .args(["agents", "--connect", &remote_connect, "--process"])
                     .arg(h.to_string())
                     .arg("--quiet")
                     .stdin(Stdio::null())
                     .spawn()
-                    .map_err(|source| RemoteSetupError::Spawn { host: h, source })?;
+                    .map_err(|source| RemoteSetupError::Spawn { process: h, source })?;
                 children.push(child);
             }
         }
@@ -212,10 +212,10 @@ impl RemoteLink {
                 let _ = child.wait();
             }
         }
-        let hosts: Vec<RemoteHostReport> = slots
+        let processes: Vec<RemoteProcessReport> = slots
             .into_iter()
-            .map(|slot| RemoteHostReport {
-                gateway: LinkStatus::read(&LinkStatus::path(status_dir, slot.host)).ok(),
+            .map(|slot| RemoteProcessReport {
+                gateway: LinkStatus::read(&LinkStatus::path(status_dir, slot.process)).ok(),
                 slot,
             })
             .collect();
@@ -225,7 +225,7 @@ impl RemoteLink {
         });
         let bytes = match &relay {
             Some(r) => r.counts.bytes_up + r.counts.bytes_down,
-            None => hosts
+            None => processes
                 .iter()
                 .filter_map(|h| h.gateway.as_ref())
                 .map(|g| g.bytes_in + g.bytes_out)
@@ -235,7 +235,7 @@ impl RemoteLink {
             link: self.spec.link.clone(),
             remote_connect: self.remote_connect.clone(),
             agents: self.spec.agents.clone(),
-            hosts,
+            processes,
             relay,
             link_bytes_per_s: bytes as f64 / wall,
         }

@@ -12,7 +12,7 @@ use crate::processes::launch::{
     check_binaries, describe, signal, spawn_agent, spawn_physics, stop_agents, AgentDeath,
     LaunchError, LaunchPlan,
 };
-use agent::status::HostStatus;
+use agent::status::ProcessStatus;
 use physics::liveness::Liveness;
 use std::process::{Child, ExitStatus};
 use std::time::{Duration, Instant};
@@ -159,8 +159,8 @@ impl<'a> Supervisor<'a> {
         check_binaries(plan)?;
         let started = Instant::now();
         let mut physics = spawn_physics(plan)?;
-        let mut slots: Vec<Slot> = Vec::with_capacity(plan.hosts());
-        for h in 0..plan.hosts() {
+        let mut slots: Vec<Slot> = Vec::with_capacity(plan.processes());
+        for h in 0..plan.processes() {
             let spawned_ns = now_ns();
             match spawn_agent(plan, h) {
                 Ok(child) => slots.push(Slot {
@@ -171,7 +171,7 @@ impl<'a> Supervisor<'a> {
                     restarts: 0,
                     killed_for: None,
                     awaiting: None,
-                    agents: ipc::host_agents(plan.agents.len(), plan.agents_per_process, h),
+                    agents: ipc::process_agents(plan.agents.len(), plan.agents_per_process, h),
                 }),
                 Err(e) => {
                     signal(&physics, libc::SIGTERM);
@@ -283,8 +283,8 @@ impl<'a> Supervisor<'a> {
             && slot.restarts < self.policy.max_restarts
             && !self.interrupted;
         self.restarts.push(Restart {
-            host: h,
-            agents: self.plan.host_ids(h),
+            process: h,
+            agents: self.plan.process_ids(h),
             kind: killed.kind,
             injected: killed.injected,
             status: describe(status),
@@ -323,8 +323,8 @@ impl<'a> Supervisor<'a> {
             return;
         }
         self.deaths.push(AgentDeath {
-            host: h,
-            agents: self.plan.host_ids(h),
+            process: h,
+            agents: self.plan.process_ids(h),
             pid,
             after_s: self.started.elapsed().as_secs_f64(),
             status: describe(status),
@@ -383,8 +383,8 @@ impl<'a> Supervisor<'a> {
             Err(e) => {
                 slot.awaiting = None;
                 self.deaths.push(AgentDeath {
-                    host: h,
-                    agents: self.plan.host_ids(h),
+                    process: h,
+                    agents: self.plan.process_ids(h),
                     pid: 0,
                     after_s: self.started.elapsed().as_secs_f64(),
                     status: format!(
@@ -408,7 +408,7 @@ impl<'a> Supervisor<'a> {
             r.first_accepted_ns = Some(ns);
             r.first_accepted_tick = Some(tick);
             r.rejoined_after_ms = Some(ms_between(r.failed_ns, ns));
-            r.startup = HostStatus::read(&HostStatus::path(&self.plan.status_dir, h))
+            r.startup = ProcessStatus::read(&ProcessStatus::path(&self.plan.status_dir, h))
                 .ok()
                 .and_then(|s| s.startup);
             slot.awaiting = None;

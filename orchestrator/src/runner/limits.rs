@@ -63,20 +63,20 @@ pub fn violations(
             if let Some(ms) = r.rejoin_ms().filter(|&ms| ms > max) {
                 failures.push(format!(
                     "agent process {} rejoined {ms:.1} ms after its {:?}, more than --max-rejoin-ms {max}",
-                    r.host, r.kind
+                    r.process, r.kind
                 ));
             }
         }
     }
-    for host in outcome.unrejoined() {
+    for process in outcome.unrejoined() {
         failures.push(format!(
-            "agent process {host} was restarted but never answered again; see runtime.restarts in report.json"
+            "agent process {process} was restarted but never answered again; see runtime.restarts in report.json"
         ));
     }
     for d in outcome.agent_deaths() {
         failures.push(format!(
             "agent process died: agents {:?} (process {}, {}, {:.2} s after launch); see runtime.faults in report.json",
-            d.agents, d.host, d.status, d.after_s
+            d.agents, d.process, d.status, d.after_s
         ));
     }
     failures

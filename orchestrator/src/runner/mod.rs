@@ -27,7 +27,7 @@ use crate::processes::supervise::{
     launch_and_supervise, Restart, RestartPolicy, RunView, Supervision,
 };
 pub use crate::runner::outputs::read_series;
-use crate::runner::outputs::{ended, physics_died, read_host_statuses, write_outputs};
+use crate::runner::outputs::{ended, physics_died, read_process_statuses, write_outputs};
 use physics::misses::MISSES_FILE;
 use physics::{PhysicsResult, RunStatus};
 use std::path::{Path, PathBuf};
@@ -85,10 +85,10 @@ impl Pinning {
         }
     }
 
-    fn agent_core(&self, host: usize) -> Option<usize> {
+    fn agent_core(&self, process: usize) -> Option<usize> {
         match self {
             Pinning::Cores { agents, .. } if !agents.is_empty() => {
-                Some(agents[host % agents.len()])
+                Some(agents[process % agents.len()])
             }
             _ => None,
         }
@@ -217,12 +217,12 @@ impl RunOutcome {
         let end = self.supervision.ended_ns;
         let mut last: std::collections::BTreeMap<usize, &Restart> = Default::default();
         for r in &self.supervision.restarts {
-            last.insert(r.host, r);
+            last.insert(r.process, r);
         }
         last.into_values()
             .filter(|r| r.spawned_ns.is_some() && r.first_accepted_ns.is_none())
             .filter(|r| end.saturating_sub(r.failed_ns) > UNREJOINED_AFTER.as_nanos() as u64)
-            .map(|r| r.host)
+            .map(|r| r.process)
             .collect()
     }
 }
@@ -274,7 +274,7 @@ pub fn run_swarm_monitored(
             plan.agents_per_process,
             plan.remote_hosts
                 .iter()
-                .map(|&h| (h, plan.host_ids(h)))
+                .map(|&h| (h, plan.process_ids(h)))
                 .collect(),
             opts.null_controller,
         )?),
@@ -407,7 +407,7 @@ fn write_run_files(
         "{}: {} agents, {} agent process(es), {}",
         scenario.name,
         scenario.agents.len(),
-        plan.hosts(),
+        plan.processes(),
         run_kind(opts.mode).name()
     );
     let summary = result.summary.clone().unwrap_or_default();
@@ -516,9 +516,11 @@ fn launch_plan(
         .agents_per_process
         .unwrap_or_else(|| auto_agents_per_process(agents.len(), available_cores()))
         .max(1);
-    let hosts = ipc::host_count(agents.len(), per_process);
+    let processes = ipc::process_count(agents.len(), per_process);
     let remote_hosts = match &opts.remote {
-        Some(r) => crate::processes::remote::remote_hosts(&agents, per_process, hosts, &r.agents)?,
+        Some(r) => {
+            crate::processes::remote::remote_hosts(&agents, per_process, processes, &r.agents)?
+        }
         None => Vec::new(),
     };
     Ok(LaunchPlan {
@@ -539,7 +541,7 @@ fn launch_plan(
         null_controller: opts.null_controller,
         agent_binary: opts.agent_binary.clone(),
         physics_core: opts.pinning.physics_core(),
-        agent_cores: (0..hosts).map(|h| opts.pinning.agent_core(h)).collect(),
+        agent_cores: (0..processes).map(|h| opts.pinning.agent_core(h)).collect(),
         fifo_priority: opts.fifo_priority,
         lock_memory: opts.lock_memory,
         bin_dir: match &opts.bin_dir {
@@ -606,7 +608,7 @@ fn describe_deaths(deaths: &[AgentDeath]) -> String {
         .map(|d| {
             format!(
                 "agent process {} (agents {:?}): {}",
-                d.host, d.agents, d.status
+                d.process, d.agents, d.status
             )
         })
         .collect::<Vec<_>>()
@@ -649,14 +651,14 @@ fn run_report(
     if result.status == RunStatus::Died {
         report.completion.summary_source = SummarySource::Timeseries;
     }
-    let hosts = plan.hosts();
+    let processes = plan.processes();
     report.runtime = Some(RuntimeReport {
         run_id: plan.run_id.clone(),
         status: result.status,
         interrupted: supervision.interrupted,
         processes: ProcessCounts {
             physics: 1,
-            agent_processes: hosts,
+            agent_processes: processes,
             agents_per_process: plan.agents_per_process,
         },
         pacing: result.pacing,
@@ -680,7 +682,7 @@ fn run_report(
         restart_counts: supervision.restart_counts.clone(),
         realtime: RealtimeSection {
             physics: result.realtime.clone(),
-            agent_processes: read_host_statuses(&folder.status_dir, hosts),
+            agent_processes: read_process_statuses(&folder.status_dir, processes),
         },
         stale_iceoryx2_nodes_removed: extras.cleanup.removed,
         stale_iceoryx2_nodes_not_removed: extras.cleanup.failed,
@@ -782,7 +784,10 @@ mod tests {
         // Past 8 on a small machine: 8 processes share them (the last one less full).
         assert_eq!(auto_agents_per_process(9, 2), 2);
         assert_eq!(auto_agents_per_process(1024, 2), 128);
-        assert_eq!(ipc::host_count(1000, auto_agents_per_process(1000, 2)), 8);
+        assert_eq!(
+            ipc::process_count(1000, auto_agents_per_process(1000, 2)),
+            8
+        );
         // A bigger machine gets a process per core.
         assert_eq!(auto_agents_per_process(1024, 32), 32);
         assert_eq!(auto_agents_per_process(20, 32), 1);

@@ -12,7 +12,7 @@ use crate::contract::report::{AgentProcessStatus, RunReport};
 use crate::processes::supervise::Supervision;
 use crate::processes::supervise::PHYSICS_SILENT;
 use crate::runner::{RunMode, RunOptions};
-use agent::status::HostStatus;
+use agent::status::ProcessStatus;
 use physics::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::{Pacing, PhysicsResult, RunStatus};
 use std::path::Path;
@@ -209,15 +209,17 @@ pub(crate) fn physics_died(
     result
 }
 
-pub(crate) fn read_host_statuses(dir: &Path, hosts: usize) -> Vec<AgentProcessStatus> {
-    (0..hosts)
-        .map(|h| match HostStatus::read(&HostStatus::path(dir, h)) {
-            Ok(status) => AgentProcessStatus::Reported(status),
-            Err(e) => AgentProcessStatus::Missing {
-                host: h,
-                missing: swarm_model::errors::DisplayChain(&e).to_string(),
+pub(crate) fn read_process_statuses(dir: &Path, processes: usize) -> Vec<AgentProcessStatus> {
+    (0..processes)
+        .map(
+            |h| match ProcessStatus::read(&ProcessStatus::path(dir, h)) {
+                Ok(status) => AgentProcessStatus::Reported(status),
+                Err(e) => AgentProcessStatus::Missing {
+                    process: h,
+                    missing: swarm_model::errors::DisplayChain(&e).to_string(),
+                },
             },
-        })
+        )
         .collect()
 }
 

@@ -1,4 +1,4 @@
-//! An agent process's work: host one or more agents' controllers, fed by the process's
+//! An agent process's work: run one or more agents' controllers, fed by the process's
 //! measurement batch and answering in its command batch. On every wake-up it runs each hosted
 //! controller on its measurement of the newest batch, writes the commands in place in shared
 //! memory (zero copy), publishes them as one batch, then tells physics its commands are out.
@@ -17,7 +17,7 @@ use swarm_runtime::ipc::{
     EventService, IpcError, MeasurementService, MeasurementSubscriber, RunServices,
 };
 
-struct HostedAgent {
+struct ServedAgent {
     controller: Box<dyn Controller>,
     /// Steps this controller has taken: each command's `sequence`, so a command lost after its
     /// step shows as a gap.
@@ -26,7 +26,7 @@ struct HostedAgent {
 
 /// Counters of one agent process.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct HostCounts {
+pub struct ServeCounts {
     pub wakeups: u64,
     /// Commands published.
     pub commands: u64,
@@ -37,34 +37,34 @@ pub struct HostCounts {
 
 /// Why an agent process could not start.
 #[derive(Debug, thiserror::Error)]
-pub enum HostError {
+pub enum ServerError {
     #[error(transparent)]
     Ipc(#[from] IpcError),
     #[error(transparent)]
     Controller(#[from] BuildError),
 }
 
-/// The controllers one agent process hosts, and how they answer a batch: the same for an
+/// The controllers one agent process runs, and how they answer a batch: the same for an
 /// agent process on iceoryx2 and for agents served over a network link (the `bridge` crate).
-pub struct HostedControllers {
-    agents: Vec<HostedAgent>,
+pub struct ProcessControllers {
+    agents: Vec<ServedAgent>,
 }
 
-impl HostedControllers {
+impl ProcessControllers {
     /// The controllers `factory` builds for the agents at `indices` of the scenario.
     pub fn build(
         scenario: &Scenario,
         indices: std::ops::Range<usize>,
         factory: &dyn ControllerFactory,
-    ) -> Result<HostedControllers, BuildError> {
+    ) -> Result<ProcessControllers, BuildError> {
         let mut agents = Vec::with_capacity(indices.len());
         for i in indices {
-            agents.push(HostedAgent {
+            agents.push(ServedAgent {
                 controller: factory.build(scenario, i)?,
                 steps: 0,
             });
         }
-        Ok(HostedControllers { agents })
+        Ok(ProcessControllers { agents })
     }
 
     pub fn len(&self) -> usize {
@@ -116,64 +116,64 @@ impl HostedControllers {
     }
 }
 
-pub struct AgentHost {
-    host: usize,
-    agents: HostedControllers,
+pub struct AgentServer {
+    process: usize,
+    agents: ProcessControllers,
     measurements: MeasurementSubscriber,
     commands: CommandPublisher,
     wake: EventListener,
     ready: EventNotifier,
-    pub counts: HostCounts,
+    pub counts: ServeCounts,
     _services: (MeasurementService, CommandService),
     _events: (EventService, EventService),
     // Dropped last: every port above belongs to it.
     _node: ipc::IpcNode,
 }
 
-impl AgentHost {
-    /// Opens the services of agent process `host` (the agents at `indices` of the scenario),
+impl AgentServer {
+    /// Opens the services of agent process `process` (the agents at `indices` of the scenario),
     /// waiting up to `timeout` for physics to create them.
     pub fn connect(
         scenario: &Scenario,
         services: &RunServices,
-        host: usize,
+        process: usize,
         indices: std::ops::Range<usize>,
         factory: &dyn ControllerFactory,
         timeout: Duration,
-    ) -> Result<AgentHost, HostError> {
-        let node = ipc::create_node(&format!("agents-{host}"))?;
-        let agents = HostedControllers::build(scenario, indices, factory)?;
-        let m = open_with_retry(timeout, || services.measurements(&node, host, false))?;
-        let c = open_with_retry(timeout, || services.commands(&node, host, false))?;
+    ) -> Result<AgentServer, ServerError> {
+        let node = ipc::create_node(&format!("agents-{process}"))?;
+        let agents = ProcessControllers::build(scenario, indices, factory)?;
+        let m = open_with_retry(timeout, || services.measurements(&node, process, false))?;
+        let c = open_with_retry(timeout, || services.commands(&node, process, false))?;
         let measurements = m.subscriber_builder().create().map_err(IpcError::port(
             "measurement subscriber",
-            format!("agent process {host}"),
+            format!("agent process {process}"),
         ))?;
-        let commands = ipc::batch_publisher(&c, "command publisher", host, agents.len())?;
-        let wake_service = open_with_retry(timeout, || services.wake(&node, host, false))?;
+        let commands = ipc::batch_publisher(&c, "command publisher", process, agents.len())?;
+        let wake_service = open_with_retry(timeout, || services.wake(&node, process, false))?;
         let ready_service = open_with_retry(timeout, || services.commands_ready(&node, false))?;
         let wake = wake_service
             .listener_builder()
             .create()
             .map_err(IpcError::port(
                 "wake listener",
-                format!("agent process {host}"),
+                format!("agent process {process}"),
             ))?;
         let ready = ready_service
             .notifier_builder()
             .create()
             .map_err(IpcError::port(
                 "commands-ready notifier",
-                format!("agent process {host}"),
+                format!("agent process {process}"),
             ))?;
-        Ok(AgentHost {
-            host,
+        Ok(AgentServer {
+            process,
             agents,
             measurements,
             commands,
             wake,
             ready,
-            counts: HostCounts::default(),
+            counts: ServeCounts::default(),
             _services: (m, c),
             _events: (wake_service, ready_service),
             _node: node,
@@ -237,7 +237,7 @@ impl AgentHost {
         self.counts.commands += sent as u64;
         if self
             .ready
-            .notify_with_custom_event_id(EventId::new(self.host))
+            .notify_with_custom_event_id(EventId::new(self.process))
             .is_err()
         {
             self.counts.ipc_errors += 1;
