@@ -221,13 +221,108 @@ fn a_closed_or_full_terminal_never_panics_the_orchestrator() {
     assert!(dir.join("soak/report.json").is_file());
 }
 
+/// The run's report says it was stopped, and nothing of it is left.
+fn assert_stopped_cleanly(t: &Isolated, out: &std::path::Path, o: &std::process::Output) {
+    assert_ne!(o.status.code(), Some(101), "the orchestrator panicked");
+    let report = json(&out.join("report.json"));
+    assert_eq!(
+        report["completion"]["ended"], "stopped by request",
+        "{}",
+        report["completion"]
+    );
+    assert!(!out.join(".run").exists(), "the hand-over files went");
+    t.assert_no_files_left();
+}
+
+#[test]
+fn sighup_and_a_closed_terminal_end_a_run_with_its_report_and_nothing_left() {
+    let t = Isolated::new("sighup");
+    let dir = &t.dir;
+    let out = dir.join("hup");
+    let child = start_run(&case_iii(dir, 30.0), &out, &[]);
+    wait_for("the run to start", Duration::from_secs(30), || {
+        out.join(".run/physics-started").exists()
+    });
+    signal(child.id(), libc::SIGHUP);
+    let o = child.wait_with_output().unwrap();
+    assert_stopped_cleanly(&t, &out, &o);
+
+    // A terminal that closes: the run is the session leader of a pseudo-terminal whose master
+    // side goes away, so the kernel hangs the terminal up on the run and all its processes.
+    let out = dir.join("pty");
+    let (mut master, mut slave) = (-1, -1);
+    // SAFETY: openpty fills two descriptors; the null arguments ask for defaults.
+    let opened = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
+    assert_eq!(opened, 0, "openpty");
+    // Neither side leaks into the run: the terminal must close when this test closes it.
+    // SAFETY: fcntl on descriptors this test owns.
+    unsafe {
+        libc::fcntl(master, libc::F_SETFD, libc::FD_CLOEXEC);
+        libc::fcntl(slave, libc::F_SETFD, libc::FD_CLOEXEC);
+    }
+    let mut cmd = orchestrator();
+    cmd.args(integration_tests::run_args(&case_iii(dir, 30.0), &out, &[]));
+    // SAFETY: each descriptor is duplicated for the child's standard streams.
+    unsafe {
+        use std::os::fd::FromRawFd;
+        use std::os::unix::process::CommandExt;
+        cmd.stdin(Stdio::from_raw_fd(libc::dup(slave)))
+            .stdout(Stdio::from_raw_fd(libc::dup(slave)))
+            .stderr(Stdio::from_raw_fd(libc::dup(slave)))
+            .pre_exec(|| {
+                // A session of its own with the terminal as its controlling terminal.
+                if libc::setsid() < 0 || libc::ioctl(0, libc::TIOCSCTTY, 0) < 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+    }
+    let mut child = cmd.spawn().unwrap();
+    // SAFETY: our copy of the slave side is not used again; the master is read without
+    // blocking, so the run never waits on a full terminal.
+    unsafe {
+        libc::close(slave);
+        libc::fcntl(master, libc::F_SETFL, libc::O_NONBLOCK);
+    }
+    let drain = || {
+        let mut buf = [0u8; 4096];
+        // SAFETY: reads into a local buffer until the terminal has nothing more.
+        while unsafe { libc::read(master, buf.as_mut_ptr().cast(), buf.len()) } > 0 {}
+    };
+    wait_for(
+        "the run in the terminal to start",
+        Duration::from_secs(30),
+        || {
+            drain();
+            out.join(".run/physics-started").exists()
+        },
+    );
+    // SAFETY: the last descriptor of the master side: the kernel hangs the terminal up.
+    unsafe { libc::close(master) };
+    let status = child.wait().unwrap();
+    let o = std::process::Output {
+        status,
+        stdout: Vec::new(),
+        stderr: Vec::new(),
+    };
+    assert_stopped_cleanly(&t, &out, &o);
+}
+
 #[test]
 fn a_full_disk_is_reported_not_hidden() {
     let dir = scratch("full-disk");
     let disk = dir.join("tiny");
     std::fs::create_dir_all(&disk).unwrap();
     let mounted = std::process::Command::new("mount")
-        .args(["-t", "tmpfs", "-o", "size=64k", "tmpfs"])
+        .args(["-t", "tmpfs", "-o", "size=1m", "tmpfs"])
         .arg(&disk)
         .status()
         .is_ok_and(|s| s.success());
@@ -235,7 +330,7 @@ fn a_full_disk_is_reported_not_hidden() {
         // Never a silent pass: only a run that says it has no root skips this test.
         assert!(
             std::env::var_os("SWARM_TESTS_WITHOUT_ROOT").is_some(),
-            "cannot mount a 64 KiB tmpfs to fill (needs root); set SWARM_TESTS_WITHOUT_ROOT=1 to skip this test"
+            "cannot mount a 1 MiB tmpfs to fill (needs root); set SWARM_TESTS_WITHOUT_ROOT=1 to skip this test"
         );
         eprintln!("skipped: cannot mount a small tmpfs here (SWARM_TESTS_WITHOUT_ROOT is set)");
         return;
@@ -260,6 +355,39 @@ fn a_full_disk_is_reported_not_hidden() {
         failed.iter().any(|f| f["file"] == "timeseries.csv"),
         "{failed:?}"
     );
+    // A recorded run and a recorded sim fill a 1 MiB disk with their recording: the space held
+    // for the report from the start still takes it, and it names what could not be written.
+    let _t = Isolated::new("full-disk-recorded");
+    for (what, args) in [
+        (
+            "run",
+            vec!["run", "--mode", "lockstep", "--quiet", "--no-plots"],
+        ),
+        ("sim", vec!["sim", "--quiet", "--no-plots"]),
+    ] {
+        let mounted = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", "size=1m", "tmpfs"])
+            .arg(&disk)
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(mounted);
+        let o = orchestrator()
+            .args(&args)
+            .arg(case_iii(&dir, 3.0))
+            .args(["--record", "full", "--out"])
+            .arg(&disk)
+            .output()
+            .unwrap();
+        let report = std::fs::read_to_string(disk.join("report.json"));
+        let _ = std::process::Command::new("umount").arg(&disk).status();
+        assert_eq!(o.status.code(), Some(1), "{what}: {}", stderr(&o));
+        let report: serde_json::Value = serde_json::from_str(&report.unwrap()).unwrap();
+        let failed = report["completion"]["failed_outputs"].as_array().unwrap();
+        assert!(
+            failed.iter().any(|f| f["file"] == "recording.mcap"),
+            "{what}: {failed:?}"
+        );
+    }
 }
 
 #[test]
@@ -290,12 +418,45 @@ fn values_that_cannot_be_meant_are_refused_with_their_rule() {
             "--status-every-s is 1e300",
         ),
         (vec!["run", s, "--out", o, "--hang-after", "soon"], "--hang-after \"soon\""),
+        (
+            vec!["run", s, "--out", o, "--hang-after", "1ms"],
+            "--hang-after is 1ms: it must be at least 50ms",
+        ),
+        (
+            vec!["run", s, "--out", o, "--physics-core", "99"],
+            "--physics-core is 99: this process may run on cores",
+        ),
     ] {
         let r = run(&args);
         let err = stderr(&r);
         assert_eq!(r.status.code(), Some(1), "{args:?}: {err}");
         assert!(err.contains(expected), "{args:?}: {err}");
         assert!(!err.contains("--connect-timeout-ms"), "a flag the user never typed: {err}");
+    }
+    // Scenario values that cannot be meant, each refused by `validate` with its field and rule.
+    let original = std::fs::read_to_string(&scenario).unwrap();
+    for (from, to, expected) in [
+        (
+            "dt = 0.001",
+            "dt = 0.0007",
+            "must be a whole number of steps of dt = 0.0007",
+        ),
+        ("desired = [", "desired = [\"z\", ", "invalid type"),
+        ("dt = 0.001", "dt = 0.000001", "simulation.dt is 0.000001 s"),
+    ] {
+        let bad = dir.join("bad.toml");
+        assert!(original.contains(from), "{from}");
+        std::fs::write(&bad, original.replacen(from, to, 1)).unwrap();
+        let command = if to.contains("0.000001") {
+            "run"
+        } else {
+            "validate"
+        };
+        let r =
+            run(&[command, bad.to_str().unwrap(), "--out", o]
+                [..if command == "run" { 4 } else { 2 }]);
+        assert_eq!(r.status.code(), Some(1), "{to}: {}", stderr(&r));
+        assert!(stderr(&r).contains(expected), "{to}: {}", stderr(&r));
     }
     // A scenario name that would leave out/.
     let text = std::fs::read_to_string(&scenario)

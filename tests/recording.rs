@@ -94,6 +94,17 @@ fn real_time_and_lockstep_runs_are_recorded_without_loss_and_replay_bit_for_bit(
         }
         let expected = format!("\nidentical: {commands} commands of 8 agent(s)");
         assert!(text.contains(&expected), "{mode}: {expected} in {text}");
+        // With report.json attached, every checksum is computed and holds, and the file's own
+        // account of its recording is the final one.
+        let file = out.join("recording.mcap");
+        let sums = swarm_recording::check_checksums(&file).unwrap();
+        assert!(sums.data_section != 0 && sums.summary != 0, "{sums:?}");
+        let recording = swarm_recording::Recording::open(&file).unwrap();
+        let meta = recording.metadata("recording").unwrap();
+        let stats: serde_json::Value = serde_json::from_str(&meta["stats"]).unwrap();
+        assert_eq!(stats["complete"], true, "{stats}");
+        assert!(stats.get("bytes").is_none(), "{stats}");
+        assert_eq!(stats["ticks_recorded"], 3001, "{stats}");
     }
 }
 
@@ -332,13 +343,52 @@ fn the_black_box_keeps_the_windows_around_each_fault_and_nothing_else() {
     );
     assert_eq!(rec["ticks_missing"], 0);
 
-    // The states re-integrate within each window; the controllers' state before a window is
-    // not recorded, so their commands cannot be replayed, and replay says so.
+    // The states re-integrate within each window, which passes; the controllers' state before
+    // a window is not recorded, so their commands cannot be replayed, and replay says so.
     let o = replay(&out, &["--world"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stdout(&o));
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    assert!(
+        stdout(&o).starts_with("identical world: "),
+        "{}",
+        stdout(&o)
+    );
     let err = stderr(&o);
     assert!(
-        err.contains("its state is not recorded") && err.contains("nothing was compared"),
+        err.contains("its state is not recorded") && err.contains("the world check is the result"),
         "{err}"
     );
+    // Without the world check nothing is compared: that is no pass.
+    let o = replay(&out, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stdout(&o));
+    assert!(stderr(&o).contains("nothing was compared"));
+    // Every checksum of the file is computed and holds.
+    let sums = swarm_recording::check_checksums(&out.join("recording.mcap")).unwrap();
+    assert!(sums.data_section != 0 && sums.summary != 0, "{sums:?}");
+}
+
+#[test]
+fn a_folder_used_again_holds_only_the_new_runs_outputs() {
+    let dir = scratch("recording-reused-out");
+    let scenario = case_iii(&dir, 1.0);
+    let out = dir.join("out");
+    sim_recorded(&scenario, &out, "full");
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    assert!(out.join("recording.mcap").is_file());
+    let o = run(&[
+        "sim",
+        scenario.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // No recording of an earlier run beside the new report for replay to mistake for its own.
+    assert!(!out.join("recording.mcap").exists());
+    assert!(out.join("report.json").is_file());
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    let o = replay(&out, &[]);
+    assert!(!o.status.success());
 }

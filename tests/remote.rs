@@ -2,41 +2,23 @@
 //! memory: the physics host (physics, local agents, a gateway per remote agent process, the
 //! run's Zenoh router in the orchestrator) and the remote host (`orchestrator agents`, which
 //! opens no iceoryx2 service at all), joined only by TCP through a relay that delays and loses
-//! like a network (2 ms +- 1 ms, 1 % of chunks lost).
+//! like a network (2 ms +- 1 ms, 1 % of chunks lost). The link is TLS with the keys the run
+//! makes, each remote host handed its own file as a person would hand it.
 
 use bridge::proxy::{LinkShape, Proxy};
-use integration_tests::{json, orchestrator, run_args, stderr, wait_for, Isolated};
-use std::net::TcpListener;
+use integration_tests::{
+    case_iii_100hz, credentials, free_port, json, orchestrator, run_args, stderr, wait_for,
+    Isolated,
+};
 use std::process::{Child, Stdio};
 use std::time::Duration;
 
-/// A free TCP port on loopback (bound and released: the router takes it a moment later).
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// Case (iii) at 100 Hz for `seconds`.
-fn case_iii_100hz(dir: &std::path::Path, seconds: f64) -> std::path::PathBuf {
-    let text = integration_tests::with_duration("paper-case-iii.toml", seconds);
-    let mut table: toml::Table = text.parse().unwrap();
-    table["simulation"]
-        .as_table_mut()
-        .unwrap()
-        .insert("dt".into(), toml::Value::Float(0.01));
-    let path = dir.join("case-iii-100hz.toml");
-    std::fs::write(&path, toml::to_string(&table).unwrap()).unwrap();
-    path
-}
-
-/// A remote host's command; it gives up by itself if its run is gone, so a failed test leaves
-/// no process behind for long.
-fn remote_host(endpoint: &str) -> Child {
+/// The remote host of agent process `process` of the run at `out`; it gives up by itself if
+/// its run is gone, so a failed test leaves no process behind for long.
+fn remote_host(endpoint: &str, out: &std::path::Path, process: usize) -> Child {
     orchestrator()
-        .args(["agents", "--connect", endpoint])
+        .args(["agents", "--connect", endpoint, "--credentials"])
+        .arg(credentials(out, process))
         .args(["--claim-timeout-s", "30", "--idle-timeout-s", "10"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -54,7 +36,7 @@ fn start_remote_run(
     seed: u64,
 ) -> (Child, Proxy, String) {
     let port = free_port();
-    let link = format!("tcp/127.0.0.1:{port}");
+    let link = format!("tls/127.0.0.1:{port}");
     let proxy = Proxy::start(
         "127.0.0.1:0".parse().unwrap(),
         format!("127.0.0.1:{port}").parse().unwrap(),
@@ -76,7 +58,7 @@ fn start_remote_run(
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let endpoint = format!("tcp/{}", proxy.addr());
+    let endpoint = format!("tls/{}", proxy.addr());
     (run, proxy, endpoint)
 }
 
@@ -88,7 +70,10 @@ fn remote_agents_over_a_delaying_lossy_link_keep_the_swarm_rigid_and_leave_nothi
     let shape: LinkShape = "delay=2ms,jitter=1ms,loss=0.01".parse().unwrap();
     let (run, proxy, remote_endpoint) = start_remote_run(&scenario, &out, "4,7", shape, 11);
     // The remote host starts after the run, as a person would start it there.
-    let remotes = [remote_host(&remote_endpoint), remote_host(&remote_endpoint)];
+    let remotes = [
+        remote_host(&remote_endpoint, &out, 3),
+        remote_host(&remote_endpoint, &out, 6),
+    ];
     let o = run.wait_with_output().unwrap();
     let remote_outputs: Vec<_> = remotes
         .into_iter()
@@ -172,7 +157,7 @@ fn a_cut_link_is_a_fault_the_supervisor_handles_and_the_run_survives() {
     let scenario = case_iii_100hz(&iso.dir, 10.0);
     let out = iso.dir.join("out");
     let (run, proxy, endpoint) = start_remote_run(&scenario, &out, "8", LinkShape::default(), 3);
-    let remote = remote_host(&endpoint);
+    let remote = remote_host(&endpoint, &out, 7);
     wait_for("the run to start", Duration::from_secs(30), || {
         out.join(".run/physics-started").exists()
     });
@@ -236,6 +221,31 @@ fn remote_agents_that_split_a_process_or_are_unknown_are_refused_by_name() {
             "agent process 1",
         ),
         (vec!["--remote-agents", "4", "--link", "nowhere"], "nowhere"),
+        (vec!["--remote-agents", "4,4"], "agent 4 is named twice"),
+        (
+            vec!["--remote-agents", "4", "--link", "tcp/192.0.2.1:7447"],
+            "would carry the link unencrypted",
+        ),
+        (
+            vec![
+                "--remote-agents",
+                "4",
+                "--insecure-link",
+                "--link",
+                "tcp/192.0.2.1:7447",
+            ],
+            "on a loopback address",
+        ),
+        (
+            vec![
+                "--remote-agents",
+                "4",
+                "--insecure-link",
+                "--link",
+                "tls/127.0.0.1:7447",
+            ],
+            "on a loopback address",
+        ),
     ] {
         let mut args: Vec<&str> = vec!["--quiet", "--no-plots"];
         args.extend(extra);

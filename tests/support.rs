@@ -229,3 +229,35 @@ pub fn wait_for(what: &str, timeout: Duration, mut done: impl FnMut() -> bool) {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// A free TCP port on loopback (bound and released: the router takes it a moment later).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Case (iii) at 100 Hz for `seconds`.
+pub fn case_iii_100hz(dir: &std::path::Path, seconds: f64) -> std::path::PathBuf {
+    let text = with_duration("paper-case-iii.toml", seconds);
+    let mut table: toml::Table = text.parse().unwrap();
+    table["simulation"]
+        .as_table_mut()
+        .unwrap()
+        .insert("dt".into(), toml::Value::Float(0.01));
+    let path = dir.join("case-iii-100hz.toml");
+    std::fs::write(&path, toml::to_string(&table).unwrap()).unwrap();
+    path
+}
+
+/// The credentials file the run at `out` writes for remote agent process `process`, once it is
+/// there.
+pub fn credentials(out: &std::path::Path, process: usize) -> std::path::PathBuf {
+    let file = out.join(format!("link-keys/remote-{process}.toml"));
+    wait_for("the run's link keys", Duration::from_secs(30), || {
+        file.exists()
+    });
+    file
+}

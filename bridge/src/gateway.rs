@@ -10,7 +10,8 @@
 //! priority, whatever the run asks of this process.
 
 use crate::clock::{ClockEstimate, ClockOffset};
-use crate::link::{self, LinkError, Role, RunKeys};
+use crate::link::{self, LinkError, LinkSecurity, Role, RunKeys};
+use crate::seal::{ClaimSecret, SealCheck, SealError};
 use crate::wire;
 use agent::server::ServeCounts;
 use iceoryx2::prelude::EventId;
@@ -72,6 +73,10 @@ pub struct LinkStatus {
     pub skipped_measurements: u64,
     /// Batches from the link that were not ours or not whole (`wire::WireError`).
     pub wire_errors: u64,
+    /// Command batches refused because no claim of this run sealed them (a stranger's, or
+    /// altered on the way), and those of a claim a newer claim has replaced (`seal`).
+    pub forged_batches: u64,
+    pub superseded_batches: u64,
     /// Failed puts, loans, sends or notifications.
     pub ipc_errors: u64,
     /// The remote's clock against physics's (absent before the first round trip).
@@ -111,6 +116,8 @@ struct Shared {
     bytes_in: AtomicU64,
     commands_in: AtomicU64,
     wire_errors: AtomicU64,
+    forged: AtomicU64,
+    superseded: AtomicU64,
     ipc_errors: AtomicU64,
     skipped: AtomicU64,
     /// The clock estimate, published by the inbound thread (no lock on the loop's path).
@@ -127,6 +134,9 @@ pub struct GatewayPlan<'a> {
     pub process: usize,
     pub agents: Vec<u32>,
     pub endpoint: &'a str,
+    pub security: &'a LinkSecurity,
+    /// The run's claim secret: the gateway takes command batches sealed by its newest claim.
+    pub secret: ClaimSecret,
     pub connect_timeout: Duration,
     pub status_dir: &'a Path,
     /// Called once the remote is there and every port is up, before forwarding starts (the
@@ -139,7 +149,12 @@ pub struct GatewayPlan<'a> {
 pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
     let h = plan.process;
     let keys = RunKeys::new(plan.run_id);
-    let session = link::open(Role::Client, plan.endpoint, plan.connect_timeout)?;
+    let session = link::open(
+        Role::Client,
+        plan.endpoint,
+        plan.connect_timeout,
+        plan.security,
+    )?;
     let alive = session
         .liveliness()
         .declare_subscriber(keys.remote_alive(h))
@@ -248,17 +263,18 @@ fn spawn_inbound(
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let inbound = {
         let shared = Arc::clone(shared);
-        let services = plan.services.clone();
-        let session = session.clone();
-        let key = keys.commands(h);
-        let agents = plan.agents.len();
+        let side = Inbound {
+            services: plan.services.clone(),
+            session: session.clone(),
+            key: keys.commands(h),
+            h,
+            agents: plan.agents.len(),
+            timeout,
+            seal: SealCheck::new(plan.secret.clone(), h as u32),
+        };
         std::thread::Builder::new()
             .name(format!("gateway-{h}-in"))
-            .spawn(move || {
-                inbound(
-                    &services, &session, &key, h, agents, timeout, &shared, ready_tx,
-                )
-            })
+            .spawn(move || inbound(side, &shared, ready_tx))
             .map_err(|source| GatewayError::Thread {
                 thread: "inbound",
                 source,
@@ -326,6 +342,8 @@ fn fill(status: &mut LinkStatus, shared: &Shared) {
     status.batches_in = shared.batches_in.load(Ordering::Relaxed);
     status.bytes_in = shared.bytes_in.load(Ordering::Relaxed);
     status.wire_errors = shared.wire_errors.load(Ordering::Relaxed);
+    status.forged_batches = shared.forged.load(Ordering::Relaxed);
+    status.superseded_batches = shared.superseded.load(Ordering::Relaxed);
     status.ipc_errors = shared.ipc_errors.load(Ordering::Relaxed);
     status.commands_in = shared.commands_in.load(Ordering::Relaxed);
     status.skipped_measurements = shared.skipped.load(Ordering::Relaxed);
@@ -356,18 +374,35 @@ fn observe_clock(clock: &mut ClockOffset, first: &Command, arrived: u64, shared:
     }
 }
 
-/// The inbound thread: command batches from the link to physics.
-#[allow(clippy::too_many_arguments)]
-fn inbound(
-    services: &RunServices,
-    session: &zenoh::Session,
-    key: &str,
+/// What the inbound thread owns.
+struct Inbound {
+    services: RunServices,
+    session: zenoh::Session,
+    key: String,
     h: usize,
     agents: usize,
     timeout: Duration,
+    seal: SealCheck,
+}
+
+/// Counts a batch whose seal does not open.
+fn refused(e: SealError, shared: &Shared) {
+    match e {
+        SealError::Superseded { .. } => shared.superseded.fetch_add(1, Ordering::Relaxed),
+        SealError::Forged { .. } | SealError::Unsealed { .. } => {
+            shared.forged.fetch_add(1, Ordering::Relaxed)
+        }
+    };
+}
+
+/// The inbound thread: command batches from the link to physics.
+fn inbound(
+    mut side: Inbound,
     shared: &Shared,
     ready: std::sync::mpsc::Sender<Result<(), GatewayError>>,
 ) {
+    let (h, agents, timeout) = (side.h, side.agents, side.timeout);
+    let (services, session, key) = (&side.services, &side.session, side.key.as_str());
     let ports = (|| -> Result<_, GatewayError> {
         let node = ipc::create_node(&format!("gateway-{h}-in"))?;
         let c = open_with_retry(timeout, || services.commands(&node, h, false))?;
@@ -406,13 +441,20 @@ fn inbound(
             continue;
         };
         let arrived = now_ns();
-        let bytes = sample.payload().to_bytes();
+        let sealed = sample.payload().to_bytes();
+        let bytes = match side.seal.open(&sealed) {
+            Ok(body) => body,
+            Err(e) => {
+                refused(e, shared);
+                continue;
+            }
+        };
         let Ok(mut loan) = publisher.loan_slice(agents) else {
             shared.ipc_errors.fetch_add(1, Ordering::Relaxed);
             continue;
         };
         let decoded = wire::decode_commands(
-            &bytes,
+            bytes,
             h as u32,
             loan.payload_mut().iter_mut().map(|c| &mut c.0),
         );
@@ -443,7 +485,7 @@ fn inbound(
         shared.batches_in.fetch_add(1, Ordering::Relaxed);
         shared
             .bytes_in
-            .fetch_add(bytes.len() as u64, Ordering::Relaxed);
+            .fetch_add(sealed.len() as u64, Ordering::Relaxed);
         shared
             .commands_in
             .fetch_add(commands as u64, Ordering::Relaxed);

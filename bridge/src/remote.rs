@@ -5,8 +5,9 @@
 //! client reconnects, and the run's supervisor decides what the silence meant.
 
 use crate::link::{
-    self, Assignment, ClaimReply, ClaimRequest, LinkError, Role, RunKeys, CLAIM_KEY,
+    self, claim_key, Assignment, ClaimReply, ClaimRequest, LinkError, LinkSecurity, Role, RunKeys,
 };
+use crate::seal::{ClaimKey, SEAL_BYTES};
 use crate::wire::{self, WIRE_VERSION};
 use agent::factory::{BuildError, NullControllers, PaperControllers};
 use agent::server::ProcessControllers;
@@ -33,6 +34,8 @@ pub enum RemoteError {
         "the run assigned agent process {process} with {agents:?}, which its scenario does not have"
     )]
     BadAssignment { process: usize, agents: Vec<u32> },
+    #[error("the run's answer to claim {claim} carries no valid claim key")]
+    BadClaimKey { claim: u32 },
     #[error("no measurements from run {run_id} for {idle:?}: the run is gone without saying so, or the link has been down that long")]
     Idle { run_id: String, idle: Duration },
 }
@@ -55,6 +58,8 @@ pub struct RemoteSummary {
 /// How a remote serves.
 pub struct RemoteOptions<'a> {
     pub endpoint: &'a str,
+    /// This host's credentials (TLS), or none on an insecure loopback link.
+    pub security: &'a LinkSecurity,
     /// A particular agent process, or any the run has not given out.
     pub process: Option<usize>,
     pub name: String,
@@ -70,10 +75,10 @@ pub struct RemoteOptions<'a> {
 
 fn claim(session: &zenoh::Session, opts: &RemoteOptions) -> Result<Assignment, RemoteError> {
     let request = serde_json::to_vec(&ClaimRequest {
-        process: opts.process,
         name: opts.name.clone(),
     })
     .expect("a claim serializes");
+    let key = claim_key(opts.process);
     let started = Instant::now();
     let mut last = "no reply".to_string();
     loop {
@@ -86,7 +91,7 @@ fn claim(session: &zenoh::Session, opts: &RemoteOptions) -> Result<Assignment, R
             .into());
         }
         let replies = session
-            .get(CLAIM_KEY)
+            .get(&key)
             .payload(request.clone())
             .timeout(Duration::from_millis(500))
             .wait()
@@ -132,7 +137,12 @@ fn assigned_controllers(a: &Assignment) -> Result<(Vec<u32>, ProcessControllers)
 
 /// Claims an agent process and serves it until the run is finished or `stop` says so.
 pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
-    let session = link::open(Role::Client, opts.endpoint, opts.claim_timeout)?;
+    let session = link::open(
+        Role::Client,
+        opts.endpoint,
+        opts.claim_timeout,
+        opts.security,
+    )?;
     let a = claim(&session, &opts)?;
     if a.message_format_version != MESSAGE_FORMAT_VERSION || a.wire_version != WIRE_VERSION {
         return Err(RemoteError::Version {
@@ -140,6 +150,8 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
             run_wire: a.wire_version,
         });
     }
+    let seal = ClaimKey::from_hex(a.claim, &a.claim_key)
+        .ok_or(RemoteError::BadClaimKey { claim: a.claim })?;
     let (ids, mut controllers) = assigned_controllers(&a)?;
     let keys = RunKeys::new(&a.run_id);
     let declare = |what: &str| {
@@ -179,7 +191,7 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
     let n = controllers.len();
     let mut batch = vec![Measurement::default(); n];
     let mut answers = vec![Command::default(); n];
-    let mut bytes = Vec::with_capacity(wire::max_batch_bytes(n));
+    let mut bytes = Vec::with_capacity(wire::max_batch_bytes(n) + SEAL_BYTES);
     let mut last_batch = Instant::now();
     while !(opts.stop)() {
         if last_batch.elapsed() >= opts.idle_timeout {
@@ -208,6 +220,7 @@ pub fn serve(opts: RemoteOptions) -> Result<RemoteSummary, RemoteError> {
         }
         controllers.answer(&batch, answers.iter_mut());
         wire::encode_commands(&mut bytes, a.process as u32, answers.iter());
+        seal.seal(&mut bytes);
         if publisher.put(bytes.as_slice()).wait().is_err() {
             summary.put_errors += 1;
             continue;

@@ -3,9 +3,12 @@
 //! serves) and keeps who served what, for the run's report. It is not on the physics process's
 //! path: it runs on Zenoh's threads inside the orchestrator, which only supervises.
 
+use crate::access::access_rules;
+use crate::credentials::Credentials;
 use crate::link::{
-    self, Assignment, ClaimReply, ClaimRequest, LinkError, Role, RunKeys, CLAIM_KEY,
+    self, Assignment, ClaimReply, ClaimRequest, LinkError, LinkSecurity, Role, RunKeys, CLAIM_KEYS,
 };
+use crate::seal::ClaimSecret;
 use serde::{Deserialize, Serialize};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
@@ -33,15 +36,17 @@ struct Book {
     slots: Vec<RemoteSlot>,
     claimed_at: Vec<Option<Instant>>,
     template: Assignment,
+    secret: ClaimSecret,
 }
 
 impl Book {
-    fn claim(&mut self, request: &ClaimRequest) -> ClaimReply {
+    /// Answers a claim on agent process `process` (`None`: any not yet served).
+    fn claim(&mut self, process: Option<usize>, request: &ClaimRequest) -> ClaimReply {
         let free = |k: usize, book: &Book| {
             !book.slots[k].connected
                 && book.claimed_at[k].is_none_or(|at| at.elapsed() >= CLAIM_HOLD)
         };
-        let pick = match request.process {
+        let pick = match process {
             Some(h) => match self.slots.iter().position(|s| s.process == h) {
                 None => {
                     let remote: Vec<usize> = self.slots.iter().map(|s| s.process).collect();
@@ -67,9 +72,12 @@ impl Book {
         let slot = &mut self.slots[pick];
         slot.claims += 1;
         slot.served_by = Some(request.name.clone());
+        let key = self.secret.claim_key(slot.process as u32, slot.claims);
         ClaimReply::Assigned(Assignment {
             process: slot.process,
             agents: slot.agents.clone(),
+            claim: key.claim,
+            claim_key: key.to_hex(),
             ..self.template.clone()
         })
     }
@@ -104,14 +112,26 @@ pub struct RunRouter {
 
 impl RunRouter {
     /// Opens the router on `endpoint`, to serve the remote agent processes `remote`
-    /// (`(agent process, its agent ids)`) with `template`'s run and scenario.
+    /// (`(agent process, its agent ids)`) with `template`'s run and scenario. With
+    /// `credentials` (the router's) the link is TLS and each party is held to its own keys;
+    /// without, it is plain TCP on loopback. Claims are keyed from `secret`.
     pub fn open(
         endpoint: &str,
         template: Assignment,
         remote: Vec<(usize, Vec<u32>)>,
+        credentials: Option<&Credentials>,
+        secret: ClaimSecret,
     ) -> Result<RunRouter, LinkError> {
-        let session = link::open(Role::Router, endpoint, Duration::ZERO)?;
         let keys = RunKeys::new(&template.run_id);
+        let processes: Vec<usize> = remote.iter().map(|(p, _)| *p).collect();
+        let security = match credentials {
+            Some(c) => LinkSecurity::Tls {
+                credentials: Box::new(c.clone()),
+                access: Some(access_rules(&keys, &processes)),
+            },
+            None => LinkSecurity::Insecure,
+        };
+        let session = link::open(Role::Router, endpoint, Duration::ZERO, &security)?;
         let n = remote.len();
         let book = Arc::new(Mutex::new(Book {
             slots: remote
@@ -124,12 +144,15 @@ impl RunRouter {
                 .collect(),
             claimed_at: vec![None; n],
             template,
+            secret,
         }));
         let claims = {
             let book = book.clone();
             session
-                .declare_queryable(CLAIM_KEY)
+                .declare_queryable(CLAIM_KEYS)
                 .callback(move |query| {
+                    let key = query.key_expr().as_str().to_string();
+                    let process = key.rsplit('/').next().and_then(|p| p.parse().ok());
                     let reply = match query
                         .payload()
                         .map(|p| serde_json::from_slice::<ClaimRequest>(&p.to_bytes()))
@@ -137,12 +160,12 @@ impl RunRouter {
                         Some(Ok(request)) => book
                             .lock()
                             .unwrap_or_else(PoisonError::into_inner)
-                            .claim(&request),
+                            .claim(process, &request),
                         Some(Err(e)) => ClaimReply::Refused(format!("not a claim: {e}")),
                         None => ClaimReply::Refused("a claim carries a request".to_string()),
                     };
                     let bytes = serde_json::to_vec(&reply).expect("a reply serializes");
-                    let _ = query.reply(CLAIM_KEY, bytes).wait();
+                    let _ = query.reply(key, bytes).wait();
                 })
                 .wait()
                 .map_err(|source| LinkError::Declare {
@@ -231,13 +254,15 @@ mod tests {
                 null_controller: false,
                 message_format_version: 3,
                 wire_version: 1,
+                claim: 0,
+                claim_key: String::new(),
             },
+            secret: ClaimSecret::generate(),
         }
     }
 
-    fn ask(process: Option<usize>) -> ClaimRequest {
+    fn ask() -> ClaimRequest {
         ClaimRequest {
-            process,
             name: "robot".into(),
         }
     }
@@ -245,18 +270,18 @@ mod tests {
     #[test]
     fn claims_give_out_each_remote_agent_process_once_until_its_remote_is_gone() {
         let mut b = book();
-        let ClaimReply::Assigned(first) = b.claim(&ask(None)) else {
+        let ClaimReply::Assigned(first) = b.claim(None, &ask()) else {
             panic!()
         };
         assert_eq!((first.process, first.agents.clone()), (2, vec![3]));
-        let ClaimReply::Assigned(second) = b.claim(&ask(None)) else {
+        let ClaimReply::Assigned(second) = b.claim(None, &ask()) else {
             panic!()
         };
         assert_eq!(second.process, 5);
-        assert!(matches!(b.claim(&ask(None)), ClaimReply::Refused(_)));
+        assert!(matches!(b.claim(None, &ask()), ClaimReply::Refused(_)));
         b.liveliness(2, SampleKind::Put);
         b.liveliness(2, SampleKind::Delete);
-        let ClaimReply::Assigned(again) = b.claim(&ask(Some(2))) else {
+        let ClaimReply::Assigned(again) = b.claim(Some(2), &ask()) else {
             panic!()
         };
         assert_eq!(
@@ -264,13 +289,15 @@ mod tests {
             "a lost remote's process is given out again"
         );
         assert_eq!(b.slots[0].claims, 2);
+        assert_eq!(again.claim, 2, "each claim has its own number and key");
+        assert_ne!(again.claim_key, first.claim_key);
         assert_eq!((b.slots[0].connects, b.slots[0].disconnects), (1, 1));
     }
 
     #[test]
     fn a_claim_for_a_local_or_served_process_is_refused_with_the_reason() {
         let mut b = book();
-        let ClaimReply::Refused(why) = b.claim(&ask(Some(0))) else {
+        let ClaimReply::Refused(why) = b.claim(Some(0), &ask()) else {
             panic!()
         };
         assert!(
@@ -278,7 +305,7 @@ mod tests {
             "{why}"
         );
         b.liveliness(5, SampleKind::Put);
-        let ClaimReply::Refused(why) = b.claim(&ask(Some(5))) else {
+        let ClaimReply::Refused(why) = b.claim(Some(5), &ask()) else {
             panic!()
         };
         assert!(why.contains("already served"), "{why}");

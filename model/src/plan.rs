@@ -11,10 +11,14 @@ pub use swarm_types::plan::{Plan, PlanSample, TooManyWaypoints, MAX_PLAN_VERTICE
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum PlanSpec {
     /// Straight line at a constant velocity (m/s).
-    ConstantVelocity { velocity: [f64; 2] },
+    ConstantVelocity {
+        #[serde(deserialize_with = "crate::scenario::exact::array")]
+        velocity: [f64; 2],
+    },
     /// Straight segments through `points` (offsets from the start, metres) at `speed` (m/s);
     /// with `repeat`, the path closes back to the start and runs again, endlessly.
     Waypoints {
+        #[serde(deserialize_with = "crate::scenario::exact::each")]
         points: Vec<[f64; 2]>,
         speed: f64,
         #[serde(default)]

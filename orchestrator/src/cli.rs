@@ -39,6 +39,9 @@ pub enum Command {
     /// Serve a run's remote agents on this host: claim an agent process from the run's router
     /// and run its controllers until the run ends.
     Agents(AgentsArgs),
+    /// Make a run's link keys beforehand: a file for the physics host and one per remote
+    /// agent process, to hand to the host that serves it (then `run --link-keys DIR`).
+    LinkKeys(LinkKeysArgs),
     /// Check a scenario against every rule and print its reference assignment.
     Validate {
         /// Scenario TOML file.
@@ -47,11 +50,34 @@ pub enum Command {
 }
 
 #[derive(clap::Args, Debug)]
+pub struct LinkKeysArgs {
+    /// Scenario TOML file (default: the embedded paper case (iii)).
+    pub scenario: Option<PathBuf>,
+    /// The agents the run will serve on other hosts, as `run --remote-agents` takes them.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub remote_agents: Vec<u32>,
+    /// As the run will have it.
+    #[arg(long, default_value = "auto", value_parser = parse_agents_per_process)]
+    pub agents_per_process: AgentsPerProcess,
+    /// Folder to write the key set into (its files readable by their owner only).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(clap::Args, Debug)]
 pub struct AgentsArgs {
-    /// The run's link endpoint, as this host reaches it (e.g. tcp/10.0.0.1:7447).
+    /// The run's link endpoint, as this host reaches it (e.g. tls/10.0.0.1:7447).
     #[arg(long)]
     pub connect: String,
-    /// Serve this agent process of the run (default: any the run has not given out).
+    /// This host's link credentials: the `remote-<p>.toml` the run wrote (in <out>/link-keys)
+    /// or `orchestrator link-keys` made. They name the agent process this host serves.
+    #[arg(long, required_unless_present = "insecure_link")]
+    pub credentials: Option<PathBuf>,
+    /// Join a run whose link is plain TCP on loopback (its --insecure-link).
+    #[arg(long, conflicts_with = "credentials")]
+    pub insecure_link: bool,
+    /// Serve this agent process of the run (default: the one the credentials name, or, on an
+    /// insecure link, any the run has not given out).
     #[arg(long)]
     pub process: Option<usize>,
     /// How long to keep asking the run for agents, in seconds.
@@ -124,9 +150,14 @@ pub struct ProcessArgs {
     /// held, then braked, meanwhile); `never` leaves it dead and fails the run.
     #[arg(long, value_enum, default_value_t = orchestrator::processes::supervise::RestartMode::OnFailure)]
     pub restart: orchestrator::processes::supervise::RestartMode,
-    /// Restarts allowed per agent process; past them, its robots stay braked and the run fails.
+    /// Failures allowed per agent process within any --restart-window-s; one more and it is
+    /// given up: its robots stay braked and the run fails. A process that fails less often is
+    /// restarted for as long as the run lasts.
     #[arg(long, default_value_t = 10)]
     pub max_restarts: u32,
+    /// The window of --max-restarts, in seconds.
+    #[arg(long, default_value_t = 60.0)]
+    pub restart_window_s: f64,
     /// Wait before a restart, in milliseconds; doubled on failures in a row (up to 2 s).
     #[arg(long, default_value_t = 10)]
     pub restart_backoff_ms: u64,
@@ -158,9 +189,18 @@ pub struct ProcessArgs {
     /// processes); each needs `orchestrator agents --connect <the link>` running there.
     #[arg(long, value_delimiter = ',')]
     pub remote_agents: Option<Vec<u32>>,
-    /// Where the run's Zenoh router listens for remote hosts.
-    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    /// Where the run's Zenoh router listens for remote hosts: a tls/ endpoint (TLS with mutual
+    /// authentication; the run makes its keys), or tcp/ on loopback with --insecure-link.
+    #[arg(long, default_value = "tls/127.0.0.1:7447")]
     pub link: String,
+    /// The link's keys from this folder (`orchestrator link-keys` wrote it) instead of keys the
+    /// run makes for itself in <out>/link-keys.
+    #[arg(long, conflicts_with = "insecure_link")]
+    pub link_keys: Option<PathBuf>,
+    /// Plain TCP without authentication, on a loopback address only: anyone on this machine
+    /// can then join, read and command the remote agents (benchmarks of the link's cost).
+    #[arg(long)]
+    pub insecure_link: bool,
     /// Start the remote agents' commands on this machine too (loopback tests and benchmarks).
     #[arg(long, requires = "remote_agents")]
     pub launch_remote: bool,
@@ -173,6 +213,18 @@ pub struct ProcessArgs {
     /// scenario's delta_safe (it is always reported, and warned of).
     #[arg(long)]
     pub require_margin: bool,
+}
+
+impl ProcessArgs {
+    /// Where the run's link keys come from.
+    pub fn link_keys_source(&self) -> orchestrator::processes::remote::LinkKeysSource {
+        use orchestrator::processes::remote::LinkKeysSource;
+        match (&self.link_keys, self.insecure_link) {
+            (_, true) => LinkKeysSource::Insecure,
+            (Some(dir), false) => LinkKeysSource::Folder(dir.clone()),
+            (None, false) => LinkKeysSource::Made,
+        }
+    }
 }
 
 fn parse_link_shape(s: &str) -> Result<bridge::proxy::LinkShape, String> {

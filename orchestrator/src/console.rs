@@ -31,7 +31,9 @@ pub fn stdout_lost() -> bool {
     STDOUT_LOST.load(Ordering::Relaxed)
 }
 
-/// Flushes standard output; false when it cannot take what was written.
+/// Flushes standard output; false when it cannot take what was written (full, a pipe nobody
+/// reads). A standard output closed before start is /dev/null to a Rust program, which takes
+/// everything: `validate`'s exit code still says whether the scenario is valid.
 pub fn flush_stdout() -> bool {
     if std::io::stdout().flush().is_err() {
         STDOUT_LOST.store(true, Ordering::Relaxed);

@@ -75,6 +75,53 @@ fn write(
         })
 }
 
+/// Disk space held for the files a run must write at its end whatever filled the disk
+/// meanwhile (a recording, a time series): a file of that size, removed just before they are
+/// written. Dropped, it is removed too.
+#[derive(Debug)]
+pub struct Reservation {
+    path: PathBuf,
+}
+
+impl Reservation {
+    /// Holds `bytes` in `dir` (as `.reserved-for-report`); fails when the disk cannot give them
+    /// now, which a run reports before it starts.
+    pub fn hold(dir: &Path, bytes: u64) -> Result<Reservation, FileError> {
+        use std::io::Write;
+        let path = dir.join(".reserved-for-report");
+        let err = |source| FileError::Write {
+            path: path.clone(),
+            source,
+        };
+        let mut file = std::fs::File::create(&path).map_err(err)?;
+        // Zeros, not a sparse length: written blocks are allocated blocks on every file system.
+        let block = vec![0u8; 1 << 16];
+        let mut left = bytes;
+        let written = (|| {
+            while left > 0 {
+                let n = (left as usize).min(block.len());
+                file.write_all(&block[..n])?;
+                left -= n as u64;
+            }
+            file.sync_all()
+        })();
+        if let Err(source) = written {
+            let _ = std::fs::remove_file(&path);
+            return Err(FileError::Write { path, source });
+        }
+        Ok(Reservation { path })
+    }
+
+    /// Gives the space back, for the files about to be written.
+    pub fn release(self) {}
+}
+
+impl Drop for Reservation {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
 /// Reads a file written by [`write_json`] or [`write_json_line`] back into its type.
 pub fn read_json<T: DeserializeOwned>(path: &Path, what: &'static str) -> Result<T, FileError> {
     let text = std::fs::read_to_string(path).map_err(|source| FileError::Read {

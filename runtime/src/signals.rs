@@ -1,5 +1,6 @@
-//! Stop requests by signal. SIGINT and SIGTERM set a flag that the loops poll between ticks,
-//! so a run always ends at a tick boundary and still writes its outputs.
+//! Stop requests by signal. SIGINT, SIGTERM and SIGHUP (a closed terminal) set a flag that the
+//! loops poll between ticks, so a run always ends at a tick boundary and still writes its
+//! outputs.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -9,10 +10,10 @@ extern "C" fn on_signal(_: libc::c_int) {
     STOP.store(true, Ordering::SeqCst);
 }
 
-/// Installs the handler for SIGINT and SIGTERM. Without SA_RESTART, so a blocking wait returns
-/// early and the loop sees the request at once.
+/// Installs the handler for SIGINT, SIGTERM and SIGHUP. Without SA_RESTART, so a blocking wait
+/// returns early and the loop sees the request at once.
 pub fn install_stop_handler() {
-    for signal in [libc::SIGINT, libc::SIGTERM] {
+    for signal in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
         // SAFETY: `on_signal` only stores to an atomic, which is async-signal-safe; the
         // sigaction struct is fully initialised before use.
         unsafe {
@@ -24,7 +25,7 @@ pub fn install_stop_handler() {
     }
 }
 
-/// True once SIGINT or SIGTERM arrived (or [`request_stop`] was called).
+/// True once SIGINT, SIGTERM or SIGHUP arrived (or [`request_stop`] was called).
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::Relaxed)
 }

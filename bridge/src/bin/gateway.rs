@@ -4,9 +4,13 @@
 
 use agent::process::{run_main, AgentProcess};
 use agent::status::{ProcessStatus, Startup, PROCESS_STATUS_SCHEMA_VERSION};
-use anyhow::Result;
+use anyhow::{Context, Result};
+use bridge::credentials::GatewaySecrets;
 use bridge::gateway::{self, GatewayPlan, LinkStatus};
+use bridge::link::LinkSecurity;
+use bridge::seal::ClaimSecret;
 use clap::Parser;
+use std::path::PathBuf;
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::{realtime, signals};
 
@@ -22,9 +26,13 @@ struct Args {
     /// The agent process this gateway stands in for.
     #[arg(long = "process")]
     index: usize,
-    /// The run's Zenoh router, as this host reaches it (e.g. tcp/127.0.0.1:7447).
+    /// The run's Zenoh router, as this host reaches it (e.g. tls/127.0.0.1:7447).
     #[arg(long)]
     link: String,
+    /// The file of this gateway's claim secret and link credentials, written by the run
+    /// readable by its owner only.
+    #[arg(long)]
+    link_secrets: PathBuf,
 }
 
 fn main() {
@@ -39,6 +47,16 @@ fn run(args: &Args, main_ns: u64) -> Result<()> {
     let p = &args.process;
     let AgentProcess { ids, services, .. } = AgentProcess::open(p, args.index)?;
     let status_path = ProcessStatus::path(&p.status_dir, args.index);
+    let secrets = GatewaySecrets::read(&args.link_secrets)?;
+    let secret = ClaimSecret::from_hex(&secrets.claim_secret)
+        .with_context(|| format!("{} holds no claim secret", args.link_secrets.display()))?;
+    let security = match secrets.credentials {
+        Some(credentials) => LinkSecurity::Tls {
+            credentials: Box::new(credentials),
+            access: None,
+        },
+        None => LinkSecurity::Insecure,
+    };
     let mut rt = None;
     let write_status = |rt: &realtime::RealtimeReport, link: &LinkStatus, startup, finished| {
         ProcessStatus {
@@ -69,6 +87,8 @@ fn run(args: &Args, main_ns: u64) -> Result<()> {
         process: args.index,
         agents: ids.clone(),
         endpoint: &args.link,
+        security: &security,
+        secret,
         connect_timeout: p.connect_timeout(),
         status_dir: &p.status_dir,
         on_connected: &mut on_connected,

@@ -2,6 +2,7 @@
 //! (`validate`), and resolved into the form the runtime uses ([`Scenario`]).
 
 mod controller_config;
+pub(crate) mod exact;
 mod spec;
 mod validate;
 

@@ -1,6 +1,7 @@
 //! The scenario file as written: TOML tables mapped one to one, unknown fields rejected.
 //! Defaults live here; the rules live in `validate.rs`.
 
+use super::exact;
 use crate::plan::PlanSpec;
 use serde::{Deserialize, Serialize};
 pub use swarm_types::config::{
@@ -95,15 +96,16 @@ pub struct AgentSpec {
     #[serde(default)]
     pub dynamics: DynamicsKind,
     /// Desired position at `t = 0` (m).
+    #[serde(deserialize_with = "exact::array")]
     pub desired: [f64; 2],
     /// Start position minus desired position (m).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::array")]
     pub initial_offset: [f64; 2],
     /// Start velocity (m/s); default: the plan's velocity at `t = 0`.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::option")]
     pub initial_velocity: Option<[f64; 2]>,
     /// Followers only: pin the reference pair (agent ids) instead of assigning it.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "exact::option")]
     pub references: Option<[u32; 2]>,
 }
 
@@ -114,5 +116,6 @@ pub struct DisturbanceSpec {
     pub agent: u32,
     pub start: f64,
     pub end: f64,
+    #[serde(deserialize_with = "exact::array")]
     pub velocity: [f64; 2],
 }

@@ -118,6 +118,19 @@ fn check_simulation(r: &mut Rules, sim: &SimulationSpec) {
             sim.duration,
             "must be at most 1e10 steps of dt",
         );
+        let steps = sim.duration / sim.dt;
+        let whole = steps.round();
+        r.check(
+            (steps - whole).abs() <= 1e-6 * whole.max(1.0),
+            "simulation.duration",
+            sim.duration,
+            &format!(
+                "must be a whole number of steps of dt = {} (it is {steps:.3} steps): {} or {}",
+                sim.dt,
+                whole.max(1.0) * sim.dt,
+                (whole + 1.0) * sim.dt
+            ),
+        );
     }
     if let Some(p) = sim.record_period {
         r.check(

@@ -2,7 +2,9 @@
 //! host (see `bridge::remote`).
 
 use crate::cli::AgentsArgs;
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, bail, Result};
+use bridge::credentials::read_remote_file;
+use bridge::link::LinkSecurity;
 use bridge::remote::{serve, RemoteOptions};
 use orchestrator::units::seconds;
 use orchestrator::{errln, outln};
@@ -10,7 +12,33 @@ use std::process::ExitCode;
 use swarm_runtime::realtime::{self, RealtimeRequest};
 use swarm_runtime::signals;
 
+/// This host's security on the link and the agent process it serves.
+fn security(args: &AgentsArgs) -> Result<(LinkSecurity, Option<usize>)> {
+    let Some(path) = &args.credentials else {
+        return Ok((LinkSecurity::Insecure, args.process));
+    };
+    let (process, credentials) = read_remote_file(path)?;
+    if let Some(p) = args.process.filter(|&p| p != process) {
+        bail!(
+            "--process {p}: the credentials {} are those of agent process {process}",
+            path.display()
+        );
+    }
+    if !args.quiet {
+        outln!(
+            "link credentials of agent process {process}, authority {}",
+            credentials.ca_fingerprint
+        );
+    }
+    let security = LinkSecurity::Tls {
+        credentials: Box::new(credentials),
+        access: None,
+    };
+    Ok((security, Some(process)))
+}
+
 pub fn run(args: &AgentsArgs) -> Result<ExitCode> {
+    let (security, process) = security(args)?;
     let claim_timeout =
         seconds("--claim-timeout-s", args.claim_timeout_s).map_err(|e| anyhow!("{e}"))?;
     let idle_timeout =
@@ -43,7 +71,8 @@ pub fn run(args: &AgentsArgs) -> Result<ExitCode> {
     };
     let summary = serve(RemoteOptions {
         endpoint: &args.connect,
-        process: args.process,
+        security: &security,
+        process,
         name: format!("{host_name} pid {}", std::process::id()),
         claim_timeout,
         idle_timeout,

@@ -56,6 +56,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         counts: counts.clone(),
         link: args.process.link.clone(),
         shape: args.process.link_shape,
+        keys: args.process.link_keys_source(),
     });
     let plan = BenchPlan {
         base: &base,

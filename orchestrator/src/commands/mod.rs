@@ -1,6 +1,7 @@
 pub mod agents;
 pub mod bench;
 pub mod generate;
+pub mod link_keys;
 pub mod replay;
 pub mod run;
 pub mod sim;

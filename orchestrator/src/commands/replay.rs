@@ -51,7 +51,8 @@ pub fn run(args: &ReplayArgs) -> Result<ExitCode> {
         );
         return Ok(ExitCode::from(EXIT_DIVERGED));
     }
-    if args.world {
+    let world_checked = args.world && out.states_compared > 0;
+    if world_checked {
         outln!(
             "identical world: {} states and {} measurements re-integrated and re-sensed bit for bit",
             out.states_compared,
@@ -59,6 +60,12 @@ pub fn run(args: &ReplayArgs) -> Result<ExitCode> {
         );
     }
     if out.compared == 0 {
+        if world_checked {
+            // A black box's windows hold no command a fresh controller could answer from its
+            // start, but the world check compared every state it holds: that is the result.
+            errln!("no command was replayed: the world check is the result");
+            return Ok(ExitCode::SUCCESS);
+        }
         errln!("nothing was compared: no command of the recording could be replayed");
         return Ok(ExitCode::from(EXIT_NOTHING_COMPARED));
     }

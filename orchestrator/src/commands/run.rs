@@ -72,6 +72,8 @@ impl ProcessArgs {
             restart: RestartPolicy {
                 mode: self.restart,
                 max_restarts: self.max_restarts,
+                restart_window: seconds("--restart-window-s", self.restart_window_s)
+                    .map_err(|e| anyhow!("{e}"))?,
                 backoff: Duration::from_millis(self.restart_backoff_ms),
                 hang_after,
             },
@@ -84,6 +86,7 @@ impl ProcessArgs {
                 link: self.link.clone(),
                 launch_here: self.launch_remote,
                 shape: self.link_shape,
+                keys: self.link_keys_source(),
             }),
             ..RunOptions::default()
         })

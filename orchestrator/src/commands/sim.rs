@@ -20,8 +20,11 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    orchestrator::runner::prepare_output_folder(&out)?;
+    let reservation = swarm_runtime::files::Reservation::hold(
+        &out,
+        orchestrator::runner::report_reserve_bytes(&scenario),
+    )?;
 
     let flight = match args.record {
         Some(mode) => Some(FlightRecorder::create(
@@ -49,6 +52,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
     };
     // The report next, so it exists whatever fails after; again at the end with what failed.
     let report_path = out.join("report.json");
+    reservation.release();
     let mut report = report::RunReport::new(&scenario, &output.summary, RunKind::Sim, wall);
     report.write(&report_path)?;
     let mut written = vec!["report.json"];

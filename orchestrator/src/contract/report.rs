@@ -93,6 +93,9 @@ pub struct Completion {
     pub summary_source: SummarySource,
     /// Outputs that could not be written, with why.
     pub failed_outputs: Vec<FailedOutput>,
+    /// Why the run ended as it did, when it did not complete (a start-up failure's cause).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detail: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -111,6 +114,7 @@ impl Completion {
             ticks_planned,
             summary_source: SummarySource::Recorder,
             failed_outputs: Vec::new(),
+            detail: None,
         }
     }
 
@@ -194,6 +198,7 @@ pub struct RuntimeReport {
 pub struct RestartPolicyReport {
     pub mode: RestartMode,
     pub max_restarts: u32,
+    pub restart_window_s: f64,
     pub backoff_ms: f64,
     pub hang_after_ms: f64,
 }
@@ -203,6 +208,7 @@ impl RestartPolicyReport {
         RestartPolicyReport {
             mode: p.mode,
             max_restarts: p.max_restarts,
+            restart_window_s: p.restart_window.as_secs_f64(),
             backoff_ms: p.backoff.as_secs_f64() * 1e3,
             hang_after_ms: p.hang_after.as_secs_f64() * 1e3,
         }

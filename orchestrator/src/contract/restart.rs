@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 pub enum RestartMode {
     /// Leave it dead: its robots brake to a safe stop and the run exits non-zero.
     Never,
-    /// Start it again (up to `max_restarts` times per agent process).
+    /// Start it again, while it fails at most `max_restarts` times within `restart_window`.
     #[default]
     OnFailure,
 }
@@ -19,8 +19,10 @@ pub enum RestartMode {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RestartPolicy {
     pub mode: RestartMode,
-    /// Per agent process.
+    /// Failures per agent process allowed within any `restart_window`: the budget is a rate,
+    /// so a process that fails now and then is restarted for ever.
     pub max_restarts: u32,
+    pub restart_window: Duration,
     /// Wait before restarting a process that failed again less than a second after its own
     /// start; doubled on each further failure in a row (up to 2 s). A process that ran well
     /// restarts at once.
@@ -53,7 +55,8 @@ pub struct Restart {
     /// crash) when its exit was seen (ns of `CLOCK_MONOTONIC`).
     pub failed_ns: u64,
     pub detected_ns: u64,
-    /// When the new process was started; `None`: not restarted (budget spent, or run over).
+    /// When the new process was started; `None`: not restarted (the budget spent within its
+    /// window, or the run over).
     pub spawned_ns: Option<u64>,
     /// The new process's own start-up times, from its status file.
     pub startup: Option<Startup>,
@@ -84,6 +87,7 @@ impl Default for RestartPolicy {
         RestartPolicy {
             mode: RestartMode::OnFailure,
             max_restarts: 10,
+            restart_window: Duration::from_secs(60),
             backoff: Duration::from_millis(10),
             hang_after: Duration::from_millis(200),
         }

@@ -68,7 +68,7 @@ pub struct LaunchPlan {
     pub record: Option<RecordMode>,
     /// Agent processes served on other hosts: a gateway stands in for each, connected to the
     /// run's Zenoh router at `link` (as this host reaches it).
-    pub remote_hosts: Vec<usize>,
+    pub remote_processes: Vec<usize>,
     pub link: Option<String>,
 }
 
@@ -90,7 +90,7 @@ impl LaunchPlan {
                 .map(|(a, core)| (self.agents[a], core))
                 .collect(),
             remote: self
-                .remote_hosts
+                .remote_processes
                 .iter()
                 .flat_map(|&h| self.process_ids(h))
                 .collect(),
@@ -198,13 +198,18 @@ pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
 /// Starts agent process `process` (or, for a remote one, its gateway); a restart runs exactly the
 /// same command.
 pub(crate) fn spawn_agent(plan: &LaunchPlan, process: usize) -> Result<Child, LaunchError> {
-    if let (true, Some(link)) = (plan.remote_hosts.contains(&process), &plan.link) {
+    if let (true, Some(link)) = (plan.remote_processes.contains(&process), &plan.link) {
         let mut cmd = Command::new(binary(&plan.bin_dir, "gateway")?);
         cmd.args(
             plan.process_args(plan.agent_cores.get(process).copied().flatten())
                 .to_args(),
         )
-        .args(["--process", &process.to_string(), "--link", link]);
+        .args(["--process", &process.to_string(), "--link", link])
+        .arg("--link-secrets")
+        .arg(bridge::credentials::GatewaySecrets::path(
+            &plan.status_dir,
+            process,
+        ));
         return spawn(
             cmd,
             &format!("the gateway of remote agent process {process}"),
@@ -226,7 +231,7 @@ pub(crate) fn spawn_agent(plan: &LaunchPlan, process: usize) -> Result<Child, La
 pub(crate) fn check_binaries(plan: &LaunchPlan) -> Result<(), LaunchError> {
     binary(&plan.bin_dir, "physics")?;
     agent_binary(plan)?;
-    if !plan.remote_hosts.is_empty() {
+    if !plan.remote_processes.is_empty() {
         binary(&plan.bin_dir, "gateway")?;
     }
     Ok(())

@@ -4,13 +4,16 @@
 
 pub use crate::contract::remote::{RelayReport, RemoteProcessReport, RemoteReport};
 
+use crate::contract::remote::LinkSecurityReport;
+use bridge::credentials::{Credentials, CredentialsError, GatewaySecrets, LinkKeys};
 use bridge::gateway::LinkStatus;
-use bridge::link::{check_endpoint, Assignment};
+use bridge::link::{check_endpoint, Assignment, LinkSecurity};
 use bridge::proxy::{LinkShape, Proxy};
 use bridge::router::RunRouter;
+use bridge::seal::ClaimSecret;
 use bridge::wire::WIRE_VERSION;
 use std::net::SocketAddr;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use swarm_model::messages::MESSAGE_FORMAT_VERSION;
@@ -27,17 +30,34 @@ pub struct RemoteRun {
     pub launch_here: bool,
     /// With `launch_here`: put a relay that delays and loses between them and the router.
     pub shape: Option<LinkShape>,
+    pub keys: LinkKeysSource,
 }
 
-/// The agent processes `remote` names, checked: every agent known, and no process split
-/// between this host and another.
-pub fn remote_hosts(
+/// Where a run's link keys come from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum LinkKeysSource {
+    /// The run makes a key set of its own, and writes each remote's file in
+    /// `<out>/link-keys/`.
+    #[default]
+    Made,
+    /// A key set `orchestrator link-keys` wrote in this folder beforehand.
+    Folder(PathBuf),
+    /// No keys: plain TCP on a loopback address (`--insecure-link`).
+    Insecure,
+}
+
+/// The agent processes `remote` names, checked: every agent known and named once, and no
+/// process split between this host and another.
+pub fn remote_processes(
     ids: &[u32],
     per_process: usize,
     processes: usize,
     remote: &[u32],
 ) -> Result<Vec<usize>, RemoteSetupError> {
-    for id in remote {
+    for (k, id) in remote.iter().enumerate() {
+        if remote[..k].contains(id) {
+            return Err(RemoteSetupError::DuplicateAgent { id: *id });
+        }
         if !ids.contains(id) {
             return Err(RemoteSetupError::UnknownAgent {
                 id: *id,
@@ -64,6 +84,27 @@ pub fn remote_hosts(
     Ok(out)
 }
 
+/// The assignment every remote of the run gets, less its agent process and claim.
+pub fn assignment_template(
+    run_id: &str,
+    scenario_text: &str,
+    per_process: usize,
+    null_controller: bool,
+) -> Assignment {
+    Assignment {
+        run_id: run_id.to_string(),
+        process: 0,
+        agents: Vec::new(),
+        agents_per_process: per_process,
+        scenario_toml: scenario_text.to_string(),
+        null_controller,
+        message_format_version: MESSAGE_FORMAT_VERSION,
+        wire_version: WIRE_VERSION,
+        claim: 0,
+        claim_key: String::new(),
+    }
+}
+
 /// The address a gateway on this host dials for the router listening on `link`.
 pub fn local_endpoint(link: &str) -> String {
     link.replacen("/0.0.0.0:", "/127.0.0.1:", 1)
@@ -73,6 +114,7 @@ pub fn local_endpoint(link: &str) -> String {
 fn socket_of(endpoint: &str) -> Result<SocketAddr, RemoteSetupError> {
     let addr = endpoint
         .strip_prefix("tcp/")
+        .or_else(|| endpoint.strip_prefix("tls/"))
         .ok_or_else(|| RemoteSetupError::NotTcp {
             endpoint: endpoint.to_string(),
         })?;
@@ -87,13 +129,17 @@ fn socket_of(endpoint: &str) -> Result<SocketAddr, RemoteSetupError> {
 pub enum RemoteSetupError {
     #[error("--remote-agents: agent {id} is not in the scenario (agents: {ids:?})")]
     UnknownAgent { id: u32, ids: Vec<u32> },
+    #[error("--remote-agents: agent {id} is named twice")]
+    DuplicateAgent { id: u32 },
+    #[error(transparent)]
+    Keys(#[from] CredentialsError),
     #[error("--remote-agents: agent process {process} processes agents {members:?} and only some are remote; at {per_process} agents per process, name all of them or none")]
     SplitProcess {
         process: usize,
         members: Vec<u32>,
         per_process: usize,
     },
-    #[error("the link relay needs a tcp/ endpoint, not {endpoint:?}")]
+    #[error("the link relay needs a tcp/ or tls/ endpoint, not {endpoint:?}")]
     NotTcp { endpoint: String },
     #[error("{addr:?} is not an address and port")]
     Address {
@@ -128,71 +174,155 @@ pub struct RemoteLink {
     children: Vec<Child>,
     spec: RemoteRun,
     remote_connect: String,
+    security: LinkSecurityReport,
     opened: Instant,
 }
 
+/// The folders a run's link writes into.
+pub struct LinkFolders<'a> {
+    /// The run's output folder: a key set the run makes goes to `link-keys/` in it.
+    pub out: &'a Path,
+    /// The run's private hand-over folder: each gateway's secrets.
+    pub status_dir: &'a Path,
+}
+
+/// The run's keys and each party's credentials: made, read, or none on an insecure link.
+fn link_keys(
+    spec: &RemoteRun,
+    processes: &[usize],
+    folders: &LinkFolders,
+) -> Result<(Option<LinkKeys>, Option<PathBuf>), RemoteSetupError> {
+    Ok(match &spec.keys {
+        LinkKeysSource::Insecure => (None, None),
+        LinkKeysSource::Made => {
+            let keys = LinkKeys::generate(processes)?;
+            let dir = folders.out.join("link-keys");
+            keys.write(&dir)?;
+            (Some(keys), Some(dir))
+        }
+        LinkKeysSource::Folder(dir) => (Some(LinkKeys::read(dir, processes)?), Some(dir.clone())),
+    })
+}
+
+/// Hands each gateway the run's claim secret and its credentials, readable by its owner only.
+fn write_gateway_secrets(
+    processes: &[usize],
+    keys: Option<&LinkKeys>,
+    secret: &ClaimSecret,
+    status_dir: &Path,
+) -> Result<(), RemoteSetupError> {
+    for &p in processes {
+        GatewaySecrets {
+            process: p,
+            claim_secret: secret.to_hex(),
+            credentials: keys.map(|k| k.gateways[&p].clone()),
+        }
+        .write(&GatewaySecrets::path(status_dir, p))?;
+    }
+    Ok(())
+}
+
 impl RemoteLink {
-    /// Opens the router and, with `launch_here`, starts the relay and the remote commands.
+    /// Opens the router with the run's keys and, with `launch_here`, starts the relay and the
+    /// remote commands.
     pub fn open(
         spec: &RemoteRun,
-        run_id: &str,
-        scenario_text: &str,
-        per_process: usize,
+        template: Assignment,
         slots: Vec<(usize, Vec<u32>)>,
-        null_controller: bool,
+        folders: &LinkFolders,
     ) -> Result<RemoteLink, RemoteSetupError> {
-        check_endpoint(&spec.link).map_err(RemoteSetupError::Endpoint)?;
-        let template = Assignment {
-            run_id: run_id.to_string(),
-            process: 0,
-            agents: Vec::new(),
-            agents_per_process: per_process,
-            scenario_toml: scenario_text.to_string(),
-            null_controller,
-            message_format_version: MESSAGE_FORMAT_VERSION,
-            wire_version: WIRE_VERSION,
-        };
         let processes: Vec<usize> = slots.iter().map(|(h, _)| *h).collect();
-        let router = RunRouter::open(&spec.link, template, slots).map_err(|source| {
-            RemoteSetupError::Router {
+        let (keys, keys_dir) = link_keys(spec, &processes, folders)?;
+        let check = match &keys {
+            Some(k) => LinkSecurity::Tls {
+                credentials: Box::new(k.router.clone()),
+                access: None,
+            },
+            None => LinkSecurity::Insecure,
+        };
+        check_endpoint(&spec.link, &check).map_err(RemoteSetupError::Endpoint)?;
+        let secret = ClaimSecret::generate();
+        write_gateway_secrets(&processes, keys.as_ref(), &secret, folders.status_dir)?;
+        let router_credentials: Option<&Credentials> = keys.as_ref().map(|k| &k.router);
+        let router = RunRouter::open(&spec.link, template, slots, router_credentials, secret)
+            .map_err(|source| RemoteSetupError::Router {
                 link: spec.link.clone(),
                 source,
-            }
-        })?;
-        let mut remote_connect = local_endpoint(&spec.link);
-        let proxy = match (spec.launch_here, spec.shape) {
-            (true, Some(shape)) => {
-                let upstream = socket_of(&remote_connect)?;
-                let loopback = SocketAddr::from(([127, 0, 0, 1], 0));
-                let proxy = Proxy::start(loopback, upstream, shape, 0x5eed)
-                    .map_err(RemoteSetupError::Relay)?;
-                remote_connect = format!("tcp/{}", proxy.addr());
-                Some(proxy)
-            }
-            _ => None,
+            })?;
+        let security = LinkSecurityReport {
+            tls: keys.is_some(),
+            ca_fingerprint: keys.as_ref().map(|k| k.ca_fingerprint.clone()),
+            remote_credentials: match &keys_dir {
+                Some(dir) => processes
+                    .iter()
+                    .map(|&p| LinkKeys::remote_path(dir, p))
+                    .collect(),
+                None => Vec::new(),
+            },
+            forged_batches: 0,
+            superseded_batches: 0,
         };
-        let mut children = Vec::new();
-        if spec.launch_here {
-            let exe = std::env::current_exe().map_err(RemoteSetupError::CurrentExe)?;
-            for h in processes {
-                let child = Command::new(&exe)
-                    .args(["agents", "--connect", &remote_connect, "--process"])
-                    .arg(h.to_string())
-                    .arg("--quiet")
-                    .stdin(Stdio::null())
-                    .spawn()
-                    .map_err(|source| RemoteSetupError::Spawn { process: h, source })?;
-                children.push(child);
-            }
-        }
-        Ok(RemoteLink {
+        let mut link = RemoteLink {
             router: Some(router),
-            proxy,
-            children,
+            proxy: None,
+            children: Vec::new(),
             spec: spec.clone(),
-            remote_connect,
+            remote_connect: local_endpoint(&spec.link),
+            security,
             opened: Instant::now(),
-        })
+        };
+        if spec.launch_here {
+            link.start_relay()?;
+            link.launch_remotes(&processes)?;
+        }
+        Ok(link)
+    }
+
+    /// How remote hosts reach the run and with which keys, for the terminal.
+    pub fn security(&self) -> &LinkSecurityReport {
+        &self.security
+    }
+
+    fn start_relay(&mut self) -> Result<(), RemoteSetupError> {
+        let Some(shape) = self.spec.shape else {
+            return Ok(());
+        };
+        let upstream = socket_of(&self.remote_connect)?;
+        let loopback = SocketAddr::from(([127, 0, 0, 1], 0));
+        let proxy =
+            Proxy::start(loopback, upstream, shape, 0x5eed).map_err(RemoteSetupError::Relay)?;
+        let protocol = self.remote_connect.split('/').next().unwrap_or("tcp");
+        self.remote_connect = format!("{protocol}/{}", proxy.addr());
+        self.proxy = Some(proxy);
+        Ok(())
+    }
+
+    /// One `orchestrator agents` command per remote agent process, on this machine.
+    fn launch_remotes(&mut self, processes: &[usize]) -> Result<(), RemoteSetupError> {
+        let exe = std::env::current_exe().map_err(RemoteSetupError::CurrentExe)?;
+        for (k, &h) in processes.iter().enumerate() {
+            let mut cmd = Command::new(&exe);
+            cmd.args(["agents", "--connect", &self.remote_connect, "--quiet"]);
+            match self.security.remote_credentials.get(k) {
+                Some(file) => cmd.arg("--credentials").arg(file),
+                None => cmd.args(["--insecure-link", "--process", &h.to_string()]),
+            };
+            // They go with the orchestrator, even one killed outright.
+            // SAFETY: prctl with integer arguments is async-signal-safe.
+            unsafe {
+                use std::os::unix::process::CommandExt;
+                cmd.pre_exec(|| {
+                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong);
+                    Ok(())
+                });
+            }
+            let child = cmd
+                .stdin(Stdio::null())
+                .spawn()
+                .map_err(|source| RemoteSetupError::Spawn { process: h, source })?;
+            self.children.push(child);
+        }
+        Ok(())
     }
 
     /// Tells the remote hosts the run is over, reaps those started here, and reports.
@@ -219,6 +349,11 @@ impl RemoteLink {
                 slot,
             })
             .collect();
+        let mut security = self.security.clone();
+        for g in processes.iter().filter_map(|h| h.gateway.as_ref()) {
+            security.forged_batches += g.forged_batches;
+            security.superseded_batches += g.superseded_batches;
+        }
         let relay = self.proxy.take().map(|p| RelayReport {
             shape: self.spec.shape.map(|s| s.to_string()).unwrap_or_default(),
             counts: p.counts(),
@@ -238,6 +373,7 @@ impl RemoteLink {
             processes,
             relay,
             link_bytes_per_s: bytes as f64 / wall,
+            security,
         }
     }
 }
@@ -261,14 +397,17 @@ mod tests {
     #[test]
     fn remote_agents_must_fill_whole_agent_processes() {
         let ids = [1, 2, 3, 4, 5];
-        assert_eq!(remote_hosts(&ids, 1, 5, &[2, 5]).unwrap(), vec![1, 4]);
-        assert_eq!(remote_hosts(&ids, 2, 3, &[3, 4, 5]).unwrap(), vec![1, 2]);
-        let split = remote_hosts(&ids, 2, 3, &[4]).unwrap_err().to_string();
+        assert_eq!(remote_processes(&ids, 1, 5, &[2, 5]).unwrap(), vec![1, 4]);
+        assert_eq!(
+            remote_processes(&ids, 2, 3, &[3, 4, 5]).unwrap(),
+            vec![1, 2]
+        );
+        let split = remote_processes(&ids, 2, 3, &[4]).unwrap_err().to_string();
         assert!(
             split.contains("agent process 1") && split.contains("[3, 4]"),
             "{split}"
         );
-        let unknown = remote_hosts(&ids, 1, 5, &[9]).unwrap_err().to_string();
+        let unknown = remote_processes(&ids, 1, 5, &[9]).unwrap_err().to_string();
         assert!(unknown.contains("agent 9"), "{unknown}");
     }
 

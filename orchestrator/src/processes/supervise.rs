@@ -7,6 +7,7 @@
 
 pub use crate::contract::restart::{FailureKind, Restart, RestartMode, RestartPolicy};
 
+use crate::processes::budget::RestartBudget;
 use crate::processes::chaos::{Chaos, Injection};
 use crate::processes::launch::{
     check_binaries, describe, signal, spawn_agent, spawn_physics, stop_agents, AgentDeath,
@@ -89,6 +90,7 @@ struct Slot {
     /// Failures in a row (for the backoff).
     streak: u32,
     restarts: u32,
+    budget: RestartBudget,
     /// Set when the supervisor killed it: why, and since when it failed.
     killed_for: Option<Killed>,
     /// Index into `restarts` of the failure whose rejoin is awaited.
@@ -169,6 +171,7 @@ impl<'a> Supervisor<'a> {
                     respawn_at: None,
                     streak: 0,
                     restarts: 0,
+                    budget: RestartBudget::new(policy.max_restarts, policy.restart_window),
                     killed_for: None,
                     awaiting: None,
                     agents: ipc::process_agents(plan.agents.len(), plan.agents_per_process, h),
@@ -280,8 +283,8 @@ impl<'a> Supervisor<'a> {
         });
         let may_restart = running
             && self.policy.mode == RestartMode::OnFailure
-            && slot.restarts < self.policy.max_restarts
-            && !self.interrupted;
+            && !self.interrupted
+            && slot.budget.allow(now);
         self.restarts.push(Restart {
             process: h,
             agents: self.plan.process_ids(h),

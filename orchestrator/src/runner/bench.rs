@@ -7,7 +7,7 @@ pub use crate::contract::bench::{
 };
 
 use crate::analysis::latency::{floor_report, FLOOR_KIND};
-use crate::processes::remote::RemoteRun;
+use crate::processes::remote::{LinkKeysSource, RemoteRun};
 use crate::runner::{run_swarm, RunOptions, RunOutcome};
 use bridge::proxy::LinkShape;
 use std::fmt::Write as _;
@@ -278,6 +278,7 @@ pub struct RemoteBench {
     pub counts: Vec<usize>,
     pub link: String,
     pub shape: Option<LinkShape>,
+    pub keys: LinkKeysSource,
 }
 
 impl RemoteBench {
@@ -288,6 +289,7 @@ impl RemoteBench {
             link: self.link.clone(),
             launch_here: true,
             shape: self.shape,
+            keys: self.keys.clone(),
         })
     }
 }

@@ -2,8 +2,13 @@
 
 pub use crate::contract::soak::Limits;
 
+use crate::contract::ending::RunKind;
 use crate::contract::soak::ProcessTrend;
 use crate::runner::RunOutcome;
+
+/// A real-time run that coasted more of its ticks than this (physics itself late by a period
+/// or more) did not run at its rate, and fails.
+pub const MAX_COASTED_SHARE: f64 = 0.1;
 
 /// Every limit `outcome` breaks, in words naming the flag; empty when it passed. `trends` are
 /// a soak's memory samples (`None` for a run, which takes none).
@@ -15,6 +20,18 @@ pub fn violations(
     let mut failures = Vec::new();
     if let Some(why) = outcome.run_failure() {
         failures.push(format!("{why}; report.json says what was recorded"));
+    }
+    let counts = &outcome.result.counts;
+    let share = counts.stalled_ticks as f64 / counts.ticks.max(1) as f64;
+    if outcome.report.run == RunKind::RunRealtime && share > MAX_COASTED_SHARE {
+        failures.push(format!(
+            "physics coasted {} of {} ticks ({:.1} %, more than {} %): this machine could not keep the tick of {} us, so the run is not the real-time run it claims; run it with --mode lockstep, or at a longer dt",
+            counts.stalled_ticks,
+            counts.ticks,
+            100.0 * share,
+            100.0 * MAX_COASTED_SHARE,
+            outcome.result.period_ns / 1000
+        ));
     }
     let misses = outcome.deadline_misses();
     if let Some(max) = limits.max_deadline_misses.filter(|&max| misses > max) {
@@ -66,6 +83,17 @@ pub fn violations(
                     r.process, r.kind
                 ));
             }
+        }
+    }
+    if let Some(security) = runtime
+        .and_then(|rt| rt.remote.as_ref())
+        .map(|r| &r.security)
+    {
+        if security.forged_batches + security.superseded_batches > 0 {
+            failures.push(format!(
+                "the gateways refused {} forged and {} superseded command batches: someone holds this run's keys who should not, or two remotes served one agent process; see runtime.remote.security in report.json",
+                security.forged_batches, security.superseded_batches
+            ));
         }
     }
     for process in outcome.unrejoined() {

@@ -2,7 +2,9 @@
 //! and the agent processes left into the run's report and latency outputs.
 
 pub mod bench;
+mod checks;
 pub mod limits;
+mod link;
 mod outputs;
 pub mod recorded;
 pub mod soak;
@@ -10,7 +12,7 @@ pub mod soak;
 use crate::analysis::latency::LatencySet;
 use crate::analysis::margin::MarginReport;
 use crate::analysis::misses::MissAccount;
-use crate::contract::ending::{RunKind, SummarySource};
+use crate::contract::ending::{RunEnding, RunKind, SummarySource};
 use crate::contract::floor::CoreFloor;
 use crate::contract::misses::MissSplit;
 use crate::contract::remote::RemoteReport;
@@ -21,8 +23,8 @@ use crate::contract::report::{
 use crate::processes::chaos::{Chaos, ChaosSpec};
 use crate::processes::floor::{run_cores, FloorProbe, ProbeWindow};
 use crate::processes::launch::{default_bin_dir, AgentDeath, LaunchError, LaunchPlan};
+use crate::processes::remote::RemoteRun;
 use crate::processes::remote::RemoteSetupError;
-use crate::processes::remote::{RemoteLink, RemoteRun};
 use crate::processes::supervise::{
     launch_and_supervise, Restart, RestartPolicy, RunView, Supervision,
 };
@@ -34,7 +36,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 use swarm_model::Scenario;
 use swarm_recording::RecordMode;
-use swarm_runtime::files::FileError;
+use swarm_runtime::files::{FileError, Reservation};
 use swarm_runtime::ipc::IpcError;
 use swarm_runtime::ipc::{self, Cleanup};
 
@@ -105,6 +107,26 @@ pub fn auto_process_limit(cores: usize) -> usize {
 /// than that on a small machine add a wake-up per tick each and use no more cores.
 pub fn auto_agents_per_process(agents: usize, cores: usize) -> usize {
     agents.div_ceil(auto_process_limit(cores)).max(1)
+}
+
+/// Agents per process: as asked, or `auto_agents_per_process` on this machine's cores.
+fn agents_per_process(agents: usize, asked: Option<usize>) -> usize {
+    asked
+        .unwrap_or_else(|| auto_agents_per_process(agents, available_cores()))
+        .max(1)
+}
+
+/// The agent processes that serve the agents `remote` of `scenario`, as `run` would lay them
+/// out with `asked` agents per process (`None`: auto).
+pub fn remote_processes_of(
+    scenario: &Scenario,
+    asked: Option<usize>,
+    remote: &[u32],
+) -> Result<Vec<usize>, RemoteSetupError> {
+    let agents = scenario.ids();
+    let per_process = agents_per_process(agents.len(), asked);
+    let processes = ipc::process_count(agents.len(), per_process);
+    crate::processes::remote::remote_processes(&agents, per_process, processes, remote)
 }
 
 fn available_cores() -> usize {
@@ -255,9 +277,9 @@ pub fn run_swarm_monitored(
     opts: &RunOptions,
     monitor: &mut dyn FnMut(&RunView),
 ) -> Result<RunOutcome, RunError> {
-    check_deadline(opts.deadline_us, scenario.period_ns())?;
-    check_spin(opts.spin_us, scenario.period_ns())?;
+    checks::check_options(opts, scenario.period_ns())?;
     let folder = RunFolder::prepare(out, scenario_text)?;
+    let reservation = Reservation::hold(out, report_reserve_bytes(scenario))?;
     // Whatever happens next, the run's hand-over files go.
     let _handover = Handover {
         status_dir: &folder.status_dir,
@@ -267,16 +289,13 @@ pub fn run_swarm_monitored(
     let cleanup = ipc::remove_dead_nodes()?;
     let plan = launch_plan(scenario, opts, out, &folder)?;
     let link = match &opts.remote {
-        Some(r) => Some(RemoteLink::open(
+        Some(r) => Some(link::open_link(
             r,
-            &plan.run_id,
+            &plan,
             scenario_text,
-            plan.agents_per_process,
-            plan.remote_hosts
-                .iter()
-                .map(|&h| (h, plan.process_ids(h)))
-                .collect(),
-            opts.null_controller,
+            opts,
+            out,
+            &folder,
         )?),
         None => None,
     };
@@ -289,21 +308,19 @@ pub fn run_swarm_monitored(
     // its node reads as dead and is removed here rather than by the next run.
     let after = remove_dead_nodes_settled()?;
     if supervision.aborted_startup {
-        return Err(RunError::StartupFailed {
-            why: format!(
-                "{} before every agent connected (its own message is above)",
-                describe_deaths(&supervision.agent_deaths)
-            ),
-        });
+        let why = format!(
+            "{} before every agent connected (its own message is above)",
+            describe_deaths(&supervision.agent_deaths)
+        );
+        return Err(startup_failed(scenario, opts, out, why, reservation));
     }
     let result = match PhysicsResult::read(&folder.physics_json) {
         Ok(result) => result,
         Err(e) => physics_died(scenario, out, &supervision, opts, &e),
     };
     if result.status == RunStatus::StartupFailed {
-        return Err(RunError::StartupFailed {
-            why: result.message.clone(),
-        });
+        let why = result.message.clone();
+        return Err(startup_failed(scenario, opts, out, why, reservation));
     }
     let summary = result.summary.clone().unwrap_or_default();
     let accounts = Accounts::of_run(scenario, opts, &plan, &folder, &result, &summary, floor);
@@ -323,6 +340,7 @@ pub fn run_swarm_monitored(
         &supervision,
         extras,
     );
+    reservation.release();
     let files = write_run_files(
         scenario,
         out,
@@ -446,7 +464,7 @@ pub enum RunError {
     #[error("{flag} is {value}: {rule}")]
     Option {
         flag: &'static str,
-        value: u64,
+        value: String,
         rule: String,
     },
     #[error("cannot {action} {}", path.display())]
@@ -476,6 +494,51 @@ struct RunFolder {
     physics_json: PathBuf,
 }
 
+/// Everything a run, sim, soak or bench writes in its output folder, which a run into a folder
+/// used before removes first: the folder then holds one run's outputs, never a new report
+/// beside an older recording.
+pub const RUN_OUTPUTS: &[&str] = &[
+    "report.json",
+    "latency.json",
+    "soak.json",
+    "bench.json",
+    "bench.md",
+    "timeseries.csv",
+    "recording.mcap",
+    "misses.csv",
+    "misses-raw.csv",
+    "stalls.csv",
+    "trajectories.png",
+    "errors.png",
+    "latency.png",
+    "hgrm",
+    "link-keys",
+];
+
+/// Creates `out`, and removes what an earlier run left there of [`RUN_OUTPUTS`]; other files
+/// stay.
+pub fn prepare_output_folder(out: &Path) -> Result<(), RunError> {
+    let failed = |action: &'static str, path: &Path| {
+        let path = path.to_path_buf();
+        move |source| RunError::Folder {
+            action,
+            path,
+            source,
+        }
+    };
+    std::fs::create_dir_all(out).map_err(failed("create output folder", out))?;
+    for name in RUN_OUTPUTS {
+        let path = out.join(name);
+        let removed = match std::fs::symlink_metadata(&path) {
+            Ok(m) if m.is_dir() => std::fs::remove_dir_all(&path),
+            Ok(_) => std::fs::remove_file(&path),
+            Err(_) => continue,
+        };
+        removed.map_err(failed("remove the earlier run's", &path))?;
+    }
+    Ok(())
+}
+
 impl RunFolder {
     fn prepare(out: &Path, scenario_text: &str) -> Result<RunFolder, RunError> {
         let folder = |action: &'static str, path: &Path| {
@@ -486,7 +549,7 @@ impl RunFolder {
                 source,
             }
         };
-        std::fs::create_dir_all(out).map_err(folder("create output folder", out))?;
+        prepare_output_folder(out)?;
         let status_dir = out.join(".run");
         if status_dir.exists() {
             std::fs::remove_dir_all(&status_dir).map_err(folder("clear", &status_dir))?;
@@ -512,15 +575,10 @@ fn launch_plan(
     folder: &RunFolder,
 ) -> Result<LaunchPlan, RunError> {
     let agents = scenario.ids();
-    let per_process = opts
-        .agents_per_process
-        .unwrap_or_else(|| auto_agents_per_process(agents.len(), available_cores()))
-        .max(1);
+    let per_process = agents_per_process(agents.len(), opts.agents_per_process);
     let processes = ipc::process_count(agents.len(), per_process);
-    let remote_hosts = match &opts.remote {
-        Some(r) => {
-            crate::processes::remote::remote_hosts(&agents, per_process, processes, &r.agents)?
-        }
+    let remote_processes = match &opts.remote {
+        Some(r) => remote_processes_of(scenario, opts.agents_per_process, &r.agents)?,
         None => Vec::new(),
     };
     Ok(LaunchPlan {
@@ -554,7 +612,7 @@ fn launch_plan(
             .remote
             .as_ref()
             .map(|r| crate::processes::remote::local_endpoint(&r.link)),
-        remote_hosts,
+        remote_processes,
     })
 }
 
@@ -627,6 +685,37 @@ struct RuntimeExtras {
 }
 
 /// `report.json` of a run of processes.
+/// Space for the report and its rewrite at the end, held from the start: 512 KiB and 4 KiB an
+/// agent, more than a report takes.
+pub fn report_reserve_bytes(scenario: &Scenario) -> u64 {
+    (512 << 10) + 4096 * scenario.agents.len() as u64
+}
+
+/// A run that never got going still leaves its report: how it ended, and why.
+fn startup_failed(
+    scenario: &Scenario,
+    opts: &RunOptions,
+    out: &Path,
+    why: String,
+    reservation: Reservation,
+) -> RunError {
+    reservation.release();
+    let mut report = RunReport::new(
+        scenario,
+        &swarm_world::RunSummary::default(),
+        run_kind(opts.mode),
+        0.0,
+    );
+    report.completion = Completion::new(RunEnding::StartupFailed, 0, scenario.steps());
+    report.completion.detail = Some(why.clone());
+    match report.write(&out.join("report.json")) {
+        Ok(()) => RunError::StartupFailed { why },
+        Err(e) => RunError::StartupFailed {
+            why: format!("{why}; and {e}"),
+        },
+    }
+}
+
 fn run_report(
     scenario: &Scenario,
     opts: &RunOptions,
@@ -724,56 +813,9 @@ fn remove_dead_nodes_settled() -> Result<Cleanup, IpcError> {
     Ok(total)
 }
 
-/// A deadline is at least 1 us after the release and at most the period: later, the command
-/// would be for a tick that is over.
-fn check_deadline(deadline_us: Option<u64>, period_ns: u64) -> Result<(), RunError> {
-    let Some(us) = deadline_us else {
-        return Ok(());
-    };
-    let fits = us.checked_mul(1000).is_some_and(|ns| ns <= period_ns);
-    if us == 0 || !fits {
-        return Err(RunError::Option {
-            flag: "--deadline-us",
-            value: us,
-            rule: format!(
-                "the deadline must be at least 1 us and at most the tick period ({} us), or a command would answer a tick that is over",
-                period_ns / 1000
-            ),
-        });
-    }
-    Ok(())
-}
-
-/// A spin shorter than the period: a longer one would keep physics's core busy for good.
-fn check_spin(spin_us: u64, period_ns: u64) -> Result<(), RunError> {
-    if spin_us.checked_mul(1000).is_none_or(|ns| ns >= period_ns) {
-        return Err(RunError::Option {
-            flag: "--spin-us",
-            value: spin_us,
-            rule: format!(
-                "the spin before each release must be shorter than the tick period ({} us)",
-                period_ns / 1000
-            ),
-        });
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_spin_must_be_shorter_than_the_period() {
-        assert!(check_spin(0, 1_000_000).is_ok());
-        assert!(check_spin(999, 1_000_000).is_ok());
-        let e = check_spin(1000, 1_000_000).unwrap_err().to_string();
-        assert!(
-            e.contains("--spin-us is 1000") && e.contains("shorter than the tick period (1000 us)"),
-            "{e}"
-        );
-        assert!(check_spin(u64::MAX, 1_000_000).is_err());
-    }
 
     #[test]
     fn automatic_grouping_keeps_small_swarms_one_per_process_and_caps_the_processes() {

@@ -2,9 +2,9 @@
 //! collected the run, after physics closed `recording.mcap`, and MCAP has no append. Re-encoding
 //! the whole file would cost as much as recording it again, so the data section is copied byte
 //! for byte, the attachment goes after it, and the summary is rewritten with the attachment's
-//! index (group offsets and the footer recomputed; the data-section and summary CRCs set to 0,
-//! which the format defines as "not computed"). The copy replaces the original atomically: the
-//! file on disk is always a whole recording, with or without the report.
+//! index (group offsets, the footer and every CRC recomputed: the data section's, the
+//! attachment's and the summary's). The copy replaces the original atomically: the file on disk
+//! is always a whole recording, with or without the report.
 
 use crate::reader::{ReadError, Recording};
 use std::fs::File;
@@ -35,6 +35,38 @@ pub enum AttachError {
         #[source]
         source: std::io::Error,
     },
+}
+
+/// A writer that keeps the CRC-32 of what went through it since the last `take_crc`.
+struct Crc32Writer<W> {
+    inner: W,
+    hasher: crc32fast::Hasher,
+}
+
+impl<W: Write> Write for Crc32Writer<W> {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(bytes)?;
+        self.hasher.update(&bytes[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+impl<W> Crc32Writer<W> {
+    fn new(inner: W) -> Self {
+        Crc32Writer {
+            inner,
+            hasher: crc32fast::Hasher::new(),
+        }
+    }
+
+    /// The CRC of the bytes since the last call, and a fresh start.
+    fn take_crc(&mut self) -> u32 {
+        std::mem::take(&mut self.hasher).finalize()
+    }
 }
 
 fn string(out: &mut Vec<u8>, s: &str) {
@@ -130,9 +162,11 @@ fn data_end_and_summary(
     Ok((file, data_end_at, summary))
 }
 
-/// The summary offset of each group of summary records, the footer and the closing magic.
+/// The summary offset of each group of summary records, the footer and the closing magic. The
+/// footer's CRC covers the summary section from its start through the footer's own fields
+/// before the CRC, so `out`'s CRC must have started at the summary.
 fn write_offsets_and_footer(
-    out: &mut BufWriter<File>,
+    out: &mut Crc32Writer<BufWriter<File>>,
     offsets: &[(u8, u64, u64)],
     summary_start: u64,
     summary_offset_start: u64,
@@ -143,11 +177,12 @@ fn write_offsets_and_footer(
         body.extend_from_slice(&length.to_le_bytes());
         record(out, OP_SUMMARY_OFFSET, &body)?;
     }
-    let mut footer = Vec::with_capacity(20);
-    footer.extend_from_slice(&summary_start.to_le_bytes());
-    footer.extend_from_slice(&summary_offset_start.to_le_bytes());
-    footer.extend_from_slice(&0u32.to_le_bytes()); // CRC: not computed
-    record(out, OP_FOOTER, &footer)?;
+    out.write_all(&[OP_FOOTER])?;
+    out.write_all(&20u64.to_le_bytes())?;
+    out.write_all(&summary_start.to_le_bytes())?;
+    out.write_all(&summary_offset_start.to_le_bytes())?;
+    let crc = out.take_crc();
+    out.write_all(&crc.to_le_bytes())?;
     out.write_all(MAGIC)
 }
 
@@ -160,7 +195,9 @@ fn attachment_body(name: &str, media_type: &str, data: &[u8]) -> Vec<u8> {
     string(&mut body, media_type);
     body.extend_from_slice(&(data.len() as u64).to_le_bytes());
     body.extend_from_slice(data);
-    body.extend_from_slice(&0u32.to_le_bytes()); // CRC: not computed
+    // The CRC of every field before it.
+    let crc = crc32fast::hash(&body);
+    body.extend_from_slice(&crc.to_le_bytes());
     body
 }
 
@@ -183,7 +220,10 @@ fn copy_with_attachment(
     let groups = records(&summary).ok_or_else(|| layout("the summary section is malformed"))?;
 
     let io = io_error(tmp);
-    let mut out = BufWriter::with_capacity(1 << 20, File::create(tmp).map_err(io)?);
+    let mut out = Crc32Writer::new(BufWriter::with_capacity(
+        1 << 20,
+        File::create(tmp).map_err(io)?,
+    ));
     file.seek(SeekFrom::Start(0)).map_err(read_io)?;
     let copied = std::io::copy(&mut (&mut file).take(data_end_at), &mut out).map_err(io)?;
     if copied != data_end_at {
@@ -193,7 +233,10 @@ fn copy_with_attachment(
     let attachment_at = data_end_at;
     let attachment_len = record(&mut out, OP_ATTACHMENT, &body).map_err(io)?;
     let mut at = attachment_at + attachment_len;
-    at += record(&mut out, OP_DATA_END, &0u32.to_le_bytes()).map_err(io)?;
+    // The data section's CRC covers every byte before the data-end record, magic included.
+    let data_crc = out.take_crc();
+    at += record(&mut out, OP_DATA_END, &data_crc.to_le_bytes()).map_err(io)?;
+    out.take_crc();
 
     let mut index = Vec::new();
     for v in [attachment_at, attachment_len, 0, 0, data.len() as u64] {
@@ -205,15 +248,16 @@ fn copy_with_attachment(
     // Groups of records by opcode, in order: (opcode, start, length).
     let mut offsets: Vec<(u8, u64, u64)> = Vec::new();
     let last_index = groups.iter().rposition(|g| g.0 == OP_ATTACHMENT_INDEX);
-    let mut write = |out: &mut BufWriter<File>, opcode: u8, body: &[u8], at: &mut u64| {
-        let n = record(out, opcode, body)?;
-        match offsets.last_mut() {
-            Some(g) if g.0 == opcode => g.2 += n,
-            _ => offsets.push((opcode, *at, n)),
-        }
-        *at += n;
-        Ok::<(), std::io::Error>(())
-    };
+    let mut write =
+        |out: &mut Crc32Writer<BufWriter<File>>, opcode: u8, body: &[u8], at: &mut u64| {
+            let n = record(out, opcode, body)?;
+            match offsets.last_mut() {
+                Some(g) if g.0 == opcode => g.2 += n,
+                _ => offsets.push((opcode, *at, n)),
+            }
+            *at += n;
+            Ok::<(), std::io::Error>(())
+        };
     let mut inserted = false;
     for (k, &(opcode, body)) in groups.iter().enumerate() {
         if opcode == OP_SUMMARY_OFFSET || opcode == OP_FOOTER {
@@ -237,7 +281,8 @@ fn copy_with_attachment(
         write(&mut out, OP_ATTACHMENT_INDEX, &index, &mut at).map_err(io)?;
     }
     write_offsets_and_footer(&mut out, &offsets, summary_start, at).map_err(io)?;
-    out.into_inner()
+    out.inner
+        .into_inner()
         .map_err(|e| io(e.into_error()))?
         .sync_all()
         .map_err(io)?;

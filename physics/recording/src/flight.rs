@@ -413,7 +413,14 @@ impl FlightRecorder {
             self.stats.windows = bb.windows;
         }
         if let Some(mut w) = self.writer.take() {
-            let stats = serde_json::to_string(&self.stats).unwrap_or_default();
+            // The last record before the summary: it says the recorder closed the file, and
+            // cannot hold the file's own final size (report.json, attached afterwards, has it).
+            let mut closing = serde_json::to_value(&self.stats).unwrap_or_default();
+            if let Some(fields) = closing.as_object_mut() {
+                fields.remove("bytes");
+                fields.insert("complete".into(), serde_json::Value::Bool(true));
+            }
+            let stats = closing.to_string();
             let closed = w
                 .write_metadata(&Metadata {
                     name: "recording".into(),

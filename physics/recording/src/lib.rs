@@ -8,6 +8,7 @@
 
 pub mod attach;
 pub mod blackbox;
+pub mod crc;
 pub mod csv;
 pub mod flight;
 pub mod foxglove;
@@ -17,6 +18,7 @@ pub mod schema;
 pub mod wire;
 
 pub use attach::{attach, AttachError};
+pub use crc::{check_checksums, Checksums};
 pub use csv::{read_thinned, CsvError, CsvStream, ReadCsvError};
 pub use flight::{FlightError, FlightRecorder, Observed, RecordMode, RecordingStats, Trigger};
 pub use reader::{ReadError, Recorded, Recording};

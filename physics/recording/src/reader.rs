@@ -248,7 +248,7 @@ impl Recording {
         })?;
         let options = mcap::sans_io::LinearReaderOptions::default()
             .with_prevalidate_chunk_crcs(true)
-            .with_validate_data_section_crc(false);
+            .with_validate_data_section_crc(true);
         let read = Rc::new(Cell::new(0));
         let counted = Counted {
             inner: BufReader::with_capacity(1 << 20, file),
