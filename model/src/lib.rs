@@ -5,6 +5,7 @@
 //! (that is `swarm-runtime`), so the controller and the world build on this alone.
 
 pub mod errors;
+mod exact;
 pub mod geometry;
 pub mod plan;
 pub mod references;

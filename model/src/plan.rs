@@ -12,13 +12,13 @@ pub use swarm_types::plan::{Plan, PlanSample, TooManyWaypoints, MAX_PLAN_VERTICE
 pub enum PlanSpec {
     /// Straight line at a constant velocity (m/s).
     ConstantVelocity {
-        #[serde(deserialize_with = "crate::scenario::exact::array")]
+        #[serde(deserialize_with = "crate::exact::array")]
         velocity: [f64; 2],
     },
     /// Straight segments through `points` (offsets from the start, metres) at `speed` (m/s);
     /// with `repeat`, the path closes back to the start and runs again, endlessly.
     Waypoints {
-        #[serde(deserialize_with = "crate::scenario::exact::each")]
+        #[serde(deserialize_with = "crate::exact::each")]
         points: Vec<[f64; 2]>,
         speed: f64,
         #[serde(default)]

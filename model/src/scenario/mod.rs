@@ -2,7 +2,6 @@
 //! (`validate`), and resolved into the form the runtime uses ([`Scenario`]).
 
 mod controller_config;
-pub(crate) mod exact;
 mod spec;
 mod validate;
 

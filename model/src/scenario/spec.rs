@@ -1,7 +1,7 @@
 //! The scenario file as written: TOML tables mapped one to one, unknown fields rejected.
 //! Defaults live here; the rules live in `validate.rs`.
 
-use super::exact;
+use crate::exact;
 use crate::plan::PlanSpec;
 use serde::{Deserialize, Serialize};
 pub use swarm_types::config::{

@@ -29,8 +29,8 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(format!("bench-{name}")));
-    let opts = args.process.options()?;
     let period_us = 1e6 / args.rate_hz;
+    let opts = args.process.options((period_us * 1e3) as u64)?;
     let deadline_us = args.process.deadline_us.map_or(
         match scenario.simulation.actuation {
             Actuation::AtSample => period_us / 2.0,

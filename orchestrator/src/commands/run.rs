@@ -4,6 +4,7 @@ use crate::cli::{AgentsPerProcess, ProcessArgs, RunArgs};
 use anyhow::{anyhow, bail, Result};
 use orchestrator::analysis::latency::PERCENTILES;
 use orchestrator::contract::report;
+use orchestrator::contract::restart::auto_hang_after;
 use orchestrator::processes::remote::RemoteRun;
 use orchestrator::processes::supervise::{FailureKind, RestartPolicy};
 use orchestrator::runner::limits::violations;
@@ -31,7 +32,8 @@ impl ProcessArgs {
         Ok(())
     }
 
-    pub fn options(&self) -> Result<RunOptions> {
+    /// The run's options for a scenario ticking every `period_ns`.
+    pub fn options(&self, period_ns: u64) -> Result<RunOptions> {
         let connect_timeout = seconds("--connect-timeout-s", self.connect_timeout_s)
             .ok()
             .filter(|d| d.as_secs() <= MAX_CONNECT_TIMEOUT_S)
@@ -41,7 +43,10 @@ impl ProcessArgs {
                     self.connect_timeout_s
                 )
             })?;
-        let hang_after = parse_duration_flag("--hang-after", &self.hang_after)?;
+        let hang_after = match self.hang_after.as_str() {
+            "auto" => auto_hang_after(period_ns, self.safe_stop_after),
+            text => parse_duration_flag("--hang-after", text)?,
+        };
         if self.restart_backoff_ms > MAX_BACKOFF_MS {
             bail!(
                 "--restart-backoff-ms is {}: it must be at most {MAX_BACKOFF_MS} ms",
@@ -100,7 +105,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-run", scenario.name)));
     args.process.check_link_flags()?;
-    let mut opts = args.process.options()?;
+    let mut opts = args.process.options(scenario.period_ns())?;
     opts.mode = args.mode;
     opts.null_controller = args.null_controller;
     opts.agent_binary = args.agent_binary.clone();

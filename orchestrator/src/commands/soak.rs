@@ -64,7 +64,7 @@ impl SoakPlan {
             .clone()
             .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-soak", scenario.name)));
         args.process.check_link_flags()?;
-        let mut opts = args.process.options()?;
+        let mut opts = args.process.options(scenario.period_ns())?;
         opts.plots = !args.no_plots;
         opts.chaos = args.chaos.as_deref().map(ChaosSpec::parse).transpose()?;
         Ok(SoakPlan {

@@ -511,6 +511,7 @@ pub const RUN_OUTPUTS: &[&str] = &[
     "trajectories.png",
     "errors.png",
     "latency.png",
+    "latency-intervals.hlog",
     "hgrm",
     "link-keys",
 ];
