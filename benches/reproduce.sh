@@ -65,3 +65,21 @@ for r in b["rows"]:
           f"| platform floor p99 {r['floor_p99_us']:.0f} us, max {r['floor_max_us']:.0f} us; deadline {b['deadline_us']:.0f} us "
           f"| `orchestrator bench scenarios/paper-case-iii.toml --duration-s {sys.argv[2]}` |")
 PY
+
+# The link's security on against off, back to back: 2 of 8 agents remote at 100 Hz over loopback.
+for link in "tls/127.0.0.1:17471" "tcp/127.0.0.1:17472 --insecure-link"; do
+  name=$(echo "$link" | cut -c1-3)
+  # shellcheck disable=SC2086
+  "$bin" bench scenarios/paper-case-iii.toml --variants projection --rate-hz 100 \
+    --duration-s "$bench_s" --remote-counts 2 --link $link --out "$work/link-$name" >/dev/null 2>&1
+  python3 - "$work/link-$name/bench.json" "$link" "$bench_s" <<'PY'
+import json, sys
+b = json.load(open(sys.argv[1])); r = b["rows"][-1]; z = r["remote"]; link = sys.argv[2]
+what = "TLS, mutual certificates, sealed claims" if link.startswith("tls") else "plain TCP (--insecure-link)"
+print(f"| remote agents, 2 of 8 at 100 Hz over loopback, {what}: Zenoh loop p50 / p99 "
+      f"| {z['zenoh_loop_p50_us']:.0f} / {z['zenoh_loop_p99_us']:.0f} us; {z['link_misses']} link misses; "
+      f"{r['cpu_pct_of_one_core']:.0f} % of a core; {z['link_kbytes_per_s']:.0f} kB/s "
+      f"| local loop p50 {z['local_loop_p50_us']:.0f} us; floor p99 {r['floor_p99_us']:.0f} us; deadline {b['deadline_us']:.0f} us "
+      f"| `orchestrator bench scenarios/paper-case-iii.toml --variants projection --rate-hz 100 --remote-counts 2 --link {link}` |")
+PY
+done

@@ -113,6 +113,7 @@ fn stop(children: Vec<Child>) {
 fn iceoryx2_hub(o: &Options) -> Figures {
     let n = o.agents;
     let run_id = format!("transport{}", std::process::id());
+    let _domain = swarm_runtime::ipc::domain::RunDomain::claim(&run_id).unwrap();
     let services = RunServices::new(
         &run_id,
         RunShape {

@@ -420,7 +420,7 @@ fn values_that_cannot_be_meant_are_refused_with_their_rule() {
         (vec!["run", s, "--out", o, "--hang-after", "soon"], "--hang-after \"soon\""),
         (
             vec!["run", s, "--out", o, "--hang-after", "1ms"],
-            "--hang-after is 1ms: it must be at least 50ms",
+            "--hang-after is 1ms: it must be at least 20ms",
         ),
         (
             vec!["run", s, "--out", o, "--physics-core", "99"],
@@ -494,4 +494,49 @@ fn a_physics_process_that_records_no_tick_is_killed_and_the_run_reported() {
     );
     assert!(processes_with(&format!("--run-id {run_id} ")).is_empty());
     t.assert_no_files_left();
+}
+
+#[test]
+fn agents_killed_at_any_point_of_start_up_leave_no_file() {
+    let t = Isolated::new("startup-kills");
+    let scenario = case_iii(&t.dir, 2.0);
+    // Kills this close together land in every step of a process's start-up: creating its
+    // node, its services' segments, its ports.
+    for every in ["1ms", "5ms", "20ms"] {
+        let out = t.dir.join(every);
+        let chaos = format!("kill-every={every},seed=3");
+        let mut child = orchestrator()
+            .args(["soak", scenario.to_str().unwrap(), "--duration", "2"])
+            .args([
+                "--status-every-s",
+                "1",
+                "--chaos",
+                &chaos,
+                "--quiet",
+                "--no-plots",
+            ])
+            .arg("--out")
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        // A cleanup that blocked on a half-made segment would hang the supervisor here.
+        let ended = (0..3000).any(|_| {
+            std::thread::sleep(Duration::from_millis(20));
+            child.try_wait().unwrap().is_some()
+        });
+        if !ended {
+            let _ = child.kill();
+            panic!("the soak with kills every {every} did not end within 60 s");
+        }
+        let report = json(&out.join("report.json"));
+        let runtime = &report["runtime"];
+        assert!(
+            runtime["restarts"].as_array().unwrap().len() >= 8,
+            "{every}"
+        );
+        assert_eq!(runtime["iceoryx2_files_not_removed"], 0, "{every}");
+        t.assert_no_files_left();
+    }
 }

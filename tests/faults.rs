@@ -135,7 +135,7 @@ fn stale_files_of_a_killed_run_do_not_block_the_next_run() {
     assert!(r.status.success(), "{}", stderr(&r));
     let report = json(&next.join("report.json"));
     assert!(
-        report["runtime"]["stale_iceoryx2_nodes_removed"]
+        report["runtime"]["stale_iceoryx2_runs_removed"]
             .as_u64()
             .unwrap()
             >= 1

@@ -152,6 +152,7 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
     use swarm_runtime::ipc::{self, RunServices, RunShape};
     ipc::quiet_logging();
     let run_id = format!("noallocloan{}", std::process::id());
+    let _domain = swarm_runtime::ipc::domain::RunDomain::claim(&run_id).unwrap();
     let services = RunServices::new(
         &run_id,
         RunShape {
@@ -160,7 +161,7 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
         },
     )
     .unwrap();
-    let node = ipc::create_node("loan-check").unwrap();
+    let node = services.create_node("loan-check").unwrap();
     let m = services.measurements(&node, 0, true).unwrap();
     let publisher = ipc::batch_publisher(&m, "measurement publisher", 0, 3).unwrap();
     let subscriber = m.subscriber_builder().create().unwrap();
@@ -221,6 +222,7 @@ fn physics_tick_and_agent_wakeup_allocate_only_iceoryx2_loans() {
     let n = scenario.agents.len();
     ipc::quiet_logging();
     let run_id = format!("noalloc{}", std::process::id());
+    let _domain = swarm_runtime::ipc::domain::RunDomain::claim(&run_id).unwrap();
     let services = RunServices::new(
         &run_id,
         RunShape {

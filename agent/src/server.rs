@@ -141,7 +141,7 @@ impl AgentServer {
         factory: &dyn ControllerFactory,
         timeout: Duration,
     ) -> Result<AgentServer, ServerError> {
-        let node = ipc::create_node(&format!("agents-{process}"))?;
+        let node = services.create_node(&format!("agents-{process}"))?;
         let agents = ProcessControllers::build(scenario, indices, factory)?;
         let m = open_with_retry(timeout, || services.measurements(&node, process, false))?;
         let c = open_with_retry(timeout, || services.commands(&node, process, false))?;

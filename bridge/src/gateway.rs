@@ -185,7 +185,7 @@ pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
         }
     }
 
-    let node = ipc::create_node(&format!("gateway-{h}-out"))?;
+    let node = plan.services.create_node(&format!("gateway-{h}-out"))?;
     let timeout = plan.connect_timeout;
     let m = open_with_retry(timeout, || plan.services.measurements(&node, h, false))?;
     let measurements = m.subscriber_builder().create().map_err(IpcError::port(
@@ -404,7 +404,7 @@ fn inbound(
     let (h, agents, timeout) = (side.h, side.agents, side.timeout);
     let (services, session, key) = (&side.services, &side.session, side.key.as_str());
     let ports = (|| -> Result<_, GatewayError> {
-        let node = ipc::create_node(&format!("gateway-{h}-in"))?;
+        let node = services.create_node(&format!("gateway-{h}-in"))?;
         let c = open_with_retry(timeout, || services.commands(&node, h, false))?;
         let publisher = ipc::batch_publisher(&c, "command publisher", h, agents)?;
         let ready_service = open_with_retry(timeout, || services.commands_ready(&node, false))?;

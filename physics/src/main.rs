@@ -55,6 +55,10 @@ struct Args {
     /// each fault.
     #[arg(long)]
     record: Option<RecordMode>,
+    /// Milliseconds between rewrites of `.run/liveness.json`, which the supervisor reads to
+    /// find hung agent processes (1 to 1000).
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    liveness_every_ms: u64,
 }
 
 fn main() {
@@ -160,8 +164,7 @@ fn telemetry_config(args: &Args, scenario: &swarm_model::Scenario) -> TelemetryC
     TelemetryConfig {
         status_path: p.status_dir.join("status.json"),
         liveness_path: p.status_dir.join("liveness.json"),
-        // Every 20 ms: a hang is seen within this of the limit, at little cost to the loop.
-        liveness_every: Duration::from_millis(20),
+        liveness_every: Duration::from_millis(args.liveness_every_ms),
         ids: scenario.ids(),
         log_path: args.out.join("latency-intervals.hlog"),
         status_every_ticks: scenario.ticks_per_second(),

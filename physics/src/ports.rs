@@ -56,7 +56,7 @@ impl PhysicsPorts {
         services: &RunServices,
         processes: &[std::ops::Range<usize>],
     ) -> Result<PhysicsPorts, IpcError> {
-        let node = ipc::create_node("physics")?;
+        let node = services.create_node("physics")?;
         let mut measurement_services = Vec::with_capacity(processes.len());
         let mut command_services = Vec::with_capacity(processes.len());
         let mut measurements = Vec::with_capacity(processes.len());

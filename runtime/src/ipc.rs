@@ -29,6 +29,7 @@ pub type Ipc = ipc::Service;
 #[cfg(feature = "semaphore-event")]
 pub type Ipc = variant::SemaphoreIpc;
 
+pub mod domain;
 pub mod variant;
 
 /// Whether a listener's timed wait polls (the semaphore event's does, yielding and sleeping in
@@ -97,7 +98,7 @@ pub enum IpcError {
         source: Cause,
     },
     /// The node listing that finds dead nodes failed.
-    #[error("cannot list the iceoryx2 nodes on this host")]
+    #[error("cannot list the iceoryx2 nodes of the run")]
     ListNodes {
         #[source]
         source: iceoryx2::node::NodeListFailure,
@@ -153,6 +154,8 @@ pub struct RunShape {
 pub struct RunServices {
     prefix: String,
     shape: RunShape,
+    /// The run's own iceoryx2 domain ([`domain`]).
+    config: Config,
 }
 
 impl RunServices {
@@ -169,7 +172,13 @@ impl RunServices {
         Ok(RunServices {
             prefix: format!("swarm/{run_id}"),
             shape,
+            config: domain::config(run_id)?,
         })
+    }
+
+    /// A node of this run in the run's domain, named after the process's role.
+    pub fn create_node(&self, name: &str) -> Result<Node<Ipc>, IpcError> {
+        create_node(name, &self.config)
     }
 
     pub fn shape(&self) -> RunShape {
@@ -286,9 +295,7 @@ impl RunServices {
     }
 }
 
-/// A node of this run, named after the process's role. Dead nodes of earlier runs that were
-/// killed are cleaned up on creation (iceoryx2's default), so stale files never block a run.
-pub fn create_node(name: &str) -> Result<Node<Ipc>, IpcError> {
+fn create_node(name: &str, config: &Config) -> Result<Node<Ipc>, IpcError> {
     let node_name = NodeName::new(name).map_err(|e| IpcError::Name {
         kind: "node",
         name: name.to_string(),
@@ -296,6 +303,7 @@ pub fn create_node(name: &str) -> Result<Node<Ipc>, IpcError> {
     })?;
     NodeBuilder::new()
         .name(&node_name)
+        .config(config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
         .map_err(|source| IpcError::Node {
@@ -366,13 +374,27 @@ pub struct Cleanup {
     /// Dead nodes that could not be removed (another process is removing them, or no
     /// permission).
     pub failed: usize,
+    /// Segments a killed process left empty, removed first.
+    pub unsized_removed: usize,
+    /// Nothing else was done: an empty segment is too young to tell a dead process's from one
+    /// being made (iceoryx2 would wait for ever on it); call again a few ms later.
+    pub deferred: bool,
 }
 
-/// Removes the files of every dead iceoryx2 node on this host: what a run that was killed
-/// (SIGKILL, power loss) left in /dev/shm and /tmp/iceoryx2.
-pub fn remove_dead_nodes() -> Result<Cleanup, IpcError> {
-    let mut cleanup = Cleanup::default();
-    Node::<Ipc>::list(Config::global_config(), |state| {
+/// Removes the files of every dead iceoryx2 node of run `run_id`: a killed agent process's, so
+/// that its successor can take its ports. Call it once the dead process is reaped.
+pub fn remove_dead_nodes(run_id: &str) -> Result<Cleanup, IpcError> {
+    let found = domain::remove_unsized_segments(run_id, UNSIZED_MIN_AGE);
+    let mut cleanup = Cleanup {
+        unsized_removed: found.removed,
+        deferred: found.young > 0,
+        ..Cleanup::default()
+    };
+    if cleanup.deferred {
+        return Ok(cleanup);
+    }
+    let config = domain::config(run_id)?;
+    Node::<Ipc>::list(&config, |state| {
         if let NodeState::Dead(view) = state {
             match view.try_remove_stale_resources() {
                 Ok(()) => cleanup.removed += 1,
@@ -384,6 +406,10 @@ pub fn remove_dead_nodes() -> Result<Cleanup, IpcError> {
     .map_err(|source| IpcError::ListNodes { source })?;
     Ok(cleanup)
 }
+
+/// How long a shared-memory segment stays empty before it is taken for a killed process's: a
+/// live process sizes one microseconds after creating it.
+pub const UNSIZED_MIN_AGE: Duration = Duration::from_millis(20);
 
 #[cfg(test)]
 mod tests {
@@ -404,15 +430,17 @@ mod tests {
     #[test]
     fn a_short_timed_wait_returns_without_a_notification() {
         quiet_logging();
+        let run_id = format!("timeout{}", std::process::id());
+        let _domain = domain::RunDomain::claim(&run_id).unwrap();
         let services = RunServices::new(
-            &format!("timeout{}", std::process::id()),
+            &run_id,
             RunShape {
                 agents: 1,
                 processes: 1,
             },
         )
         .unwrap();
-        let node = create_node("timeout-check").unwrap();
+        let node = services.create_node("timeout-check").unwrap();
         let wake = services.wake(&node, 0, true).unwrap();
         let listener = wake.listener_builder().create().unwrap();
         for remaining_ns in [1_000, 1_500, 20_000] {

@@ -180,9 +180,17 @@ pub struct RuntimeReport {
     /// Restarts per agent process.
     pub restart_counts: Vec<u32>,
     pub realtime: RealtimeSection,
-    pub stale_iceoryx2_nodes_removed: usize,
-    pub stale_iceoryx2_nodes_not_removed: usize,
-    pub dead_iceoryx2_nodes_removed_after_run: usize,
+    /// Earlier runs killed with their supervisor whose iceoryx2 files this run removed first.
+    pub stale_iceoryx2_runs_removed: usize,
+    pub stale_iceoryx2_files_removed: usize,
+    /// Files of this run left at its end (a killed process's, including those no node owned:
+    /// a process killed while it created its node or a service), removed with its domain.
+    pub iceoryx2_files_removed_after_run: usize,
+    /// Shared-memory segments that processes killed while creating them left empty, removed
+    /// during the run (physics would otherwise block on one).
+    pub iceoryx2_unsized_segments_removed: usize,
+    /// Files that could not be removed (no permission): what a user must remove by hand.
+    pub iceoryx2_files_not_removed: usize,
     pub null_controller: bool,
     /// The sensing margin the measured control-loop latency needs, per follower, beside
     /// `delta_safe`.

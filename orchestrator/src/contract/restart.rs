@@ -82,16 +82,23 @@ impl Restart {
     }
 }
 
-/// `--hang-after auto`: 60 % of the safe stop's horizon (`safe_stop_after` ticks of
-/// `period_ns`), so that a hung process is replaced before its robots brake, and never under
-/// 50 ms or two ticks (the supervisor reads liveness every 20 ms) nor over 200 ms.
+/// `--hang-after auto`: 40 % of the safe stop's horizon (`safe_stop_after` ticks of
+/// `period_ns`), so that a hung process is found and replaced (about 35 ms more) before its
+/// robots brake, and never under 30 ms or two ticks nor over 200 ms.
 pub fn auto_hang_after(period_ns: u64, safe_stop_after: u32) -> Duration {
     let horizon = Duration::from_nanos(period_ns.saturating_mul(u64::from(safe_stop_after)));
-    let floor = Duration::from_millis(50).max(Duration::from_nanos(period_ns.saturating_mul(2)));
+    let floor = Duration::from_millis(30).max(Duration::from_nanos(period_ns.saturating_mul(2)));
     horizon
-        .mul_f64(0.6)
+        .mul_f64(0.4)
         .min(Duration::from_millis(200))
         .max(floor)
+}
+
+/// How often physics rewrites the liveness board the supervisor reads: a quarter of the hang
+/// threshold, so a hang is seen within a quarter of it, between 5 ms (the board's cost at
+/// thousands of agents) and 20 ms.
+pub fn liveness_every(hang_after: Duration) -> Duration {
+    (hang_after / 4).clamp(Duration::from_millis(5), Duration::from_millis(20))
 }
 
 impl Default for RestartPolicy {
@@ -123,12 +130,16 @@ mod tests {
     #[test]
     fn an_automatic_hang_threshold_replaces_a_process_before_its_robots_brake() {
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
-        // 1 kHz, brake after 100 ticks (100 ms): 60 ms.
-        assert!((ms(auto_hang_after(1_000_000, 100)) - 60.0).abs() < 1e-9);
+        // 1 kHz, brake after 100 ticks (100 ms): 40 ms.
+        assert!((ms(auto_hang_after(1_000_000, 100)) - 40.0).abs() < 1e-9);
         // 100 Hz: the horizon is 1 s; capped at 200 ms.
         assert!((ms(auto_hang_after(10_000_000, 100)) - 200.0).abs() < 1e-9);
-        // A short horizon never goes under 50 ms, nor under two ticks.
-        assert!((ms(auto_hang_after(1_000_000, 10)) - 50.0).abs() < 1e-9);
+        // A short horizon never goes under 30 ms, nor under two ticks.
+        assert!((ms(auto_hang_after(1_000_000, 10)) - 30.0).abs() < 1e-9);
         assert!((ms(auto_hang_after(200_000_000, 1)) - 400.0).abs() < 1e-9);
+        // The board is read at a quarter of the threshold, within [5, 20] ms.
+        assert!((ms(liveness_every(Duration::from_millis(40))) - 10.0).abs() < 1e-9);
+        assert!((ms(liveness_every(Duration::from_millis(20))) - 5.0).abs() < 1e-9);
+        assert!((ms(liveness_every(Duration::from_millis(200))) - 20.0).abs() < 1e-9);
     }
 }

@@ -3,6 +3,7 @@
 
 pub use crate::contract::process::AgentDeath;
 
+use crate::contract::restart::liveness_every;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -51,6 +52,8 @@ pub struct LaunchPlan {
     pub deadline_us: Option<u64>,
     pub spin_us: u64,
     pub safe_stop_after: u32,
+    /// The supervisor's hang threshold, which sets how often physics rewrites its liveness.
+    pub hang_after: Duration,
     pub connect_timeout: Duration,
     pub null_controller: bool,
     /// The agent binary, when not `agent` in `bin_dir`.
@@ -179,7 +182,11 @@ pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
     cmd.args(plan.process_args(plan.physics_core).to_args())
         .arg("--out")
         .arg(&plan.out)
-        .args(["--safe-stop-after", &plan.safe_stop_after.to_string()]);
+        .args(["--safe-stop-after", &plan.safe_stop_after.to_string()])
+        .args([
+            "--liveness-every-ms",
+            &liveness_every(plan.hang_after).as_millis().to_string(),
+        ]);
     if plan.lockstep {
         cmd.arg("--lockstep");
     }

@@ -24,6 +24,11 @@ use swarm_runtime::{ipc, signals};
 const POLL: Duration = Duration::from_millis(5);
 /// A restarted process that has not answered yet is not called hung before this (it is still
 /// starting: reading the scenario, building controllers, connecting).
+/// How often the run's unsized shared-memory segments are swept, and how old one must be.
+/// A process killed between creating a segment and sizing it leaves it empty, and iceoryx2
+/// 0.10 waits for ever to open an empty segment: physics, connecting to the process's
+/// successor, would hang on it ([`swarm_runtime::ipc::domain::remove_unsized_segments`]).
+const UNSIZED_SWEEP_EVERY: Duration = Duration::from_millis(20);
 const STARTUP_GRACE: Duration = Duration::from_secs(2);
 /// A process that answered for this long before failing restarts after the base backoff again.
 const STABLE_AFTER: Duration = Duration::from_secs(1);
@@ -69,6 +74,8 @@ pub struct Supervision {
     pub ended_ns: u64,
     /// Physics recorded no tick for [`PHYSICS_SILENT`] and was killed: when it went silent.
     pub physics_hung_since_ns: Option<u64>,
+    /// Shared-memory segments that killed processes left empty, removed while the run went.
+    pub unsized_segments_removed: usize,
 }
 
 /// Why and since when the supervisor killed a process.
@@ -125,6 +132,7 @@ pub fn launch_and_supervise(
             s.respawn_if_due(h, liveness.as_ref());
             s.note_rejoin(h, liveness.as_ref());
         }
+        s.sweep_unsized_segments();
         s.report_to(monitor);
         std::thread::sleep(POLL);
     };
@@ -149,6 +157,8 @@ struct Supervisor<'a> {
     /// The last liveness tick seen and since when it has not moved.
     physics_progress: Option<(u64, u64)>,
     physics_hung_since_ns: Option<u64>,
+    last_sweep: Instant,
+    unsized_segments_removed: usize,
 }
 
 impl<'a> Supervisor<'a> {
@@ -211,7 +221,20 @@ impl<'a> Supervisor<'a> {
             running_since: None,
             physics_progress: None,
             physics_hung_since_ns: None,
+            last_sweep: Instant::now(),
+            unsized_segments_removed: 0,
         })
+    }
+
+    /// Removes the run's segments killed processes left empty, before physics or a new
+    /// process blocks on one.
+    fn sweep_unsized_segments(&mut self) {
+        if self.last_sweep.elapsed() < UNSIZED_SWEEP_EVERY {
+            return;
+        }
+        self.last_sweep = Instant::now();
+        self.unsized_segments_removed +=
+            ipc::domain::remove_unsized_segments(&self.plan.run_id, ipc::UNSIZED_MIN_AGE).removed;
     }
 
     /// Passes a stop request on to physics, notes when it started running, reads its liveness
@@ -367,10 +390,16 @@ impl<'a> Supervisor<'a> {
         if slot.respawn_at.is_none_or(|at| Instant::now() < at) || self.interrupted {
             return;
         }
-        slot.respawn_at = None;
         // The dead process is reaped: its node reads as dead and its ports are freed, so the
-        // new one can take them (one publisher per service stays enforced).
-        let _ = ipc::remove_dead_nodes();
+        // new one can take them (one publisher per service stays enforced). Not while a
+        // segment it may have left half made is too young to tell: the next poll tries again.
+        if let Ok(cleanup) = ipc::remove_dead_nodes(&self.plan.run_id) {
+            self.unsized_segments_removed += cleanup.unsized_removed;
+            if cleanup.deferred {
+                return;
+            }
+        }
+        slot.respawn_at = None;
         slot.spawned_ns = now_ns();
         match spawn_agent(self.plan, h) {
             Ok(child) => {
@@ -453,6 +482,7 @@ impl<'a> Supervisor<'a> {
             wall_time_s: self.started.elapsed().as_secs_f64(),
             ended_ns,
             physics_hung_since_ns: self.physics_hung_since_ns,
+            unsized_segments_removed: self.unsized_segments_removed,
         }
     }
 }

@@ -10,7 +10,7 @@ use std::time::Duration;
 pub const MIN_REALTIME_PERIOD_NS: u64 = 100_000;
 /// The supervisor reads liveness every 20 ms: a shorter hang threshold would call a tick in
 /// flight a hang.
-pub const MIN_HANG_AFTER: Duration = Duration::from_millis(50);
+pub const MIN_HANG_AFTER: Duration = Duration::from_millis(20);
 
 pub(crate) fn check_options(opts: &RunOptions, period_ns: u64) -> Result<(), RunError> {
     check_deadline(opts.deadline_us, period_ns)?;
@@ -101,7 +101,7 @@ fn check_hang_after(hang_after: Duration, period_ns: u64) -> Result<(), RunError
             flag: "--hang-after",
             value: format!("{hang_after:?}"),
             rule: format!(
-                "it must be at least {floor:?}: the larger of {MIN_HANG_AFTER:?} (the supervisor reads liveness every 20 ms) and two ticks, or a live process would be killed as hung"
+                "it must be at least {floor:?}: the larger of {MIN_HANG_AFTER:?} (physics rewrites the liveness the supervisor reads every 5 ms at the fastest) and two ticks, or a live process would be killed as hung"
             ),
         });
     }
@@ -150,10 +150,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("--hang-after is 1ms") && e.contains("at least 50ms"),
+            e.contains("--hang-after is 1ms") && e.contains("at least 20ms"),
             "{e}"
         );
-        // At 10 Hz two ticks are longer than 50 ms.
+        // At 10 Hz two ticks are longer than 20 ms.
         let e = check_hang_after(Duration::from_millis(150), 100_000_000)
             .unwrap_err()
             .to_string();

@@ -37,8 +37,9 @@ use std::time::Duration;
 use swarm_model::Scenario;
 use swarm_recording::RecordMode;
 use swarm_runtime::files::{FileError, Reservation};
+use swarm_runtime::ipc;
+use swarm_runtime::ipc::domain::{self, RunDomain};
 use swarm_runtime::ipc::IpcError;
-use swarm_runtime::ipc::{self, Cleanup};
 
 /// How tick times are kept.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Default)]
@@ -198,7 +199,6 @@ pub struct RunOutcome {
     pub supervision: Supervision,
     pub latency: LatencySet,
     pub report: RunReport,
-    pub cleanup: Cleanup,
     pub files: Vec<String>,
 }
 
@@ -286,8 +286,13 @@ pub fn run_swarm_monitored(
         physics_json: &folder.physics_json,
     };
     ipc::quiet_logging();
-    let cleanup = ipc::remove_dead_nodes()?;
+    let stale = domain::remove_stale_domains();
     let plan = launch_plan(scenario, opts, out, &folder)?;
+    let run_domain = RunDomain::claim(&plan.run_id).map_err(|source| RunError::Folder {
+        action: "claim the run's iceoryx2 domain in",
+        path: PathBuf::from(domain::DOMAINS_DIR),
+        source,
+    })?;
     let link = match &opts.remote {
         Some(r) => Some(link::open_link(
             r,
@@ -304,9 +309,13 @@ pub fn run_swarm_monitored(
     let (supervision, floor) = supervise_probed(&plan, opts, &folder, monitor);
     let remote = link.map(|l| l.finish(&folder.status_dir));
     let supervision = supervision?;
-    // An agent process that was killed left its files; every process is reaped now, so
-    // its node reads as dead and is removed here rather than by the next run.
-    let after = remove_dead_nodes_settled()?;
+    // Every process is reaped now, so the whole domain goes: the files of the nodes of killed
+    // processes and what no node owns (a process killed while it created its node or a
+    // service), which iceoryx2's dead-node cleanup would not find.
+    let ipc_files = IpcFiles {
+        stale,
+        left: run_domain.remove(),
+    };
     if supervision.aborted_startup {
         let why = format!(
             "{} before every agent connected (its own message is above)",
@@ -328,8 +337,7 @@ pub fn run_swarm_monitored(
         misses: accounts.misses.split.clone(),
         margin: accounts.margin.clone(),
         remote,
-        cleanup,
-        after,
+        ipc_files,
     };
     let mut report = run_report(
         scenario,
@@ -358,7 +366,6 @@ pub fn run_swarm_monitored(
         supervision,
         latency: set,
         report,
-        cleanup,
         files,
     })
 }
@@ -596,6 +603,7 @@ fn launch_plan(
         deadline_us: opts.deadline_us,
         spin_us: opts.spin_us,
         safe_stop_after: opts.safe_stop_after,
+        hang_after: opts.restart.hang_after,
         connect_timeout: opts.connect_timeout,
         null_controller: opts.null_controller,
         agent_binary: opts.agent_binary.clone(),
@@ -680,9 +688,15 @@ struct RuntimeExtras {
     misses: MissSplit,
     margin: MarginReport,
     remote: Option<RemoteReport>,
-    /// Stale nodes removed before the run, and dead ones after it.
-    cleanup: Cleanup,
-    after: Cleanup,
+    ipc_files: IpcFiles,
+}
+
+/// The iceoryx2 files removed around a run.
+struct IpcFiles {
+    /// Of earlier runs whose supervisor was killed, before this one.
+    stale: domain::Removed,
+    /// What was left of the run's domain at its end.
+    left: domain::Removed,
 }
 
 /// `report.json` of a run of processes.
@@ -774,9 +788,11 @@ fn run_report(
             physics: result.realtime.clone(),
             agent_processes: read_process_statuses(&folder.status_dir, processes),
         },
-        stale_iceoryx2_nodes_removed: extras.cleanup.removed,
-        stale_iceoryx2_nodes_not_removed: extras.cleanup.failed,
-        dead_iceoryx2_nodes_removed_after_run: extras.after.removed,
+        stale_iceoryx2_runs_removed: extras.ipc_files.stale.runs,
+        stale_iceoryx2_files_removed: extras.ipc_files.stale.files,
+        iceoryx2_files_removed_after_run: extras.ipc_files.left.files,
+        iceoryx2_unsized_segments_removed: supervision.unsized_segments_removed,
+        iceoryx2_files_not_removed: extras.ipc_files.stale.failed + extras.ipc_files.left.failed,
         null_controller: opts.null_controller,
         margin: Some(extras.margin),
         remote: extras.remote,
@@ -796,22 +812,6 @@ impl Drop for Handover<'_> {
         let _ = std::fs::remove_file(self.physics_json);
         let _ = std::fs::remove_dir_all(self.status_dir);
     }
-}
-
-/// Removes the dead nodes the run left (a killed agent's or physics's), until none is left: a
-/// removal can fail while another process of the run is still closing its own ports.
-fn remove_dead_nodes_settled() -> Result<Cleanup, IpcError> {
-    let mut total = Cleanup::default();
-    for _ in 0..20 {
-        let round = ipc::remove_dead_nodes()?;
-        total.removed += round.removed;
-        total.failed = round.failed;
-        if round.failed == 0 {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    Ok(total)
 }
 
 #[cfg(test)]

@@ -24,26 +24,14 @@ pub const LOG_SCHEMA: &str = "foxglove.Log";
 pub const AGENT_STATE_SCHEMA: &str = "swarm.AgentState";
 pub const RIGIDITY_SCHEMA: &str = "swarm.Rigidity";
 
-/// JSON Schemas of the topics (Foxglove recognises its own by name; these describe the fields
-/// used here for every other tool).
+mod schemas;
+
+/// JSON Schemas of the topics: Foxglove's own in full, and the runtime's.
 pub fn json_schema(name: &str) -> Value {
-    let time = json!({"type": "object", "properties": {
-        "sec": {"type": "integer"}, "nsec": {"type": "integer"}}});
+    let time = schemas::time();
     match name {
-        SCENE_SCHEMA => json!({
-            "title": SCENE_SCHEMA, "type": "object",
-            "properties": {
-                "deletions": {"type": "array"},
-                "entities": {"type": "array", "items": {"type": "object", "properties": {
-                    "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
-                    "spheres": {"type": "array"}, "lines": {"type": "array"},
-                    "texts": {"type": "array"}}}}}}),
-        LOG_SCHEMA => json!({
-            "title": LOG_SCHEMA, "type": "object",
-            "properties": {
-                "timestamp": time, "level": {"type": "integer", "minimum": 0, "maximum": 5},
-                "message": {"type": "string"}, "name": {"type": "string"},
-                "file": {"type": "string"}, "line": {"type": "integer"}}}),
+        SCENE_SCHEMA => schemas::scene_update(),
+        LOG_SCHEMA => schemas::log(),
         AGENT_STATE_SCHEMA => json!({
             "title": AGENT_STATE_SCHEMA, "type": "object",
             "properties": {
@@ -429,18 +417,25 @@ mod tests {
     use super::*;
     use swarm_world::World;
 
-    #[test]
-    fn the_scene_draws_every_robot_and_paints_broken_reference_links_red() {
+    /// The embedded case (iii) at its start: the scenario, its facts, its first frame and the
+    /// sensing edges of that frame.
+    fn case_iii_at_start() -> (Scenario, SwarmFacts, Frame, Vec<(usize, usize)>) {
         let s = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "t").unwrap();
         let facts = SwarmFacts::new(&s);
-        let n = s.agents.len();
-        let mut frame = Frame::new(n);
+        let mut frame = Frame::new(s.agents.len());
         frame.positions = World::new(&s)
             .bodies()
             .iter()
             .map(|b| b.position())
             .collect();
         let edges = facts.range.edges(&frame.positions);
+        (s, facts, frame, edges)
+    }
+
+    #[test]
+    fn the_scene_draws_every_robot_and_paints_broken_reference_links_red() {
+        let (s, facts, mut frame, edges) = case_iii_at_start();
+        let n = s.agents.len();
         let v = serde_json::to_value(scene(&facts, &frame, &edges)).unwrap();
         let e = &v["entities"][0];
         assert_eq!(e["spheres"].as_array().unwrap().len(), n);
@@ -472,5 +467,82 @@ mod tests {
         assert_eq!(t, json!({"sec": 12, "nsec": 345_678_901}));
         let l = serde_json::to_value(log(1, Level::Warning, "physics", "agent 3 missed 3 ticks"));
         assert_eq!(l.unwrap()["level"], 3);
+    }
+
+    /// Whether `value` conforms to `schema` as far as this recording's schemas go: the type,
+    /// every property known, integer enums one of their members, array items each conforming.
+    fn conforms(value: &Value, schema: &Value, at: &str) -> Result<(), String> {
+        if let Some(members) = schema["oneOf"].as_array() {
+            return members
+                .iter()
+                .any(|m| m["const"] == *value)
+                .then_some(())
+                .ok_or(format!("{at}: {value} is no member"));
+        }
+        let ok = match schema["type"].as_str() {
+            Some("object") => value.as_object().is_some_and(|o| {
+                o.iter().all(|(k, v)| {
+                    conforms(v, &schema["properties"][k], &format!("{at}.{k}")).is_ok()
+                })
+            }),
+            Some("array") => value.as_array().is_some_and(|a| {
+                a.iter()
+                    .all(|v| conforms(v, &schema["items"], &format!("{at}[]")).is_ok())
+            }),
+            Some("number") => value.is_number(),
+            Some("integer") => value.is_u64() || value.is_i64(),
+            Some("string") => value.is_string(),
+            Some("boolean") => value.is_boolean(),
+            _ => false,
+        };
+        ok.then_some(())
+            .ok_or(format!("{at}: {value} does not conform"))
+    }
+
+    #[test]
+    fn the_foxglove_schemas_are_complete_and_every_message_conforms() {
+        let scene_schema = json_schema(SCENE_SCHEMA);
+        let entity = &scene_schema["properties"]["entities"]["items"];
+        let primitives = [
+            "arrows",
+            "cubes",
+            "spheres",
+            "cylinders",
+            "lines",
+            "triangles",
+            "texts",
+            "models",
+        ];
+        for p in primitives {
+            let items = &entity["properties"][p]["items"];
+            assert!(
+                items["title"].as_str().unwrap().starts_with("foxglove."),
+                "{p}"
+            );
+            assert!(items["properties"]["pose"].is_object(), "{p} has a pose");
+        }
+        let line = &entity["properties"]["lines"]["items"]["properties"];
+        assert_eq!(line["type"]["oneOf"].as_array().unwrap().len(), 3);
+        let log_schema = json_schema(LOG_SCHEMA);
+        assert_eq!(
+            log_schema["properties"]["level"]["oneOf"]
+                .as_array()
+                .unwrap()
+                .len(),
+            6
+        );
+
+        let (_, facts, frame, edges) = case_iii_at_start();
+        let scene = serde_json::to_value(scene(&facts, &frame, &edges)).unwrap();
+        conforms(&scene, &scene_schema, "scene").unwrap();
+        let log = serde_json::to_value(log(7, Level::Error, "physics", "agent 3 down")).unwrap();
+        conforms(&log, &log_schema, "log").unwrap();
+        // The check itself refuses what does not conform.
+        let mut bad = log.clone();
+        bad["level"] = json!(9);
+        assert!(conforms(&bad, &log_schema, "log").is_err());
+        bad["level"] = json!(2);
+        bad["unknown"] = json!(1);
+        assert!(conforms(&bad, &log_schema, "log").is_err());
     }
 }
