@@ -108,10 +108,21 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     }
     let outcome = run_swarm_monitored(&text, &scenario, &out, &opts, &mut |v| monitor.observe(v))?;
     let shm_after = shared_memory_files();
-    let leftover: Vec<&String> = shm_after
+    // Only files of this run's own domain are its own: another run on the host may start or
+    // end beside it.
+    let tag = outcome
+        .report
+        .runtime
+        .as_ref()
+        .map(|rt| swarm_runtime::ipc::domain::tag(&rt.run_id));
+    let (leftover, elsewhere): (Vec<&String>, Vec<&String>) = shm_after
         .iter()
         .filter(|f| !shm_before.contains(f))
-        .collect();
+        .partition(|f| {
+            tag.as_ref().is_none_or(|t| {
+                f.contains(&format!("iox2_{t}_")) || f.contains(&format!("/runs/{t}/"))
+            })
+        });
     let trend = trends(&monitor.samples);
     let summary = &outcome.summary;
 
@@ -156,6 +167,7 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
             before: shm_before.len(),
             after: shm_after.len(),
             left_by_the_run: leftover.iter().map(|f| f.to_string()).collect(),
+            new_of_other_runs: elsewhere.len(),
         },
         limits,
         passed: failures.is_empty(),

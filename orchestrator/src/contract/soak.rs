@@ -83,8 +83,12 @@ pub struct SoakReport {
 pub struct SharedMemoryFiles {
     pub before: usize,
     pub after: usize,
-    /// Files present after the soak that were not before it.
+    /// Files of the run's own iceoryx2 domain present after the soak.
     pub left_by_the_run: Vec<String>,
+    /// Files present after the soak that were not before it, of other runs' domains (runs
+    /// beside it on the host): not the soak's, so no failure.
+    #[serde(default)]
+    pub new_of_other_runs: usize,
 }
 
 /// The pass/fail limits a `run` or a `soak` is held to (`soak.json` `limits`).

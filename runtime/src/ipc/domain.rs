@@ -146,7 +146,9 @@ impl RunDomain {
     /// name held by a live run (two run ids with one hash) is refused, never shared.
     pub fn claim(run_id: &str) -> std::io::Result<RunDomain> {
         let tag = tag(run_id);
-        std::fs::create_dir_all(root(&tag))?;
+        // The lock before the root: a root without a lock and without files is anyone's to
+        // remove (`remove_stale_domains`).
+        std::fs::create_dir_all(DOMAINS_DIR)?;
         let mut lock = OpenOptions::new()
             .create(true)
             .truncate(false)
@@ -161,6 +163,7 @@ impl RunDomain {
         })?;
         lock.set_len(0)?;
         write!(lock, "{}", std::process::id())?;
+        std::fs::create_dir_all(root(&tag))?;
         Ok(RunDomain {
             tag,
             lock: Some(lock),
@@ -199,6 +202,7 @@ pub fn remove_stale_domains() -> Removed {
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
         let Some(tag) = name.strip_suffix(".lock") else {
+            total.add(remove_if_unowned(&entry.path(), &name));
             continue;
         };
         let Ok(mut lock) = OpenOptions::new().read(true).write(true).open(entry.path()) else {
@@ -219,6 +223,34 @@ pub fn remove_stale_domains() -> Removed {
         let _ = std::fs::remove_file(entry.path());
     }
     total
+}
+
+/// A domain no orchestrator claimed (its processes were started by hand or by a test) keeps
+/// iceoryx2's management segment and empty folders when its last process ends: removed once no
+/// file is left under its root, which a live node always has (its monitor).
+fn remove_if_unowned(root_dir: &Path, tag: &str) -> Removed {
+    let claimed = Path::new(DOMAINS_DIR).join(format!("{tag}.lock")).exists();
+    if claimed || !root_dir.is_dir() || holds_a_file(root_dir) {
+        return Removed::default();
+    }
+    let mut removed = remove_domain_files(tag);
+    removed.runs = 1;
+    removed
+}
+
+fn holds_a_file(dir: &Path) -> bool {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .any(|e| {
+            let path = e.path();
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                holds_a_file(&path)
+            } else {
+                true
+            }
+        })
 }
 
 /// Whether the process `pid` (as the lock file holds it) exists. A lock whose owner did not get
@@ -297,6 +329,20 @@ mod tests {
         let removed = remove_stale_domains();
         assert!(removed.runs >= 1 && removed.files >= 1);
         assert!(!root(&tag).exists() && !lock_path(&tag).exists());
+    }
+
+    #[test]
+    fn an_unclaimed_domain_goes_once_no_node_file_is_left() {
+        let tag = tag(&format!("domainunowned{}", std::process::id()));
+        let shm = Path::new(SHM_DIR).join(format!("{}x.global_mgmt", shm_prefix(&tag)));
+        std::fs::create_dir_all(root(&tag).join("nodes")).unwrap();
+        std::fs::write(root(&tag).join("nodes/monitor"), b"x").unwrap();
+        std::fs::write(&shm, b"x").unwrap();
+        remove_stale_domains();
+        assert!(shm.exists(), "a node file is left: it may be live");
+        std::fs::remove_file(root(&tag).join("nodes/monitor")).unwrap();
+        remove_stale_domains();
+        assert!(!shm.exists() && !root(&tag).exists());
     }
 
     #[test]
