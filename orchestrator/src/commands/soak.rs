@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 use swarm_model::Scenario;
+use swarm_runtime::ipc::domain;
 
 /// A soak as its flags describe it, checked before anything starts.
 struct SoakPlan {
@@ -110,19 +111,11 @@ pub fn run(args: &SoakArgs) -> Result<ExitCode> {
     let shm_after = shared_memory_files();
     // Only files of this run's own domain are its own: another run on the host may start or
     // end beside it.
-    let tag = outcome
-        .report
-        .runtime
-        .as_ref()
-        .map(|rt| swarm_runtime::ipc::domain::tag(&rt.run_id));
+    let run_id = outcome.report.runtime.as_ref().map(|rt| rt.run_id.as_str());
     let (leftover, elsewhere): (Vec<&String>, Vec<&String>) = shm_after
         .iter()
         .filter(|f| !shm_before.contains(f))
-        .partition(|f| {
-            tag.as_ref().is_none_or(|t| {
-                f.contains(&format!("iox2_{t}_")) || f.contains(&format!("/runs/{t}/"))
-            })
-        });
+        .partition(|f| run_id.is_none_or(|id| domain::holds(id, std::path::Path::new(f.as_str()))));
     let trend = trends(&monitor.samples);
     let summary = &outcome.summary;
 

@@ -40,6 +40,26 @@ fn root(tag: &str) -> PathBuf {
     Path::new(DOMAINS_DIR).join(tag)
 }
 
+/// The domain's shared-memory segments in `/dev/shm`.
+fn segments(tag: &str) -> impl Iterator<Item = std::fs::DirEntry> {
+    let prefix = shm_prefix(tag);
+    std::fs::read_dir(SHM_DIR)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(move |e| e.file_name().to_string_lossy().starts_with(&prefix))
+}
+
+/// Whether the file at `path` belongs to run `run_id`'s domain.
+pub fn holds(run_id: &str, path: &Path) -> bool {
+    let tag = tag(run_id);
+    path.starts_with(root(&tag))
+        || (path.parent() == Some(Path::new(SHM_DIR))
+            && path
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with(&shm_prefix(&tag))))
+}
+
 fn lock_path(tag: &str) -> PathBuf {
     Path::new(DOMAINS_DIR).join(format!("{tag}.lock"))
 }
@@ -78,12 +98,8 @@ pub fn config(run_id: &str) -> Result<Config, IpcError> {
 /// dead node's ports. A live process sizes a segment microseconds after creating it, so one
 /// empty for `min_age` is a dead process's.
 pub fn remove_unsized_segments(run_id: &str, min_age: std::time::Duration) -> Unsized {
-    let prefix = shm_prefix(&tag(run_id));
     let mut found = Unsized::default();
-    for entry in std::fs::read_dir(SHM_DIR).into_iter().flatten().flatten() {
-        if !entry.file_name().to_string_lossy().starts_with(&prefix) {
-            continue;
-        }
+    for entry in segments(&tag(run_id)) {
         let Ok(meta) = entry.metadata() else {
             continue;
         };
@@ -264,11 +280,8 @@ fn owner_is_alive(pid: &str) -> bool {
 
 fn remove_domain_files(tag: &str) -> Removed {
     let mut removed = Removed::default();
-    let prefix = shm_prefix(tag);
-    for entry in std::fs::read_dir(SHM_DIR).into_iter().flatten().flatten() {
-        if entry.file_name().to_string_lossy().starts_with(&prefix) {
-            count(&mut removed, std::fs::remove_file(entry.path()));
-        }
+    for entry in segments(tag) {
+        count(&mut removed, std::fs::remove_file(entry.path()));
     }
     remove_tree(&root(tag), &mut removed);
     removed
@@ -369,6 +382,18 @@ mod tests {
         assert_ne!(tag, super::tag("run42x1e"));
         let config = config("run42x1f").unwrap();
         assert_eq!(config.global.prefix.to_string(), format!("iox2_{tag}_"));
+        assert!(holds(
+            "run42x1f",
+            &Path::new(SHM_DIR).join(format!("iox2_{tag}_x.data"))
+        ));
+        assert!(holds(
+            "run42x1f",
+            &Path::new(DOMAINS_DIR).join(&tag).join("nodes/n")
+        ));
+        assert!(!holds(
+            "run42x1e",
+            &Path::new(DOMAINS_DIR).join(&tag).join("nodes/n")
+        ));
         let root = config.global.root_path().to_string();
         assert_eq!(root, format!("/tmp/iceoryx2/runs/{tag}/"));
         // The longest event socket: root, prefix, a 39-digit listener id, ".event".
