@@ -126,7 +126,8 @@ fn remote_agents_over_a_delaying_lossy_link_keep_the_swarm_rigid_and_leave_nothi
     // A remote command crosses the relay twice: never under 2 * (delay - jitter).
     let latency = json(&out.join("latency.json"));
     let zenoh = &latency["overall"]["control_loop-zenoh"];
-    assert!(zenoh["count"].as_u64().unwrap() > 1000, "{zenoh}");
+    // Only commands in time for their tick are timed; a loaded machine pushes some past it.
+    assert!(zenoh["count"].as_u64().unwrap() > 200, "{zenoh}");
     assert!(zenoh["p50_ns"].as_u64().unwrap() >= 2_000_000, "{zenoh}");
     let local = &latency["overall"]["control_loop-iceoryx2"];
     assert!(

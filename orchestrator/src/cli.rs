@@ -162,9 +162,10 @@ pub struct ProcessArgs {
     #[arg(long, default_value_t = 10)]
     pub restart_backoff_ms: u64,
     /// An alive agent process with none of its commands accepted for this long is hung: it is
-    /// killed and restarted. Seconds, or 200ms, 1s, ...; `auto`: 60 % of the safe stop's
-    /// horizon (--safe-stop-after ticks), so a hung process is replaced before its robots
-    /// brake, within [max(50 ms, 2 ticks), 200 ms] (60 ms at 1 kHz).
+    /// killed and restarted (one that waited for a CPU meanwhile is starved, and gets three
+    /// times as long). Seconds, or 200ms, 1s, ...; `auto`: 40 % of the safe stop's horizon
+    /// (--safe-stop-after ticks), so a hung process is replaced before its robots brake,
+    /// within [max(30 ms, 2 ticks), 200 ms] (40 ms at 1 kHz).
     #[arg(long, default_value = "auto")]
     pub hang_after: String,
     /// Core for physics (default 0).

@@ -24,6 +24,8 @@ pub struct LivenessBoard {
     tick: AtomicU64,
     last_tick: Vec<AtomicU64>,
     last_ns: Vec<AtomicU64>,
+    since_ns: Vec<AtomicU64>,
+    since_tick: Vec<AtomicU64>,
     silent: Vec<AtomicU64>,
 }
 
@@ -34,6 +36,8 @@ impl LivenessBoard {
             tick: AtomicU64::new(0),
             last_tick: fill(NEVER),
             last_ns: fill(0),
+            since_ns: fill(0),
+            since_tick: fill(0),
             silent: fill(0),
         }
     }
@@ -47,6 +51,12 @@ impl LivenessBoard {
         }
         for (a, &ns) in timing.accepted_ns.iter().enumerate() {
             if ns > 0 {
+                let resumed = self.silent[a].load(Ordering::Relaxed) > 0
+                    || self.last_tick[a].load(Ordering::Relaxed) == NEVER;
+                if resumed {
+                    self.since_ns[a].store(ns, Ordering::Relaxed);
+                    self.since_tick[a].store(tick, Ordering::Relaxed);
+                }
                 self.last_tick[a].store(tick, Ordering::Relaxed);
                 self.last_ns[a].store(ns, Ordering::Relaxed);
                 self.silent[a].store(0, Ordering::Relaxed);
@@ -62,13 +72,15 @@ impl LivenessBoard {
             let t = self.last_tick[a].load(Ordering::Relaxed);
             state.last_accepted_tick[a] = (t != NEVER).then_some(t);
             state.last_accepted_ns[a] = self.last_ns[a].load(Ordering::Relaxed);
+            state.answering_since_ns[a] = self.since_ns[a].load(Ordering::Relaxed);
+            state.answering_since_tick[a] = self.since_tick[a].load(Ordering::Relaxed);
             state.silent_ticks[a] = self.silent[a].load(Ordering::Relaxed);
         }
     }
 }
 
 /// Raised whenever a field of [`Liveness`] changes meaning or is removed.
-pub const LIVENESS_SCHEMA_VERSION: u32 = 1;
+pub const LIVENESS_SCHEMA_VERSION: u32 = 2;
 
 /// The file's content.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -82,6 +94,12 @@ pub struct Liveness {
     pub last_accepted_tick: Vec<Option<u64>>,
     /// By agent index: when physics received that command (`CLOCK_MONOTONIC` ns; 0: never).
     pub last_accepted_ns: Vec<u64>,
+    /// By agent index: when physics received the first command of the agent's current run of
+    /// answered ticks (one served tick without its command ends a run; a coasted one does not):
+    /// a restarted process's first accepted command, exact however late the file is read.
+    pub answering_since_ns: Vec<u64>,
+    /// By agent index: the tick of that command.
+    pub answering_since_tick: Vec<u64>,
     /// By agent index: ticks physics served (asked the agent) since then. Ticks physics
     /// coasted through its own stall do not count: they are no agent's silence.
     pub silent_ticks: Vec<u64>,
@@ -120,6 +138,8 @@ impl LivenessTracker {
                 ids,
                 last_accepted_tick: vec![None; n],
                 last_accepted_ns: vec![0; n],
+                answering_since_ns: vec![0; n],
+                answering_since_tick: vec![0; n],
                 silent_ticks: vec![0; n],
             },
         }
@@ -195,6 +215,8 @@ mod tests {
         let mut state = Liveness {
             last_accepted_tick: vec![None; 2],
             last_accepted_ns: vec![0; 2],
+            answering_since_ns: vec![0; 2],
+            answering_since_tick: vec![0; 2],
             silent_ticks: vec![0; 2],
             ..Liveness::default()
         };
@@ -207,6 +229,42 @@ mod tests {
             vec![1, 2],
             "the coasted tick is no one's silence"
         );
+    }
+
+    #[test]
+    fn an_answering_run_starts_at_its_first_command_after_a_served_silence() {
+        let board = LivenessBoard::new(1);
+        let mut timing = TickTiming::new(1);
+        let mut state = Liveness {
+            last_accepted_tick: vec![None],
+            last_accepted_ns: vec![0],
+            answering_since_ns: vec![0],
+            answering_since_tick: vec![0],
+            silent_ticks: vec![0],
+            ..Liveness::default()
+        };
+        let mut since_after = |tick: u64, ns: u64, coasted: bool| {
+            timing.accepted_ns = vec![ns];
+            timing.coasted = coasted;
+            board.record(tick, &timing);
+            board.copy_into(&mut state);
+            assert_eq!(
+                state.answering_since_ns[0],
+                state.answering_since_tick[0] * 100
+            );
+            state.answering_since_ns[0]
+        };
+        assert_eq!(since_after(1, 100, false), 100, "the first command ever");
+        assert_eq!(since_after(2, 200, false), 100);
+        assert_eq!(since_after(3, 0, true), 100, "a coasted tick breaks no run");
+        assert_eq!(since_after(4, 400, false), 100);
+        assert_eq!(
+            since_after(5, 0, false),
+            100,
+            "silent, not answering again yet"
+        );
+        assert_eq!(since_after(6, 600, false), 600, "a new run");
+        assert_eq!(since_after(7, 700, false), 600);
     }
 
     #[test]

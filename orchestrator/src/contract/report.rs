@@ -238,6 +238,11 @@ pub struct FaultReport {
     pub agent_process_deaths: Vec<AgentDeath>,
     /// Agent processes that ignored SIGTERM at the end and were killed.
     pub agent_processes_killed_at_shutdown: Vec<usize>,
+    /// Silences past `--hang-after` during which the silent process waited for a CPU a quarter
+    /// of the time or more: starved by the machine, so given three times the threshold before
+    /// being called hung (docs/RUNTIME.md, "Hangs").
+    #[serde(default)]
+    pub starved_silences: u64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

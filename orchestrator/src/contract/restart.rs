@@ -73,6 +73,15 @@ pub struct Restart {
     pub detected_after_ms: f64,
     pub spawned_after_ms: Option<f64>,
     pub rejoined_after_ms: Option<f64>,
+    /// For a hang: how long the silent process's serving thread waited for a CPU during its
+    /// silence (ms; `None`: the kernel did not say). Near zero for a stopped, blocked or
+    /// deadlocked process; a large share of the silence would have been starvation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub silence_cpu_wait_ms: Option<f64>,
+    /// For a hang: the process's scheduler state when it was killed (`T` stopped, `S`
+    /// sleeping, `D` blocked in the kernel, `R` running or runnable).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub silence_state: Option<char>,
 }
 
 impl Restart {
@@ -82,15 +91,15 @@ impl Restart {
     }
 }
 
-/// `--hang-after auto`: 60 % of the safe stop's horizon (`safe_stop_after` ticks of
-/// `period_ns`), so that a hung process is found and replaced (about 35 ms more) before its
-/// robots brake, and never under 50 ms or two ticks nor over 200 ms. 40 % killed live
-/// processes that a loaded 2-core machine starved for longer.
+/// `--hang-after auto`: 40 % of the safe stop's horizon (`safe_stop_after` ticks of
+/// `period_ns`), so that a hung process is found and replaced (about 30 ms more) before its
+/// robots brake, and never under 30 ms or two ticks nor over 200 ms. A process starved of CPU
+/// meanwhile gets three times as long (the supervisor tells starved from hung).
 pub fn auto_hang_after(period_ns: u64, safe_stop_after: u32) -> Duration {
     let horizon = Duration::from_nanos(period_ns.saturating_mul(u64::from(safe_stop_after)));
-    let floor = Duration::from_millis(50).max(Duration::from_nanos(period_ns.saturating_mul(2)));
+    let floor = Duration::from_millis(30).max(Duration::from_nanos(period_ns.saturating_mul(2)));
     horizon
-        .mul_f64(0.6)
+        .mul_f64(0.4)
         .min(Duration::from_millis(200))
         .max(floor)
 }
@@ -131,12 +140,12 @@ mod tests {
     #[test]
     fn an_automatic_hang_threshold_replaces_a_process_before_its_robots_brake() {
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
-        // 1 kHz, brake after 100 ticks (100 ms): 60 ms.
-        assert!((ms(auto_hang_after(1_000_000, 100)) - 60.0).abs() < 1e-9);
+        // 1 kHz, brake after 100 ticks (100 ms): 40 ms.
+        assert!((ms(auto_hang_after(1_000_000, 100)) - 40.0).abs() < 1e-9);
         // 100 Hz: the horizon is 1 s; capped at 200 ms.
         assert!((ms(auto_hang_after(10_000_000, 100)) - 200.0).abs() < 1e-9);
-        // A short horizon never goes under 50 ms, nor under two ticks.
-        assert!((ms(auto_hang_after(1_000_000, 10)) - 50.0).abs() < 1e-9);
+        // A short horizon never goes under 30 ms, nor under two ticks.
+        assert!((ms(auto_hang_after(1_000_000, 10)) - 30.0).abs() < 1e-9);
         assert!((ms(auto_hang_after(200_000_000, 1)) - 400.0).abs() < 1e-9);
         // The board is read at a quarter of the threshold, within [5, 20] ms.
         assert!((ms(liveness_every(Duration::from_millis(40))) - 10.0).abs() < 1e-9);

@@ -8,4 +8,5 @@ pub mod cyclictest;
 pub(crate) mod floor;
 pub(crate) mod launch;
 pub mod remote;
+pub(crate) mod starvation;
 pub mod supervise;

@@ -1,7 +1,8 @@
 //! Supervision of a run's processes: reap every child, forward stop requests, and decide what an
 //! agent process's failure means. Under `--restart on-failure` a crashed agent process, or a hung
-//! one (alive, but none of its agents' commands accepted for `--hang-after`, killed with
-//! SIGKILL), is started again with the same command after a backoff, while physics keeps
+//! one (alive, but none of its agents' commands accepted for `--hang-after`, or three times
+//! that while it waited for a CPU: [`crate::processes::starvation`]; killed with SIGKILL), is
+//! started again with the same command after a backoff, while physics keeps
 //! ticking; its iceoryx2 resources are removed first, so the new process takes the same ports.
 //! Every restart is timed: failure, detection, new process, first accepted command.
 
@@ -13,6 +14,7 @@ use crate::processes::launch::{
     check_binaries, describe, signal, spawn_agent, spawn_physics, stop_agents, AgentDeath,
     LaunchError, LaunchPlan,
 };
+use crate::processes::starvation::{cpu_wait_ns, hang_limit, sched_state, CpuWaitMark};
 use agent::status::ProcessStatus;
 use physics::liveness::Liveness;
 use std::process::{Child, ExitStatus};
@@ -76,6 +78,8 @@ pub struct Supervision {
     pub physics_hung_since_ns: Option<u64>,
     /// Shared-memory segments that killed processes left empty, removed while the run went.
     pub unsized_segments_removed: usize,
+    /// Silences past the hang threshold forgiven for a while as CPU starvation.
+    pub starved_silences: u64,
 }
 
 /// Why and since when the supervisor killed a process.
@@ -85,6 +89,9 @@ struct Killed {
     injected: Option<Injection>,
     failed_ns: u64,
     failed_tick: u64,
+    /// For a hang: the CPU wait during its silence and its scheduler state.
+    silence_cpu_wait: Option<Duration>,
+    silence_state: Option<char>,
 }
 
 /// One agent process slot: the child now running, and its history.
@@ -104,6 +111,10 @@ struct Slot {
     awaiting: Option<usize>,
     /// Its agent indices.
     agents: std::ops::Range<usize>,
+    /// The current process's CPU wait at its last answer seen.
+    cpu_wait: CpuWaitMark,
+    /// The last answer (ns) whose silence was forgiven as starvation, so it counts once.
+    starved_since: u64,
 }
 
 /// Launches physics and the agent processes and supervises them to the end, calling `monitor`
@@ -159,6 +170,7 @@ struct Supervisor<'a> {
     physics_hung_since_ns: Option<u64>,
     last_sweep: Instant,
     unsized_segments_removed: usize,
+    starved_silences: u64,
 }
 
 impl<'a> Supervisor<'a> {
@@ -185,6 +197,8 @@ impl<'a> Supervisor<'a> {
                     killed_for: None,
                     awaiting: None,
                     agents: ipc::process_agents(plan.agents.len(), plan.agents_per_process, h),
+                    cpu_wait: CpuWaitMark::default(),
+                    starved_since: 0,
                 }),
                 Err(e) => {
                     signal(&physics, libc::SIGTERM);
@@ -223,6 +237,7 @@ impl<'a> Supervisor<'a> {
             physics_hung_since_ns: None,
             last_sweep: Instant::now(),
             unsized_segments_removed: 0,
+            starved_silences: 0,
         })
     }
 
@@ -303,6 +318,8 @@ impl<'a> Supervisor<'a> {
             injected: None,
             failed_ns: now,
             failed_tick: tick,
+            silence_cpu_wait: None,
+            silence_state: None,
         });
         let may_restart = running
             && self.policy.mode == RestartMode::OnFailure
@@ -326,6 +343,8 @@ impl<'a> Supervisor<'a> {
             detected_after_ms: ms_between(killed.failed_ns, now),
             spawned_after_ms: None,
             rejoined_after_ms: None,
+            silence_cpu_wait_ms: killed.silence_cpu_wait.map(|d| d.as_secs_f64() * 1e3),
+            silence_state: killed.silence_state,
         });
         if may_restart {
             // A process that ran well restarts at once; failures in a row wait the backoff,
@@ -363,24 +382,45 @@ impl<'a> Supervisor<'a> {
         }
     }
 
-    /// SIGKILLs agent process `h` when it is hung, noting why and since when.
+    /// SIGKILLs agent process `h` when it is hung, noting why and since when. A process
+    /// silent past the threshold that waited for a CPU meanwhile is starved, not hung, and is
+    /// given longer.
     fn kill_if_hung(&mut self, h: usize, liveness: Option<&Liveness>, now: u64) {
         let slot = &mut self.slots[h];
-        let (Some(l), Some(since), None) = (liveness, self.running_since, &slot.killed_for) else {
+        let (Some(l), Some(since), None, Some(child)) =
+            (liveness, self.running_since, &slot.killed_for, &slot.child)
+        else {
             return;
         };
-        let silent = hung(slot, l, since, now, self.policy, self.silent_ticks);
-        if let (Some(silent_since), Some(child)) = (silent, &slot.child) {
-            signal(child, libc::SIGKILL);
-            // A hang chaos caused dates from its SIGSTOP.
-            let stopped = self.chaos.as_mut().and_then(|c| c.take_stopped(h));
-            slot.killed_for = Some(Killed {
-                kind: FailureKind::Hang,
-                injected: stopped.map(|_| Injection::Stop),
-                failed_ns: stopped.map_or(silent_since, |(ns, _)| ns),
-                failed_tick: stopped.map_or_else(|| last_answer_tick(slot, l), |(_, t)| t),
-            });
+        let pid = child.id();
+        if let Some(answered_ns) = last_answer_ns(slot, l).filter(|&ns| ns > slot.spawned_ns) {
+            slot.cpu_wait.note_answer(answered_ns, || cpu_wait_ns(pid));
         }
+        let Some(silent_since) = hung(slot, l, since, now, self.policy, self.silent_ticks) else {
+            return;
+        };
+        let quiet_for = Duration::from_nanos(now.saturating_sub(silent_since));
+        let wait_now = cpu_wait_ns(pid);
+        let starved = slot.cpu_wait.starved(quiet_for, wait_now);
+        if quiet_for <= hang_limit(self.policy.hang_after, starved) {
+            if slot.starved_since != silent_since {
+                slot.starved_since = silent_since;
+                self.starved_silences += 1;
+            }
+            return;
+        }
+        let silence_state = sched_state(pid);
+        signal(child, libc::SIGKILL);
+        // A hang chaos caused dates from its SIGSTOP.
+        let stopped = self.chaos.as_mut().and_then(|c| c.take_stopped(h));
+        slot.killed_for = Some(Killed {
+            kind: FailureKind::Hang,
+            injected: stopped.map(|_| Injection::Stop),
+            failed_ns: stopped.map_or(silent_since, |(ns, _)| ns),
+            failed_tick: stopped.map_or_else(|| last_answer_tick(slot, l), |(_, t)| t),
+            silence_cpu_wait: slot.cpu_wait.waited_since(wait_now),
+            silence_state,
+        });
     }
 
     /// Starts agent process `h` again once its backoff has passed; one that cannot be started
@@ -401,6 +441,7 @@ impl<'a> Supervisor<'a> {
         }
         slot.respawn_at = None;
         slot.spawned_ns = now_ns();
+        slot.cpu_wait.reset();
         match spawn_agent(self.plan, h) {
             Ok(child) => {
                 slot.child = Some(child);
@@ -483,6 +524,7 @@ impl<'a> Supervisor<'a> {
             ended_ns,
             physics_hung_since_ns: self.physics_hung_since_ns,
             unsized_segments_removed: self.unsized_segments_removed,
+            starved_silences: self.starved_silences,
         }
     }
 }
@@ -529,13 +571,23 @@ fn last_answer_tick(slot: &Slot, liveness: &Liveness) -> u64 {
         .unwrap_or(0)
 }
 
-/// The first command of the process in `slot` that physics accepted: its time and tick.
+/// The last command of the process in `slot` that physics accepted (ns), if any.
+fn last_answer_ns(slot: &Slot, liveness: &Liveness) -> Option<u64> {
+    slot.agents
+        .clone()
+        .filter_map(|a| liveness.last_accepted_ns.get(a).copied())
+        .filter(|&ns| ns > 0)
+        .max()
+}
+
+/// The first command of the process in `slot` that physics accepted: its time and tick, where
+/// its agents' current runs of answers began (exact, however late the liveness file is read).
 fn first_answer(slot: &Slot, liveness: &Liveness) -> Option<(u64, u64)> {
     slot.agents
         .clone()
         .filter_map(|a| {
-            let ns = *liveness.last_accepted_ns.get(a)?;
-            let tick = (*liveness.last_accepted_tick.get(a)?)?;
+            let ns = *liveness.answering_since_ns.get(a)?;
+            let tick = *liveness.answering_since_tick.get(a)?;
             (ns > slot.spawned_ns).then_some((ns, tick))
         })
         .min()
@@ -568,6 +620,8 @@ fn inject(chaos: &mut Chaos, slots: &mut [Slot], running_for_ns: u64, tick: u64)
                 injected: Some(Injection::Kill),
                 failed_ns: now,
                 failed_tick: tick,
+                silence_cpu_wait: None,
+                silence_state: None,
             });
         }
         // A stopped process is alive and silent: the hang detector finds and kills it; the

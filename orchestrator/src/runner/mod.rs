@@ -780,6 +780,7 @@ fn run_report(
             events_not_kept: result.faults_not_kept,
             agent_process_deaths: supervision.agent_deaths.clone(),
             agent_processes_killed_at_shutdown: supervision.agents_killed.clone(),
+            starved_silences: supervision.starved_silences,
         },
         restart_policy: RestartPolicyReport::of(&opts.restart),
         restarts: supervision.restarts.clone(),
