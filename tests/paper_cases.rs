@@ -1,4 +1,4 @@
-//! The paper's three case studies (issue 2): what each must show, from the shipped scenarios.
+//! The paper's three case studies: what each must show, from the shipped scenarios.
 
 use integration_tests::shipped;
 use orchestrator::sim::{simulate, SimulationOutput};
