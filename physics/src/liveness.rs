@@ -1,6 +1,7 @@
 //! `.run/liveness.json`: when physics last accepted a command of each agent. The loop keeps the
 //! figures in a [`LivenessBoard`] of atomics as it ticks (no lock, no allocation); a thread of
-//! its own copies them out every 20 ms and rewrites the file. The board, not the frames, and not
+//! its own copies them out every `--liveness-every-ms` (the orchestrator passes a quarter of its
+//! hang threshold) and rewrites the file. The board, not the frames, and not
 //! the recorder thread: that one is low priority and may spend seconds on one frame of a large
 //! swarm (a time-series flush, the rigidity monitor) while the machine is busy, and a file it
 //! failed to rewrite would read as a hung physics to the supervisor. The orchestrator's

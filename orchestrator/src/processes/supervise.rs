@@ -24,13 +24,13 @@ use swarm_runtime::{ipc, signals};
 
 /// Poll period of the supervisor: bounds how late a death is seen.
 const POLL: Duration = Duration::from_millis(5);
+/// How often the run's unsized shared-memory segments are swept. A process killed between
+/// creating a segment and sizing it leaves it empty, and iceoryx2 0.10 waits for ever to open
+/// an empty segment: physics, connecting to the process's successor, would hang on it
+/// ([`swarm_runtime::ipc::domain::remove_unsized_segments`]).
+const UNSIZED_SWEEP_EVERY: Duration = Duration::from_millis(20);
 /// A restarted process that has not answered yet is not called hung before this (it is still
 /// starting: reading the scenario, building controllers, connecting).
-/// How often the run's unsized shared-memory segments are swept, and how old one must be.
-/// A process killed between creating a segment and sizing it leaves it empty, and iceoryx2
-/// 0.10 waits for ever to open an empty segment: physics, connecting to the process's
-/// successor, would hang on it ([`swarm_runtime::ipc::domain::remove_unsized_segments`]).
-const UNSIZED_SWEEP_EVERY: Duration = Duration::from_millis(20);
 const STARTUP_GRACE: Duration = Duration::from_secs(2);
 /// A process that answered for this long before failing restarts after the base backoff again.
 const STABLE_AFTER: Duration = Duration::from_secs(1);
@@ -212,13 +212,14 @@ impl<'a> Supervisor<'a> {
         }
         // Silence is counted in ticks physics served too, so that a stall of physics itself
         // (whose ticks are coasted: a live agent answers the first tick after it) is nobody's
-        // hang. A tenth of the ticks the hang limit spans is plenty for that, and does not slow
-        // detection when physics, loaded, coasts many ticks; in lockstep (a tick waits for a
-        // silent agent) one.
+        // hang. Half the ticks the hang limit spans: agents woken together after a stall of
+        // physics, on a loaded machine, took longer than a tenth of 40 ms to answer; and while
+        // physics serves every tick half the span comes before the limit itself, so detection
+        // is no slower. In lockstep (a tick waits for a silent agent) one.
         let silent_ticks = if plan.lockstep {
             1
         } else {
-            (policy.hang_after.as_nanos() as u64 / plan.period_ns.max(1) / 10).max(1)
+            (policy.hang_after.as_nanos() as u64 / plan.period_ns.max(1) / 2).max(1)
         };
         Ok(Supervisor {
             plan,
@@ -401,8 +402,9 @@ impl<'a> Supervisor<'a> {
         };
         let quiet_for = Duration::from_nanos(now.saturating_sub(silent_since));
         let wait_now = cpu_wait_ns(pid);
+        // `hung` has found it silent past the threshold; a starved process gets longer.
         let starved = slot.cpu_wait.starved(quiet_for, wait_now);
-        if quiet_for <= hang_limit(self.policy.hang_after, starved) {
+        if starved && quiet_for <= hang_limit(self.policy.hang_after, true) {
             if slot.starved_since != silent_since {
                 slot.starved_since = silent_since;
                 self.starved_silences += 1;

@@ -8,8 +8,8 @@ use std::time::Duration;
 /// alone are late by tens of microseconds, and a tick is a wake-up, a measurement batch out
 /// and a command batch in per agent process.
 pub const MIN_REALTIME_PERIOD_NS: u64 = 100_000;
-/// The supervisor reads liveness every 20 ms: a shorter hang threshold would call a tick in
-/// flight a hang.
+/// Physics rewrites the liveness the supervisor reads every 5 ms at the fastest: a shorter hang
+/// threshold would call a tick in flight a hang.
 pub const MIN_HANG_AFTER: Duration = Duration::from_millis(20);
 
 pub(crate) fn check_options(opts: &RunOptions, period_ns: u64) -> Result<(), RunError> {
