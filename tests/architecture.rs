@@ -3,7 +3,9 @@
 //!   default feature) Clarabel, and nothing else;
 //! - the core crates (domain, types, controller, world) have no runtime crate in their normal
 //!   dependency tree and no file, network or process code of their own;
-//! - no crate's modules import each other in a circle.
+//! - no crate's modules import each other in a circle;
+//! - no code is compiled in one profile only, so CI's release-profile clippy lints what
+//!   `cargo clippy` in the dev profile would.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -163,6 +165,28 @@ fn the_core_crates_open_no_file_socket_or_process() {
                 assert!(
                     !library.contains(b),
                     "{} uses {b}: the core does no I/O",
+                    file.display()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn no_code_depends_on_the_profile() {
+    // `.ci/run` lints in the release profile, to share the test build's build scripts and
+    // proc-macros; that is the dev profile's lint only while no item is cfg-gated on it.
+    let gates = ["cfg(debug_assertions)", "cfg(not(debug_assertions))"];
+    let mut dirs: Vec<&str> = CRATE_SOURCES.to_vec();
+    dirs.extend(["tests", "examples"]);
+    for dir in dirs {
+        for file in sources(&workspace().join(dir)) {
+            let text = std::fs::read_to_string(&file).expect("read a source file");
+            for gate in gates {
+                let gate_attr = format!("#[{gate}]");
+                assert!(
+                    !text.contains(&gate_attr),
+                    "{} has {gate_attr}: the release-profile clippy of .ci/run would not lint it",
                     file.display()
                 );
             }

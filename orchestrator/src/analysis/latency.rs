@@ -8,7 +8,7 @@ pub use crate::contract::latency::{
 };
 
 use crate::analysis::misses::MissSplit;
-use crate::analysis::plots::{ensure_font, PlotError, FONT};
+use crate::analysis::plots::{draw_png, ensure_font, PlotError, FONT};
 use crate::contract::floor::CoreFloor;
 use hdrhistogram::{Counter, Histogram};
 use physics::latency::{empty_histogram, AgentHistogram};
@@ -406,56 +406,58 @@ pub fn plot_latency(
         .chain(deadline_ns.map(|d| d as f64 / 1000.0))
         .fold(1.0_f64, f64::max)
         * 1.1;
-    let root = BitMapBackend::new(path, (1200, 750)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, 22))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0.0..x_max, (0.1f64..y_max).log_scale())?;
-    chart
-        .configure_mesh()
-        .x_desc("percentile")
-        .y_desc("latency (us)")
-        .x_labels(7)
-        .x_label_formatter(&|x| {
-            let p = format!("{:.4}", 100.0 * (1.0 - 10f64.powf(-*x)));
-            format!("{}%", p.trim_end_matches('0').trim_end_matches('.'))
-        })
-        .label_style((FONT, 15))
-        .draw()?;
-    let colours = [
-        BLUE,
-        RED,
-        RGBColor(0, 150, 0),
-        MAGENTA,
-        RGBColor(230, 140, 0),
-    ];
-    for (k, (name, pts)) in curves.iter().enumerate() {
-        let c = colours[k % colours.len()];
+    draw_png(path, (1200, 750), |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT, 22))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0.0..x_max, (0.1f64..y_max).log_scale())?;
         chart
-            .draw_series(LineSeries::new(
-                pts.iter().map(|&(x, y)| (x, y.max(0.1))),
-                c.stroke_width(2),
-            ))?
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-    }
-    if let Some(d) = deadline_ns {
-        let y = d as f64 / 1000.0;
+            .configure_mesh()
+            .x_desc("percentile")
+            .y_desc("latency (us)")
+            .x_labels(7)
+            .x_label_formatter(&|x| {
+                let p = format!("{:.4}", 100.0 * (1.0 - 10f64.powf(-*x)));
+                format!("{}%", p.trim_end_matches('0').trim_end_matches('.'))
+            })
+            .label_style((FONT, 15))
+            .draw()?;
+        let colours = [
+            BLUE,
+            RED,
+            RGBColor(0, 150, 0),
+            MAGENTA,
+            RGBColor(230, 140, 0),
+        ];
+        for (k, (name, pts)) in curves.iter().enumerate() {
+            let c = colours[k % colours.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|&(x, y)| (x, y.max(0.1))),
+                    c.stroke_width(2),
+                ))?
+                .label(name.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        if let Some(d) = deadline_ns {
+            let y = d as f64 / 1000.0;
+            chart
+                .draw_series(LineSeries::new([(0.0, y), (x_max, y)], BLACK.mix(0.6)))?
+                .label("deadline")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.6)));
+        }
         chart
-            .draw_series(LineSeries::new([(0.0, y), (x_max, y)], BLACK.mix(0.6)))?
-            .label("deadline")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.6)));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 15))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()?;
-    root.present()?;
-    Ok(())
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 15))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()?;
+        Ok(())
+    })
 }

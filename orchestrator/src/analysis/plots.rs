@@ -2,8 +2,9 @@
 //! reader sees the paths, the formation and its sensing links at a few instants, and the
 //! errors and rigidity against time, without reading numbers.
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use swarm_model::geometry::LOG10_DET_FLOOR;
 use swarm_model::{Scenario, SensingRange, Vec2};
@@ -30,6 +31,11 @@ pub enum PlotError {
     /// plotters' own error, as it tells it (its type is generic over the backend).
     #[error("{0}")]
     Draw(String),
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: png::EncodingError,
+    },
 }
 
 impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {
@@ -60,6 +66,35 @@ pub(crate) fn ensure_font() -> Result<(), PlotError> {
         })
         .clone()
         .map_err(PlotError::Font)
+}
+
+/// A plot's canvas: plotters draws into `draw`'s area, an RGB buffer of `size` pixels, which is
+/// then written to `path` as an 8-bit RGB PNG.
+pub(crate) fn draw_png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError>,
+) -> Result<(), PlotError> {
+    let (width, height) = size;
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
+        draw(&root)?;
+        root.present()?;
+    }
+    let write = || -> Result<(), png::EncodingError> {
+        let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+        let mut encoder = png::Encoder::new(file, width, height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(&pixels)?;
+        writer.finish()
+    };
+    write().map_err(|source| PlotError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 fn agent_colour(k: usize, leader: bool, leader_rank: usize) -> RGBColor {
@@ -156,10 +191,10 @@ pub fn plot_trajectories(
     let width = 1600u32;
     let plot_h = ((y1 - y0) / (x1 - x0) * (width as f64 - 120.0)).clamp(300.0, 1400.0);
     let height = plot_h as u32 + 140;
-    let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let end = series.rows.last().expect("rows")[c.t];
-    let mut chart = ChartBuilder::on(&root)
+    draw_png(path, (width, height), |root| {
+        root.fill(&WHITE)?;
+        let end = series.rows.last().expect("rows")[c.t];
+        let mut chart = ChartBuilder::on(root)
         .caption(
             format!(
                 "{}: paths, formation and sensing links at marked instants (rigidity maintenance {})",
@@ -172,107 +207,107 @@ pub fn plot_trajectories(
         .x_label_area_size(45)
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .label_style((FONT, 16))
-        .draw()?;
+        chart
+            .configure_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .label_style((FONT, 16))
+            .draw()?;
 
-    // Instants: start, thirds, end, and the first reference-link break if there was one.
-    let mut instants = vec![0.0, end / 3.0, 2.0 * end / 3.0, end];
-    if let Some(b) = summary.reference_link_breaks.first() {
-        instants.push(b.t);
-    }
-    instants.sort_by(f64::total_cmp);
-    instants.dedup_by(|a, b| (*a - *b).abs() < 0.05 * end);
-    let range = SensingRange::new(scenario.sensing.lambda);
-    for &t in &instants {
-        let r = &series.rows[row_at(series, c.t, t)];
-        let pos: Vec<(f64, f64)> = c.xy.iter().map(|&(xc, yc)| (r[xc], r[yc])).collect();
-        let points: Vec<Vec2> = pos.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
-        for (i, j) in range.edges(&points) {
-            chart.draw_series(LineSeries::new(
-                [pos[i], pos[j]],
-                RGBColor(200, 200, 200).stroke_width(1),
-            ))?;
+        // Instants: start, thirds, end, and the first reference-link break if there was one.
+        let mut instants = vec![0.0, end / 3.0, 2.0 * end / 3.0, end];
+        if let Some(b) = summary.reference_link_breaks.first() {
+            instants.push(b.t);
         }
-        for (i, a) in scenario.agents.iter().enumerate() {
-            if let Some(refs) = a.references {
-                for j in refs.indices {
-                    let broken = !range.senses(points[i], points[j]);
-                    let style = if broken {
-                        RED.stroke_width(3)
-                    } else {
-                        BLACK.mix(0.6).stroke_width(2)
-                    };
-                    chart.draw_series(LineSeries::new([pos[i], pos[j]], style))?;
-                }
-            }
-        }
-        let label_y = pos.iter().map(|p| p.1).fold(f64::MIN, f64::max);
-        let label_x = pos.iter().map(|p| p.0).sum::<f64>() / pos.len() as f64;
-        chart.draw_series([Text::new(
-            format!("t = {t:.1} s"),
-            (label_x - 0.25, label_y + 0.6 * pad),
-            (FONT, 18),
-        )])?;
-    }
-
-    // A large swarm keeps the picture and drops what would bury it: one legend entry for all
-    // followers, ids only on the leaders, smaller markers.
-    let n = scenario.agents.len();
-    let crowded = n > LEGEND_PER_AGENT_MAX;
-    let labelled = n <= ID_LABELS_MAX;
-    let marker = if labelled { 5 } else { 3 };
-    let mut first_follower = true;
-    let mut leader_rank = 0;
-    for (k, a) in scenario.agents.iter().enumerate() {
-        let colour = agent_colour(k, a.is_leader(), leader_rank);
-        leader_rank += usize::from(a.is_leader());
-        let (xc, yc) = c.xy[k];
-        let width = if a.is_leader() { 4 } else { 2 };
-        let line = chart.draw_series(LineSeries::new(
-            series.rows.iter().map(|r| (r[xc], r[yc])),
-            colour.stroke_width(width),
-        ))?;
-        let label = match (a.is_leader(), crowded) {
-            (true, _) => Some(format!("leader {}", a.id)),
-            (false, false) => Some(format!("follower {}", a.id)),
-            (false, true) if first_follower => Some(format!("followers ({})", n - leader_rank)),
-            (false, true) => None,
-        };
-        first_follower &= a.is_leader();
-        if let Some(label) = label {
-            line.label(label).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(width))
-            });
-        }
+        instants.sort_by(f64::total_cmp);
+        instants.dedup_by(|a, b| (*a - *b).abs() < 0.05 * end);
+        let range = SensingRange::new(scenario.sensing.lambda);
         for &t in &instants {
             let r = &series.rows[row_at(series, c.t, t)];
-            let p = (r[xc], r[yc]);
-            if a.is_leader() {
-                chart.draw_series([Rectangle::new(
-                    [(p.0 - 0.04, p.1 - 0.04), (p.0 + 0.04, p.1 + 0.04)],
-                    colour.filled(),
-                )])?;
-            } else {
-                chart.draw_series([Circle::new(p, marker, colour.filled())])?;
+            let pos: Vec<(f64, f64)> = c.xy.iter().map(|&(xc, yc)| (r[xc], r[yc])).collect();
+            let points: Vec<Vec2> = pos.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
+            for (i, j) in range.edges(&points) {
+                chart.draw_series(LineSeries::new(
+                    [pos[i], pos[j]],
+                    RGBColor(200, 200, 200).stroke_width(1),
+                ))?;
             }
+            for (i, a) in scenario.agents.iter().enumerate() {
+                if let Some(refs) = a.references {
+                    for j in refs.indices {
+                        let broken = !range.senses(points[i], points[j]);
+                        let style = if broken {
+                            RED.stroke_width(3)
+                        } else {
+                            BLACK.mix(0.6).stroke_width(2)
+                        };
+                        chart.draw_series(LineSeries::new([pos[i], pos[j]], style))?;
+                    }
+                }
+            }
+            let label_y = pos.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+            let label_x = pos.iter().map(|p| p.0).sum::<f64>() / pos.len() as f64;
+            chart.draw_series([Text::new(
+                format!("t = {t:.1} s"),
+                (label_x - 0.25, label_y + 0.6 * pad),
+                (FONT, 18),
+            )])?;
         }
-        if !labelled && !a.is_leader() {
-            continue;
+
+        // A large swarm keeps the picture and drops what would bury it: one legend entry for all
+        // followers, ids only on the leaders, smaller markers.
+        let n = scenario.agents.len();
+        let crowded = n > LEGEND_PER_AGENT_MAX;
+        let labelled = n <= ID_LABELS_MAX;
+        let marker = if labelled { 5 } else { 3 };
+        let mut first_follower = true;
+        let mut leader_rank = 0;
+        for (k, a) in scenario.agents.iter().enumerate() {
+            let colour = agent_colour(k, a.is_leader(), leader_rank);
+            leader_rank += usize::from(a.is_leader());
+            let (xc, yc) = c.xy[k];
+            let width = if a.is_leader() { 4 } else { 2 };
+            let line = chart.draw_series(LineSeries::new(
+                series.rows.iter().map(|r| (r[xc], r[yc])),
+                colour.stroke_width(width),
+            ))?;
+            let label = match (a.is_leader(), crowded) {
+                (true, _) => Some(format!("leader {}", a.id)),
+                (false, false) => Some(format!("follower {}", a.id)),
+                (false, true) if first_follower => Some(format!("followers ({})", n - leader_rank)),
+                (false, true) => None,
+            };
+            first_follower &= a.is_leader();
+            if let Some(label) = label {
+                line.label(label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(width))
+                });
+            }
+            for &t in &instants {
+                let r = &series.rows[row_at(series, c.t, t)];
+                let p = (r[xc], r[yc]);
+                if a.is_leader() {
+                    chart.draw_series([Rectangle::new(
+                        [(p.0 - 0.04, p.1 - 0.04), (p.0 + 0.04, p.1 + 0.04)],
+                        colour.filled(),
+                    )])?;
+                } else {
+                    chart.draw_series([Circle::new(p, marker, colour.filled())])?;
+                }
+            }
+            if !labelled && !a.is_leader() {
+                continue;
+            }
+            let last = series.rows.last().expect("rows");
+            chart.draw_series([Text::new(
+                a.id.to_string(),
+                (last[xc] + 0.05, last[yc] + 0.05),
+                (FONT, 16),
+            )])?;
         }
-        let last = series.rows.last().expect("rows");
-        chart.draw_series([Text::new(
-            a.id.to_string(),
-            (last[xc] + 0.05, last[yc] + 0.05),
-            (FONT, 16),
-        )])?;
-    }
-    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
-    root.present()?;
-    Ok(())
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+        Ok(())
+    })
 }
 
 pub fn plot_errors(
@@ -286,11 +321,11 @@ pub fn plot_errors(
         return Err(PlotError::NoRows);
     }
     let t_end = series.rows.last().expect("rows")[0].max(1e-9);
-    let root = BitMapBackend::new(path, (1400, 1100)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (title, body) = root.split_vertically(40);
-    title.draw(&Text::new(
-        format!(
+    draw_png(path, (1400, 1100), |root| {
+        root.fill(&WHITE)?;
+        let (title, body) = root.split_vertically(40);
+        title.draw(&Text::new(
+            format!(
             "{}: errors and rigidity (shaded: B_ff numerically singular; rigidity maintenance {})",
             scenario.name,
             if scenario.controller.rigidity_maintenance {
@@ -299,59 +334,59 @@ pub fn plot_errors(
                 "off"
             }
         ),
-        (20, 10),
-        (FONT, 22),
-    ))?;
-    let panels = body.split_evenly((3, 1));
-    let specs: [(&str, usize, &str); 3] = [
-        ("formation error, mean (m)", 1, "formation error"),
-        ("bearing error, mean", 2, "bearing error"),
-        ("log10 |det B_ff|", 3, "log10 |det B_ff|"),
-    ];
-    for (panel, (ylabel, col, name)) in panels.iter().zip(specs) {
-        let values: Vec<(f64, f64)> = series.rows.iter().map(|r| (r[0], r[col])).collect();
-        let (mut lo, mut hi) = values
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(v.1), h.max(v.1)));
-        if col == 3 {
-            lo -= 0.5;
-            hi += 0.5;
-        } else {
-            lo = 0.0;
-            hi = (hi * 1.1).max(1e-6);
-        }
-        let mut chart = ChartBuilder::on(panel)
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(80)
-            .build_cartesian_2d(0.0..t_end, lo..hi)?;
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .y_desc(ylabel)
-            .label_style((FONT, 15))
-            .draw()?;
-        for [a, b] in &summary.rigidity_lost_intervals {
-            chart.draw_series([Rectangle::new(
-                [(*a, lo), (*b, hi)],
-                RGBColor(255, 200, 200).filled(),
-            )])?;
-        }
-        chart
-            .draw_series(LineSeries::new(values, BLUE.stroke_width(2)))?
-            .label(name)
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-        if col == 3 {
+            (20, 10),
+            (FONT, 22),
+        ))?;
+        let panels = body.split_evenly((3, 1));
+        let specs: [(&str, usize, &str); 3] = [
+            ("formation error, mean (m)", 1, "formation error"),
+            ("bearing error, mean", 2, "bearing error"),
+            ("log10 |det B_ff|", 3, "log10 |det B_ff|"),
+        ];
+        for (panel, (ylabel, col, name)) in panels.iter().zip(specs) {
+            let values: Vec<(f64, f64)> = series.rows.iter().map(|r| (r[0], r[col])).collect();
+            let (mut lo, mut hi) = values
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(v.1), h.max(v.1)));
+            if col == 3 {
+                lo -= 0.5;
+                hi += 0.5;
+            } else {
+                lo = 0.0;
+                hi = (hi * 1.1).max(1e-6);
+            }
+            let mut chart = ChartBuilder::on(panel)
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(80)
+                .build_cartesian_2d(0.0..t_end, lo..hi)?;
             chart
-                .draw_series(LineSeries::new(
-                    [(0.0, LOG10_DET_FLOOR), (t_end, LOG10_DET_FLOOR)],
-                    BLACK.mix(0.5),
-                ))?
-                .label(format!("floor ({LOG10_DET_FLOOR}): numerically zero"))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+                .configure_mesh()
+                .x_desc("t (s)")
+                .y_desc(ylabel)
+                .label_style((FONT, 15))
+                .draw()?;
+            for [a, b] in &summary.rigidity_lost_intervals {
+                chart.draw_series([Rectangle::new(
+                    [(*a, lo), (*b, hi)],
+                    RGBColor(255, 200, 200).filled(),
+                )])?;
+            }
+            chart
+                .draw_series(LineSeries::new(values, BLUE.stroke_width(2)))?
+                .label(name)
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+            if col == 3 {
+                chart
+                    .draw_series(LineSeries::new(
+                        [(0.0, LOG10_DET_FLOOR), (t_end, LOG10_DET_FLOOR)],
+                        BLACK.mix(0.5),
+                    ))?
+                    .label(format!("floor ({LOG10_DET_FLOOR}): numerically zero"))
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+            }
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-    }
-    root.present()?;
-    Ok(())
+        Ok(())
+    })
 }
