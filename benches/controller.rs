@@ -3,12 +3,13 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use formation_controller::cbf::HalfSpace;
+use formation_controller::config::BoundShape;
 use formation_controller::formation_controller;
 use formation_controller::qp::{ClarabelQp, ProjectionSolver, QpProblem, QpSolver};
 use std::hint::black_box;
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::scenario::QpSolverKind;
-use swarm_model::{Scenario, Vec2, DEFAULT_SCENARIO};
+use swarm_model::{InputLimit, Scenario, Vec2, DEFAULT_SCENARIO};
 use swarm_world::World;
 
 fn follower_step(c: &mut Criterion) {
@@ -38,6 +39,8 @@ fn follower_step(c: &mut Criterion) {
     group.finish();
 }
 
+/// The QP alone: with no bounds, and in the ball `|q| <= 0.5` where both it and the
+/// half-space bind (the closed form's last case; a second-order cone for Clarabel).
 fn qp_solve(c: &mut Criterion) {
     let problem = QpProblem {
         nominal: Vec2::new(0.4, -0.2),
@@ -47,13 +50,24 @@ fn qp_solve(c: &mut Criterion) {
         },
         bounds: None,
     };
+    let in_ball = QpProblem {
+        bounds: Some(InputLimit::Norm { radius: 0.5 }),
+        ..problem
+    };
     let mut group = c.benchmark_group("qp_solve");
     group.bench_function("projection", |b| {
         b.iter(|| ProjectionSolver.solve(black_box(&problem)))
     });
-    let mut clarabel = ClarabelQp::new(false).unwrap();
+    let mut clarabel = ClarabelQp::new(None).unwrap();
     group.bench_function("clarabel", |b| {
         b.iter(|| clarabel.solve(black_box(&problem)))
+    });
+    group.bench_function("projection-ball", |b| {
+        b.iter(|| ProjectionSolver.solve(black_box(&in_ball)))
+    });
+    let mut cone = ClarabelQp::new(Some(BoundShape::Norm)).unwrap();
+    group.bench_function("clarabel-cone", |b| {
+        b.iter(|| cone.solve(black_box(&in_ball)))
     });
     group.finish();
 }

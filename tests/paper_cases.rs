@@ -166,3 +166,87 @@ fn a_circular_plan_with_input_bounds_is_tracked_and_stays_rigid() {
         s.final_formation_error_mean
     );
 }
+
+/// `text`'s scenario turned by `degrees` about the origin: every position, offset, velocity
+/// and the plan (this scenario's circle starts along its heading).
+fn turned(text: &str, degrees: f64) -> Scenario {
+    let mut file: toml::Table = text.parse().expect("a TOML scenario");
+    let (s, c) = degrees.to_radians().sin_cos();
+    let turn = |v: &mut toml::Value| {
+        let xy = v.as_array_mut().expect("a pair");
+        let (x, y) = (xy[0].as_float().unwrap(), xy[1].as_float().unwrap());
+        *v = toml::Value::Array(vec![(c * x - s * y).into(), (s * x + c * y).into()]);
+    };
+    for agent in file["agents"].as_array_mut().unwrap() {
+        for key in ["desired", "initial_offset", "initial_velocity"] {
+            if let Some(v) = agent.get_mut(key) {
+                turn(v);
+            }
+        }
+    }
+    for d in file["disturbances"].as_array_mut().unwrap() {
+        turn(&mut d["velocity"]);
+    }
+    let plan = file["plan"].as_table_mut().unwrap();
+    assert_eq!(plan["kind"].as_str(), Some("circle"));
+    let heading = plan["start_heading_deg"].as_float().unwrap();
+    plan.insert("start_heading_deg".into(), (heading + degrees).into());
+    Scenario::from_toml(&toml::to_string(&file).unwrap(), "turned").unwrap()
+}
+
+/// The largest distance over every row and agent between `a` turned by `degrees` and `b`.
+fn largest_gap(
+    scenario: &Scenario,
+    a: &SimulationOutput,
+    b: &SimulationOutput,
+    degrees: f64,
+) -> f64 {
+    let (s, c) = degrees.to_radians().sin_cos();
+    let mut gap: f64 = 0.0;
+    for agent in &scenario.agents {
+        let col = |o: &SimulationOutput, axis: &str| {
+            o.series.column(&format!("{axis}_{}", agent.id)).unwrap()
+        };
+        let (ax, ay, bx, by) = (col(a, "x"), col(a, "y"), col(b, "x"), col(b, "y"));
+        assert_eq!(a.series.rows.len(), b.series.rows.len());
+        for (ra, rb) in a.series.rows.iter().zip(&b.series.rows) {
+            let (x, y) = (c * ra[ax] - s * ra[ay], s * ra[ax] + c * ra[ay]);
+            gap = gap.max((x - rb[bx]).hypot(y - rb[by]));
+        }
+    }
+    gap
+}
+
+#[test]
+fn a_norm_bound_is_the_same_in_every_frame_and_a_box_is_not() {
+    // Case (iii) on the circle with a double integrator's bound that binds (0.3 m/s^2) and the
+    // exact solver (Clarabel's answers on the cone are 1e-6 close, not 1e-12).
+    let base = std::fs::read_to_string(integration_tests::shipped_path("circle-case-iii.toml"))
+        .unwrap()
+        .replace("duration = 60.0", "duration = 20.0")
+        .replace("qp_solver = \"clarabel\"", "qp_solver = \"projection\"")
+        .replace(
+            "max_accel = 1.5, shape = \"box\"",
+            "max_accel = 0.3, shape = \"box\"",
+        );
+    assert!(base.contains("max_accel = 0.3, shape = \"box\""));
+    let degrees = 37.0;
+    for shape in ["norm", "box"] {
+        let text = base.replace("shape = \"box\"", &format!("shape = \"{shape}\""));
+        let scenario = Scenario::from_toml(&text, "straight").unwrap();
+        let straight = run(&scenario);
+        let turned = run(&turned(&text, degrees));
+        let gap = largest_gap(&scenario, &straight, &turned, degrees);
+        if shape == "norm" {
+            assert!(
+                gap < 1e-9,
+                "turned by {degrees} degrees, a norm bound flies {gap} m apart"
+            );
+        } else {
+            assert!(
+                gap > 1e-4,
+                "a box bound per axis should fly differently turned: {gap} m"
+            );
+        }
+    }
+}

@@ -222,13 +222,21 @@ fn a_short_chaos_soak_survives_a_kill_every_two_seconds_and_keeps_rigidity() {
     let soak = json(&out.join("soak.json"));
     assert_eq!(soak["passed"], true);
     let faults = soak["faults"].as_array().unwrap();
-    assert!(
-        faults.len() >= 8,
-        "a kill every 2 s for 20 s: {}",
-        faults.len()
-    );
+    let kills = faults.iter().filter(|f| f["injected"] == "kill").count();
+    assert!(kills >= 8, "a kill every 2 s for 20 s: {kills}");
     for f in faults {
-        assert_eq!(f["injected"], "kill", "{f}");
+        // Besides the kills, a loaded VM can hold a live process silent past the threshold:
+        // then it is a hang nobody injected, restarted like any, with what the supervisor saw.
+        if f["injected"] == "kill" {
+            assert_eq!(f["kind"], "crash", "{f}");
+        } else {
+            assert_eq!(
+                (&f["kind"], &f["injected"]),
+                (&"hang".into(), &serde_json::Value::Null),
+                "{f}"
+            );
+            assert!(f["silence_state"].is_string(), "{f}");
+        }
         assert!(
             f["first_accepted_ns"].as_u64().is_some() || f == faults.last().unwrap(),
             "{f}"

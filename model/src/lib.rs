@@ -16,7 +16,7 @@ pub mod sensing;
 pub use geometry::Vec2;
 pub use scenario::{Scenario, ScenarioError};
 pub use sensing::{SensingGraph, SensingGrid, SensingRange};
-pub use swarm_types::{bounds, messages, InputBox};
+pub use swarm_types::{bounds, messages, InputBox, InputLimit};
 
 /// The paper's case (iii), embedded so that the binaries run without a scenario argument.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../scenarios/paper-case-iii.toml");

@@ -177,7 +177,7 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
          [sensing]\nlambda = 1.9\ndelta_safe = 0.15\neta = 1.45\nnu_safe_deg = 15.0\nhysteresis = 0.05\n\n\
          [gains]\nkappa1 = 1.5\nkappa2 = 2.5\n\n[reach_cbf]\ntau = 1.0\ngamma_deg = 5.0\n\n\
          [controller]\nrigidity_maintenance = true\nqp_solver = \"{}\"\n\n\
-         [input_bounds]\ndouble_integrator = {{ max_accel = 1.5 }}\n\
+         [input_bounds]\ndouble_integrator = {{ max_accel = 1.5, shape = \"norm\" }}\n\
          differential_drive = {{ max_accel = 1.5, max_turn_rate = 4.0 }}\n\n\
          [plan]\nkind = \"circle\"\nradius = {radius:.1}\nspeed = 0.2\nstart_heading_deg = 0.0\n",
         spec.duration, spec.solver

@@ -14,7 +14,7 @@ use crate::cbf::{CbfDemand, ReachCbf};
 use crate::config::{ControllerConfig, FollowerConfig};
 use crate::input_map::input_map;
 use crate::nominal::backstepping_eq17;
-use crate::qp::{best_in_box, is_feasible, solver_for, FollowerQp, QpProblem, QpSolver};
+use crate::qp::{best_in_bounds, is_feasible, solver_for, FollowerQp, QpProblem, QpSolver};
 use crate::targets::{bearing_guided, rigidity_critical};
 use crate::{Controller, ControllerError};
 use nalgebra::Matrix2;
@@ -26,7 +26,7 @@ use swarm_types::messages::{
     Command, Diagnostics, Measurement, Mode, QpStatus, MESSAGE_FORMAT_VERSION,
 };
 use swarm_types::Plan;
-use swarm_types::{InputBox, Vec2};
+use swarm_types::{InputLimit, Vec2};
 
 /// The last live measurement of a reference, for dead-reckoning it while out of range.
 #[derive(Clone, Copy, Debug)]
@@ -78,7 +78,7 @@ pub struct Correction {
 pub struct FollowerController {
     id: u32,
     dynamics: DynamicsKind,
-    bounds: Option<InputBox>,
+    bounds: Option<InputLimit>,
     plan: Plan,
     config: FollowerConfig,
     sin_nu_safe: f64,
@@ -97,7 +97,8 @@ pub struct FollowerController {
 
 impl FollowerController {
     pub fn new(config: &ControllerConfig, f: &FollowerConfig) -> Result<Self, ControllerError> {
-        let solver = solver_for(f.controller.qp_solver, config.bounds.is_some(), config.id)?;
+        let shape = config.bounds.map(|b| b.shape());
+        let solver = solver_for(f.controller.qp_solver, shape, config.id)?;
         Ok(FollowerController {
             id: config.id,
             dynamics: config.dynamics,
@@ -277,7 +278,7 @@ impl FollowerController {
         match self.bounds {
             // The bounds cannot meet the constraint: do the most they allow for it.
             Some(b) => {
-                out.input = best_in_box(&constraint, &b);
+                out.input = best_in_bounds(&constraint, &b, nominal);
                 out.active = true;
                 out.qp_status = QpStatus::InfeasibleInBounds;
             }

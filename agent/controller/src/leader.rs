@@ -10,12 +10,12 @@ use swarm_types::config::DynamicsKind;
 use swarm_types::float::*;
 use swarm_types::messages::{Command, Diagnostics, Measurement, Mode, MESSAGE_FORMAT_VERSION};
 use swarm_types::Plan;
-use swarm_types::{InputBox, Vec2};
+use swarm_types::{InputLimit, Vec2};
 
 pub struct LeaderController {
     id: u32,
     dynamics: DynamicsKind,
-    bounds: Option<InputBox>,
+    bounds: Option<InputLimit>,
     plan: Plan,
     config: LeaderConfig,
 }

@@ -1,6 +1,6 @@
 //! The follower's QP (paper eq. 17): `min 1/2 ||q - u_nom||^2` subject to one reach-CBF
-//! half-space and, optionally, box bounds on the input. Two solvers: the exact closed form
-//! (projection) and Clarabel, built once and updated in place each tick.
+//! half-space and, optionally, the input's limit (a box, or the ball `|q| <= r`). Two solvers:
+//! the exact closed form (projection) and Clarabel, built once and updated in place each tick.
 
 #[cfg(feature = "clarabel")]
 mod clarabel_qp;
@@ -10,18 +10,18 @@ pub use clarabel_qp::ClarabelQp;
 
 use crate::cbf::HalfSpace;
 use crate::ControllerError;
-use swarm_types::config::QpSolverKind;
+use swarm_types::config::{BoundShape, QpSolverKind};
 #[allow(unused_imports)]
 use swarm_types::float::*;
 use swarm_types::messages::QpStatus;
-use swarm_types::{InputBox, Vec2};
+use swarm_types::{InputBox, InputLimit, Vec2};
 
 /// One QP instance. The caller guarantees it is feasible (see [`is_feasible`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpProblem {
     pub nominal: Vec2,
     pub constraint: HalfSpace,
-    pub bounds: Option<InputBox>,
+    pub bounds: Option<InputLimit>,
 }
 
 /// A solver's answer. Unless `status` is [`QpStatus::Optimal`] the input is the best point the
@@ -45,89 +45,133 @@ pub trait QpSolver {
 }
 
 /// Whether some input in the bounds satisfies the half-space.
-pub fn is_feasible(constraint: &HalfSpace, bounds: Option<&InputBox>) -> bool {
+pub fn is_feasible(constraint: &HalfSpace, bounds: Option<&InputLimit>) -> bool {
     match bounds {
         None => constraint.normal.norm() > 0.0 || constraint.offset <= 0.0,
-        Some(b) => constraint.normal.dot(&best_in_box(constraint, b)) >= constraint.offset,
+        Some(b) => {
+            let best = best_in_bounds(constraint, b, Vec2::zeros());
+            constraint.normal.dot(&best) >= constraint.offset
+        }
     }
 }
 
-/// The corner of the box that does most for the half-space (its support point).
-pub fn best_in_box(constraint: &HalfSpace, b: &InputBox) -> Vec2 {
-    let pick = |n: f64, lo: f64, hi: f64| if n >= 0.0 { hi } else { lo };
-    Vec2::new(
-        pick(constraint.normal.x, b.lower.x, b.upper.x),
-        pick(constraint.normal.y, b.lower.y, b.upper.y),
-    )
+/// The input in the bounds that does most for the half-space (their support point along its
+/// normal), nearest `nominal` where several do.
+pub fn best_in_bounds(constraint: &HalfSpace, bounds: &InputLimit, nominal: Vec2) -> Vec2 {
+    bounds.support(constraint.normal, nominal)
 }
 
-/// The exact minimiser. The KKT conditions give `q(l) = clip(u_nom + l a)` for the
-/// multiplier `l >= 0` of the half-space `a . q >= c`; `phi(l) = a . q(l)` is continuous,
-/// piecewise linear and non-decreasing, so `l` is found exactly between its breakpoints.
-/// Without bounds this is the projection `u_nom + max(0, c - a.u_nom) / |a|^2 a`.
+/// The exact minimiser, in closed form for each shape of bounds (see [`in_box`] and
+/// [`in_ball`]). Without bounds this is the projection
+/// `u_nom + max(0, c - a.u_nom) / |a|^2 a`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ProjectionSolver;
 
 impl QpSolver for ProjectionSolver {
     fn solve(&mut self, p: &QpProblem) -> QpSolution {
-        let a = p.constraint.normal;
-        let c = p.constraint.offset;
-        let clip = |q: Vec2| p.bounds.map_or(q, |b| b.clamp(q));
-        let at = |l: f64| clip(p.nominal + a * l);
-        let phi = |l: f64| a.dot(&at(l));
-        if phi(0.0) >= c {
-            return QpSolution {
-                input: at(0.0),
-                status: QpStatus::Optimal,
-            };
-        }
-        // Breakpoints: where a component of u_nom + l a reaches a bound (at most 4).
-        let mut breaks = [f64::INFINITY; 4];
-        if let Some(b) = p.bounds {
-            for k in 0..2 {
-                if a[k] != 0.0 {
-                    breaks[2 * k] = (b.lower[k] - p.nominal[k]) / a[k];
-                    breaks[2 * k + 1] = (b.upper[k] - p.nominal[k]) / a[k];
-                }
-            }
-        }
-        // Unstable is exact here: values equal under total_cmp are the same bits.
-        breaks.sort_unstable_by(f64::total_cmp);
-        let mut left = 0.0;
-        for &right in breaks.iter().filter(|&&l| l > 0.0) {
-            if !right.is_finite() {
-                break;
-            }
-            let (f_left, f_right) = (phi(left), phi(right));
-            if f_right >= c {
-                let l = left + (c - f_left) * (right - left) / (f_right - f_left);
-                return QpSolution {
-                    input: at(l),
-                    status: QpStatus::Optimal,
-                };
-            }
-            left = right;
-        }
-        // Past the last breakpoint phi grows with the slope of the free components.
-        let slope: f64 = (0..2)
-            .filter(|&k| {
-                let q = at(left + 1.0)[k];
-                p.bounds.is_none_or(|b| q > b.lower[k] && q < b.upper[k])
-            })
-            .map(|k| a[k] * a[k])
-            .sum();
-        if slope > 0.0 {
-            let l = left + (c - phi(left)) / slope;
-            return QpSolution {
-                input: at(l),
-                status: QpStatus::Optimal,
-            };
-        }
-        QpSolution {
-            input: at(left),
-            status: QpStatus::NotConverged,
+        match &p.bounds {
+            None => in_box(p.nominal, &p.constraint, None),
+            Some(InputLimit::Box(b)) => in_box(p.nominal, &p.constraint, Some(b)),
+            Some(InputLimit::Norm { radius }) => in_ball(p.nominal, &p.constraint, *radius),
         }
     }
+}
+
+fn optimal(input: Vec2) -> QpSolution {
+    QpSolution {
+        input,
+        status: QpStatus::Optimal,
+    }
+}
+
+/// The minimiser with box bounds (or none). The KKT conditions give `q(l) = clip(u_nom + l a)`
+/// for the multiplier `l >= 0` of the half-space `a . q >= c`; `phi(l) = a . q(l)` is
+/// continuous, piecewise linear and non-decreasing, so `l` is found exactly between its
+/// breakpoints.
+pub fn in_box(nominal: Vec2, constraint: &HalfSpace, bounds: Option<&InputBox>) -> QpSolution {
+    let a = constraint.normal;
+    let c = constraint.offset;
+    let clip = |q: Vec2| bounds.map_or(q, |b| b.clamp(q));
+    let at = |l: f64| clip(nominal + a * l);
+    let phi = |l: f64| a.dot(&at(l));
+    if phi(0.0) >= c {
+        return optimal(at(0.0));
+    }
+    // Breakpoints: where a component of u_nom + l a reaches a bound (at most 4).
+    let mut breaks = [f64::INFINITY; 4];
+    if let Some(b) = bounds {
+        for k in 0..2 {
+            if a[k] != 0.0 {
+                breaks[2 * k] = (b.lower[k] - nominal[k]) / a[k];
+                breaks[2 * k + 1] = (b.upper[k] - nominal[k]) / a[k];
+            }
+        }
+    }
+    // Unstable is exact here: values equal under total_cmp are the same bits.
+    breaks.sort_unstable_by(f64::total_cmp);
+    let mut left = 0.0;
+    for &right in breaks.iter().filter(|&&l| l > 0.0) {
+        if !right.is_finite() {
+            break;
+        }
+        let (f_left, f_right) = (phi(left), phi(right));
+        if f_right >= c {
+            let l = left + (c - f_left) * (right - left) / (f_right - f_left);
+            return optimal(at(l));
+        }
+        left = right;
+    }
+    // Past the last breakpoint phi grows with the slope of the free components.
+    let slope: f64 = (0..2)
+        .filter(|&k| {
+            let q = at(left + 1.0)[k];
+            bounds.is_none_or(|b| q > b.lower[k] && q < b.upper[k])
+        })
+        .map(|k| a[k] * a[k])
+        .sum();
+    if slope > 0.0 {
+        let l = left + (c - phi(left)) / slope;
+        return optimal(at(l));
+    }
+    QpSolution {
+        input: at(left),
+        status: QpStatus::NotConverged,
+    }
+}
+
+/// The minimiser in the ball `|q| <= r`. The problem is convex, so the first of these that is
+/// feasible is the optimum: the ball's nearest point to `u_nom` (the half-space inactive); the
+/// half-space's projection of `u_nom` (the ball inactive); else both bind, and the answer is
+/// the point of the sphere's section by the plane `a . q = c` nearest to that projection
+/// (on the plane, `|q - u_nom|^2` is `|q - q_plane|^2` plus a constant).
+pub fn in_ball(nominal: Vec2, constraint: &HalfSpace, r: f64) -> QpSolution {
+    let (a, c) = (constraint.normal, constraint.offset);
+    let norm = nominal.norm();
+    let on_ball = if norm > r {
+        nominal * (r / norm)
+    } else {
+        nominal
+    };
+    if a.dot(&on_ball) >= c {
+        return optimal(on_ball);
+    }
+    let aa = a.dot(&a);
+    let on_plane = nominal + a * ((c - a.dot(&nominal)) / aa);
+    if on_plane.norm() <= r {
+        return optimal(on_plane);
+    }
+    let centre = a * (c / aa);
+    let radius_sq = r * r - centre.norm_squared();
+    let away = on_plane - centre;
+    let length = away.norm();
+    if radius_sq < -r * r * 1e-12 || length == 0.0 || !length.is_finite() {
+        // No point of the ball meets the half-space (the caller checks feasibility first).
+        return QpSolution {
+            input: on_ball,
+            status: QpStatus::NotConverged,
+        };
+    }
+    optimal(centre + away * (radius_sq.max(0.0).sqrt() / length))
 }
 
 /// The solver a follower runs: an enum rather than a boxed trait object, so a controller
@@ -148,22 +192,22 @@ impl QpSolver for FollowerQp {
     }
 }
 
-/// The solver a scenario asks for, built for agent `id`'s problems with (`with_box`) or
-/// without bounds.
+/// The solver a scenario asks for, built for agent `id`'s problems with bounds of `shape`
+/// (or none).
 pub fn solver_for(
     kind: QpSolverKind,
-    with_box: bool,
+    shape: Option<BoundShape>,
     id: u32,
 ) -> Result<FollowerQp, ControllerError> {
     match kind {
         QpSolverKind::Projection => Ok(FollowerQp::Projection(ProjectionSolver)),
         #[cfg(feature = "clarabel")]
-        QpSolverKind::Clarabel => ClarabelQp::new(with_box)
+        QpSolverKind::Clarabel => ClarabelQp::new(shape)
             .map(|s| FollowerQp::Clarabel(alloc::boxed::Box::new(s)))
             .map_err(|source| ControllerError::Solver { id, source }),
         #[cfg(not(feature = "clarabel"))]
         QpSolverKind::Clarabel => {
-            let _ = with_box;
+            let _ = shape;
             Err(ControllerError::SolverNotBuilt { id })
         }
     }

@@ -3,7 +3,7 @@
 
 use super::{Role, Scenario};
 use swarm_types::config::{ControllerConfig, FollowerConfig, LeaderConfig, RoleConfig};
-use swarm_types::InputBox;
+use swarm_types::InputLimit;
 
 /// Why no controller configuration can be cut for an agent.
 #[derive(Debug, thiserror::Error)]
@@ -46,7 +46,7 @@ impl Scenario {
         Ok(ControllerConfig {
             id: agent.id,
             dynamics: agent.dynamics,
-            bounds: InputBox::for_dynamics(&self.input_bounds, agent.dynamics),
+            bounds: InputLimit::for_dynamics(&self.input_bounds, agent.dynamics),
             plan: self.plan,
             role,
         })

@@ -5,8 +5,8 @@ use crate::exact;
 use crate::plan::PlanSpec;
 use serde::{Deserialize, Serialize};
 pub use swarm_types::config::{
-    ControllerSpec, DifferentialDriveBounds, DoubleIntegratorBounds, DynamicsKind, Gains,
-    InputBounds, LeaderTracking, QpSolverKind, ReachCbfSpec, SensingSpec,
+    BoundShape, ControllerSpec, DifferentialDriveBounds, DoubleIntegratorBounds, DynamicsKind,
+    Gains, InputBounds, LeaderTracking, QpSolverKind, ReachCbfSpec, SensingSpec,
 };
 
 #[derive(Clone, Debug, Deserialize)]

@@ -1,14 +1,24 @@
-//! Box bounds on a robot's input `u`, one type for both sides: the controller clamps into them
-//! and the physics process admits or rejects a command by them.
+//! Bounds on a robot's input `u`, one type for both sides: the controller keeps its input in
+//! them and the physics process admits or rejects a command by them.
 
+#[allow(unused_imports)]
+use crate::float::*;
 use crate::geometry::Vec2;
-use crate::parameters::{DynamicsKind, InputBounds};
+use crate::parameters::{BoundShape, DynamicsKind, InputBounds};
 
 /// Relative slack when admitting a command: a bound met with equality by a QP solver may come
 /// out a few ulps over.
 const ADMIT_RELATIVE: f64 = 1e-9;
 /// Absolute slack for bounds near zero.
 const ADMIT_ABSOLUTE: f64 = 1e-12;
+
+/// A direction's component below this share of its largest is taken as zero by
+/// [`InputBox::support`].
+pub const TIE: f64 = 1e-9;
+
+fn slack(bound: f64) -> f64 {
+    bound.abs() * ADMIT_RELATIVE + ADMIT_ABSOLUTE
+}
 
 /// Component-wise `lower <= u <= upper`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -18,21 +28,11 @@ pub struct InputBox {
 }
 
 impl InputBox {
-    /// The bounds that apply to `dynamics`, if the scenario sets any: `|u_x|, |u_y| <= max_accel`
-    /// for a double integrator, `|a| <= max_accel` and `|omega| <= max_turn_rate` for a
-    /// differential drive.
-    pub fn for_dynamics(bounds: &InputBounds, dynamics: DynamicsKind) -> Option<InputBox> {
-        let symmetric = |x: f64, y: f64| InputBox {
-            lower: Vec2::new(-x, -y),
-            upper: Vec2::new(x, y),
-        };
-        match dynamics {
-            DynamicsKind::DoubleIntegrator => bounds
-                .double_integrator
-                .map(|b| symmetric(b.max_accel, b.max_accel)),
-            DynamicsKind::DifferentialDrive => bounds
-                .differential_drive
-                .map(|b| symmetric(b.max_accel, b.max_turn_rate)),
+    /// `|u_k| <= limit_k`.
+    pub fn symmetric(limit: Vec2) -> InputBox {
+        InputBox {
+            lower: -limit,
+            upper: limit,
         }
     }
 
@@ -47,11 +47,108 @@ impl InputBox {
     /// Whether `u` is inside the box, up to the round-off a solver leaves on an active bound.
     /// NaN is never admitted.
     pub fn admits(&self, u: Vec2) -> bool {
-        let slack = |b: f64| b.abs() * ADMIT_RELATIVE + ADMIT_ABSOLUTE;
         (0..2).all(|k| {
             u[k] >= self.lower[k] - slack(self.lower[k])
                 && u[k] <= self.upper[k] + slack(self.upper[k])
         })
+    }
+
+    /// The point that goes furthest along `direction` (the box's support point) and, along
+    /// an axis the direction does not favour, the one nearest `near`. An axis counts as not
+    /// favoured below [`TIE`] of the direction's largest component: a direction computed with
+    /// exact zeros and the same one turned and back (zeros become round-off) then pick the
+    /// same point, where the sign of the round-off would pick opposite corners.
+    pub fn support(&self, direction: Vec2, near: Vec2) -> Vec2 {
+        let tie = TIE * direction.x.abs().max(direction.y.abs());
+        let pick = |k: usize| {
+            let n = direction[k];
+            if n > tie {
+                self.upper[k]
+            } else if n < -tie {
+                self.lower[k]
+            } else {
+                near[k].clamp(self.lower[k], self.upper[k])
+            }
+        };
+        Vec2::new(pick(0), pick(1))
+    }
+}
+
+/// The set a robot's input must stay in: a box per axis, or a ball `|u| <= radius`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum InputLimit {
+    Box(InputBox),
+    Norm { radius: f64 },
+}
+
+impl InputLimit {
+    /// The limit that applies to `dynamics`, if the scenario sets one: `|u| <= max_accel` (or
+    /// per axis, `shape = "box"`) for a double integrator, the box `|a| <= max_accel`,
+    /// `|omega| <= max_turn_rate` for a differential drive (its inputs have different units,
+    /// and both are the robot's own, so the box turns with it).
+    pub fn for_dynamics(bounds: &InputBounds, dynamics: DynamicsKind) -> Option<InputLimit> {
+        match dynamics {
+            DynamicsKind::DoubleIntegrator => bounds.double_integrator.map(|b| match b.shape {
+                BoundShape::Norm => InputLimit::Norm {
+                    radius: b.max_accel,
+                },
+                BoundShape::Box => {
+                    InputLimit::Box(InputBox::symmetric(Vec2::new(b.max_accel, b.max_accel)))
+                }
+            }),
+            DynamicsKind::DifferentialDrive => bounds.differential_drive.map(|b| {
+                InputLimit::Box(InputBox::symmetric(Vec2::new(b.max_accel, b.max_turn_rate)))
+            }),
+        }
+    }
+
+    /// The nearest input inside the limit.
+    pub fn clamp(&self, u: Vec2) -> Vec2 {
+        match self {
+            InputLimit::Box(b) => b.clamp(u),
+            InputLimit::Norm { radius } => {
+                let norm = u.norm();
+                if norm > *radius {
+                    u * (*radius / norm)
+                } else {
+                    u
+                }
+            }
+        }
+    }
+
+    /// Whether `u` is inside the limit, up to the round-off a solver leaves on an active
+    /// bound. NaN is never admitted.
+    pub fn admits(&self, u: Vec2) -> bool {
+        match self {
+            InputLimit::Box(b) => b.admits(u),
+            InputLimit::Norm { radius } => u.norm() <= radius + slack(*radius),
+        }
+    }
+
+    /// The input in the limit that goes furthest along `direction` (its support point); where
+    /// several do (a box's edge or face, any point for a zero direction), the one nearest
+    /// `near`.
+    pub fn support(&self, direction: Vec2, near: Vec2) -> Vec2 {
+        match self {
+            InputLimit::Box(b) => b.support(direction, near),
+            InputLimit::Norm { radius } => {
+                let norm = direction.norm();
+                if norm > 0.0 {
+                    direction * (*radius / norm)
+                } else {
+                    self.clamp(near)
+                }
+            }
+        }
+    }
+
+    /// The scenario's name of the limit's shape.
+    pub fn shape(&self) -> BoundShape {
+        match self {
+            InputLimit::Box(_) => BoundShape::Box,
+            InputLimit::Norm { .. } => BoundShape::Norm,
+        }
     }
 }
 
@@ -60,25 +157,76 @@ mod tests {
     use super::*;
     use crate::parameters::{DifferentialDriveBounds, DoubleIntegratorBounds};
 
-    #[test]
-    fn bounds_follow_the_dynamics_and_admit_round_off_on_the_bound_only() {
-        let bounds = InputBounds {
-            double_integrator: Some(DoubleIntegratorBounds { max_accel: 2.0 }),
+    fn bounds(shape: BoundShape) -> InputBounds {
+        InputBounds {
+            double_integrator: Some(DoubleIntegratorBounds {
+                max_accel: 2.0,
+                shape,
+            }),
             differential_drive: Some(DifferentialDriveBounds {
                 max_accel: 1.0,
                 max_turn_rate: 3.0,
             }),
-        };
-        let dd = InputBox::for_dynamics(&bounds, DynamicsKind::DifferentialDrive).unwrap();
+        }
+    }
+
+    #[test]
+    fn bounds_follow_the_dynamics_and_admit_round_off_on_the_bound_only() {
+        let dd =
+            InputLimit::for_dynamics(&bounds(BoundShape::Box), DynamicsKind::DifferentialDrive)
+                .unwrap();
         assert_eq!(dd.clamp(Vec2::new(-6.0, 4.0)), Vec2::new(-1.0, 3.0));
         assert!(dd.admits(Vec2::new(1.0 + 1e-15, -3.0)));
         assert!(!dd.admits(Vec2::new(1.01, 0.0)));
         assert!(!dd.admits(Vec2::new(f64::NAN, 0.0)));
-        let di = InputBox::for_dynamics(&bounds, DynamicsKind::DoubleIntegrator).unwrap();
+        let di = InputLimit::for_dynamics(&bounds(BoundShape::Box), DynamicsKind::DoubleIntegrator)
+            .unwrap();
         assert!(!di.admits(Vec2::new(0.0, -2.5)));
+        assert!(di.admits(Vec2::new(1.9, -1.9)), "a box admits its corners");
         assert!(
-            InputBox::for_dynamics(&InputBounds::default(), DynamicsKind::DoubleIntegrator)
+            InputLimit::for_dynamics(&InputBounds::default(), DynamicsKind::DoubleIntegrator)
                 .is_none()
         );
+    }
+
+    #[test]
+    fn a_box_support_point_takes_round_off_for_zero() {
+        let b = InputBox::symmetric(Vec2::new(1.0, 3.0));
+        let near = Vec2::new(0.2, -5.0);
+        assert_eq!(b.support(Vec2::new(2.0, -1.0), near), Vec2::new(1.0, -3.0));
+        // No preference along y: the point nearest `near` there, exact zero or round-off.
+        for y in [0.0, 1e-17, -1e-17] {
+            assert_eq!(b.support(Vec2::new(2.0, y), near), Vec2::new(1.0, -3.0));
+        }
+        let near = Vec2::new(0.2, 0.5);
+        assert_eq!(
+            b.support(Vec2::new(-2.0, 1e-17), near),
+            Vec2::new(-1.0, 0.5)
+        );
+    }
+
+    #[test]
+    fn the_norm_bound_is_a_ball_in_every_direction() {
+        let ball =
+            InputLimit::for_dynamics(&bounds(BoundShape::Norm), DynamicsKind::DoubleIntegrator)
+                .unwrap();
+        assert_eq!(ball, InputLimit::Norm { radius: 2.0 });
+        assert!(!ball.admits(Vec2::new(1.9, -1.9)), "|u| = 2.69 > 2");
+        assert!(ball.admits(Vec2::new(1.2, 1.6 + 1e-12)));
+        assert!(!ball.admits(Vec2::new(f64::NAN, 0.0)));
+        let clamped = ball.clamp(Vec2::new(3.0, 4.0));
+        assert!((clamped - Vec2::new(1.2, 1.6)).norm() < 1e-15);
+        assert_eq!(ball.clamp(Vec2::new(0.3, -0.4)), Vec2::new(0.3, -0.4));
+        let s = ball.support(Vec2::new(0.0, -5.0), Vec2::zeros());
+        assert_eq!(s, Vec2::new(0.0, -2.0));
+        assert_eq!(
+            ball.support(Vec2::zeros(), Vec2::new(0.5, 0.0)),
+            Vec2::new(0.5, 0.0)
+        );
+        // A differential drive's box is in its own inputs (a, omega) whatever the shape says.
+        let dd =
+            InputLimit::for_dynamics(&bounds(BoundShape::Norm), DynamicsKind::DifferentialDrive)
+                .unwrap();
+        assert_eq!(dd.shape(), BoundShape::Box);
     }
 }

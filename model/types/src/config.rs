@@ -4,7 +4,7 @@
 
 pub use crate::parameters::*;
 
-use crate::bounds::InputBox;
+use crate::bounds::InputLimit;
 use crate::geometry::Vec2;
 use crate::plan::Plan;
 
@@ -41,7 +41,7 @@ pub enum RoleConfig {
 pub struct ControllerConfig {
     pub id: u32,
     pub dynamics: DynamicsKind,
-    pub bounds: Option<InputBox>,
+    pub bounds: Option<InputLimit>,
     /// The formation's plan, known to every agent.
     pub plan: Plan,
     pub role: RoleConfig,

@@ -1,5 +1,5 @@
 //! What one agent's controller is built from and what it exchanges each tick, free of any
-//! runtime and of the heap: the wire messages ([`messages`]), input bounds ([`InputBox`]), the
+//! runtime and of the heap: the wire messages ([`messages`]), input bounds ([`InputLimit`]), the
 //! formation's plan ([`Plan`]), the controller's parameters ([`config`]) and the few planar
 //! primitives they use ([`geometry`]).
 //!
@@ -15,7 +15,7 @@ pub mod messages;
 pub mod parameters;
 pub mod plan;
 
-pub use bounds::InputBox;
+pub use bounds::{InputBox, InputLimit};
 pub use config::ControllerConfig;
 pub use geometry::Vec2;
 pub use plan::{Plan, PlanSample};

@@ -86,12 +86,12 @@ impl Default for ControllerSpec {
     }
 }
 
-/// `[input_bounds]`: optional box bounds on the input, per dynamics (the paper's future work).
+/// `[input_bounds]`: optional bounds on the input, per dynamics (the paper's future work).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct InputBounds {
-    /// `|u_x|, |u_y| <= max_accel` (m/s^2).
+    /// `|u| <= max_accel` (m/s^2), or per axis with `shape = "box"`.
     #[cfg_attr(feature = "serde", serde(default))]
     pub double_integrator: Option<DoubleIntegratorBounds>,
     /// `|a| <= max_accel` (m/s^2), `|omega| <= max_turn_rate` (rad/s).
@@ -104,6 +104,32 @@ pub struct InputBounds {
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct DoubleIntegratorBounds {
     pub max_accel: f64,
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub shape: BoundShape,
+}
+
+/// How `max_accel` bounds a double integrator's acceleration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum BoundShape {
+    /// `|u| <= max_accel`: the same bound in every frame, so a rotated scenario is the same
+    /// problem rotated.
+    #[default]
+    Norm,
+    /// `|u_x|, |u_y| <= max_accel`: per axis of the scenario's frame, so rotating a scenario
+    /// changes what its robots may do (up to `sqrt(2) max_accel` along the diagonals).
+    Box,
+}
+
+impl BoundShape {
+    /// The name a scenario file uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoundShape::Norm => "norm",
+            BoundShape::Box => "box",
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -82,6 +82,10 @@ pub struct Restart {
     /// sleeping, `D` blocked in the kernel, `R` running or runnable).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub silence_state: Option<char>,
+    /// For a hang: the system call the process was blocked in when killed, with the file its
+    /// descriptor names (`recvfrom(fd 7 = socket:[1234])`, `futex`, `running`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub silence_syscall: Option<String>,
 }
 
 impl Restart {

@@ -2,6 +2,7 @@
 //! (restarts, hang detection, rejoin timing), fault injection, the platform-floor probe, the
 //! remote link and cyclictest.
 
+pub(crate) mod blocked;
 pub mod budget;
 pub mod chaos;
 pub mod cyclictest;

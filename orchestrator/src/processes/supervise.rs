@@ -8,6 +8,7 @@
 
 pub use crate::contract::restart::{FailureKind, Restart, RestartMode, RestartPolicy};
 
+use crate::processes::blocked::blocked_in;
 use crate::processes::budget::RestartBudget;
 use crate::processes::chaos::{Chaos, Injection};
 use crate::processes::launch::{
@@ -83,7 +84,7 @@ pub struct Supervision {
 }
 
 /// Why and since when the supervisor killed a process.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 struct Killed {
     kind: FailureKind,
     injected: Option<Injection>,
@@ -92,6 +93,7 @@ struct Killed {
     /// For a hang: the CPU wait during its silence and its scheduler state.
     silence_cpu_wait: Option<Duration>,
     silence_state: Option<char>,
+    silence_syscall: Option<String>,
 }
 
 /// One agent process slot: the child now running, and its history.
@@ -321,6 +323,7 @@ impl<'a> Supervisor<'a> {
             failed_tick: tick,
             silence_cpu_wait: None,
             silence_state: None,
+            silence_syscall: None,
         });
         let may_restart = running
             && self.policy.mode == RestartMode::OnFailure
@@ -346,6 +349,7 @@ impl<'a> Supervisor<'a> {
             rejoined_after_ms: None,
             silence_cpu_wait_ms: killed.silence_cpu_wait.map(|d| d.as_secs_f64() * 1e3),
             silence_state: killed.silence_state,
+            silence_syscall: killed.silence_syscall,
         });
         if may_restart {
             // A process that ran well restarts at once; failures in a row wait the backoff,
@@ -412,6 +416,7 @@ impl<'a> Supervisor<'a> {
             return;
         }
         let silence_state = sched_state(pid);
+        let silence_syscall = blocked_in(pid);
         signal(child, libc::SIGKILL);
         // A hang chaos caused dates from its SIGSTOP.
         let stopped = self.chaos.as_mut().and_then(|c| c.take_stopped(h));
@@ -422,6 +427,7 @@ impl<'a> Supervisor<'a> {
             failed_tick: stopped.map_or_else(|| last_answer_tick(slot, l), |(_, t)| t),
             silence_cpu_wait: slot.cpu_wait.waited_since(wait_now),
             silence_state,
+            silence_syscall,
         });
     }
 
@@ -624,6 +630,7 @@ fn inject(chaos: &mut Chaos, slots: &mut [Slot], running_for_ns: u64, tick: u64)
                 failed_tick: tick,
                 silence_cpu_wait: None,
                 silence_state: None,
+                silence_syscall: None,
             });
         }
         // A stopped process is alive and silent: the hang detector finds and kills it; the

@@ -6,7 +6,7 @@ use crate::dynamics::BodyState;
 use serde::{Deserialize, Serialize};
 use swarm_model::messages::{Command, MESSAGE_FORMAT_VERSION};
 use swarm_model::scenario::{Actuation, Scenario};
-use swarm_model::{InputBox, Vec2};
+use swarm_model::{InputLimit, Vec2};
 
 /// Deceleration gain of the safe stop (1/s): `u = -SAFE_STOP_GAIN * v`, within the bounds.
 pub const SAFE_STOP_GAIN: f64 = 2.0;
@@ -227,7 +227,7 @@ impl Rejection {
 /// The command state of every agent.
 pub struct CommandBook {
     ids: Vec<u32>,
-    limits: Vec<Option<InputBox>>,
+    limits: Vec<Option<InputLimit>>,
     /// The input applied to each agent this tick, and which it was.
     inputs: Vec<Vec2>,
     applied: Vec<Applied>,
@@ -258,7 +258,7 @@ impl CommandBook {
             limits: scenario
                 .agents
                 .iter()
-                .map(|a| InputBox::for_dynamics(&scenario.input_bounds, a.dynamics))
+                .map(|a| InputLimit::for_dynamics(&scenario.input_bounds, a.dynamics))
                 .collect(),
             inputs: vec![Vec2::zeros(); n],
             // Under next-tick actuation nothing is decided before tick 0: the first tick holds

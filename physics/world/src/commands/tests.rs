@@ -1,12 +1,15 @@
 use super::*;
 use swarm_model::scenario::{
-    DifferentialDriveBounds, DoubleIntegratorBounds, DynamicsKind, InputBounds,
+    BoundShape, DifferentialDriveBounds, DoubleIntegratorBounds, DynamicsKind, InputBounds,
 };
 
 fn scenario() -> Scenario {
     let mut s = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "test").unwrap();
     s.input_bounds = InputBounds {
-        double_integrator: Some(DoubleIntegratorBounds { max_accel: 2.0 }),
+        double_integrator: Some(DoubleIntegratorBounds {
+            max_accel: 2.0,
+            shape: BoundShape::Box,
+        }),
         differential_drive: Some(DifferentialDriveBounds {
             max_accel: 1.0,
             max_turn_rate: 3.0,
@@ -169,7 +172,8 @@ fn the_safe_stop_of_a_differential_drive_robot_stops_turning_and_stays_in_bounds
         .iter()
         .position(|a| a.dynamics == DynamicsKind::DifferentialDrive)
         .expect("case (iii) has differential-drive robots");
-    let limits = InputBox::for_dynamics(&s.input_bounds, DynamicsKind::DifferentialDrive).unwrap();
+    let limits =
+        InputLimit::for_dynamics(&s.input_bounds, DynamicsKind::DifferentialDrive).unwrap();
     assert_eq!(limits.clamp(safe_stop_input(&body)), Vec2::new(-1.0, 0.0));
     assert!(dd > 0);
 }
