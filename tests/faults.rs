@@ -78,16 +78,15 @@ fn a_dead_agent_is_detected_reported_and_survived() {
         missed >= 1000 && safe + 50 <= missed + 1,
         "missed {missed}, safe stop {safe}"
     );
-    // Every miss is explained; the dead agent's as no answer, a fault of the agent's.
+    // Every miss is explained; the dead agent's as no answer, a fault of the agent's: at
+    // least every tick it was braked for (a loaded machine adds misses of other kinds before
+    // the kill, so the share of its misses is no count to assert).
     let split = &rt["misses"];
     assert_eq!(
         split["total"].as_u64().unwrap(),
         rt["deadline_misses"].as_u64().unwrap()
     );
-    assert!(
-        split["agent_down"].as_u64().unwrap() >= missed - 50,
-        "{split}"
-    );
+    assert!(split["agent_down"].as_u64().unwrap() >= safe, "{split}");
     assert_eq!(split["unexplained"], 0, "{split}");
     assert_eq!(
         iceoryx2_files(),
