@@ -5,7 +5,7 @@
 //! `orchestrator run --agent-binary`.
 
 use crate::factory::{ControllerFactory, NullControllers};
-use crate::server::{AgentServer, ServeCounts, ServerError};
+use crate::server::{wake_timeout, AgentServer, ServeCounts, ServerError};
 use crate::status::{ProcessStatus, Startup, PROCESS_STATUS_SCHEMA_VERSION};
 use clap::Parser;
 use std::ops::Range;
@@ -170,9 +170,9 @@ fn serve(
         .write(&status_path)
     };
     write_status(server.counts, false)?;
-    // The timeout only bounds how long a stop request waits to be seen.
+    let timeout = wake_timeout(Duration::from_secs_f64(scenario.simulation.dt));
     while !signals::stop_requested() {
-        server.serve_once(Duration::from_millis(100));
+        server.serve_once(timeout);
     }
     write_status(server.counts, true)?;
     Ok(())

@@ -33,6 +33,28 @@ pub struct ServeCounts {
     /// Measurements overtaken by a newer one before the agent read them (a whole batch's).
     pub skipped_measurements: u64,
     pub ipc_errors: u64,
+    /// Measurement batches found after a wait that ended at its timeout, with no wake-up:
+    /// physics published them, and their notification never came (see [`wake_timeout`]).
+    #[serde(default)]
+    pub lost_wakeups: u64,
+}
+
+/// How long an agent process waits for a wake-up before it looks for a measurement anyway:
+/// two of the scenario's periods, at least 1 ms and at most 100 ms (which also bounds how long
+/// a stop request waits to be seen).
+///
+/// A wake-up can be lost. iceoryx2's event (0.10) sends its datagram only when its state is not
+/// already "notified", and a notifier marks it notified after the send: if the listener has
+/// drained that datagram, served and gone back to sleep before the notifier's mark, the state
+/// stays "notified" with nothing in the socket, and every later notification is skipped until
+/// the listener's wait ends by itself. A wait that blocked for ever would leave the agent
+/// silent until the supervisor kills it as hung (it did: a process asleep in `recvfrom` on its
+/// wake socket for 50 ms, a few times an hour on this VM under load); a wait of two periods
+/// resets the state and costs one or two late ticks. (With the `semaphore-event` variant the
+/// agent blocks instead, as that event's timed wait polls; a lost wake-up there is found by
+/// the supervisor.)
+pub fn wake_timeout(period: Duration) -> Duration {
+    (2 * period).clamp(Duration::from_millis(1), Duration::from_millis(100))
 }
 
 /// Why an agent process could not start.
@@ -190,6 +212,7 @@ impl AgentServer {
         } else {
             self.wake.timed_wait(|_| {}, timeout)
         };
+        let timed_out = matches!(waited, Ok(0));
         match waited {
             Ok(0) => {}
             Ok(_) => self.counts.wakeups += 1,
@@ -215,6 +238,9 @@ impl AgentServer {
             }
         }
         let Some(batch) = newest else { return 0 };
+        if timed_out {
+            self.counts.lost_wakeups += 1;
+        }
         let measurements = batch.payload();
         if measurements.len() != self.agents.len() {
             // Physics sizes every batch for this process; another length is no batch of ours.

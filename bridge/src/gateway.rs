@@ -100,6 +100,8 @@ impl LinkStatus {
             commands: self.commands_in,
             skipped_measurements: self.skipped_measurements,
             ipc_errors: self.ipc_errors + self.wire_errors,
+            // Not counted: the gateway forwards whatever is newest after each wait.
+            lost_wakeups: 0,
         }
     }
 }
@@ -138,6 +140,9 @@ pub struct GatewayPlan<'a> {
     /// The run's claim secret: the gateway takes command batches sealed by its newest claim.
     pub secret: ClaimSecret,
     pub connect_timeout: Duration,
+    /// How long to wait for a wake-up before looking for a measurement anyway
+    /// (`agent::server::wake_timeout`: a wake-up can be lost).
+    pub wake_timeout: Duration,
     pub status_dir: &'a Path,
     /// Called once the remote is there and every port is up, before forwarding starts (the
     /// process applies its real-time settings and writes its status there).
@@ -216,7 +221,7 @@ pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
     let mut last_status = Instant::now();
     let status_path = LinkStatus::path(plan.status_dir, h);
     while !(plan.stop)() && !shared.stop.load(Ordering::Relaxed) {
-        match wake.timed_wait(|_| {}, Duration::from_millis(100)) {
+        match wake.timed_wait(|_| {}, plan.wake_timeout) {
             Ok(_) => {}
             Err(_) if (plan.stop)() => break,
             Err(_) => {

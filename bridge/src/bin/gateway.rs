@@ -3,6 +3,7 @@
 //! same flags and the run's link endpoint; restarted like it.
 
 use agent::process::{run_main, AgentProcess};
+use agent::server::wake_timeout;
 use agent::status::{ProcessStatus, Startup, PROCESS_STATUS_SCHEMA_VERSION};
 use anyhow::{Context, Result};
 use bridge::credentials::GatewaySecrets;
@@ -11,6 +12,7 @@ use bridge::link::LinkSecurity;
 use bridge::seal::ClaimSecret;
 use clap::Parser;
 use std::path::PathBuf;
+use std::time::Duration;
 use swarm_runtime::process::ProcessArgs;
 use swarm_runtime::{realtime, signals};
 
@@ -45,7 +47,12 @@ fn main() {
 
 fn run(args: &Args, main_ns: u64) -> Result<()> {
     let p = &args.process;
-    let AgentProcess { ids, services, .. } = AgentProcess::open(p, args.index)?;
+    let AgentProcess {
+        ids,
+        services,
+        scenario,
+        ..
+    } = AgentProcess::open(p, args.index)?;
     let status_path = ProcessStatus::path(&p.status_dir, args.index);
     let secrets = GatewaySecrets::read(&args.link_secrets)?;
     let secret = ClaimSecret::from_hex(&secrets.claim_secret)
@@ -90,6 +97,7 @@ fn run(args: &Args, main_ns: u64) -> Result<()> {
         security: &security,
         secret,
         connect_timeout: p.connect_timeout(),
+        wake_timeout: wake_timeout(Duration::from_secs_f64(scenario.simulation.dt)),
         status_dir: &p.status_dir,
         on_connected: &mut on_connected,
         stop: &signals::stop_requested,
