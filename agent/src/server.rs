@@ -47,10 +47,10 @@ pub struct ServeCounts {
 /// already "notified", and a notifier marks it notified after the send: if the listener has
 /// drained that datagram, served and gone back to sleep before the notifier's mark, the state
 /// stays "notified" with nothing in the socket, and every later notification is skipped until
-/// the listener's wait ends by itself. A wait that blocked for ever would leave the agent
-/// silent until the supervisor kills it as hung (it did: a process asleep in `recvfrom` on its
-/// wake socket for 50 ms, a few times an hour on this VM under load); a wait of two periods
-/// resets the state and costs one or two late ticks. (With the `semaphore-event` variant the
+/// the listener's wait ends by itself. A wait longer than the hang threshold (40 ms at 1 kHz)
+/// would leave the agent silent until the supervisor kills it as hung (a process asleep in
+/// `recvfrom` on its wake socket, a few times an hour on a loaded 2-core VM); a wait of two
+/// periods resets the state and costs one or two late ticks. (With the `semaphore-event` variant the
 /// agent blocks instead, as that event's timed wait polls; a lost wake-up there is found by
 /// the supervisor.)
 pub fn wake_timeout(period: Duration) -> Duration {
