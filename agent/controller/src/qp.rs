@@ -146,12 +146,7 @@ pub fn in_box(nominal: Vec2, constraint: &HalfSpace, bounds: Option<&InputBox>) 
 /// (on the plane, `|q - u_nom|^2` is `|q - q_plane|^2` plus a constant).
 pub fn in_ball(nominal: Vec2, constraint: &HalfSpace, r: f64) -> QpSolution {
     let (a, c) = (constraint.normal, constraint.offset);
-    let norm = nominal.norm();
-    let on_ball = if norm > r {
-        nominal * (r / norm)
-    } else {
-        nominal
-    };
+    let on_ball = InputLimit::Norm { radius: r }.clamp(nominal);
     if a.dot(&on_ball) >= c {
         return optimal(on_ball);
     }

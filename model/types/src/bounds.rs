@@ -14,7 +14,7 @@ const ADMIT_ABSOLUTE: f64 = 1e-12;
 
 /// A direction's component below this share of its largest is taken as zero by
 /// [`InputBox::support`].
-pub const TIE: f64 = 1e-9;
+const TIE: f64 = 1e-9;
 
 fn slack(bound: f64) -> f64 {
     bound.abs() * ADMIT_RELATIVE + ADMIT_ABSOLUTE

@@ -90,10 +90,18 @@ struct Killed {
     injected: Option<Injection>,
     failed_ns: u64,
     failed_tick: u64,
-    /// For a hang: the CPU wait during its silence and its scheduler state.
-    silence_cpu_wait: Option<Duration>,
-    silence_state: Option<char>,
-    silence_syscall: Option<String>,
+    /// For a hang the supervisor found: what the silent process was doing.
+    silence: Option<Silence>,
+}
+
+/// What a silent process was doing when it was killed as hung: its CPU wait during the
+/// silence, its scheduler state and the system call it slept in (each `None` when the kernel
+/// did not say).
+#[derive(Clone, Debug)]
+struct Silence {
+    cpu_wait: Option<Duration>,
+    state: Option<char>,
+    syscall: Option<String>,
 }
 
 /// One agent process slot: the child now running, and its history.
@@ -321,14 +329,13 @@ impl<'a> Supervisor<'a> {
             injected: None,
             failed_ns: now,
             failed_tick: tick,
-            silence_cpu_wait: None,
-            silence_state: None,
-            silence_syscall: None,
+            silence: None,
         });
         let may_restart = running
             && self.policy.mode == RestartMode::OnFailure
             && !self.interrupted
             && slot.budget.allow(now);
+        let silence = killed.silence;
         self.restarts.push(Restart {
             process: h,
             agents: self.plan.process_ids(h),
@@ -347,9 +354,12 @@ impl<'a> Supervisor<'a> {
             detected_after_ms: ms_between(killed.failed_ns, now),
             spawned_after_ms: None,
             rejoined_after_ms: None,
-            silence_cpu_wait_ms: killed.silence_cpu_wait.map(|d| d.as_secs_f64() * 1e3),
-            silence_state: killed.silence_state,
-            silence_syscall: killed.silence_syscall,
+            silence_cpu_wait_ms: silence
+                .as_ref()
+                .and_then(|s| s.cpu_wait)
+                .map(|d| d.as_secs_f64() * 1e3),
+            silence_state: silence.as_ref().and_then(|s| s.state),
+            silence_syscall: silence.and_then(|s| s.syscall),
         });
         if may_restart {
             // A process that ran well restarts at once; failures in a row wait the backoff,
@@ -415,8 +425,11 @@ impl<'a> Supervisor<'a> {
             }
             return;
         }
-        let silence_state = sched_state(pid);
-        let silence_syscall = blocked_in(pid);
+        let silence = Silence {
+            cpu_wait: slot.cpu_wait.waited_since(wait_now),
+            state: sched_state(pid),
+            syscall: blocked_in(pid),
+        };
         signal(child, libc::SIGKILL);
         // A hang chaos caused dates from its SIGSTOP.
         let stopped = self.chaos.as_mut().and_then(|c| c.take_stopped(h));
@@ -425,9 +438,7 @@ impl<'a> Supervisor<'a> {
             injected: stopped.map(|_| Injection::Stop),
             failed_ns: stopped.map_or(silent_since, |(ns, _)| ns),
             failed_tick: stopped.map_or_else(|| last_answer_tick(slot, l), |(_, t)| t),
-            silence_cpu_wait: slot.cpu_wait.waited_since(wait_now),
-            silence_state,
-            silence_syscall,
+            silence: Some(silence),
         });
     }
 
@@ -628,9 +639,7 @@ fn inject(chaos: &mut Chaos, slots: &mut [Slot], running_for_ns: u64, tick: u64)
                 injected: Some(Injection::Kill),
                 failed_ns: now,
                 failed_tick: tick,
-                silence_cpu_wait: None,
-                silence_state: None,
-                silence_syscall: None,
+                silence: None,
             });
         }
         // A stopped process is alive and silent: the hang detector finds and kills it; the
