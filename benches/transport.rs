@@ -177,7 +177,7 @@ fn iceoryx2_hub(o: &Options) -> Figures {
                 f.tick.saturating_record(now - release);
                 break;
             };
-            let _ = ports.commands_ready.timed_wait(|_| {}, timeout);
+            let _ = ipc::wait_for_notifications(&ports.commands_ready, timeout, |_| {});
         }
         f.misses += pending as u64;
         f.ticks += 1;

@@ -182,9 +182,8 @@ fn iceoryx2_allocates_once_per_loaned_sample_and_nowhere_else() {
         let a3 = allocations();
         notifier.notify().unwrap();
         let a4 = allocations();
-        listener
-            .timed_wait(|_| {}, std::time::Duration::from_millis(100))
-            .unwrap();
+        let timeout = std::time::Duration::from_millis(100);
+        ipc::wait_for_notifications(&listener, timeout, |_| {}).unwrap();
         let a5 = allocations();
         if k >= 10 {
             for (slot, d) in per_call

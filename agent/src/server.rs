@@ -210,7 +210,7 @@ impl AgentServer {
         let waited = if ipc::TIMED_WAIT_POLLS {
             self.wake.blocking_wait(|_| {})
         } else {
-            self.wake.timed_wait(|_| {}, timeout)
+            ipc::wait_for_notifications(&self.wake, timeout, |_| {})
         };
         let timed_out = matches!(waited, Ok(0));
         match waited {

@@ -11,7 +11,7 @@ use crate::ports::PhysicsPorts;
 use std::ops::Range;
 use swarm_model::messages::WARM_UP_TICK;
 use swarm_runtime::clock::now_ns;
-use swarm_runtime::ipc::{listener_timeout, process_agents};
+use swarm_runtime::ipc::{listener_timeout, process_agents, wait_for_notifications};
 use swarm_world::{CommandSource, Inbox, TickTiming, World};
 
 /// Counters of the transport.
@@ -144,10 +144,8 @@ impl IpcCommandSource {
                 }
             }
             if let Some(timeout) = listener_timeout(until.saturating_sub(now_ns())) {
-                let _ = self
-                    .ports
-                    .commands_ready
-                    .timed_wait(|_| {}, timeout.min(std::time::Duration::from_millis(1)));
+                let timeout = timeout.min(std::time::Duration::from_millis(1));
+                let _ = wait_for_notifications(&self.ports.commands_ready, timeout, |_| {});
             }
         }
         !answered.contains(&false)
@@ -231,14 +229,11 @@ impl CommandSource for IpcCommandSource {
                 break now;
             };
             let woken = &mut self.woken_processes;
-            let waited = self.ports.commands_ready.timed_wait(
-                |event| {
-                    if let Some(w) = woken.get_mut(event.id.as_value()) {
-                        *w = true;
-                    }
-                },
-                timeout,
-            );
+            let waited = wait_for_notifications(&self.ports.commands_ready, timeout, |event| {
+                if let Some(w) = woken.get_mut(event.id.as_value()) {
+                    *w = true;
+                }
+            });
             if waited.is_err() && !swarm_runtime::signals::stop_requested() {
                 self.counts.ipc_errors += 1;
             }

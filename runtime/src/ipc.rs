@@ -31,6 +31,9 @@ pub type Ipc = variant::SemaphoreIpc;
 
 pub mod domain;
 pub mod variant;
+mod wait;
+
+pub use wait::wait_for_notifications;
 
 /// Whether a listener's timed wait polls (the semaphore event's does, yielding and sleeping in
 /// turn, because POSIX semaphores wait with a timeout only on the wall clock): a process that
@@ -329,11 +332,10 @@ pub fn batch_publisher<T: std::fmt::Debug + ZeroCopySend>(
         .map_err(IpcError::port(port, format!("agent process {process}")))
 }
 
-/// The timeout to hand an iceoryx2 listener for `remaining_ns` more nanoseconds of waiting, or
-/// `None` when less than a microsecond remains: iceoryx2 0.10's Unix-datagram listener sets the
-/// timeout as a `timeval` in whole microseconds, and a sub-microsecond timeout becomes
-/// `{0, 0}`, which the kernel reads as *no timeout*: the wait would block until some
-/// notification came, for ever if none does. Rounded up, so the wait never ends early.
+/// The timeout to wait for `remaining_ns` more nanoseconds, or `None` when less than a
+/// microsecond remains: not worth a system call, and iceoryx2's own timed waits read a
+/// zero timeout as *none*, blocking until a notification comes. Rounded up, so the wait never
+/// ends early.
 pub fn listener_timeout(remaining_ns: u64) -> Option<Duration> {
     (remaining_ns >= 1_000).then(|| Duration::from_micros(remaining_ns.div_ceil(1_000)))
 }
@@ -428,7 +430,7 @@ mod tests {
     }
 
     #[test]
-    fn a_short_timed_wait_returns_without_a_notification() {
+    fn a_wait_collects_what_is_pending_at_once_and_otherwise_times_out() {
         quiet_logging();
         let run_id = format!("timeout{}", std::process::id());
         let _domain = domain::RunDomain::claim(&run_id).unwrap();
@@ -443,9 +445,41 @@ mod tests {
         let node = services.create_node("timeout-check").unwrap();
         let wake = services.wake(&node, 0, true).unwrap();
         let listener = wake.listener_builder().create().unwrap();
+        let notifier = wake.notifier_builder().create().unwrap();
         for remaining_ns in [1_000, 1_500, 20_000] {
             let timeout = listener_timeout(remaining_ns).unwrap();
-            assert_eq!(listener.timed_wait(|_| {}, timeout).unwrap(), 0);
+            assert_eq!(
+                wait_for_notifications(&listener, timeout, |_| {}).unwrap(),
+                0
+            );
         }
+        // A notification sent before the wait is collected by it, once.
+        notifier.notify().unwrap();
+        let mut woken = 0;
+        let long = Duration::from_secs(10);
+        assert_eq!(
+            wait_for_notifications(&listener, long, |_| woken += 1).unwrap(),
+            1
+        );
+        assert_eq!(woken, 1);
+        let short = Duration::from_micros(200);
+        assert_eq!(wait_for_notifications(&listener, short, |_| {}).unwrap(), 0);
+        // One sent while the wait sleeps ends it (from a node of its own, as another process's;
+        // the service takes one notifier).
+        drop(notifier);
+        let sender = std::thread::spawn(move || {
+            let shape = RunShape {
+                agents: 1,
+                processes: 1,
+            };
+            let services = RunServices::new(&run_id, shape).unwrap();
+            let node = services.create_node("timeout-notifier").unwrap();
+            let wake = services.wake(&node, 0, false).unwrap();
+            let notifier = wake.notifier_builder().create().unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+            notifier.notify().unwrap();
+        });
+        assert_eq!(wait_for_notifications(&listener, long, |_| {}).unwrap(), 1);
+        sender.join().unwrap();
     }
 }
