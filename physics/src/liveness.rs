@@ -25,9 +25,11 @@ pub struct LivenessBoard {
     tick: AtomicU64,
     last_tick: Vec<AtomicU64>,
     last_ns: Vec<AtomicU64>,
+    heard_ns: Vec<AtomicU64>,
     since_ns: Vec<AtomicU64>,
     since_tick: Vec<AtomicU64>,
     silent: Vec<AtomicU64>,
+    missed: Vec<AtomicBool>,
 }
 
 impl LivenessBoard {
@@ -37,13 +39,16 @@ impl LivenessBoard {
             tick: AtomicU64::new(0),
             last_tick: fill(NEVER),
             last_ns: fill(0),
+            heard_ns: fill(0),
             since_ns: fill(0),
             since_tick: fill(0),
             silent: fill(0),
+            missed: (0..agents).map(|_| AtomicBool::new(false)).collect(),
         }
     }
 
-    /// After each tick: who answered (a received time in `timing.accepted_ns`) and who was
+    /// After each tick: who answered (a received time in `timing.accepted_ns`), who answered
+    /// late (`timing.late_ns`: alive, so not silent, but no answer that counts) and who was
     /// silent. A coasted tick asked no one and moves only the tick.
     pub fn record(&self, tick: u64, timing: &TickTiming) {
         self.tick.store(tick, Ordering::Relaxed);
@@ -52,7 +57,7 @@ impl LivenessBoard {
         }
         for (a, &ns) in timing.accepted_ns.iter().enumerate() {
             if ns > 0 {
-                let resumed = self.silent[a].load(Ordering::Relaxed) > 0
+                let resumed = self.missed[a].load(Ordering::Relaxed)
                     || self.last_tick[a].load(Ordering::Relaxed) == NEVER;
                 if resumed {
                     self.since_ns[a].store(ns, Ordering::Relaxed);
@@ -60,6 +65,16 @@ impl LivenessBoard {
                 }
                 self.last_tick[a].store(tick, Ordering::Relaxed);
                 self.last_ns[a].store(ns, Ordering::Relaxed);
+                self.heard_ns[a].store(ns, Ordering::Relaxed);
+                self.silent[a].store(0, Ordering::Relaxed);
+                self.missed[a].store(false, Ordering::Relaxed);
+                continue;
+            }
+            // Either way the tick was missed, which ends the run of answers; a late answer
+            // (a slow link, a starved process) still shows the process alive: no silence.
+            self.missed[a].store(true, Ordering::Relaxed);
+            if timing.late_ns[a] > 0 {
+                self.heard_ns[a].store(timing.late_ns[a], Ordering::Relaxed);
                 self.silent[a].store(0, Ordering::Relaxed);
             } else {
                 self.silent[a].fetch_add(1, Ordering::Relaxed);
@@ -76,12 +91,13 @@ impl LivenessBoard {
             state.answering_since_ns[a] = self.since_ns[a].load(Ordering::Relaxed);
             state.answering_since_tick[a] = self.since_tick[a].load(Ordering::Relaxed);
             state.silent_ticks[a] = self.silent[a].load(Ordering::Relaxed);
+            state.last_heard_ns[a] = self.heard_ns[a].load(Ordering::Relaxed);
         }
     }
 }
 
 /// Raised whenever a field of [`Liveness`] changes meaning or is removed.
-pub const LIVENESS_SCHEMA_VERSION: u32 = 2;
+pub const LIVENESS_SCHEMA_VERSION: u32 = 3;
 
 /// The file's content.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -101,9 +117,13 @@ pub struct Liveness {
     pub answering_since_ns: Vec<u64>,
     /// By agent index: the tick of that command.
     pub answering_since_tick: Vec<u64>,
-    /// By agent index: ticks physics served (asked the agent) since then. Ticks physics
-    /// coasted through its own stall do not count: they are no agent's silence.
+    /// By agent index: ticks physics served (asked the agent) since it last heard from it, an
+    /// accepted or a late command. Ticks physics coasted through its own stall do not count:
+    /// they are no agent's silence.
     pub silent_ticks: Vec<u64>,
+    /// By agent index: when physics last received a command of it, accepted or late
+    /// (`CLOCK_MONOTONIC` ns; 0: never).
+    pub last_heard_ns: Vec<u64>,
 }
 
 impl Liveness {
@@ -142,6 +162,7 @@ impl LivenessTracker {
                 answering_since_ns: vec![0; n],
                 answering_since_tick: vec![0; n],
                 silent_ticks: vec![0; n],
+                last_heard_ns: vec![0; n],
             },
         }
     }
@@ -219,6 +240,7 @@ mod tests {
             answering_since_ns: vec![0; 2],
             answering_since_tick: vec![0; 2],
             silent_ticks: vec![0; 2],
+            last_heard_ns: vec![0; 2],
             ..Liveness::default()
         };
         board.copy_into(&mut state);
@@ -242,6 +264,7 @@ mod tests {
             answering_since_ns: vec![0],
             answering_since_tick: vec![0],
             silent_ticks: vec![0],
+            last_heard_ns: vec![0],
             ..Liveness::default()
         };
         let mut since_after = |tick: u64, ns: u64, coasted: bool| {
@@ -266,6 +289,43 @@ mod tests {
         );
         assert_eq!(since_after(6, 600, false), 600, "a new run");
         assert_eq!(since_after(7, 700, false), 600);
+    }
+
+    #[test]
+    fn a_late_answer_is_no_silence_but_ends_the_run_of_answers() {
+        let board = LivenessBoard::new(1);
+        let mut timing = TickTiming::new(1);
+        let mut state = Liveness {
+            last_accepted_tick: vec![None],
+            last_accepted_ns: vec![0],
+            answering_since_ns: vec![0],
+            answering_since_tick: vec![0],
+            silent_ticks: vec![0],
+            last_heard_ns: vec![0],
+            ..Liveness::default()
+        };
+        let mut after = |tick: u64, accepted: u64, late: u64| {
+            timing.accepted_ns = vec![accepted];
+            timing.late_ns = vec![late];
+            board.record(tick, &timing);
+            board.copy_into(&mut state);
+            (
+                state.silent_ticks[0],
+                state.last_heard_ns[0],
+                state.answering_since_ns[0],
+            )
+        };
+        assert_eq!(after(1, 100, 0), (0, 100, 100));
+        assert_eq!(after(2, 0, 0), (1, 100, 100), "silent");
+        assert_eq!(after(3, 0, 350), (0, 350, 100), "heard, late");
+        assert_eq!(after(4, 0, 0), (1, 350, 100));
+        assert_eq!(after(5, 0, 550), (0, 550, 100));
+        assert_eq!(
+            after(6, 600, 0),
+            (0, 600, 600),
+            "a new run after the misses"
+        );
+        assert_eq!(state.last_accepted_ns, vec![600]);
     }
 
     #[test]

@@ -69,6 +69,10 @@ pub struct LoopCounts {
     pub overruns: u64,
     /// iceoryx2 loan, send, receive or notify calls that failed.
     pub ipc_errors: u64,
+    /// Commands found in their ports at the deadline with no notification read for them
+    /// (a lost wake-up of iceoryx2's event; accepted, not missed).
+    #[serde(default)]
+    pub unnotified_commands: u64,
     /// Ticks the recorder could not take (real-time mode, recorder behind).
     pub frames_dropped: u64,
     /// Times physics itself woke a period or more after a release (descheduled, stopped):

@@ -217,6 +217,7 @@ impl PhysicsLoop {
             counts: LoopCounts {
                 overruns: self.source.counts.overruns,
                 ipc_errors: self.source.counts.ipc_errors,
+                unnotified_commands: self.source.counts.unnotified_commands,
                 frames_dropped,
                 miss_records_dropped: self.source.misses.dropped,
                 ..self.counts

@@ -12,7 +12,7 @@ use std::ops::Range;
 use swarm_model::messages::WARM_UP_TICK;
 use swarm_runtime::clock::now_ns;
 use swarm_runtime::ipc::{listener_timeout, process_agents, wait_for_notifications};
-use swarm_world::{CommandSource, Inbox, TickTiming, World};
+use swarm_world::{CommandSource, Inbox, Rejection, TickTiming, World};
 
 /// Counters of the transport.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -21,6 +21,8 @@ pub struct SourceCounts {
     pub overruns: u64,
     /// iceoryx2 loan, send, receive, notify or wait calls that failed.
     pub ipc_errors: u64,
+    /// Commands found in their ports at the deadline with no notification read for them.
+    pub unnotified_commands: u64,
 }
 
 pub struct IpcCommandSource {
@@ -98,11 +100,15 @@ impl IpcCommandSource {
                             let verdict = inbox.offer_with_verdict(a, command, received);
                             self.misses
                                 .on_command(a, command, verdict, received, process_woke);
-                            if verdict.is_ok() {
-                                timing.control_loop_ns[a] =
-                                    self.latency.record_command(a, command, received);
-                                timing.accepted_ns[a] = received;
-                                accepted += 1;
+                            match verdict {
+                                Ok(()) => {
+                                    timing.control_loop_ns[a] =
+                                        self.latency.record_command(a, command, received);
+                                    timing.accepted_ns[a] = received;
+                                    accepted += 1;
+                                }
+                                Err(Rejection::Stale) => timing.late_ns[a] = received,
+                                Err(_) => {}
                             }
                         }
                     }
@@ -161,7 +167,7 @@ impl IpcCommandSource {
                 let process_woke = batch.payload().first().map_or(0, |c| c.woke_ns);
                 for (a, command) in range.clone().zip(batch.payload()) {
                     if command.tick != WARM_UP_TICK {
-                        let stale = Err(swarm_world::Rejection::Stale);
+                        let stale = Err(Rejection::Stale);
                         self.misses
                             .on_command(a, command, stale, received, process_woke);
                     }
@@ -242,6 +248,12 @@ impl CommandSource for IpcCommandSource {
                 break now_ns();
             }
         };
+        // iceoryx2's event can skip a wake-up (a notification that arrives while the listener
+        // drains), so a command may sit unread in its port: read every port once more before
+        // calling anyone missing.
+        if inbox.pending() > 0 {
+            self.counts.unnotified_commands += self.drain(inbox, timing, true) as u64;
+        }
         self.latency
             .record_tick(self.release_ns, self.started_ns, complete);
         let (tick, release) = (inbox.tick(), self.release_ns);

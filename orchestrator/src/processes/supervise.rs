@@ -548,9 +548,10 @@ impl<'a> Supervisor<'a> {
     }
 }
 
-/// If the process in `slot` is hung, since when (ns): none of its agents' commands accepted for
-/// `hang_after` of wall time, nor in the last `silent_ticks` ticks that physics served (so a
-/// stall of physics itself, whose ticks are coasted, is nobody's hang). A process that has not
+/// If the process in `slot` is hung, since when (ns): no command of its agents received, not
+/// even a late one, for `hang_after` of wall time, nor in the last `silent_ticks` ticks that
+/// physics served (so a stall of physics itself, whose ticks are coasted, is nobody's hang; and
+/// a process whose answers come late, over a slow link or starved of CPU, is slow, not hung). A process that has not
 /// answered since it started is given the start-up grace first.
 fn hung(
     slot: &Slot,
@@ -563,7 +564,7 @@ fn hung(
     let mut last_ns = 0;
     let mut silent = u64::MAX;
     for a in slot.agents.clone() {
-        last_ns = last_ns.max(*liveness.last_accepted_ns.get(a)?);
+        last_ns = last_ns.max(*liveness.last_heard_ns.get(a)?);
         silent = silent.min(*liveness.silent_ticks.get(a)?);
     }
     let (since, limit) = if last_ns > slot.spawned_ns {
@@ -590,11 +591,12 @@ fn last_answer_tick(slot: &Slot, liveness: &Liveness) -> u64 {
         .unwrap_or(0)
 }
 
-/// The last command of the process in `slot` that physics accepted (ns), if any.
+/// The last command of the process in `slot` that physics received, accepted or late (ns), if
+/// any.
 fn last_answer_ns(slot: &Slot, liveness: &Liveness) -> Option<u64> {
     slot.agents
         .clone()
-        .filter_map(|a| liveness.last_accepted_ns.get(a).copied())
+        .filter_map(|a| liveness.last_heard_ns.get(a).copied())
         .filter(|&ns| ns > 0)
         .max()
 }

@@ -166,7 +166,10 @@ impl Frame {
             + self.inputs.capacity() * std::mem::size_of::<Vec2>()
             + self.applied.capacity() * std::mem::size_of::<Applied>()
             + self.offers.heap_bytes()
-            + (t.published_ns.capacity() + t.control_loop_ns.capacity() + t.accepted_ns.capacity())
+            + (t.published_ns.capacity()
+                + t.control_loop_ns.capacity()
+                + t.accepted_ns.capacity()
+                + t.late_ns.capacity())
                 * std::mem::size_of::<u64>()
     }
 

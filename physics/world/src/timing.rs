@@ -16,6 +16,10 @@ pub struct TickTiming {
     /// When physics received each agent's accepted command (`CLOCK_MONOTONIC` ns), 0 when none
     /// was accepted: what supervision reads to see an agent answer.
     pub accepted_ns: Vec<u64>,
+    /// When physics received a late answer of each agent (a command for an earlier tick), 0
+    /// when none came: the agent is alive, only slow, which supervision must not take for a
+    /// hang.
+    pub late_ns: Vec<u64>,
     /// Physics could not serve this tick (its own stall): coasted, no agent was asked.
     pub coasted: bool,
 }
@@ -30,6 +34,7 @@ impl TickTiming {
             published_ns: vec![0; agents],
             control_loop_ns: vec![0; agents],
             accepted_ns: vec![0; agents],
+            late_ns: vec![0; agents],
             coasted: false,
         }
     }
@@ -42,6 +47,7 @@ impl TickTiming {
         self.published_ns.fill(0);
         self.control_loop_ns.fill(0);
         self.accepted_ns.fill(0);
+        self.late_ns.fill(0);
         self.coasted = false;
     }
 
@@ -53,6 +59,7 @@ impl TickTiming {
         self.published_ns.copy_from_slice(&other.published_ns);
         self.control_loop_ns.copy_from_slice(&other.control_loop_ns);
         self.accepted_ns.copy_from_slice(&other.accepted_ns);
+        self.late_ns.copy_from_slice(&other.late_ns);
         self.coasted = other.coasted;
     }
 }

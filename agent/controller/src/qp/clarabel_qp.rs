@@ -15,8 +15,9 @@ use swarm_types::{InputLimit, Vec2};
 /// Settings tight enough that Clarabel agrees with the exact projection within 1e-6
 /// (the defaults, 1e-8, miss it on ~0.1 % of problems near the boundary).
 /// Clarabel's interior point cannot certify 1e-12 on the second-order cone (it stops at
-/// AlmostSolved) and not always 1e-11 (8 of 2 550 random instances); at 1e-10 it converged on
-/// all, within 5e-6 of the closed form.
+/// AlmostSolved) and, on about one random instance in ten thousand, not 1e-10 either, stopping
+/// at AlmostSolved after a dozen iterations with the answer within 5e-6 of the closed form all
+/// the same (tested on 40 000 random instances): on the cone AlmostSolved counts as solved.
 const TOL_CONE: f64 = 1e-10;
 
 fn settings(shape: Option<BoundShape>) -> DefaultSettings<f64> {
@@ -146,6 +147,9 @@ impl QpSolver for ClarabelQp {
             input: Vec2::new(x[0], x[1]),
             status: match self.solver.solution.status {
                 SolverStatus::Solved => QpStatus::Optimal,
+                SolverStatus::AlmostSolved if self.shape == Some(BoundShape::Norm) => {
+                    QpStatus::Optimal
+                }
                 _ => QpStatus::NotConverged,
             },
         }
