@@ -43,16 +43,13 @@ pub struct ServeCounts {
 /// two of the scenario's periods, at least 1 ms and at most 100 ms (which also bounds how long
 /// a stop request waits to be seen).
 ///
-/// A wake-up can be lost. iceoryx2's event (0.10) sends its datagram only when its state is not
-/// already "notified", and a notifier marks it notified after the send: if the listener has
-/// drained that datagram, served and gone back to sleep before the notifier's mark, the state
-/// stays "notified" with nothing in the socket, and every later notification is skipped until
-/// the listener's wait ends by itself. A wait longer than the hang threshold (40 ms at 1 kHz)
-/// would leave the agent silent until the supervisor kills it as hung (a process asleep in
-/// `recvfrom` on its wake socket, a few times an hour on a loaded 2-core VM); a wait of two
-/// periods resets the state and costs one or two late ticks. (With the `semaphore-event` variant the
-/// agent blocks instead, as that event's timed wait polls; a lost wake-up there is found by
-/// the supervisor.)
+/// A wake-up that does not come must not look like a hang. Agent processes have been found
+/// asleep on their wake socket for longer than the hang threshold (40 ms at 1 kHz) while physics
+/// reported every notification sent, a few times an hour on a loaded 2-core VM, and killed as
+/// hung; how iceoryx2's event (0.10) drops such a wake-up is not established. Waiting at most two
+/// periods bounds the cost of one to a tick or two, counted as `lost_wakeups`. (With the
+/// `semaphore-event` variant the agent blocks instead, as that event's timed wait polls; a lost
+/// wake-up there is found by the supervisor.)
 pub fn wake_timeout(period: Duration) -> Duration {
     (2 * period).clamp(Duration::from_millis(1), Duration::from_millis(100))
 }

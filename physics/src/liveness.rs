@@ -127,6 +127,22 @@ pub struct Liveness {
 }
 
 impl Liveness {
+    /// The state before any tick, for the agents `ids`.
+    pub fn for_agents(ids: Vec<u32>) -> Liveness {
+        let n = ids.len();
+        Liveness {
+            schema_version: LIVENESS_SCHEMA_VERSION,
+            tick: 0,
+            ids,
+            last_accepted_tick: vec![None; n],
+            last_accepted_ns: vec![0; n],
+            answering_since_ns: vec![0; n],
+            answering_since_tick: vec![0; n],
+            silent_ticks: vec![0; n],
+            last_heard_ns: vec![0; n],
+        }
+    }
+
     pub fn read(path: &Path) -> Result<Liveness, FileError> {
         read_json(path, "liveness")
     }
@@ -148,22 +164,11 @@ impl LivenessTracker {
         every: Duration,
         board: Arc<LivenessBoard>,
     ) -> LivenessTracker {
-        let n = ids.len();
         LivenessTracker {
             path,
             every,
             board,
-            state: Liveness {
-                schema_version: LIVENESS_SCHEMA_VERSION,
-                tick: 0,
-                ids,
-                last_accepted_tick: vec![None; n],
-                last_accepted_ns: vec![0; n],
-                answering_since_ns: vec![0; n],
-                answering_since_tick: vec![0; n],
-                silent_ticks: vec![0; n],
-                last_heard_ns: vec![0; n],
-            },
+            state: Liveness::for_agents(ids),
         }
     }
 
@@ -234,15 +239,7 @@ mod tests {
         board.record(8, &timing);
         timing.coasted = true;
         board.record(9, &timing);
-        let mut state = Liveness {
-            last_accepted_tick: vec![None; 2],
-            last_accepted_ns: vec![0; 2],
-            answering_since_ns: vec![0; 2],
-            answering_since_tick: vec![0; 2],
-            silent_ticks: vec![0; 2],
-            last_heard_ns: vec![0; 2],
-            ..Liveness::default()
-        };
+        let mut state = Liveness::for_agents(vec![0; 2]);
         board.copy_into(&mut state);
         assert_eq!(state.tick, 9);
         assert_eq!(state.last_accepted_tick, vec![Some(7), None]);
@@ -258,15 +255,7 @@ mod tests {
     fn an_answering_run_starts_at_its_first_command_after_a_served_silence() {
         let board = LivenessBoard::new(1);
         let mut timing = TickTiming::new(1);
-        let mut state = Liveness {
-            last_accepted_tick: vec![None],
-            last_accepted_ns: vec![0],
-            answering_since_ns: vec![0],
-            answering_since_tick: vec![0],
-            silent_ticks: vec![0],
-            last_heard_ns: vec![0],
-            ..Liveness::default()
-        };
+        let mut state = Liveness::for_agents(vec![0]);
         let mut since_after = |tick: u64, ns: u64, coasted: bool| {
             timing.accepted_ns = vec![ns];
             timing.coasted = coasted;
@@ -295,15 +284,7 @@ mod tests {
     fn a_late_answer_is_no_silence_but_ends_the_run_of_answers() {
         let board = LivenessBoard::new(1);
         let mut timing = TickTiming::new(1);
-        let mut state = Liveness {
-            last_accepted_tick: vec![None],
-            last_accepted_ns: vec![0],
-            answering_since_ns: vec![0],
-            answering_since_tick: vec![0],
-            silent_ticks: vec![0],
-            last_heard_ns: vec![0],
-            ..Liveness::default()
-        };
+        let mut state = Liveness::for_agents(vec![0]);
         let mut after = |tick: u64, accepted: u64, late: u64| {
             timing.accepted_ns = vec![accepted];
             timing.late_ns = vec![late];

@@ -70,7 +70,7 @@ pub struct LoopCounts {
     /// iceoryx2 loan, send, receive or notify calls that failed.
     pub ipc_errors: u64,
     /// Commands found in their ports at the deadline with no notification read for them
-    /// (a lost wake-up of iceoryx2's event; accepted, not missed).
+    /// (it came as the wait ended, or its wake-up never did; accepted, not missed).
     #[serde(default)]
     pub unnotified_commands: u64,
     /// Ticks the recorder could not take (real-time mode, recorder behind).

@@ -248,9 +248,9 @@ impl CommandSource for IpcCommandSource {
                 break now_ns();
             }
         };
-        // iceoryx2's event can skip a wake-up (a notification that arrives while the listener
-        // drains), so a command may sit unread in its port: read every port once more before
-        // calling anyone missing.
+        // A command can be in its port with its notification not read: sent as the wait ended,
+        // or a wake-up that did not come. Read every port once more before calling anyone
+        // missing.
         if inbox.pending() > 0 {
             self.counts.unnotified_commands += self.drain(inbox, timing, true) as u64;
         }

@@ -15,21 +15,27 @@ use std::time::Duration;
 /// Waits up to `timeout` for notifications of `listener` and hands each to `callback`; returns
 /// how many it collected (0: the timeout passed, or a signal interrupted the wait). Notifications
 /// already pending are collected at once, without waiting.
+#[cfg(not(feature = "semaphore-event"))]
 pub fn wait_for_notifications<F: FnMut(EventActivation)>(
     listener: &EventListener,
     timeout: Duration,
     mut callback: F,
 ) -> Result<u64, ListenerWaitError> {
-    #[cfg(not(feature = "semaphore-event"))]
-    {
-        let pending = listener.try_wait(&mut callback)?;
-        if pending > 0 {
-            return Ok(pending);
-        }
-        poll_readable(listener, timeout);
-        listener.try_wait(callback)
+    let pending = listener.try_wait(&mut callback)?;
+    if pending > 0 {
+        return Ok(pending);
     }
-    #[cfg(feature = "semaphore-event")]
+    poll_readable(listener, timeout);
+    listener.try_wait(callback)
+}
+
+/// The semaphore variant has no socket to poll: its own timed wait (which polls) serves.
+#[cfg(feature = "semaphore-event")]
+pub fn wait_for_notifications<F: FnMut(EventActivation)>(
+    listener: &EventListener,
+    timeout: Duration,
+    callback: F,
+) -> Result<u64, ListenerWaitError> {
     listener.timed_wait(callback, timeout)
 }
 
