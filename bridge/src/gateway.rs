@@ -221,7 +221,7 @@ pub fn run(plan: GatewayPlan) -> Result<LinkStatus, GatewayError> {
     let mut last_status = Instant::now();
     let status_path = LinkStatus::path(plan.status_dir, h);
     while !(plan.stop)() && !shared.stop.load(Ordering::Relaxed) {
-        match wake.timed_wait(|_| {}, plan.wake_timeout) {
+        match ipc::wait_for_notifications(&wake, plan.wake_timeout, |_| {}) {
             Ok(_) => {}
             Err(_) if (plan.stop)() => break,
             Err(_) => {

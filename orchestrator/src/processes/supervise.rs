@@ -551,8 +551,8 @@ impl<'a> Supervisor<'a> {
 /// If the process in `slot` is hung, since when (ns): no command of its agents received, not
 /// even a late one, for `hang_after` of wall time, nor in the last `silent_ticks` ticks that
 /// physics served (so a stall of physics itself, whose ticks are coasted, is nobody's hang; and
-/// a process whose answers come late, over a slow link or starved of CPU, is slow, not hung). A process that has not
-/// answered since it started is given the start-up grace first.
+/// a process whose answers come late, over a slow link or starved of CPU, is slow, not hung).
+/// A process that has not answered since it started is given the start-up grace first.
 fn hung(
     slot: &Slot,
     liveness: &Liveness,
