@@ -1,24 +1,36 @@
-//! One controller step, per QP solver: a follower whose reach-CBF is active (every measured
-//! step solves the QP), and the QP solve alone.
+//! One controller step, per QP solver, in the plane and in space: a follower whose reach-CBF
+//! is active (every measured step solves the QP), and the QP solve alone.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use formation_controller::cbf::HalfSpace;
-use formation_controller::config::BoundShape;
 use formation_controller::formation_controller;
 use formation_controller::qp::{ClarabelQp, ProjectionSolver, QpProblem, QpSolver};
 use std::hint::black_box;
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::scenario::QpSolverKind;
-use swarm_model::{InputLimit, Scenario, Vec2, DEFAULT_SCENARIO};
+use swarm_model::{InputLimit, LimitKind, Scenario, Vec2, DEFAULT_SCENARIO};
 use swarm_world::World;
 
+const AERIAL: &str = include_str!("../scenarios/aerial-case-iii.toml");
+const QUADROTORS: &str = include_str!("../scenarios/quadrotor-case-iii.toml");
+
+/// Agent 3 of case (iii) in the plane (`plane`), of its version in space with a ball bound
+/// (`space`), and of the quadrotor version with its thrust cone (`thrust`).
 fn follower_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("follower_step");
-    for (name, kind) in [
-        ("projection", QpSolverKind::Projection),
-        ("clarabel", QpSolverKind::Clarabel),
+    for (name, text, kind) in [
+        (
+            "plane/projection",
+            DEFAULT_SCENARIO,
+            QpSolverKind::Projection,
+        ),
+        ("plane/clarabel", DEFAULT_SCENARIO, QpSolverKind::Clarabel),
+        ("space/projection", AERIAL, QpSolverKind::Projection),
+        ("space/clarabel", AERIAL, QpSolverKind::Clarabel),
+        ("thrust/projection", QUADROTORS, QpSolverKind::Projection),
+        ("thrust/clarabel", QUADROTORS, QpSolverKind::Clarabel),
     ] {
-        let mut scenario = Scenario::from_toml(DEFAULT_SCENARIO, "bench").unwrap();
+        let mut scenario = Scenario::from_toml(text, "bench").unwrap();
         scenario.controller.qp_solver = kind;
         let three = scenario.index_of(3).unwrap();
         let config = scenario.controller_config(three).unwrap();
@@ -65,7 +77,7 @@ fn qp_solve(c: &mut Criterion) {
     group.bench_function("projection-ball", |b| {
         b.iter(|| ProjectionSolver.solve(black_box(&in_ball)))
     });
-    let mut cone = ClarabelQp::new(Some(BoundShape::Norm)).unwrap();
+    let mut cone = ClarabelQp::new(Some(LimitKind::Norm)).unwrap();
     group.bench_function("clarabel-cone", |b| {
         b.iter(|| cone.solve(black_box(&in_ball)))
     });

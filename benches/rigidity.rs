@@ -1,4 +1,4 @@
-//! The rigidity monitor per evaluation, dense (LU of the 2F x 2F `B_ff`) against sparse (faer's
+//! The rigidity monitor per evaluation, dense (LU of the dF x dF `B_ff`) against sparse (faer's
 //! LDL^T, symbolic analysis reused, plus the inverse iteration for `lambda_min`), on generated
 //! swarms in their desired formation, in the same run.
 
@@ -15,6 +15,7 @@ fn swarm(agents: u32) -> Scenario {
         seed: 1,
         duration: 10.0,
         solver: "projection".into(),
+        dimension: swarm_model::Dimension::Plane,
     })
     .expect("generate a swarm");
     Scenario::from_toml(&text, "generated").expect("a valid swarm")
@@ -30,14 +31,14 @@ fn monitor(c: &mut Criterion) {
         let positions = s.desired_positions();
         let followers = s.follower_indices();
         let edges = SensingRange::new(s.sensing.lambda).edges(&positions);
-        let mut sparse = RigidityMonitor::new(positions.len(), &followers);
+        let mut sparse = RigidityMonitor::new(positions.len(), &followers, s.dimension);
         assert!(!sparse.evaluate(&positions, &edges).lost);
         group.bench_function(BenchmarkId::new("sparse", agents), |b| {
             b.iter(|| sparse.evaluate(&positions, &edges))
         });
         if agents <= 1024 {
             group.bench_function(BenchmarkId::new("dense", agents), |b| {
-                b.iter(|| follower_determinant(&positions, &edges, &followers))
+                b.iter(|| follower_determinant(&positions, &edges, &followers, s.dimension))
             });
         }
     }

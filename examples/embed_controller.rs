@@ -8,7 +8,7 @@
 
 use anyhow::Result;
 use formation_controller::{Controller, FormationController};
-use nalgebra::Vector2;
+use nalgebra::Vector3;
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::scenario::QpSolverKind;
 use swarm_model::{Scenario, DEFAULT_SCENARIO};
@@ -24,12 +24,12 @@ fn main() -> Result<()> {
 
     let mut world = World::new(&scenario);
     let (mut measurement, mut command) = (Measurement::default(), Command::default());
-    let mut inputs = vec![Vector2::zeros(); controllers.len()];
+    let mut inputs = vec![Vector3::zeros(); controllers.len()];
     for _ in 0..scenario.steps() {
         for (i, controller) in controllers.iter_mut().enumerate() {
             world.sense(i, &mut measurement);
             controller.step(&measurement, &mut command);
-            inputs[i] = Vector2::new(command.input[0], command.input[1]);
+            inputs[i] = Vector3::from(command.input);
         }
         world.step(&inputs);
     }

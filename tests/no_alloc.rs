@@ -8,7 +8,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::scenario::QpSolverKind;
-use swarm_model::Vec2;
+use swarm_model::Vec3;
 use swarm_world::World;
 
 struct Counting;
@@ -38,10 +38,10 @@ fn allocations() -> u64 {
     ALLOCATIONS.with(|c| c.get())
 }
 
-/// Allocations and QP solves during `ticks` ticks after a warm-up, for case (iii); the
-/// window must solve enough QPs to mean something.
-fn count(solver: QpSolverKind, ticks: usize) -> (u64, u64) {
-    let mut scenario = shipped("paper-case-iii.toml");
+/// Allocations and QP solves during `ticks` ticks after a warm-up, for the shipped scenario
+/// `name`; the window must solve enough QPs to mean something.
+fn count(name: &str, solver: QpSolverKind, ticks: usize) -> (u64, u64) {
+    let mut scenario = shipped(name);
     scenario.controller.qp_solver = solver;
     let n = scenario.agents.len();
     let mut controllers: Vec<Box<dyn Controller>> = (0..n)
@@ -50,12 +50,12 @@ fn count(solver: QpSolverKind, ticks: usize) -> (u64, u64) {
     let mut world = World::new(&scenario);
     let mut measurement = Measurement::default();
     let mut commands = vec![Command::default(); n];
-    let mut inputs = vec![Vec2::zeros(); n];
+    let mut inputs = vec![Vec3::zeros(); n];
     let mut tick = |world: &mut World, solves: &mut u64| {
         for i in 0..n {
             world.sense(i, &mut measurement);
             controllers[i].step(&measurement, &mut commands[i]);
-            inputs[i] = Vec2::from(commands[i].input);
+            inputs[i] = Vec3::from(commands[i].input);
             *solves += u64::from(commands[i].diagnostics.qp_solved);
         }
         world.step(&inputs);
@@ -78,8 +78,11 @@ fn count(solver: QpSolverKind, ticks: usize) -> (u64, u64) {
 
 #[test]
 fn controller_and_physics_ticks_do_not_allocate_with_the_projection_solver() {
-    let (allocs, _solves) = count(QpSolverKind::Projection, 8000);
-    assert_eq!(allocs, 0);
+    // In the plane (case iii) and in space (its aerial version, with a ball bound).
+    for name in ["paper-case-iii.toml", "aerial-case-iii.toml"] {
+        let (allocs, _solves) = count(name, QpSolverKind::Projection, 8000);
+        assert_eq!(allocs, 0, "{name}");
+    }
 }
 
 /// Clarabel 0.11.1 itself allocates once per solve: `solve()` resets its timer tree, which
@@ -88,7 +91,7 @@ fn controller_and_physics_ticks_do_not_allocate_with_the_projection_solver() {
 /// strictly allocation-free choice; this test pins the residual so that any change shows.
 #[test]
 fn clarabel_ticks_allocate_only_clarabels_one_timer_map_per_solve() {
-    let (allocs, solves) = count(QpSolverKind::Clarabel, 8000);
+    let (allocs, solves) = count("paper-case-iii.toml", QpSolverKind::Clarabel, 8000);
     assert_eq!(
         allocs, solves,
         "{allocs} allocations in {solves} Clarabel solves"

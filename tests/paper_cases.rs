@@ -5,6 +5,9 @@ use orchestrator::sim::{simulate, SimulationOutput};
 use swarm_model::scenario::QpSolverKind;
 use swarm_model::Scenario;
 
+#[path = "paper_cases/in_space.rs"]
+mod in_space;
+
 fn run(scenario: &Scenario) -> SimulationOutput {
     simulate(scenario, |_| {}).expect("controllers build")
 }

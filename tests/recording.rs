@@ -109,6 +109,39 @@ fn real_time_and_lockstep_runs_are_recorded_without_loss_and_replay_bit_for_bit(
 }
 
 #[test]
+fn a_run_in_space_replays_bit_for_bit_world_included() {
+    let dir = scratch("recording-space");
+    let scenario = dir.join("aerial.toml");
+    let text = integration_tests::with_duration("aerial-case-iii.toml", 2.0);
+    std::fs::write(&scenario, text).unwrap();
+    let out = dir.join("sim");
+    sim_recorded(&scenario, &out, "full");
+    let o = replay(&out, &["--world"]);
+    let text = stdout(&o);
+    assert!(o.status.success(), "{text}{}", stderr(&o));
+    assert!(text.starts_with("identical world: 200 states"), "{text}");
+    assert!(
+        text.contains("\nidentical: 16000 commands of 8 agent(s)"),
+        "{text}"
+    );
+    // The recorded states are in space: the formation's heights differ.
+    let heights: BTreeSet<i64> = messages(&out)
+        .iter()
+        .filter_map(|m| match m {
+            Recorded::State(s) => Some(
+                s.bodies
+                    .iter()
+                    .map(|(_, b)| (b.position().z * 100.0).round() as i64)
+                    .collect::<Vec<_>>(),
+            ),
+            _ => None,
+        })
+        .flatten()
+        .collect();
+    assert!(heights.len() > 3, "{heights:?}");
+}
+
+#[test]
 fn every_tick_of_every_agent_is_in_the_recording_exactly_once() {
     let dir = scratch("recording-every-tick");
     let scenario = case_iii(&dir, 2.0);

@@ -85,6 +85,11 @@ fn lockstep_over_processes_reproduces_sim_case_iii() {
 }
 
 #[test]
+fn lockstep_over_processes_reproduces_sim_in_space() {
+    assert_lockstep_equals_sim("aerial-case-iii.toml");
+}
+
+#[test]
 fn grouped_agents_in_lockstep_reproduce_sim() {
     let _guard = serial();
     let dir = scratch("grouped");

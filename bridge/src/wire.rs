@@ -13,14 +13,15 @@ use swarm_model::messages::{
 
 /// `SWZ` and the link format's version: bumped when the layout below changes.
 const MAGIC: [u8; 3] = *b"SWZ";
-pub const WIRE_VERSION: u8 = 2;
+pub const WIRE_VERSION: u8 = 3;
 const HEADER_BYTES: usize = 16;
-/// Ids and version (8), tick and three times (32), own state (48), three counts (12).
-const MEASUREMENT_BYTES: usize = 100;
-const NEIGHBOUR_BYTES: usize = 4 + 8 * 6;
-/// Ids and version (8), tick and sequence (16), input (16), three times (24), diagnostics
-/// (48).
-const COMMAND_BYTES: usize = 112;
+/// Ids and version (8), tick and three times (32), own state (64: velocity, heading, speed,
+/// position), three counts (12). Every vector has three components.
+const MEASUREMENT_BYTES: usize = 116;
+const NEIGHBOUR_BYTES: usize = 4 + 8 * 9;
+/// Ids and version (8), tick and sequence (16), input (24), three times (24), diagnostics
+/// (64).
+const COMMAND_BYTES: usize = 136;
 
 /// What a batch holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -68,9 +69,8 @@ impl Writer<'_> {
     fn f64(&mut self, v: f64) {
         self.u64(v.to_bits());
     }
-    fn pair(&mut self, v: [f64; 2]) {
-        self.f64(v[0]);
-        self.f64(v[1]);
+    fn vector(&mut self, v: [f64; 3]) {
+        v.into_iter().for_each(|x| self.f64(x));
     }
 }
 
@@ -102,8 +102,8 @@ impl Reader<'_> {
     fn f64(&mut self) -> Result<f64, WireError> {
         Ok(f64::from_bits(self.u64()?))
     }
-    fn pair(&mut self) -> Result<[f64; 2], WireError> {
-        Ok([self.f64()?, self.f64()?])
+    fn vector(&mut self) -> Result<[f64; 3], WireError> {
+        Ok([self.f64()?, self.f64()?, self.f64()?])
     }
 }
 
@@ -184,19 +184,19 @@ pub fn encode_measurements<'a>(
         w.f64(m.time);
         w.u64(m.release_ns);
         w.u64(m.published_ns);
-        w.pair(m.own_velocity);
+        w.vector(m.own_velocity);
         w.f64(m.own_heading);
         w.f64(m.own_speed);
-        w.pair(m.own_position);
+        w.vector(m.own_position);
         w.u32(m.has_own_position);
         w.u32(m.neighbours_dropped);
         let neighbours = m.neighbours();
         w.u32(neighbours.len() as u32);
         for n in neighbours {
             w.u32(n.id);
-            w.pair(n.relative_position);
-            w.pair(n.relative_velocity);
-            w.pair(n.last_input);
+            w.vector(n.relative_position);
+            w.vector(n.relative_velocity);
+            w.vector(n.last_input);
         }
     }
 }
@@ -221,10 +221,10 @@ pub fn decode_measurements<'a>(
         m.time = r.f64()?;
         m.release_ns = r.u64()?;
         m.published_ns = r.u64()?;
-        m.own_velocity = r.pair()?;
+        m.own_velocity = r.vector()?;
         m.own_heading = r.f64()?;
         m.own_speed = r.f64()?;
-        m.own_position = r.pair()?;
+        m.own_position = r.vector()?;
         m.has_own_position = r.u32()?;
         m.neighbours_dropped = r.u32()?;
         let count = r.u32()?;
@@ -238,9 +238,9 @@ pub fn decode_measurements<'a>(
                 NeighbourMeasurement {
                     id: r.u32()?,
                     _reserved: 0,
-                    relative_position: r.pair()?,
-                    relative_velocity: r.pair()?,
-                    last_input: r.pair()?,
+                    relative_position: r.vector()?,
+                    relative_velocity: r.vector()?,
+                    last_input: r.vector()?,
                 }
             } else {
                 NeighbourMeasurement::default()
@@ -263,13 +263,13 @@ pub fn encode_commands<'a>(
         w.u32(c.agent_id);
         w.u64(c.tick);
         w.u64(c.sequence);
-        w.pair(c.input);
+        w.vector(c.input);
         w.u64(c.measurement_published_ns);
         w.u64(c.woke_ns);
         w.u64(c.sent_ns);
         let d = &c.diagnostics;
-        w.pair(d.target);
-        w.pair(d.nominal_input);
+        w.vector(d.target);
+        w.vector(d.nominal_input);
         w.f64(d.barrier);
         for flag in [
             d.mode as u8,
@@ -347,12 +347,12 @@ pub fn decode_commands<'a>(
         c.agent_id = r.u32()?;
         c.tick = r.u64()?;
         c.sequence = r.u64()?;
-        c.input = r.pair()?;
+        c.input = r.vector()?;
         c.measurement_published_ns = r.u64()?;
         c.woke_ns = r.u64()?;
         c.sent_ns = r.u64()?;
-        let target = r.pair()?;
-        let nominal_input = r.pair()?;
+        let target = r.vector()?;
+        let nominal_input = r.vector()?;
         let barrier = r.f64()?;
         let flags: [u8; 8] = r.take()?;
         c.diagnostics = Diagnostics {

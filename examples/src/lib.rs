@@ -18,10 +18,9 @@ pub struct NormLimited {
 impl Controller for NormLimited {
     fn step(&mut self, measurement: &Measurement, command: &mut Command) {
         self.inner.step(measurement, command);
-        let [x, y] = command.input;
-        let norm = x.hypot(y);
+        let norm = command.input.iter().map(|x| x * x).sum::<f64>().sqrt();
         if norm > self.limit {
-            command.input = [x * self.limit / norm, y * self.limit / norm];
+            command.input = command.input.map(|x| x * self.limit / norm);
         }
     }
 }

@@ -1,8 +1,11 @@
-//! Planar geometry of bearing formations: bearings, projections, the bearing Laplacian and
-//! its follower block, and the rigidity measures derived from it.
+//! Geometry of bearing formations in the plane and in space: bearings, projections, the
+//! bearing Laplacian and its follower block, and the rigidity measures derived from it.
+//! Positions are vectors in space (`z = 0` in the plane); `dimension` says how many of their
+//! components count, and so the size `d` of each agent's block.
 
-use nalgebra::{DMatrix, Matrix2};
-pub use swarm_types::geometry::{bearing, cross, perp, Vec2};
+use nalgebra::{DMatrix, SMatrix};
+pub use swarm_types::geometry::{bearing, cross, perp, Vec2, Vec3, Vector};
+pub use swarm_types::Dimension;
 
 /// Floor for `log10|det B_ff|` in outputs: an exactly singular matrix would give `-inf`.
 pub const LOG10_DET_FLOOR: f64 = -16.0;
@@ -12,27 +15,36 @@ pub const LOG10_DET_FLOOR: f64 = -16.0;
 /// round-off level (~1e-16 relative), far below any pivot of a rigid formation.
 pub const SINGULAR_PIVOT_RATIO: f64 = 1e-9;
 
-/// The orthogonal projection `P_g = I - g g^T` onto the line orthogonal to the unit vector `g`.
-pub fn projection(g: &Vec2) -> Matrix2<f64> {
-    Matrix2::identity() - g * g.transpose()
+/// The orthogonal projection `P_g = I - g g^T` onto the complement of the unit vector `g`.
+pub fn projection<const D: usize>(g: &Vector<D>) -> SMatrix<f64, D, D> {
+    SMatrix::<f64, D, D>::identity() - g * g.transpose()
 }
 
-/// The bearing Laplacian (paper eq. 2) of the graph `edges` on `positions`, `2n x 2n`.
+/// Entry `(r, c)` of `P_g` on the first `d` components: the same numbers as [`projection`].
+pub fn projection_entry(g: &Vec3, r: usize, c: usize) -> f64 {
+    f64::from(u8::from(r == c)) - g[r] * g[c]
+}
+
+/// The bearing Laplacian (paper eq. 2) of the graph `edges` on `positions`, `dn x dn`.
 /// Coincident endpoints have no bearing; such an edge contributes nothing.
-pub fn bearing_laplacian(positions: &[Vec2], edges: &[(usize, usize)]) -> DMatrix<f64> {
-    let n = positions.len();
-    let mut b = DMatrix::zeros(2 * n, 2 * n);
+pub fn bearing_laplacian(
+    positions: &[Vec3],
+    edges: &[(usize, usize)],
+    dimension: Dimension,
+) -> DMatrix<f64> {
+    let (n, d) = (positions.len(), dimension.components());
+    let mut b = DMatrix::zeros(d * n, d * n);
     for &(i, j) in edges {
         let Some(g) = bearing(&(positions[j] - positions[i])) else {
             continue;
         };
-        let p = projection(&g);
-        for r in 0..2 {
-            for c in 0..2 {
-                b[(2 * i + r, 2 * i + c)] += p[(r, c)];
-                b[(2 * j + r, 2 * j + c)] += p[(r, c)];
-                b[(2 * i + r, 2 * j + c)] -= p[(r, c)];
-                b[(2 * j + r, 2 * i + c)] -= p[(r, c)];
+        for r in 0..d {
+            for c in 0..d {
+                let p = projection_entry(&g, r, c);
+                b[(d * i + r, d * i + c)] += p;
+                b[(d * j + r, d * j + c)] += p;
+                b[(d * i + r, d * j + c)] -= p;
+                b[(d * j + r, d * i + c)] -= p;
             }
         }
     }
@@ -40,10 +52,15 @@ pub fn bearing_laplacian(positions: &[Vec2], edges: &[(usize, usize)]) -> DMatri
 }
 
 /// The rows and columns of `laplacian` that belong to `followers` (agent indices): `B_ff`.
-pub fn follower_block(laplacian: &DMatrix<f64>, followers: &[usize]) -> DMatrix<f64> {
-    let m = 2 * followers.len();
+pub fn follower_block(
+    laplacian: &DMatrix<f64>,
+    followers: &[usize],
+    dimension: Dimension,
+) -> DMatrix<f64> {
+    let d = dimension.components();
+    let m = d * followers.len();
     DMatrix::from_fn(m, m, |r, c| {
-        laplacian[(2 * followers[r / 2] + r % 2, 2 * followers[c / 2] + c % 2)]
+        laplacian[(d * followers[r / d] + r % d, d * followers[c / d] + c % d)]
     })
 }
 
@@ -87,13 +104,15 @@ pub fn determinant(matrix: DMatrix<f64>) -> Determinant {
 
 /// `det B_ff` of the graph `edges` on `positions`, for the agents `followers`.
 pub fn follower_determinant(
-    positions: &[Vec2],
+    positions: &[Vec3],
     edges: &[(usize, usize)],
     followers: &[usize],
+    dimension: Dimension,
 ) -> Determinant {
     determinant(follower_block(
-        &bearing_laplacian(positions, edges),
+        &bearing_laplacian(positions, edges, dimension),
         followers,
+        dimension,
     ))
 }
 
@@ -110,11 +129,31 @@ pub fn psd_rank(matrix: &DMatrix<f64>) -> usize {
         .count()
 }
 
-/// Whether `n >= 2` points with bearings on `edges` are infinitesimally bearing rigid in the
-/// plane: the bearing Laplacian has rank `2n - 3` (its kernel is translations and scaling).
-pub fn is_bearing_rigid(positions: &[Vec2], edges: &[(usize, usize)]) -> bool {
-    let n = positions.len();
-    n >= 2 && psd_rank(&bearing_laplacian(positions, edges)) == 2 * n - 3
+/// Whether `n >= 2` points with bearings on `edges` are infinitesimally bearing rigid: the
+/// bearing Laplacian has rank `dn - d - 1` (its kernel is the `d` translations and scaling).
+pub fn is_bearing_rigid(
+    positions: &[Vec3],
+    edges: &[(usize, usize)],
+    dimension: Dimension,
+) -> bool {
+    let (n, d) = (positions.len(), dimension.components());
+    n >= 2 && psd_rank(&bearing_laplacian(positions, edges, dimension)) == d * n - d - 1
+}
+
+/// `|g1 x g2|` of two unit vectors in space: the sine of the angle between them, in the plane
+/// as in space.
+pub fn sin_between(g1: &Vec3, g2: &Vec3) -> f64 {
+    g1.cross(g2).norm()
+}
+
+/// A scenario file's vector (2 or 3 components) in space, `z = 0` when it has two.
+pub fn in_space(components: &[f64]) -> Vec3 {
+    Vec3::from_fn(|k, _| components.get(k).copied().unwrap_or(0.0))
+}
+
+/// `v` on the plane `z = 0`.
+pub fn lift(v: Vec2) -> Vec3 {
+    Vec3::new(v.x, v.y, 0.0)
 }
 
 #[cfg(test)]
@@ -164,10 +203,49 @@ mod tests {
                 edges.push((k - 1, k));
             }
             let followers: Vec<usize> = (2..pos.len()).collect();
-            let bff = follower_block(&bearing_laplacian(&pos, &edges), &followers);
+            let pos: Vec<Vec3> = pos.into_iter().map(lift).collect();
+            let bff = follower_block(&bearing_laplacian(&pos, &edges, PLANE), &followers, PLANE);
             let det = determinant(bff);
             prop_assert!((det.log10_abs - expected).abs() < 1e-8, "{} vs {}", det.log10_abs, expected);
         }
+    }
+
+    const PLANE: Dimension = Dimension::Plane;
+
+    fn rigid(points: &[Vec2], edges: &[(usize, usize)]) -> bool {
+        let lifted: Vec<Vec3> = points.iter().copied().map(lift).collect();
+        is_bearing_rigid(&lifted, edges, PLANE)
+    }
+
+    #[test]
+    fn in_space_a_triangle_is_rigid_and_a_tetrahedron_needs_no_more_than_its_edges() {
+        let tri = [Vec3::zeros(), Vec3::x(), Vec3::new(0.3, 0.8, 0.0)];
+        let edges = [(0, 1), (1, 2), (0, 2)];
+        assert!(is_bearing_rigid(&tri, &edges, Dimension::Space));
+        let tet = [
+            Vec3::zeros(),
+            Vec3::x(),
+            Vec3::new(0.3, 0.8, 0.0),
+            Vec3::new(0.4, 0.3, 0.9),
+        ];
+        // A vertex on two bearings is fixed in space too (Henneberg growth).
+        assert!(is_bearing_rigid(
+            &tet,
+            &[(0, 1), (1, 2), (0, 2), (0, 3), (1, 3)],
+            Dimension::Space
+        ));
+        // On one bearing it slides along it.
+        assert!(!is_bearing_rigid(
+            &tet,
+            &[(0, 1), (1, 2), (0, 2), (0, 3)],
+            Dimension::Space
+        ));
+        // A planar framework in space: its block is the planar one beside the grounded
+        // Laplacian of z (each bearing in the plane holds z too), so det multiplies.
+        let pos = [Vec3::zeros(), Vec3::x(), Vec3::new(0.3, 0.8, 0.0)];
+        let plane = follower_determinant(&pos, &edges, &[2], PLANE);
+        let space = follower_determinant(&pos, &edges, &[2], Dimension::Space);
+        assert!((space.log10_abs - (plane.log10_abs + 2f64.log10())).abs() < 1e-12);
     }
 
     #[test]
@@ -177,28 +255,22 @@ mod tests {
             Vec2::new(1.0, 0.0),
             Vec2::new(0.3, 0.8),
         ];
-        assert!(is_bearing_rigid(&tri, &[(0, 1), (1, 2), (0, 2)]));
+        assert!(rigid(&tri, &[(0, 1), (1, 2), (0, 2)]));
         let square = [
             Vec2::new(0.0, 0.0),
             Vec2::new(1.0, 0.0),
             Vec2::new(1.0, 1.0),
             Vec2::new(0.0, 1.0),
         ];
-        assert!(!is_bearing_rigid(
-            &square,
-            &[(0, 1), (1, 2), (2, 3), (3, 0)]
-        ));
+        assert!(!rigid(&square, &[(0, 1), (1, 2), (2, 3), (3, 0)]));
         // A diagonal makes the square rigid.
-        assert!(is_bearing_rigid(
-            &square,
-            &[(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)]
-        ));
+        assert!(rigid(&square, &[(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)]));
         let line = [
             Vec2::new(0.0, 0.0),
             Vec2::new(1.0, 0.0),
             Vec2::new(2.0, 0.0),
         ];
-        assert!(!is_bearing_rigid(&line, &[(0, 1), (1, 2), (0, 2)]));
+        assert!(!rigid(&line, &[(0, 1), (1, 2), (0, 2)]));
     }
 
     #[test]
@@ -208,7 +280,12 @@ mod tests {
             Vec2::new(1.0, 0.0),
             Vec2::new(0.5, 1.0),
         ];
-        let bff = follower_block(&bearing_laplacian(&pos, &[(0, 1), (0, 2)]), &[2]);
+        let pos = pos.map(lift);
+        let bff = follower_block(
+            &bearing_laplacian(&pos, &[(0, 1), (0, 2)], PLANE),
+            &[2],
+            PLANE,
+        );
         let det = determinant(bff);
         assert!(det.numerically_singular);
         assert_eq!(det.log10_for_output(), LOG10_DET_FLOOR);
@@ -221,9 +298,10 @@ mod tests {
             Vec2::new(1.0, 0.0),
             Vec2::new(0.0, 2.0),
         ];
+        let pos = pos.map(lift);
         let edges = crate::sensing::SensingRange::new(2.0).edges(&pos);
         assert_eq!(edges, vec![(0, 1), (0, 2)]);
-        let b = bearing_laplacian(&pos, &edges);
+        let b = bearing_laplacian(&pos, &edges, PLANE);
         for r in 0..6 {
             let row_x: f64 = (0..3).map(|j| b[(r, 2 * j)]).sum();
             let row_y: f64 = (0..3).map(|j| b[(r, 2 * j + 1)]).sum();

@@ -13,10 +13,10 @@ pub mod rigidity;
 pub mod scenario;
 pub mod sensing;
 
-pub use geometry::Vec2;
+pub use geometry::{Dimension, Vec2, Vec3};
 pub use scenario::{Scenario, ScenarioError};
 pub use sensing::{SensingGraph, SensingGrid, SensingRange};
-pub use swarm_types::{bounds, messages, InputBox, InputLimit};
+pub use swarm_types::{bounds, messages, InputBox, InputLimit, LimitKind};
 
 /// The paper's case (iii), embedded so that the binaries run without a scenario argument.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../scenarios/paper-case-iii.toml");

@@ -2,7 +2,7 @@
 //! `p_i^d(t) = p_i^d(0) + offset(t)`, so the plan is one path of the formation's offset, known to
 //! every agent (followers use its velocity as the b-mode target velocity).
 
-use crate::geometry::Vec2;
+use crate::geometry::{Dimension, Vec3};
 use serde::Deserialize;
 pub use swarm_types::plan::{Plan, PlanSample, TooManyWaypoints, MAX_PLAN_VERTICES};
 
@@ -11,15 +11,11 @@ pub use swarm_types::plan::{Plan, PlanSample, TooManyWaypoints, MAX_PLAN_VERTICE
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum PlanSpec {
     /// Straight line at a constant velocity (m/s).
-    ConstantVelocity {
-        #[serde(deserialize_with = "crate::exact::array")]
-        velocity: [f64; 2],
-    },
+    ConstantVelocity { velocity: Vec<f64> },
     /// Straight segments through `points` (offsets from the start, metres) at `speed` (m/s);
     /// with `repeat`, the path closes back to the start and runs again, endlessly.
     Waypoints {
-        #[serde(deserialize_with = "crate::exact::each")]
-        points: Vec<[f64; 2]>,
+        points: Vec<Vec<f64>>,
         speed: f64,
         #[serde(default)]
         repeat: bool,
@@ -40,14 +36,17 @@ impl PlanSpec {
     pub fn plan(&self) -> Result<Plan, TooManyWaypoints> {
         Ok(match self {
             PlanSpec::ConstantVelocity { velocity } => Plan::ConstantVelocity {
-                velocity: Vec2::new(velocity[0], velocity[1]),
+                velocity: crate::geometry::in_space(velocity),
             },
             PlanSpec::Waypoints {
                 points,
                 speed,
                 repeat,
             } => {
-                let points: Vec<Vec2> = points.iter().map(|p| Vec2::new(p[0], p[1])).collect();
+                let points: Vec<Vec3> = points
+                    .iter()
+                    .map(|p| crate::geometry::in_space(p))
+                    .collect();
                 Plan::waypoints(&points, *speed, *repeat)?
             }
             PlanSpec::Circle {
@@ -66,16 +65,26 @@ impl PlanSpec {
 }
 
 impl PlanSpec {
-    /// Every rule this plan breaks, as `(field, value, rule)`.
-    pub fn violations(&self) -> Vec<(String, String, &'static str)> {
+    /// Every rule this plan breaks in a scenario of `dimension`, as `(field, value, rule)`.
+    pub fn violations(&self, dimension: Dimension) -> Vec<(String, String, String)> {
         let mut out = Vec::new();
+        let d = dimension.components();
+        let length_rule = format!("must have {d} components (dimension = {d})");
         let mut check = |field: &str, value: f64, ok: bool, rule: &'static str| {
             if !ok {
-                out.push((format!("plan.{field}"), format!("{value}"), rule));
+                out.push((
+                    format!("plan.{field}"),
+                    format!("{value}"),
+                    rule.to_string(),
+                ));
             }
         };
         match self {
             PlanSpec::ConstantVelocity { velocity } => {
+                if velocity.len() != d {
+                    out.push(("plan.velocity".into(), format!("{velocity:?}"), length_rule));
+                    return out;
+                }
                 for (k, v) in velocity.iter().enumerate() {
                     check(
                         &format!("velocity[{k}]"),
@@ -96,28 +105,36 @@ impl PlanSpec {
                     out.push((
                         "plan.points".into(),
                         format!("{} points", points.len()),
-                        "at most 62 points (a plan holds 64 vertices: the start, the points and the start again when it repeats)",
+                        "at most 62 points (a plan holds 64 vertices: the start, the points and the start again when it repeats)".into(),
                     ));
                 }
                 if points.is_empty() {
                     out.push((
                         "plan.points".into(),
                         "[]".into(),
-                        "needs at least one point",
+                        "needs at least one point".into(),
                     ));
                 }
-                let mut prev = [0.0, 0.0];
+                let mut prev = Vec3::zeros();
                 for (k, p) in points.iter().enumerate() {
-                    let len = ((p[0] - prev[0]).powi(2) + (p[1] - prev[1]).powi(2)).sqrt();
-                    let ok = p.iter().all(|c| c.is_finite()) && len > 1e-9;
+                    if p.len() != d {
+                        out.push((
+                            format!("plan.points[{k}]"),
+                            format!("{p:?}"),
+                            length_rule.clone(),
+                        ));
+                        continue;
+                    }
+                    let point = crate::geometry::in_space(p);
+                    let ok = p.iter().all(|c| c.is_finite()) && (point - prev).norm() > 1e-9;
                     if !ok {
                         out.push((
                             format!("plan.points[{k}]"),
                             format!("{p:?}"),
-                            "must be finite and differ from the point before it (the first from [0, 0])",
+                            "must be finite and differ from the point before it (the first from the origin)".into(),
                         ));
                     }
-                    prev = *p;
+                    prev = point;
                 }
             }
             PlanSpec::Circle {
@@ -154,11 +171,15 @@ impl PlanSpec {
 mod tests {
     use super::*;
 
+    fn p2(x: f64, y: f64) -> Vec3 {
+        Vec3::new(x, y, 0.0)
+    }
+
     fn plan_of(spec: PlanSpec) -> Plan {
         spec.plan().unwrap()
     }
 
-    fn finite_difference(plan: &Plan, t: f64) -> (Vec2, Vec2) {
+    fn finite_difference(plan: &Plan, t: f64) -> (Vec3, Vec3) {
         let h = 1e-5;
         let (a, b, c) = (plan.sample(t - h), plan.sample(t), plan.sample(t + h));
         let v = (c.offset - a.offset) / (2.0 * h);
@@ -178,7 +199,7 @@ mod tests {
             let s0 = plan.sample(0.0);
             assert!(s0.offset.norm() < 1e-12);
             let h = 30f64.to_radians();
-            assert!((s0.velocity - Vec2::new(h.cos(), h.sin()) * 0.5).norm() < 1e-12);
+            assert!((s0.velocity - p2(h.cos(), h.sin()) * 0.5).norm() < 1e-12);
             for t in [0.7, 3.0, 11.0] {
                 let (v, a) = finite_difference(&plan, t);
                 let s = plan.sample(t);
@@ -194,29 +215,29 @@ mod tests {
     #[test]
     fn waypoints_move_at_speed_and_repeat() {
         let plan = plan_of(PlanSpec::Waypoints {
-            points: vec![[1.0, 0.0], [1.0, 1.0]],
+            points: vec![vec![1.0, 0.0], vec![1.0, 1.0]],
             speed: 0.5,
             repeat: true,
         });
         let total = 2.0 + 2f64.sqrt();
         assert!((plan.period().unwrap() - total / 0.5).abs() < 1e-12);
-        assert!((plan.sample(1.0).offset - Vec2::new(0.5, 0.0)).norm() < 1e-12);
-        assert!((plan.sample(3.0).offset - Vec2::new(1.0, 0.5)).norm() < 1e-12);
-        assert!((plan.sample(3.0).velocity - Vec2::new(0.0, 0.5)).norm() < 1e-12);
+        assert!((plan.sample(1.0).offset - p2(0.5, 0.0)).norm() < 1e-12);
+        assert!((plan.sample(3.0).offset - p2(1.0, 0.5)).norm() < 1e-12);
+        assert!((plan.sample(3.0).velocity - p2(0.0, 0.5)).norm() < 1e-12);
         let p = plan.period().unwrap();
-        assert!((plan.sample(p + 1.0).offset - Vec2::new(0.5, 0.0)).norm() < 1e-9);
+        assert!((plan.sample(p + 1.0).offset - p2(0.5, 0.0)).norm() < 1e-9);
     }
 
     #[test]
     fn waypoints_without_repeat_stop_at_the_end() {
         let plan = plan_of(PlanSpec::Waypoints {
-            points: vec![[2.0, 0.0]],
+            points: vec![vec![2.0, 0.0]],
             speed: 1.0,
             repeat: false,
         });
         let s = plan.sample(10.0);
-        assert_eq!(s.offset, Vec2::new(2.0, 0.0));
-        assert_eq!(s.velocity, Vec2::zeros());
+        assert_eq!(s.offset, p2(2.0, 0.0));
+        assert_eq!(s.velocity, Vec3::zeros());
         assert!(plan.period().is_none());
     }
 
@@ -228,15 +249,15 @@ mod tests {
             start_heading_deg: 0.0,
             clockwise: false,
         }
-        .violations();
+        .violations(Dimension::Plane);
         assert_eq!(v.len(), 2);
         assert_eq!(v[0].0, "plan.radius");
         let v = PlanSpec::Waypoints {
-            points: vec![[0.0, 0.0]],
+            points: vec![vec![0.0, 0.0]],
             speed: 1.0,
             repeat: false,
         }
-        .violations();
+        .violations(Dimension::Plane);
         assert_eq!(v[0].0, "plan.points[0]");
     }
 }

@@ -1,7 +1,7 @@
 //! Leader-rooted reference assignment (paper Lemma 2 and the Selection Rule), computed once
 //! from the desired formation's sensing graph `G(0)`.
 
-use crate::geometry::{bearing, cross, Vec2};
+use crate::geometry::{bearing, Vec3};
 use crate::sensing::SensingRange;
 
 /// Two bearings whose cross product is below this are parallel: they cannot locate a point.
@@ -32,8 +32,11 @@ pub enum AssignmentError {
 
 /// Input of [`assign`]: the desired formation and what the scenario says about each agent.
 pub struct AssignmentInput<'a> {
-    pub desired: &'a [Vec2],
+    pub desired: &'a [Vec3],
     pub is_leader: &'a [bool],
+    /// Agents that steer in the horizontal plane within a formation in space (ground robots):
+    /// their pairs are judged by the bearings' horizontal directions.
+    pub horizontal: &'a [bool],
     /// Pinned reference pairs (agent indices), if the scenario gives them.
     pub pinned: &'a [Option<[usize; 2]>],
     pub range: SensingRange,
@@ -86,10 +89,18 @@ pub fn assign(input: &AssignmentInput) -> Result<Vec<Option<Assignment>>, Vec<As
     }
 }
 
-fn sin_between(desired: &[Vec2], i: usize, j: usize, k: usize) -> Option<f64> {
-    let gj = bearing(&(desired[j] - desired[i]))?;
-    let gk = bearing(&(desired[k] - desired[i]))?;
-    Some(cross(&gj, &gk).abs())
+fn sin_between(input: &AssignmentInput, i: usize, j: usize, k: usize) -> Option<f64> {
+    let along = |j: usize| {
+        let offset = input.desired[j] - input.desired[i];
+        if input.horizontal[i] {
+            Vec3::new(offset.x, offset.y, 0.0)
+        } else {
+            offset
+        }
+    };
+    let gj = bearing(&along(j))?;
+    let gk = bearing(&along(k))?;
+    Some(crate::geometry::sin_between(&gj, &gk))
 }
 
 fn in_range(input: &AssignmentInput, i: usize, j: usize) -> bool {
@@ -104,7 +115,7 @@ fn best_pair(input: &AssignmentInput, known: &[Option<u32>], i: usize) -> Option
     let mut best: Option<(Assignment, (u32, u32, bool, f64))> = None;
     for (a, &(j, lj)) in candidates.iter().enumerate() {
         for &(k, lk) in &candidates[a + 1..] {
-            let Some(sin) = sin_between(input.desired, i, j, k) else {
+            let Some(sin) = sin_between(input, i, j, k) else {
                 continue;
             };
             if sin <= PARALLEL_SIN {
@@ -141,7 +152,7 @@ fn pinned_pair(
     Some(Assignment {
         references: pair,
         level: 1 + lj.max(lk),
-        sin_angle: sin_between(input.desired, i, pair[0], pair[1])?,
+        sin_angle: sin_between(input, i, pair[0], pair[1])?,
     })
 }
 
@@ -153,7 +164,7 @@ fn pinned_defect(input: &AssignmentInput, i: usize, pair: [usize; 2]) -> Option<
     if !in_range(input, i, pair[0]) || !in_range(input, i, pair[1]) {
         return Some("a reference is out of sensing range in the desired formation");
     }
-    match sin_between(input.desired, i, pair[0], pair[1]) {
+    match sin_between(input, i, pair[0], pair[1]) {
         Some(s) if s > PARALLEL_SIN => None,
         _ => Some("the desired bearings to the two references are parallel"),
     }
@@ -163,8 +174,12 @@ fn pinned_defect(input: &AssignmentInput, i: usize, pair: [usize; 2]) -> Option<
 mod tests {
     use super::*;
 
+    fn p2(x: f64, y: f64) -> Vec3 {
+        Vec3::new(x, y, 0.0)
+    }
+
     /// The paper's case-study formation (agents 1..8 at indices 0..7).
-    fn paper() -> (Vec<Vec2>, Vec<bool>) {
+    fn paper() -> (Vec<Vec3>, Vec<bool>) {
         let d = [
             (-0.30, 0.00),
             (0.30, 0.00),
@@ -175,19 +190,20 @@ mod tests {
             (0.00, 2.30),
             (0.00, -2.30),
         ];
-        let pos = d.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
+        let pos = d.iter().map(|&(x, y)| p2(x, y)).collect();
         let leaders = (0..8).map(|i| i < 2).collect();
         (pos, leaders)
     }
 
     fn run(
-        pos: &[Vec2],
+        pos: &[Vec3],
         leaders: &[bool],
         pinned: &[Option<[usize; 2]>],
     ) -> Result<Vec<Option<Assignment>>, Vec<AssignmentError>> {
         assign(&AssignmentInput {
             desired: pos,
             is_leader: leaders,
+            horizontal: &vec![false; pos.len()],
             pinned,
             range: SensingRange::new(1.9),
             preferred_sin: 15f64.to_radians().sin(),
@@ -211,18 +227,14 @@ mod tests {
     #[test]
     fn rejects_a_follower_that_sees_only_one_assigned_agent() {
         let (mut pos, leaders) = paper();
-        pos[6] = Vec2::new(-0.55, 2.6); // agent 7 now senses only agent 3
+        pos[6] = p2(-0.55, 2.6); // agent 7 now senses only agent 3
         let err = run(&pos, &leaders, &[None; 8]).unwrap_err();
         assert_eq!(err, vec![AssignmentError::NoReferencePair { follower: 6 }]);
     }
 
     #[test]
     fn rejects_collinear_references() {
-        let pos = vec![
-            Vec2::new(0.0, 0.0),
-            Vec2::new(1.0, 0.0),
-            Vec2::new(2.0, 0.0),
-        ];
+        let pos = vec![p2(0.0, 0.0), p2(1.0, 0.0), p2(2.0, 0.0)];
         let err = run(&pos, &[true, true, false], &[None; 3]).unwrap_err();
         assert_eq!(err, vec![AssignmentError::NoReferencePair { follower: 2 }]);
     }

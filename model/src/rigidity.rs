@@ -1,5 +1,6 @@
 //! The rigidity monitor at any size. `B_ff` (paper eq. 2, the followers' block of the bearing
-//! Laplacian) is assembled sparse, one 2x2 block per sensed edge, and factored `L D L^T` by
+//! Laplacian) is assembled sparse, one `d x d` block per sensed edge (`d` = 2 in the plane, 3 in
+//! space), and factored `L D L^T` by
 //! faer's sparse Cholesky with an AMD fill-reducing ordering; the symbolic analysis is kept while
 //! the sparsity pattern (the sensed topology among followers) is unchanged. From the factor:
 //! `log10|det B_ff|` (the sum of `log10 d_i`) and the smallest eigenvalue by inverse iteration,
@@ -9,10 +10,10 @@
 //!
 //! Rigidity is lost when `lambda_min(B_ff) <= RIGID_EIGENVALUE_RATIO * lambda_max(B_ff)`
 //! (`lambda_max` bounded by Gershgorin's row sums, at most twice the largest degree since every
-//! block is a projection). Unlike the determinant, which multiplies `2F` eigenvalues and drifts
+//! block is a projection). Unlike the determinant, which multiplies `dF` eigenvalues and drifts
 //! with the swarm's size, this ratio means the same for 8 agents and for 10 000.
 
-use crate::geometry::{bearing, projection, Vec2};
+use crate::geometry::{bearing, projection_entry, Dimension, Vec3};
 
 mod certificate;
 use crate::sensing::{SensingGrid, SensingRange};
@@ -57,8 +58,13 @@ pub struct RigidityMonitor {
     n: usize,
     /// Where each follower's diagonal block entries `(0,0), (1,0), (1,1)` and each pattern
     /// pair's block entries `(0,0), (0,1), (1,0), (1,1)` are in `values`.
-    diagonal_slots: Vec<[usize; 3]>,
-    pair_slots: Vec<[usize; 4]>,
+    /// The block size `d`.
+    d: usize,
+    /// Per follower, the `d (d + 1) / 2` entries of its diagonal block's lower triangle (in
+    /// [`diagonal_entries`] order), as indices into `values`; per pattern pair, the `d^2`
+    /// entries of its block (row-major).
+    diagonal_slots: Vec<usize>,
+    pair_slots: Vec<usize>,
     /// Follower pairs `(a, b)`, `a > b`, in the pattern, and those sensed now.
     pattern_pairs: Vec<(usize, usize)>,
     /// The pattern's pairs as agent indices `(i, j)`, `i < j`, sorted, with their index in
@@ -87,16 +93,27 @@ pub struct RigidityMonitor {
     pub reuses: u64,
 }
 
+/// The lower triangle of a `d x d` block, column by column: `(row, column)`.
+fn diagonal_entries(d: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..d).flat_map(move |c| (c..d).map(move |r| (r, c)))
+}
+
+/// Every entry of a `d x d` block, row by row.
+fn block_entries(d: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..d).flat_map(move |r| (0..d).map(move |c| (r, c)))
+}
+
 impl RigidityMonitor {
     /// A monitor for a swarm of `agents` whose followers are at `followers` (agent indices).
-    pub fn new(agents: usize, followers: &[usize]) -> RigidityMonitor {
+    pub fn new(agents: usize, followers: &[usize], dimension: Dimension) -> RigidityMonitor {
         let mut slot = vec![None; agents];
         for (k, &f) in followers.iter().enumerate() {
             slot[f] = Some(k);
         }
         RigidityMonitor {
             slot,
-            n: 2 * followers.len(),
+            n: dimension.components() * followers.len(),
+            d: dimension.components(),
             diagonal_slots: Vec::new(),
             pair_slots: Vec::new(),
             pattern_pairs: Vec::new(),
@@ -129,7 +146,7 @@ impl RigidityMonitor {
     }
 
     /// `B_ff` of the graph `edges` on `positions`.
-    pub fn evaluate(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) -> Rigidity {
+    pub fn evaluate(&mut self, positions: &[Vec3], edges: &[(usize, usize)]) -> Rigidity {
         if self.n == 0 {
             return Rigidity {
                 log10_det: 0.0,
@@ -166,7 +183,7 @@ impl RigidityMonitor {
     /// diagonal block and the blocks of every pair in `pattern_pairs`. The structure (and
     /// where each block's entries sit in `values`) is built when the pattern changes; each
     /// evaluation then only adds the edges' projections into their slots.
-    fn assemble(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) {
+    fn assemble(&mut self, positions: &[Vec3], edges: &[(usize, usize)]) {
         if !self.accumulate(positions, edges) {
             self.cover_pairs(positions, edges);
             self.build_structure();
@@ -177,8 +194,10 @@ impl RigidityMonitor {
 
     /// Adds every edge's projection into `values`; false (and nothing usable) when an edge
     /// joins two followers whose pair is not in the pattern.
-    fn accumulate(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) -> bool {
-        if self.diagonal_slots.len() != self.n / 2 {
+    fn accumulate(&mut self, positions: &[Vec3], edges: &[(usize, usize)]) -> bool {
+        let d = self.d;
+        let (per_diagonal, per_pair) = (d * (d + 1) / 2, d * d);
+        if self.diagonal_slots.len() != per_diagonal * (self.n / d) {
             return false;
         }
         self.values.fill(0.0);
@@ -213,20 +232,16 @@ impl RigidityMonitor {
             let Some(g) = bearing(&(positions[j] - positions[i])) else {
                 continue;
             };
-            let m = projection(&g);
             for a in [si, sj].into_iter().flatten() {
-                let [d00, d10, d11] = self.diagonal_slots[a];
-                self.values[d00] += m[(0, 0)];
-                self.values[d10] += m[(1, 0)];
-                self.values[d11] += m[(1, 1)];
+                let slots = &self.diagonal_slots[per_diagonal * a..per_diagonal * (a + 1)];
+                for (&slot, (r, c)) in slots.iter().zip(diagonal_entries(d)) {
+                    self.values[slot] += projection_entry(&g, r, c);
+                }
             }
             if let Some(k) = off_diagonal {
-                for (slot, (r, c)) in
-                    self.pair_slots[k]
-                        .iter()
-                        .zip([(0, 0), (0, 1), (1, 0), (1, 1)])
-                {
-                    self.values[*slot] -= m[(r, c)];
+                let slots = &self.pair_slots[per_pair * k..per_pair * (k + 1)];
+                for (&slot, (r, c)) in slots.iter().zip(block_entries(d)) {
+                    self.values[slot] -= projection_entry(&g, r, c);
                 }
             }
         }
@@ -237,24 +252,26 @@ impl RigidityMonitor {
     fn build_structure(&mut self) {
         // (row, col, which block entry) for every stored entry; tags: diagonal block k entry e
         // as (k, e), pair p entry e as (F + p, e).
-        let f = self.n / 2;
+        let d = self.d;
+        let (per_diagonal, per_pair) = (d * (d + 1) / 2, d * d);
+        let f = self.n / d;
         let mut entries: Vec<(usize, usize, usize, usize)> = Vec::new();
         for k in 0..f {
-            for (e, (r, c)) in [(0, 0), (1, 0), (1, 1)].into_iter().enumerate() {
-                entries.push((2 * k + r, 2 * k + c, k, e));
+            for (e, (r, c)) in diagonal_entries(d).enumerate() {
+                entries.push((d * k + r, d * k + c, k, e));
             }
         }
         for (p, &(a, b)) in self.pattern_pairs.iter().enumerate() {
-            for (e, (r, c)) in [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
-                entries.push((2 * a + r, 2 * b + c, f + p, e));
+            for (e, (r, c)) in block_entries(d).enumerate() {
+                entries.push((d * a + r, d * b + c, f + p, e));
             }
         }
         entries.sort_unstable_by_key(|x| (x.1, x.0));
         self.col_ptr.clear();
         self.row_idx.clear();
         self.col_ptr.push(0);
-        self.diagonal_slots = vec![[0; 3]; f];
-        self.pair_slots = vec![[0; 4]; self.pattern_pairs.len()];
+        self.diagonal_slots = vec![0; per_diagonal * f];
+        self.pair_slots = vec![0; per_pair * self.pattern_pairs.len()];
         let mut col = 0;
         for (at, &(row, c, owner, e)) in entries.iter().enumerate() {
             while col < c {
@@ -263,9 +280,9 @@ impl RigidityMonitor {
             }
             self.row_idx.push(row);
             if owner < f {
-                self.diagonal_slots[owner][e] = at;
+                self.diagonal_slots[per_diagonal * owner + e] = at;
             } else {
-                self.pair_slots[owner - f][e] = at;
+                self.pair_slots[per_pair * (owner - f) + e] = at;
             }
         }
         while col < self.n {
@@ -285,7 +302,7 @@ impl RigidityMonitor {
 
     /// Makes the follower pairs of `edges` part of the pattern; starts the pattern anew from them
     /// when old pairs outnumber them (so the fill stays that of the current graph).
-    fn cover_pairs(&mut self, positions: &[Vec2], edges: &[(usize, usize)]) {
+    fn cover_pairs(&mut self, positions: &[Vec3], edges: &[(usize, usize)]) {
         self.current_pairs.clear();
         for &(i, j) in edges {
             if let (Some(a), Some(b)) = (self.slot[i], self.slot[j]) {

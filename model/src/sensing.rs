@@ -2,20 +2,20 @@
 //! same range for every agent. Written once here; the world's sensing, the recorder, the metrics,
 //! the validation, the reference assignment and the plots all ask this type.
 //!
-//! Finding the pairs goes through a [`SensingGrid`] of square cells of side `lambda`: two agents
-//! in range lie in the same or adjacent cells, so each query looks at 9 cells (3 runs of
-//! consecutive cells in the grid's order) and a swarm of N spread agents costs O(N) rather than
-//! O(N^2). Edge lists come out in the all-pairs loop's order, so every sum over them rounds the
-//! same way.
+//! Finding the pairs goes through a [`SensingGrid`] of square (in space, cubic) cells of side
+//! `lambda`: two agents in range lie in the same or adjacent cells, so each query looks at 9
+//! cells in the plane (3 runs of consecutive cells in the grid's order) or 27 in space (9 runs),
+//! and a swarm of N spread agents costs O(N) rather than O(N^2). Edge lists come out in the
+//! all-pairs loop's order, so every sum over them rounds the same way.
 
-use crate::geometry::Vec2;
+use crate::geometry::{Dimension, Vec3};
 
 mod graph;
 pub use graph::{SensingGraph, RESERVED_MEAN_DEGREE};
 
-/// A grid cell: `floor(p / lambda)` per axis (saturating; a NaN coordinate lands in cell 0 and
-/// is never in range of anything).
-type Cell = (i64, i64);
+/// A grid cell: `floor(p / lambda)` per axis, `z` in space only (saturating; a NaN coordinate
+/// lands in cell 0 and is never in range of anything).
+type Cell = (i64, i64, i64);
 
 /// The sensing range `lambda` and the edge rule built on it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,9 +50,9 @@ impl SensingRange {
 
     /// Whether an agent at `from` senses one at `to`: `reaches(|to - from|)`, decided without
     /// the square root away from the range itself.
-    pub fn senses(&self, from: Vec2, to: Vec2) -> bool {
+    pub fn senses(&self, from: Vec3, to: Vec3) -> bool {
         let d = to - from;
-        let squared = d.x * d.x + d.y * d.y;
+        let squared = d.x * d.x + d.y * d.y + d.z * d.z;
         if squared < self.inside {
             true
         } else if squared > self.outside {
@@ -65,20 +65,21 @@ impl SensingRange {
 
     /// The edges `(i, j)`, `i < j`, of the sensing graph on `positions`, in lexicographic order
     /// (a grid built for the call; a caller that asks every tick keeps a [`SensingGrid`]).
-    pub fn edges(&self, positions: &[Vec2]) -> Vec<(usize, usize)> {
-        let mut grid = SensingGrid::new(*self);
+    pub fn edges(&self, positions: &[Vec3]) -> Vec<(usize, usize)> {
+        let mut grid = SensingGrid::new(*self).in_space();
         grid.rebuild(positions);
         let mut edges = Vec::new();
         grid.edges_into(positions, &mut edges);
         edges
     }
 
-    fn cell(&self, p: Vec2) -> Cell {
+    fn cell(&self, p: Vec3, dimension: Dimension) -> Cell {
         // `as` saturates, and maps NaN to 0.
-        (
-            (p.x / self.lambda).floor() as i64,
-            (p.y / self.lambda).floor() as i64,
-        )
+        let at = |x: f64| (x / self.lambda).floor() as i64;
+        match dimension {
+            Dimension::Plane => (at(p.x), at(p.y), 0),
+            Dimension::Space => (at(p.x), at(p.y), at(p.z)),
+        }
     }
 }
 
@@ -87,15 +88,19 @@ impl SensingRange {
 #[derive(Clone, Debug)]
 pub struct SensingGrid {
     range: SensingRange,
+    /// Whether cells are split along `z` too. A planar grid ignores `z`, which is exact for
+    /// positions in one plane `z = const` and merely slower (more candidates) otherwise.
+    dimension: Dimension,
     /// `(cell, agent)`, sorted: the agents of a cell are contiguous and ascending.
     entries: Vec<(Cell, u32)>,
     /// The agents and their positions in `entries`' order, so that a query reads memory in
     /// sequence.
     agents: Vec<u32>,
-    positions: Vec<Vec2>,
-    /// Each occupied cell's neighbourhood: the three rows `x - 1, x, x + 1`, each the run of
-    /// `entries` of cells `y - 1 ..= y + 1` in that row.
-    neighbourhoods: Vec<[(u32, u32); 3]>,
+    positions: Vec<Vec3>,
+    /// Each occupied cell's neighbourhood, [`SensingGrid::runs`] runs of `entries` per cell:
+    /// in the plane the rows `x - 1, x, x + 1`, each the run of cells `y - 1 ..= y + 1`; in space
+    /// the nine columns `(x + dx, y + dy)`, each the run of cells `z - 1 ..= z + 1`.
+    neighbourhoods: Vec<(u32, u32)>,
     /// The occupied cell (index into `neighbourhoods`) of each agent.
     cell_of: Vec<u32>,
     /// While the edge list is built: the pairs found, the start of each agent's bucket and
@@ -107,9 +112,11 @@ pub struct SensingGrid {
 }
 
 impl SensingGrid {
+    /// A planar grid: cells in `x` and `y`.
     pub fn new(range: SensingRange) -> SensingGrid {
         SensingGrid {
             range,
+            dimension: Dimension::Plane,
             entries: Vec::new(),
             agents: Vec::new(),
             positions: Vec::new(),
@@ -122,18 +129,63 @@ impl SensingGrid {
         }
     }
 
+    /// The grid for a swarm in `dimension` (cubic cells in space).
+    pub fn for_dimension(range: SensingRange, dimension: Dimension) -> SensingGrid {
+        SensingGrid {
+            dimension,
+            ..SensingGrid::new(range)
+        }
+    }
+
+    /// The same grid with cubic cells: right for any positions.
+    pub fn in_space(self) -> SensingGrid {
+        SensingGrid {
+            dimension: Dimension::Space,
+            ..self
+        }
+    }
+
     pub fn range(&self) -> SensingRange {
         self.range
     }
 
+    /// Runs of consecutive cells in one cell's neighbourhood.
+    fn runs(&self) -> usize {
+        match self.dimension {
+            Dimension::Plane => 3,
+            Dimension::Space => 9,
+        }
+    }
+
+    /// The first and last cell of run `k` of `cell`'s neighbourhood, `None` past the saturated
+    /// edge of the grid (coordinates near 1e19 lambda), where there is no row beyond.
+    fn run(&self, cell: Cell, k: usize) -> Option<(Cell, Cell)> {
+        let (x, y, z) = cell;
+        match self.dimension {
+            Dimension::Plane => {
+                let row = x.checked_add(k as i64 - 1)?;
+                Some(((row, y.saturating_sub(1), z), (row, y.saturating_add(1), z)))
+            }
+            Dimension::Space => {
+                let row = x.checked_add(k as i64 / 3 - 1)?;
+                let column = y.checked_add(k as i64 % 3 - 1)?;
+                Some((
+                    (row, column, z.saturating_sub(1)),
+                    (row, column, z.saturating_add(1)),
+                ))
+            }
+        }
+    }
+
     /// Buckets `positions` (by agent index) anew.
-    pub fn rebuild(&mut self, positions: &[Vec2]) {
+    pub fn rebuild(&mut self, positions: &[Vec3]) {
         self.entries.clear();
+        let (range, dimension) = (self.range, self.dimension);
         self.entries.extend(
             positions
                 .iter()
                 .enumerate()
-                .map(|(i, &p)| (self.range.cell(p), i as u32)),
+                .map(|(i, &p)| (range.cell(p, dimension), i as u32)),
         );
         self.entries.sort_unstable();
         self.agents.clear();
@@ -144,29 +196,27 @@ impl SensingGrid {
         self.cell_of.clear();
         self.cell_of.resize(positions.len(), 0);
         self.neighbourhoods.clear();
-        // Cells come in ascending order, and so do the bounds of their neighbouring rows
-        // (`(x + dx, y - 1)` and `(x + dx, y + 1)` grow with `(x, y)`): each bound is a cursor
-        // that only moves forward, O(N) for the whole grid.
-        let entries = &self.entries;
-        let mut firsts = [0usize; 3];
-        let mut ends = [0usize; 3];
+        // Cells come in ascending order, and so do the bounds of their neighbouring runs
+        // (`(x + dx, y - 1)` and `(x + dx, y + 1)` grow with `(x, y)`, and so in space): each
+        // bound is a cursor that only moves forward, O(N) for the whole grid.
+        let runs = self.runs();
+        let mut firsts = [0usize; 9];
+        let mut ends = [0usize; 9];
         let mut start = 0;
-        while start < entries.len() {
-            let (x, y) = entries[start].0;
+        while start < self.entries.len() {
+            let cell = self.entries[start].0;
             let mut end = start;
-            while end < entries.len() && entries[end].0 == (x, y) {
+            while end < self.entries.len() && self.entries[end].0 == cell {
                 end += 1;
             }
-            let mut rows = [(0u32, 0u32); 3];
-            for (k, dx) in [-1i64, 0, 1].into_iter().enumerate() {
-                // At the saturated edge of the grid (coordinates near 1e19 lambda) there is no
-                // row beyond: leave it empty rather than visit this row twice.
-                let Some(row) = x.checked_add(dx) else {
-                    rows[k] = (0, 0);
+            let occupied = (self.neighbourhoods.len() / runs) as u32;
+            for k in 0..runs {
+                // Beyond the saturated edge: an empty run rather than this one visited twice.
+                let Some((first, last)) = self.run(cell, k) else {
+                    self.neighbourhoods.push((0, 0));
                     continue;
                 };
-                let first = (row, y.saturating_sub(1));
-                let last = (row, y.saturating_add(1));
+                let entries = &self.entries;
                 while firsts[k] < entries.len() && entries[firsts[k]].0 < first {
                     firsts[k] += 1;
                 }
@@ -174,22 +224,27 @@ impl SensingGrid {
                 while ends[k] < entries.len() && entries[ends[k]].0 <= last {
                     ends[k] += 1;
                 }
-                rows[k] = (firsts[k] as u32, ends[k] as u32);
+                self.neighbourhoods.push((firsts[k] as u32, ends[k] as u32));
             }
-            let cell = self.neighbourhoods.len() as u32;
-            self.neighbourhoods.push(rows);
-            for e in &entries[start..end] {
-                self.cell_of[e.1 as usize] = cell;
+            for e in &self.entries[start..end] {
+                self.cell_of[e.1 as usize] = occupied;
             }
             start = end;
         }
     }
 
+    /// The runs of the neighbourhood of agent `i`'s cell.
+    fn neighbourhood(&self, i: usize) -> &[(u32, u32)] {
+        let runs = self.runs();
+        let at = self.cell_of[i] as usize * runs;
+        &self.neighbourhoods[at..at + runs]
+    }
+
     /// Calls `f(j)` for every agent `j != i` that agent `i` senses, in the grid's order (by
     /// cell, then index); `positions` must be those of the last [`SensingGrid::rebuild`].
-    pub fn for_each_neighbour(&self, positions: &[Vec2], i: usize, mut f: impl FnMut(usize)) {
+    pub fn for_each_neighbour(&self, positions: &[Vec3], i: usize, mut f: impl FnMut(usize)) {
         let p = positions[i];
-        for &(from, to) in &self.neighbourhoods[self.cell_of[i] as usize] {
+        for &(from, to) in self.neighbourhood(i) {
             let (from, to) = (from as usize, to as usize);
             for (&j, &q) in self.agents[from..to].iter().zip(&self.positions[from..to]) {
                 let j = j as usize;
@@ -205,21 +260,25 @@ impl SensingGrid {
     /// [`SensingGrid::rebuild`].
     ///
     /// Each pair is tested once: an agent looks only forward in the grid's order, at the rest
-    /// of its own cell and the cell above it (contiguous in `entries`) and at the next row's
-    /// three cells; the pairs found are then bucketed by their lower index (a counting sort)
-    /// and each agent's few higher neighbours sorted.
-    pub fn edges_into(&mut self, positions: &[Vec2], edges: &mut Vec<(usize, usize)>) {
+    /// of its own run (its own cell and the next, contiguous in `entries`) and at the runs after
+    /// it in its neighbourhood; the pairs found are then bucketed by their lower index (a
+    /// counting sort) and each agent's few higher neighbours sorted.
+    pub fn edges_into(&mut self, positions: &[Vec3], edges: &mut Vec<(usize, usize)>) {
         debug_assert_eq!(positions.len(), self.agents.len());
         let range = self.range;
+        let per_cell = self.runs();
+        let middle = per_cell / 2;
+        let (agents, sorted) = (&self.agents, &self.positions);
         self.pairs.clear();
-        for (k, (&i, &p)) in self.agents.iter().zip(&self.positions).enumerate() {
-            let rows = &self.neighbourhoods[self.cell_of[i as usize] as usize];
-            let forward = [
-                (k + 1, rows[1].1 as usize),
-                (rows[2].0 as usize, rows[2].1 as usize),
-            ];
-            for (from, to) in forward {
-                for (&j, &q) in self.agents[from..to].iter().zip(&self.positions[from..to]) {
+        for (k, (&i, &p)) in agents.iter().zip(sorted).enumerate() {
+            let at = self.cell_of[i as usize] as usize * per_cell;
+            let runs = &self.neighbourhoods[at..at + per_cell];
+            let own = (k + 1, runs[middle].1 as usize);
+            let later = runs[middle + 1..]
+                .iter()
+                .map(|&(from, to)| (from as usize, to as usize));
+            for (from, to) in std::iter::once(own).chain(later) {
+                for (&j, &q) in agents[from..to].iter().zip(&sorted[from..to]) {
                     if range.senses(p, q) {
                         self.pairs.push((i.min(j), i.max(j)));
                     }
@@ -259,8 +318,12 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    fn p2(x: f64, y: f64) -> Vec3 {
+        Vec3::new(x, y, 0.0)
+    }
+
     /// The agents (indices, ascending) that agent `i` senses, through a grid.
-    fn neighbours(range: SensingRange, positions: &[Vec2], i: usize) -> Vec<usize> {
+    fn neighbours(range: SensingRange, positions: &[Vec3], i: usize) -> Vec<usize> {
         let mut grid = SensingGrid::new(range);
         grid.rebuild(positions);
         let mut out = Vec::new();
@@ -272,11 +335,7 @@ mod tests {
     #[test]
     fn a_link_exactly_at_the_range_is_sensed_and_the_rule_is_symmetric() {
         let range = SensingRange::new(2.0);
-        let pos = [
-            Vec2::new(0.0, 0.0),
-            Vec2::new(1.0, 0.0),
-            Vec2::new(0.0, 2.0),
-        ];
+        let pos = [p2(0.0, 0.0), p2(1.0, 0.0), p2(0.0, 2.0)];
         assert_eq!(range.edges(&pos), vec![(0, 1), (0, 2)]);
         assert!(range.senses(pos[0], pos[2]) && range.senses(pos[2], pos[0]));
         assert!(!range.senses(pos[1], pos[2]), "sqrt(5) > 2");
@@ -290,7 +349,7 @@ mod tests {
     }
 
     /// The definition: every pair tested.
-    fn all_pairs(range: SensingRange, positions: &[Vec2]) -> Vec<(usize, usize)> {
+    fn all_pairs(range: SensingRange, positions: &[Vec3]) -> Vec<(usize, usize)> {
         let mut edges = Vec::new();
         for i in 0..positions.len() {
             for j in i + 1..positions.len() {
@@ -304,7 +363,7 @@ mod tests {
 
     /// Positions on a lattice of step `lambda / 4` (so that many sit exactly on cell borders
     /// and many pairs exactly at range), jittered or not, with a few far away.
-    fn swarm() -> impl Strategy<Value = (f64, Vec<Vec2>)> {
+    fn swarm() -> impl Strategy<Value = (f64, Vec<Vec3>)> {
         (
             prop::sample::select(vec![0.5, 1.0, 1.9, 2.0]),
             prop::collection::vec(
@@ -317,9 +376,9 @@ mod tests {
                 let pos = pts
                     .into_iter()
                     .map(|(x, y, jitter, e)| {
-                        let p = Vec2::new(f64::from(x) * q, f64::from(y) * q);
+                        let p = p2(f64::from(x) * q, f64::from(y) * q);
                         if jitter {
-                            p + Vec2::new(e, -e)
+                            p + p2(e, -e)
                         } else {
                             p
                         }
@@ -330,6 +389,35 @@ mod tests {
     }
 
     proptest! {
+        /// Cubic cells find exactly the pairs in range in space, on a lattice whose points
+        /// sit on cell borders in all three axes.
+        #[test]
+        fn in_space_the_grid_finds_exactly_the_pairs_in_range(
+            lambda in prop::sample::select(vec![0.5, 1.0, 1.9]),
+            pts in prop::collection::vec((-12i32..12, -12i32..12, -12i32..12), 0..150),
+        ) {
+            let q = lambda / 4.0;
+            let pos: Vec<Vec3> = pts
+                .into_iter()
+                .map(|(x, y, z)| Vec3::new(f64::from(x), f64::from(y), f64::from(z)) * q)
+                .collect();
+            let range = SensingRange::new(lambda);
+            let mut grid = SensingGrid::for_dimension(range, Dimension::Space);
+            grid.rebuild(&pos);
+            let mut edges = Vec::new();
+            grid.edges_into(&pos, &mut edges);
+            prop_assert_eq!(&edges, &all_pairs(range, &pos));
+            for i in 0..pos.len() {
+                let mut seen = Vec::new();
+                grid.for_each_neighbour(&pos, i, |j| seen.push(j));
+                seen.sort_unstable();
+                let expected: Vec<usize> = (0..pos.len())
+                    .filter(|&j| j != i && range.reaches((pos[j] - pos[i]).norm()))
+                    .collect();
+                prop_assert_eq!(seen, expected);
+            }
+        }
+
         #[test]
         fn the_grid_finds_exactly_the_pairs_in_range_in_the_same_order((lambda, pos) in swarm()) {
             let range = SensingRange::new(lambda);
@@ -338,7 +426,7 @@ mod tests {
             let mut edges = Vec::new();
             grid.edges_into(&pos, &mut edges);
             prop_assert_eq!(&edges, &all_pairs(range, &pos));
-            let mut graph = SensingGraph::with_capacity(range, 0);
+            let mut graph = SensingGraph::with_capacity(range, 0, Dimension::Plane);
             graph.rebuild(&pos);
             for i in 0..pos.len() {
                 let mut seen = Vec::new();
@@ -360,11 +448,11 @@ mod tests {
         for lambda in [0.3, 1.0, 1.9, 2.0, 7.77] {
             let range = SensingRange::new(lambda);
             for angle in [0.0, 0.3, 1.1, 2.5] {
-                let dir = Vec2::new(f64::cos(angle), f64::sin(angle));
+                let dir = p2(f64::cos(angle), f64::sin(angle));
                 let mut d = lambda * (1.0 - 1e-8);
                 // Every representable distance across the band, one ulp at a time near lambda.
                 while d < lambda * (1.0 + 1e-8) {
-                    let (from, to) = (Vec2::new(0.25, -3.0), Vec2::new(0.25, -3.0) + dir * d);
+                    let (from, to) = (p2(0.25, -3.0), p2(0.25, -3.0) + dir * d);
                     assert_eq!(
                         range.senses(from, to),
                         range.reaches((to - from).norm()),
@@ -385,20 +473,20 @@ mod tests {
     fn pairs_exactly_at_range_across_cell_borders_and_odd_coordinates() {
         let range = SensingRange::new(1.0);
         let pos = [
-            Vec2::new(0.0, 0.0),
-            Vec2::new(1.0, 0.0),  // exactly at range, next cell
-            Vec2::new(-1.0, 0.0), // exactly at range, cell -1
-            Vec2::new(0.6, 0.8),  // exactly at range diagonally
-            Vec2::new(2.0, 0.0),  // two cells away, in range of agent 1
-            Vec2::new(f64::NAN, 0.0),
-            Vec2::new(f64::INFINITY, 0.0),
-            Vec2::new(-0.0, -1e-300),
+            p2(0.0, 0.0),
+            p2(1.0, 0.0),  // exactly at range, next cell
+            p2(-1.0, 0.0), // exactly at range, cell -1
+            p2(0.6, 0.8),  // exactly at range diagonally
+            p2(2.0, 0.0),  // two cells away, in range of agent 1
+            p2(f64::NAN, 0.0),
+            p2(f64::INFINITY, 0.0),
+            p2(-0.0, -1e-300),
             // Two at one place in the saturated last row and column of the grid, and one in
             // the first.
-            Vec2::new(1e300, 1e300),
-            Vec2::new(1e300, 1e300),
-            Vec2::new(-1e300, -1e300),
-            Vec2::new(-1e300, -1e300),
+            p2(1e300, 1e300),
+            p2(1e300, 1e300),
+            p2(-1e300, -1e300),
+            p2(-1e300, -1e300),
         ];
         assert_eq!(range.edges(&pos), all_pairs(range, &pos));
         assert!(range.edges(&pos).contains(&(0, 1)) && range.edges(&pos).contains(&(1, 4)));

@@ -334,6 +334,9 @@ pub struct GenerateArgs {
     pub duration_s: f64,
     #[arg(long, value_parser = ["clarabel", "projection"], default_value = "projection")]
     pub solver: String,
+    /// 2: a planar swarm of mixed dynamics; 3: double integrators in space.
+    #[arg(long, default_value = "2", value_parser = parse_dimension)]
+    pub dimension: swarm_model::Dimension,
     /// Where to write the scenario.
     #[arg(long)]
     pub out: PathBuf,
@@ -417,4 +420,9 @@ fn parse_actuation(s: &str) -> Result<Actuation, String> {
         .into_iter()
         .find(|a| a.name() == s)
         .ok_or_else(|| format!("`{s}` is not an actuation: use `at-sample` or `next-tick`"))
+}
+
+fn parse_dimension(text: &str) -> Result<swarm_model::Dimension, String> {
+    let n: u32 = text.parse().map_err(|_| format!("{text} is not 2 or 3"))?;
+    swarm_model::Dimension::try_from(n).map_err(|e| e.to_string())
 }

@@ -3,30 +3,30 @@
 //! `theta_k` is the angle at the start `t_k` of the current interval (start, or the last
 //! switch) and `mu = cos(gamma) - cos(theta_k)`.
 
-use nalgebra::Matrix2;
+use nalgebra::SMatrix;
 #[allow(unused_imports)]
 use swarm_types::float::*;
 use swarm_types::messages::CbfPhase;
-use swarm_types::Vec2;
+use swarm_types::Vector;
 
 /// `||K_h||` below this: the single constraint cannot steer `b` (e.g. anti-alignment).
 pub const DEGENERATE_GAIN: f64 = 1e-9;
 
 /// The linear constraint `normal . q >= offset` on the input `q`.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HalfSpace {
-    pub normal: Vec2,
+pub struct HalfSpace<const D: usize> {
+    pub normal: Vector<D>,
     pub offset: f64,
 }
 
 /// What the reach-CBF asks for at one tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CbfDemand {
+pub struct CbfDemand<const D: usize> {
     pub phase: CbfPhase,
     /// The barrier value `b` (0 while pending).
     pub barrier: f64,
     /// The constraint to enforce this tick, if any.
-    pub constraint: Option<HalfSpace>,
+    pub constraint: Option<HalfSpace<D>>,
     /// The constraint was due but `||K_h|| ~ 0`: it cannot be enforced.
     pub degenerate: bool,
 }
@@ -67,7 +67,13 @@ impl ReachCbf {
 
     /// The constraint for this tick, from own velocity `v`, target `p_t` (own frame), target
     /// velocity `v_t` and the input map `h` (`f = 0`).
-    pub fn demand(&mut self, v: Vec2, p_t: Vec2, v_t: Vec2, h: &Matrix2<f64>) -> CbfDemand {
+    pub fn demand<const D: usize>(
+        &mut self,
+        v: Vector<D>,
+        p_t: Vector<D>,
+        v_t: Vector<D>,
+        h: &SMatrix<f64, D, D>,
+    ) -> CbfDemand<D> {
         let speed = v.norm();
         let distance = p_t.norm();
         let idle = CbfDemand {
@@ -102,8 +108,8 @@ impl ReachCbf {
                 ..idle
             };
         }
-        let across_v = Matrix2::identity() - v_hat * v_hat.transpose();
-        let across_p = Matrix2::identity() - p_hat * p_hat.transpose();
+        let across_v = SMatrix::<f64, D, D>::identity() - v_hat * v_hat.transpose();
+        let across_p = SMatrix::<f64, D, D>::identity() - p_hat * p_hat.transpose();
         // K_h^T = p_hat^T (I - v_hat v_hat^T) h / |v|;  K_f = v_hat . d/dt(p_hat).
         let k_h = h.transpose() * (across_v * p_hat) / speed;
         let p_hat_rate = across_p * (v_t - v) / distance;
@@ -131,6 +137,8 @@ impl ReachCbf {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Matrix2;
+    use swarm_types::Vec2;
 
     fn cbf() -> ReachCbf {
         ReachCbf::new(5f64.to_radians(), 1.0, 1e-3, 1e-3)

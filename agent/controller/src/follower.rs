@@ -12,61 +12,60 @@
 
 use crate::cbf::{CbfDemand, ReachCbf};
 use crate::config::{ControllerConfig, FollowerConfig};
-use crate::input_map::input_map;
 use crate::nominal::backstepping_eq17;
 use crate::qp::{best_in_bounds, is_feasible, solver_for, FollowerQp, QpProblem, QpSolver};
-use crate::targets::{bearing_guided, rigidity_critical};
+use crate::space::{Euclidean, Space};
 use crate::{Controller, ControllerError};
-use nalgebra::Matrix2;
+use nalgebra::SMatrix;
 use swarm_types::config::DynamicsKind;
 #[allow(unused_imports)]
 use swarm_types::float::*;
-use swarm_types::geometry::{bearing, cross};
+use swarm_types::geometry::{bearing, from_wire, to_wire};
 use swarm_types::messages::{
     Command, Diagnostics, Measurement, Mode, QpStatus, MESSAGE_FORMAT_VERSION,
 };
 use swarm_types::Plan;
-use swarm_types::{InputLimit, Vec2};
+use swarm_types::{InputLimit, Vec3, Vector};
 
 /// The last live measurement of a reference, for dead-reckoning it while out of range.
 #[derive(Clone, Copy, Debug)]
-struct Sighting {
-    relative: Vec2,
+struct Sighting<const D: usize> {
+    relative: Vector<D>,
     /// The reference's own (absolute-frame) velocity.
-    velocity: Vec2,
+    velocity: Vector<D>,
     time: f64,
     /// Own odometry at that time.
-    odometry: Vec2,
+    odometry: Vector<D>,
 }
 
 /// A reference as the follower sees it this tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ReferenceView {
+pub struct ReferenceView<const D: usize> {
     /// `p_j - p_i` (m).
-    pub relative: Vec2,
+    pub relative: Vector<D>,
     /// The reference's own velocity `v_j` (m/s).
-    pub velocity: Vec2,
+    pub velocity: Vector<D>,
     /// Out of range: dead-reckoned from its last sighting.
     pub stale: bool,
 }
 
 /// The target chosen this tick (stage 2).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TargetChoice {
+pub struct TargetChoice<const D: usize> {
     pub mode: Mode,
     /// `p_T` in the agent's frame (m).
-    pub position: Vec2,
+    pub position: Vector<D>,
     /// `v_T` (m/s): the plan's velocity in b-mode, the farther reference's in r-mode.
-    pub velocity: Vec2,
+    pub velocity: Vector<D>,
     /// The target geometry fell back from the paper's definition.
     pub fallback: bool,
 }
 
 /// What the reach-CBF and the QP made of the nominal input (stage 4).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Correction {
-    pub input: Vec2,
-    pub demand: CbfDemand,
+pub struct Correction<const D: usize> {
+    pub input: Vector<D>,
+    pub demand: CbfDemand<D>,
     pub qp_status: QpStatus,
     pub qp_solved: bool,
     /// The bounds or the constraint moved the input away from the nominal one.
@@ -75,38 +74,54 @@ pub struct Correction {
     pub degenerate: bool,
 }
 
-pub struct FollowerController {
+/// A follower's controller in the plane (`D = 2`) or in space (`D = 3`).
+pub struct FollowerController<const D: usize>
+where
+    Euclidean: Space<D>,
+{
     id: u32,
     dynamics: DynamicsKind,
-    bounds: Option<InputLimit>,
+    bounds: Option<InputLimit<D>>,
     plan: Plan,
     config: FollowerConfig,
+    /// `g^d_ij1`, `g^d_ij2` in the controller's space.
+    desired_bearings: [Vector<D>; 2],
     sin_nu_safe: f64,
-    /// Sign of `g^d_ij1 x g^d_ij2`: the side of the reference base the desired position is on.
-    desired_side: f64,
+    /// The side of the reference base the desired position is on.
+    desired_side: <Euclidean as Space<D>>::Side,
     mode: Mode,
     started: bool,
     cbf: ReachCbf,
-    solver: FollowerQp,
+    solver: FollowerQp<D>,
     /// Own displacement integrated from own velocity (trapezoidal), for dead-reckoning.
-    odometry: Vec2,
+    odometry: Vector<D>,
     last_time: f64,
-    last_velocity: Vec2,
-    sightings: [Option<Sighting>; 2],
+    last_velocity: Vector<D>,
+    sightings: [Option<Sighting<D>>; 2],
 }
 
-impl FollowerController {
+/// The first `D` components of a vector in space.
+fn head<const D: usize>(v: &Vec3) -> Vector<D> {
+    v.fixed_rows::<D>(0).into_owned()
+}
+
+impl<const D: usize> FollowerController<D>
+where
+    Euclidean: Space<D>,
+{
     pub fn new(config: &ControllerConfig, f: &FollowerConfig) -> Result<Self, ControllerError> {
-        let shape = config.bounds.map(|b| b.shape());
+        let shape = config.bounds.map(|b| b.kind());
         let solver = solver_for(f.controller.qp_solver, shape, config.id)?;
+        let desired_bearings = f.desired_bearings.map(|g| head::<D>(&g));
         Ok(FollowerController {
             id: config.id,
             dynamics: config.dynamics,
-            bounds: config.bounds,
+            bounds: config.bounds.map(|b| b.narrow::<D>()),
             plan: config.plan,
             config: f.clone(),
+            desired_bearings,
             sin_nu_safe: f.sensing.nu_safe_deg.to_radians().sin(),
-            desired_side: cross(&f.desired_bearings[0], &f.desired_bearings[1]).signum(),
+            desired_side: Euclidean::desired_side(&desired_bearings[0], &desired_bearings[1]),
             mode: Mode::Bearing,
             started: false,
             cbf: ReachCbf::new(
@@ -116,9 +131,9 @@ impl FollowerController {
                 f.controller.min_target_distance,
             ),
             solver,
-            odometry: Vec2::zeros(),
+            odometry: Vector::<D>::zeros(),
             last_time: 0.0,
-            last_velocity: Vec2::zeros(),
+            last_velocity: Vector::<D>::zeros(),
             sightings: [None; 2],
         })
     }
@@ -128,7 +143,7 @@ impl FollowerController {
     }
 
     /// Own displacement since the start, from odometry alone (trapezoidal rule).
-    fn integrate_odometry(&mut self, m: &Measurement, v: Vec2) {
+    fn integrate_odometry(&mut self, m: &Measurement, v: Vector<D>) {
         if self.started {
             self.odometry += (self.last_velocity + v) * (0.5 * (m.time - self.last_time));
         }
@@ -140,14 +155,18 @@ impl FollowerController {
     /// is taken live and remembered; one out of range is dead-reckoned: last position plus last
     /// velocity times the time since, minus own displacement since. `None` for a reference never
     /// seen.
-    pub fn reference_views(&mut self, m: &Measurement, v: Vec2) -> [Option<ReferenceView>; 2] {
+    pub fn reference_views(
+        &mut self,
+        m: &Measurement,
+        v: Vector<D>,
+    ) -> [Option<ReferenceView<D>>; 2] {
         [self.view(m, 0, v), self.view(m, 1, v)]
     }
 
-    fn view(&mut self, m: &Measurement, k: usize, v: Vec2) -> Option<ReferenceView> {
+    fn view(&mut self, m: &Measurement, k: usize, v: Vector<D>) -> Option<ReferenceView<D>> {
         if let Some(n) = m.neighbour(self.config.references[k]) {
-            let relative = Vec2::from(n.relative_position);
-            let velocity = v + Vec2::from(n.relative_velocity);
+            let relative = from_wire::<D>(&n.relative_position);
+            let velocity = v + from_wire::<D>(&n.relative_velocity);
             self.sightings[k] = Some(Sighting {
                 relative,
                 velocity,
@@ -170,13 +189,13 @@ impl FollowerController {
     /// The switching rule (eq. 15): r-mode when a reference is farther than `R_crit` or the
     /// references are nearly collinear (`sin nu < sin nu_safe`); r-mode is left only below
     /// `R_crit - hysteresis`.
-    fn next_mode(&self, refs: &[ReferenceView; 2]) -> Mode {
+    fn next_mode(&self, refs: &[ReferenceView<D>; 2]) -> Mode {
         if !self.config.controller.rigidity_maintenance {
             return Mode::Bearing;
         }
         let far = refs[0].relative.norm().max(refs[1].relative.norm());
         let sin_nu = match (bearing(&refs[0].relative), bearing(&refs[1].relative)) {
-            (Some(g1), Some(g2)) => cross(&g1, &g2).abs(),
+            (Some(g1), Some(g2)) => Euclidean::non_collinearity(&g1, &g2),
             _ => 0.0,
         };
         let r_crit = self.config.sensing.r_crit();
@@ -194,12 +213,16 @@ impl FollowerController {
     /// Stage 2: the mode (eq. 15) and its target with the target velocity (eq. 16): the
     /// bearing-guided target moving with the plan, or the rigidity-critical apex moving with the
     /// farther reference.
-    pub fn select_target(&self, refs: &[ReferenceView; 2], plan_velocity: Vec2) -> TargetChoice {
+    pub fn select_target(
+        &self,
+        refs: &[ReferenceView<D>; 2],
+        plan_velocity: Vector<D>,
+    ) -> TargetChoice<D> {
         let mode = self.next_mode(refs);
         let [r1, r2] = *refs;
         match mode {
             Mode::Rigidity => {
-                let t = rigidity_critical(
+                let t = Euclidean::rigidity_critical(
                     r1.relative,
                     r2.relative,
                     self.config.sensing.eta,
@@ -218,8 +241,8 @@ impl FollowerController {
                 }
             }
             _ => {
-                let [g1, g2] = self.config.desired_bearings;
-                let t = bearing_guided(r1.relative, r2.relative, g1, g2);
+                let [g1, g2] = self.desired_bearings;
+                let t = Euclidean::bearing_guided(r1.relative, r2.relative, g1, g2);
                 TargetChoice {
                     mode,
                     position: t.position,
@@ -236,13 +259,13 @@ impl FollowerController {
     /// does most for it.
     pub fn reach_cbf_qp(
         &mut self,
-        v: Vec2,
-        target: &TargetChoice,
-        h: &Matrix2<f64>,
-        nominal: Vec2,
-    ) -> Correction {
+        v: Vector<D>,
+        target: &TargetChoice<D>,
+        h: &SMatrix<f64, D, D>,
+        nominal: Vector<D>,
+    ) -> Correction<D> {
         let demand = self.cbf.demand(v, target.position, target.velocity, h);
-        let clamp = |u: Vec2| self.bounds.map_or(u, |b| b.clamp(u));
+        let clamp = |u: Vector<D>| self.bounds.map_or(u, |b| b.clamp(u));
         let mut out = Correction {
             input: clamp(nominal),
             demand,
@@ -289,12 +312,15 @@ impl FollowerController {
     }
 }
 
-impl Controller for FollowerController {
+impl<const D: usize> Controller for FollowerController<D>
+where
+    Euclidean: Space<D>,
+{
     fn step(&mut self, m: &Measurement, out: &mut Command) {
-        let v = Vec2::from(m.own_velocity);
+        let v = from_wire::<D>(&m.own_velocity);
         self.integrate_odometry(m, v);
         let mut diag = Diagnostics::default();
-        let plan_velocity = self.plan.sample(m.time).velocity;
+        let plan_velocity = head::<D>(&self.plan.sample(m.time).velocity);
 
         let target = match self.reference_views(m, v) {
             [Some(r1), Some(r2)] => {
@@ -311,7 +337,7 @@ impl Controller for FollowerController {
                 diag.stale_references = 0b11;
                 TargetChoice {
                     mode: self.mode,
-                    position: Vec2::zeros(),
+                    position: Vector::<D>::zeros(),
                     velocity: plan_velocity,
                     fallback: true,
                 }
@@ -320,7 +346,7 @@ impl Controller for FollowerController {
         diag.target_fallback = u8::from(target.fallback);
         self.started = true;
 
-        let h = input_map(
+        let h = Euclidean::input_map(
             self.dynamics,
             m.own_heading,
             m.own_speed,
@@ -337,13 +363,13 @@ impl Controller for FollowerController {
         diag.mode = self.mode;
         diag.cbf_phase = c.demand.phase;
         diag.barrier = c.demand.barrier;
-        diag.target = target.position.into();
-        diag.nominal_input = nominal.into();
+        diag.target = to_wire(&target.position);
+        diag.nominal_input = to_wire(&nominal);
         *out = Command {
             format_version: MESSAGE_FORMAT_VERSION,
             agent_id: self.id,
             tick: m.tick,
-            input: c.input.into(),
+            input: to_wire(&c.input),
             diagnostics: diag,
             ..Command::default()
         };
@@ -354,6 +380,12 @@ impl Controller for FollowerController {
 mod tests {
     use super::*;
     use swarm_model::Scenario;
+    use swarm_types::geometry::{Vec2, Vec3};
+
+    /// A planar point of a scenario (z = 0) as the planar controller sees it.
+    fn flat(p: Vec3) -> Vec2 {
+        head::<2>(&p)
+    }
     use swarm_types::messages::{CbfPhase, NeighbourMeasurement};
 
     const CASE_II: &str = include_str!("../../../scenarios/paper-case-ii.toml");
@@ -363,14 +395,14 @@ mod tests {
         let mut m = Measurement {
             time: t,
             agent_id: 7,
-            own_velocity: v.into(),
+            own_velocity: to_wire(&v),
             own_speed: v.norm(),
             ..Measurement::default()
         };
         for (k, &(id, p)) in refs.iter().enumerate() {
             m.neighbours[k] = NeighbourMeasurement {
                 id,
-                relative_position: (p - p7).into(),
+                relative_position: to_wire(&(p - p7)),
                 ..Default::default()
             };
         }
@@ -386,7 +418,7 @@ mod tests {
         let crate::config::RoleConfig::Follower(f) = &config.role else {
             panic!("7 follows")
         };
-        let mut c = FollowerController::new(&config, f).unwrap();
+        let mut c = FollowerController::<2>::new(&config, f).unwrap();
         let v = Vec2::new(0.2, 0.05);
         let (p3, p4, p7) = (
             Vec2::new(-0.5, 0.8),
@@ -401,7 +433,7 @@ mod tests {
             let t = k as f64 * 1e-3;
             let shift = v * t;
             c.step(&measurement(t, p7 + shift, &[(3, p3 + shift)], v), &mut out);
-            let mut fresh = FollowerController::new(&config, f).unwrap();
+            let mut fresh = FollowerController::<2>::new(&config, f).unwrap();
             fresh.step(
                 &measurement(t, p7 + shift, &[(3, p3 + shift), (4, p4 + shift)], v),
                 &mut truth,
@@ -409,8 +441,8 @@ mod tests {
         }
         assert_eq!(out.diagnostics.stale_references, 0b10);
         let (a, b) = (
-            Vec2::from(out.diagnostics.target),
-            Vec2::from(truth.diagnostics.target),
+            from_wire::<2>(&out.diagnostics.target),
+            from_wire::<2>(&truth.diagnostics.target),
         );
         assert!(
             (a - b).norm() < 1e-12,
@@ -419,7 +451,7 @@ mod tests {
     }
 
     /// Agent 7 of case (iii) (rigidity maintenance on), fresh.
-    fn case_iii_seven() -> (Scenario, FollowerController) {
+    fn case_iii_seven() -> (Scenario, FollowerController<2>) {
         let scenario = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "t").unwrap();
         let seven = scenario.index_of(7).unwrap();
         let config = scenario.controller_config(seven).unwrap();
@@ -430,7 +462,7 @@ mod tests {
         (scenario, c)
     }
 
-    fn view(relative: Vec2) -> ReferenceView {
+    fn view(relative: Vec2) -> ReferenceView<2> {
         ReferenceView {
             relative,
             velocity: Vec2::new(0.25, 0.0),
@@ -458,7 +490,7 @@ mod tests {
     #[test]
     fn target_selection_tracks_the_desired_position_until_a_reference_is_critical() {
         let (scenario, c) = case_iii_seven();
-        let a = |id: u32| scenario.agents[scenario.index_of(id).unwrap()].desired;
+        let a = |id: u32| flat(scenario.agents[scenario.index_of(id).unwrap()].desired);
         let plan_v = Vec2::new(0.25, 0.0);
         // References in place, the agent 0.1 m right of its desired position.
         let p7 = a(7) + Vec2::new(0.1, 0.0);
@@ -511,7 +543,7 @@ mod tests {
     #[test]
     fn the_qp_stage_meets_the_reach_constraint_and_passes_the_nominal_input_otherwise() {
         let (_, mut c) = case_iii_seven();
-        let h = Matrix2::identity();
+        let h = nalgebra::Matrix2::identity();
         // Moving along +y with the target along +x: misaligned, the constraint is due.
         let v = Vec2::new(0.0, 0.3);
         let target = TargetChoice {

@@ -11,7 +11,7 @@ use swarm_types::float::*;
 /// kept at least `min_speed` (with its sign) so that `h` stays invertible.
 pub fn input_map(dynamics: DynamicsKind, heading: f64, speed: f64, min_speed: f64) -> Matrix2<f64> {
     match dynamics {
-        DynamicsKind::DoubleIntegrator => Matrix2::identity(),
+        DynamicsKind::DoubleIntegrator | DynamicsKind::Quadrotor => Matrix2::identity(),
         DynamicsKind::DifferentialDrive => {
             let beta = if speed < 0.0 {
                 speed.min(-min_speed)

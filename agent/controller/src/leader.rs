@@ -3,67 +3,78 @@
 //! the plan, they follow it exactly.
 
 use crate::config::{ControllerConfig, LeaderConfig};
-use crate::input_map::{input_map, inverse_input_map};
+use crate::space::{Euclidean, Space};
 use crate::Controller;
 use swarm_types::config::DynamicsKind;
 #[allow(unused_imports)]
 use swarm_types::float::*;
+use swarm_types::geometry::{from_wire, to_wire};
 use swarm_types::messages::{Command, Diagnostics, Measurement, Mode, MESSAGE_FORMAT_VERSION};
 use swarm_types::Plan;
-use swarm_types::{InputLimit, Vec2};
+use swarm_types::{InputLimit, Vector};
 
-pub struct LeaderController {
+/// A leader's controller in the plane (`D = 2`) or in space (`D = 3`).
+pub struct LeaderController<const D: usize> {
     id: u32,
     dynamics: DynamicsKind,
-    bounds: Option<InputLimit>,
+    bounds: Option<InputLimit<D>>,
     plan: Plan,
     config: LeaderConfig,
 }
 
-impl LeaderController {
+impl<const D: usize> LeaderController<D> {
     pub fn new(config: &ControllerConfig, leader: &LeaderConfig) -> Self {
         LeaderController {
             id: config.id,
             dynamics: config.dynamics,
-            bounds: config.bounds,
+            bounds: config.bounds.map(|b| b.narrow::<D>()),
             plan: config.plan,
             config: leader.clone(),
         }
     }
 }
 
-impl Controller for LeaderController {
+impl<const D: usize> Controller for LeaderController<D>
+where
+    Euclidean: Space<D>,
+{
     fn step(&mut self, m: &Measurement, out: &mut Command) {
-        let plan = self.plan.sample(m.time);
-        let v = Vec2::from(m.own_velocity);
+        let sample = self.plan.sample(m.time);
+        let head = |v: &swarm_types::Vec3| -> Vector<D> { v.fixed_rows::<D>(0).into_owned() };
+        let (offset, velocity, acceleration) = (
+            head(&sample.offset),
+            head(&sample.velocity),
+            head(&sample.acceleration),
+        );
+        let v = from_wire::<D>(&m.own_velocity);
         let mut diag = Diagnostics {
             mode: Mode::Leader,
             ..Diagnostics::default()
         };
         let tracking = self.config.tracking;
-        let mut accel = plan.acceleration + (plan.velocity - v) * tracking.kv;
+        let mut accel = acceleration + (velocity - v) * tracking.kv;
         if m.has_own_position != 0 {
-            let error = self.config.desired + plan.offset - Vec2::from(m.own_position);
+            let error = head(&self.config.desired) + offset - from_wire::<D>(&m.own_position);
             accel += error * tracking.kp;
-            diag.target = error.into();
+            diag.target = to_wire(&error);
         } else {
             diag.degenerate = 1; // no position fix: velocity tracking only
         }
-        let h = input_map(
+        let h = Euclidean::input_map(
             self.dynamics,
             m.own_heading,
             m.own_speed,
             self.config.min_speed,
         );
-        let nominal = inverse_input_map(&h) * accel;
+        let nominal = Euclidean::inverse_input_map(&h) * accel;
         let input = self.bounds.map_or(nominal, |b| b.clamp(nominal));
-        diag.nominal_input = nominal.into();
+        diag.nominal_input = to_wire(&nominal);
         diag.qp_active = u8::from(input != nominal);
         *out = Command {
             format_version: MESSAGE_FORMAT_VERSION,
             agent_id: self.id,
             tick: m.tick,
-            input: input.into(),
+            input: to_wire(&input),
             diagnostics: diag,
             ..Command::default()
         };

@@ -18,6 +18,7 @@ pub mod leader;
 pub mod nominal;
 pub mod null;
 pub mod qp;
+pub mod space;
 pub mod targets;
 
 pub use follower::FollowerController;
@@ -47,6 +48,9 @@ pub enum ControllerError {
     /// The configuration asks for Clarabel, which this build leaves out (no `clarabel`
     /// feature): only the exact projection is available.
     SolverNotBuilt { id: u32 },
+    /// The dynamics cannot work in the configuration's dimension: a differential drive drives
+    /// in the plane, a quadrotor flies in space.
+    Dimension { id: u32, rule: &'static str },
 }
 
 impl core::fmt::Display for ControllerError {
@@ -56,6 +60,7 @@ impl core::fmt::Display for ControllerError {
             ControllerError::Solver { id, .. } => {
                 write!(f, "agent {id}: cannot set up the Clarabel QP solver")
             }
+            ControllerError::Dimension { id, rule } => write!(f, "agent {id}: {rule}"),
             ControllerError::SolverNotBuilt { id } => write!(
                 f,
                 "agent {id}: controller.qp_solver = \"clarabel\", but this build has no Clarabel \
@@ -70,29 +75,74 @@ impl core::error::Error for ControllerError {
         match self {
             #[cfg(feature = "clarabel")]
             ControllerError::Solver { source, .. } => Some(source),
-            ControllerError::SolverNotBuilt { .. } => None,
+            ControllerError::SolverNotBuilt { .. } | ControllerError::Dimension { .. } => None,
         }
     }
 }
 
-/// The paper's controller for one agent, either role, held by value (no heap).
+/// One role's controller in the plane (`D = 2`) or in space (`D = 3`).
+#[allow(clippy::large_enum_variant)] // by value on purpose: an onboard build has no heap
+pub enum RoleController<const D: usize>
+where
+    space::Euclidean: space::Space<D>,
+{
+    Leader(LeaderController<D>),
+    Follower(FollowerController<D>),
+}
+
+impl<const D: usize> RoleController<D>
+where
+    space::Euclidean: space::Space<D>,
+{
+    fn new(config: &ControllerConfig) -> Result<Self, ControllerError> {
+        Ok(match &config.role {
+            config::RoleConfig::Leader(l) => {
+                RoleController::Leader(LeaderController::new(config, l))
+            }
+            config::RoleConfig::Follower(f) => {
+                RoleController::Follower(FollowerController::new(config, f)?)
+            }
+        })
+    }
+}
+
+impl<const D: usize> Controller for RoleController<D>
+where
+    space::Euclidean: space::Space<D>,
+{
+    fn step(&mut self, measurement: &Measurement, command: &mut Command) {
+        match self {
+            RoleController::Leader(c) => c.step(measurement, command),
+            RoleController::Follower(c) => c.step(measurement, command),
+        }
+    }
+}
+
+/// The paper's controller for one agent, either role, in the space of its configuration,
+/// held by value (no heap).
 #[allow(clippy::large_enum_variant)] // by value on purpose: an onboard build has no heap
 pub enum FormationController {
-    Leader(LeaderController),
-    Follower(FollowerController),
+    Plane(RoleController<2>),
+    Space(RoleController<3>),
 }
 
 impl FormationController {
     /// The controller for the agent `config` describes: a leader's tracking or a follower's
-    /// reach-CBF QP.
+    /// reach-CBF QP, in the plane or in space.
     pub fn new(config: &ControllerConfig) -> Result<Self, ControllerError> {
-        Ok(match &config.role {
-            config::RoleConfig::Leader(l) => {
-                FormationController::Leader(LeaderController::new(config, l))
+        use config::{Dimension, DynamicsKind};
+        let id = config.id;
+        Ok(match (config.dimension, config.dynamics) {
+            (Dimension::Plane, DynamicsKind::Quadrotor) => {
+                let rule = "a quadrotor's controller works in space (dimension 3)";
+                return Err(ControllerError::Dimension { id, rule });
             }
-            config::RoleConfig::Follower(f) => {
-                FormationController::Follower(FollowerController::new(config, f)?)
+            (Dimension::Space, DynamicsKind::DifferentialDrive) => {
+                let rule = "a differential drive's controller works in the plane (dimension 2)";
+                return Err(ControllerError::Dimension { id, rule });
             }
+            (Dimension::Plane, _) => FormationController::Plane(RoleController::new(config)?),
+            (Dimension::Space, _) => FormationController::Space(RoleController::new(config)?),
         })
     }
 }
@@ -100,8 +150,8 @@ impl FormationController {
 impl Controller for FormationController {
     fn step(&mut self, measurement: &Measurement, command: &mut Command) {
         match self {
-            FormationController::Leader(c) => c.step(measurement, command),
-            FormationController::Follower(c) => c.step(measurement, command),
+            FormationController::Plane(c) => c.step(measurement, command),
+            FormationController::Space(c) => c.step(measurement, command),
         }
     }
 }

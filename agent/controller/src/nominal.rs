@@ -7,33 +7,38 @@
 //! makes the error dynamics `xi_p' = -K1 xi_p + xi_v`, `xi_v' = K1 xi_p - K2 xi_v` (for a target
 //! moving at constant velocity), exponentially stable when `kappa1 > 1`, `kappa2 > 1 + kappa1/2`.
 
-use crate::input_map::inverse_input_map;
-use nalgebra::Matrix2;
+use crate::space::{Euclidean, Space};
+use nalgebra::SMatrix;
 use swarm_types::config::Gains;
 #[allow(unused_imports)]
 use swarm_types::float::*;
-use swarm_types::Vec2;
+use swarm_types::Vector;
 
 /// `u_iv` of eq. (17) for the target `target` (`p_T`, own frame) moving at `target_velocity`,
 /// own velocity `velocity` and the input map `h`.
-pub fn backstepping_eq17(
-    target: Vec2,
-    target_velocity: Vec2,
-    velocity: Vec2,
+pub fn backstepping_eq17<const D: usize>(
+    target: Vector<D>,
+    target_velocity: Vector<D>,
+    velocity: Vector<D>,
     gains: &Gains,
-    h: &Matrix2<f64>,
-) -> Vec2 {
+    h: &SMatrix<f64, D, D>,
+) -> Vector<D>
+where
+    Euclidean: Space<D>,
+{
     let (k1, k2) = (gains.kappa1, gains.kappa2);
     let xi_v = target_velocity - velocity + target * k1;
     let accel = -target * k1 + (target_velocity - velocity) * k1 + xi_v * k2;
-    inverse_input_map(h) * accel
+    Euclidean::inverse_input_map(h) * accel
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::input_map::input_map;
+    use nalgebra::Matrix2;
     use swarm_types::config::DynamicsKind;
+    use swarm_types::Vec2;
 
     const GAINS: Gains = Gains {
         kappa1: 1.5,

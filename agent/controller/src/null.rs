@@ -38,11 +38,11 @@ mod tests {
             ..Measurement::default()
         };
         let mut out = Command {
-            input: [1.0, 2.0],
+            input: [1.0, 2.0, 3.0],
             ..Command::default()
         };
         c.step(&m, &mut out);
-        assert_eq!((out.tick, out.agent_id, out.input), (42, 5, [0.0, 0.0]));
+        assert_eq!((out.tick, out.agent_id, out.input), (42, 5, [0.0; 3]));
         assert_eq!(out.format_version, MESSAGE_FORMAT_VERSION);
     }
 }

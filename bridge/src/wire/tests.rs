@@ -8,10 +8,10 @@ fn measurement(agent_id: u32, neighbours: u32) -> Measurement {
         time: 0.041,
         release_ns: 1_000_123,
         published_ns: 1_000_456,
-        own_velocity: [0.1, -0.2],
+        own_velocity: [0.1, -0.2, 0.7],
         own_heading: 1.25,
         own_speed: -0.0,
-        own_position: [f64::MIN_POSITIVE, 3.5],
+        own_position: [f64::MIN_POSITIVE, 3.5, -2.0],
         has_own_position: 1,
         neighbour_count: neighbours,
         neighbours_dropped: 2,
@@ -21,9 +21,9 @@ fn measurement(agent_id: u32, neighbours: u32) -> Measurement {
         m.neighbours[k] = NeighbourMeasurement {
             id: 100 + k as u32,
             _reserved: 0,
-            relative_position: [k as f64 * 0.5, -1.0 / 3.0],
-            relative_velocity: [1e-300, f64::MAX],
-            last_input: [0.25, k as f64],
+            relative_position: [k as f64 * 0.5, -1.0 / 3.0, 1e-9],
+            relative_velocity: [1e-300, f64::MAX, -0.0],
+            last_input: [0.25, k as f64, -1.5],
         };
     }
     m
@@ -35,13 +35,13 @@ fn command(agent_id: u32) -> Command {
         agent_id,
         tick: 41,
         sequence: 7,
-        input: [0.3, -0.7],
+        input: [0.3, -0.7, 9.81],
         measurement_published_ns: 1_000_456,
         woke_ns: 1_001_000,
         sent_ns: 1_002_000,
         diagnostics: Diagnostics {
-            target: [1.0, 2.0],
-            nominal_input: [0.1, 0.2],
+            target: [1.0, 2.0, 3.0],
+            nominal_input: [0.1, 0.2, 0.3],
             barrier: -0.5,
             mode: Mode::Rigidity,
             cbf_phase: CbfPhase::Reached,

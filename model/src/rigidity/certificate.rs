@@ -52,7 +52,7 @@ impl ConstructionOrder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::Vec2;
+    use crate::geometry::{Dimension, Vec3};
     use crate::rigidity::RigidityMonitor;
 
     #[test]
@@ -72,17 +72,18 @@ mod tests {
     #[test]
     fn what_it_certifies_the_monitor_finds_rigid() {
         // A triangle strip: every follower at a generic angle to its two predecessors.
-        let mut positions = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.1)];
+        let mut positions = vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.1, 0.0)];
         for k in 2..40 {
             let (a, b) = (positions[k - 2], positions[k - 1]);
             let mid = (a + b) * 0.5;
-            let normal = Vec2::new(-(b - a).y, (b - a).x) * if k % 2 == 0 { 0.9 } else { -0.8 };
-            positions.push(mid + normal + Vec2::new(0.3, 0.0));
+            let normal =
+                Vec3::new(-(b - a).y, (b - a).x, 0.0) * if k % 2 == 0 { 0.9 } else { -0.8 };
+            positions.push(mid + normal + Vec3::new(0.3, 0.0, 0.0));
         }
         let levels: Vec<Option<u32>> = (0..40).map(|k| (k >= 2).then_some(k as u32)).collect();
         let followers: Vec<usize> = (2..40).collect();
         let mut order = ConstructionOrder::new(&levels);
-        let mut monitor = RigidityMonitor::new(40, &followers);
+        let mut monitor = RigidityMonitor::new(40, &followers, Dimension::Plane);
         let mut edges: Vec<(usize, usize)> = vec![(0, 1)];
         for k in 2..40 {
             edges.push((k - 2, k));

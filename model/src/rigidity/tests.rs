@@ -6,8 +6,18 @@ use crate::geometry::{bearing_laplacian, follower_block, follower_determinant};
 use crate::sensing::SensingRange;
 use proptest::prelude::*;
 
-fn dense_min_eigenvalue(positions: &[Vec2], edges: &[(usize, usize)], followers: &[usize]) -> f64 {
-    let b = follower_block(&bearing_laplacian(positions, edges), followers);
+const PLANE: Dimension = Dimension::Plane;
+
+fn p2(x: f64, y: f64) -> Vec3 {
+    Vec3::new(x, y, 0.0)
+}
+
+fn dense_min_eigenvalue(positions: &[Vec3], edges: &[(usize, usize)], followers: &[usize]) -> f64 {
+    let b = follower_block(
+        &bearing_laplacian(positions, edges, PLANE),
+        followers,
+        PLANE,
+    );
     b.symmetric_eigenvalues()
         .iter()
         .copied()
@@ -16,14 +26,14 @@ fn dense_min_eigenvalue(positions: &[Vec2], edges: &[(usize, usize)], followers:
 
 /// A Henneberg-grown formation: two leaders, then each agent 1 m from two earlier ones at an
 /// angle, so the graph is bearing rigid; `lambda` decides which other pairs are sensed too.
-fn grown(angles: &[(usize, usize, f64)]) -> Vec<Vec2> {
-    let mut p = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0)];
+fn grown(angles: &[(usize, usize, f64)]) -> Vec<Vec3> {
+    let mut p = vec![p2(0.0, 0.0), p2(1.0, 0.0)];
     for &(a, b, turn) in angles {
         let (a, b) = (a % p.len(), b % p.len());
         let (pa, pb) = (p[a], p[b]);
-        let base = if a == b { Vec2::new(1.0, 0.0) } else { pb - pa };
+        let base = if a == b { p2(1.0, 0.0) } else { pb - pa };
         let angle = base.y.atan2(base.x) + turn;
-        p.push(pa + Vec2::new(angle.cos(), angle.sin()));
+        p.push(pa + p2(angle.cos(), angle.sin()));
     }
     p
 }
@@ -45,10 +55,10 @@ proptest! {
             edges = edges.into_iter().enumerate().filter(|(k, _)| k % (drop_every + 2) != 0).map(|e| e.1).collect();
         }
         let followers: Vec<usize> = (2..n).collect();
-        let dense = follower_determinant(&positions, &edges, &followers);
-        let mut monitor = RigidityMonitor::new(n, &followers);
+        let dense = follower_determinant(&positions, &edges, &followers, PLANE);
+        let mut monitor = RigidityMonitor::new(n, &followers, PLANE);
         let sparse = monitor.evaluate(&positions, &edges);
-        let mut eigenvalues: Vec<f64> = follower_block(&bearing_laplacian(&positions, &edges), &followers)
+        let mut eigenvalues: Vec<f64> = follower_block(&bearing_laplacian(&positions, &edges, PLANE), &followers, PLANE)
             .symmetric_eigenvalues().iter().copied().collect();
         eigenvalues.sort_by(f64::total_cmp);
         let (lambda_min, lambda_max) = (eigenvalues[0], eigenvalues[eigenvalues.len() - 1]);
@@ -90,11 +100,11 @@ proptest! {
         // Agent k at a random (generic) place, linked to two or three random earlier agents,
         // but a `lonely` one to one or two that may coincide: certified when every follower got
         // two distinct ones.
-        let mut positions = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.3)];
+        let mut positions = vec![p2(0.0, 0.0), p2(1.0, 0.3)];
         let mut edges = vec![(0, 1)];
         for (k, ((x, y), links)) in agents.iter().enumerate() {
             let k = k + 2;
-            positions.push(Vec2::new(*x, *y));
+            positions.push(p2(*x, *y));
             // The first two distinct, unless the case asks for a lonely follower.
             let first = links[0] % k;
             let second = (first + 1 + links[1] % (k - 1)) % k;
@@ -111,7 +121,7 @@ proptest! {
         let levels: Vec<Option<u32>> = (0..n).map(|k| (k >= 2).then_some(k as u32)).collect();
         let followers: Vec<usize> = (2..n).collect();
         let certified = ConstructionOrder::new(&levels).certifies(&edges);
-        let b = follower_block(&bearing_laplacian(&positions, &edges), &followers);
+        let b = follower_block(&bearing_laplacian(&positions, &edges, PLANE), &followers, PLANE);
         let eigenvalues = b.symmetric_eigenvalues();
         let lambda_max = eigenvalues.iter().copied().fold(0.0, f64::max);
         let lambda_min = eigenvalues.iter().copied().fold(f64::INFINITY, f64::min);
@@ -135,13 +145,10 @@ fn the_symbolic_analysis_is_reused_while_the_topology_holds() {
     let n = positions.len();
     let followers: Vec<usize> = (2..n).collect();
     let edges = SensingRange::new(1.5).edges(&positions);
-    let mut monitor = RigidityMonitor::new(n, &followers);
+    let mut monitor = RigidityMonitor::new(n, &followers, PLANE);
     let first = monitor.evaluate(&positions, &edges);
     // The same graph, every agent moved a little: same pattern, new values.
-    let moved: Vec<Vec2> = positions
-        .iter()
-        .map(|p| p * 1.01 + Vec2::new(0.3, -0.2))
-        .collect();
+    let moved: Vec<Vec3> = positions.iter().map(|p| p * 1.01 + p2(0.3, -0.2)).collect();
     let second = monitor.evaluate(&moved, &edges);
     assert_eq!((monitor.analyses, monitor.reuses), (1, 1));
     assert!(
@@ -154,7 +161,7 @@ fn the_symbolic_analysis_is_reused_while_the_topology_holds() {
     assert!(fewer.len() < edges.len());
     let down = monitor.evaluate(&positions, &fewer);
     assert_eq!(monitor.analyses, 1);
-    let mut fresh = RigidityMonitor::new(n, &followers);
+    let mut fresh = RigidityMonitor::new(n, &followers, PLANE);
     let expected = fresh.evaluate(&positions, &fewer);
     assert!(
         (down.log10_det - expected.log10_det).abs() < 1e-12,
@@ -171,12 +178,8 @@ fn the_symbolic_analysis_is_reused_while_the_topology_holds() {
 
 #[test]
 fn a_follower_with_one_bearing_is_singular_and_no_follower_is_rigid() {
-    let positions = [
-        Vec2::new(0.0, 0.0),
-        Vec2::new(1.0, 0.0),
-        Vec2::new(0.5, 1.0),
-    ];
-    let mut monitor = RigidityMonitor::new(3, &[2]);
+    let positions = [p2(0.0, 0.0), p2(1.0, 0.0), p2(0.5, 1.0)];
+    let mut monitor = RigidityMonitor::new(3, &[2], PLANE);
     let r = monitor.evaluate(&positions, &[(0, 2)]);
     assert!(
         r.lost && r.log10_det == f64::NEG_INFINITY && r.min_eigenvalue == 0.0,
@@ -191,7 +194,7 @@ fn a_follower_with_one_bearing_is_singular_and_no_follower_is_rigid() {
     );
     let sin2 = (g1.x * g2.y - g1.y * g2.x).powi(2);
     assert!((r.log10_det - sin2.log10()).abs() < 1e-12);
-    let mut none = RigidityMonitor::new(2, &[]);
+    let mut none = RigidityMonitor::new(2, &[], PLANE);
     assert!(!none.evaluate(&positions[..2], &[(0, 1)]).lost);
 }
 
@@ -200,17 +203,17 @@ fn a_follower_with_one_bearing_is_singular_and_no_follower_is_rigid() {
 #[test]
 fn the_supernodal_path_agrees_with_dense_too() {
     // A triangular lattice, 20 x 15, spacing 1 m, slightly perturbed: rigid.
-    let positions: Vec<Vec2> = (0..300)
+    let positions: Vec<Vec3> = (0..300)
         .map(|k| {
             let (r, c) = ((k / 20) as f64, (k % 20) as f64);
             let wobble = ((k * 37 % 101) as f64 / 101.0 - 0.5) * 0.1;
-            Vec2::new(c + 0.5 * (r % 2.0) + wobble, r * 0.866 - wobble)
+            p2(c + 0.5 * (r % 2.0) + wobble, r * 0.866 - wobble)
         })
         .collect();
     let n = positions.len();
     let edges = SensingRange::new(1.9).edges(&positions);
     let followers: Vec<usize> = (2..n).collect();
-    let mut monitor = RigidityMonitor::new(n, &followers);
+    let mut monitor = RigidityMonitor::new(n, &followers, PLANE);
     monitor.factorization = SupernodalThreshold::FORCE_SUPERNODAL;
     let sparse = monitor.evaluate(&positions, &edges);
     let supernodal = matches!(
@@ -221,7 +224,7 @@ fn the_supernodal_path_agrees_with_dense_too() {
         supernodal,
         "faer chose the simplicial factorization for {n} agents"
     );
-    let dense = follower_determinant(&positions, &edges, &followers);
+    let dense = follower_determinant(&positions, &edges, &followers, PLANE);
     let lambda_min = dense_min_eigenvalue(&positions, &edges, &followers);
     assert!(
         !sparse.lost && !dense.numerically_singular,
@@ -233,4 +236,39 @@ fn the_supernodal_path_agrees_with_dense_too() {
         "{} {lambda_min}",
         sparse.min_eigenvalue
     );
+}
+
+proptest! {
+    /// In space the sparse monitor agrees with the dense `B_ff` of size `3F` too: a formation
+    /// grown in 3-D, each agent on two bearings to earlier ones, plus every pair within range.
+    #[test]
+    fn in_space_the_monitor_matches_the_dense_determinant(
+        steps in proptest::collection::vec((0usize..50, 0usize..50, -1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 2..25),
+    ) {
+        let space = Dimension::Space;
+        let mut positions = vec![Vec3::zeros(), Vec3::new(1.0, 0.2, -0.1)];
+        let mut edges = vec![(0, 1)];
+        for (a, b, x, y, z) in steps {
+            let k = positions.len();
+            let (a, b) = (a % k, b % k);
+            let b = if a == b { (a + 1) % k } else { b };
+            let mid = (positions[a] + positions[b]) / 2.0;
+            positions.push(mid + Vec3::new(x, y, z).normalize() * 0.8);
+            edges.push((a.min(k), k));
+            edges.push((b.min(k), k));
+        }
+        let n = positions.len();
+        let mut all = SensingRange::new(1.2).edges(&positions);
+        all.extend_from_slice(&edges);
+        all.iter_mut().for_each(|e| *e = (e.0.min(e.1), e.0.max(e.1)));
+        all.sort_unstable();
+        all.dedup();
+        let followers: Vec<usize> = (2..n).collect();
+        let dense = follower_determinant(&positions, &all, &followers, space);
+        prop_assume!(!dense.numerically_singular);
+        let sparse = RigidityMonitor::new(n, &followers, space).evaluate(&positions, &all);
+        prop_assert!(!sparse.lost);
+        prop_assert!((sparse.log10_det - dense.log10_abs).abs() < 1e-8 * (1.0 + dense.log10_abs.abs()),
+            "{} vs {}", sparse.log10_det, dense.log10_abs);
+    }
 }

@@ -46,6 +46,7 @@ impl Scenario {
         Ok(ControllerConfig {
             id: agent.id,
             dynamics: agent.dynamics,
+            dimension: self.controller_dimension(index),
             bounds: InputLimit::for_dynamics(&self.input_bounds, agent.dynamics),
             plan: self.plan,
             role,

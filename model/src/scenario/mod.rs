@@ -8,7 +8,7 @@ mod validate;
 pub use controller_config::ConfigError;
 pub use spec::*;
 
-use crate::geometry::Vec2;
+use crate::geometry::Vec3;
 use crate::plan::Plan;
 use std::fmt;
 
@@ -64,7 +64,7 @@ pub struct References {
     /// Level in the leader-rooted assignment (leaders are 0).
     pub level: u32,
     /// Desired bearings `g^d_ij1`, `g^d_ij2`.
-    pub desired_bearings: [Vec2; 2],
+    pub desired_bearings: [Vec3; 2],
     /// Whether the scenario pinned the pair rather than the assignment choosing it.
     pub pinned: bool,
 }
@@ -76,9 +76,9 @@ pub struct Agent {
     pub role: Role,
     pub dynamics: DynamicsKind,
     /// Desired position at `t = 0`.
-    pub desired: Vec2,
-    pub initial_position: Vec2,
-    pub initial_velocity: Vec2,
+    pub desired: Vec3,
+    pub initial_position: Vec3,
+    pub initial_velocity: Vec3,
     /// Followers only.
     pub references: Option<References>,
 }
@@ -89,11 +89,23 @@ impl Agent {
     }
 }
 
+/// An additive velocity on `p'` of one agent during `[start, end)`, resolved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Disturbance {
+    /// The agent's id.
+    pub agent: u32,
+    pub start: f64,
+    pub end: f64,
+    pub velocity: Vec3,
+}
+
 /// A validated scenario. Agents are sorted by id; an agent's index is its place in `agents`.
+/// Every vector is in space; a planar scenario's have `z = 0`.
 #[derive(Clone, Debug)]
 pub struct Scenario {
     pub name: String,
     pub description: String,
+    pub dimension: Dimension,
     pub simulation: SimulationSpec,
     pub sensing: SensingSpec,
     pub gains: Gains,
@@ -103,7 +115,7 @@ pub struct Scenario {
     pub leader_tracking: LeaderTracking,
     pub plan: Plan,
     pub agents: Vec<Agent>,
-    pub disturbances: Vec<DisturbanceSpec>,
+    pub disturbances: Vec<Disturbance>,
 }
 
 impl Scenario {
@@ -154,8 +166,17 @@ impl Scenario {
     }
 
     /// Desired positions at `t = 0`, by agent index.
-    pub fn desired_positions(&self) -> Vec<Vec2> {
+    pub fn desired_positions(&self) -> Vec<Vec3> {
         self.agents.iter().map(|a| a.desired).collect()
+    }
+
+    /// The space agent `index`'s controller works in: the scenario's, but the plane for a ground
+    /// robot (a differential drive) of a scenario in space, which drives in the horizontal plane.
+    pub fn controller_dimension(&self, index: usize) -> Dimension {
+        match self.agents.get(index) {
+            Some(a) if !validate::is_planar(a.dynamics, self.dimension) => Dimension::Space,
+            _ => Dimension::Plane,
+        }
     }
 
     /// Agent ids, by index.

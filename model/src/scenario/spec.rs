@@ -5,8 +5,9 @@ use crate::exact;
 use crate::plan::PlanSpec;
 use serde::{Deserialize, Serialize};
 pub use swarm_types::config::{
-    BoundShape, ControllerSpec, DifferentialDriveBounds, DoubleIntegratorBounds, DynamicsKind,
-    Gains, InputBounds, LeaderTracking, QpSolverKind, ReachCbfSpec, SensingSpec,
+    BoundShape, ControllerSpec, DifferentialDriveBounds, Dimension, DoubleIntegratorBounds,
+    DynamicsKind, Gains, InputBounds, LeaderTracking, QpSolverKind, QuadrotorBounds, ReachCbfSpec,
+    SensingSpec,
 };
 
 #[derive(Clone, Debug, Deserialize)]
@@ -15,6 +16,9 @@ pub struct ScenarioFile {
     pub name: String,
     #[serde(default)]
     pub description: String,
+    /// 2 (the plane, the default) or 3 (space, `z` up): the length of every vector below.
+    #[serde(default)]
+    pub dimension: Dimension,
     pub simulation: SimulationSpec,
     pub sensing: SensingSpec,
     pub gains: Gains,
@@ -96,26 +100,24 @@ pub struct AgentSpec {
     #[serde(default)]
     pub dynamics: DynamicsKind,
     /// Desired position at `t = 0` (m).
-    #[serde(deserialize_with = "exact::array")]
-    pub desired: [f64; 2],
-    /// Start position minus desired position (m).
-    #[serde(default, deserialize_with = "exact::array")]
-    pub initial_offset: [f64; 2],
+    pub desired: Vec<f64>,
+    /// Start position minus desired position (m); default zero.
+    #[serde(default)]
+    pub initial_offset: Option<Vec<f64>>,
     /// Start velocity (m/s); default: the plan's velocity at `t = 0`.
-    #[serde(default, deserialize_with = "exact::option")]
-    pub initial_velocity: Option<[f64; 2]>,
+    #[serde(default)]
+    pub initial_velocity: Option<Vec<f64>>,
     /// Followers only: pin the reference pair (agent ids) instead of assigning it.
     #[serde(default, deserialize_with = "exact::option")]
     pub references: Option<[u32; 2]>,
 }
 
 /// `[[disturbances]]`: an additive velocity on `p'` of one agent during `[start, end)`.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct DisturbanceSpec {
     pub agent: u32,
     pub start: f64,
     pub end: f64,
-    #[serde(deserialize_with = "exact::array")]
-    pub velocity: [f64; 2],
+    pub velocity: Vec<f64>,
 }

@@ -3,7 +3,7 @@
 //! the runtime's own limits. All violations are collected, not just the first.
 
 use super::*;
-use crate::geometry::{bearing, is_bearing_rigid};
+use crate::geometry::{bearing, in_space, is_bearing_rigid};
 use crate::messages::MAX_NEIGHBOURS;
 use crate::references::{assign, AssignmentError, AssignmentInput};
 use crate::rigidity::RigidityMonitor;
@@ -46,10 +46,32 @@ impl Rules {
             "must be finite",
         );
     }
+
+    /// A vector of the scenario's `dimension`: that many components, all finite.
+    fn vector(&mut self, field: &str, value: &[f64], dimension: Dimension) {
+        let d = dimension.components();
+        if value.len() == d {
+            self.finite(field, value);
+        } else {
+            self.fail(
+                field,
+                value,
+                format!("must have {d} components (dimension = {d})"),
+            );
+        }
+    }
 }
 
-fn v2(a: [f64; 2]) -> Vec2 {
-    Vec2::new(a[0], a[1])
+/// Whether an agent of this dynamics runs the planar controller in a scenario of `dimension`:
+/// every agent of a planar scenario, and the ground robots (differential drives) of one in
+/// space, which drive in the horizontal plane.
+pub(crate) fn is_planar(dynamics: DynamicsKind, dimension: Dimension) -> bool {
+    dimension == Dimension::Plane || dynamics == DynamicsKind::DifferentialDrive
+}
+
+/// `v`'s horizontal part.
+fn horizontal(v: Vec3) -> Vec3 {
+    Vec3::new(v.x, v.y, 0.0)
 }
 
 pub(super) fn resolve(file: ScenarioFile) -> Result<Scenario, Vec<Violation>> {
@@ -92,12 +114,8 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
     check_simulation(r, &f.simulation);
     check_sensing_and_gains(r, f);
     check_controller(r, f);
-    for (field, value, rule) in f.plan.violations() {
-        r.violations.push(Violation {
-            field,
-            value,
-            rule: rule.to_string(),
-        });
+    for (field, value, rule) in f.plan.violations(f.dimension) {
+        r.violations.push(Violation { field, value, rule });
     }
 }
 
@@ -219,6 +237,65 @@ fn check_controller(r: &mut Rules, f: &ScenarioFile) {
                 dd.max_turn_rate,
             );
         }
+        if let Some(q) = &b.quadrotor {
+            check_quadrotor(r, q);
+        }
+    }
+    let quadrotors: Vec<u32> = f
+        .agents
+        .iter()
+        .filter(|a| a.dynamics == DynamicsKind::Quadrotor)
+        .map(|a| a.id)
+        .collect();
+    if !quadrotors.is_empty() && f.dimension != Dimension::Space {
+        r.fail(
+            "dimension",
+            2,
+            format!("agents {quadrotors:?} are quadrotors: they fly in space, dimension = 3"),
+        );
+    }
+    if !quadrotors.is_empty() && f.input_bounds.as_ref().and_then(|b| b.quadrotor).is_none() {
+        r.fail(
+            "input_bounds.quadrotor",
+            "none",
+            format!("agents {quadrotors:?} are quadrotors: their mass, thrust and tilt limits (mass, max_thrust, max_tilt_deg) are needed"),
+        );
+    }
+}
+
+/// `[input_bounds.quadrotor]`: a vehicle that can hover, and a thrust set that holds hover
+/// inside (the safe stop and the clamp rely on it).
+fn check_quadrotor(r: &mut Rules, q: &QuadrotorBounds) {
+    r.positive("input_bounds.quadrotor.mass", q.mass);
+    let hover = q.mass * swarm_types::config::GRAVITY;
+    r.check(
+        q.max_thrust.is_finite() && q.max_thrust > hover,
+        "input_bounds.quadrotor.max_thrust",
+        q.max_thrust,
+        &format!("must exceed the hover thrust m g = {hover:.4} N, or the vehicle cannot hold its height"),
+    );
+    r.check(
+        q.min_thrust >= 0.0 && q.min_thrust < hover,
+        "input_bounds.quadrotor.min_thrust",
+        q.min_thrust,
+        &format!("must satisfy 0 <= min_thrust < m g = {hover:.4} N"),
+    );
+    r.check(
+        q.max_tilt_deg > 0.0 && q.max_tilt_deg < 90.0,
+        "input_bounds.quadrotor.max_tilt_deg",
+        q.max_tilt_deg,
+        "must be in (0, 90) degrees",
+    );
+    let rim = q.max_thrust * q.max_tilt_deg.to_radians().cos();
+    if q.max_tilt_deg > 0.0 && q.max_tilt_deg < 90.0 && q.min_thrust >= 0.0 {
+        r.check(
+            rim >= q.min_thrust,
+            "input_bounds.quadrotor.min_thrust",
+            q.min_thrust,
+            &format!(
+                "must be at most max_thrust cos(max_tilt) = {rim:.4} N, the lift at full tilt"
+            ),
+        );
     }
 }
 
@@ -244,19 +321,25 @@ fn check_agents(r: &mut Rules, f: &ScenarioFile) {
     let plan_v0 = f
         .plan
         .plan()
-        .map_or(Vec2::zeros(), |p| p.sample(0.0).velocity);
+        .map_or(Vec3::zeros(), |p| p.sample(0.0).velocity);
+    let dimension = f.dimension;
     for (k, a) in f.agents.iter().enumerate() {
         let at = |field: &str| format!("agents[{k}].{field}");
-        r.finite(&at("desired"), &a.desired);
-        r.finite(&at("initial_offset"), &a.initial_offset);
-        if let Some(v) = a.initial_velocity {
-            r.finite(&at("initial_velocity"), &v);
+        r.vector(&at("desired"), &a.desired, dimension);
+        if let Some(offset) = &a.initial_offset {
+            r.vector(&at("initial_offset"), offset, dimension);
         }
-        let v0 = a.initial_velocity.map(v2).unwrap_or(plan_v0);
+        if let Some(v) = &a.initial_velocity {
+            r.vector(&at("initial_velocity"), v, dimension);
+        }
+        if dimension == Dimension::Space && a.dynamics == DynamicsKind::DifferentialDrive {
+            check_on_the_ground(r, k, a, f);
+        }
+        let v0 = a.initial_velocity.as_deref().map_or(plan_v0, in_space);
         if a.dynamics == DynamicsKind::DifferentialDrive && v0.norm() < f.controller.min_speed {
             r.fail(
                 at("initial_velocity"),
-                [v0.x, v0.y],
+                &v0.as_slice()[..dimension.components()],
                 format!(
                     "agent {}: a differential-drive robot needs an initial speed >= controller.min_speed ({}); h(v) is singular at rest",
                     a.id, f.controller.min_speed
@@ -305,7 +388,56 @@ fn check_agents(r: &mut Rules, f: &ScenarioFile) {
             d.end,
             &format!("must be finite and > start ({})", d.start),
         );
-        r.finite(&at("velocity"), &d.velocity);
+        r.vector(&at("velocity"), &d.velocity, dimension);
+        let ground = f
+            .agents
+            .iter()
+            .any(|a| a.id == d.agent && a.dynamics == DynamicsKind::DifferentialDrive);
+        if dimension == Dimension::Space && ground && d.velocity.get(2).is_some_and(|z| *z != 0.0) {
+            r.fail(
+                at("velocity"),
+                &d.velocity,
+                format!("agent {} drives on the ground: a disturbance of it has no vertical part (z = 0)", d.agent),
+            );
+        }
+    }
+}
+
+/// A ground robot of a scenario in space: it starts, stays and is wanted on the ground (z = 0),
+/// so the plan must keep the formation's height.
+fn check_on_the_ground(r: &mut Rules, k: usize, a: &AgentSpec, f: &ScenarioFile) {
+    let rule = format!(
+        "agent {} is a differential drive: it drives on the ground, z = 0",
+        a.id
+    );
+    let vertical =
+        |v: &Option<Vec<f64>>| v.as_ref().and_then(|v| v.get(2)).is_some_and(|z| *z != 0.0);
+    if a.desired.get(2).is_some_and(|z| *z != 0.0) {
+        r.fail(format!("agents[{k}].desired"), &a.desired, rule.clone());
+    }
+    for (field, v) in [
+        ("initial_offset", &a.initial_offset),
+        ("initial_velocity", &a.initial_velocity),
+    ] {
+        if vertical(v) {
+            r.fail(format!("agents[{k}].{field}"), v, rule.clone());
+        }
+    }
+    let climbs = match &f.plan {
+        crate::plan::PlanSpec::ConstantVelocity { velocity } => {
+            velocity.get(2).is_some_and(|z| *z != 0.0)
+        }
+        crate::plan::PlanSpec::Waypoints { points, .. } => {
+            points.iter().any(|p| p.get(2).is_some_and(|z| *z != 0.0))
+        }
+        crate::plan::PlanSpec::Circle { .. } => false,
+    };
+    if climbs {
+        r.fail(
+            "plan",
+            format!("agent {} on the ground", a.id),
+            "with ground robots (differential drives) in a formation in space the plan stays level (no z motion): they cannot follow it up",
+        );
     }
 }
 
@@ -321,8 +453,13 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
         .map(|(k, a)| (a.id, k))
         .collect();
     let index: HashMap<u32, usize> = specs.iter().enumerate().map(|(k, a)| (a.id, k)).collect();
-    let desired: Vec<Vec2> = specs.iter().map(|a| v2(a.desired)).collect();
+    let dimension = f.dimension;
+    let desired: Vec<Vec3> = specs.iter().map(|a| in_space(&a.desired)).collect();
     let is_leader: Vec<bool> = specs.iter().map(|a| a.role == Role::Leader).collect();
+    let planar: Vec<bool> = specs
+        .iter()
+        .map(|a| dimension == Dimension::Space && a.dynamics == DynamicsKind::DifferentialDrive)
+        .collect();
     let pinned: Vec<Option<[usize; 2]>> = specs
         .iter()
         .map(|a| a.references.map(|p| [index[&p[0]], index[&p[1]]]))
@@ -332,11 +469,12 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
     let lambda = s.lambda;
     let range = SensingRange::new(lambda);
 
-    check_leaders(r, &specs, &desired, &is_leader, range);
+    check_leaders(r, &specs, &desired, &is_leader, range, dimension);
 
     let assignment = assign(&AssignmentInput {
         desired: &desired,
         is_leader: &is_leader,
+        horizontal: &planar,
         pinned: &pinned,
         range,
         preferred_sin: s.nu_safe_deg.to_radians().sin(),
@@ -349,19 +487,29 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
         }
     };
 
-    let initial: Vec<Vec2> = specs
+    let initial: Vec<Vec3> = specs
         .iter()
-        .map(|a| v2(a.desired) + v2(a.initial_offset))
+        .zip(&desired)
+        .map(|(a, p)| p + a.initial_offset.as_deref().map_or(Vec3::zeros(), in_space))
         .collect();
     let followers: Vec<usize> = (0..specs.len()).filter(|&i| !is_leader[i]).collect();
-    check_rigidity(r, &desired, &followers, &assignment, range);
-    check_neighbour_capacity(r, &specs, &desired, &initial, range);
+    check_rigidity(r, &desired, &followers, &assignment, range, dimension);
+    check_neighbour_capacity(r, &specs, &desired, &initial, range, dimension);
 
     let mut agents = Vec::with_capacity(specs.len());
     for (i, a) in specs.iter().enumerate() {
         let references = assignment[i].map(|asg| {
             let [j1, j2] = asg.references;
-            let g = |j: usize| bearing(&(desired[j] - desired[i])).unwrap_or_else(Vec2::zeros);
+            // A ground robot in space steers by the bearings' horizontal directions.
+            let offset = |j: usize| desired[j] - desired[i];
+            let along = |j: usize| {
+                if planar[i] {
+                    horizontal(offset(j))
+                } else {
+                    offset(j)
+                }
+            };
+            let g = |j: usize| bearing(&along(j)).unwrap_or_else(Vec3::zeros);
             References {
                 ids: [specs[j1].id, specs[j2].id],
                 indices: [j1, j2],
@@ -389,7 +537,7 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
             dynamics: a.dynamics,
             desired: desired[i],
             initial_position: initial[i],
-            initial_velocity: a.initial_velocity.map(v2).unwrap_or(plan_v0),
+            initial_velocity: a.initial_velocity.as_deref().map_or(plan_v0, in_space),
             references,
         });
     }
@@ -427,6 +575,7 @@ fn resolved(f: ScenarioFile, plan: Plan, agents: Vec<Agent>) -> Scenario {
     Scenario {
         name: f.name,
         description: f.description,
+        dimension: f.dimension,
         simulation: f.simulation,
         sensing: f.sensing,
         gains: f.gains,
@@ -436,22 +585,32 @@ fn resolved(f: ScenarioFile, plan: Plan, agents: Vec<Agent>) -> Scenario {
         leader_tracking: f.leader_tracking,
         plan,
         agents,
-        disturbances: f.disturbances,
+        disturbances: f
+            .disturbances
+            .iter()
+            .map(|d| Disturbance {
+                agent: d.agent,
+                start: d.start,
+                end: d.end,
+                velocity: in_space(&d.velocity),
+            })
+            .collect(),
     }
 }
 
 fn check_leaders(
     r: &mut Rules,
     specs: &[AgentSpec],
-    desired: &[Vec2],
+    desired: &[Vec3],
     is_leader: &[bool],
     range: SensingRange,
+    dimension: Dimension,
 ) {
     let lambda = range.lambda();
     let leaders: Vec<usize> = (0..specs.len()).filter(|&i| is_leader[i]).collect();
-    let pos: Vec<Vec2> = leaders.iter().map(|&i| desired[i]).collect();
+    let pos: Vec<Vec3> = leaders.iter().map(|&i| desired[i]).collect();
     let edges = range.edges(&pos);
-    if !is_bearing_rigid(&pos, &edges) {
+    if !is_bearing_rigid(&pos, &edges, dimension) {
         let ids: Vec<u32> = leaders.iter().map(|&i| specs[i].id).collect();
         r.fail(
             "agents (leaders)",
@@ -465,12 +624,13 @@ fn check_leaders(
 
 fn check_rigidity(
     r: &mut Rules,
-    desired: &[Vec2],
+    desired: &[Vec3],
     followers: &[usize],
     assignment: &[Option<crate::references::Assignment>],
     range: SensingRange,
+    dimension: Dimension,
 ) {
-    let mut monitor = RigidityMonitor::new(desired.len(), followers);
+    let mut monitor = RigidityMonitor::new(desired.len(), followers, dimension);
     let full = monitor.evaluate(desired, &range.edges(desired));
     if full.lost {
         r.fail(
@@ -506,11 +666,12 @@ fn check_rigidity(
 fn check_neighbour_capacity(
     r: &mut Rules,
     specs: &[AgentSpec],
-    desired: &[Vec2],
-    initial: &[Vec2],
+    desired: &[Vec3],
+    initial: &[Vec3],
     range: SensingRange,
+    dimension: Dimension,
 ) {
-    let mut grid = SensingGrid::new(range);
+    let mut grid = SensingGrid::for_dimension(range, dimension);
     for (what, pos) in [("desired", desired), ("initial", initial)] {
         grid.rebuild(pos);
         for (i, spec) in specs.iter().enumerate() {
@@ -534,8 +695,8 @@ fn check_reference_geometry(
     id: u32,
     refs: &References,
     sin_angle: f64,
-    desired: &[Vec2],
-    initial: &[Vec2],
+    desired: &[Vec3],
+    initial: &[Vec3],
     i: usize,
     f: &ScenarioFile,
 ) {

@@ -3,7 +3,7 @@
 //! monitor's input). Each pair is tested once, not once per end and again by the recorder.
 
 use super::{SensingGrid, SensingRange};
-use crate::geometry::Vec2;
+use crate::geometry::{Dimension, Vec3};
 
 /// The edges of `G(t)` and every agent's neighbours, in index order.
 #[derive(Clone, Debug)]
@@ -22,10 +22,10 @@ pub const RESERVED_MEAN_DEGREE: usize = 2 * crate::messages::MAX_NEIGHBOURS;
 
 impl SensingGraph {
     /// An empty graph with room for `agents` at [`RESERVED_MEAN_DEGREE`].
-    pub fn with_capacity(range: SensingRange, agents: usize) -> SensingGraph {
+    pub fn with_capacity(range: SensingRange, agents: usize, dimension: Dimension) -> SensingGraph {
         let ends = agents * RESERVED_MEAN_DEGREE;
         SensingGraph {
-            grid: SensingGrid::new(range),
+            grid: SensingGrid::for_dimension(range, dimension),
             edges: Vec::with_capacity(ends / 2),
             offsets: Vec::with_capacity(agents + 1),
             adjacent: Vec::with_capacity(ends),
@@ -37,7 +37,7 @@ impl SensingGraph {
     }
 
     /// The graph on `positions` (by agent index), anew.
-    pub fn rebuild(&mut self, positions: &[Vec2]) {
+    pub fn rebuild(&mut self, positions: &[Vec3]) {
         self.grid.rebuild(positions);
         self.grid.edges_into(positions, &mut self.edges);
         // Scattering the sorted edges to both ends leaves every row sorted: row r first gets
@@ -90,11 +90,11 @@ mod tests {
         // A row of agents 0.6 m apart, in scrambled index order: each senses its neighbours
         // at 0.6 m, none at 1.2 m.
         let order = [3usize, 0, 4, 1, 2];
-        let mut positions = vec![Vec2::zeros(); 5];
+        let mut positions = vec![Vec3::zeros(); 5];
         for (k, &i) in order.iter().enumerate() {
-            positions[i] = Vec2::new(0.6 * k as f64, 0.0);
+            positions[i] = Vec3::new(0.6 * k as f64, 0.0, 0.0);
         }
-        let mut graph = SensingGraph::with_capacity(range, 5);
+        let mut graph = SensingGraph::with_capacity(range, 5, Dimension::Plane);
         graph.rebuild(&positions);
         assert_eq!(graph.edges(), range.edges(&positions).as_slice());
         assert_eq!(graph.neighbours(3), &[0]);

@@ -3,8 +3,11 @@
 
 #[allow(unused_imports)]
 use crate::float::*;
-use crate::geometry::Vec2;
+use crate::geometry::{Vec3, Vector};
 use crate::parameters::{BoundShape, DynamicsKind, InputBounds};
+
+mod thrust;
+pub use thrust::ThrustLimit;
 
 /// Relative slack when admitting a command: a bound met with equality by a QP solver may come
 /// out a few ulps over.
@@ -22,14 +25,14 @@ fn slack(bound: f64) -> f64 {
 
 /// Component-wise `lower <= u <= upper`.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct InputBox {
-    pub lower: Vec2,
-    pub upper: Vec2,
+pub struct InputBox<const D: usize> {
+    pub lower: Vector<D>,
+    pub upper: Vector<D>,
 }
 
-impl InputBox {
+impl<const D: usize> InputBox<D> {
     /// `|u_k| <= limit_k`.
-    pub fn symmetric(limit: Vec2) -> InputBox {
+    pub fn symmetric(limit: Vector<D>) -> InputBox<D> {
         InputBox {
             lower: -limit,
             upper: limit,
@@ -37,17 +40,14 @@ impl InputBox {
     }
 
     /// The nearest input inside the box.
-    pub fn clamp(&self, u: Vec2) -> Vec2 {
-        Vec2::new(
-            u.x.clamp(self.lower.x, self.upper.x),
-            u.y.clamp(self.lower.y, self.upper.y),
-        )
+    pub fn clamp(&self, u: Vector<D>) -> Vector<D> {
+        Vector::<D>::from_fn(|k, _| u[k].clamp(self.lower[k], self.upper[k]))
     }
 
     /// Whether `u` is inside the box, up to the round-off a solver leaves on an active bound.
     /// NaN is never admitted.
-    pub fn admits(&self, u: Vec2) -> bool {
-        (0..2).all(|k| {
+    pub fn admits(&self, u: Vector<D>) -> bool {
+        (0..D).all(|k| {
             u[k] >= self.lower[k] - slack(self.lower[k])
                 && u[k] <= self.upper[k] + slack(self.upper[k])
         })
@@ -58,8 +58,8 @@ impl InputBox {
     /// favoured below [`TIE`] of the direction's largest component: a direction computed with
     /// exact zeros and the same one turned and back (zeros become round-off) then pick the
     /// same point, where the sign of the round-off would pick opposite corners.
-    pub fn support(&self, direction: Vec2, near: Vec2) -> Vec2 {
-        let tie = TIE * direction.x.abs().max(direction.y.abs());
+    pub fn support(&self, direction: Vector<D>, near: Vector<D>) -> Vector<D> {
+        let tie = TIE * direction.amax();
         let pick = |k: usize| {
             let n = direction[k];
             if n > tie {
@@ -70,40 +70,57 @@ impl InputBox {
                 near[k].clamp(self.lower[k], self.upper[k])
             }
         };
-        Vec2::new(pick(0), pick(1))
+        Vector::<D>::from_fn(|k, _| pick(k))
     }
 }
 
-/// The set a robot's input must stay in: a box per axis, or a ball `|u| <= radius`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum InputLimit {
-    Box(InputBox),
-    Norm { radius: f64 },
+/// The kinds of [`InputLimit`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimitKind {
+    Box,
+    Norm,
+    Thrust,
 }
 
-impl InputLimit {
+/// The set a robot's input must stay in: a box per axis, a ball `|u| <= radius`, or a
+/// quadrotor's thrust set (in space only: its third component is the vertical).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum InputLimit<const D: usize> {
+    Box(InputBox<D>),
+    Norm { radius: f64 },
+    Thrust(ThrustLimit),
+}
+
+impl<const D: usize> InputLimit<D> {
     /// The limit that applies to `dynamics`, if the scenario sets one: `|u| <= max_accel` (or
     /// per axis, `shape = "box"`) for a double integrator, the box `|a| <= max_accel`,
     /// `|omega| <= max_turn_rate` for a differential drive (its inputs have different units,
     /// and both are the robot's own, so the box turns with it).
-    pub fn for_dynamics(bounds: &InputBounds, dynamics: DynamicsKind) -> Option<InputLimit> {
+    pub fn for_dynamics(bounds: &InputBounds, dynamics: DynamicsKind) -> Option<InputLimit<D>> {
         match dynamics {
             DynamicsKind::DoubleIntegrator => bounds.double_integrator.map(|b| match b.shape {
                 BoundShape::Norm => InputLimit::Norm {
                     radius: b.max_accel,
                 },
                 BoundShape::Box => {
-                    InputLimit::Box(InputBox::symmetric(Vec2::new(b.max_accel, b.max_accel)))
+                    InputLimit::Box(InputBox::symmetric(Vector::<D>::repeat(b.max_accel)))
                 }
             }),
+            DynamicsKind::Quadrotor => bounds
+                .quadrotor
+                .map(|q| InputLimit::Thrust(ThrustLimit::new(&q))),
+            // Beyond (a, omega) a differential drive has no input: held at 0.
             DynamicsKind::DifferentialDrive => bounds.differential_drive.map(|b| {
-                InputLimit::Box(InputBox::symmetric(Vec2::new(b.max_accel, b.max_turn_rate)))
+                let limits = [b.max_accel, b.max_turn_rate];
+                InputLimit::Box(InputBox::symmetric(Vector::<D>::from_fn(|k, _| {
+                    limits.get(k).copied().unwrap_or(0.0)
+                })))
             }),
         }
     }
 
     /// The nearest input inside the limit.
-    pub fn clamp(&self, u: Vec2) -> Vec2 {
+    pub fn clamp(&self, u: Vector<D>) -> Vector<D> {
         match self {
             InputLimit::Box(b) => b.clamp(u),
             InputLimit::Norm { radius } => {
@@ -114,22 +131,33 @@ impl InputLimit {
                     u
                 }
             }
+            InputLimit::Thrust(t) => narrowed(t.clamp(in_space(&u))),
         }
     }
 
     /// Whether `u` is inside the limit, up to the round-off a solver leaves on an active
     /// bound. NaN is never admitted.
-    pub fn admits(&self, u: Vec2) -> bool {
+    pub fn admits(&self, u: Vector<D>) -> bool {
         match self {
             InputLimit::Box(b) => b.admits(u),
             InputLimit::Norm { radius } => u.norm() <= radius + slack(*radius),
+            InputLimit::Thrust(t) => t.admits(in_space(&u), slack),
+        }
+    }
+
+    /// Whether `u` is inside, with no slack for round-off.
+    pub fn contains(&self, u: Vector<D>) -> bool {
+        match self {
+            InputLimit::Box(b) => (0..D).all(|k| u[k] >= b.lower[k] && u[k] <= b.upper[k]),
+            InputLimit::Norm { radius } => u.norm() <= *radius,
+            InputLimit::Thrust(t) => t.admits(in_space(&u), |_| 0.0),
         }
     }
 
     /// The input in the limit that goes furthest along `direction` (its support point); where
     /// several do (a box's edge or face, any point for a zero direction), the one nearest
     /// `near`.
-    pub fn support(&self, direction: Vec2, near: Vec2) -> Vec2 {
+    pub fn support(&self, direction: Vector<D>, near: Vector<D>) -> Vector<D> {
         match self {
             InputLimit::Box(b) => b.support(direction, near),
             InputLimit::Norm { radius } => {
@@ -140,21 +168,46 @@ impl InputLimit {
                     self.clamp(near)
                 }
             }
+            InputLimit::Thrust(t) => narrowed(t.support(in_space(&direction), in_space(&near))),
         }
     }
 
-    /// The scenario's name of the limit's shape.
-    pub fn shape(&self) -> BoundShape {
+    /// The limit on the first `E` components (`E <= D`): what a planar controller keeps of a
+    /// limit in space.
+    pub fn narrow<const E: usize>(&self) -> InputLimit<E> {
         match self {
-            InputLimit::Box(_) => BoundShape::Box,
-            InputLimit::Norm { .. } => BoundShape::Norm,
+            InputLimit::Box(b) => InputLimit::Box(InputBox {
+                lower: Vector::<E>::from_fn(|k, _| b.lower[k]),
+                upper: Vector::<E>::from_fn(|k, _| b.upper[k]),
+            }),
+            InputLimit::Norm { radius } => InputLimit::Norm { radius: *radius },
+            InputLimit::Thrust(t) => InputLimit::Thrust(*t),
         }
     }
+
+    /// Which kind of set it is (what a solver's fixed structure must hold).
+    pub fn kind(&self) -> LimitKind {
+        match self {
+            InputLimit::Box(_) => LimitKind::Box,
+            InputLimit::Norm { .. } => LimitKind::Norm,
+            InputLimit::Thrust(_) => LimitKind::Thrust,
+        }
+    }
+}
+
+/// `v` in space (a thrust set's third component is the vertical; a planar input has none).
+fn in_space<const D: usize>(v: &Vector<D>) -> Vec3 {
+    Vec3::from_fn(|k, _| if k < D { v[k] } else { 0.0 })
+}
+
+fn narrowed<const D: usize>(v: Vec3) -> Vector<D> {
+    Vector::<D>::from_fn(|k, _| v[k])
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Vec2;
     use crate::parameters::{DifferentialDriveBounds, DoubleIntegratorBounds};
 
     fn bounds(shape: BoundShape) -> InputBounds {
@@ -167,26 +220,31 @@ mod tests {
                 max_accel: 1.0,
                 max_turn_rate: 3.0,
             }),
+            quadrotor: None,
         }
     }
 
     #[test]
     fn bounds_follow_the_dynamics_and_admit_round_off_on_the_bound_only() {
-        let dd =
-            InputLimit::for_dynamics(&bounds(BoundShape::Box), DynamicsKind::DifferentialDrive)
-                .unwrap();
+        let dd = InputLimit::<2>::for_dynamics(
+            &bounds(BoundShape::Box),
+            DynamicsKind::DifferentialDrive,
+        )
+        .unwrap();
         assert_eq!(dd.clamp(Vec2::new(-6.0, 4.0)), Vec2::new(-1.0, 3.0));
         assert!(dd.admits(Vec2::new(1.0 + 1e-15, -3.0)));
         assert!(!dd.admits(Vec2::new(1.01, 0.0)));
         assert!(!dd.admits(Vec2::new(f64::NAN, 0.0)));
-        let di = InputLimit::for_dynamics(&bounds(BoundShape::Box), DynamicsKind::DoubleIntegrator)
-            .unwrap();
+        let di =
+            InputLimit::<2>::for_dynamics(&bounds(BoundShape::Box), DynamicsKind::DoubleIntegrator)
+                .unwrap();
         assert!(!di.admits(Vec2::new(0.0, -2.5)));
         assert!(di.admits(Vec2::new(1.9, -1.9)), "a box admits its corners");
-        assert!(
-            InputLimit::for_dynamics(&InputBounds::default(), DynamicsKind::DoubleIntegrator)
-                .is_none()
-        );
+        assert!(InputLimit::<2>::for_dynamics(
+            &InputBounds::default(),
+            DynamicsKind::DoubleIntegrator
+        )
+        .is_none());
     }
 
     #[test]
@@ -207,9 +265,11 @@ mod tests {
 
     #[test]
     fn the_norm_bound_is_a_ball_in_every_direction() {
-        let ball =
-            InputLimit::for_dynamics(&bounds(BoundShape::Norm), DynamicsKind::DoubleIntegrator)
-                .unwrap();
+        let ball = InputLimit::<2>::for_dynamics(
+            &bounds(BoundShape::Norm),
+            DynamicsKind::DoubleIntegrator,
+        )
+        .unwrap();
         assert_eq!(ball, InputLimit::Norm { radius: 2.0 });
         assert!(!ball.admits(Vec2::new(1.9, -1.9)), "|u| = 2.69 > 2");
         assert!(ball.admits(Vec2::new(1.2, 1.6 + 1e-12)));
@@ -224,9 +284,11 @@ mod tests {
             Vec2::new(0.5, 0.0)
         );
         // A differential drive's box is in its own inputs (a, omega) whatever the shape says.
-        let dd =
-            InputLimit::for_dynamics(&bounds(BoundShape::Norm), DynamicsKind::DifferentialDrive)
-                .unwrap();
-        assert_eq!(dd.shape(), BoundShape::Box);
+        let dd = InputLimit::<2>::for_dynamics(
+            &bounds(BoundShape::Norm),
+            DynamicsKind::DifferentialDrive,
+        )
+        .unwrap();
+        assert_eq!(dd.kind(), LimitKind::Box);
     }
 }

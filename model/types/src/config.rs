@@ -5,7 +5,7 @@
 pub use crate::parameters::*;
 
 use crate::bounds::InputLimit;
-use crate::geometry::Vec2;
+use crate::geometry::Vec3;
 use crate::plan::Plan;
 
 /// A follower's parameters.
@@ -13,8 +13,9 @@ use crate::plan::Plan;
 pub struct FollowerConfig {
     /// Ids of the references `j1`, `j2`.
     pub references: [u32; 2],
-    /// Desired bearings `g^d_ij1`, `g^d_ij2`.
-    pub desired_bearings: [Vec2; 2],
+    /// Desired bearings `g^d_ij1`, `g^d_ij2`, in the controller's space (`z = 0` for a planar
+    /// one: a ground robot of a 3-D scenario gets the bearings' horizontal directions).
+    pub desired_bearings: [Vec3; 2],
     pub sensing: SensingSpec,
     pub gains: Gains,
     pub reach_cbf: ReachCbfSpec,
@@ -25,7 +26,7 @@ pub struct FollowerConfig {
 #[derive(Clone, Debug)]
 pub struct LeaderConfig {
     /// Desired position at `t = 0`; the plan moves it.
-    pub desired: Vec2,
+    pub desired: Vec3,
     pub tracking: LeaderTracking,
     pub min_speed: f64,
 }
@@ -41,7 +42,11 @@ pub enum RoleConfig {
 pub struct ControllerConfig {
     pub id: u32,
     pub dynamics: DynamicsKind,
-    pub bounds: Option<InputLimit>,
+    /// The space the controller works in: the plane for planar robots and planar scenarios
+    /// (it reads the first two components of every vector), space otherwise.
+    pub dimension: Dimension,
+    /// The input's limit, in three components (a planar controller takes the first two).
+    pub bounds: Option<InputLimit<3>>,
     /// The formation's plan, known to every agent.
     pub plan: Plan,
     pub role: RoleConfig,

@@ -1,12 +1,21 @@
-//! The planar primitives a controller needs: the vector type, the 2-D cross product, the
-//! quarter turn and the unit bearing.
+//! The vector types a controller needs and the few primitives on them: vectors of the plane
+//! and of space (`Vector<D>`), the 2-D cross product, the quarter turn, the unit bearing, and
+//! the moves between a controller's `D` components and the three every message and the world
+//! carry (a planar vector is the plane `z = 0` of space).
 
 #[allow(unused_imports)]
 use crate::float::*;
-use nalgebra::Vector2;
+use nalgebra::SVector;
 
-/// A planar vector (metres, metres per second, ...), in the common orientation frame.
-pub type Vec2 = Vector2<f64>;
+/// A vector of `D` components (metres, metres per second, ...), in the common orientation
+/// frame.
+pub type Vector<const D: usize> = SVector<f64, D>;
+
+/// A planar vector.
+pub type Vec2 = Vector<2>;
+
+/// A vector in space; the world and every message hold their vectors so (z = 0 in the plane).
+pub type Vec3 = Vector<3>;
 
 /// The 2-D cross product `a x b` (the z component of the 3-D one).
 pub fn cross(a: &Vec2, b: &Vec2) -> f64 {
@@ -19,7 +28,34 @@ pub fn perp(a: &Vec2) -> Vec2 {
 }
 
 /// The unit bearing from the origin towards `relative`, or `None` for a zero vector.
-pub fn bearing(relative: &Vec2) -> Option<Vec2> {
+pub fn bearing<const D: usize>(relative: &Vector<D>) -> Option<Vector<D>> {
     let norm = relative.norm();
     (norm > 0.0 && norm.is_finite()).then(|| relative / norm)
+}
+
+/// The first `D` components of a vector in space (`D <= 3`): what a planar controller takes
+/// of a message's vector.
+pub fn from_wire<const D: usize>(v: &[f64; 3]) -> Vector<D> {
+    Vector::<D>::from_fn(|k, _| v[k])
+}
+
+/// `v` as the three components of a message or of the world, zero beyond its own.
+pub fn to_wire<const D: usize>(v: &Vector<D>) -> [f64; 3] {
+    core::array::from_fn(|k| if k < D { v[k] } else { 0.0 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_planar_vector_is_the_plane_z_0_of_space() {
+        let v = Vec2::new(1.5, -2.0);
+        assert_eq!(to_wire(&v), [1.5, -2.0, 0.0]);
+        assert_eq!(from_wire::<2>(&to_wire(&v)), v);
+        assert_eq!(from_wire::<3>(&[1.0, 2.0, 3.0]), Vec3::new(1.0, 2.0, 3.0));
+        // The norm in space of a planar vector is the planar norm, bit for bit.
+        let w = Vec3::from(to_wire(&v));
+        assert_eq!(w.norm().to_bits(), v.norm().to_bits());
+    }
 }

@@ -15,9 +15,10 @@ pub mod messages;
 pub mod parameters;
 pub mod plan;
 
-pub use bounds::{InputBox, InputLimit};
+pub use bounds::{InputBox, InputLimit, LimitKind};
 pub use config::ControllerConfig;
-pub use geometry::Vec2;
+pub use geometry::{Vec2, Vec3, Vector};
+pub use parameters::Dimension;
 pub use plan::{Plan, PlanSample};
 
 /// Float functions that `core` lacks: std's own where it is linked (bit for bit what every

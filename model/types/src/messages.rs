@@ -1,10 +1,12 @@
 //! What an agent receives and sends each control tick. Plain `#[repr(C)]` data of fixed size
 //! (no pointers, no heap), so the same types can travel through shared memory unchanged.
 //! Timestamps are nanoseconds of `CLOCK_MONOTONIC`, which every process on the host shares.
+//! Every vector has three components whatever the scenario's dimension: a planar run sends
+//! `z = 0`, and a planar controller reads the first two.
 //! The zero-copy transport wraps these types (`swarm-runtime`'s payloads); nothing here knows it.
 
 /// Raised whenever the layout or meaning of a message changes.
-pub const MESSAGE_FORMAT_VERSION: u32 = 3;
+pub const MESSAGE_FORMAT_VERSION: u32 = 4;
 
 /// The tick of a warm-up measurement: before the first release, physics sends a few so that
 /// the first real tick does not pay for cold caches, first page faults and first wake-ups of
@@ -24,11 +26,11 @@ pub struct NeighbourMeasurement {
     pub id: u32,
     pub _reserved: u32,
     /// `p_j - p_i` (m).
-    pub relative_position: [f64; 2],
+    pub relative_position: [f64; 3],
     /// `v_j - v_i` (m/s).
-    pub relative_velocity: [f64; 2],
+    pub relative_velocity: [f64; 3],
     /// The neighbour's last applied input `u_j`.
-    pub last_input: [f64; 2],
+    pub last_input: [f64; 3],
 }
 
 /// Everything an agent knows at one control tick.
@@ -46,14 +48,14 @@ pub struct Measurement {
     /// When physics published this measurement (0 in the in-process simulator).
     pub published_ns: u64,
     /// Own velocity from odometry (m/s).
-    pub own_velocity: [f64; 2],
+    pub own_velocity: [f64; 3],
     /// Own heading (rad): the orientation of a differential-drive robot, the direction of
     /// motion of a double integrator.
     pub own_heading: f64,
     /// Own signed forward speed `beta` of a differential-drive robot; `|v|` otherwise.
     pub own_speed: f64,
     /// Absolute position (GPS); only leaders have one, see `has_own_position`.
-    pub own_position: [f64; 2],
+    pub own_position: [f64; 3],
     /// 1 when `own_position` is valid (leaders), 0 otherwise.
     pub has_own_position: u32,
     /// How many entries of `neighbours` are valid.
@@ -73,10 +75,10 @@ impl Default for Measurement {
             time: 0.0,
             release_ns: 0,
             published_ns: 0,
-            own_velocity: [0.0; 2],
+            own_velocity: [0.0; 3],
             own_heading: 0.0,
             own_speed: 0.0,
-            own_position: [0.0; 2],
+            own_position: [0.0; 3],
             has_own_position: 0,
             neighbour_count: 0,
             neighbours_dropped: 0,
@@ -149,9 +151,9 @@ pub enum QpStatus {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Diagnostics {
     /// The target `p_T` in the agent's frame (m).
-    pub target: [f64; 2],
+    pub target: [f64; 3],
     /// The nominal input before the QP.
-    pub nominal_input: [f64; 2],
+    pub nominal_input: [f64; 3],
     /// Reach-CBF value `b` (0 when no interval is running).
     pub barrier: f64,
     pub mode: Mode,
@@ -182,9 +184,9 @@ pub struct Command {
     /// 1 again means a fresh controller (a restart), a jump means commands that never arrived.
     /// Replay needs both to step a fresh controller exactly as the recorded one was.
     pub sequence: u64,
-    /// The input `u`: acceleration (double integrator) or (forward acceleration, turn rate)
-    /// (differential drive).
-    pub input: [f64; 2],
+    /// The input `u`: acceleration (double integrator, quadrotor) or (forward acceleration,
+    /// turn rate, 0) (differential drive).
+    pub input: [f64; 3],
     /// `published_ns` of the measurement answered, echoed so physics can time the loop.
     pub measurement_published_ns: u64,
     /// When the agent woke for this measurement.
@@ -200,11 +202,11 @@ mod tests {
 
     /// The wire layout is part of the format: changing a size means a new format version.
     #[test]
-    fn message_sizes_are_those_of_format_version_3() {
-        assert_eq!(MESSAGE_FORMAT_VERSION, 3);
-        assert_eq!(std::mem::size_of::<NeighbourMeasurement>(), 56);
-        assert_eq!(std::mem::size_of::<Measurement>(), 1896);
-        assert_eq!(std::mem::size_of::<Command>(), 112);
+    fn message_sizes_are_those_of_format_version_4() {
+        assert_eq!(MESSAGE_FORMAT_VERSION, 4);
+        assert_eq!(std::mem::size_of::<NeighbourMeasurement>(), 80);
+        assert_eq!(std::mem::size_of::<Measurement>(), 2680);
+        assert_eq!(std::mem::size_of::<Command>(), 136);
         assert_eq!(std::mem::align_of::<Measurement>(), 8);
     }
 }

@@ -1,6 +1,59 @@
 //! The scenario tables a controller reads, deserialisable from scenario files with the `serde`
 //! feature.
 
+/// The dimension of a scenario's space, or of the space one controller works in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "u32", into = "u32"))]
+pub enum Dimension {
+    /// The plane: every vector has two components (the paper's setting).
+    #[default]
+    Plane,
+    /// Space: three components, `z` up.
+    Space,
+}
+
+impl Dimension {
+    /// How many components a vector has.
+    pub const fn components(self) -> usize {
+        match self {
+            Dimension::Plane => 2,
+            Dimension::Space => 3,
+        }
+    }
+}
+
+impl From<Dimension> for u32 {
+    fn from(d: Dimension) -> u32 {
+        d.components() as u32
+    }
+}
+
+/// A dimension other than 2 or 3.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct UnsupportedDimension(pub u32);
+
+impl core::fmt::Display for UnsupportedDimension {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "dimension = {}: must be 2 (the plane) or 3 (space)",
+            self.0
+        )
+    }
+}
+
+impl TryFrom<u32> for Dimension {
+    type Error = UnsupportedDimension;
+    fn try_from(n: u32) -> Result<Dimension, UnsupportedDimension> {
+        match n {
+            2 => Ok(Dimension::Plane),
+            3 => Ok(Dimension::Space),
+            other => Err(UnsupportedDimension(other)),
+        }
+    }
+}
+
 /// `[sensing]`: range and the rigidity-maintenance thresholds (paper Sec. V-B).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
@@ -97,6 +150,30 @@ pub struct InputBounds {
     /// `|a| <= max_accel` (m/s^2), `|omega| <= max_turn_rate` (rad/s).
     #[cfg_attr(feature = "serde", serde(default))]
     pub differential_drive: Option<DifferentialDriveBounds>,
+    /// A quadrotor's thrust and tilt.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub quadrotor: Option<QuadrotorBounds>,
+}
+
+/// Standard gravity (m/s^2), along `-z`.
+pub const GRAVITY: f64 = 9.81;
+
+/// A quadrotor as a point mass: its command is the acceleration `u`, and the thrust it takes,
+/// `f = m (u + g e_z)`, must satisfy `|f| <= max_thrust`, `f_z >= min_thrust` and a tilt of `f`
+/// from the vertical of at most `max_tilt_deg`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct QuadrotorBounds {
+    /// kg.
+    pub mass: f64,
+    /// N; more than the hover thrust `m g`.
+    pub max_thrust: f64,
+    /// N, on the vertical part of the thrust; below the hover thrust.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub min_thrust: f64,
+    /// Degrees, in (0, 90).
+    pub max_tilt_deg: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -164,4 +241,7 @@ pub enum DynamicsKind {
     DoubleIntegrator,
     /// Unicycle: `v = beta (cos delta, sin delta)`, `beta' = a`, `delta' = omega`.
     DifferentialDrive,
+    /// A multirotor as a point mass in space: `p' = v`, `v' = u`, its thrust bounded
+    /// ([`QuadrotorBounds`]).
+    Quadrotor,
 }

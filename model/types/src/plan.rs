@@ -1,11 +1,12 @@
 //! The leaders' planned motion, as every agent holds it. The formation translates as a whole:
 //! every desired position is `p_i^d(t) = p_i^d(0) + offset(t)`, so the plan is one path of the
 //! formation's offset (followers use its velocity as the b-mode target velocity). Fixed size and
-//! `Copy`: sampling it never allocates, and a controller holds its own copy.
+//! `Copy`: sampling it never allocates, and a controller holds its own copy. Its vectors are in
+//! space (a planar plan has `z = 0`); a circle lies in the horizontal plane.
 
 #[allow(unused_imports)]
 use crate::float::*;
-use crate::geometry::Vec2;
+use crate::geometry::Vec3;
 use core::f64::consts::{FRAC_PI_2, PI};
 
 /// Most vertices a waypoint path can have: the start, the waypoints and, when it repeats, the
@@ -15,9 +16,9 @@ pub const MAX_PLAN_VERTICES: usize = 64;
 /// Where the formation's offset is at one instant, how fast it moves and accelerates.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlanSample {
-    pub offset: Vec2,
-    pub velocity: Vec2,
-    pub acceleration: Vec2,
+    pub offset: Vec3,
+    pub velocity: Vec3,
+    pub acceleration: Vec3,
 }
 
 /// A validated plan, ready to be sampled without allocation.
@@ -26,7 +27,7 @@ pub struct PlanSample {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Plan {
     /// Straight line at a constant velocity (m/s).
-    ConstantVelocity { velocity: Vec2 },
+    ConstantVelocity { velocity: Vec3 },
     /// Straight segments through the vertices at `speed` (m/s).
     Waypoints(WaypointPath),
     /// A circle of `radius` (m) at `speed` (m/s), leaving the start along `start_heading_deg`.
@@ -41,7 +42,7 @@ pub enum Plan {
 /// The vertices of a waypoint path, starting at the origin, and the arc length at each.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WaypointPath {
-    vertices: [Vec2; MAX_PLAN_VERTICES],
+    vertices: [Vec3; MAX_PLAN_VERTICES],
     arc: [f64; MAX_PLAN_VERTICES],
     len: usize,
     speed: f64,
@@ -70,13 +71,13 @@ impl Plan {
     /// Straight segments from the origin through `points` (offsets from the start, metres) at
     /// `speed` (m/s); with `repeat`, the path closes back to the start and runs again,
     /// endlessly. The caller has checked that consecutive points differ.
-    pub fn waypoints(points: &[Vec2], speed: f64, repeat: bool) -> Result<Plan, TooManyWaypoints> {
+    pub fn waypoints(points: &[Vec3], speed: f64, repeat: bool) -> Result<Plan, TooManyWaypoints> {
         let count = points.len() + 1 + usize::from(repeat);
         if count > MAX_PLAN_VERTICES {
             return Err(TooManyWaypoints { vertices: count });
         }
         let mut path = WaypointPath {
-            vertices: [Vec2::zeros(); MAX_PLAN_VERTICES],
+            vertices: [Vec3::zeros(); MAX_PLAN_VERTICES],
             arc: [0.0; MAX_PLAN_VERTICES],
             len: count,
             speed,
@@ -96,7 +97,7 @@ impl Plan {
             Plan::ConstantVelocity { velocity } => PlanSample {
                 offset: velocity * t,
                 velocity: *velocity,
-                acceleration: Vec2::zeros(),
+                acceleration: Vec3::zeros(),
             },
             Plan::Waypoints(path) => path.sample(t),
             Plan::Circle {
@@ -109,7 +110,7 @@ impl Plan {
                 let omega = sign * speed / radius;
                 let h0 = start_heading_deg.to_radians();
                 let heading = h0 + omega * t;
-                let dir = |a: f64| Vec2::new(a.cos(), a.sin());
+                let dir = |a: f64| Vec3::new(a.cos(), a.sin(), 0.0);
                 // Centre sits a quarter turn from the start heading, towards the turn.
                 let to_centre = dir(h0 + sign * FRAC_PI_2) * *radius;
                 let radial = dir(heading - sign * FRAC_PI_2) * *radius;
@@ -133,7 +134,7 @@ impl Plan {
 }
 
 impl WaypointPath {
-    fn vertices(&self) -> &[Vec2] {
+    fn vertices(&self) -> &[Vec3] {
         &self.vertices[..self.len]
     }
 
@@ -149,8 +150,8 @@ impl WaypointPath {
         } else if s >= total {
             return PlanSample {
                 offset: self.vertices[self.len - 1],
-                velocity: Vec2::zeros(),
-                acceleration: Vec2::zeros(),
+                velocity: Vec3::zeros(),
+                acceleration: Vec3::zeros(),
             };
         }
         // Few vertices: a linear scan is fast and allocation-free.
@@ -162,7 +163,7 @@ impl WaypointPath {
         PlanSample {
             offset: self.vertices[k] + dir * (s - self.arc[k]),
             velocity: dir * self.speed,
-            acceleration: Vec2::zeros(),
+            acceleration: Vec3::zeros(),
         }
     }
 }

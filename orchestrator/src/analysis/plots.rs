@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use swarm_model::geometry::LOG10_DET_FLOOR;
-use swarm_model::{Scenario, SensingRange, Vec2};
+use swarm_model::{Scenario, SensingRange, Vec3};
 use swarm_world::{RunSummary, TimeSeries};
 
 pub(crate) const FONT: &str = "sans-serif";
@@ -134,6 +134,8 @@ fn draw_legend(chart: &mut Chart<'_>, position: SeriesLabelPosition) -> Result<(
 struct Columns {
     t: usize,
     xy: Vec<(usize, usize)>,
+    /// The `z` column of each agent, in a scenario in space.
+    z: Vec<Option<usize>>,
 }
 
 fn columns(scenario: &Scenario, series: &TimeSeries) -> Result<Columns, PlotError> {
@@ -146,7 +148,16 @@ fn columns(scenario: &Scenario, series: &TimeSeries) -> Result<Columns, PlotErro
     for a in &scenario.agents {
         xy.push((col(&format!("x_{}", a.id))?, col(&format!("y_{}", a.id))?));
     }
-    Ok(Columns { t: col("t")?, xy })
+    let z = scenario
+        .agents
+        .iter()
+        .map(|a| series.column(&format!("z_{}", a.id)))
+        .collect();
+    Ok(Columns {
+        t: col("t")?,
+        xy,
+        z,
+    })
 }
 
 /// Swarms larger than this get one legend entry for all followers.
@@ -225,7 +236,11 @@ pub fn plot_trajectories(
         for &t in &instants {
             let r = &series.rows[row_at(series, c.t, t)];
             let pos: Vec<(f64, f64)> = c.xy.iter().map(|&(xc, yc)| (r[xc], r[yc])).collect();
-            let points: Vec<Vec2> = pos.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
+            let points: Vec<Vec3> = pos
+                .iter()
+                .zip(&c.z)
+                .map(|(&(x, y), z)| Vec3::new(x, y, z.map_or(0.0, |z| r[z])))
+                .collect();
             for (i, j) in range.edges(&points) {
                 chart.draw_series(LineSeries::new(
                     [pos[i], pos[j]],

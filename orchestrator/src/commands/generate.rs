@@ -19,6 +19,7 @@ pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
         seed: args.seed,
         duration: args.duration_s,
         solver: args.solver.clone(),
+        dimension: args.dimension,
     })?;
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

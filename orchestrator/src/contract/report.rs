@@ -63,6 +63,12 @@ pub struct RunReport {
     pub max_neighbours: u32,
     #[serde(default)]
     pub crowded_agent_ticks: u64,
+    /// Agent-ticks whose applied input was on the edge of its limit (a bound binding), and
+    /// outside it (never, by construction; counted to show it).
+    #[serde(default)]
+    pub inputs_at_limit: u64,
+    #[serde(default)]
+    pub inputs_outside_limit: u64,
     /// Follower id -> mode switches.
     pub mode_switches: BTreeMap<String, u64>,
     pub followers: BTreeMap<String, FollowerReport>,
@@ -324,6 +330,8 @@ impl RunReport {
             max_reference_distance: summary.max_reference_distance,
             max_neighbours: summary.max_neighbours,
             crowded_agent_ticks: summary.crowded_agent_ticks,
+            inputs_at_limit: summary.inputs_at_limit,
+            inputs_outside_limit: summary.inputs_outside_limit,
             mode_switches,
             followers,
             qp: summary.qp,
@@ -389,7 +397,7 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
 }
 
 /// The run's figures, a `(name, value)` row each.
-fn summary_rows(scenario: &Scenario, s: &RunSummary) -> [(&'static str, String); 10] {
+fn summary_rows(scenario: &Scenario, s: &RunSummary) -> [(&'static str, String); 11] {
     let lost: f64 = s.rigidity_lost_intervals.iter().map(|[a, b]| b - a).sum();
     [
         (
@@ -435,6 +443,13 @@ fn summary_rows(scenario: &Scenario, s: &RunSummary) -> [(&'static str, String);
                 s.max_neighbours,
                 s.crowded_agent_ticks,
                 swarm_model::messages::MAX_NEIGHBOURS
+            ),
+        ),
+        (
+            "inputs at / outside their limit",
+            format!(
+                "{} / {} agent-ticks",
+                s.inputs_at_limit, s.inputs_outside_limit
             ),
         ),
         (

@@ -7,7 +7,7 @@ use serde::Serialize;
 use serde_json::{json, Value};
 use swarm_model::messages::{CbfPhase, Mode, QpStatus};
 use swarm_model::plan::Plan;
-use swarm_model::{Scenario, SensingRange, Vec2};
+use swarm_model::{Scenario, SensingRange, Vec3};
 use swarm_world::{Applied, Frame};
 
 pub const SCENE_TOPIC: &str = "/foxglove/scene";
@@ -106,7 +106,7 @@ pub struct SwarmFacts {
     leaders: Vec<bool>,
     /// Each follower's two reference agents (indices).
     references: Vec<Option<[usize; 2]>>,
-    desired: Vec<Vec2>,
+    desired: Vec<Vec3>,
     plan: Plan,
     pub range: SensingRange,
 }
@@ -128,7 +128,7 @@ impl SwarmFacts {
     }
 
     /// `||p_i - p_i^d(t)||` of a follower, 0 for a leader.
-    fn formation_error(&self, i: usize, p: Vec2, t: f64) -> f64 {
+    fn formation_error(&self, i: usize, p: Vec3, t: f64) -> f64 {
         if self.leaders[i] {
             return 0.0;
         }
@@ -228,15 +228,15 @@ pub struct SceneUpdate {
     entities: [SceneEntity; 1],
 }
 
-fn point(p: Vec2) -> Vector3 {
+fn point(p: Vec3) -> Vector3 {
     Vector3 {
         x: p.x,
         y: p.y,
-        z: 0.0,
+        z: p.z,
     }
 }
 
-fn pose(p: Vec2) -> Pose {
+fn pose(p: Vec3) -> Pose {
     Pose {
         position: point(p),
         orientation: Quaternion {
@@ -255,7 +255,7 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Color {
 fn line_list(points: Vec<Vector3>, thickness: f64, color: Color) -> LinePrimitive {
     LinePrimitive {
         kind: 2,
-        pose: pose(Vec2::zeros()),
+        pose: pose(Vec3::zeros()),
         thickness,
         scale_invariant: true,
         points,
@@ -291,7 +291,7 @@ pub fn scene(facts: &SwarmFacts, frame: &Frame, edges: &[(usize, usize)]) -> Sce
         .iter()
         .enumerate()
         .map(|(i, &q)| TextPrimitive {
-            pose: pose(q + Vec2::new(0.08, 0.08)),
+            pose: pose(q + Vec3::new(0.08, 0.08, 0.08)),
             billboard: true,
             font_size: 14.0,
             scale_invariant: true,
@@ -379,7 +379,7 @@ pub struct AgentState {
     formation_error: f64,
     control_loop_us: f64,
     applied: &'static str,
-    input: [f64; 2],
+    input: [f64; 3],
 }
 
 /// Agent `i`'s state at `frame`: from the command physics holds for it and what it applied.
@@ -398,7 +398,7 @@ pub fn agent_state(facts: &SwarmFacts, frame: &Frame, i: usize) -> AgentState {
         formation_error: facts.formation_error(i, frame.positions[i], frame.time),
         control_loop_us: frame.timing.control_loop_ns[i] as f64 / 1e3,
         applied: applied.name(),
-        input: [frame.inputs[i].x, frame.inputs[i].y],
+        input: frame.inputs[i].into(),
     }
 }
 
@@ -451,7 +451,7 @@ mod tests {
         assert!(e["lines"][2]["points"].as_array().unwrap().is_empty());
         // Move a follower far away: its two reference links break.
         let f = s.follower_indices()[0];
-        frame.positions[f] += Vec2::new(1e3, 0.0);
+        frame.positions[f] += Vec3::new(1e3, 0.0, 0.0);
         let v = serde_json::to_value(scene(&facts, &frame, &[])).unwrap();
         let red = v["entities"][0]["lines"][2]["points"]
             .as_array()

@@ -7,7 +7,7 @@ use swarm_model::messages::{
     CbfPhase, Command, Diagnostics, Measurement, Mode, NeighbourMeasurement, QpStatus,
     MAX_NEIGHBOURS,
 };
-use swarm_model::Vec2;
+use swarm_model::Vec3;
 use swarm_world::dynamics::BodyState;
 use swarm_world::{Applied, Frame, Offer, Rejection};
 
@@ -28,19 +28,19 @@ uint64 tick
 float64 time
 uint64 release_ns
 uint64 published_ns
-float64[2] own_velocity
+float64[3] own_velocity
 float64 own_heading
 float64 own_speed
-float64[2] own_position
+float64[3] own_position
 uint8 has_own_position
 uint32 neighbours_dropped
 swarm/Neighbour[] neighbours
 ================================================================================
 MSG: swarm/Neighbour
 uint32 id
-float64[2] relative_position
-float64[2] relative_velocity
-float64[2] last_input
+float64[3] relative_position
+float64[3] relative_velocity
+float64[3] last_input
 ",
 );
 
@@ -58,12 +58,12 @@ uint32 format_version
 uint32 command_agent_id
 uint64 command_tick
 uint64 sequence
-float64[2] input
+float64[3] input
 uint64 measurement_published_ns
 uint64 woke_ns
 uint64 sent_ns
-float64[2] target
-float64[2] nominal_input
+float64[3] target
+float64[3] nominal_input
 float64 barrier
 # 0 bearing, 1 rigidity, 2 leader
 uint8 mode
@@ -95,7 +95,7 @@ MSG: swarm/AppliedInput
 uint32 agent_id
 # 0 fresh, 1 held, 2 braked, 3 ramp, 4 coasted
 uint8 applied
-float64[2] input
+float64[3] input
 uint64 control_loop_ns
 ",
 );
@@ -110,16 +110,16 @@ swarm/Body[] bodies
 ================================================================================
 MSG: swarm/Body
 uint32 agent_id
-# 0 double integrator: motion = velocity (m/s); 1 differential drive: motion = (speed, heading)
+# 0 double integrator: motion = velocity (m/s); 1 differential drive: motion = (speed, heading, 0)
 uint8 model
-float64[2] position
-float64[2] motion
+float64[3] position
+float64[3] motion
 ",
 );
 
-const NEIGHBOUR_BYTES: usize = 4 + 6 * 8;
-const APPLIED_BYTES: usize = 4 + 1 + 16 + 8;
-const BODY_BYTES: usize = 4 + 1 + 32;
+const NEIGHBOUR_BYTES: usize = 4 + 9 * 8;
+const APPLIED_BYTES: usize = 4 + 1 + 24 + 8;
+const BODY_BYTES: usize = 4 + 1 + 48;
 
 pub fn encode_measurement(m: &Measurement, enc: &mut Encoder<'_>) {
     enc.u32(m.agent_id)
@@ -127,18 +127,18 @@ pub fn encode_measurement(m: &Measurement, enc: &mut Encoder<'_>) {
         .f64(m.time)
         .u64(m.release_ns)
         .u64(m.published_ns)
-        .f64x2(m.own_velocity)
+        .f64x3(m.own_velocity)
         .f64(m.own_heading)
         .f64(m.own_speed)
-        .f64x2(m.own_position)
+        .f64x3(m.own_position)
         .u8(m.has_own_position as u8)
         .u32(m.neighbours_dropped)
         .count(m.neighbours().len());
     for n in m.neighbours() {
         enc.u32(n.id)
-            .f64x2(n.relative_position)
-            .f64x2(n.relative_velocity)
-            .f64x2(n.last_input);
+            .f64x3(n.relative_position)
+            .f64x3(n.relative_velocity)
+            .f64x3(n.last_input);
     }
 }
 
@@ -151,10 +151,10 @@ pub fn decode_measurement(bytes: &[u8]) -> Result<Measurement, DecodeError> {
         time: d.f64("time")?,
         release_ns: d.u64("release_ns")?,
         published_ns: d.u64("published_ns")?,
-        own_velocity: d.f64x2("own_velocity")?,
+        own_velocity: d.f64x3("own_velocity")?,
         own_heading: d.f64("own_heading")?,
         own_speed: d.f64("own_speed")?,
-        own_position: d.f64x2("own_position")?,
+        own_position: d.f64x3("own_position")?,
         has_own_position: u32::from(d.u8("has_own_position")?),
         neighbours_dropped: d.u32("neighbours_dropped")?,
         ..Measurement::default()
@@ -172,9 +172,9 @@ pub fn decode_measurement(bytes: &[u8]) -> Result<Measurement, DecodeError> {
         *slot = NeighbourMeasurement {
             id: d.u32("neighbour id")?,
             _reserved: 0,
-            relative_position: d.f64x2("relative_position")?,
-            relative_velocity: d.f64x2("relative_velocity")?,
-            last_input: d.f64x2("last_input")?,
+            relative_position: d.f64x3("relative_position")?,
+            relative_velocity: d.f64x3("relative_velocity")?,
+            last_input: d.f64x3("last_input")?,
         };
     }
     m.neighbour_count = count as u32;
@@ -205,12 +205,12 @@ pub fn encode_offer(agent_id: u32, tick: u64, offer: &Offer, enc: &mut Encoder<'
         .u32(c.agent_id)
         .u64(c.tick)
         .u64(c.sequence)
-        .f64x2(c.input)
+        .f64x3(c.input)
         .u64(c.measurement_published_ns)
         .u64(c.woke_ns)
         .u64(c.sent_ns)
-        .f64x2(d.target)
-        .f64x2(d.nominal_input)
+        .f64x3(d.target)
+        .f64x3(d.nominal_input)
         .f64(d.barrier)
         .u8(d.mode as u8)
         .u8(d.cbf_phase as u8)
@@ -236,13 +236,13 @@ pub fn decode_command(bytes: &[u8]) -> Result<CommandRecord, DecodeError> {
         agent_id: d.u32("command_agent_id")?,
         tick: d.u64("command_tick")?,
         sequence: d.u64("sequence")?,
-        input: d.f64x2("input")?,
+        input: d.f64x3("input")?,
         measurement_published_ns: d.u64("measurement_published_ns")?,
         woke_ns: d.u64("woke_ns")?,
         sent_ns: d.u64("sent_ns")?,
         diagnostics: Diagnostics {
-            target: d.f64x2("target")?,
-            nominal_input: d.f64x2("nominal_input")?,
+            target: d.f64x3("target")?,
+            nominal_input: d.f64x3("nominal_input")?,
             barrier: d.f64("barrier")?,
             mode: d.enumerated("mode", mode_from)?,
             cbf_phase: d.enumerated("cbf_phase", cbf_phase_from)?,
@@ -293,7 +293,7 @@ fn qp_status_from(v: u8) -> Option<QpStatus> {
 pub struct AppliedInput {
     pub agent_id: u32,
     pub applied: Applied,
-    pub input: Vec2,
+    pub input: Vec3,
     pub control_loop_ns: u64,
 }
 
@@ -324,8 +324,7 @@ pub fn encode_tick(frame: &Frame, ids: &[u32], enc: &mut Encoder<'_>) {
     for (i, &id) in ids.iter().enumerate() {
         enc.u32(id)
             .u8(frame.applied[i] as u8)
-            .f64(frame.inputs[i].x)
-            .f64(frame.inputs[i].y)
+            .f64x3(frame.inputs[i].into())
             .u64(t.control_loop_ns[i]);
     }
 }
@@ -348,7 +347,7 @@ pub fn decode_tick(bytes: &[u8]) -> Result<TickRecord, DecodeError> {
         r.agents.push(AppliedInput {
             agent_id: d.u32("agent_id")?,
             applied: d.enumerated("applied", Applied::from_u8)?,
-            input: Vec2::from(d.f64x2("input")?),
+            input: Vec3::from(d.f64x3("input")?),
             control_loop_ns: d.u64("control_loop_ns")?,
         });
     }
@@ -374,13 +373,16 @@ pub fn encode_state(frame: &Frame, ids: &[u32], enc: &mut Encoder<'_>) {
         enc.u32(id);
         match *body {
             BodyState::DoubleIntegrator { position, velocity } => {
-                enc.u8(0).f64x2(position.into()).f64x2(velocity.into())
+                enc.u8(0).f64x3(position.into()).f64x3(velocity.into())
             }
             BodyState::DifferentialDrive {
                 position,
                 speed,
                 heading,
-            } => enc.u8(1).f64x2(position.into()).f64(speed).f64(heading),
+            } => enc
+                .u8(1)
+                .f64x3(position.into())
+                .f64x3([speed, heading, 0.0]),
         };
     }
 }
@@ -398,12 +400,12 @@ pub fn decode_state(bytes: &[u8]) -> Result<StateRecord, DecodeError> {
     for _ in 0..n {
         let id = d.u32("agent_id")?;
         let model = d.enumerated("model", |m| (m < 2).then_some(m))?;
-        let position = Vec2::from(d.f64x2("position")?);
-        let [a, b] = d.f64x2("motion")?;
+        let position = Vec3::from(d.f64x3("position")?);
+        let [a, b, c] = d.f64x3("motion")?;
         let body = match model {
             0 => BodyState::DoubleIntegrator {
                 position,
-                velocity: Vec2::new(a, b),
+                velocity: Vec3::new(a, b, c),
             },
             _ => BodyState::DifferentialDrive {
                 position,
@@ -433,7 +435,7 @@ mod tests {
         m.published_ns = 99;
         let mut buf = Vec::new();
         encode_measurement(&m, &mut Encoder::new(&mut buf));
-        assert_eq!(buf.len(), 93 + NEIGHBOUR_BYTES * m.neighbours().len());
+        assert_eq!(buf.len(), 109 + NEIGHBOUR_BYTES * m.neighbours().len());
         assert!(buf.len() < std::mem::size_of::<Measurement>() / 4);
         assert_eq!(decode_measurement(&buf).unwrap(), m);
         let cut = decode_measurement(&buf[..buf.len() - 3]);
@@ -447,7 +449,7 @@ mod tests {
             agent_id: 4,
             tick: 11,
             sequence: 12,
-            input: [0.25, -1.5],
+            input: [0.25, -1.5, 0.5],
             sent_ns: 5,
             ..Command::default()
         };
@@ -483,7 +485,7 @@ mod tests {
         frame.tick = 40;
         frame.time = 0.04;
         frame.applied[1] = Applied::Braked;
-        frame.inputs[1] = Vec2::new(-0.5, 0.0);
+        frame.inputs[1] = Vec3::new(-0.5, 0.0, 0.0);
         frame.timing.control_loop_ns[0] = 123_456;
         frame.bodies = World::new(&s).bodies().to_vec();
         let ids = s.ids();
@@ -492,7 +494,7 @@ mod tests {
         let t = decode_tick(&buf).unwrap();
         assert_eq!(t.agents.len(), n);
         assert_eq!(t.agents[1].applied, Applied::Braked);
-        assert_eq!(t.agents[1].input, Vec2::new(-0.5, 0.0));
+        assert_eq!(t.agents[1].input, Vec3::new(-0.5, 0.0, 0.0));
         assert_eq!(t.agents[0].control_loop_ns, 123_456);
         encode_state(&frame, &ids, &mut Encoder::new(&mut buf));
         let st = decode_state(&buf).unwrap();

@@ -39,8 +39,8 @@ impl<'a> Encoder<'a> {
         self
     }
 
-    pub fn f64x2(&mut self, v: [f64; 2]) -> &mut Self {
-        self.f64(v[0]).f64(v[1])
+    pub fn f64x3(&mut self, v: [f64; 3]) -> &mut Self {
+        self.f64(v[0]).f64(v[1]).f64(v[2])
     }
 
     /// The element count of a variable-length array.
@@ -117,8 +117,8 @@ impl<'a> Decoder<'a> {
         Ok(f64::from_le_bytes(self.take(what)?))
     }
 
-    pub fn f64x2(&mut self, what: &'static str) -> Result<[f64; 2], DecodeError> {
-        Ok([self.f64(what)?, self.f64(what)?])
+    pub fn f64x3(&mut self, what: &'static str) -> Result<[f64; 3], DecodeError> {
+        Ok([self.f64(what)?, self.f64(what)?, self.f64(what)?])
     }
 
     /// A variable-length array's count, refused when its elements of `element_size` bytes each
@@ -174,15 +174,15 @@ mod tests {
             .u32(1 << 20)
             .u64(u64::MAX)
             .f64(-0.0)
-            .f64x2([f64::MIN_POSITIVE, 1e300])
+            .f64x3([f64::MIN_POSITIVE, 1e300, -2.5])
             .count(0);
-        assert_eq!(buf.len(), 1 + 4 + 8 + 8 + 16 + 4);
+        assert_eq!(buf.len(), 1 + 4 + 8 + 8 + 24 + 4);
         let mut d = Decoder::new(&buf);
         assert_eq!(d.u8("a").unwrap(), 7);
         assert_eq!(d.u32("b").unwrap(), 1 << 20);
         assert_eq!(d.u64("c").unwrap(), u64::MAX);
         assert_eq!(d.f64("d").unwrap().to_bits(), (-0.0f64).to_bits());
-        assert_eq!(d.f64x2("e").unwrap(), [f64::MIN_POSITIVE, 1e300]);
+        assert_eq!(d.f64x3("e").unwrap(), [f64::MIN_POSITIVE, 1e300, -2.5]);
         assert_eq!(d.count("f", 8).unwrap(), 0);
         d.finish().unwrap();
 

@@ -6,7 +6,7 @@ use crate::dynamics::BodyState;
 use serde::{Deserialize, Serialize};
 use swarm_model::messages::{Command, MESSAGE_FORMAT_VERSION};
 use swarm_model::scenario::{Actuation, Scenario};
-use swarm_model::{InputLimit, Vec2};
+use swarm_model::{Dimension, InputLimit, Vec3};
 
 /// Deceleration gain of the safe stop (1/s): `u = -SAFE_STOP_GAIN * v`, within the bounds.
 pub const SAFE_STOP_GAIN: f64 = 2.0;
@@ -227,12 +227,15 @@ impl Rejection {
 /// The command state of every agent.
 pub struct CommandBook {
     ids: Vec<u32>,
-    limits: Vec<Option<InputLimit>>,
+    limits: Vec<Option<InputLimit<3>>>,
+    /// Agents whose controller works in the plane: an input with a `z` part is out of their
+    /// input set (a differential drive's `(a, omega)`, or a planar scenario's acceleration).
+    planar: Vec<bool>,
     /// The input applied to each agent this tick, and which it was.
-    inputs: Vec<Vec2>,
+    inputs: Vec<Vec3>,
     applied: Vec<Applied>,
     /// With [`Actuation::NextTick`]: the inputs decided this tick, applied from the next one.
-    decided: Option<(Vec<Vec2>, Vec<Applied>)>,
+    decided: Option<(Vec<Vec3>, Vec<Applied>)>,
     /// The last valid command of each agent (what the recorder sees).
     held: Vec<Command>,
     fresh: Vec<bool>,
@@ -260,7 +263,10 @@ impl CommandBook {
                 .iter()
                 .map(|a| InputLimit::for_dynamics(&scenario.input_bounds, a.dynamics))
                 .collect(),
-            inputs: vec![Vec2::zeros(); n],
+            planar: (0..n)
+                .map(|i| scenario.controller_dimension(i) == Dimension::Plane)
+                .collect(),
+            inputs: vec![Vec3::zeros(); n],
             // Under next-tick actuation nothing is decided before tick 0: the first tick holds
             // the zero command every agent's held command starts as.
             applied: vec![
@@ -271,7 +277,7 @@ impl CommandBook {
                 n
             ],
             decided: (scenario.simulation.actuation == Actuation::NextTick)
-                .then(|| (vec![Vec2::zeros(); n], vec![Applied::Held; n])),
+                .then(|| (vec![Vec3::zeros(); n], vec![Applied::Held; n])),
             held: ids
                 .iter()
                 .map(|&id| Command {
@@ -346,9 +352,12 @@ impl CommandBook {
         if c.agent_id != self.ids[agent] {
             return Err(Rejection::WrongAgent);
         }
-        let u = Vec2::from(c.input);
-        if !u.x.is_finite() || !u.y.is_finite() {
+        let u = Vec3::from(c.input);
+        if !u.iter().all(|x| x.is_finite()) {
             return Err(Rejection::NotFinite);
+        }
+        if self.planar[agent] && u.z != 0.0 {
+            return Err(Rejection::OutOfBounds);
         }
         if self.limits[agent].is_some_and(|b| !b.admits(u)) {
             return Err(Rejection::OutOfBounds);
@@ -474,15 +483,15 @@ impl CommandBook {
     }
 
     /// The safe stop's input for agent `a`, within its bounds.
-    fn brake(&self, a: usize, body: &BodyState) -> Vec2 {
+    fn brake(&self, a: usize, body: &BodyState) -> Vec3 {
         let brake = safe_stop_input(body);
         self.limits[a].map_or(brake, |b| b.clamp(brake))
     }
 
     /// The held command (applied as `how`), or during the recovery ramp the blend from the
     /// brake to it.
-    fn ramped(&mut self, a: usize, body: &BodyState, how: Applied) -> (Vec2, Applied) {
-        let command = Vec2::from(self.held[a].input);
+    fn ramped(&mut self, a: usize, body: &BodyState, how: Applied) -> (Vec3, Applied) {
+        let command = Vec3::from(self.held[a].input);
         if self.ramp_left[a] == 0 {
             return (command, how);
         }
@@ -495,7 +504,7 @@ impl CommandBook {
 
     /// The input applied to each agent this tick, by agent index: this tick's decision, or
     /// under next-tick actuation the last tick's.
-    pub fn inputs(&self) -> &[Vec2] {
+    pub fn inputs(&self) -> &[Vec3] {
         &self.inputs
     }
 
@@ -512,10 +521,10 @@ impl CommandBook {
 
 /// Brakes to rest: opposes the velocity of a double integrator, the forward speed of a
 /// differential-drive robot (which stops turning).
-pub fn safe_stop_input(body: &BodyState) -> Vec2 {
+pub fn safe_stop_input(body: &BodyState) -> Vec3 {
     match body {
         BodyState::DoubleIntegrator { .. } => -SAFE_STOP_GAIN * body.velocity(),
-        BodyState::DifferentialDrive { .. } => Vec2::new(-SAFE_STOP_GAIN * body.speed(), 0.0),
+        BodyState::DifferentialDrive { .. } => Vec3::new(-SAFE_STOP_GAIN * body.speed(), 0.0, 0.0),
     }
 }
 

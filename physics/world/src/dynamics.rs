@@ -1,17 +1,18 @@
 //! True dynamics of each robot, integrated with classic RK4 over one step with the input and
 //! the disturbance held constant (zero-order hold), as a sampled controller applies them.
+//! Bodies live in space; a differential drive moves in the plane of its start (`z` constant).
 
 use swarm_model::scenario::DynamicsKind;
-use swarm_model::Vec2;
+use swarm_model::Vec3;
 
 /// The physical state of one robot.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum BodyState {
     /// `p' = v + d`, `v' = u`.
-    DoubleIntegrator { position: Vec2, velocity: Vec2 },
+    DoubleIntegrator { position: Vec3, velocity: Vec3 },
     /// `p' = beta (cos delta, sin delta) + d`, `beta' = a`, `delta' = omega`, `u = (a, omega)`.
     DifferentialDrive {
-        position: Vec2,
+        position: Vec3,
         speed: f64,
         heading: f64,
     },
@@ -19,9 +20,13 @@ pub enum BodyState {
 
 impl BodyState {
     /// A body at rest in its model's coordinates, moving with `velocity`.
-    pub fn new(kind: DynamicsKind, position: Vec2, velocity: Vec2) -> BodyState {
+    pub fn new(kind: DynamicsKind, position: Vec3, velocity: Vec3) -> BodyState {
         match kind {
-            DynamicsKind::DoubleIntegrator => BodyState::DoubleIntegrator { position, velocity },
+            // A quadrotor is a point mass moved by its commanded acceleration, as a double
+            // integrator is; what differs is the thrust its command may ask (its input limit).
+            DynamicsKind::DoubleIntegrator | DynamicsKind::Quadrotor => {
+                BodyState::DoubleIntegrator { position, velocity }
+            }
             DynamicsKind::DifferentialDrive => BodyState::DifferentialDrive {
                 position,
                 speed: velocity.norm(),
@@ -30,7 +35,7 @@ impl BodyState {
         }
     }
 
-    pub fn position(&self) -> Vec2 {
+    pub fn position(&self) -> Vec3 {
         match *self {
             BodyState::DoubleIntegrator { position, .. } => position,
             BodyState::DifferentialDrive { position, .. } => position,
@@ -39,11 +44,11 @@ impl BodyState {
 
     /// Velocity from the robot's own state (what its odometry reports; the disturbance is
     /// an external drift it does not sense).
-    pub fn velocity(&self) -> Vec2 {
+    pub fn velocity(&self) -> Vec3 {
         match *self {
             BodyState::DoubleIntegrator { velocity, .. } => velocity,
             BodyState::DifferentialDrive { speed, heading, .. } => {
-                Vec2::new(heading.cos(), heading.sin()) * speed
+                Vec3::new(heading.cos(), heading.sin(), 0.0) * speed
             }
         }
     }
@@ -65,7 +70,7 @@ impl BodyState {
     }
 
     /// The state after `dt` under constant `input` and `disturbance` (RK4).
-    pub fn step(&self, input: Vec2, disturbance: Vec2, dt: f64) -> BodyState {
+    pub fn step(&self, input: Vec3, disturbance: Vec3, dt: f64) -> BodyState {
         match *self {
             BodyState::DoubleIntegrator { position, velocity } => {
                 // Exact for a constant input; written as RK4 of (p, v) it reduces to this.
@@ -81,7 +86,7 @@ impl BodyState {
             } => {
                 let (a, omega) = (input.x, input.y);
                 let rate = |beta: f64, delta: f64| {
-                    Vec2::new(delta.cos(), delta.sin()) * beta + disturbance
+                    Vec3::new(delta.cos(), delta.sin(), 0.0) * beta + disturbance
                 };
                 // beta and delta are linear in time under a constant input: evaluate them exactly
                 // at the RK4 stages; the position is the only state RK4 really integrates.
@@ -106,17 +111,17 @@ mod tests {
     fn double_integrator_is_exact_under_constant_input() {
         let mut s = BodyState::new(
             DynamicsKind::DoubleIntegrator,
-            Vec2::new(1.0, -1.0),
-            Vec2::new(0.2, 0.1),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(0.2, 0.1, 0.0),
         );
-        let (u, d, dt) = (Vec2::new(-0.3, 0.5), Vec2::new(0.05, 0.0), 0.01);
+        let (u, d, dt) = (Vec3::new(-0.3, 0.5, 0.0), Vec3::new(0.05, 0.0, 0.0), 0.01);
         for _ in 0..1000 {
             s = s.step(u, d, dt);
         }
         let t = 10.0;
-        let p = Vec2::new(1.0, -1.0) + (Vec2::new(0.2, 0.1) + d) * t + u * (0.5 * t * t);
+        let p = Vec3::new(1.0, -1.0, 0.0) + (Vec3::new(0.2, 0.1, 0.0) + d) * t + u * (0.5 * t * t);
         assert!((s.position() - p).norm() < 1e-10);
-        assert!((s.velocity() - (Vec2::new(0.2, 0.1) + u * t)).norm() < 1e-12);
+        assert!((s.velocity() - (Vec3::new(0.2, 0.1, 0.0) + u * t)).norm() < 1e-12);
     }
 
     #[test]
@@ -124,16 +129,16 @@ mod tests {
         let (v, omega) = (0.5, 0.8);
         let mut s = BodyState::new(
             DynamicsKind::DifferentialDrive,
-            Vec2::zeros(),
-            Vec2::new(v, 0.0),
+            Vec3::zeros(),
+            Vec3::new(v, 0.0, 0.0),
         );
         let dt = 0.01;
         for _ in 0..1000 {
-            s = s.step(Vec2::new(0.0, omega), Vec2::zeros(), dt);
+            s = s.step(Vec3::new(0.0, omega, 0.0), Vec3::zeros(), dt);
         }
         let t = 10.0;
         let r = v / omega;
-        let exact = Vec2::new(r * (omega * t).sin(), r * (1.0 - (omega * t).cos()));
+        let exact = Vec3::new(r * (omega * t).sin(), r * (1.0 - (omega * t).cos()), 0.0);
         assert!(
             (s.position() - exact).norm() < 1e-9,
             "{}",
@@ -146,14 +151,14 @@ mod tests {
     fn differential_drive_accelerating_straight_is_exact() {
         let mut s = BodyState::new(
             DynamicsKind::DifferentialDrive,
-            Vec2::zeros(),
-            Vec2::new(0.0, 0.3),
+            Vec3::zeros(),
+            Vec3::new(0.0, 0.3, 0.0),
         );
         for _ in 0..500 {
-            s = s.step(Vec2::new(0.2, 0.0), Vec2::zeros(), 0.01);
+            s = s.step(Vec3::new(0.2, 0.0, 0.0), Vec3::zeros(), 0.01);
         }
         let t = 5.0;
-        assert!((s.position() - Vec2::new(0.0, 0.3 * t + 0.1 * t * t)).norm() < 1e-12);
+        assert!((s.position() - Vec3::new(0.0, 0.3 * t + 0.1 * t * t, 0.0)).norm() < 1e-12);
         assert!((s.speed() - (0.3 + 0.2 * t)).abs() < 1e-12);
     }
 
@@ -163,12 +168,12 @@ mod tests {
         let run = |steps: usize| {
             let mut s = BodyState::new(
                 DynamicsKind::DifferentialDrive,
-                Vec2::zeros(),
-                Vec2::new(0.4, 0.0),
+                Vec3::zeros(),
+                Vec3::new(0.4, 0.0, 0.0),
             );
             let dt = 4.0 / steps as f64;
             for _ in 0..steps {
-                s = s.step(Vec2::new(0.3, 1.1), Vec2::zeros(), dt);
+                s = s.step(Vec3::new(0.3, 1.1, 0.0), Vec3::zeros(), dt);
             }
             s.position()
         };

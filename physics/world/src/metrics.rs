@@ -1,14 +1,14 @@
 //! Swarm-level measures of one instant, from true positions: formation error and bearing error
 //! (the rigidity of the sensed graph is `swarm_model::rigidity`).
 
-use swarm_model::geometry::{bearing, Vec2};
+use swarm_model::geometry::{bearing, Vec3};
 use swarm_model::scenario::Scenario;
 use swarm_model::SensingRange;
 
 /// The fixed facts the measures compare against.
 #[derive(Clone, Debug)]
 pub struct FormationGeometry {
-    desired: Vec<Vec2>,
+    desired: Vec<Vec3>,
     followers: Vec<usize>,
     range: SensingRange,
 }
@@ -31,7 +31,7 @@ impl FormationGeometry {
     }
 
     /// Mean and largest `||p_i - p_i^d(t)||` over followers, with the plan's `offset` at `t`.
-    pub fn formation_error(&self, positions: &[Vec2], offset: Vec2) -> (f64, f64) {
+    pub fn formation_error(&self, positions: &[Vec3], offset: Vec3) -> (f64, f64) {
         let errors = self
             .followers
             .iter()
@@ -41,7 +41,7 @@ impl FormationGeometry {
     }
 
     /// Mean `||g_ij - g^d_ij||` over the sensed edges (0 with no edge).
-    pub fn bearing_error(&self, positions: &[Vec2], edges: &[(usize, usize)]) -> f64 {
+    pub fn bearing_error(&self, positions: &[Vec3], edges: &[(usize, usize)]) -> f64 {
         let mut sum = 0.0;
         for &(i, j) in edges {
             let g = bearing(&(positions[j] - positions[i]));
@@ -64,13 +64,14 @@ mod tests {
     fn desired_formation_has_zero_errors_and_is_rigid() {
         let s = Scenario::from_toml(CASE_III, "t").unwrap();
         let g = FormationGeometry::new(&s);
-        let offset = Vec2::new(1.3, -0.4);
-        let pos: Vec<Vec2> = s.desired_positions().iter().map(|p| p + offset).collect();
+        let offset = Vec3::new(1.3, -0.4, 0.0);
+        let pos: Vec<Vec3> = s.desired_positions().iter().map(|p| p + offset).collect();
         let edges = g.range().edges(&pos);
         let (mean, max) = g.formation_error(&pos, offset);
         assert!(mean < 1e-15 && max < 1e-15);
         assert!(g.bearing_error(&pos, &edges) < 1e-15);
-        let mut monitor = swarm_model::rigidity::RigidityMonitor::new(pos.len(), g.followers());
+        let mut monitor =
+            swarm_model::rigidity::RigidityMonitor::new(pos.len(), g.followers(), s.dimension);
         let r = monitor.evaluate(&pos, &edges);
         assert!(!r.lost);
         assert!(r.log10_det > -3.0 && r.min_eigenvalue > 1e-3, "{r:?}");
@@ -80,9 +81,9 @@ mod tests {
     fn scaled_formation_keeps_bearings_but_not_positions() {
         let s = Scenario::from_toml(CASE_III, "t").unwrap();
         let g = FormationGeometry::new(&s);
-        let pos: Vec<Vec2> = s.desired_positions().iter().map(|p| p * 1.1).collect();
+        let pos: Vec<Vec3> = s.desired_positions().iter().map(|p| p * 1.1).collect();
         let edges = g.range().edges(&s.desired_positions());
         assert!(g.bearing_error(&pos, &edges) < 1e-15);
-        assert!(g.formation_error(&pos, Vec2::zeros()).0 > 0.05);
+        assert!(g.formation_error(&pos, Vec3::zeros()).0 > 0.05);
     }
 }

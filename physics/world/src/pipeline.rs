@@ -283,7 +283,7 @@ mod tests {
                     format_version: MESSAGE_FORMAT_VERSION,
                     agent_id: m.agent_id,
                     tick: m.tick,
-                    input: [0.1, 0.0],
+                    input: [0.1, 0.0, 0.0],
                     ..Command::default()
                 };
                 assert!(inbox.offer(i, &c, 0));

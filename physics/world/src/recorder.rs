@@ -9,13 +9,16 @@ use crate::pipeline::{FrameSink, OfferLog, Settled};
 use crate::timeseries::TimeSeries;
 use crate::timing::TickTiming;
 use serde::{Deserialize, Serialize};
-use swarm_model::geometry::{Vec2, LOG10_DET_FLOOR};
+use swarm_model::geometry::{Dimension, Vec3, LOG10_DET_FLOOR};
 use swarm_model::messages::{Command, Mode, QpStatus, MAX_NEIGHBOURS};
 use swarm_model::plan::Plan;
 use swarm_model::rigidity::{ConstructionOrder, RigidityMonitor};
 use swarm_model::scenario::Scenario;
 use swarm_model::sensing::RESERVED_MEAN_DEGREE;
-use swarm_model::{SensingGraph, SensingRange};
+use swarm_model::{InputLimit, SensingGraph, SensingRange};
+
+/// An input within this relative distance of its limit's edge counts as at the limit.
+const LIMIT_EDGE: f64 = 1e-6;
 
 /// A reference link that left sensing range.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -101,6 +104,14 @@ pub struct RunSummary {
     pub crowded_agent_ticks: u64,
     pub followers: Vec<FollowerCounts>,
     pub qp: QpCounts,
+    /// Agent-ticks whose applied input was on the edge of its input limit (a bound that
+    /// binds: thrust or tilt for a quadrotor, the box or ball otherwise).
+    #[serde(default)]
+    pub inputs_at_limit: u64,
+    /// Agent-ticks whose applied input was outside its limit: always 0 (physics admits no
+    /// command outside, and its brake and recovery ramp stay inside), counted to prove it.
+    #[serde(default)]
+    pub inputs_outside_limit: u64,
 }
 
 /// What the recorders need of one tick, copied out of the world and the command book so that
@@ -111,17 +122,17 @@ pub struct Frame {
     pub tick: u64,
     pub time: f64,
     /// By agent index.
-    pub positions: Vec<Vec2>,
+    pub positions: Vec<Vec3>,
     /// The sensing graph's edges at `positions`, `(i, j)`, `i < j`, in lexicographic order.
     pub edges: Vec<(usize, usize)>,
     /// The whole true state, by agent index.
     pub bodies: Vec<BodyState>,
     /// The inputs applied on the tick before (what neighbours sense as `last_input`).
-    pub last_inputs: Vec<Vec2>,
+    pub last_inputs: Vec<Vec3>,
     /// The commands physics holds this tick, by agent index; meaningless when `is_final`.
     pub commands: Vec<Command>,
     /// The inputs applied this tick and which they were; meaningless when `is_final`.
-    pub inputs: Vec<Vec2>,
+    pub inputs: Vec<Vec3>,
     pub applied: Vec<Applied>,
     /// Every command received this tick.
     pub offers: OfferLog,
@@ -136,18 +147,18 @@ impl Frame {
         Frame {
             tick: 0,
             time: 0.0,
-            positions: vec![Vec2::zeros(); agents],
+            positions: vec![Vec3::zeros(); agents],
             edges: Vec::with_capacity(agents * RESERVED_MEAN_DEGREE / 2),
             bodies: vec![
                 BodyState::DoubleIntegrator {
-                    position: Vec2::zeros(),
-                    velocity: Vec2::zeros(),
+                    position: Vec3::zeros(),
+                    velocity: Vec3::zeros(),
                 };
                 agents
             ],
-            last_inputs: vec![Vec2::zeros(); agents],
+            last_inputs: vec![Vec3::zeros(); agents],
             commands: vec![Command::default(); agents],
-            inputs: vec![Vec2::zeros(); agents],
+            inputs: vec![Vec3::zeros(); agents],
             applied: vec![Applied::Fresh; agents],
             offers: OfferLog::for_swarm(agents),
             is_final: false,
@@ -158,12 +169,12 @@ impl Frame {
     /// The bytes its buffers hold, as allocated (what a pool of frames costs).
     pub fn heap_bytes(&self) -> usize {
         let t = &self.timing;
-        self.positions.capacity() * std::mem::size_of::<Vec2>()
+        self.positions.capacity() * std::mem::size_of::<Vec3>()
             + self.edges.capacity() * std::mem::size_of::<(usize, usize)>()
             + self.bodies.capacity() * std::mem::size_of::<BodyState>()
-            + self.last_inputs.capacity() * std::mem::size_of::<Vec2>()
+            + self.last_inputs.capacity() * std::mem::size_of::<Vec3>()
             + self.commands.capacity() * std::mem::size_of::<Command>()
-            + self.inputs.capacity() * std::mem::size_of::<Vec2>()
+            + self.inputs.capacity() * std::mem::size_of::<Vec3>()
             + self.applied.capacity() * std::mem::size_of::<Applied>()
             + self.offers.heap_bytes()
             + (t.published_ns.capacity()
@@ -200,10 +211,14 @@ pub struct Recorder {
     ids: Vec<u32>,
     references: Vec<(usize, [usize; 2])>,
     record_every: u64,
-    positions: Vec<Vec2>,
+    /// Position components a row holds: 2 in the plane, 3 in space.
+    components: usize,
+    positions: Vec<Vec3>,
     edges: Vec<(usize, usize)>,
     /// Neighbours of each agent this tick.
     degree: Vec<u32>,
+    /// Each agent's input limit, if it has one.
+    limits: Vec<Option<InputLimit<3>>>,
     /// The previous tick's edges, to see topology changes.
     previous_edges: Vec<(usize, usize)>,
     links_up: Vec<[bool; 2]>,
@@ -235,6 +250,9 @@ impl Recorder {
         for a in &scenario.agents {
             columns.push(format!("x_{}", a.id));
             columns.push(format!("y_{}", a.id));
+            if scenario.dimension == Dimension::Space {
+                columns.push(format!("z_{}", a.id));
+            }
         }
         for &f in &followers {
             columns.push(format!("mode_{}", scenario.agents[f].id));
@@ -250,13 +268,19 @@ impl Recorder {
                 .filter_map(|&f| Some((f, scenario.agents[f].references?.indices)))
                 .collect(),
             record_every: scenario.record_every(),
-            positions: vec![Vec2::zeros(); n],
+            components: scenario.dimension.components(),
+            positions: vec![Vec3::zeros(); n],
             edges: Vec::new(),
             degree: vec![0; n],
+            limits: scenario
+                .agents
+                .iter()
+                .map(|a| InputLimit::for_dynamics(&scenario.input_bounds, a.dynamics))
+                .collect(),
             previous_edges: Vec::new(),
             links_up: vec![[true; 2]; followers.len()],
             modes: vec![Mode::Bearing; followers.len()],
-            monitor: RigidityMonitor::new(n, &followers)
+            monitor: RigidityMonitor::new(n, &followers, scenario.dimension)
                 .anticipating(SensingRange::new(scenario.sensing.lambda)),
             construction: ConstructionOrder::new(
                 &scenario
@@ -296,6 +320,7 @@ impl Recorder {
         let (topology_changed, edge_lost) = self.update_edges(&frame.edges);
         if !frame.is_final {
             self.count_neighbours();
+            self.count_limits(&frame.inputs);
         }
         let topology_changed = topology_changed || self.observed == 0;
         let (fe_mean, fe_max) = self
@@ -331,7 +356,7 @@ impl Recorder {
             let mut row = Vec::with_capacity(self.series.columns.len());
             row.extend([t, fe_mean, be, self.last_log10_det, self.last_lambda_min]);
             for p in &self.positions {
-                row.extend([p.x, p.y]);
+                row.extend_from_slice(&p.as_slice()[..self.components]);
             }
             row.extend(self.modes.iter().map(|&m| f64::from(m as u8)));
             self.series.rows.push(row);
@@ -425,6 +450,20 @@ impl Recorder {
         }
     }
 
+    fn count_limits(&mut self, inputs: &[Vec3]) {
+        let s = &mut self.summary;
+        for (limit, &u) in self.limits.iter().zip(inputs) {
+            let Some(limit) = limit else { continue };
+            if !limit.admits(u) {
+                s.inputs_outside_limit += 1;
+            } else if !limit.contains(u * (1.0 + LIMIT_EDGE)) {
+                // Every limit holds zero inside, so a point on its edge leaves it when pushed
+                // outwards from zero.
+                s.inputs_at_limit += 1;
+            }
+        }
+    }
+
     fn count_commands(&mut self, commands: &[Command]) {
         for (k, &(f, _)) in self.references.iter().enumerate() {
             let d = &commands[f].diagnostics;
@@ -503,10 +542,10 @@ pub fn summary_from_series(scenario: &Scenario, series: &TimeSeries) -> RunSumma
     let mut recorder = Recorder::new(scenario);
     let every = recorder.record_every;
     let column = |name: String| series.column(&name);
-    let xy: Vec<(Option<usize>, Option<usize>)> = scenario
+    let xyz: Vec<[Option<usize>; 3]> = scenario
         .agents
         .iter()
-        .map(|a| (column(format!("x_{}", a.id)), column(format!("y_{}", a.id))))
+        .map(|a| ["x", "y", "z"].map(|axis| column(format!("{axis}_{}", a.id))))
         .collect();
     let modes: Vec<Option<usize>> = scenario
         .agents
@@ -515,14 +554,15 @@ pub fn summary_from_series(scenario: &Scenario, series: &TimeSeries) -> RunSumma
         .collect();
     let t = series.column("t");
     let mut frame = Frame::new(n);
-    let mut graph = SensingGraph::with_capacity(SensingRange::new(scenario.sensing.lambda), n);
+    let range = SensingRange::new(scenario.sensing.lambda);
+    let mut graph = SensingGraph::with_capacity(range, n, scenario.dimension);
     for (k, row) in series.rows.iter().enumerate() {
         frame.tick = k as u64 * every;
         frame.time = t.map_or(0.0, |c| row[c]);
         frame.is_final = k + 1 == series.rows.len();
-        for (i, &(x, y)) in xy.iter().enumerate() {
-            if let (Some(x), Some(y)) = (x, y) {
-                frame.positions[i] = Vec2::new(row[x], row[y]);
+        for (i, columns) in xyz.iter().enumerate() {
+            if let [Some(x), Some(y), z] = *columns {
+                frame.positions[i] = Vec3::new(row[x], row[y], z.map_or(0.0, |z| row[z]));
             }
             frame.commands[i].diagnostics.mode = match modes[i].map(|c| row[c]) {
                 Some(1.0) => Mode::Rigidity,

@@ -6,14 +6,14 @@ use swarm_model::messages::{
     Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
 };
 use swarm_model::scenario::Scenario;
-use swarm_model::{SensingGraph, SensingRange, Vec2};
+use swarm_model::{SensingGraph, SensingRange, Vec3};
 
 #[derive(Clone, Copy, Debug)]
 struct Disturbance {
     agent: usize,
     start: f64,
     end: f64,
-    velocity: Vec2,
+    velocity: Vec3,
 }
 
 /// The swarm's true state at tick `tick`, time `tick * dt`.
@@ -23,15 +23,15 @@ pub struct World {
     dt: f64,
     /// The bodies' positions and the sensing graph on them, rebuilt whenever the bodies move
     /// (through a grid: each pair near enough to matter is tested once).
-    positions: Vec<Vec2>,
+    positions: Vec<Vec3>,
     /// The bodies' velocities, computed once per step (a differential drive's takes a sine and
     /// a cosine), not once per neighbour that senses it.
-    velocities: Vec<Vec2>,
+    velocities: Vec<Vec3>,
     graph: SensingGraph,
     ids: Vec<u32>,
     has_gps: Vec<bool>,
     bodies: Vec<BodyState>,
-    last_inputs: Vec<Vec2>,
+    last_inputs: Vec<Vec3>,
     disturbances: Vec<Disturbance>,
 }
 
@@ -44,7 +44,7 @@ impl World {
             dt: scenario.simulation.dt,
             positions: Vec::with_capacity(scenario.agents.len()),
             velocities: Vec::with_capacity(scenario.agents.len()),
-            graph: SensingGraph::with_capacity(range, scenario.agents.len()),
+            graph: SensingGraph::with_capacity(range, scenario.agents.len(), scenario.dimension),
             ids: scenario.ids(),
             has_gps: scenario.agents.iter().map(|a| a.is_leader()).collect(),
             bodies: scenario
@@ -52,7 +52,7 @@ impl World {
                 .iter()
                 .map(|a| BodyState::new(a.dynamics, a.initial_position, a.initial_velocity))
                 .collect(),
-            last_inputs: vec![Vec2::zeros(); scenario.agents.len()],
+            last_inputs: vec![Vec3::zeros(); scenario.agents.len()],
             // Validation guarantees every disturbance names an agent of the swarm.
             disturbances: scenario
                 .disturbances
@@ -62,7 +62,7 @@ impl World {
                         agent: scenario.index_of(d.agent)?,
                         start: d.start,
                         end: d.end,
-                        velocity: Vec2::new(d.velocity[0], d.velocity[1]),
+                        velocity: d.velocity,
                     })
                 })
                 .collect(),
@@ -86,7 +86,7 @@ impl World {
     /// Puts the world in the state of a recorded tick (bodies and the inputs applied on the
     /// tick before, which neighbours sense), so that [`World::sense`] gives what was sensed then.
     /// `bodies` and `last_inputs` must be sized for this world.
-    pub fn restore(&mut self, tick: u64, bodies: &[BodyState], last_inputs: &[Vec2]) {
+    pub fn restore(&mut self, tick: u64, bodies: &[BodyState], last_inputs: &[Vec3]) {
         self.tick = tick;
         self.bodies.copy_from_slice(bodies);
         self.last_inputs.copy_from_slice(last_inputs);
@@ -99,7 +99,7 @@ impl World {
     }
 
     /// The inputs applied on the previous tick, by agent index.
-    pub fn last_inputs(&self) -> &[Vec2] {
+    pub fn last_inputs(&self) -> &[Vec3] {
         &self.last_inputs
     }
 
@@ -124,7 +124,7 @@ impl World {
         &self.bodies
     }
 
-    pub fn position(&self, i: usize) -> Vec2 {
+    pub fn position(&self, i: usize) -> Vec3 {
         self.bodies[i].position()
     }
 
@@ -142,7 +142,7 @@ impl World {
         out.own_heading = me.heading();
         out.own_speed = me.speed();
         out.has_own_position = u32::from(self.has_gps[i]);
-        out.own_position = if self.has_gps[i] { p.into() } else { [0.0; 2] };
+        out.own_position = if self.has_gps[i] { p.into() } else { [0.0; 3] };
         // The neighbours' indices, ascending; past MAX_NEIGHBOURS the next one replaces the
         // farthest kept, if it is nearer.
         let mut found = [0u32; MAX_NEIGHBOURS];
@@ -184,10 +184,10 @@ impl World {
     }
 
     /// Integrates every body over one step with `inputs` (by agent index) held constant.
-    pub fn step(&mut self, inputs: &[Vec2]) {
+    pub fn step(&mut self, inputs: &[Vec3]) {
         let t = self.time();
         for (i, body) in self.bodies.iter_mut().enumerate() {
-            let mut drift = Vec2::zeros();
+            let mut drift = Vec3::zeros();
             for d in &self.disturbances {
                 if d.agent == i && t >= d.start && t < d.end {
                     drift += d.velocity;
@@ -219,7 +219,7 @@ mod tests {
         assert_eq!(m.has_own_position, 0);
         let n3 = m.neighbour(3).unwrap();
         let expected = w.position(s.index_of(3).unwrap()) - w.position(seven);
-        assert_eq!(Vec2::from(n3.relative_position), expected);
+        assert_eq!(Vec3::from(n3.relative_position), expected);
         w.sense(0, &mut m);
         assert_eq!(m.has_own_position, 1);
     }
@@ -231,11 +231,11 @@ mod tests {
         let three = s.index_of(3).unwrap();
         let six = s.index_of(6).unwrap();
         let (p3, p6) = (w.position(three), w.position(six));
-        let zero = vec![Vec2::zeros(); w.len()];
+        let zero = vec![Vec3::zeros(); w.len()];
         w.step(&zero);
         let dt = s.simulation.dt;
-        let v0 = Vec2::new(0.25, 0.0);
-        assert!((w.position(three) - (p3 + (v0 + Vec2::new(-0.25, 0.2)) * dt)).norm() < 1e-15);
+        let v0 = Vec3::new(0.25, 0.0, 0.0);
+        assert!((w.position(three) - (p3 + (v0 + Vec3::new(-0.25, 0.2, 0.0)) * dt)).norm() < 1e-15);
         assert!((w.position(six) - (p6 + v0 * dt)).norm() < 1e-15);
         assert_eq!(w.tick(), 1);
     }
@@ -249,14 +249,14 @@ mod tests {
         for k in 0..40 {
             let a = k as f64 * 0.7;
             let r = 0.5 + 0.02 * k as f64;
-            let pos = p0 + Vec2::new(a.cos(), a.sin()) * r;
+            let pos = p0 + Vec3::new(a.cos(), a.sin(), 0.0) * r;
             w.bodies.push(BodyState::DoubleIntegrator {
                 position: pos,
-                velocity: Vec2::zeros(),
+                velocity: Vec3::zeros(),
             });
             w.ids.push(100 + k);
             w.has_gps.push(false);
-            w.last_inputs.push(Vec2::zeros());
+            w.last_inputs.push(Vec3::zeros());
         }
         w.moved();
         let mut m = Measurement::default();
@@ -274,7 +274,7 @@ mod tests {
         let farthest_kept = m
             .neighbours()
             .iter()
-            .map(|n| Vec2::from(n.relative_position).norm())
+            .map(|n| Vec3::from(n.relative_position).norm())
             .fold(0.0, f64::max);
         assert!((farthest_kept - dists[MAX_NEIGHBOURS - 1]).abs() < 1e-12);
     }

@@ -1,7 +1,8 @@
 use super::*;
 use proptest::prelude::*;
+use swarm_types::Vec2;
 
-fn problem(u: (f64, f64), a: (f64, f64), c: f64, bound: Option<f64>) -> QpProblem {
+fn problem(u: (f64, f64), a: (f64, f64), c: f64, bound: Option<f64>) -> QpProblem<2> {
     QpProblem {
         nominal: Vec2::new(u.0, u.1),
         constraint: HalfSpace {
@@ -17,14 +18,14 @@ fn problem(u: (f64, f64), a: (f64, f64), c: f64, bound: Option<f64>) -> QpProble
     }
 }
 
-fn in_ball_problem(u: (f64, f64), a: (f64, f64), c: f64, r: f64) -> QpProblem {
+fn in_ball_problem(u: (f64, f64), a: (f64, f64), c: f64, r: f64) -> QpProblem<2> {
     QpProblem {
         bounds: Some(InputLimit::Norm { radius: r }),
         ..problem(u, a, c, None)
     }
 }
 
-fn the_box(p: &QpProblem) -> Option<InputBox> {
+fn the_box(p: &QpProblem<2>) -> Option<InputBox<2>> {
     match p.bounds {
         Some(InputLimit::Box(b)) => Some(b),
         _ => None,
@@ -32,7 +33,7 @@ fn the_box(p: &QpProblem) -> Option<InputBox> {
 }
 
 /// KKT conditions of `min 1/2|q - u|^2, a.q >= c, lo <= q <= hi` at `q`, to `tol`.
-fn assert_kkt(p: &QpProblem, q: Vec2, tol: f64) {
+fn assert_kkt(p: &QpProblem<2>, q: Vec2, tol: f64) {
     let a = p.constraint.normal;
     let c = p.constraint.offset;
     let slack = a.dot(&q) - c;
@@ -65,7 +66,7 @@ fn assert_kkt(p: &QpProblem, q: Vec2, tol: f64) {
 
 /// KKT conditions of `min 1/2|q - u|^2, a.q >= c, |q| <= r` at `q`, to `tol`:
 /// `q - u = l a - m q` with `l, m >= 0`, each zero unless its constraint binds.
-fn assert_ball_kkt(p: &QpProblem, q: Vec2, r: f64, tol: f64) {
+fn assert_ball_kkt(p: &QpProblem<2>, q: Vec2, r: f64, tol: f64) {
     let (a, c) = (p.constraint.normal, p.constraint.offset);
     let slack = a.dot(&q) - c;
     assert!(slack >= -tol, "infeasible: slack {slack}");
@@ -118,7 +119,7 @@ proptest! {
         let exact = ProjectionSolver.solve(&p);
         prop_assert!(exact.converged());
         assert_ball_kkt(&p, exact.input, r, 1e-9);
-        let mut clarabel = ClarabelQp::new(Some(BoundShape::Norm)).unwrap();
+        let mut clarabel = ClarabelQp::new(Some(LimitKind::Norm)).unwrap();
         let got = clarabel.solve(&p);
         prop_assert!(got.converged());
         // The interior point stops short of the cone's boundary by up to ~5e-6 here.
@@ -156,7 +157,7 @@ proptest! {
         let exact = ProjectionSolver.solve(&p);
         prop_assert!(exact.converged());
         assert_kkt(&p, exact.input, 1e-9);
-        let mut clarabel = ClarabelQp::new(Some(BoundShape::Box)).unwrap();
+        let mut clarabel = ClarabelQp::new(Some(LimitKind::Box)).unwrap();
         let got = clarabel.solve(&p);
         prop_assert!(got.converged());
         prop_assert!((got.input - exact.input).norm() < 1e-6, "{:?} vs {:?}", got.input, exact.input);
@@ -225,7 +226,7 @@ fn each_case_of_the_ball_is_the_closed_form() {
 #[test]
 fn a_clarabel_built_for_one_shape_refuses_another() {
     let boxed = problem((0.0, 0.0), (1.0, 0.0), 0.5, Some(1.0));
-    let got = ClarabelQp::new(Some(BoundShape::Norm))
+    let got = ClarabelQp::new(Some(LimitKind::Norm))
         .unwrap()
         .solve(&boxed);
     assert_eq!(got.status, QpStatus::DataRejected);
@@ -245,7 +246,74 @@ fn box_problem_that_jams_clarabel_at_default_step_fraction() {
         Some(2.142264726635516),
     );
     let exact = ProjectionSolver.solve(&p);
-    let got = ClarabelQp::new(Some(BoundShape::Box)).unwrap().solve(&p);
+    let got = ClarabelQp::new(Some(LimitKind::Box)).unwrap().solve(&p);
     assert!(got.converged());
     assert!((got.input - exact.input).norm() < 1e-6);
+}
+
+fn space_problem(
+    u: (f64, f64, f64),
+    a: (f64, f64, f64),
+    c: f64,
+    bounds: Option<InputLimit<3>>,
+) -> QpProblem<3> {
+    use swarm_types::Vec3;
+    QpProblem {
+        nominal: Vec3::new(u.0, u.1, u.2),
+        constraint: HalfSpace {
+            normal: Vec3::new(a.0, a.1, a.2),
+            offset: c,
+        },
+        bounds,
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(1000))]
+
+    /// In space, for each shape of bounds (none, a box, a ball), the exact minimiser is
+    /// feasible and Clarabel, an independent interior-point method, finds the same point.
+    #[test]
+    fn in_space_clarabel_agrees_with_the_exact_projection(
+        u in (-3.0f64..3.0, -3.0f64..3.0, -3.0f64..3.0),
+        a in (-2.0f64..2.0, -2.0f64..2.0, -2.0f64..2.0),
+        c in -3.0f64..3.0,
+        m in 0.5f64..3.0,
+        shape in 0usize..4,
+        tilt in 10.0f64..60.0,
+    ) {
+        use swarm_types::Vec3;
+        use swarm_types::bounds::ThrustLimit;
+        use swarm_types::config::QuadrotorBounds;
+        let bounds = match shape {
+            0 => None,
+            1 => Some(InputLimit::Box(InputBox { lower: Vec3::new(-m, -m, -0.5 * m), upper: Vec3::new(m, 0.5 * m, m) })),
+            2 => Some(InputLimit::Norm { radius: m }),
+            // A 32 g vehicle with 1.1 to 4 times its weight of thrust.
+            _ => Some(InputLimit::Thrust(ThrustLimit::new(&QuadrotorBounds {
+                mass: 0.032,
+                max_thrust: 0.032 * 9.81 * (1.1 + m),
+                min_thrust: 0.05,
+                max_tilt_deg: tilt,
+            }))),
+        };
+        let p = space_problem(u, a, c, bounds);
+        prop_assume!(p.constraint.normal.norm() > 1e-2);
+        prop_assume!(is_feasible(&p.constraint, p.bounds.as_ref()));
+        let best = p.bounds.map_or(f64::INFINITY, |b| {
+            p.constraint.normal.dot(&best_in_bounds(&p.constraint, &b, p.nominal))
+        });
+        prop_assume!(best > c + 1e-3);
+        let exact = ProjectionSolver.solve(&p);
+        prop_assert!(exact.converged());
+        prop_assert!(p.constraint.normal.dot(&exact.input) >= c - 1e-9);
+        prop_assert!(p.bounds.is_none_or(|b| b.admits(exact.input)));
+        let mut clarabel = ClarabelQp::<3>::new(p.bounds.map(|b| b.kind())).unwrap();
+        let got = clarabel.solve(&p);
+        prop_assert!(got.converged());
+        let tol = if shape >= 2 { 1e-5 } else { 1e-6 };
+        prop_assert!((got.input - exact.input).norm() < tol, "{:?} vs {:?}", got.input, exact.input);
+        // Nothing feasible is nearer the nominal input: the exact answer is the minimiser.
+        prop_assert!((exact.input - p.nominal).norm() <= (got.input - p.nominal).norm() + tol);
+    }
 }

@@ -14,6 +14,7 @@ fn scenario() -> Scenario {
             max_accel: 1.0,
             max_turn_rate: 3.0,
         }),
+        quadrotor: None,
     };
     s
 }
@@ -23,7 +24,7 @@ fn command(s: &Scenario, agent: usize, tick: u64, input: [f64; 2]) -> Command {
         format_version: MESSAGE_FORMAT_VERSION,
         agent_id: s.agents[agent].id,
         tick,
-        input,
+        input: [input[0], input[1], 0.0],
         ..Command::default()
     }
 }
@@ -31,7 +32,7 @@ fn command(s: &Scenario, agent: usize, tick: u64, input: [f64; 2]) -> Command {
 fn bodies(s: &Scenario) -> Vec<BodyState> {
     s.agents
         .iter()
-        .map(|a| BodyState::new(a.dynamics, a.initial_position, Vec2::new(1.0, 0.5)))
+        .map(|a| BodyState::new(a.dynamics, a.initial_position, Vec3::new(1.0, 0.5, 0.0)))
         .collect()
 }
 
@@ -45,13 +46,13 @@ fn accepts_the_ticks_command_and_holds_it_on_a_miss() {
         .offer(0, 5, 0.005, &command(&s, 0, 5, [0.5, -0.5]))
         .is_ok());
     book.settle(5, 0.005, &b);
-    assert_eq!(book.inputs()[0], Vec2::new(0.5, -0.5));
+    assert_eq!(book.inputs()[0], Vec3::new(0.5, -0.5, 0.0));
     assert_eq!(book.counts[0].accepted, 1);
     // Agents that sent nothing missed the tick and keep their previous (zero) input.
     assert_eq!(book.counts[1].deadline_misses, 1);
     book.begin_tick();
     book.settle(6, 0.006, &b);
-    assert_eq!(book.inputs()[0], Vec2::new(0.5, -0.5), "held");
+    assert_eq!(book.inputs()[0], Vec3::new(0.5, -0.5, 0.0), "held");
     assert_eq!(book.counts[0].deadline_misses, 1);
 }
 
@@ -129,7 +130,7 @@ fn safe_stop_after_too_many_misses_then_recovery() {
     // Leaving the safe stop is smooth: from the brake to the command over the ramp, then the
     // command itself.
     let brake = expected;
-    let target = Vec2::new(0.2, 0.0);
+    let target = Vec3::new(0.2, 0.0, 0.0);
     let ramp = (RECOVERY_RAMP_S / s.simulation.dt).round() as u64;
     let first = book.inputs()[0];
     assert!(
@@ -161,11 +162,11 @@ fn safe_stop_after_too_many_misses_then_recovery() {
 #[test]
 fn the_safe_stop_of_a_differential_drive_robot_stops_turning_and_stays_in_bounds() {
     let body = BodyState::DifferentialDrive {
-        position: Vec2::zeros(),
+        position: Vec3::zeros(),
         speed: 3.0,
         heading: 0.4,
     };
-    assert_eq!(safe_stop_input(&body), Vec2::new(-6.0, 0.0));
+    assert_eq!(safe_stop_input(&body), Vec3::new(-6.0, 0.0, 0.0));
     let s = scenario();
     let dd = s
         .agents
@@ -174,7 +175,10 @@ fn the_safe_stop_of_a_differential_drive_robot_stops_turning_and_stays_in_bounds
         .expect("case (iii) has differential-drive robots");
     let limits =
         InputLimit::for_dynamics(&s.input_bounds, DynamicsKind::DifferentialDrive).unwrap();
-    assert_eq!(limits.clamp(safe_stop_input(&body)), Vec2::new(-1.0, 0.0));
+    assert_eq!(
+        limits.clamp(safe_stop_input(&body)),
+        Vec3::new(-1.0, 0.0, 0.0)
+    );
     assert!(dd > 0);
 }
 
@@ -257,7 +261,7 @@ fn next_tick_actuation_applies_each_decision_one_tick_later_and_coasts_on_it() {
     offer(&mut book, 0, 0.1);
     assert_eq!(
         book.inputs()[0],
-        Vec2::zeros(),
+        Vec3::zeros(),
         "nothing decided before tick 0"
     );
     assert_eq!(book.applied()[0], Applied::Held);
@@ -268,20 +272,20 @@ fn next_tick_actuation_applies_each_decision_one_tick_later_and_coasts_on_it() {
     offer(&mut book, 1, 0.2);
     assert_eq!(
         book.inputs()[0],
-        Vec2::new(0.1, 0.0),
+        Vec3::new(0.1, 0.0, 0.0),
         "tick 0's command acts at tick 1"
     );
     assert_eq!(book.applied()[0], Applied::Fresh);
     // Physics stalls: the decision that was due (tick 1's) acts, and keeps acting.
     book.coast(&b);
-    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
+    assert_eq!(book.inputs()[0], Vec3::new(0.2, 0.0, 0.0));
     book.coast(&b);
-    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
+    assert_eq!(book.inputs()[0], Vec3::new(0.2, 0.0, 0.0));
     assert_eq!(book.applied()[0], Applied::Coasted);
     // A miss is decided as a hold and acts a tick later too.
     book.begin_tick();
     book.settle(4, 0.0, &b);
-    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
+    assert_eq!(book.inputs()[0], Vec3::new(0.2, 0.0, 0.0));
     assert_eq!(
         book.applied()[0],
         Applied::Held,
@@ -293,7 +297,7 @@ fn next_tick_actuation_applies_each_decision_one_tick_later_and_coasts_on_it() {
         Applied::Held,
         "tick 4's hold acts at tick 5"
     );
-    assert_eq!(book.inputs()[0], Vec2::new(0.2, 0.0));
+    assert_eq!(book.inputs()[0], Vec3::new(0.2, 0.0, 0.0));
 }
 
 #[test]

@@ -1,12 +1,14 @@
-//! `orchestrator generate`: a bearing-rigid leader-follower swarm of any size, grown by
-//! Henneberg vertex additions on a triangular lattice: every new follower is placed next to
-//! two already placed agents that are themselves neighbours, so it sees them at 60 degrees
+//! `orchestrator generate`: a bearing-rigid leader-follower swarm of any size, in the plane or
+//! in space, grown by Henneberg vertex additions on a lattice ([`lattice`]): every new follower
+//! is placed next to two already placed agents, so it sees them at 60 to 120 degrees
 //! (non-parallel) and well within sensing range. The leaders follow an endless circle, so a
 //! run can last hours. The same seed gives the same scenario on every machine.
 
-use std::collections::BTreeSet;
+mod lattice;
+
+use lattice::{Lattice, FLIGHT_HEIGHT};
 use std::fmt::Write as _;
-use swarm_model::Scenario;
+use swarm_model::{Dimension, Scenario};
 
 /// What to generate.
 #[derive(Clone, Debug)]
@@ -17,10 +19,11 @@ pub struct SwarmSpec {
     /// Seconds; the plan is endless, so any duration works.
     pub duration: f64,
     pub solver: String,
+    /// In space every follower is a double integrator; in the plane a third are differential
+    /// drives.
+    pub dimension: Dimension,
 }
 
-/// Lattice spacing (m): references at 1 m, well inside `R_crit` = 1.75 m.
-const SPACING: f64 = 1.0;
 /// Largest jitter of a desired position (m), so the formation is not perfectly regular.
 const JITTER: f64 = 0.05;
 /// Largest initial offset from the desired position (m), per axis.
@@ -49,81 +52,6 @@ impl SplitMix {
     }
 }
 
-type Site = (i32, i32);
-
-fn position((a, b): Site) -> (f64, f64) {
-    (
-        SPACING * (a as f64 + 0.5 * b as f64),
-        SPACING * b as f64 * 0.75f64.sqrt(),
-    )
-}
-
-const NEIGHBOURS: [Site; 6] = [(1, 0), (0, 1), (-1, 1), (-1, 0), (0, -1), (1, -1)];
-
-fn adjacent((a, b): Site) -> impl Iterator<Item = Site> {
-    NEIGHBOURS.iter().map(move |(da, db)| (a + da, b + db))
-}
-
-/// Two placed lattice neighbours of `s` that are not opposite each other (so their bearings
-/// from `s` are 60 or 120 degrees apart), preferring adjacent ones (60 degrees).
-fn reference_pair(s: Site, taken: &BTreeSet<Site>) -> Option<[Site; 2]> {
-    let around: Vec<usize> = (0..6).filter(|&k| taken.contains(&step(s, k))).collect();
-    let mut best = None;
-    for (i, &a) in around.iter().enumerate() {
-        for &b in &around[i + 1..] {
-            match (b - a).min(6 + a - b) {
-                1 => return Some([step(s, a), step(s, b)]),
-                2 if best.is_none() => best = Some([step(s, a), step(s, b)]),
-                _ => {}
-            }
-        }
-    }
-    best
-}
-
-fn step((a, b): Site, k: usize) -> Site {
-    (a + NEIGHBOURS[k].0, b + NEIGHBOURS[k].1)
-}
-
-/// Grows `n` sites: two adjacent seeds, then each new site is attached to two placed,
-/// non-opposite neighbours (returned with it). Candidates nearer the centre are preferred (a
-/// compact swarm keeps neighbour counts low), with random ties so seeds give different shapes.
-fn grow(n: usize, rng: &mut SplitMix) -> Vec<(Site, Option<[Site; 2]>)> {
-    let mut placed = vec![((0, 0), None), ((1, 0), None)];
-    let mut taken: BTreeSet<Site> = placed.iter().map(|&(s, _)| s).collect();
-    // Kept as the swarm grows rather than recomputed from every placed site (which made
-    // 4 096 agents take minutes): the open sites next to the swarm, and the sum of the placed
-    // positions, added in placement order as the full sum would be.
-    let mut frontier: BTreeSet<Site> = BTreeSet::new();
-    let mut sum = (0.0, 0.0);
-    for &(s, _) in &placed {
-        frontier.extend(adjacent(s).filter(|a| !taken.contains(a)));
-        let (x, y) = position(s);
-        sum = (sum.0 + x, sum.1 + y);
-    }
-    while placed.len() < n {
-        let centre = (sum.0 / placed.len() as f64, sum.1 / placed.len() as f64);
-        let mut candidates: Vec<(f64, Site, [Site; 2])> = frontier
-            .iter()
-            .filter_map(|&s| reference_pair(s, &taken).map(|pair| (s, pair)))
-            .map(|(s, pair)| {
-                let (x, y) = position(s);
-                let d = ((x - centre.0).powi(2) + (y - centre.1).powi(2)).sqrt();
-                (d + 0.6 * (rng.symmetric() + 1.0), s, pair)
-            })
-            .collect();
-        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let (_, site, pair) = candidates[0];
-        taken.insert(site);
-        frontier.remove(&site);
-        frontier.extend(adjacent(site).filter(|a| !taken.contains(a)));
-        let (x, y) = position(site);
-        sum = (sum.0 + x, sum.1 + y);
-        placed.push((site, Some(pair)));
-    }
-    placed
-}
-
 /// A swarm that cannot be generated.
 #[derive(Debug, thiserror::Error)]
 pub enum GenerateError {
@@ -134,6 +62,12 @@ pub enum GenerateError {
     /// The generator wrote a scenario validation refuses: a bug of the generator.
     #[error("the generated scenario does not validate")]
     Invalid(#[from] swarm_model::ScenarioError),
+}
+
+/// `[x, y]` or `[x, y, z]` to four decimals.
+fn vector(components: &[f64]) -> String {
+    let parts: Vec<String> = components.iter().map(|x| format!("{x:.4}")).collect();
+    format!("[{}]", parts.join(", "))
 }
 
 /// The scenario text. It passes the same validation as a hand-written scenario.
@@ -148,15 +82,17 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
         });
     }
     let mut rng = SplitMix(spec.seed);
-    let sites = grow(spec.agents, &mut rng);
-    let id_of = |site: Site| sites.iter().position(|&(s, _)| s == site).expect("placed") + 1;
+    let lattice = Lattice(spec.dimension);
+    let sites = lattice.grow(spec.agents, &mut rng);
+    let id_of = |site| sites.iter().position(|&(s, _)| s == site).expect("placed") + 1;
     let extent = sites
         .iter()
         .map(|&(s, _)| {
-            let (x, y) = position(s);
+            let [x, y, _] = lattice.position(s);
             (x * x + y * y).sqrt()
         })
         .fold(0.0, f64::max);
+    let space = spec.dimension == Dimension::Space;
     let radius = (4.0 * extent).max(10.0);
     let mut t = String::new();
     let _ = writeln!(
@@ -166,11 +102,18 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
         spec.agents, spec.leaders, spec.seed
     );
     let _ = writeln!(t, "name = \"swarm-{}-seed{}\"", spec.agents, spec.seed);
-    let _ = writeln!(
+    let _ =
+        writeln!(
         t,
-        "description = \"{} agents ({} leaders), mixed dynamics, circle of radius {radius:.1} m at 0.2 m/s.\"\n",
-        spec.agents, spec.leaders
+        "description = \"{} agents ({} leaders), {}, circle of radius {radius:.1} m at 0.2 m/s.\"",
+        spec.agents,
+        spec.leaders,
+        if space { "double integrators in space" } else { "mixed dynamics" }
     );
+    if space {
+        let _ = writeln!(t, "dimension = 3");
+    }
+    t.push('\n');
     let _ = writeln!(
         t,
         "[simulation]\ndt = 0.001\nduration = {:?}\nrecord_period = 0.01\n\n\
@@ -182,33 +125,32 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
          [plan]\nkind = \"circle\"\nradius = {radius:.1}\nspeed = 0.2\nstart_heading_deg = 0.0\n",
         spec.duration, spec.solver
     );
+    let components = spec.dimension.components();
     for (k, &(site, pair)) in sites.iter().enumerate() {
-        let (x, y) = position(site);
+        let mut p = lattice.position(site);
+        p[2] += if space { FLIGHT_HEIGHT } else { 0.0 };
         let leader = k < spec.leaders;
-        let (jx, jy) = if leader {
-            (0.0, 0.0)
-        } else {
-            (JITTER * rng.symmetric(), JITTER * rng.symmetric())
-        };
+        if !leader {
+            (0..components).for_each(|c| p[c] += JITTER * rng.symmetric());
+        }
         let _ = writeln!(
             t,
-            "[[agents]]\nid = {}\nrole = \"{}\"\ndesired = [{:.4}, {:.4}]",
+            "[[agents]]\nid = {}\nrole = \"{}\"\ndesired = {}",
             k + 1,
             if leader { "leader" } else { "follower" },
-            x + jx,
-            y + jy
+            vector(&p[..components])
         );
         if !leader {
-            let dynamics = if rng.below(3) == 0 {
-                "differential-drive"
-            } else {
+            let dynamics = if space || rng.below(3) != 0 {
                 "double-integrator"
+            } else {
+                "differential-drive"
             };
+            let offset: Vec<f64> = (0..components).map(|_| OFFSET * rng.symmetric()).collect();
             let _ = writeln!(
                 t,
-                "dynamics = \"{dynamics}\"\ninitial_offset = [{:.4}, {:.4}]",
-                OFFSET * rng.symmetric(),
-                OFFSET * rng.symmetric()
+                "dynamics = \"{dynamics}\"\ninitial_offset = {}",
+                vector(&offset)
             );
             // The Henneberg pair itself: 1 m away, 60 or 120 degrees apart.
             if let Some([a, b]) = pair {
@@ -224,6 +166,7 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::BTreeSet;
 
     fn spec(agents: usize, seed: u64) -> SwarmSpec {
         SwarmSpec {
@@ -232,33 +175,77 @@ mod tests {
             seed,
             duration: 20.0,
             solver: "projection".into(),
+            dimension: Dimension::Plane,
+        }
+    }
+
+    fn in_space(agents: usize, seed: u64) -> SwarmSpec {
+        SwarmSpec {
+            dimension: Dimension::Space,
+            ..spec(agents, seed)
         }
     }
 
     #[test]
     fn every_follower_is_a_henneberg_vertex_addition() {
-        let mut rng = SplitMix(7);
-        let sites = grow(40, &mut rng);
-        for (k, &(s, pair)) in sites.iter().enumerate().skip(2) {
-            let earlier: BTreeSet<Site> = sites[..k].iter().map(|&(s, _)| s).collect();
-            let [a, b] = pair.expect("followers have a pair");
-            assert!(
-                earlier.contains(&a) && earlier.contains(&b),
-                "site {k}: references placed before it"
-            );
-            assert!(
-                adjacent(s).any(|t| t == a) && adjacent(s).any(|t| t == b),
-                "site {k}: 1 m away"
-            );
-            let (pa, pb, ps) = (position(a), position(b), position(s));
-            let cross = (pa.0 - ps.0) * (pb.1 - ps.1) - (pa.1 - ps.1) * (pb.0 - ps.0);
-            assert!(
-                cross.abs() > 0.8,
-                "site {k}: bearings 60 or 120 degrees apart (sin = {cross})"
-            );
+        for dimension in [Dimension::Plane, Dimension::Space] {
+            let lattice = Lattice(dimension);
+            let mut rng = SplitMix(7);
+            let sites = lattice.grow(60, &mut rng);
+            for (k, &(s, pair)) in sites.iter().enumerate().skip(2) {
+                let earlier: BTreeSet<_> = sites[..k].iter().map(|&(s, _)| s).collect();
+                let [a, b] = pair.expect("followers have a pair");
+                assert!(
+                    earlier.contains(&a) && earlier.contains(&b),
+                    "site {k}: references placed before it"
+                );
+                assert!(
+                    lattice.adjacent(s).any(|t| t == a) && lattice.adjacent(s).any(|t| t == b),
+                    "site {k}: one spacing away"
+                );
+                let unit = |p: [f64; 3], q: [f64; 3]| {
+                    let v = swarm_model::Vec3::from(p) - swarm_model::Vec3::from(q);
+                    v / v.norm()
+                };
+                let ps = lattice.position(s);
+                let (ga, gb) = (unit(lattice.position(a), ps), unit(lattice.position(b), ps));
+                let sin = ga.cross(&gb).norm();
+                assert!(
+                    sin > 0.8,
+                    "site {k}: bearings 60 to 120 degrees apart (sin = {sin})"
+                );
+            }
+            let unique: BTreeSet<_> = sites.iter().map(|&(s, _)| s).collect();
+            assert_eq!(unique.len(), 60);
         }
-        let unique: BTreeSet<Site> = sites.iter().map(|&(s, _)| s).collect();
-        assert_eq!(unique.len(), 40);
+        // In space the swarm leaves the seed layer.
+        let sites = Lattice(Dimension::Space).grow(60, &mut SplitMix(7));
+        assert!(sites.iter().any(|&((_, _, c), _)| c != 0));
+    }
+
+    #[test]
+    fn swarms_in_space_validate_fly_and_hold_their_layers_apart() {
+        for n in [3, 16, 64] {
+            let text = generate(&in_space(n, 3)).unwrap();
+            let s = Scenario::from_toml(&text, "t").unwrap();
+            assert_eq!((s.agents.len(), s.dimension), (n, Dimension::Space));
+        }
+        let s = Scenario::from_toml(&generate(&in_space(40, 2)).unwrap(), "t").unwrap();
+        let out = crate::sim::simulate(&s, |_| {}).unwrap();
+        let sm = &out.summary;
+        assert!(
+            sm.final_formation_error_mean < 0.02,
+            "{}",
+            sm.final_formation_error_mean
+        );
+        assert!(sm.rigidity_lost_intervals.is_empty());
+        assert!(sm.reference_link_breaks.is_empty());
+        let heights: BTreeSet<i64> = s
+            .agents
+            .iter()
+            .map(|a| (a.desired.z * 10.0).round() as i64)
+            .collect();
+        assert!(heights.len() >= 2, "{heights:?}");
     }
 
     #[test]
