@@ -14,23 +14,28 @@ use swarm_world::World;
 const AERIAL: &str = include_str!("../scenarios/aerial-case-iii.toml");
 const QUADROTORS: &str = include_str!("../scenarios/quadrotor-case-iii.toml");
 
-/// Agent 3 of case (iii) in the plane (`plane`), of its version in space with a ball bound
-/// (`space`), and of the quadrotor version with its thrust cone (`thrust`).
+/// Agent 3 of case (iii) in the plane (`plane`); the same problem with the controller in space
+/// (`embedded`: the planar case at z = 0 with `dimension = 3`, so the two differ only by `D`);
+/// its aerial version with a ball bound (`space`), and the quadrotor version with its thrust
+/// set (`thrust`).
 fn follower_step(c: &mut Criterion) {
+    use QpSolverKind::{Clarabel, Projection};
     let mut group = c.benchmark_group("follower_step");
-    for (name, text, kind) in [
-        (
-            "plane/projection",
-            DEFAULT_SCENARIO,
-            QpSolverKind::Projection,
-        ),
-        ("plane/clarabel", DEFAULT_SCENARIO, QpSolverKind::Clarabel),
-        ("space/projection", AERIAL, QpSolverKind::Projection),
-        ("space/clarabel", AERIAL, QpSolverKind::Clarabel),
-        ("thrust/projection", QUADROTORS, QpSolverKind::Projection),
-        ("thrust/clarabel", QUADROTORS, QpSolverKind::Clarabel),
+    for (name, text, in_space, kind) in [
+        ("plane/projection", DEFAULT_SCENARIO, false, Projection),
+        ("plane/clarabel", DEFAULT_SCENARIO, false, Clarabel),
+        ("embedded/projection", DEFAULT_SCENARIO, true, Projection),
+        ("embedded/clarabel", DEFAULT_SCENARIO, true, Clarabel),
+        ("space/projection", AERIAL, true, Projection),
+        ("space/clarabel", AERIAL, true, Clarabel),
+        ("thrust/projection", QUADROTORS, true, Projection),
+        ("thrust/clarabel", QUADROTORS, true, Clarabel),
     ] {
         let mut scenario = Scenario::from_toml(text, "bench").unwrap();
+        if in_space {
+            // Every vector is in space already (z = 0): only the controllers' dimension moves.
+            scenario.dimension = swarm_model::Dimension::Space;
+        }
         scenario.controller.qp_solver = kind;
         let three = scenario.index_of(3).unwrap();
         let config = scenario.controller_config(three).unwrap();

@@ -38,18 +38,23 @@ print(f"| case ({c}): final formation error, min log10 det B_ff, rigidity lost, 
 PY
 done
 
-# The in-process simulator, 1 kHz, exact projection: wall time per simulated second.
-for n in $sizes; do
-  "$bin" generate --agents "$n" --seed 1 --duration-s "$sim_s" --solver projection \
-    --out "$work/swarm-$n.toml" >/dev/null
-  "$bin" sim "$work/swarm-$n.toml" --out "$work/sim-$n" --no-plots -q >/dev/null
-  python3 - "$work/sim-$n/report.json" "$n" "$sim_s" <<'PY'
+# The in-process simulator, 1 kHz, exact projection: wall time per simulated second; in the
+# plane, then in space (double integrators on three layers of a face-centred cubic lattice).
+for dim in 2 3; do
+  for n in $sizes; do
+    "$bin" generate --agents "$n" --seed 1 --duration-s "$sim_s" --solver projection \
+      --dimension "$dim" --out "$work/swarm-$dim-$n.toml" >/dev/null
+    "$bin" sim "$work/swarm-$dim-$n.toml" --out "$work/sim-$dim-$n" --no-plots -q >/dev/null
+    python3 - "$work/sim-$dim-$n/report.json" "$n" "$sim_s" "$dim" <<'PY'
 import json, sys
-r = json.load(open(sys.argv[1])); n, d = sys.argv[2], float(sys.argv[3])
+r = json.load(open(sys.argv[1])); n, d, dim = sys.argv[2], float(sys.argv[3]), sys.argv[4]
 w = r["wall_time_s"] / d
-print(f"| sim, {n} agents at 1 kHz (projection) | {w:.3f} s per simulated s "
-      f"| real time is 1.0 | `orchestrator generate --agents {n} --seed 1`, then `sim` |")
+where, flag, beside = ("", "", "real time is 1.0") if dim == "2" else (
+    " in space", " --dimension 3", "real time is 1.0; the planar row above")
+print(f"| sim{where}, {n} agents at 1 kHz (projection) | {w:.3f} s per simulated s "
+      f"| {beside} | `orchestrator generate --agents {n} --seed 1{flag}`, then `sim` |")
 PY
+  done
 done
 
 # Processes at 1 kHz, 8 agents (case iii), each QP variant, beside the floor of the same run.

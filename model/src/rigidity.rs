@@ -93,14 +93,36 @@ pub struct RigidityMonitor {
     pub reuses: u64,
 }
 
-/// The lower triangle of a `d x d` block, column by column: `(row, column)`.
-fn diagonal_entries(d: usize) -> impl Iterator<Item = (usize, usize)> {
-    (0..d).flat_map(move |c| (c..d).map(move |r| (r, c)))
+/// The lower triangle of a `d x d` block, column by column, `(row, column)`, for `d` = 2, 3.
+fn diagonal_entries(d: usize) -> &'static [(usize, usize)] {
+    const PLANE: [(usize, usize); 3] = [(0, 0), (1, 0), (1, 1)];
+    const SPACE: [(usize, usize); 6] = [(0, 0), (1, 0), (2, 0), (1, 1), (2, 1), (2, 2)];
+    if d == 2 {
+        &PLANE
+    } else {
+        &SPACE
+    }
 }
 
-/// Every entry of a `d x d` block, row by row.
-fn block_entries(d: usize) -> impl Iterator<Item = (usize, usize)> {
-    (0..d).flat_map(move |r| (0..d).map(move |c| (r, c)))
+/// Every entry of a `d x d` block, row by row, for `d` = 2, 3.
+fn block_entries(d: usize) -> &'static [(usize, usize)] {
+    const PLANE: [(usize, usize); 4] = [(0, 0), (0, 1), (1, 0), (1, 1)];
+    const SPACE: [(usize, usize); 9] = [
+        (0, 0),
+        (0, 1),
+        (0, 2),
+        (1, 0),
+        (1, 1),
+        (1, 2),
+        (2, 0),
+        (2, 1),
+        (2, 2),
+    ];
+    if d == 2 {
+        &PLANE
+    } else {
+        &SPACE
+    }
 }
 
 impl RigidityMonitor {
@@ -232,16 +254,20 @@ impl RigidityMonitor {
             let Some(g) = bearing(&(positions[j] - positions[i])) else {
                 continue;
             };
+            let mut p = [0.0; 9];
+            for &(r, c) in block_entries(d) {
+                p[3 * r + c] = projection_entry(&g, r, c);
+            }
             for a in [si, sj].into_iter().flatten() {
                 let slots = &self.diagonal_slots[per_diagonal * a..per_diagonal * (a + 1)];
-                for (&slot, (r, c)) in slots.iter().zip(diagonal_entries(d)) {
-                    self.values[slot] += projection_entry(&g, r, c);
+                for (&slot, &(r, c)) in slots.iter().zip(diagonal_entries(d)) {
+                    self.values[slot] += p[3 * r + c];
                 }
             }
             if let Some(k) = off_diagonal {
                 let slots = &self.pair_slots[per_pair * k..per_pair * (k + 1)];
-                for (&slot, (r, c)) in slots.iter().zip(block_entries(d)) {
-                    self.values[slot] -= projection_entry(&g, r, c);
+                for (&slot, &(r, c)) in slots.iter().zip(block_entries(d)) {
+                    self.values[slot] -= p[3 * r + c];
                 }
             }
         }
@@ -257,12 +283,12 @@ impl RigidityMonitor {
         let f = self.n / d;
         let mut entries: Vec<(usize, usize, usize, usize)> = Vec::new();
         for k in 0..f {
-            for (e, (r, c)) in diagonal_entries(d).enumerate() {
+            for (e, &(r, c)) in diagonal_entries(d).iter().enumerate() {
                 entries.push((d * k + r, d * k + c, k, e));
             }
         }
         for (p, &(a, b)) in self.pattern_pairs.iter().enumerate() {
-            for (e, (r, c)) in block_entries(d).enumerate() {
+            for (e, &(r, c)) in block_entries(d).iter().enumerate() {
                 entries.push((d * a + r, d * b + c, f + p, e));
             }
         }

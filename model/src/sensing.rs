@@ -348,6 +348,21 @@ mod tests {
         assert_eq!(reused, vec![(0, 1)]);
     }
 
+    /// The agents `grid` finds in range of agent `i`, ascending.
+    fn grid_neighbours(grid: &SensingGrid, positions: &[Vec3], i: usize) -> Vec<usize> {
+        let mut seen = Vec::new();
+        grid.for_each_neighbour(positions, i, |j| seen.push(j));
+        seen.sort_unstable();
+        seen
+    }
+
+    /// The definition: every other agent within range of agent `i`, ascending.
+    fn in_range_of(range: SensingRange, positions: &[Vec3], i: usize) -> Vec<usize> {
+        (0..positions.len())
+            .filter(|&j| j != i && range.reaches((positions[j] - positions[i]).norm()))
+            .collect()
+    }
+
     /// The definition: every pair tested.
     fn all_pairs(range: SensingRange, positions: &[Vec3]) -> Vec<(usize, usize)> {
         let mut edges = Vec::new();
@@ -408,13 +423,7 @@ mod tests {
             grid.edges_into(&pos, &mut edges);
             prop_assert_eq!(&edges, &all_pairs(range, &pos));
             for i in 0..pos.len() {
-                let mut seen = Vec::new();
-                grid.for_each_neighbour(&pos, i, |j| seen.push(j));
-                seen.sort_unstable();
-                let expected: Vec<usize> = (0..pos.len())
-                    .filter(|&j| j != i && range.reaches((pos[j] - pos[i]).norm()))
-                    .collect();
-                prop_assert_eq!(seen, expected);
+                prop_assert_eq!(grid_neighbours(&grid, &pos, i), in_range_of(range, &pos, i));
             }
         }
 
@@ -429,13 +438,8 @@ mod tests {
             let mut graph = SensingGraph::with_capacity(range, 0, Dimension::Plane);
             graph.rebuild(&pos);
             for i in 0..pos.len() {
-                let mut seen = Vec::new();
-                grid.for_each_neighbour(&pos, i, |j| seen.push(j));
-                seen.sort_unstable();
-                let expected: Vec<usize> = (0..pos.len())
-                    .filter(|&j| j != i && range.reaches((pos[j] - pos[i]).norm()))
-                    .collect();
-                prop_assert_eq!(&seen, &expected);
+                let expected = in_range_of(range, &pos, i);
+                prop_assert_eq!(&grid_neighbours(&grid, &pos, i), &expected);
                 let rows: Vec<usize> = graph.neighbours(i).iter().map(|&j| j as usize).collect();
                 prop_assert_eq!(rows, expected);
             }

@@ -242,6 +242,19 @@ fn vectors_of_the_wrong_length_and_a_fourth_dimension_are_refused_by_name() {
         .replace("desired = [0.00, 2.30]", "desired = [0.00, 2.30, 1.0]");
     let e = format!("{:?}", Scenario::from_toml(&planar, "planar").unwrap_err());
     assert!(e.contains("must have 2 components (dimension = 2)"), "{e}");
+    // Leaders that cannot fix the formation: both at one point (no bearing between them).
+    let stacked = text.replace(
+        "desired = [0.30, 0.00, 1.00]",
+        "desired = [-0.30, 0.00, 1.00]",
+    );
+    let e = format!(
+        "{:?}",
+        Scenario::from_toml(&stacked, "stacked").unwrap_err()
+    );
+    assert!(
+        e.contains("agents (leaders)") && e.contains("bearing rigid"),
+        "{e}"
+    );
     let climbing = text.replace("velocity = [0.2, 0.0, 0.0]", "velocity = [0.2]");
     let e = format!("{:?}", Scenario::from_toml(&climbing, "plan").unwrap_err());
     assert!(e.contains("plan.velocity"), "{e}");

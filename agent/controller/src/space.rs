@@ -99,8 +99,8 @@ impl Space<3> for Euclidean {
         SMatrix::<f64, 3, 3>::identity()
     }
 
-    fn inverse_input_map(h: &SMatrix<f64, 3, 3>) -> SMatrix<f64, 3, 3> {
-        h.try_inverse()
-            .unwrap_or_else(SMatrix::<f64, 3, 3>::identity)
+    /// `h = I`, so `h^-1 = I`: nothing to invert.
+    fn inverse_input_map(_: &SMatrix<f64, 3, 3>) -> SMatrix<f64, 3, 3> {
+        SMatrix::<f64, 3, 3>::identity()
     }
 }

@@ -1,7 +1,7 @@
 //! What one agent's controller is built from and what it exchanges each tick, free of any
 //! runtime and of the heap: the wire messages ([`messages`]), input bounds ([`InputLimit`]), the
-//! formation's plan ([`Plan`]), the controller's parameters ([`config`]) and the few planar
-//! primitives they use ([`geometry`]).
+//! formation's plan ([`Plan`]), the controller's parameters ([`config`]) and the vector types
+//! and few primitives they use, in the plane and in space ([`geometry`]).
 //!
 //! `#![no_std]` without the default `std` feature, so a controller built on it fits an onboard
 //! computer; with `serde`, the parameter tables deserialise from scenario files.

@@ -133,30 +133,68 @@ fn draw_legend(chart: &mut Chart<'_>, position: SeriesLabelPosition) -> Result<(
 
 struct Columns {
     t: usize,
+    /// Each agent's horizontal and vertical column in the plot's view.
     xy: Vec<(usize, usize)>,
-    /// The `z` column of each agent, in a scenario in space.
-    z: Vec<Option<usize>>,
+    /// Each agent's position columns (`z` in a scenario in space), for the sensing links.
+    position: Vec<[Option<usize>; 3]>,
 }
 
-fn columns(scenario: &Scenario, series: &TimeSeries) -> Result<Columns, PlotError> {
+/// Which plane a trajectory plot shows: seen from above (`x`, `y`), or in space from the side
+/// (`x`, `z`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    Top,
+    Side,
+}
+
+impl View {
+    fn vertical_axis(self) -> &'static str {
+        match self {
+            View::Top => "y",
+            View::Side => "z",
+        }
+    }
+
+    /// The plot's file name.
+    pub fn file(self) -> &'static str {
+        match self {
+            View::Top => "trajectories.png",
+            View::Side => "trajectories-side.png",
+        }
+    }
+
+    /// The views a scenario's trajectories are drawn in.
+    pub fn of(scenario: &Scenario) -> &'static [View] {
+        match scenario.dimension {
+            swarm_model::Dimension::Plane => &[View::Top],
+            swarm_model::Dimension::Space => &[View::Top, View::Side],
+        }
+    }
+}
+
+fn columns(scenario: &Scenario, series: &TimeSeries, view: View) -> Result<Columns, PlotError> {
     let col = |name: &str| {
         series
             .column(name)
             .ok_or_else(|| PlotError::NoColumn(name.to_string()))
     };
     let mut xy = Vec::new();
+    let vertical = view.vertical_axis();
     for a in &scenario.agents {
-        xy.push((col(&format!("x_{}", a.id))?, col(&format!("y_{}", a.id))?));
+        xy.push((
+            col(&format!("x_{}", a.id))?,
+            col(&format!("{vertical}_{}", a.id))?,
+        ));
     }
-    let z = scenario
+    let position = scenario
         .agents
         .iter()
-        .map(|a| series.column(&format!("z_{}", a.id)))
+        .map(|a| ["x", "y", "z"].map(|axis| series.column(&format!("{axis}_{}", a.id))))
         .collect();
     Ok(Columns {
         t: col("t")?,
         xy,
-        z,
+        position,
     })
 }
 
@@ -180,13 +218,14 @@ pub fn plot_trajectories(
     scenario: &Scenario,
     series: &TimeSeries,
     summary: &RunSummary,
+    view: View,
     path: &Path,
 ) -> Result<(), PlotError> {
     ensure_font()?;
     if series.rows.is_empty() {
         return Err(PlotError::NoRows);
     }
-    let c = columns(scenario, series)?;
+    let c = columns(scenario, series, view)?;
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for r in &series.rows {
         for &(xc, yc) in &c.xy {
@@ -208,9 +247,10 @@ pub fn plot_trajectories(
         let mut chart = ChartBuilder::on(root)
         .caption(
             format!(
-                "{}: paths, formation and sensing links at marked instants (rigidity maintenance {})",
+                "{}: paths, formation and sensing links at marked instants (rigidity maintenance {}){}",
                 scenario.name,
-                if scenario.controller.rigidity_maintenance { "on" } else { "off" }
+                if scenario.controller.rigidity_maintenance { "on" } else { "off" },
+                if view == View::Side { ", seen from the side" } else { "" }
             ),
             (FONT, 24),
         )
@@ -221,7 +261,7 @@ pub fn plot_trajectories(
         chart
             .configure_mesh()
             .x_desc("x (m)")
-            .y_desc("y (m)")
+            .y_desc(format!("{} (m)", view.vertical_axis()))
             .label_style((FONT, 16))
             .draw()?;
 
@@ -236,10 +276,11 @@ pub fn plot_trajectories(
         for &t in &instants {
             let r = &series.rows[row_at(series, c.t, t)];
             let pos: Vec<(f64, f64)> = c.xy.iter().map(|&(xc, yc)| (r[xc], r[yc])).collect();
-            let points: Vec<Vec3> = pos
+            let at = |column: Option<usize>| column.map_or(0.0, |k| r[k]);
+            let points: Vec<Vec3> = c
+                .position
                 .iter()
-                .zip(&c.z)
-                .map(|(&(x, y), z)| Vec3::new(x, y, z.map_or(0.0, |z| r[z])))
+                .map(|&[x, y, z]| Vec3::new(at(x), at(y), at(z)))
                 .collect();
             for (i, j) in range.edges(&points) {
                 chart.draw_series(LineSeries::new(

@@ -151,16 +151,19 @@ fn write_sim_files(
 ) {
     let mut outputs: Vec<(&str, Result<()>)> = vec![("timeseries.csv", csv)];
     if !args.no_plots {
-        outputs.push((
-            "trajectories.png",
-            plots::plot_trajectories(
-                scenario,
-                &output.series,
-                &output.summary,
-                &out.join("trajectories.png"),
-            )
-            .context("cannot draw trajectories.png"),
-        ));
+        for &view in plots::View::of(scenario) {
+            outputs.push((
+                view.file(),
+                plots::plot_trajectories(
+                    scenario,
+                    &output.series,
+                    &output.summary,
+                    view,
+                    &out.join(view.file()),
+                )
+                .with_context(|| format!("cannot draw {}", view.file())),
+            ));
+        }
         outputs.push((
             "errors.png",
             plots::plot_errors(

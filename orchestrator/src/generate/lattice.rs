@@ -18,6 +18,11 @@ const PLANE_SPACING: f64 = 1.0;
 const SPACE_SPACING: f64 = 1.2;
 /// In space, the height of the leaders' layer (m) above the ground.
 pub const FLIGHT_HEIGHT: f64 = 3.0;
+/// In space, the layers a swarm may use: the leaders' and one above and below it. Aerial swarms
+/// fly in altitude bands; and a slab keeps the rigidity monitor's sparse factorization as cheap
+/// as a planar one (a ball of 10 000 agents fills its factor like a 3-D mesh, which costs
+/// minutes per simulated second).
+const LAYERS: std::ops::RangeInclusive<i32> = -1..=1;
 
 /// The six neighbours in the plane, in turning order (adjacent entries 60 degrees apart), then
 /// the six of the layers above and below in space.
@@ -106,8 +111,8 @@ impl Lattice {
 
     /// Grows `n` sites: two adjacent seeds, then each new site is attached to two placed,
     /// non-opposite neighbours (returned with it). Candidates nearer the centre are preferred (a
-    /// compact swarm keeps neighbour counts low; in space, heights count four times, so the
-    /// swarm grows as a flat layer cake), with random ties so seeds give different shapes.
+    /// compact swarm keeps neighbour counts low; in space, within [`LAYERS`], heights counting
+    /// four times), with random ties so seeds give different shapes.
     pub fn grow(self, n: usize, rng: &mut SplitMix) -> Vec<(Site, Option<[Site; 2]>)> {
         let mut placed = vec![((0, 0, 0), None), ((1, 0, 0), None)];
         let mut taken: BTreeSet<Site> = placed.iter().map(|&(s, _)| s).collect();
@@ -125,6 +130,7 @@ impl Lattice {
             let centre = sum.map(|x| x / placed.len() as f64);
             let mut candidates: Vec<(f64, Site, [Site; 2])> = frontier
                 .iter()
+                .filter(|&&(_, _, c)| LAYERS.contains(&c))
                 .filter_map(|&s| self.reference_pair(s, &taken).map(|pair| (s, pair)))
                 .map(|(s, pair)| {
                     let d = self.distance_to_centre(self.position(s), centre);

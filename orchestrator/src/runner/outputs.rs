@@ -124,16 +124,19 @@ pub(crate) fn write_outputs(
         attempt("latency.png", &mut files, png);
         match read_series(&out.join("timeseries.csv")) {
             Ok(series) => {
-                let t = drawn(
-                    "trajectories.png",
-                    plots::plot_trajectories(
-                        scenario,
-                        &series,
-                        summary,
-                        &out.join("trajectories.png"),
-                    ),
-                );
-                attempt("trajectories.png", &mut files, t);
+                for &view in plots::View::of(scenario) {
+                    let t = drawn(
+                        view.file(),
+                        plots::plot_trajectories(
+                            scenario,
+                            &series,
+                            summary,
+                            view,
+                            &out.join(view.file()),
+                        ),
+                    );
+                    attempt(view.file(), &mut files, t);
+                }
                 let e = drawn(
                     "errors.png",
                     plots::plot_errors(scenario, &series, summary, &out.join("errors.png")),
