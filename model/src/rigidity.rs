@@ -93,6 +93,39 @@ pub struct RigidityMonitor {
     pub reuses: u64,
 }
 
+/// Where each follower's diagonal block and each pattern pair's block sit in the values.
+struct Slots<'a> {
+    diagonal: &'a [usize],
+    pairs: &'a [usize],
+}
+
+impl Slots<'_> {
+    /// Adds the projection `P_g` of one edge to the diagonal blocks of its followers `ends` and
+    /// subtracts it from their pair's block, `D` the block size (a constant, so the loops over
+    /// the block's entries unroll).
+    fn add_edge<const D: usize>(
+        &self,
+        values: &mut [f64],
+        g: &Vec3,
+        ends: [Option<usize>; 2],
+        pair: Option<usize>,
+    ) {
+        let (per_diagonal, per_pair) = (D * (D + 1) / 2, D * D);
+        for a in ends.into_iter().flatten() {
+            let slots = &self.diagonal[per_diagonal * a..per_diagonal * (a + 1)];
+            for (&slot, &(r, c)) in slots.iter().zip(diagonal_entries(D)) {
+                values[slot] += projection_entry(g, r, c);
+            }
+        }
+        if let Some(k) = pair {
+            let slots = &self.pairs[per_pair * k..per_pair * (k + 1)];
+            for (&slot, &(r, c)) in slots.iter().zip(block_entries(D)) {
+                values[slot] -= projection_entry(g, r, c);
+            }
+        }
+    }
+}
+
 /// The lower triangle of a `d x d` block, column by column, `(row, column)`, for `d` = 2, 3.
 fn diagonal_entries(d: usize) -> &'static [(usize, usize)] {
     const PLANE: [(usize, usize); 3] = [(0, 0), (1, 0), (1, 1)];
@@ -218,8 +251,7 @@ impl RigidityMonitor {
     /// joins two followers whose pair is not in the pattern.
     fn accumulate(&mut self, positions: &[Vec3], edges: &[(usize, usize)]) -> bool {
         let d = self.d;
-        let (per_diagonal, per_pair) = (d * (d + 1) / 2, d * d);
-        if self.diagonal_slots.len() != per_diagonal * (self.n / d) {
+        if self.diagonal_slots.len() != d * (d + 1) / 2 * (self.n / d) {
             return false;
         }
         self.values.fill(0.0);
@@ -254,21 +286,13 @@ impl RigidityMonitor {
             let Some(g) = bearing(&(positions[j] - positions[i])) else {
                 continue;
             };
-            let mut p = [0.0; 9];
-            for &(r, c) in block_entries(d) {
-                p[3 * r + c] = projection_entry(&g, r, c);
-            }
-            for a in [si, sj].into_iter().flatten() {
-                let slots = &self.diagonal_slots[per_diagonal * a..per_diagonal * (a + 1)];
-                for (&slot, &(r, c)) in slots.iter().zip(diagonal_entries(d)) {
-                    self.values[slot] += p[3 * r + c];
-                }
-            }
-            if let Some(k) = off_diagonal {
-                let slots = &self.pair_slots[per_pair * k..per_pair * (k + 1)];
-                for (&slot, &(r, c)) in slots.iter().zip(block_entries(d)) {
-                    self.values[slot] -= p[3 * r + c];
-                }
+            let slots = Slots {
+                diagonal: &self.diagonal_slots,
+                pairs: &self.pair_slots,
+            };
+            match d {
+                2 => slots.add_edge::<2>(&mut self.values, &g, [si, sj], off_diagonal),
+                _ => slots.add_edge::<3>(&mut self.values, &g, [si, sj], off_diagonal),
             }
         }
         true

@@ -323,3 +323,88 @@ fn a_quadrotor_that_cannot_hover_or_tilts_too_far_or_lives_in_the_plane_is_refus
         "{e}"
     );
 }
+
+/// `aerial-case-iii.toml` lowered, with agents 5 and 6 as ground robots (differential drives at
+/// z = 0): the leaders fly 0.3 m up, 3 and 4 at 0.55 m, 7 at 0.8 m, 8 at 0.3 m.
+fn air_and_ground() -> String {
+    let text = read("aerial-case-iii.toml");
+    let mixed = [
+        (
+            "desired = [-0.30, 0.00, 1.00]",
+            "desired = [-0.30, 0.00, 0.30]",
+        ),
+        (
+            "desired = [0.30, 0.00, 1.00]",
+            "desired = [0.30, 0.00, 0.30]",
+        ),
+        (
+            "desired = [-0.55, -0.80, 0.75]",
+            "dynamics = \"differential-drive\"\ndesired = [-0.55, -0.80, 0.0]",
+        ),
+        (
+            "desired = [0.55, -0.80, 1.25]",
+            "dynamics = \"differential-drive\"\ndesired = [0.55, -0.80, 0.0]",
+        ),
+        (
+            "desired = [0.00, -2.30, 1.00]",
+            "desired = [0.00, -2.30, 0.30]",
+        ),
+        (
+            "desired = [-0.55, 0.80, 1.25]",
+            "desired = [-0.55, 0.80, 0.55]",
+        ),
+        (
+            "desired = [0.55, 0.80, 0.75]",
+            "desired = [0.55, 0.80, 0.55]",
+        ),
+        (
+            "desired = [0.00, 2.30, 1.00]",
+            "desired = [0.00, 2.30, 0.80]",
+        ),
+    ]
+    .iter()
+    .fold(text.clone(), |t, (a, b)| t.replace(a, b));
+    assert_eq!(mixed.matches("differential-drive").count(), 2);
+    mixed
+}
+
+#[test]
+fn ground_robots_drive_on_the_ground_beside_the_fliers() {
+    let scenario = Scenario::from_toml(&air_and_ground(), "mixed").unwrap();
+    let out = run(&scenario);
+    let s = &out.summary;
+    assert!(
+        s.rigidity_lost_intervals.is_empty(),
+        "{:?}",
+        s.rigidity_lost_intervals
+    );
+    assert!(
+        s.reference_link_breaks.is_empty(),
+        "{:?}",
+        s.reference_link_breaks
+    );
+    assert!(
+        s.final_formation_error_mean < 0.01,
+        "{}",
+        s.final_formation_error_mean
+    );
+    for row in 0..out.series.rows.len() {
+        for id in [5, 6] {
+            assert_eq!(
+                position(&out, row, id, &["z"])[0],
+                0.0,
+                "agent {id} left the ground"
+            );
+        }
+    }
+    // A ground robot wanted in the air, or pushed up, is refused by name.
+    let flying = air_and_ground().replace(
+        "desired = [-0.55, -0.80, 0.0]",
+        "desired = [-0.55, -0.80, 0.5]",
+    );
+    let e = format!("{:?}", Scenario::from_toml(&flying, "t").unwrap_err());
+    assert!(
+        e.contains("agents[4].desired") && e.contains("drives on the ground"),
+        "{e}"
+    );
+}

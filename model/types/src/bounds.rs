@@ -74,6 +74,14 @@ impl<const D: usize> InputBox<D> {
     }
 }
 
+/// Where an input lies with respect to its limit ([`InputLimit::fit`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fit {
+    Inside,
+    Edge,
+    Outside,
+}
+
 /// The kinds of [`InputLimit`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LimitKind {
@@ -142,6 +150,28 @@ impl<const D: usize> InputLimit<D> {
             InputLimit::Box(b) => b.admits(u),
             InputLimit::Norm { radius } => u.norm() <= radius + slack(*radius),
             InputLimit::Thrust(t) => t.admits(in_space(&u), slack),
+        }
+    }
+
+    /// Where `u` lies: inside, on the edge (within `edge` of it, relative: pushed outwards from
+    /// zero by that share it leaves; every limit holds zero inside), or outside (beyond the
+    /// round-off [`InputLimit::admits`] allows). One pass for the common case of a point well
+    /// inside.
+    pub fn fit(&self, u: Vector<D>, edge: f64) -> Fit {
+        let (admitted, inside) = match self {
+            InputLimit::Norm { radius } => {
+                let norm = u.norm();
+                (
+                    norm <= radius + slack(*radius),
+                    norm * (1.0 + edge) <= *radius,
+                )
+            }
+            _ => (self.admits(u), self.contains(u * (1.0 + edge))),
+        };
+        match (admitted, inside) {
+            (false, _) => Fit::Outside,
+            (true, true) => Fit::Inside,
+            (true, false) => Fit::Edge,
         }
     }
 

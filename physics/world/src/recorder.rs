@@ -9,6 +9,7 @@ use crate::pipeline::{FrameSink, OfferLog, Settled};
 use crate::timeseries::TimeSeries;
 use crate::timing::TickTiming;
 use serde::{Deserialize, Serialize};
+use swarm_model::bounds::Fit;
 use swarm_model::geometry::{Dimension, Vec3, LOG10_DET_FLOOR};
 use swarm_model::messages::{Command, Mode, QpStatus, MAX_NEIGHBOURS};
 use swarm_model::plan::Plan;
@@ -454,12 +455,10 @@ impl Recorder {
         let s = &mut self.summary;
         for (limit, &u) in self.limits.iter().zip(inputs) {
             let Some(limit) = limit else { continue };
-            if !limit.admits(u) {
-                s.inputs_outside_limit += 1;
-            } else if !limit.contains(u * (1.0 + LIMIT_EDGE)) {
-                // Every limit holds zero inside, so a point on its edge leaves it when pushed
-                // outwards from zero.
-                s.inputs_at_limit += 1;
+            match limit.fit(u, LIMIT_EDGE) {
+                Fit::Inside => {}
+                Fit::Edge => s.inputs_at_limit += 1,
+                Fit::Outside => s.inputs_outside_limit += 1,
             }
         }
     }
