@@ -109,26 +109,32 @@ fn each_paper_case_embedded_in_space_flies_the_planar_trajectories() {
     }
 }
 
-#[test]
-fn the_aerial_case_keeps_rigidity_with_maintenance_and_loses_it_without() {
-    let text = read("aerial-case-iii.toml");
-    let on = run(&Scenario::from_toml(&text, "on").unwrap());
-    let s = &on.summary;
+/// The run kept rigidity and every reference link, and converged (mean error under 1 cm).
+fn assert_rigid_and_converged(out: &SimulationOutput, what: &str) {
+    let s = &out.summary;
     assert!(
         s.rigidity_lost_intervals.is_empty(),
-        "{:?}",
+        "{what}: {:?}",
         s.rigidity_lost_intervals
     );
     assert!(
         s.reference_link_breaks.is_empty(),
-        "{:?}",
+        "{what}: {:?}",
         s.reference_link_breaks
     );
     assert!(
         s.final_formation_error_mean < 0.01,
-        "{}",
+        "{what}: {}",
         s.final_formation_error_mean
     );
+}
+
+#[test]
+fn the_aerial_case_keeps_rigidity_with_maintenance_and_loses_it_without() {
+    let text = read("aerial-case-iii.toml");
+    let on = run(&Scenario::from_toml(&text, "on").unwrap());
+    assert_rigid_and_converged(&on, "maintenance on");
+    let s = &on.summary;
     let seven = s.followers.iter().find(|f| f.id == 7).unwrap();
     assert!(seven.mode_switches > 0, "agent 7 must have used r-mode");
     let off_text = text.replace(
@@ -264,18 +270,8 @@ fn vectors_of_the_wrong_length_and_a_fourth_dimension_are_refused_by_name() {
 fn quadrotors_fly_the_aerial_case_within_their_thrust_and_tilt() {
     let text = read("quadrotor-case-iii.toml");
     let out = run(&Scenario::from_toml(&text, "quadrotors").unwrap());
-    let s = &out.summary;
-    assert!(
-        s.rigidity_lost_intervals.is_empty(),
-        "{:?}",
-        s.rigidity_lost_intervals
-    );
-    assert!(
-        s.final_formation_error_mean < 0.01,
-        "{}",
-        s.final_formation_error_mean
-    );
-    assert_eq!(s.inputs_outside_limit, 0);
+    assert_rigid_and_converged(&out, "quadrotors");
+    assert_eq!(out.summary.inputs_outside_limit, 0);
     // Just above the hover thrust (0.314 N) the limit binds, and still holds at every tick.
     let weak = text.replace("max_thrust = 0.6 ", "max_thrust = 0.34");
     assert_ne!(weak, text);
@@ -290,8 +286,7 @@ fn quadrotors_fly_the_aerial_case_within_their_thrust_and_tilt() {
     let exact = text.replace("qp_solver = \"clarabel\"", "qp_solver = \"projection\"");
     let e = run(&Scenario::from_toml(&exact, "exact").unwrap());
     assert_eq!(e.summary.inputs_outside_limit, 0);
-    assert!(e.summary.rigidity_lost_intervals.is_empty());
-    assert!(e.summary.final_formation_error_mean < 0.01);
+    assert_rigid_and_converged(&e, "quadrotors, exact solver");
 }
 
 #[test]
@@ -372,22 +367,7 @@ fn air_and_ground() -> String {
 fn ground_robots_drive_on_the_ground_beside_the_fliers() {
     let scenario = Scenario::from_toml(&air_and_ground(), "mixed").unwrap();
     let out = run(&scenario);
-    let s = &out.summary;
-    assert!(
-        s.rigidity_lost_intervals.is_empty(),
-        "{:?}",
-        s.rigidity_lost_intervals
-    );
-    assert!(
-        s.reference_link_breaks.is_empty(),
-        "{:?}",
-        s.reference_link_breaks
-    );
-    assert!(
-        s.final_formation_error_mean < 0.01,
-        "{}",
-        s.final_formation_error_mean
-    );
+    assert_rigid_and_converged(&out, "air and ground");
     for row in 0..out.series.rows.len() {
         for id in [5, 6] {
             assert_eq!(
