@@ -33,6 +33,9 @@ pub struct RunReport {
     pub run: RunKind,
     pub duration_s: f64,
     pub dt_s: f64,
+    /// 2 (the plane) or 3 (space): the scenario's `dimension`.
+    #[serde(default)]
+    pub dimension: swarm_model::Dimension,
     /// When a tick's command acts on the world (`simulation.actuation`).
     #[serde(default)]
     pub actuation: Actuation,
@@ -300,6 +303,7 @@ impl RunReport {
             run,
             duration_s: summary.final_time,
             dt_s: dt,
+            dimension: scenario.dimension,
             actuation: scenario.simulation.actuation,
             ticks: summary.ticks,
             agents: scenario
