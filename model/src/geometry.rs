@@ -4,7 +4,7 @@
 //! components count, and so the size `d` of each agent's block.
 
 use nalgebra::{DMatrix, SMatrix};
-pub use swarm_types::geometry::{bearing, cross, perp, Vec2, Vec3, Vector};
+pub use swarm_types::geometry::{bearing, cross, perp, resized, Vec2, Vec3, Vector};
 pub use swarm_types::Dimension;
 
 /// Floor for `log10|det B_ff|` in outputs: an exactly singular matrix would give `-inf`.
@@ -147,12 +147,12 @@ pub fn sin_between(g1: &Vec3, g2: &Vec3) -> f64 {
 }
 
 /// A scenario file's vector (2 or 3 components) in space, `z = 0` when it has two.
-pub fn in_space(components: &[f64]) -> Vec3 {
+pub fn from_components(components: &[f64]) -> Vec3 {
     Vec3::from_fn(|k, _| components.get(k).copied().unwrap_or(0.0))
 }
 
-/// `v` on the plane `z = 0`.
-pub fn lift(v: Vec2) -> Vec3 {
+/// `v`'s horizontal part (`z = 0`): what a ground robot steers by in a scenario in space.
+pub fn horizontal(v: &Vec3) -> Vec3 {
     Vec3::new(v.x, v.y, 0.0)
 }
 
@@ -203,7 +203,7 @@ mod tests {
                 edges.push((k - 1, k));
             }
             let followers: Vec<usize> = (2..pos.len()).collect();
-            let pos: Vec<Vec3> = pos.into_iter().map(lift).collect();
+            let pos: Vec<Vec3> = pos.into_iter().map(|p| resized(&p)).collect();
             let bff = follower_block(&bearing_laplacian(&pos, &edges, PLANE), &followers, PLANE);
             let det = determinant(bff);
             prop_assert!((det.log10_abs - expected).abs() < 1e-8, "{} vs {}", det.log10_abs, expected);
@@ -213,7 +213,7 @@ mod tests {
     const PLANE: Dimension = Dimension::Plane;
 
     fn rigid(points: &[Vec2], edges: &[(usize, usize)]) -> bool {
-        let lifted: Vec<Vec3> = points.iter().copied().map(lift).collect();
+        let lifted: Vec<Vec3> = points.iter().copied().map(|p| resized(&p)).collect();
         is_bearing_rigid(&lifted, edges, PLANE)
     }
 
@@ -280,7 +280,7 @@ mod tests {
             Vec2::new(1.0, 0.0),
             Vec2::new(0.5, 1.0),
         ];
-        let pos = pos.map(lift);
+        let pos = pos.map(|p| resized(&p));
         let bff = follower_block(
             &bearing_laplacian(&pos, &[(0, 1), (0, 2)], PLANE),
             &[2],
@@ -298,7 +298,7 @@ mod tests {
             Vec2::new(1.0, 0.0),
             Vec2::new(0.0, 2.0),
         ];
-        let pos = pos.map(lift);
+        let pos = pos.map(|p| resized(&p));
         let edges = crate::sensing::SensingRange::new(2.0).edges(&pos);
         assert_eq!(edges, vec![(0, 1), (0, 2)]);
         let b = bearing_laplacian(&pos, &edges, PLANE);

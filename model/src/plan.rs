@@ -36,7 +36,7 @@ impl PlanSpec {
     pub fn plan(&self) -> Result<Plan, TooManyWaypoints> {
         Ok(match self {
             PlanSpec::ConstantVelocity { velocity } => Plan::ConstantVelocity {
-                velocity: crate::geometry::in_space(velocity),
+                velocity: crate::geometry::from_components(velocity),
             },
             PlanSpec::Waypoints {
                 points,
@@ -45,7 +45,7 @@ impl PlanSpec {
             } => {
                 let points: Vec<Vec3> = points
                     .iter()
-                    .map(|p| crate::geometry::in_space(p))
+                    .map(|p| crate::geometry::from_components(p))
                     .collect();
                 Plan::waypoints(&points, *speed, *repeat)?
             }
@@ -125,7 +125,7 @@ impl PlanSpec {
                         ));
                         continue;
                     }
-                    let point = crate::geometry::in_space(p);
+                    let point = crate::geometry::from_components(p);
                     let ok = p.iter().all(|c| c.is_finite()) && (point - prev).norm() > 1e-9;
                     if !ok {
                         out.push((

@@ -1,7 +1,7 @@
 //! Leader-rooted reference assignment (paper Lemma 2 and the Selection Rule), computed once
 //! from the desired formation's sensing graph `G(0)`.
 
-use crate::geometry::{bearing, Vec3};
+use crate::geometry::{bearing, horizontal, Vec3};
 use crate::sensing::SensingRange;
 
 /// Two bearings whose cross product is below this are parallel: they cannot locate a point.
@@ -93,7 +93,7 @@ fn sin_between(input: &AssignmentInput, i: usize, j: usize, k: usize) -> Option<
     let along = |j: usize| {
         let offset = input.desired[j] - input.desired[i];
         if input.horizontal[i] {
-            Vec3::new(offset.x, offset.y, 0.0)
+            horizontal(&offset)
         } else {
             offset
         }

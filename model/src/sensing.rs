@@ -66,7 +66,8 @@ impl SensingRange {
     /// The edges `(i, j)`, `i < j`, of the sensing graph on `positions`, in lexicographic order
     /// (a grid built for the call; a caller that asks every tick keeps a [`SensingGrid`]).
     pub fn edges(&self, positions: &[Vec3]) -> Vec<(usize, usize)> {
-        let mut grid = SensingGrid::new(*self).in_space();
+        // Cubic cells: right for any positions.
+        let mut grid = SensingGrid::for_dimension(*self, Dimension::Space);
         grid.rebuild(positions);
         let mut edges = Vec::new();
         grid.edges_into(positions, &mut edges);
@@ -134,14 +135,6 @@ impl SensingGrid {
         SensingGrid {
             dimension,
             ..SensingGrid::new(range)
-        }
-    }
-
-    /// The same grid with cubic cells: right for any positions.
-    pub fn in_space(self) -> SensingGrid {
-        SensingGrid {
-            dimension: Dimension::Space,
-            ..self
         }
     }
 

@@ -20,12 +20,12 @@ use nalgebra::SMatrix;
 use swarm_types::config::DynamicsKind;
 #[allow(unused_imports)]
 use swarm_types::float::*;
-use swarm_types::geometry::{bearing, from_wire, to_wire};
+use swarm_types::geometry::{bearing, from_wire, resized, to_wire};
 use swarm_types::messages::{
     Command, Diagnostics, Measurement, Mode, QpStatus, MESSAGE_FORMAT_VERSION,
 };
 use swarm_types::Plan;
-use swarm_types::{InputLimit, Vec3, Vector};
+use swarm_types::{InputLimit, Vector};
 
 /// The last live measurement of a reference, for dead-reckoning it while out of range.
 #[derive(Clone, Copy, Debug)]
@@ -100,11 +100,6 @@ where
     sightings: [Option<Sighting<D>>; 2],
 }
 
-/// The first `D` components of a vector in space.
-fn head<const D: usize>(v: &Vec3) -> Vector<D> {
-    v.fixed_rows::<D>(0).into_owned()
-}
-
 impl<const D: usize> FollowerController<D>
 where
     Euclidean: Space<D>,
@@ -112,7 +107,7 @@ where
     pub fn new(config: &ControllerConfig, f: &FollowerConfig) -> Result<Self, ControllerError> {
         let shape = config.bounds.map(|b| b.kind());
         let solver = solver_for(f.controller.qp_solver, shape, config.id)?;
-        let desired_bearings = f.desired_bearings.map(|g| head::<D>(&g));
+        let desired_bearings = f.desired_bearings.map(|g| resized(&g));
         Ok(FollowerController {
             id: config.id,
             dynamics: config.dynamics,
@@ -320,7 +315,7 @@ where
         let v = from_wire::<D>(&m.own_velocity);
         self.integrate_odometry(m, v);
         let mut diag = Diagnostics::default();
-        let plan_velocity = head::<D>(&self.plan.sample(m.time).velocity);
+        let plan_velocity = resized(&self.plan.sample(m.time).velocity);
 
         let target = match self.reference_views(m, v) {
             [Some(r1), Some(r2)] => {
@@ -384,7 +379,7 @@ mod tests {
 
     /// A planar point of a scenario (z = 0) as the planar controller sees it.
     fn flat(p: Vec3) -> Vec2 {
-        head::<2>(&p)
+        resized(&p)
     }
     use swarm_types::messages::{CbfPhase, NeighbourMeasurement};
 

@@ -8,7 +8,7 @@ use crate::Controller;
 use swarm_types::config::DynamicsKind;
 #[allow(unused_imports)]
 use swarm_types::float::*;
-use swarm_types::geometry::{from_wire, to_wire};
+use swarm_types::geometry::{from_wire, resized, to_wire};
 use swarm_types::messages::{Command, Diagnostics, Measurement, Mode, MESSAGE_FORMAT_VERSION};
 use swarm_types::Plan;
 use swarm_types::{InputLimit, Vector};
@@ -40,11 +40,10 @@ where
 {
     fn step(&mut self, m: &Measurement, out: &mut Command) {
         let sample = self.plan.sample(m.time);
-        let head = |v: &swarm_types::Vec3| -> Vector<D> { v.fixed_rows::<D>(0).into_owned() };
-        let (offset, velocity, acceleration) = (
-            head(&sample.offset),
-            head(&sample.velocity),
-            head(&sample.acceleration),
+        let (offset, velocity, acceleration): (Vector<D>, Vector<D>, Vector<D>) = (
+            resized(&sample.offset),
+            resized(&sample.velocity),
+            resized(&sample.acceleration),
         );
         let v = from_wire::<D>(&m.own_velocity);
         let mut diag = Diagnostics {
@@ -54,7 +53,7 @@ where
         let tracking = self.config.tracking;
         let mut accel = acceleration + (velocity - v) * tracking.kv;
         if m.has_own_position != 0 {
-            let error = head(&self.config.desired) + offset - from_wire::<D>(&m.own_position);
+            let error = resized(&self.config.desired) + offset - from_wire::<D>(&m.own_position);
             accel += error * tracking.kp;
             diag.target = to_wire(&error);
         } else {

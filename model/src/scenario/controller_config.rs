@@ -3,7 +3,6 @@
 
 use super::{Role, Scenario};
 use swarm_types::config::{ControllerConfig, FollowerConfig, LeaderConfig, RoleConfig};
-use swarm_types::InputLimit;
 
 /// Why no controller configuration can be cut for an agent.
 #[derive(Debug, thiserror::Error)]
@@ -47,7 +46,7 @@ impl Scenario {
             id: agent.id,
             dynamics: agent.dynamics,
             dimension: self.controller_dimension(index),
-            bounds: InputLimit::for_dynamics(&self.input_bounds, agent.dynamics),
+            bounds: self.input_limit(index),
             plan: self.plan,
             role,
         })

@@ -11,6 +11,7 @@ pub use spec::*;
 use crate::geometry::Vec3;
 use crate::plan::Plan;
 use std::fmt;
+use swarm_types::InputLimit;
 
 /// One broken rule: which field, what it holds, and what it should satisfy.
 #[derive(Clone, Debug, PartialEq)]
@@ -168,6 +169,20 @@ impl Scenario {
     /// Desired positions at `t = 0`, by agent index.
     pub fn desired_positions(&self) -> Vec<Vec3> {
         self.agents.iter().map(|a| a.desired).collect()
+    }
+
+    /// Agent `index`'s input limit, if the scenario bounds its dynamics: the one its controller
+    /// keeps to, physics admits commands by and the recorder counts against.
+    pub fn input_limit(&self, index: usize) -> Option<InputLimit<3>> {
+        let agent = self.agents.get(index)?;
+        InputLimit::for_dynamics(&self.input_bounds, agent.dynamics)
+    }
+
+    /// [`Scenario::input_limit`] of every agent, by index.
+    pub fn input_limits(&self) -> Vec<Option<InputLimit<3>>> {
+        (0..self.agents.len())
+            .map(|i| self.input_limit(i))
+            .collect()
     }
 
     /// The space agent `index`'s controller works in: the scenario's, but the plane for a ground

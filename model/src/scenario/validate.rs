@@ -3,7 +3,7 @@
 //! the runtime's own limits. All violations are collected, not just the first.
 
 use super::*;
-use crate::geometry::{bearing, in_space, is_bearing_rigid};
+use crate::geometry::{bearing, from_components, horizontal, is_bearing_rigid};
 use crate::messages::MAX_NEIGHBOURS;
 use crate::references::{assign, AssignmentError, AssignmentInput};
 use crate::rigidity::RigidityMonitor;
@@ -67,11 +67,6 @@ impl Rules {
 /// space, which drive in the horizontal plane.
 pub(crate) fn is_planar(dynamics: DynamicsKind, dimension: Dimension) -> bool {
     dimension == Dimension::Plane || dynamics == DynamicsKind::DifferentialDrive
-}
-
-/// `v`'s horizontal part.
-fn horizontal(v: Vec3) -> Vec3 {
-    Vec3::new(v.x, v.y, 0.0)
 }
 
 pub(super) fn resolve(file: ScenarioFile) -> Result<Scenario, Vec<Violation>> {
@@ -335,7 +330,10 @@ fn check_agents(r: &mut Rules, f: &ScenarioFile) {
         if dimension == Dimension::Space && a.dynamics == DynamicsKind::DifferentialDrive {
             check_on_the_ground(r, k, a, f);
         }
-        let v0 = a.initial_velocity.as_deref().map_or(plan_v0, in_space);
+        let v0 = a
+            .initial_velocity
+            .as_deref()
+            .map_or(plan_v0, from_components);
         if a.dynamics == DynamicsKind::DifferentialDrive && v0.norm() < f.controller.min_speed {
             r.fail(
                 at("initial_velocity"),
@@ -454,7 +452,7 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
         .collect();
     let index: HashMap<u32, usize> = specs.iter().enumerate().map(|(k, a)| (a.id, k)).collect();
     let dimension = f.dimension;
-    let desired: Vec<Vec3> = specs.iter().map(|a| in_space(&a.desired)).collect();
+    let desired: Vec<Vec3> = specs.iter().map(|a| from_components(&a.desired)).collect();
     let is_leader: Vec<bool> = specs.iter().map(|a| a.role == Role::Leader).collect();
     let planar: Vec<bool> = specs
         .iter()
@@ -490,7 +488,12 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
     let initial: Vec<Vec3> = specs
         .iter()
         .zip(&desired)
-        .map(|(a, p)| p + a.initial_offset.as_deref().map_or(Vec3::zeros(), in_space))
+        .map(|(a, p)| {
+            p + a
+                .initial_offset
+                .as_deref()
+                .map_or(Vec3::zeros(), from_components)
+        })
         .collect();
     let followers: Vec<usize> = (0..specs.len()).filter(|&i| !is_leader[i]).collect();
     check_rigidity(r, &desired, &followers, &assignment, range, dimension);
@@ -504,7 +507,7 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
             let offset = |j: usize| desired[j] - desired[i];
             let along = |j: usize| {
                 if planar[i] {
-                    horizontal(offset(j))
+                    horizontal(&offset(j))
                 } else {
                     offset(j)
                 }
@@ -537,7 +540,10 @@ fn build(r: &mut Rules, f: ScenarioFile, plan: Plan) -> Scenario {
             dynamics: a.dynamics,
             desired: desired[i],
             initial_position: initial[i],
-            initial_velocity: a.initial_velocity.as_deref().map_or(plan_v0, in_space),
+            initial_velocity: a
+                .initial_velocity
+                .as_deref()
+                .map_or(plan_v0, from_components),
             references,
         });
     }
@@ -592,7 +598,7 @@ fn resolved(f: ScenarioFile, plan: Plan, agents: Vec<Agent>) -> Scenario {
                 agent: d.agent,
                 start: d.start,
                 end: d.end,
-                velocity: in_space(&d.velocity),
+                velocity: from_components(&d.velocity),
             })
             .collect(),
     }

@@ -3,7 +3,7 @@
 
 #[allow(unused_imports)]
 use crate::float::*;
-use crate::geometry::{Vec3, Vector};
+use crate::geometry::{resized, Vector};
 use crate::parameters::{BoundShape, DynamicsKind, InputBounds};
 
 mod thrust;
@@ -47,6 +47,11 @@ impl<const D: usize> InputBox<D> {
     /// Whether `u` is inside the box, up to the round-off a solver leaves on an active bound.
     /// NaN is never admitted.
     pub fn admits(&self, u: Vector<D>) -> bool {
+        self.within(u, slack)
+    }
+
+    /// Whether `u` is inside the box, up to `slack` of each bound.
+    fn within(&self, u: Vector<D>, slack: impl Fn(f64) -> f64) -> bool {
         (0..D).all(|k| {
             u[k] >= self.lower[k] - slack(self.lower[k])
                 && u[k] <= self.upper[k] + slack(self.upper[k])
@@ -139,17 +144,27 @@ impl<const D: usize> InputLimit<D> {
                     u
                 }
             }
-            InputLimit::Thrust(t) => narrowed(t.clamp(in_space(&u))),
+            InputLimit::Thrust(t) => resized(&t.clamp(resized(&u))),
         }
     }
 
     /// Whether `u` is inside the limit, up to the round-off a solver leaves on an active
     /// bound. NaN is never admitted.
     pub fn admits(&self, u: Vector<D>) -> bool {
+        self.within(u, slack)
+    }
+
+    /// Whether `u` is inside, with no slack for round-off.
+    pub fn contains(&self, u: Vector<D>) -> bool {
+        self.within(u, |_| 0.0)
+    }
+
+    /// Whether `u` is inside, up to `slack` of each bound.
+    fn within(&self, u: Vector<D>, slack: impl Fn(f64) -> f64) -> bool {
         match self {
-            InputLimit::Box(b) => b.admits(u),
+            InputLimit::Box(b) => b.within(u, slack),
             InputLimit::Norm { radius } => u.norm() <= radius + slack(*radius),
-            InputLimit::Thrust(t) => t.admits(in_space(&u), slack),
+            InputLimit::Thrust(t) => t.admits(resized(&u), slack),
         }
     }
 
@@ -175,15 +190,6 @@ impl<const D: usize> InputLimit<D> {
         }
     }
 
-    /// Whether `u` is inside, with no slack for round-off.
-    pub fn contains(&self, u: Vector<D>) -> bool {
-        match self {
-            InputLimit::Box(b) => (0..D).all(|k| u[k] >= b.lower[k] && u[k] <= b.upper[k]),
-            InputLimit::Norm { radius } => u.norm() <= *radius,
-            InputLimit::Thrust(t) => t.admits(in_space(&u), |_| 0.0),
-        }
-    }
-
     /// The input in the limit that goes furthest along `direction` (its support point); where
     /// several do (a box's edge or face, any point for a zero direction), the one nearest
     /// `near`.
@@ -198,7 +204,7 @@ impl<const D: usize> InputLimit<D> {
                     self.clamp(near)
                 }
             }
-            InputLimit::Thrust(t) => narrowed(t.support(in_space(&direction), in_space(&near))),
+            InputLimit::Thrust(t) => resized(&t.support(resized(&direction), resized(&near))),
         }
     }
 
@@ -207,8 +213,8 @@ impl<const D: usize> InputLimit<D> {
     pub fn narrow<const E: usize>(&self) -> InputLimit<E> {
         match self {
             InputLimit::Box(b) => InputLimit::Box(InputBox {
-                lower: Vector::<E>::from_fn(|k, _| b.lower[k]),
-                upper: Vector::<E>::from_fn(|k, _| b.upper[k]),
+                lower: resized(&b.lower),
+                upper: resized(&b.upper),
             }),
             InputLimit::Norm { radius } => InputLimit::Norm { radius: *radius },
             InputLimit::Thrust(t) => InputLimit::Thrust(*t),
@@ -223,15 +229,6 @@ impl<const D: usize> InputLimit<D> {
             InputLimit::Thrust(_) => LimitKind::Thrust,
         }
     }
-}
-
-/// `v` in space (a thrust set's third component is the vertical; a planar input has none).
-fn in_space<const D: usize>(v: &Vector<D>) -> Vec3 {
-    Vec3::from_fn(|k, _| if k < D { v[k] } else { 0.0 })
-}
-
-fn narrowed<const D: usize>(v: Vec3) -> Vector<D> {
-    Vector::<D>::from_fn(|k, _| v[k])
 }
 
 #[cfg(test)]

@@ -33,15 +33,20 @@ pub fn bearing<const D: usize>(relative: &Vector<D>) -> Option<Vector<D>> {
     (norm > 0.0 && norm.is_finite()).then(|| relative / norm)
 }
 
-/// The first `D` components of a vector in space (`D <= 3`): what a planar controller takes
-/// of a message's vector.
+/// `v` with `E` components: its first `E`, zero beyond its own `D`. A planar vector is the plane
+/// `z = 0` of space, and a planar controller takes the first two components of one in space.
+pub fn resized<const D: usize, const E: usize>(v: &Vector<D>) -> Vector<E> {
+    Vector::<E>::from_fn(|k, _| if k < D { v[k] } else { 0.0 })
+}
+
+/// The first `D` components of a message's vector (`D <= 3`).
 pub fn from_wire<const D: usize>(v: &[f64; 3]) -> Vector<D> {
-    Vector::<D>::from_fn(|k, _| v[k])
+    resized(&Vec3::from(*v))
 }
 
 /// `v` as the three components of a message or of the world, zero beyond its own.
 pub fn to_wire<const D: usize>(v: &Vector<D>) -> [f64; 3] {
-    core::array::from_fn(|k| if k < D { v[k] } else { 0.0 })
+    resized::<D, 3>(v).into()
 }
 
 #[cfg(test)]

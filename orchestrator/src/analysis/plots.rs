@@ -147,11 +147,15 @@ pub enum View {
     Side,
 }
 
+/// The position columns' axes, in order.
+const AXES: [&str; 3] = ["x", "y", "z"];
+
 impl View {
-    fn vertical_axis(self) -> &'static str {
+    /// The index in [`AXES`] of the plot's vertical axis.
+    fn vertical(self) -> usize {
         match self {
-            View::Top => "y",
-            View::Side => "z",
+            View::Top => 1,
+            View::Side => 2,
         }
     }
 
@@ -173,29 +177,25 @@ impl View {
 }
 
 fn columns(scenario: &Scenario, series: &TimeSeries, view: View) -> Result<Columns, PlotError> {
-    let col = |name: &str| {
-        series
-            .column(name)
-            .ok_or_else(|| PlotError::NoColumn(name.to_string()))
-    };
-    let mut xy = Vec::new();
-    let vertical = view.vertical_axis();
-    for a in &scenario.agents {
-        xy.push((
-            col(&format!("x_{}", a.id))?,
-            col(&format!("{vertical}_{}", a.id))?,
-        ));
-    }
-    let position = scenario
+    let position: Vec<[Option<usize>; 3]> = scenario
         .agents
         .iter()
-        .map(|a| ["x", "y", "z"].map(|axis| series.column(&format!("{axis}_{}", a.id))))
+        .map(|a| AXES.map(|axis| series.column(&format!("{axis}_{}", a.id))))
         .collect();
-    Ok(Columns {
-        t: col("t")?,
-        xy,
-        position,
-    })
+    // The plotted pair, x and the view's vertical axis, must be in the file.
+    let missing = |k: usize, id: u32| PlotError::NoColumn(format!("{}_{id}", AXES[k]));
+    let mut xy = Vec::with_capacity(position.len());
+    for (a, p) in scenario.agents.iter().zip(&position) {
+        let v = view.vertical();
+        xy.push((
+            p[0].ok_or_else(|| missing(0, a.id))?,
+            p[v].ok_or_else(|| missing(v, a.id))?,
+        ));
+    }
+    let t = series
+        .column("t")
+        .ok_or_else(|| PlotError::NoColumn("t".to_string()))?;
+    Ok(Columns { t, xy, position })
 }
 
 /// Swarms larger than this get one legend entry for all followers.
@@ -261,7 +261,7 @@ pub fn plot_trajectories(
         chart
             .configure_mesh()
             .x_desc("x (m)")
-            .y_desc(format!("{} (m)", view.vertical_axis()))
+            .y_desc(format!("{} (m)", AXES[view.vertical()]))
             .label_style((FONT, 16))
             .draw()?;
 

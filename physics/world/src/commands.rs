@@ -258,11 +258,7 @@ impl CommandBook {
         let ids = scenario.ids();
         let n = ids.len();
         CommandBook {
-            limits: scenario
-                .agents
-                .iter()
-                .map(|a| InputLimit::for_dynamics(&scenario.input_bounds, a.dynamics))
-                .collect(),
+            limits: scenario.input_limits(),
             planar: (0..n)
                 .map(|i| scenario.controller_dimension(i) == Dimension::Plane)
                 .collect(),

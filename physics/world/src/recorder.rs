@@ -273,11 +273,7 @@ impl Recorder {
             positions: vec![Vec3::zeros(); n],
             edges: Vec::new(),
             degree: vec![0; n],
-            limits: scenario
-                .agents
-                .iter()
-                .map(|a| InputLimit::for_dynamics(&scenario.input_bounds, a.dynamics))
-                .collect(),
+            limits: scenario.input_limits(),
             previous_edges: Vec::new(),
             links_up: vec![[true; 2]; followers.len()],
             modes: vec![Mode::Bearing; followers.len()],

@@ -89,7 +89,6 @@ impl ThrustLimit {
         // Below the plane w_z = a_min: the nearest point lies on it, in the disc the sector cuts
         // there (radius a_min tan(theta), inside the ball when a_max cos(theta) >= a_min).
         let radius = self.min_accel * k;
-        let h = w.x.hypot(w.y);
         let s = if h > radius { radius / h } else { 1.0 };
         self.acceleration(Vec3::new(w.x * s, w.y * s, self.min_accel))
     }
