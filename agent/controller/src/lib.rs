@@ -1,7 +1,8 @@
 //! The formation controller of the paper, as a pure library: a [`Controller`] takes what an
 //! agent receives (a [`Measurement`]) and writes its [`Command`], with no clock, I/O or IPC
 //! inside. One implementation for the plane and for space: the controllers are generic over
-//! their dimension `D`, and [`space::Space`] holds the few rules whose formulas depend on it. The agent process, the in-process simulator, replay and the tests all call this code.
+//! their dimension `D`, and [`space::Space`] holds the few rules whose formulas depend on it.
+//! The agent process, the in-process simulator, replay and the tests all call this code.
 //!
 //! Without its default `clarabel` feature the crate is `#![no_std]` and never allocates: a
 //! follower solves its QP with the exact projection, and [`FormationController`] holds either
