@@ -197,7 +197,7 @@ const MULTIPLIER_STEPS: usize = 200;
 /// by the same KKT reading as [`in_box`]: `q(l) = P(u_nom + l a)` for the half-space's
 /// multiplier `l >= 0`, and `phi(l) = a . q(l)` is continuous and non-decreasing (a projection
 /// onto a convex set is monotone). `l` is found by bisection on that one variable, to
-/// round-off: deterministic, allocation-free, at most [`MULTIPLIER_STEPS`] projections after
+/// round-off: deterministic, allocation-free, at most `MULTIPLIER_STEPS` (200) projections after
 /// the bracket is found. The caller has checked feasibility; if the constraint's bound is the
 /// limit's very edge (`phi` reaches `c` only as `l` grows without end) the support point is the
 /// answer.
