@@ -10,7 +10,7 @@
 use anyhow::{bail, Context, Result};
 use orchestrator::replay::{replay_with, ReplayOptions};
 use orchestrator::runner::{run_swarm, RunMode, RunOptions};
-use orchestrator::sim::simulate_recorded;
+use orchestrator::sim::{simulate_recorded, SimRecording};
 use std::path::PathBuf;
 use swarm_examples::{NormLimitedControllers, EXAMPLE_LIMIT};
 use swarm_model::{Scenario, DEFAULT_SCENARIO};
@@ -25,7 +25,7 @@ fn main() -> Result<()> {
         limit: EXAMPLE_LIMIT,
     };
 
-    let sim = simulate_recorded(&scenario, &factory, None, None, |_| {})?;
+    let sim = simulate_recorded(&scenario, &factory, SimRecording::default(), |_| {})?;
     println!(
         "sim:    {} ticks, final formation error {:.4} m",
         sim.summary.ticks, sim.summary.final_formation_error_mean

@@ -18,7 +18,7 @@ use crate::geometry::{bearing, projection_entry, Dimension, Vec3};
 mod certificate;
 use crate::sensing::{SensingGrid, SensingRange};
 pub use certificate::ConstructionOrder;
-use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::cholesky::supernodal::SupernodalLdltRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, SymbolicCholesky,
@@ -31,8 +31,18 @@ use faer::{Conj, MatMut, Par, Side};
 /// `B_ff` is singular for the monitor when its smallest eigenvalue is at most this fraction of
 /// its largest: far below any rigid formation's margin, far above round-off of a rank deficiency.
 pub const RIGID_EIGENVALUE_RATIO: f64 = 1e-9;
-/// How far beyond the sensing range a new pattern looks for pairs about to be sensed.
-pub const PATTERN_LOOKAHEAD: f64 = 1.25;
+/// How far beyond the sensing range a new pattern looks for pairs about to be sensed, as a
+/// multiple of the range. The look-ahead trades fill for analyses: in the plane the pairs within
+/// 1.25 lambda (1.6 times the area) save more analyses than their fill costs; in space the same
+/// factor takes in twice the volume and the factor's fill grows faster than the pairs, so the
+/// pattern looks only just past the range (1 024 aerial agents, 10 s: 1.02 took 19.4 s, 1.25
+/// took 29.4 s, exactly the range 21.2 s with 294 analyses).
+pub fn pattern_lookahead(dimension: Dimension) -> f64 {
+    match dimension {
+        Dimension::Plane => 1.25,
+        Dimension::Space => 1.02,
+    }
+}
 /// Inverse iterations at most, and the relative change of the eigenvalue estimate that ends them.
 const MAX_ITERATIONS: usize = 200;
 const TOLERANCE: f64 = 1e-9;
@@ -54,27 +64,26 @@ pub struct Rigidity {
 pub struct RigidityMonitor {
     /// Follower slot of each agent index.
     slot: Vec<Option<usize>>,
-    /// `2F`.
+    /// `d F`, the size of `B_ff`.
     n: usize,
-    /// Where each follower's diagonal block entries `(0,0), (1,0), (1,1)` and each pattern
-    /// pair's block entries `(0,0), (0,1), (1,0), (1,1)` are in `values`.
-    /// The block size `d`.
+    /// The block size `d`, of the monitor's `dimension`.
     d: usize,
+    dimension: Dimension,
     /// Per follower, the `d (d + 1) / 2` entries of its diagonal block's lower triangle (in
     /// [`diagonal_entries`] order), as indices into `values`; per pattern pair, the `d^2`
-    /// entries of its block (row-major).
+    /// entries of its block (row-major), pairs in their stored number's order.
     diagonal_slots: Vec<usize>,
     pair_slots: Vec<usize>,
     /// Follower pairs `(a, b)`, `a > b`, in the pattern, and those sensed now.
     pattern_pairs: Vec<(usize, usize)>,
-    /// The pattern's pairs as agent indices `(i, j)`, `i < j`, sorted, with their index in
-    /// `pattern_pairs`: the order edges come in, so assembly walks both lists together.
+    /// The pattern's pairs as agent indices `(i, j)`, `i < j`, sorted (the order edges come in,
+    /// so assembly walks both lists together), with the number their slots are stored under.
     pattern_edges: Vec<((usize, usize), usize)>,
     /// Agent index of each follower slot.
     followers: Vec<usize>,
     current_pairs: Vec<(usize, usize)>,
     /// With a sensing range: a new pattern also covers the pairs within
-    /// [`PATTERN_LOOKAHEAD`] times it, about to come into range.
+    /// [`pattern_lookahead`] times it, about to come into range.
     lookahead: Option<SensingGrid>,
     /// faer's choice between its simplicial and supernodal factorizations (by flop count).
     factorization: SupernodalThreshold,
@@ -86,8 +95,12 @@ pub struct RigidityMonitor {
     analysed_col_ptr: Vec<usize>,
     analysed_row_idx: Vec<usize>,
     factor: Vec<f64>,
+    /// faer's workspace for the numeric factorization and the solves, sized at each analysis:
+    /// kept, so an evaluation does not map and fault in megabytes anew.
+    scratch: MemBuffer,
     eigenvector: Vec<f64>,
     solution: Vec<f64>,
+    row_sums: Vec<f64>,
     /// Symbolic analyses done, and reused.
     pub analyses: u64,
     pub reuses: u64,
@@ -169,6 +182,7 @@ impl RigidityMonitor {
             slot,
             n: dimension.components() * followers.len(),
             d: dimension.components(),
+            dimension,
             diagonal_slots: Vec::new(),
             pair_slots: Vec::new(),
             pattern_pairs: Vec::new(),
@@ -184,8 +198,10 @@ impl RigidityMonitor {
             analysed_col_ptr: Vec::new(),
             analysed_row_idx: Vec::new(),
             factor: Vec::new(),
+            scratch: MemBuffer::new(StackReq::EMPTY),
             eigenvector: Vec::new(),
             solution: Vec::new(),
+            row_sums: Vec::new(),
             analyses: 0,
             reuses: 0,
         }
@@ -194,9 +210,8 @@ impl RigidityMonitor {
     /// A new pattern also covers the follower pairs a little beyond `range` (links about to
     /// form), so that a swarm moving in formation analyses its pattern rarely.
     pub fn anticipating(mut self, range: SensingRange) -> RigidityMonitor {
-        self.lookahead = Some(SensingGrid::new(SensingRange::new(
-            range.lambda() * PATTERN_LOOKAHEAD,
-        )));
+        let beyond = SensingRange::new(range.lambda() * pattern_lookahead(self.dimension));
+        self.lookahead = Some(SensingGrid::for_dimension(beyond, self.dimension));
         self
     }
 
@@ -300,8 +315,18 @@ impl RigidityMonitor {
 
     /// The compressed-column structure of the pattern, and where each block's entries are.
     fn build_structure(&mut self) {
+        // The pairs are numbered in the order edges come in (by agent index), so that assembly
+        // reads their slots in sequence rather than all over a megabyte.
+        self.pattern_edges.clear();
+        let followers = &self.followers;
+        self.pattern_edges
+            .extend(self.pattern_pairs.iter().enumerate().map(|(k, &(a, b))| {
+                let (i, j) = (followers[a], followers[b]);
+                ((i.min(j), i.max(j)), k)
+            }));
+        self.pattern_edges.sort_unstable();
         // (row, col, which block entry) for every stored entry; tags: diagonal block k entry e
-        // as (k, e), pair p entry e as (F + p, e).
+        // as (k, e), the pair numbered p entry e as (F + p, e).
         let d = self.d;
         let (per_diagonal, per_pair) = (d * (d + 1) / 2, d * d);
         let f = self.n / d;
@@ -311,10 +336,12 @@ impl RigidityMonitor {
                 entries.push((d * k + r, d * k + c, k, e));
             }
         }
-        for (p, &(a, b)) in self.pattern_pairs.iter().enumerate() {
+        for (p, (_, k)) in self.pattern_edges.iter_mut().enumerate() {
+            let (a, b) = self.pattern_pairs[*k];
             for (e, &(r, c)) in block_entries(d).iter().enumerate() {
                 entries.push((d * a + r, d * b + c, f + p, e));
             }
+            *k = p;
         }
         entries.sort_unstable_by_key(|x| (x.1, x.0));
         self.col_ptr.clear();
@@ -340,14 +367,6 @@ impl RigidityMonitor {
             col += 1;
         }
         self.values = vec![0.0; entries.len()];
-        self.pattern_edges.clear();
-        let followers = &self.followers;
-        self.pattern_edges
-            .extend(self.pattern_pairs.iter().enumerate().map(|(k, &(a, b))| {
-                let (i, j) = (followers[a], followers[b]);
-                ((i.min(j), i.max(j)), k)
-            }));
-        self.pattern_edges.sort_unstable();
     }
 
     /// Makes the follower pairs of `edges` part of the pattern; starts the pattern anew from them
@@ -383,8 +402,10 @@ impl RigidityMonitor {
     }
 
     /// Largest absolute row sum of the symmetric matrix (from its lower triangle).
-    fn gershgorin(&self) -> f64 {
-        let mut sums = vec![0.0; self.n];
+    fn gershgorin(&mut self) -> f64 {
+        let sums = &mut self.row_sums;
+        sums.clear();
+        sums.resize(self.n, 0.0);
         for c in 0..self.n {
             for k in self.col_ptr[c]..self.col_ptr[c + 1] {
                 let (r, v) = (self.row_idx[k], self.values[k].abs());
@@ -394,7 +415,7 @@ impl RigidityMonitor {
                 }
             }
         }
-        sums.into_iter().fold(0.0, f64::max)
+        sums.iter().copied().fold(0.0, f64::max)
     }
 
     /// `L D L^T`, reusing the symbolic analysis of an unchanged pattern; `log10|det|`, or `None`
@@ -425,6 +446,10 @@ impl RigidityMonitor {
                 factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params)
                     .ok()?;
             self.factor = vec![0.0; symbolic.len_val()];
+            self.scratch = MemBuffer::new(StackReq::any_of(&[
+                symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
+                symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+            ]));
             self.symbolic = Some(symbolic);
             self.analyses += 1;
             self.remember_pattern();
@@ -440,9 +465,6 @@ impl RigidityMonitor {
             ),
             &self.values,
         );
-        let mut scratch = MemBuffer::new(
-            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
-        );
         symbolic
             .factorize_numeric_ldlt(
                 &mut self.factor,
@@ -450,7 +472,7 @@ impl RigidityMonitor {
                 Side::Lower,
                 Default::default(),
                 Par::Seq,
-                MemStack::new(&mut scratch),
+                MemStack::new(&mut self.scratch),
                 Default::default(),
             )
             .ok()?;
@@ -506,12 +528,16 @@ impl RigidityMonitor {
             self.eigenvector = (0..self.n).map(|k| 1.0 + (k % 7) as f64 * 0.1).collect();
         }
         normalize(&mut self.eigenvector)?;
-        let mut scratch = MemBuffer::new(ldlt.solve_in_place_scratch::<f64>(1, Par::Seq));
         let mut estimate = f64::INFINITY;
         for _ in 0..MAX_ITERATIONS {
             self.solution.clone_from(&self.eigenvector);
             let rhs = MatMut::from_column_major_slice_mut(&mut self.solution, self.n, 1);
-            ldlt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut scratch));
+            ldlt.solve_in_place_with_conj(
+                Conj::No,
+                rhs,
+                Par::Seq,
+                MemStack::new(&mut self.scratch),
+            );
             // Rayleigh quotient of B^-1 at the unit vector x: x.y = x^T B^-1 x.
             let xy: f64 = self
                 .eigenvector

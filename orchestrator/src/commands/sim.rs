@@ -104,8 +104,11 @@ fn simulate_with_progress(
     let output = sim::simulate_recorded(
         scenario,
         &agent::factory::PaperControllers,
-        flight,
-        Some(csv_path.to_path_buf()),
+        sim::SimRecording {
+            flight,
+            csv: Some(csv_path.to_path_buf()),
+            placement: sim::RecorderPlacement::Auto,
+        },
         |fraction| {
             // Long runs show progress: in place on a terminal, every 5 s in a log.
             let every = if terminal {

@@ -1,6 +1,7 @@
 //! The in-process simulator: the whole swarm in one process, stepping the same
 //! [`TickPipeline`] as the physics process, with the controllers called in place as its
-//! [`CommandSource`] and the recorder inline as its sink.
+//! [`CommandSource`] and the recording as its sink (`sink.rs`: inline, or on a thread for a
+//! large swarm).
 
 use agent::factory::{BuildError, ControllerFactory, PaperControllers};
 use formation_controller::Controller;
@@ -8,13 +9,12 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::Scenario;
-use swarm_recording::{CsvError, CsvStream, FlightError, FlightRecorder, Observed, RecordingStats};
-use swarm_world::recorder::InlineRecording;
-use swarm_world::timeseries::plot_rows;
-use swarm_world::{
-    CommandSource, FrameSink, Inbox, RunSummary, Settled, Thinned, TickPipeline, TickTiming,
-    TimeSeries, World,
-};
+use swarm_recording::{CsvError, FlightError, FlightRecorder, RecordingStats};
+use swarm_world::{CommandSource, Inbox, RunSummary, TickPipeline, TickTiming, TimeSeries, World};
+
+mod sink;
+use sink::SimSink;
+pub use sink::{RecorderPlacement, THREAD_FROM_AGENTS};
 
 /// Misses in a row before the safe stop brakes a robot: the runtime's default. In process every
 /// controller answers every tick, so it never engages.
@@ -82,75 +82,45 @@ pub struct SimulationOutput {
     pub flight: Option<(RecordingStats, Option<FlightError>)>,
 }
 
-/// The recorder inline, and the flight recorder after it on the same frame; with a stream, the
-/// rows go to the file every simulated second and only a thinned copy stays.
-struct SimSink {
-    inline: InlineRecording,
-    flight: Option<FlightRecorder>,
-    stream: Option<(CsvStream, Thinned)>,
-    flush_every: u64,
-}
-
-impl SimSink {
-    fn flush(&mut self) {
-        if let Some(stream) = self.stream.as_mut() {
-            append(stream, self.inline.take_rows());
-        }
-    }
-}
-
-/// Rows to the file, and to the thinned copy.
-fn append((csv, thinned): &mut (CsvStream, Thinned), rows: Vec<Vec<f64>>) {
-    csv.append(&rows);
-    rows.into_iter().for_each(|r| thinned.push(r));
-}
-
-impl FrameSink for SimSink {
-    fn record(&mut self, tick: &Settled<'_>) {
-        self.inline.record(tick);
-        if let Some(flight) = self.flight.as_mut() {
-            let (frame, recorder) = self.inline.last();
-            flight.observe(frame, Observed::of(recorder));
-        }
-        if (tick.world.tick() + 1).is_multiple_of(self.flush_every) {
-            self.flush();
-        }
-    }
-}
-
 /// Runs `scenario` to its end. `progress` is called with the fraction done, about every 1 %.
 pub fn simulate(
     scenario: &Scenario,
     progress: impl FnMut(f64),
 ) -> Result<SimulationOutput, BuildError> {
-    simulate_recorded(scenario, &PaperControllers, None, None, progress)
+    simulate_recorded(
+        scenario,
+        &PaperControllers,
+        SimRecording::default(),
+        progress,
+    )
 }
 
-/// [`simulate`] with the controllers `factory` builds, writing every tick to `flight` as well,
-/// and the time series to `csv` as it goes (then [`SimulationOutput::series`] holds only the
-/// rows the plots need).
+/// What a simulation records beside its summary and time series, and where.
+#[derive(Default)]
+pub struct SimRecording {
+    /// Every tick to a flight recording as well.
+    pub flight: Option<FlightRecorder>,
+    /// The time series streamed to this file as the run goes (then
+    /// [`SimulationOutput::series`] holds only the rows the plots need).
+    pub csv: Option<PathBuf>,
+    pub placement: RecorderPlacement,
+}
+
+/// [`simulate`] with the controllers `factory` builds, recording as `recording` says.
 pub fn simulate_recorded(
     scenario: &Scenario,
     factory: &dyn ControllerFactory,
-    flight: Option<FlightRecorder>,
-    csv: Option<PathBuf>,
+    recording: SimRecording,
     mut progress: impl FnMut(f64),
 ) -> Result<SimulationOutput, BuildError> {
     let mut source = InProcessControllers::new(scenario, factory)?;
     let mut pipeline = TickPipeline::new(scenario, SAFE_STOP_AFTER);
-    let inline = InlineRecording::new(scenario);
-    let columns = inline.last().1.columns().to_vec();
-    let mut recording = SimSink {
-        inline,
+    let SimRecording {
         flight,
-        stream: csv.map(|path| {
-            (
-                CsvStream::create(path, &columns),
-                Thinned::new(columns.clone(), plot_rows(columns.len())),
-            )
-        }),
-        flush_every: scenario.ticks_per_second(),
-    };
+        csv,
+        placement,
+    } = recording;
+    let mut recording = SimSink::new(scenario, flight, csv, placement);
     let steps = scenario.steps();
     let report_every = (steps / 100).max(1);
     let start = Instant::now();
@@ -161,23 +131,13 @@ pub fn simulate_recorded(
         }
     }
     pipeline.finish(&mut recording);
-    let elapsed = start.elapsed();
-    let flight = recording.flight.map(FlightRecorder::finish);
-    let (summary, series) = recording.inline.finish();
-    let (series, csv_error) = match recording.stream {
-        // The rows since the last flush, the final state's among them.
-        Some(mut stream) => {
-            append(&mut stream, series.rows);
-            let (csv, thinned) = stream;
-            (thinned.into_series(), csv.close())
-        }
-        None => (series, None),
-    };
+    let recorded = recording.finish();
     Ok(SimulationOutput {
-        summary,
-        series,
-        csv_error,
-        elapsed,
-        flight,
+        summary: recorded.summary,
+        series: recorded.series,
+        csv_error: recorded.csv_error,
+        // The loop and, on a thread, the recording's last frames.
+        elapsed: start.elapsed(),
+        flight: recorded.flight,
     })
 }
