@@ -4,10 +4,14 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use formation_controller::cbf::HalfSpace;
 use formation_controller::formation_controller;
+use formation_controller::qp::safe::SafeProblem;
 use formation_controller::qp::{ClarabelQp, ProjectionSolver, QpProblem, QpSolver};
+use formation_controller::safety::SafetyFilter;
 use std::hint::black_box;
 use swarm_model::messages::{Command, Measurement};
 use swarm_model::scenario::QpSolverKind;
+use swarm_model::scenario::SafetySpec;
+use swarm_model::InputBox;
 use swarm_model::{InputLimit, LimitKind, Scenario, Vec2, DEFAULT_SCENARIO};
 use swarm_world::World;
 
@@ -89,5 +93,60 @@ fn qp_solve(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, follower_step, qp_solve);
+/// The QP with collision avoidance alone ([`SafeProblem`]: the exact active-set solver): a
+/// robot in the middle of `k` neighbours spread around it at 0.5-0.9 m, closing at 1 m/s, with
+/// the reach-CBF half-space and the ball `|u| <= 2` (inside it, on it), or the box; every
+/// neighbour's half-space is in the QP.
+fn safe_qp(c: &mut Criterion) {
+    let filter = SafetyFilter::new(SafetySpec {
+        agent_radius: 0.15,
+        braking_accel: 1.5,
+        gamma: 1.0,
+        relaxation_weight: 1.0e3,
+    });
+    let mut group = c.benchmark_group("safe_qp");
+    for k in [0usize, 4, 8, 32] {
+        let mut m = Measurement {
+            neighbour_count: k as u32,
+            ..Measurement::default()
+        };
+        for (j, n) in m.neighbours.iter_mut().take(k).enumerate() {
+            let angle = j as f64 * 2.399; // the golden angle: spread all round
+            let distance = 0.5 + 0.4 * (j as f64 / 32.0);
+            let towards = [angle.cos(), angle.sin(), 0.0];
+            n.relative_position = towards.map(|x| x * distance);
+            n.relative_velocity = towards.map(|x| -x);
+        }
+        let reach = HalfSpace {
+            normal: Vec2::new(1.0, 0.2),
+            offset: 0.5,
+        };
+        let limit = Some(InputLimit::Norm { radius: 2.0 });
+        let problem = filter.problem(&m, Vec2::new(1.0, 0.5), Some(reach), limit);
+        group.bench_function(format!("exact/{k}"), |b| {
+            b.iter(|| black_box(black_box(&problem).solve()))
+        });
+        let boxed = SafeProblem {
+            limit: Some(InputLimit::Box(InputBox {
+                lower: Vec2::new(-2.0, -2.0),
+                upper: Vec2::new(2.0, 2.0),
+            })),
+            ..problem
+        };
+        group.bench_function(format!("exact-box/{k}"), |b| {
+            b.iter(|| black_box(black_box(&boxed).solve()))
+        });
+        // The nominal input outside the ball: the sphere binds, found by bisection.
+        let on_sphere = SafeProblem {
+            nominal: Vec2::new(3.0, 1.5),
+            ..problem
+        };
+        group.bench_function(format!("exact-on-ball/{k}"), |b| {
+            b.iter(|| black_box(black_box(&on_sphere).solve()))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, follower_step, qp_solve, safe_qp);
 criterion_main!(benches);

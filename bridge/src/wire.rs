@@ -13,15 +13,15 @@ use swarm_model::messages::{
 
 /// `SWZ` and the link format's version: bumped when the layout below changes.
 const MAGIC: [u8; 3] = *b"SWZ";
-pub const WIRE_VERSION: u8 = 3;
+pub const WIRE_VERSION: u8 = 4;
 const HEADER_BYTES: usize = 16;
 /// Ids and version (8), tick and three times (32), own state (64: velocity, heading, speed,
 /// position), three counts (12). Every vector has three components.
 const MEASUREMENT_BYTES: usize = 116;
 const NEIGHBOUR_BYTES: usize = 4 + 8 * 9;
 /// Ids and version (8), tick and sequence (16), input (24), three times (24), diagnostics
-/// (64).
-const COMMAND_BYTES: usize = 136;
+/// (67: two vectors, the barrier, 11 flags).
+const COMMAND_BYTES: usize = 139;
 
 /// What a batch holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -280,6 +280,9 @@ pub fn encode_commands<'a>(
             d.stale_references,
             d.target_fallback,
             d.qp_status as u8,
+            d.safety_constraints,
+            d.reach_relaxed,
+            d.safety_braked,
         ] {
             w.u8(flag);
         }
@@ -354,7 +357,7 @@ pub fn decode_commands<'a>(
         let target = r.vector()?;
         let nominal_input = r.vector()?;
         let barrier = r.f64()?;
-        let flags: [u8; 8] = r.take()?;
+        let flags: [u8; 11] = r.take()?;
         c.diagnostics = Diagnostics {
             target,
             nominal_input,
@@ -367,6 +370,9 @@ pub fn decode_commands<'a>(
             stale_references: flags[5],
             target_fallback: flags[6],
             qp_status: qp_status(flags[7])?,
+            safety_constraints: flags[8],
+            reach_relaxed: flags[9],
+            safety_braked: flags[10],
         };
     }
     finish(&r)

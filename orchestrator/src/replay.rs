@@ -453,6 +453,21 @@ fn first_difference(recorded: &Command, replayed: &Command) -> Option<(String, S
             da.qp_status as u8,
             db.qp_status as u8,
         ),
+        (
+            "diagnostics.safety_constraints",
+            da.safety_constraints,
+            db.safety_constraints,
+        ),
+        (
+            "diagnostics.reach_relaxed",
+            da.reach_relaxed,
+            db.reach_relaxed,
+        ),
+        (
+            "diagnostics.safety_braked",
+            da.safety_braked,
+            db.safety_braked,
+        ),
     ];
     for (field, x, y) in bytes {
         if x != y {

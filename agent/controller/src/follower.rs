@@ -14,6 +14,7 @@ use crate::cbf::{CbfDemand, ReachCbf};
 use crate::config::{ControllerConfig, FollowerConfig};
 use crate::nominal::backstepping_eq17;
 use crate::qp::{best_in_bounds, is_feasible, solver_for, FollowerQp, QpProblem, QpSolver};
+use crate::safety::SafetyFilter;
 use crate::space::{Euclidean, Space};
 use crate::{Controller, ControllerError};
 use nalgebra::SMatrix;
@@ -98,6 +99,8 @@ where
     last_time: f64,
     last_velocity: Vector<D>,
     sightings: [Option<Sighting<D>>; 2],
+    /// Collision avoidance, when the scenario asks for it.
+    safety: Option<SafetyFilter>,
 }
 
 impl<const D: usize> FollowerController<D>
@@ -130,6 +133,7 @@ where
             last_time: 0.0,
             last_velocity: Vector::<D>::zeros(),
             sightings: [None; 2],
+            safety: config.safety.map(SafetyFilter::new),
         })
     }
 
@@ -307,6 +311,43 @@ where
     }
 }
 
+impl<const D: usize> FollowerController<D>
+where
+    Euclidean: Space<D>,
+{
+    /// Stage 4 with collision avoidance: the reach-CBF half-space softened, every sensed
+    /// neighbour's barrier half-space hard, in one QP ([`crate::qp::safe`]); braking when the
+    /// limit cannot meet the barriers. The reach half-space counts as relaxed for safety when
+    /// the limit alone would have met it.
+    pub fn safe_reach_cbf_qp(
+        &mut self,
+        filter: &SafetyFilter,
+        m: &Measurement,
+        target: &TargetChoice<D>,
+        h: &SMatrix<f64, D, D>,
+        nominal: Vector<D>,
+        diag: &mut Diagnostics,
+    ) -> Correction<D> {
+        let v = from_wire::<D>(&m.own_velocity);
+        let demand = self.cbf.demand(v, target.position, target.velocity, h);
+        let reach = demand.constraint;
+        let f = filter.filter(m, v, nominal, reach, self.bounds);
+        let limit_allows = reach.is_some_and(|c| is_feasible(&c, self.bounds.as_ref()));
+        diag.safety_constraints = f.constraints.min(u8::MAX as usize) as u8;
+        diag.safety_braked = u8::from(f.braked);
+        diag.reach_relaxed = u8::from(f.relaxation > 0.0 && limit_allows);
+        let solved = reach.is_some() || f.constraints > 0;
+        Correction {
+            input: f.input,
+            demand,
+            qp_status: if solved { f.status } else { QpStatus::NotRun },
+            qp_solved: solved,
+            active: f.input != nominal,
+            degenerate: demand.degenerate || (reach.is_some() && !limit_allows) || f.braked,
+        }
+    }
+}
+
 impl<const D: usize> Controller for FollowerController<D>
 where
     Euclidean: Space<D>,
@@ -349,7 +390,10 @@ where
         );
         let nominal =
             backstepping_eq17(target.position, target.velocity, v, &self.config.gains, &h);
-        let c = self.reach_cbf_qp(v, &target, &h, nominal);
+        let c = match self.safety {
+            None => self.reach_cbf_qp(v, &target, &h, nominal),
+            Some(filter) => self.safe_reach_cbf_qp(&filter, m, &target, &h, nominal, &mut diag),
+        };
 
         diag.qp_solved = u8::from(c.qp_solved);
         diag.qp_active = u8::from(c.active);

@@ -3,6 +3,7 @@
 //! the plan, they follow it exactly.
 
 use crate::config::{ControllerConfig, LeaderConfig};
+use crate::safety::SafetyFilter;
 use crate::space::{Euclidean, Space};
 use crate::Controller;
 use swarm_types::config::DynamicsKind;
@@ -20,6 +21,8 @@ pub struct LeaderController<const D: usize> {
     bounds: Option<InputLimit<D>>,
     plan: Plan,
     config: LeaderConfig,
+    /// Collision avoidance, when the scenario asks for it.
+    safety: Option<SafetyFilter>,
 }
 
 impl<const D: usize> LeaderController<D> {
@@ -30,6 +33,7 @@ impl<const D: usize> LeaderController<D> {
             bounds: config.bounds.map(|b| b.narrow::<D>()),
             plan: config.plan,
             config: leader.clone(),
+            safety: config.safety.map(SafetyFilter::new),
         }
     }
 }
@@ -66,7 +70,18 @@ where
             self.config.min_speed,
         );
         let nominal = Euclidean::inverse_input_map(&h) * accel;
-        let input = self.bounds.map_or(nominal, |b| b.clamp(nominal));
+        let input = match self.safety {
+            None => self.bounds.map_or(nominal, |b| b.clamp(nominal)),
+            // A leader keeps its share of every pair's barrier too, tracking the plan otherwise.
+            Some(filter) => {
+                let f = filter.filter(m, v, nominal, None, self.bounds);
+                diag.safety_constraints = f.constraints.min(u8::MAX as usize) as u8;
+                diag.safety_braked = u8::from(f.braked);
+                diag.qp_solved = u8::from(f.constraints > 0);
+                diag.qp_status = f.status;
+                f.input
+            }
+        };
         diag.nominal_input = to_wire(&nominal);
         diag.qp_active = u8::from(input != nominal);
         *out = Command {

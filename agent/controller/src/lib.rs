@@ -20,6 +20,7 @@ pub mod leader;
 pub mod nominal;
 pub mod null;
 pub mod qp;
+pub mod safety;
 pub mod space;
 pub mod targets;
 

@@ -2,8 +2,10 @@
 //! half-space and, optionally, the input's limit (a box, or the ball `|q| <= r`). Two solvers:
 //! the exact closed form (projection) and Clarabel, built once and updated in place each tick.
 
+pub mod active_set;
 #[cfg(feature = "clarabel")]
 mod clarabel_qp;
+pub mod safe;
 
 #[cfg(feature = "clarabel")]
 pub use clarabel_qp::ClarabelQp;

@@ -51,6 +51,9 @@ fn command(agent_id: u32) -> Command {
             stale_references: 1,
             target_fallback: 0,
             qp_status: QpStatus::InfeasibleInBounds,
+            safety_constraints: 5,
+            reach_relaxed: 1,
+            safety_braked: 0,
         },
     }
 }
@@ -142,7 +145,7 @@ fn batches_of_another_link_version_kind_process_or_size_are_refused() {
         Err(WireError::Magic)
     );
     let mut bad_mode = bytes.clone();
-    bad_mode[HEADER_BYTES + COMMAND_BYTES - 8] = 9;
+    bad_mode[HEADER_BYTES + COMMAND_BYTES - 11] = 9;
     assert_eq!(
         decode_commands(&bad_mode, 4, one.iter_mut()),
         Err(WireError::Enum {

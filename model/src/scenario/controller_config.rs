@@ -49,6 +49,7 @@ impl Scenario {
             bounds: self.input_limit(index),
             plan: self.plan,
             role,
+            safety: self.safety,
         })
     }
 }

@@ -117,6 +117,7 @@ pub struct Scenario {
     pub plan: Plan,
     pub agents: Vec<Agent>,
     pub disturbances: Vec<Disturbance>,
+    pub safety: Option<SafetySpec>,
 }
 
 impl Scenario {

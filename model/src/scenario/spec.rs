@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 pub use swarm_types::config::{
     BoundShape, ControllerSpec, DifferentialDriveBounds, Dimension, DoubleIntegratorBounds,
     DynamicsKind, Gains, InputBounds, LeaderTracking, QpSolverKind, QuadrotorBounds, ReachCbfSpec,
-    SensingSpec,
+    SafetySpec, SensingSpec,
 };
 
 #[derive(Clone, Debug, Deserialize)]
@@ -33,6 +33,9 @@ pub struct ScenarioFile {
     pub agents: Vec<AgentSpec>,
     #[serde(default)]
     pub disturbances: Vec<DisturbanceSpec>,
+    /// Collision avoidance between robots; off without the table.
+    #[serde(default)]
+    pub safety: Option<SafetySpec>,
 }
 
 /// `[simulation]`: integration step and length of the mission.

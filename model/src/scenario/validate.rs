@@ -10,6 +10,8 @@ use crate::rigidity::RigidityMonitor;
 use crate::sensing::{SensingGrid, SensingRange};
 use std::collections::{HashMap, HashSet};
 
+mod safety;
+
 struct Rules {
     violations: Vec<Violation>,
 }
@@ -87,6 +89,9 @@ pub(super) fn resolve(file: ScenarioFile) -> Result<Scenario, Vec<Violation>> {
         }]
     })?;
     let scenario = build(&mut r, file, plan);
+    if r.violations.is_empty() {
+        safety::check(&mut r, &scenario);
+    }
     if r.violations.is_empty() {
         Ok(scenario)
     } else {
@@ -588,6 +593,7 @@ fn resolved(f: ScenarioFile, plan: Plan, agents: Vec<Agent>) -> Scenario {
         reach_cbf: f.reach_cbf,
         controller: f.controller,
         input_bounds: f.input_bounds.unwrap_or_default(),
+        safety: f.safety,
         leader_tracking: f.leader_tracking,
         plan,
         agents,

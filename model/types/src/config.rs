@@ -50,4 +50,6 @@ pub struct ControllerConfig {
     /// The formation's plan, known to every agent.
     pub plan: Plan,
     pub role: RoleConfig,
+    /// Collision avoidance between robots, when the scenario asks for it.
+    pub safety: Option<SafetySpec>,
 }

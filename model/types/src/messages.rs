@@ -6,7 +6,7 @@
 //! The zero-copy transport wraps these types (`swarm-runtime`'s payloads); nothing here knows it.
 
 /// Raised whenever the layout or meaning of a message changes.
-pub const MESSAGE_FORMAT_VERSION: u32 = 4;
+pub const MESSAGE_FORMAT_VERSION: u32 = 5;
 
 /// The tick of a warm-up measurement: before the first release, physics sends a few so that
 /// the first real tick does not pay for cold caches, first page faults and first wake-ups of
@@ -170,6 +170,12 @@ pub struct Diagnostics {
     pub target_fallback: u8,
     /// How this tick's QP solve ended (the byte that was reserved up to format version 2).
     pub qp_status: QpStatus,
+    /// Robot-robot barrier half-spaces in this tick's QP (saturating at 255).
+    pub safety_constraints: u8,
+    /// 1 when the reach-CBF half-space was relaxed so that the safety half-spaces hold.
+    pub reach_relaxed: u8,
+    /// 1 when no input in the limit met the safety half-spaces and the robot braked instead.
+    pub safety_braked: u8,
 }
 
 /// An agent's answer to one measurement.
@@ -202,11 +208,11 @@ mod tests {
 
     /// The wire layout is part of the format: changing a size means a new format version.
     #[test]
-    fn message_sizes_are_those_of_format_version_4() {
-        assert_eq!(MESSAGE_FORMAT_VERSION, 4);
+    fn message_sizes_are_those_of_format_version_5() {
+        assert_eq!(MESSAGE_FORMAT_VERSION, 5);
         assert_eq!(std::mem::size_of::<NeighbourMeasurement>(), 80);
         assert_eq!(std::mem::size_of::<Measurement>(), 2680);
-        assert_eq!(std::mem::size_of::<Command>(), 136);
+        assert_eq!(std::mem::size_of::<Command>(), 144);
         assert_eq!(std::mem::align_of::<Measurement>(), 8);
     }
 }

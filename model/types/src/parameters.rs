@@ -139,6 +139,39 @@ impl Default for ControllerSpec {
     }
 }
 
+/// `[safety]`: collision avoidance between robots, one barrier per sensed pair (off without the
+/// table). Each robot keeps its share of `|p_i - p_j| >= 2 agent_radius` from its relative
+/// measurements, counting on every robot to brake at `braking_accel`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct SafetySpec {
+    /// Each robot's radius `r` (m).
+    pub agent_radius: f64,
+    /// The deceleration (m/s^2) every robot delivers in any direction within its input limit.
+    pub braking_accel: f64,
+    /// `gamma` of the barrier's class-K term `gamma h^3` (s/m^2): larger acts later.
+    #[cfg_attr(feature = "serde", serde(default = "SafetySpec::default_gamma"))]
+    pub gamma: f64,
+    /// The reach-CBF slack's cost per m/s^2 given up (an exact penalty: a reach constraint that
+    /// safety and the limit allow is kept whenever its multiplier is below this).
+    #[cfg_attr(
+        feature = "serde",
+        serde(default = "SafetySpec::default_relaxation_weight")
+    )]
+    pub relaxation_weight: f64,
+}
+
+impl SafetySpec {
+    pub const fn default_gamma() -> f64 {
+        1.0
+    }
+
+    pub const fn default_relaxation_weight() -> f64 {
+        1.0e3
+    }
+}
+
 /// `[input_bounds]`: optional bounds on the input, per dynamics (the paper's future work).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]

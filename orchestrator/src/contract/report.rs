@@ -17,7 +17,7 @@ use swarm_recording::RecordingStats;
 use swarm_runtime::files::{read_json, write_json, FileError};
 use swarm_runtime::realtime::RealtimeReport;
 use swarm_world::commands::{AgentCounts, FaultEvent, RejectionCounts};
-use swarm_world::recorder::{LinkBreak, QpCounts};
+use swarm_world::recorder::{LinkBreak, QpCounts, SafetySummary};
 use swarm_world::RunSummary;
 
 /// Raised whenever a field of `report.json` changes meaning or is removed.
@@ -72,6 +72,9 @@ pub struct RunReport {
     pub inputs_at_limit: u64,
     #[serde(default)]
     pub inputs_outside_limit: u64,
+    /// How close the robots came, and what collision avoidance did.
+    #[serde(default)]
+    pub safety: SafetySummary,
     /// Follower id -> mode switches.
     pub mode_switches: BTreeMap<String, u64>,
     pub followers: BTreeMap<String, FollowerReport>,
@@ -336,6 +339,7 @@ impl RunReport {
             crowded_agent_ticks: summary.crowded_agent_ticks,
             inputs_at_limit: summary.inputs_at_limit,
             inputs_outside_limit: summary.inputs_outside_limit,
+            safety: summary.safety.clone(),
             mode_switches,
             followers,
             qp: summary.qp,
@@ -401,7 +405,7 @@ pub fn summary_table(scenario: &Scenario, s: &RunSummary, wall_time_s: f64) -> S
 }
 
 /// The run's figures, a `(name, value)` row each.
-fn summary_rows(scenario: &Scenario, s: &RunSummary) -> [(&'static str, String); 11] {
+fn summary_rows(scenario: &Scenario, s: &RunSummary) -> [(&'static str, String); 12] {
     let lost: f64 = s.rigidity_lost_intervals.iter().map(|[a, b]| b - a).sum();
     [
         (
@@ -456,6 +460,7 @@ fn summary_rows(scenario: &Scenario, s: &RunSummary) -> [(&'static str, String);
                 s.inputs_at_limit, s.inputs_outside_limit
             ),
         ),
+        ("closest two robots", closest_pair(&s.safety)),
         (
             "QP solves / active / degenerate",
             format!("{} / {} / {}", s.qp.solves, s.qp.active, s.qp.degenerate),
@@ -495,4 +500,20 @@ fn follower_rows(out: &mut String, scenario: &Scenario, s: &RunSummary) {
             f.qp.solves
         );
     }
+}
+
+/// The summary line of how close the robots came.
+fn closest_pair(s: &SafetySummary) -> String {
+    let Some(d) = s.min_distance else {
+        return "never in range of each other".into();
+    };
+    let [a, b] = s.min_distance_pair;
+    let mut line = format!("{d:.3} m ({a} and {b} at t = {:.2} s)", s.min_distance_time);
+    if let Some(contact) = s.contact_distance {
+        line += &format!(
+            "; {} ticks within two radii ({contact} m), reach relaxed {} / braked {} agent-ticks",
+            s.violation_ticks, s.reach_relaxations, s.brakes
+        );
+    }
+    line
 }

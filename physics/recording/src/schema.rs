@@ -76,6 +76,10 @@ uint8 stale_references
 uint8 target_fallback
 # 0 not run, 1 optimal, 2 not converged, 3 data rejected, 4 infeasible in bounds
 uint8 qp_status
+# robot-robot barrier half-spaces in the QP; reach-CBF relaxed for safety; braked
+uint8 safety_constraints
+uint8 reach_relaxed
+uint8 safety_braked
 ",
 );
 
@@ -219,7 +223,10 @@ pub fn encode_offer(agent_id: u32, tick: u64, offer: &Offer, enc: &mut Encoder<'
         .u8(d.degenerate)
         .u8(d.stale_references)
         .u8(d.target_fallback)
-        .u8(d.qp_status as u8);
+        .u8(d.qp_status as u8)
+        .u8(d.safety_constraints)
+        .u8(d.reach_relaxed)
+        .u8(d.safety_braked);
 }
 
 pub fn decode_command(bytes: &[u8]) -> Result<CommandRecord, DecodeError> {
@@ -252,6 +259,9 @@ pub fn decode_command(bytes: &[u8]) -> Result<CommandRecord, DecodeError> {
             stale_references: d.u8("stale_references")?,
             target_fallback: d.u8("target_fallback")?,
             qp_status: d.enumerated("qp_status", qp_status_from)?,
+            safety_constraints: d.u8("safety_constraints")?,
+            reach_relaxed: d.u8("reach_relaxed")?,
+            safety_braked: d.u8("safety_braked")?,
         },
     };
     d.finish()?;
@@ -468,8 +478,8 @@ mod tests {
         assert_eq!(r.command, command);
         assert_eq!((r.agent_id, r.tick, r.received_ns), (4, 12, 77));
         assert_eq!(r.verdict, Err(Rejection::Stale));
-        // The mode byte is the eighth from the end.
-        let at = buf.len() - 8;
+        // The mode byte is the eleventh from the end.
+        let at = buf.len() - 11;
         buf[at] = 9;
         assert!(matches!(
             decode_command(&buf),

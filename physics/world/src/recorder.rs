@@ -18,6 +18,10 @@ use swarm_model::scenario::Scenario;
 use swarm_model::sensing::RESERVED_MEAN_DEGREE;
 use swarm_model::{InputLimit, SensingGraph, SensingRange};
 
+mod safety;
+pub use safety::SafetySummary;
+use safety::SafetyTracker;
+
 /// An input within this relative distance of its limit's edge counts as at the limit.
 const LIMIT_EDGE: f64 = 1e-6;
 
@@ -113,6 +117,9 @@ pub struct RunSummary {
     /// command outside, and its brake and recovery ramp stay inside), counted to prove it.
     #[serde(default)]
     pub inputs_outside_limit: u64,
+    /// How close the robots came, and what their collision avoidance did.
+    #[serde(default)]
+    pub safety: SafetySummary,
 }
 
 /// What the recorders need of one tick, copied out of the world and the command book so that
@@ -226,6 +233,9 @@ pub struct Recorder {
     modes: Vec<Mode>,
     monitor: RigidityMonitor,
     construction: ConstructionOrder,
+    safety: SafetyTracker,
+    /// With `[safety]`, each row holds each agent's nearest-neighbour distance.
+    nearest_columns: bool,
     last_log10_det: f64,
     last_lambda_min: f64,
     lost_since: Option<f64>,
@@ -258,7 +268,12 @@ impl Recorder {
         for &f in &followers {
             columns.push(format!("mode_{}", scenario.agents[f].id));
         }
+        let nearest_columns = scenario.safety.is_some();
+        if nearest_columns {
+            columns.extend(scenario.agents.iter().map(|a| format!("nearest_{}", a.id)));
+        }
         let n = scenario.agents.len();
+        let contact = scenario.safety.map(|s| 2.0 * s.agent_radius);
         Recorder {
             geometry: FormationGeometry::new(scenario),
             plan: scenario.plan,
@@ -286,6 +301,8 @@ impl Recorder {
                     .map(|a| a.references.map(|r| r.level))
                     .collect::<Vec<_>>(),
             ),
+            safety: SafetyTracker::new(n, contact),
+            nearest_columns,
             last_log10_det: 0.0,
             last_lambda_min: 0.0,
             lost_since: None,
@@ -329,7 +346,10 @@ impl Recorder {
         self.track_links(t, &frame.bodies);
         if let Some(cmds) = commands {
             self.count_commands(cmds);
+            self.safety.count_commands(cmds);
         }
+        self.safety
+            .observe(t, &self.ids, &self.positions, &self.edges);
         let is_row = commands.is_none() || frame.tick.is_multiple_of(self.record_every);
         // Between rows, the graph is re-evaluated when its topology changes in a way that can
         // take rigidity away, or while rigidity is lost (it may come back). Adding edges adds
@@ -356,6 +376,9 @@ impl Recorder {
                 row.extend_from_slice(&p.as_slice()[..self.components]);
             }
             row.extend(self.modes.iter().map(|&m| f64::from(m as u8)));
+            if self.nearest_columns {
+                row.extend_from_slice(&self.safety.nearest);
+            }
             self.series.rows.push(row);
         }
         if commands.is_none() {
@@ -524,6 +547,7 @@ impl Recorder {
             qp.add(&f.qp);
         }
         self.summary.qp = qp;
+        self.summary.safety = self.safety.summary;
         (self.summary, self.series)
     }
 }

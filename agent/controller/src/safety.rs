@@ -1,0 +1,275 @@
+//! Collision avoidance between robots: every sensed neighbour gives a half-space on the robot's
+//! own acceleration, its share of the pairwise barrier of Wang, Ames and Egerstedt (Safety
+//! barrier certificates for collisions in multirobot systems, IEEE T-RO 2017) for double
+//! integrators that can each brake at `alpha`:
+//!
+//! `h = sqrt(4 alpha (|dp| - 2 r)) + dp . dv / |dp|`, with `dp = p_i - p_j`, `dv = v_i - v_j`,
+//!
+//! the relative speed of approach that braking at `2 alpha` still stops before contact.
+//! `dh/dt >= -gamma h^3` is linear in the relative acceleration, `-dp . (a_i - a_j) <= b`; robot
+//! `i` takes half, `dp . a_i >= -b / 2`, and `j` the other half from its own measurement of the
+//! same pair (the measurement is symmetric), so the pair's constraint holds when both hold
+//! theirs. A robot already inside `2 r` is asked to move apart at `alpha`. The half-spaces are
+//! hard in the QP ([`crate::qp::safe`]); when no input in the limit meets them the robot
+//! brakes at `alpha` against its own velocity.
+//!
+//! Barriers alone deadlock robots that meet head on: each stops the other on the line between
+//! them. So a robot closing on a neighbour within its braking horizon keeps right: its nominal
+//! input gains `alpha / 2` to the right of the line to that neighbour (in space, the right
+//! in the horizontal plane). Both robots of a pair turn to their own right and pass; the
+//! barriers, which do not change, still decide what is safe.
+
+use crate::cbf::HalfSpace;
+use crate::qp::safe::{SafeProblem, SafeSolution, MAX_SAFETY};
+#[allow(unused_imports)]
+use swarm_types::float::*;
+use swarm_types::geometry::from_wire;
+use swarm_types::messages::{Measurement, QpStatus};
+use swarm_types::parameters::SafetySpec;
+use swarm_types::{InputLimit, Vector};
+
+/// A robot's collision-avoidance filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SafetyFilter {
+    spec: SafetySpec,
+}
+
+/// What the filter made of an input.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Filtered<const D: usize> {
+    pub input: Vector<D>,
+    pub status: QpStatus,
+    /// Half-spaces from neighbours in the QP (those the limit does not already satisfy).
+    pub constraints: usize,
+    /// How much of the reach-CBF half-space was given up.
+    pub relaxation: f64,
+    /// No input in the limit met the half-spaces: the robot brakes.
+    pub braked: bool,
+}
+
+impl SafetyFilter {
+    pub fn new(spec: SafetySpec) -> SafetyFilter {
+        SafetyFilter { spec }
+    }
+
+    /// Robot `i`'s share of the barrier with a neighbour at `relative_position = p_j - p_i`
+    /// moving at `relative_velocity = v_j - v_i`.
+    pub fn pair_half_space<const D: usize>(
+        &self,
+        relative_position: Vector<D>,
+        relative_velocity: Vector<D>,
+    ) -> HalfSpace<D> {
+        let (dp, dv) = (-relative_position, -relative_velocity);
+        let distance = dp.norm();
+        let alpha = self.spec.braking_accel;
+        let gap = distance - 2.0 * self.spec.agent_radius;
+        if gap <= 0.0 || distance == 0.0 {
+            // In contact: apart at the braking acceleration (any direction when on top).
+            let away = if distance > 0.0 {
+                dp / distance
+            } else {
+                Vector::<D>::from_fn(|k, _| if k == 0 { 1.0 } else { 0.0 })
+            };
+            return HalfSpace {
+                normal: away,
+                offset: alpha,
+            };
+        }
+        let root = (4.0 * alpha * gap).sqrt();
+        let closing = dp.dot(&dv);
+        let h = root + closing / distance;
+        let b = self.spec.gamma * h * h * h * distance
+            + 2.0 * alpha * closing / root
+            + dv.norm_squared()
+            - closing * closing / (distance * distance);
+        HalfSpace {
+            normal: dp,
+            offset: -0.5 * b,
+        }
+    }
+
+    /// The QP of one tick: `nominal`, the reach half-space (if due), every sensed neighbour's
+    /// half-space that `limit` does not already satisfy.
+    pub fn problem<const D: usize>(
+        &self,
+        m: &Measurement,
+        nominal: Vector<D>,
+        reach: Option<HalfSpace<D>>,
+        limit: Option<InputLimit<D>>,
+    ) -> SafeProblem<D> {
+        let mut p = SafeProblem::new(nominal, limit);
+        p.reach = reach;
+        p.relaxation_weight = self.spec.relaxation_weight;
+        let count = (m.neighbour_count as usize).min(m.neighbours.len());
+        for n in &m.neighbours[..count] {
+            let h = self.pair_half_space::<D>(
+                from_wire(&n.relative_position),
+                from_wire(&n.relative_velocity),
+            );
+            // The limit's least value of `normal . q` already meets it: it cannot bind.
+            let implied = limit.is_some_and(|l| {
+                let lowest = l.support(-h.normal, nominal);
+                h.normal.dot(&lowest) >= h.offset
+            });
+            if !implied && p.safety_len < MAX_SAFETY {
+                p.push_safety(h);
+            }
+        }
+        p
+    }
+
+    /// `nominal` made safe: the QP's minimiser, or braking at `alpha` against `velocity` when no
+    /// input in the limit meets the safety half-spaces.
+    pub fn filter<const D: usize>(
+        &self,
+        m: &Measurement,
+        velocity: Vector<D>,
+        nominal: Vector<D>,
+        reach: Option<HalfSpace<D>>,
+        limit: Option<InputLimit<D>>,
+    ) -> Filtered<D> {
+        let nudge = self.keep_right(m);
+        let nominal = nominal + nudge;
+        let mut p = self.problem(m, nominal, reach, limit);
+        if nudge != Vector::<D>::zeros() {
+            // Passing a neighbour comes first: the reach half-space gives way at the slack's
+            // quadratic cost alone, or it would steer back onto the line the nudge leaves.
+            p.relaxation_weight = 0.0;
+        }
+        if p.safety_len == 0 && reach.is_none() {
+            // Nothing to solve: the input in the limit, as without the filter.
+            return Filtered {
+                input: limit.map_or(nominal, |l| l.clamp(nominal)),
+                status: QpStatus::NotRun,
+                constraints: 0,
+                relaxation: 0.0,
+                braked: false,
+            };
+        }
+        let SafeSolution {
+            input,
+            relaxation,
+            status,
+        } = p.solve();
+        let solved = status == QpStatus::Optimal && input.iter().all(|x| x.is_finite());
+        let input = if solved {
+            input
+        } else {
+            self.brake(velocity, limit)
+        };
+        Filtered {
+            input,
+            status,
+            constraints: p.safety_len,
+            relaxation: if solved { relaxation } else { 0.0 },
+            braked: !solved,
+        }
+    }
+
+    /// The nudge to the right of the neighbour closing fastest within its braking horizon
+    /// (`|dp| - 2 r` within twice the contact distance plus the distance braking at `alpha`
+    /// needs at the closing speed), zero when none is.
+    pub fn keep_right<const D: usize>(&self, m: &Measurement) -> Vector<D> {
+        let alpha = self.spec.braking_accel;
+        let contact = 2.0 * self.spec.agent_radius;
+        let count = (m.neighbour_count as usize).min(m.neighbours.len());
+        let mut most: Option<(f64, Vector<D>)> = None;
+        for n in &m.neighbours[..count] {
+            let towards: Vector<D> = from_wire(&n.relative_position);
+            let distance = towards.norm();
+            if distance == 0.0 {
+                continue;
+            }
+            let closing = -towards.dot(&from_wire::<D>(&n.relative_velocity)) / distance;
+            let horizon = 2.0 * contact + closing * closing / alpha;
+            if closing > 0.0
+                && distance - contact < horizon
+                && most.is_none_or(|(c, _)| closing > c)
+            {
+                most = Some((closing, towards / distance));
+            }
+        }
+        let Some((_, ahead)) = most else {
+            return Vector::<D>::zeros();
+        };
+        right_of(&ahead) * (0.5 * alpha)
+    }
+
+    /// Braking at `alpha` against `velocity`, within `limit` (nothing to brake at rest).
+    pub fn brake<const D: usize>(
+        &self,
+        velocity: Vector<D>,
+        limit: Option<InputLimit<D>>,
+    ) -> Vector<D> {
+        let speed = velocity.norm();
+        let brake = if speed > 0.0 && speed.is_finite() {
+            velocity * (-self.spec.braking_accel / speed)
+        } else {
+            Vector::<D>::zeros()
+        };
+        limit.map_or(brake, |l| l.clamp(brake))
+    }
+}
+
+/// The unit vector to the right of `ahead` (a unit vector): in the plane `ahead` turned by
+/// -90 degrees; in space its cross product with the vertical, or `+x` looking straight up or
+/// down.
+fn right_of<const D: usize>(ahead: &Vector<D>) -> Vector<D> {
+    let (x, y) = (ahead[0], ahead[1]);
+    let horizontal = (x * x + y * y).sqrt();
+    if horizontal < 1e-6 {
+        return Vector::<D>::from_fn(|k, _| if k == 0 { 1.0 } else { 0.0 });
+    }
+    Vector::<D>::from_fn(|k, _| match k {
+        0 => y / horizontal,
+        1 => -x / horizontal,
+        _ => 0.0,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarm_types::Vec2;
+
+    fn filter() -> SafetyFilter {
+        SafetyFilter::new(SafetySpec {
+            agent_radius: 0.15,
+            braking_accel: 1.0,
+            gamma: 1.0,
+            relaxation_weight: 1.0e3,
+        })
+    }
+
+    /// Two robots closing head on: braking at the last moment the barrier allows, each at
+    /// `alpha`, stops them 2 r apart, so the barrier is zero exactly there.
+    #[test]
+    fn the_barrier_is_zero_where_braking_at_alpha_just_stops_two_robots_at_contact() {
+        let f = filter();
+        // Closing at 2 m/s: each brakes at 1 m/s^2 from 1 m/s, covering 0.5 m; 1 m apart in
+        // all plus 2 r = 0.3.
+        let h = f.pair_half_space::<2>(Vec2::new(1.3, 0.0), Vec2::new(-2.0, 0.0));
+        // h = 0, so b = 2 alpha closing / root + |dv|^2 - closing^2 / d^2 = -2.6 + 4 - 4: robot
+        // i's half is dp . a_i >= 1.3 with dp = (-1.3, 0), that is a_x <= -1: brake at alpha.
+        assert!((h.offset - 1.3).abs() < 1e-12, "{h:?}");
+        assert!((h.normal - Vec2::new(-1.3, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn robots_apart_and_separating_constrain_nothing_within_the_limit() {
+        let f = filter();
+        let h = f.pair_half_space::<2>(Vec2::new(3.0, 0.0), Vec2::new(0.5, 0.0));
+        let limit = InputLimit::Norm { radius: 1.0 };
+        let lowest = limit.support(-h.normal, Vec2::zeros());
+        assert!(h.normal.dot(&lowest) >= h.offset, "{h:?}");
+    }
+
+    #[test]
+    fn braking_opposes_the_velocity_within_the_limit() {
+        let f = filter();
+        let v = Vec2::new(3.0, 4.0);
+        let limit = Some(InputLimit::Norm { radius: 0.5 });
+        assert!((f.brake(v, limit) - Vec2::new(-0.3, -0.4)).norm() < 1e-12);
+        assert_eq!(f.brake(Vec2::zeros(), limit), Vec2::zeros());
+    }
+}

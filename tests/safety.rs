@@ -1,0 +1,172 @@
+//! Collision avoidance between robots (`[safety]`): encounters that collide without it keep two
+//! radii with it, in the plane and in space; what loading refuses.
+
+use orchestrator::sim::{simulate, SimulationOutput};
+use swarm_model::Scenario;
+
+const RADIUS: f64 = 0.2;
+
+/// Leaders 1 and 2 hold still; each follower starts where another is meant to be, so their
+/// paths cross. `followers` are `(desired, initial)` pairs; `safety` adds the table.
+fn encounter(dimension: u32, followers: &[([f64; 3], [f64; 3])], safety: bool) -> Scenario {
+    let v = |p: [f64; 3]| {
+        let c: Vec<String> = p[..dimension as usize]
+            .iter()
+            .map(|x| format!("{x:.3}"))
+            .collect();
+        format!("[{}]", c.join(", "))
+    };
+    let zero = [0.0; 3];
+    let mut text = format!(
+        "name = \"encounter\"\ndimension = {dimension}\n\
+         [simulation]\ndt = 0.001\nduration = 30.0\n\
+         [sensing]\nlambda = 1.9\ndelta_safe = 0.15\neta = 1.45\nnu_safe_deg = 15.0\nhysteresis = 0.05\n\
+         [gains]\nkappa1 = 1.5\nkappa2 = 2.5\n\
+         [reach_cbf]\ntau = 1.0\ngamma_deg = 5.0\n\
+         [controller]\nqp_solver = \"projection\"\n\
+         [input_bounds]\ndouble_integrator = {{ max_accel = 2.0 }}\n\
+         [plan]\nkind = \"constant-velocity\"\nvelocity = {}\n\
+         [[agents]]\nid = 1\nrole = \"leader\"\ndesired = {}\n\
+         [[agents]]\nid = 2\nrole = \"leader\"\ndesired = {}\n",
+        v(zero),
+        v([-0.6, 0.0, 0.0]),
+        v([0.6, 0.0, 0.0]),
+    );
+    for (k, (desired, initial)) in followers.iter().enumerate() {
+        let offset = [0, 1, 2].map(|c| initial[c] - desired[c]);
+        text += &format!(
+            "[[agents]]\nid = {}\nrole = \"follower\"\ndesired = {}\ninitial_offset = {}\ninitial_velocity = {}\n",
+            k + 3,
+            v(*desired),
+            v(offset),
+            v(zero)
+        );
+    }
+    if safety {
+        text += &format!("[safety]\nagent_radius = {RADIUS}\nbraking_accel = 1.5\n");
+    }
+    Scenario::from_toml(&text, "encounter").unwrap_or_else(|e| panic!("{e}\n{text}"))
+}
+
+fn run(s: &Scenario) -> SimulationOutput {
+    simulate(s, |_| {}).expect("controllers build")
+}
+
+/// The same encounter without and with `[safety]`: without, two robots come within two radii;
+/// with, none does. The summary of the run with safety, for more checks.
+fn collides_without_and_is_kept_apart_with(
+    dimension: u32,
+    followers: &[([f64; 3], [f64; 3])],
+) -> SimulationOutput {
+    let off = run(&encounter(dimension, followers, false));
+    let closest = off.summary.safety.min_distance.expect("the robots meet");
+    assert!(closest < 2.0 * RADIUS, "without safety: {closest} m");
+    let on = run(&encounter(dimension, followers, true));
+    let s = &on.summary.safety;
+    let closest = s.min_distance.expect("the robots meet");
+    assert!(closest >= 2.0 * RADIUS, "with safety: {closest} m ({s:?})");
+    assert_eq!(s.violation_ticks, 0, "{s:?}");
+    assert!(s.max_constraints > 0);
+    // Each agent's nearest distance is a column of the time series, never below two radii.
+    let nearest = on.series.column("nearest_3").expect("nearest_3");
+    assert!(on.series.rows.iter().all(|r| r[nearest] >= 2.0 * RADIUS));
+    on
+}
+
+#[test]
+fn two_robots_head_on_in_the_plane_pass_each_other_two_radii_apart() {
+    // 3 and 4 swap ends of a line above the leaders' base, nearly head on.
+    collides_without_and_is_kept_apart_with(
+        2,
+        &[
+            ([-0.9, 1.0, 0.0], [0.95, 1.0, 0.0]),
+            ([0.9, 1.0, 0.0], [-0.95, 1.03, 0.0]),
+        ],
+    );
+}
+
+#[test]
+fn four_robots_crossing_in_the_plane_keep_two_radii() {
+    // A square above the base: each follower starts at the corner across from its own, so all
+    // four paths cross in the middle.
+    collides_without_and_is_kept_apart_with(
+        2,
+        &[
+            ([-0.45, 0.8, 0.0], [0.5, 1.5, 0.0]),
+            ([0.45, 0.8, 0.0], [-0.4, 1.5, 0.0]),
+            ([-0.45, 1.5, 0.0], [0.45, 0.85, 0.0]),
+            ([0.45, 1.5, 0.0], [-0.5, 0.8, 0.0]),
+        ],
+    );
+}
+
+#[test]
+fn two_robots_head_on_in_space_pass_each_other_two_radii_apart_and_form() {
+    let on = collides_without_and_is_kept_apart_with(
+        3,
+        &[
+            ([0.0, 0.8, 0.6], [0.05, -0.8, 0.6]),
+            ([0.0, -0.8, 0.6], [-0.05, 0.8, 0.6]),
+        ],
+    );
+    let s = &on.summary;
+    // They pass (keeping right) instead of stopping nose to nose, and the formation forms.
+    assert_eq!(s.safety.brakes, 0);
+    assert!(
+        s.final_formation_error_mean < 1e-3,
+        "{}",
+        s.final_formation_error_mean
+    );
+}
+
+#[test]
+fn loading_refuses_what_safety_cannot_keep() {
+    let text = |extra: &str, start: &str| {
+        format!(
+            "name = \"bad\"\n[simulation]\ndt = 0.001\nduration = 1.0\n\
+             [sensing]\nlambda = 1.9\ndelta_safe = 0.15\neta = 1.45\nnu_safe_deg = 15.0\n\
+             [gains]\nkappa1 = 1.5\nkappa2 = 2.5\n[reach_cbf]\ntau = 1.0\ngamma_deg = 5.0\n\
+             [input_bounds]\ndouble_integrator = {{ max_accel = 2.0 }}\n\
+             [plan]\nkind = \"constant-velocity\"\nvelocity = [0.0, 0.0]\n\
+             [[agents]]\nid = 1\nrole = \"leader\"\ndesired = [-0.6, 0.0]\n\
+             [[agents]]\nid = 2\nrole = \"leader\"\ndesired = [0.6, 0.0]\n\
+             [[agents]]\nid = 3\nrole = \"follower\"\ndesired = [0.0, 1.0]\ninitial_offset = {start}\n\
+             {extra}"
+        )
+    };
+    let refused = |extra: &str, start: &str, field: &str, words: &str| {
+        let e = Scenario::from_toml(&text(extra, start), "bad").expect_err("refused");
+        let message = e.to_string();
+        assert!(
+            message.contains(field) && message.contains(words),
+            "{message}"
+        );
+    };
+    // Wider than half the closest desired distance (the leaders, 1.2 m apart).
+    refused(
+        "[safety]\nagent_radius = 0.7\nbraking_accel = 1.0\n",
+        "[0.0, 0.0]",
+        "safety.agent_radius",
+        "agents 1 and 2 are meant to fly 1.2000 m apart",
+    );
+    // A robot starting within two radii of a leader: refused with both ids.
+    refused(
+        "[safety]\nagent_radius = 0.2\nbraking_accel = 1.0\n",
+        "[-0.6, -0.9]",
+        "initial_position",
+        "agents 1 and 3 start 0.1000 m apart",
+    );
+    // Braking harder than the input limit allows.
+    refused(
+        "[safety]\nagent_radius = 0.2\nbraking_accel = 3.0\n",
+        "[0.0, 0.0]",
+        "safety.braking_accel",
+        "input limit delivers in every direction (2 m/s^2)",
+    );
+    refused(
+        "[safety]\nagent_radius = -0.2\nbraking_accel = 1.0\n",
+        "[0.0, 0.0]",
+        "safety.agent_radius",
+        "finite number > 0",
+    );
+}
