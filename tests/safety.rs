@@ -1,6 +1,7 @@
 //! Collision avoidance between robots (`[safety]`): encounters that collide without it keep two
 //! radii with it, in the plane and in space; what loading refuses.
 
+use integration_tests::{orchestrator, scratch};
 use orchestrator::sim::{simulate, SimulationOutput};
 use swarm_model::Scenario;
 
@@ -9,6 +10,27 @@ const RADIUS: f64 = 0.2;
 /// Leaders 1 and 2 hold still; each follower starts where another is meant to be, so their
 /// paths cross. `followers` are `(desired, initial)` pairs; `safety` adds the table.
 fn encounter(dimension: u32, followers: &[([f64; 3], [f64; 3])], safety: bool) -> Scenario {
+    among_obstacles(dimension, followers, safety, "")
+}
+
+/// [`encounter`] with `obstacles` (TOML `[[obstacles]]` tables) in the way.
+fn among_obstacles(
+    dimension: u32,
+    followers: &[([f64; 3], [f64; 3])],
+    safety: bool,
+    obstacles: &str,
+) -> Scenario {
+    let text = scenario_text(dimension, followers, safety, obstacles);
+    Scenario::from_toml(&text, "encounter").unwrap_or_else(|e| panic!("{e}\n{text}"))
+}
+
+/// The text of [`among_obstacles`].
+fn scenario_text(
+    dimension: u32,
+    followers: &[([f64; 3], [f64; 3])],
+    safety: bool,
+    obstacles: &str,
+) -> String {
     let v = |p: [f64; 3]| {
         let c: Vec<String> = p[..dimension as usize]
             .iter()
@@ -45,7 +67,8 @@ fn encounter(dimension: u32, followers: &[([f64; 3], [f64; 3])], safety: bool) -
     if safety {
         text += &format!("[safety]\nagent_radius = {RADIUS}\nbraking_accel = 1.5\n");
     }
-    Scenario::from_toml(&text, "encounter").unwrap_or_else(|e| panic!("{e}\n{text}"))
+    text += obstacles;
+    text
 }
 
 fn run(s: &Scenario) -> SimulationOutput {
@@ -168,5 +191,128 @@ fn loading_refuses_what_safety_cannot_keep() {
         "[0.0, 0.0]",
         "safety.agent_radius",
         "finite number > 0",
+    );
+}
+
+/// A follower whose straight way to its place crosses an obstacle: without `[safety]` it flies
+/// into it; with it, it keeps its radius and gets there.
+fn goes_around(dimension: u32, follower: ([f64; 3], [f64; 3]), obstacle: &str) {
+    let off = run(&among_obstacles(dimension, &[follower], false, obstacle));
+    let into = off
+        .summary
+        .safety
+        .min_obstacle_distance
+        .expect("an obstacle");
+    assert!(into < RADIUS, "without safety: {into} m");
+    let on = run(&among_obstacles(dimension, &[follower], true, obstacle));
+    let s = &on.summary.safety;
+    let clearance = s.min_obstacle_distance.expect("an obstacle");
+    assert!(clearance >= RADIUS, "with safety: {clearance} m ({s:?})");
+    assert_eq!((s.obstacle_violation_ticks, s.brakes), (0, 0), "{s:?}");
+    assert!(
+        on.summary.final_formation_error_mean < 0.02,
+        "{}",
+        on.summary.final_formation_error_mean
+    );
+}
+
+#[test]
+fn a_robot_goes_around_a_disc_and_a_box_in_the_plane() {
+    // Above the leaders' base, an obstacle on the straight way up to the follower's place.
+    let way = ([0.0, 1.3, 0.0], [0.05, 0.5, 0.0]);
+    goes_around(
+        2,
+        way,
+        "[[obstacles]]\nkind = \"disc\"\ncentre = [0.0, 0.9]\nradius = 0.1\n",
+    );
+    goes_around(
+        2,
+        way,
+        "[[obstacles]]\nkind = \"box\"\nmin = [-0.08, 0.82]\nmax = [0.08, 0.98]\n",
+    );
+}
+
+#[test]
+fn a_robot_goes_around_a_sphere_and_a_cylinder_in_space() {
+    let way = ([0.0, 1.3, 0.5], [0.05, 0.5, 0.5]);
+    let sphere = "[[obstacles]]\nkind = \"sphere\"\ncentre = [0.0, 0.9, 0.5]\nradius = 0.1\n";
+    goes_around(3, way, sphere);
+    let cylinder = "[[obstacles]]\nkind = \"cylinder\"\ncentre = [0.0, 0.9]\nradius = 0.1\n";
+    goes_around(3, way, cylinder);
+}
+
+#[test]
+fn obstacles_that_overlap_or_sit_on_a_robot_or_a_leaders_path_are_refused() {
+    let follower = [([0.0, 1.0, 0.0], [0.05, -1.0, 0.0])];
+    let refused = |obstacles: &str, field: &str, words: &str| {
+        let text = scenario_text(2, &follower, true, obstacles);
+        let message = Scenario::from_toml(&text, "t")
+            .expect_err("refused")
+            .to_string();
+        assert!(
+            message.contains(field) && message.contains(words),
+            "{message}"
+        );
+    };
+    let disc = |x: f64, y: f64, r: f64| {
+        format!("[[obstacles]]\nkind = \"disc\"\ncentre = [{x}, {y}]\nradius = {r}\n")
+    };
+    refused(
+        &(disc(0.0, 0.3, 0.1) + &disc(0.15, 0.3, 0.1)),
+        "obstacles[1]",
+        "overlaps obstacles[0] (ball)",
+    );
+    refused(
+        &disc(0.05, -1.1, 0.1),
+        "agents[2].initial_position",
+        "agent 3 starts",
+    );
+    refused(
+        &disc(0.0, 1.1, 0.05),
+        "agents[2].desired",
+        "agent 3's desired position",
+    );
+    refused(&disc(-0.6, 0.0, 0.1), "agents[0]", "leader 1's plan passes");
+    refused(
+        "[[obstacles]]\nkind = \"sphere\"\ncentre = [0.0, 0.5]\nradius = 0.1\n",
+        "obstacles[0].kind",
+        "a sphere belongs in space",
+    );
+    refused(
+        "[[obstacles]]\nkind = \"box\"\nmin = [0.1, 0.4]\nmax = [0.0, 0.5]\n",
+        "obstacles[0].max",
+        "must exceed min",
+    );
+}
+
+#[test]
+fn require_safe_passes_a_safe_run_and_needs_a_radius() {
+    let dir = scratch("require-safe");
+    let follower = [([0.0, 1.3, 0.0], [0.05, 0.5, 0.0])];
+    let disc = "[[obstacles]]\nkind = \"disc\"\ncentre = [0.0, 0.9]\nradius = 0.1\n";
+    let safe = dir.join("safe.toml");
+    std::fs::write(&safe, scenario_text(2, &follower, true, disc)).unwrap();
+    let run = |path: &std::path::Path, out: &str| {
+        orchestrator()
+            .arg("sim")
+            .arg(path)
+            .args(["--no-plots", "-q", "--require-safe", "--out"])
+            .arg(dir.join(out))
+            .output()
+            .unwrap()
+    };
+    let passed = run(&safe, "safe");
+    assert!(
+        passed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&passed.stderr)
+    );
+    let bare = dir.join("bare.toml");
+    std::fs::write(&bare, scenario_text(2, &follower, false, disc)).unwrap();
+    let refused = run(&bare, "bare");
+    let why = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && why.contains("has no [safety] table"),
+        "{why}"
     );
 }

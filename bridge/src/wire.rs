@@ -8,7 +8,7 @@
 
 use swarm_model::messages::{
     CbfPhase, Command, Diagnostics, Measurement, Mode, NeighbourMeasurement, QpStatus,
-    MAX_NEIGHBOURS,
+    MAX_NEIGHBOURS, MAX_OBSTACLES,
 };
 
 /// `SWZ` and the link format's version: bumped when the layout below changes.
@@ -16,9 +16,10 @@ const MAGIC: [u8; 3] = *b"SWZ";
 pub const WIRE_VERSION: u8 = 4;
 const HEADER_BYTES: usize = 16;
 /// Ids and version (8), tick and three times (32), own state (64: velocity, heading, speed,
-/// position), three counts (12). Every vector has three components.
-const MEASUREMENT_BYTES: usize = 116;
+/// position), four counts (16). Every vector has three components.
+const MEASUREMENT_BYTES: usize = 120;
 const NEIGHBOUR_BYTES: usize = 4 + 8 * 9;
+const OBSTACLE_BYTES: usize = 8 * 3;
 /// Ids and version (8), tick and sequence (16), input (24), three times (24), diagnostics
 /// (67: two vectors, the barrier, 11 flags).
 const COMMAND_BYTES: usize = 139;
@@ -48,6 +49,8 @@ pub enum WireError {
     Count { got: u32, want: usize },
     #[error("measurement with {got} neighbours: at most {MAX_NEIGHBOURS} fit")]
     Neighbours { got: u32 },
+    #[error("measurement with {got} obstacles: at most {MAX_OBSTACLES} fit")]
+    Obstacles { got: u32 },
     #[error("{field} = {value} is no valid value")]
     Enum { field: &'static str, value: u8 },
     #[error("{extra} bytes after the last message")]
@@ -198,6 +201,11 @@ pub fn encode_measurements<'a>(
             w.vector(n.relative_velocity);
             w.vector(n.last_input);
         }
+        let obstacles = &m.obstacles[..(m.obstacle_count as usize).min(MAX_OBSTACLES)];
+        w.u32(obstacles.len() as u32);
+        for &o in obstacles {
+            w.vector(o);
+        }
     }
 }
 
@@ -232,7 +240,6 @@ pub fn decode_measurements<'a>(
             return Err(WireError::Neighbours { got: count });
         }
         m.neighbour_count = count;
-        m._reserved = 0;
         for (k, n) in m.neighbours.iter_mut().enumerate() {
             *n = if k < count as usize {
                 NeighbourMeasurement {
@@ -244,6 +251,18 @@ pub fn decode_measurements<'a>(
                 }
             } else {
                 NeighbourMeasurement::default()
+            };
+        }
+        let obstacles = r.u32()?;
+        if obstacles as usize > MAX_OBSTACLES {
+            return Err(WireError::Obstacles { got: obstacles });
+        }
+        m.obstacle_count = obstacles;
+        for (k, o) in m.obstacles.iter_mut().enumerate() {
+            *o = if k < obstacles as usize {
+                r.vector()?
+            } else {
+                [0.0; 3]
             };
         }
     }
@@ -388,7 +407,11 @@ fn finish(r: &Reader) -> Result<(), WireError> {
 /// The largest batch of `agents` messages either way, for sizing buffers up front.
 pub fn max_batch_bytes(agents: usize) -> usize {
     HEADER_BYTES
-        + agents * (MEASUREMENT_BYTES + MAX_NEIGHBOURS * NEIGHBOUR_BYTES).max(COMMAND_BYTES)
+        + agents
+            * (MEASUREMENT_BYTES
+                + MAX_NEIGHBOURS * NEIGHBOUR_BYTES
+                + MAX_OBSTACLES * OBSTACLE_BYTES)
+                .max(COMMAND_BYTES)
 }
 
 #[cfg(test)]

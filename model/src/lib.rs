@@ -7,6 +7,7 @@
 pub mod errors;
 mod exact;
 pub mod geometry;
+pub mod obstacles;
 pub mod plan;
 pub mod references;
 pub mod rigidity;

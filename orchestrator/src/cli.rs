@@ -118,6 +118,10 @@ pub struct SimArgs {
     /// (time-triggered: the next release); default: the scenario's `simulation.actuation`.
     #[arg(long, value_parser = parse_actuation)]
     pub actuation: Option<Actuation>,
+    /// Fail when two robots, or a robot and an obstacle, came within the scenario's
+    /// `[safety]` radius on any tick (the scenario must have `[safety]`).
+    #[arg(long)]
+    pub require_safe: bool,
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -359,6 +363,10 @@ pub struct LimitArgs {
     /// Fail when the formation's rigidity is lost at any time.
     #[arg(long)]
     pub require_rigid: bool,
+    /// Fail when two robots, or a robot and an obstacle, came within the scenario's
+    /// `[safety]` radius on any tick (the scenario must have `[safety]`).
+    #[arg(long)]
+    pub require_safe: bool,
 }
 
 #[derive(clap::Args, Debug)]

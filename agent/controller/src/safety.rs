@@ -1,7 +1,9 @@
-//! Collision avoidance between robots: every sensed neighbour gives a half-space on the robot's
-//! own acceleration, its share of the pairwise barrier of Wang, Ames and Egerstedt (Safety
-//! barrier certificates for collisions in multirobot systems, IEEE T-RO 2017) for double
-//! integrators that can each brake at `alpha`:
+//! Collision avoidance: every sensed neighbour and obstacle gives a half-space on the robot's own
+//! acceleration. A static obstacle's is the barrier below with the obstacle's nearest point for
+//! `p_j`, at rest, the robot braking alone and taking all of it; a neighbour's is its share of
+//! the pairwise barrier of Wang, Ames and Egerstedt (Safety barrier certificates for collisions
+//! in multirobot systems, IEEE T-RO 2017) for double integrators that can each brake at
+//! `alpha`:
 //!
 //! `h = sqrt(4 alpha (|dp| - 2 r)) + dp . dv / |dp|`, with `dp = p_i - p_j`, `dv = v_i - v_j`,
 //!
@@ -53,39 +55,40 @@ impl SafetyFilter {
     }
 
     /// Robot `i`'s share of the barrier with a neighbour at `relative_position = p_j - p_i`
-    /// moving at `relative_velocity = v_j - v_i`.
+    /// moving at `relative_velocity = v_j - v_i`: half of the pair's, both braking.
     pub fn pair_half_space<const D: usize>(
         &self,
         relative_position: Vector<D>,
         relative_velocity: Vector<D>,
     ) -> HalfSpace<D> {
-        let (dp, dv) = (-relative_position, -relative_velocity);
-        let distance = dp.norm();
         let alpha = self.spec.braking_accel;
-        let gap = distance - 2.0 * self.spec.agent_radius;
-        if gap <= 0.0 || distance == 0.0 {
-            // In contact: apart at the braking acceleration (any direction when on top).
-            let away = if distance > 0.0 {
-                dp / distance
-            } else {
-                Vector::<D>::from_fn(|k, _| if k == 0 { 1.0 } else { 0.0 })
-            };
-            return HalfSpace {
-                normal: away,
-                offset: alpha,
-            };
-        }
-        let root = (4.0 * alpha * gap).sqrt();
-        let closing = dp.dot(&dv);
-        let h = root + closing / distance;
-        let b = self.spec.gamma * h * h * h * distance
-            + 2.0 * alpha * closing / root
-            + dv.norm_squared()
-            - closing * closing / (distance * distance);
-        HalfSpace {
-            normal: dp,
-            offset: -0.5 * b,
-        }
+        let contact = 2.0 * self.spec.agent_radius;
+        barrier(
+            -relative_position,
+            -relative_velocity,
+            contact,
+            2.0 * alpha,
+            0.5,
+            self.spec.gamma,
+        )
+    }
+
+    /// The robot's barrier with a static obstacle whose nearest point is at `relative_position`
+    /// (`c - p_i`), the robot moving at `velocity`: all of it, only the robot brakes.
+    pub fn obstacle_half_space<const D: usize>(
+        &self,
+        relative_position: Vector<D>,
+        velocity: Vector<D>,
+    ) -> HalfSpace<D> {
+        let alpha = self.spec.braking_accel;
+        barrier(
+            -relative_position,
+            velocity,
+            self.spec.agent_radius,
+            alpha,
+            1.0,
+            self.spec.gamma,
+        )
     }
 
     /// The QP of one tick: `nominal`, the reach half-space (if due), every sensed neighbour's
@@ -113,6 +116,14 @@ impl SafetyFilter {
             });
             if !implied && p.safety_len < MAX_SAFETY {
                 p.push_safety(h);
+            }
+        }
+        let velocity = from_wire::<D>(&m.own_velocity);
+        let obstacles = (m.obstacle_count as usize).min(m.obstacles.len());
+        for o in &m.obstacles[..obstacles] {
+            let h = self.obstacle_half_space::<D>(from_wire(o), velocity);
+            if !p.push_safety(h) {
+                break;
             }
         }
         p
@@ -166,21 +177,30 @@ impl SafetyFilter {
         }
     }
 
-    /// The nudge to the right of the neighbour closing fastest within its braking horizon
-    /// (`|dp| - 2 r` within twice the contact distance plus the distance braking at `alpha`
+    /// The nudge to the right of the neighbour or obstacle closing fastest within its braking
+    /// horizon (the gap within twice the contact distance plus the distance braking at `alpha`
     /// needs at the closing speed), zero when none is.
     pub fn keep_right<const D: usize>(&self, m: &Measurement) -> Vector<D> {
         let alpha = self.spec.braking_accel;
-        let contact = 2.0 * self.spec.agent_radius;
+        let r = self.spec.agent_radius;
+        let own: Vector<D> = from_wire(&m.own_velocity);
         let count = (m.neighbour_count as usize).min(m.neighbours.len());
+        let obstacles = (m.obstacle_count as usize).min(m.obstacles.len());
+        // (towards it, its velocity relative to the robot, the contact distance).
+        let neighbours = m.neighbours[..count].iter().map(|n| {
+            let relative: Vector<D> = from_wire(&n.relative_velocity);
+            (from_wire::<D>(&n.relative_position), relative, 2.0 * r)
+        });
+        let walls = m.obstacles[..obstacles]
+            .iter()
+            .map(|o| (from_wire::<D>(o), -own, r));
         let mut most: Option<(f64, Vector<D>)> = None;
-        for n in &m.neighbours[..count] {
-            let towards: Vector<D> = from_wire(&n.relative_position);
+        for (towards, relative, contact) in neighbours.chain(walls) {
             let distance = towards.norm();
             if distance == 0.0 {
                 continue;
             }
-            let closing = -towards.dot(&from_wire::<D>(&n.relative_velocity)) / distance;
+            let closing = -towards.dot(&relative) / distance;
             let horizon = 2.0 * contact + closing * closing / alpha;
             if closing > 0.0
                 && distance - contact < horizon
@@ -208,6 +228,43 @@ impl SafetyFilter {
             Vector::<D>::zeros()
         };
         limit.map_or(brake, |l| l.clamp(brake))
+    }
+}
+
+/// `share` of the barrier `h = sqrt(2 A (|dp| - contact)) + dp . dv / |dp|` as a half-space on
+/// the own acceleration, `dp . a >= -share b`, for the relative position and velocity `dp`,
+/// `dv` (own minus other's) and `A` the braking the pair (or the robot alone) brings; in contact,
+/// apart at `A share`.
+fn barrier<const D: usize>(
+    dp: Vector<D>,
+    dv: Vector<D>,
+    contact: f64,
+    braking: f64,
+    share: f64,
+    gamma: f64,
+) -> HalfSpace<D> {
+    let distance = dp.norm();
+    let gap = distance - contact;
+    if gap <= 0.0 || distance == 0.0 {
+        // In contact: apart at the braking acceleration (any direction when on top).
+        let away = if distance > 0.0 {
+            dp / distance
+        } else {
+            Vector::<D>::from_fn(|k, _| if k == 0 { 1.0 } else { 0.0 })
+        };
+        return HalfSpace {
+            normal: away,
+            offset: braking * share,
+        };
+    }
+    let root = (2.0 * braking * gap).sqrt();
+    let closing = dp.dot(&dv);
+    let h = root + closing / distance;
+    let b = gamma * h * h * h * distance + braking * closing / root + dv.norm_squared()
+        - closing * closing / (distance * distance);
+    HalfSpace {
+        normal: dp,
+        offset: -share * b,
     }
 }
 

@@ -26,6 +26,11 @@ fn measurement(agent_id: u32, neighbours: u32) -> Measurement {
             last_input: [0.25, k as f64, -1.5],
         };
     }
+    // Obstacles beside neighbours (two of them, when there are neighbours at all).
+    m.obstacle_count = neighbours.min(2);
+    for k in 0..m.obstacle_count as usize {
+        m.obstacles[k] = [0.5 - k as f64, 1.0 / 7.0, -0.0];
+    }
     m
 }
 
@@ -65,7 +70,7 @@ fn a_measurement_batch_decodes_to_the_messages_that_were_encoded() {
     encode_measurements(&mut bytes, 2, batch.iter());
     assert_eq!(
         bytes.len(),
-        HEADER_BYTES + 3 * MEASUREMENT_BYTES + 37 * NEIGHBOUR_BYTES,
+        HEADER_BYTES + 3 * MEASUREMENT_BYTES + 37 * NEIGHBOUR_BYTES + 4 * OBSTACLE_BYTES,
         "only the neighbours a measurement has are sent"
     );
     // Stale neighbours in the receiving buffer are cleared, so the decoded message is equal.
@@ -159,7 +164,8 @@ fn batches_of_another_link_version_kind_process_or_size_are_refused() {
 fn a_measurement_claiming_more_neighbours_than_fit_is_refused() {
     let mut bytes = Vec::new();
     encode_measurements(&mut bytes, 0, [measurement(1, 0)].iter());
-    let count_at = HEADER_BYTES + MEASUREMENT_BYTES - 4;
+    // The neighbour count comes before the neighbours (none here) and the obstacle count.
+    let count_at = HEADER_BYTES + MEASUREMENT_BYTES - 8;
     bytes[count_at..count_at + 4].copy_from_slice(&33u32.to_le_bytes());
     let mut into = [Measurement::default()];
     assert_eq!(

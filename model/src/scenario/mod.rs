@@ -9,6 +9,7 @@ pub use controller_config::ConfigError;
 pub use spec::*;
 
 use crate::geometry::Vec3;
+use crate::obstacles::Obstacle;
 use crate::plan::Plan;
 use std::fmt;
 use swarm_types::InputLimit;
@@ -118,6 +119,7 @@ pub struct Scenario {
     pub agents: Vec<Agent>,
     pub disturbances: Vec<Disturbance>,
     pub safety: Option<SafetySpec>,
+    pub obstacles: Vec<Obstacle>,
 }
 
 impl Scenario {

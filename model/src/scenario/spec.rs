@@ -36,6 +36,23 @@ pub struct ScenarioFile {
     /// Collision avoidance between robots; off without the table.
     #[serde(default)]
     pub safety: Option<SafetySpec>,
+    /// Static obstacles, sensed by robots in range.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+}
+
+/// `[[obstacles]]`: one static obstacle, `kind` naming its shape.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ObstacleSpec {
+    /// In space: `centre = [x, y, z]`, `radius` (m).
+    Sphere { centre: Vec<f64>, radius: f64 },
+    /// In the plane: `centre = [x, y]`, `radius` (m).
+    Disc { centre: Vec<f64>, radius: f64 },
+    /// In space, vertical and of unbounded height: `centre = [x, y]`, `radius` (m).
+    Cylinder { centre: Vec<f64>, radius: f64 },
+    /// Axis-aligned, either dimension: `min` and `max` corners (m).
+    Box { min: Vec<f64>, max: Vec<f64> },
 }
 
 /// `[simulation]`: integration step and length of the mission.

@@ -10,6 +10,7 @@ use crate::rigidity::RigidityMonitor;
 use crate::sensing::{SensingGrid, SensingRange};
 use std::collections::{HashMap, HashSet};
 
+mod obstacles;
 mod safety;
 
 struct Rules {
@@ -91,6 +92,7 @@ pub(super) fn resolve(file: ScenarioFile) -> Result<Scenario, Vec<Violation>> {
     let scenario = build(&mut r, file, plan);
     if r.violations.is_empty() {
         safety::check(&mut r, &scenario);
+        obstacles::check_clearances(&mut r, &scenario);
     }
     if r.violations.is_empty() {
         Ok(scenario)
@@ -112,6 +114,7 @@ fn check_parameters(r: &mut Rules, f: &ScenarioFile) {
         "must be a plain file name of 1 to 100 ASCII letters, digits, '-', '_' and '.', not starting with '.' (it names the output folder)",
     );
     check_simulation(r, &f.simulation);
+    obstacles::check_numbers(r, &f.obstacles, f.dimension);
     check_sensing_and_gains(r, f);
     check_controller(r, f);
     for (field, value, rule) in f.plan.violations(f.dimension) {
@@ -594,6 +597,7 @@ fn resolved(f: ScenarioFile, plan: Plan, agents: Vec<Agent>) -> Scenario {
         controller: f.controller,
         input_bounds: f.input_bounds.unwrap_or_default(),
         safety: f.safety,
+        obstacles: obstacles::resolve(&f.obstacles, f.dimension),
         leader_tracking: f.leader_tracking,
         plan,
         agents,

@@ -17,6 +17,8 @@ pub const WARM_UP_TICK: u64 = u64::MAX;
 /// Most neighbours one measurement can carry. Scenarios whose agents could sense more at the
 /// start are rejected at load; at run time the nearest ones are kept and the rest counted.
 pub const MAX_NEIGHBOURS: usize = 32;
+/// Obstacles a measurement holds at most: the nearest in range.
+pub const MAX_OBSTACLES: usize = 8;
 
 /// One neighbour within sensing range, seen from the measuring agent (paper Assumption 2).
 #[repr(C)]
@@ -62,8 +64,12 @@ pub struct Measurement {
     pub neighbour_count: u32,
     /// Neighbours that were in range but did not fit in `neighbours`.
     pub neighbours_dropped: u32,
-    pub _reserved: u32,
+    /// How many entries of `obstacles` are valid.
+    pub obstacle_count: u32,
     pub neighbours: [NeighbourMeasurement; MAX_NEIGHBOURS],
+    /// The nearest point of each static obstacle within range, relative to the agent
+    /// (`c - p_i`, m), nearest first; past [`MAX_OBSTACLES`] the farther are left out.
+    pub obstacles: [[f64; 3]; MAX_OBSTACLES],
 }
 
 impl Default for Measurement {
@@ -82,8 +88,9 @@ impl Default for Measurement {
             has_own_position: 0,
             neighbour_count: 0,
             neighbours_dropped: 0,
-            _reserved: 0,
+            obstacle_count: 0,
             neighbours: [NeighbourMeasurement::default(); MAX_NEIGHBOURS],
+            obstacles: [[0.0; 3]; MAX_OBSTACLES],
         }
     }
 }
@@ -211,7 +218,7 @@ mod tests {
     fn message_sizes_are_those_of_format_version_5() {
         assert_eq!(MESSAGE_FORMAT_VERSION, 5);
         assert_eq!(std::mem::size_of::<NeighbourMeasurement>(), 80);
-        assert_eq!(std::mem::size_of::<Measurement>(), 2680);
+        assert_eq!(std::mem::size_of::<Measurement>(), 2872);
         assert_eq!(std::mem::size_of::<Command>(), 144);
         assert_eq!(std::mem::align_of::<Measurement>(), 8);
     }

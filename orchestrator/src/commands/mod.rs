@@ -101,6 +101,18 @@ pub fn limits(
         max_rejoin_ms: args.max_rejoin_ms,
         max_rss_growth_pct,
         require_rigid: args.require_rigid,
+        require_safe: args.require_safe,
         require_margin,
     })
+}
+
+/// `--require-safe` needs the radius that defines a violation.
+pub fn require_safety_table(require_safe: bool, scenario: &swarm_model::Scenario) -> Result<()> {
+    if require_safe && scenario.safety.is_none() {
+        anyhow::bail!(
+            "--require-safe: scenario {} has no [safety] table, so no radius defines a violation",
+            scenario.name
+        );
+    }
+    Ok(())
 }

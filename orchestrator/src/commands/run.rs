@@ -100,6 +100,7 @@ impl ProcessArgs {
 
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let (scenario, text) = super::load_with_text(args.scenario.as_deref(), args.process.actuation)?;
+    super::require_safety_table(args.limits.require_safe, &scenario)?;
     let out = args
         .out
         .clone()

@@ -16,6 +16,7 @@ use swarm_recording::{FlightRecorder, RECORDING_FILE};
 
 pub fn run(args: &SimArgs) -> Result<ExitCode> {
     let (scenario, text) = super::load_with_text(args.scenario.as_deref(), args.actuation)?;
+    super::require_safety_table(args.require_safe, &scenario)?;
     let out = args
         .out
         .clone()
@@ -85,6 +86,14 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
             f.error,
             report.completion.failed_outputs.len() - 1
         );
+    }
+    if let Some(why) = output
+        .summary
+        .safety
+        .violation()
+        .filter(|_| args.require_safe)
+    {
+        bail!("{why} (--require-safe; report.json has the figures)");
     }
     Ok(ExitCode::SUCCESS)
 }

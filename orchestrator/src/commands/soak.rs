@@ -51,6 +51,7 @@ impl SoakPlan {
             args.max_rss_growth_pct,
         )?;
         let (base, text) = super::load_with_text(args.scenario.as_deref(), args.process.actuation)?;
+        super::require_safety_table(args.limits.require_safe, &base)?;
         let text = set_fields(
             &text,
             &[(

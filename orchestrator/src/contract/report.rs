@@ -515,5 +515,11 @@ fn closest_pair(s: &SafetySummary) -> String {
             s.violation_ticks, s.reach_relaxations, s.brakes
         );
     }
+    if let Some(d) = s.min_obstacle_distance {
+        line += &format!(
+            "; nearest an obstacle {d:.3} m (agent {}, obstacles[{}], t = {:.2} s, {} ticks within a radius)",
+            s.min_obstacle_agent, s.min_obstacle, s.min_obstacle_time, s.obstacle_violation_ticks
+        );
+    }
     line
 }

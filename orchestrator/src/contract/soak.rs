@@ -105,6 +105,9 @@ pub struct Limits {
     /// Fail when the worst control-loop latency needs more sensing margin than `delta_safe`.
     #[serde(default)]
     pub require_margin: bool,
+    /// Fail when two robots, or a robot and an obstacle, came within the `[safety]` radius.
+    #[serde(default)]
+    pub require_safe: bool,
 }
 
 /// The schedule as given on the command line.

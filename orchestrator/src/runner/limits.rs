@@ -67,6 +67,14 @@ pub fn violations(
             );
         }
     }
+    if let Some(why) = outcome
+        .summary
+        .safety
+        .violation()
+        .filter(|_| limits.require_safe)
+    {
+        failures.push(format!("{why} (--require-safe)"));
+    }
     let lost = &outcome.summary.rigidity_lost_intervals;
     if limits.require_rigid && !lost.is_empty() {
         failures.push(format!(

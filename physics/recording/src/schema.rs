@@ -5,7 +5,7 @@
 use crate::wire::{DecodeError, Decoder, Encoder};
 use swarm_model::messages::{
     CbfPhase, Command, Diagnostics, Measurement, Mode, NeighbourMeasurement, QpStatus,
-    MAX_NEIGHBOURS,
+    MAX_NEIGHBOURS, MAX_OBSTACLES,
 };
 use swarm_model::Vec3;
 use swarm_world::dynamics::BodyState;
@@ -35,6 +35,8 @@ float64[3] own_position
 uint8 has_own_position
 uint32 neighbours_dropped
 swarm/Neighbour[] neighbours
+# the nearest point of each obstacle in range, relative to the agent, nearest first
+float64[] obstacles
 ================================================================================
 MSG: swarm/Neighbour
 uint32 id
@@ -144,6 +146,11 @@ pub fn encode_measurement(m: &Measurement, enc: &mut Encoder<'_>) {
             .f64x3(n.relative_velocity)
             .f64x3(n.last_input);
     }
+    let obstacles = &m.obstacles[..(m.obstacle_count as usize).min(MAX_OBSTACLES)];
+    enc.count(3 * obstacles.len());
+    for &o in obstacles {
+        enc.f64x3(o);
+    }
 }
 
 /// The wire measurement back, as the agent received it (unused neighbour slots zeroed).
@@ -182,6 +189,19 @@ pub fn decode_measurement(bytes: &[u8]) -> Result<Measurement, DecodeError> {
         };
     }
     m.neighbour_count = count as u32;
+    let at = d.offset();
+    let values = d.count("obstacles", 8)?;
+    if values % 3 != 0 || values / 3 > MAX_OBSTACLES {
+        return Err(DecodeError::BadValue {
+            what: "obstacles (not whole points, or more than a measurement holds)",
+            at,
+            value: values as u64,
+        });
+    }
+    for slot in m.obstacles.iter_mut().take(values / 3) {
+        *slot = d.f64x3("obstacle")?;
+    }
+    m.obstacle_count = (values / 3) as u32;
     d.finish()?;
     Ok(m)
 }
@@ -443,9 +463,15 @@ mod tests {
         w.sense(3, &mut m);
         m.release_ns = 17;
         m.published_ns = 99;
+        m.obstacle_count = 2;
+        m.obstacles[..2].copy_from_slice(&[[0.5, -0.25, 0.0], [1.0 / 3.0, 2.0, -0.0]]);
         let mut buf = Vec::new();
         encode_measurement(&m, &mut Encoder::new(&mut buf));
-        assert_eq!(buf.len(), 109 + NEIGHBOUR_BYTES * m.neighbours().len());
+        // The fixed fields and the two counts, the neighbours in range, the obstacles.
+        assert_eq!(
+            buf.len(),
+            113 + NEIGHBOUR_BYTES * m.neighbours().len() + 2 * 24
+        );
         assert!(buf.len() < std::mem::size_of::<Measurement>() / 4);
         assert_eq!(decode_measurement(&buf).unwrap(), m);
         let cut = decode_measurement(&buf[..buf.len() - 3]);

@@ -273,7 +273,7 @@ impl Recorder {
             columns.extend(scenario.agents.iter().map(|a| format!("nearest_{}", a.id)));
         }
         let n = scenario.agents.len();
-        let contact = scenario.safety.map(|s| 2.0 * s.agent_radius);
+        let radius = scenario.safety.map(|s| s.agent_radius);
         Recorder {
             geometry: FormationGeometry::new(scenario),
             plan: scenario.plan,
@@ -301,7 +301,7 @@ impl Recorder {
                     .map(|a| a.references.map(|r| r.level))
                     .collect::<Vec<_>>(),
             ),
-            safety: SafetyTracker::new(n, contact),
+            safety: SafetyTracker::new(n, &scenario.obstacles, radius),
             nearest_columns,
             last_log10_det: 0.0,
             last_lambda_min: 0.0,

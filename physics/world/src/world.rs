@@ -3,8 +3,9 @@
 
 use crate::dynamics::BodyState;
 use swarm_model::messages::{
-    Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MESSAGE_FORMAT_VERSION,
+    Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MAX_OBSTACLES, MESSAGE_FORMAT_VERSION,
 };
+use swarm_model::obstacles::Obstacle;
 use swarm_model::scenario::Scenario;
 use swarm_model::{SensingGraph, SensingRange, Vec3};
 
@@ -33,6 +34,7 @@ pub struct World {
     bodies: Vec<BodyState>,
     last_inputs: Vec<Vec3>,
     disturbances: Vec<Disturbance>,
+    obstacles: Vec<Obstacle>,
 }
 
 impl World {
@@ -53,6 +55,7 @@ impl World {
                 .map(|a| BodyState::new(a.dynamics, a.initial_position, a.initial_velocity))
                 .collect(),
             last_inputs: vec![Vec3::zeros(); scenario.agents.len()],
+            obstacles: scenario.obstacles.clone(),
             // Validation guarantees every disturbance names an agent of the swarm.
             disturbances: scenario
                 .disturbances
@@ -181,6 +184,36 @@ impl World {
         }
         out.neighbour_count = count as u32;
         out.neighbours_dropped = dropped;
+        self.sense_obstacles(p, out);
+    }
+
+    /// The nearest points of the obstacles in range of `p`, nearest first, at most
+    /// [`MAX_OBSTACLES`] (an insertion into a fixed array: no allocation).
+    fn sense_obstacles(&self, p: Vec3, out: &mut Measurement) {
+        let range = self.graph.range();
+        let mut kept = [(f64::INFINITY, Vec3::zeros()); MAX_OBSTACLES];
+        let mut count = 0;
+        for o in &self.obstacles {
+            let q = o.nearest_point(p);
+            let d = (q - p).norm();
+            if !range.reaches(d) {
+                continue;
+            }
+            let mut at = count.min(MAX_OBSTACLES - 1);
+            if count == MAX_OBSTACLES && d >= kept[at].0 {
+                continue;
+            }
+            while at > 0 && kept[at - 1].0 > d {
+                kept[at] = kept[at - 1];
+                at -= 1;
+            }
+            kept[at] = (d, q);
+            count = (count + 1).min(MAX_OBSTACLES);
+        }
+        for (slot, &(_, q)) in out.obstacles.iter_mut().zip(&kept[..count]) {
+            *slot = (q - p).into();
+        }
+        out.obstacle_count = count as u32;
     }
 
     /// Integrates every body over one step with `inputs` (by agent index) held constant.

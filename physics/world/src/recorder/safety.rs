@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 use swarm_model::messages::Command;
+use swarm_model::obstacles::Obstacle;
 use swarm_model::Vec3;
 
 /// `report.json`'s `safety`.
@@ -24,6 +25,43 @@ pub struct SafetySummary {
     pub brakes: u64,
     /// Most barrier half-spaces one QP held.
     pub max_constraints: u32,
+    /// Smallest distance from a robot's centre to an obstacle over the run (m), which robot,
+    /// which obstacle (its index in the scenario) and when; none without obstacles.
+    pub min_obstacle_distance: Option<f64>,
+    pub min_obstacle_agent: u32,
+    pub min_obstacle: usize,
+    pub min_obstacle_time: f64,
+    /// With `[safety]`: ticks on which a robot was within its radius of an obstacle.
+    pub obstacle_violation_ticks: u64,
+}
+
+impl SafetySummary {
+    /// What broke the `[safety]` radius, in words; none when nothing did (or without it).
+    pub fn violation(&self) -> Option<String> {
+        let contact = self.contact_distance?;
+        let mut broken = Vec::new();
+        if self.violation_ticks > 0 {
+            let [a, b] = self.min_distance_pair;
+            broken.push(format!(
+                "two robots came within two radii ({contact} m) on {} ticks, closest {:.4} m ({a} and {b} at t = {:.3} s)",
+                self.violation_ticks,
+                self.min_distance.unwrap_or(0.0),
+                self.min_distance_time
+            ));
+        }
+        if self.obstacle_violation_ticks > 0 {
+            broken.push(format!(
+                "a robot came within its radius ({} m) of an obstacle on {} ticks, closest {:.4} m (agent {}, obstacles[{}] at t = {:.3} s)",
+                contact / 2.0,
+                self.obstacle_violation_ticks,
+                self.min_obstacle_distance.unwrap_or(0.0),
+                self.min_obstacle_agent,
+                self.min_obstacle,
+                self.min_obstacle_time
+            ));
+        }
+        (!broken.is_empty()).then(|| broken.join("; "))
+    }
 }
 
 /// Tracks the figures of [`SafetySummary`] tick by tick.
@@ -32,16 +70,21 @@ pub struct SafetyTracker {
     pub summary: SafetySummary,
     /// Each agent's distance to its nearest sensed neighbour this tick (infinite with none).
     pub nearest: Vec<f64>,
+    obstacles: Vec<Obstacle>,
+    radius: Option<f64>,
 }
 
 impl SafetyTracker {
-    pub fn new(agents: usize, contact_distance: Option<f64>) -> SafetyTracker {
+    /// For `agents` among `obstacles`, robots of `radius` when `[safety]` gives one.
+    pub fn new(agents: usize, obstacles: &[Obstacle], radius: Option<f64>) -> SafetyTracker {
         SafetyTracker {
             summary: SafetySummary {
-                contact_distance,
+                contact_distance: radius.map(|r| 2.0 * r),
                 ..SafetySummary::default()
             },
             nearest: vec![f64::INFINITY; agents],
+            obstacles: obstacles.to_vec(),
+            radius,
         }
     }
 
@@ -68,6 +111,33 @@ impl SafetyTracker {
         if s.contact_distance.is_some_and(|c| closest < c) {
             s.violation_ticks += 1;
         }
+        self.observe_obstacles(t, ids, positions);
+    }
+
+    fn observe_obstacles(&mut self, t: f64, ids: &[u32], positions: &[Vec3]) {
+        if self.obstacles.is_empty() {
+            return;
+        }
+        let mut closest = (f64::INFINITY, 0, 0);
+        for (i, &p) in positions.iter().enumerate() {
+            for (k, o) in self.obstacles.iter().enumerate() {
+                let d = o.distance(p);
+                if d < closest.0 {
+                    closest = (d, i, k);
+                }
+            }
+        }
+        let s = &mut self.summary;
+        let (d, i, k) = closest;
+        if s.min_obstacle_distance.is_none_or(|m| d < m) {
+            s.min_obstacle_distance = Some(d);
+            s.min_obstacle_agent = ids[i];
+            s.min_obstacle = k;
+            s.min_obstacle_time = t;
+        }
+        if self.radius.is_some_and(|r| d < r) {
+            s.obstacle_violation_ticks += 1;
+        }
     }
 
     /// What the robots' filters did this tick.
@@ -79,5 +149,42 @@ impl SafetyTracker {
             s.brakes += u64::from(d.safety_braked);
             s.max_constraints = s.max_constraints.max(u32::from(d.safety_constraints));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_violation_is_named_with_its_ticks_the_pair_and_the_obstacle() {
+        let ball = Obstacle::Ball {
+            centre: Vec3::new(0.0, 1.0, 0.0),
+            radius: 0.1,
+        };
+        let mut t = SafetyTracker::new(2, &[ball], Some(0.2));
+        let ids = [7, 9];
+        // 0.3 m apart (within two radii, 0.4) and agent 9 0.05 m from the ball.
+        let positions = [Vec3::new(0.0, 0.55, 0.0), Vec3::new(0.0, 0.85, 0.0)];
+        t.observe(1.5, &ids, &positions, &[(0, 1)]);
+        let why = t.summary.violation().expect("violated");
+        assert!(
+            why.contains("on 1 ticks, closest 0.3000 m (7 and 9 at t = 1.500 s)"),
+            "{why}"
+        );
+        assert!(
+            why.contains("closest 0.0500 m (agent 9, obstacles[0]"),
+            "{why}"
+        );
+        assert!(
+            t.nearest.iter().all(|d| (d - 0.3).abs() < 1e-12),
+            "{:?}",
+            t.nearest
+        );
+        // Without [safety] there is no radius, so nothing to violate.
+        let mut free = SafetyTracker::new(2, &[ball], None);
+        free.observe(1.5, &ids, &positions, &[(0, 1)]);
+        assert_eq!(free.summary.violation(), None);
+        assert_eq!(free.summary.min_obstacle_agent, 9);
     }
 }
