@@ -103,6 +103,7 @@ fn safe_qp(c: &mut Criterion) {
         braking_accel: 1.5,
         gamma: 1.0,
         relaxation_weight: 1.0e3,
+        margin: None,
     });
     let mut group = c.benchmark_group("safe_qp");
     for k in [0usize, 4, 8, 32] {

@@ -1,7 +1,7 @@
 //! Collision avoidance between robots (`[safety]`): encounters that collide without it keep two
 //! radii with it, in the plane and in space; what loading refuses.
 
-use integration_tests::{orchestrator, scratch};
+use integration_tests::{orchestrator, scratch, shipped};
 use orchestrator::sim::{simulate, SimulationOutput};
 use swarm_model::Scenario;
 
@@ -314,5 +314,35 @@ fn require_safe_passes_a_safe_run_and_needs_a_radius() {
     assert!(
         !refused.status.success() && why.contains("has no [safety] table"),
         "{why}"
+    );
+}
+
+#[test]
+fn case_iii_squeezes_through_a_gap_narrower_than_itself_and_recovers() {
+    let out = run(&shipped("gap-case-iii.toml"));
+    let s = &out.summary;
+    let safety = &s.safety;
+    assert_eq!(
+        (safety.violation_ticks, safety.obstacle_violation_ticks),
+        (0, 0),
+        "{safety:?}"
+    );
+    // The outer followers gave way: they passed within a radius of the discs' margin.
+    let nearest = safety.min_obstacle_distance.expect("discs");
+    assert!((0.1..0.15).contains(&nearest), "{nearest} m ({safety:?})");
+    assert!(
+        s.rigidity_lost_intervals.is_empty(),
+        "{:?}",
+        s.rigidity_lost_intervals
+    );
+    assert!(
+        s.reference_link_breaks.is_empty(),
+        "{:?}",
+        s.reference_link_breaks
+    );
+    assert!(
+        s.final_formation_error_mean < 1e-3,
+        "{}",
+        s.final_formation_error_mean
     );
 }

@@ -62,7 +62,7 @@ impl SafetyFilter {
         relative_velocity: Vector<D>,
     ) -> HalfSpace<D> {
         let alpha = self.spec.braking_accel;
-        let contact = 2.0 * self.spec.agent_radius;
+        let contact = 2.0 * self.spec.agent_radius + self.spec.margin();
         barrier(
             -relative_position,
             -relative_velocity,
@@ -84,7 +84,7 @@ impl SafetyFilter {
         barrier(
             -relative_position,
             velocity,
-            self.spec.agent_radius,
+            self.spec.agent_radius + self.spec.margin(),
             alpha,
             1.0,
             self.spec.gamma,
@@ -295,6 +295,8 @@ mod tests {
             braking_accel: 1.0,
             gamma: 1.0,
             relaxation_weight: 1.0e3,
+            // The barrier exactly at two radii, as the formulas below are worked out.
+            margin: Some(0.0),
         })
     }
 

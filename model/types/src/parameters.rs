@@ -160,6 +160,11 @@ pub struct SafetySpec {
         serde(default = "SafetySpec::default_relaxation_weight")
     )]
     pub relaxation_weight: f64,
+    /// How far beyond the radius the barriers hold robots (m; default 5 % of the radius): the
+    /// barrier is written for continuous time, and a controller sampled every `dt` drifts past
+    /// its zero by up to about a millimetre where robots squeeze past obstacles.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub margin: Option<f64>,
 }
 
 impl SafetySpec {
@@ -169,6 +174,11 @@ impl SafetySpec {
 
     pub const fn default_relaxation_weight() -> f64 {
         1.0e3
+    }
+
+    /// The margin the barriers keep beyond the radius.
+    pub fn margin(&self) -> f64 {
+        self.margin.unwrap_or(0.05 * self.agent_radius)
     }
 }
 

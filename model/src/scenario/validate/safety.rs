@@ -13,6 +13,14 @@ pub(super) fn check(r: &mut Rules, s: &Scenario) {
     r.positive("safety.braking_accel", safety.braking_accel);
     r.positive("safety.gamma", safety.gamma);
     r.positive("safety.relaxation_weight", safety.relaxation_weight);
+    if let Some(margin) = safety.margin {
+        r.check(
+            margin.is_finite() && margin >= 0.0,
+            "safety.margin",
+            margin,
+            "must be a finite number >= 0",
+        );
+    }
     if !r.violations.is_empty() {
         return;
     }
