@@ -331,7 +331,7 @@ where
         let v = from_wire::<D>(&m.own_velocity);
         let demand = self.cbf.demand(v, target.position, target.velocity, h);
         let reach = demand.constraint;
-        let f = filter.filter(m, v, nominal, reach, self.bounds);
+        let f = filter.filter(m, nominal, reach, self.bounds);
         let limit_allows = reach.is_some_and(|c| is_feasible(&c, self.bounds.as_ref()));
         diag.safety_constraints = f.constraints.min(u8::MAX as usize) as u8;
         diag.safety_braked = u8::from(f.braked);

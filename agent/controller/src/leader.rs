@@ -74,7 +74,7 @@ where
             None => self.bounds.map_or(nominal, |b| b.clamp(nominal)),
             // A leader keeps its share of every pair's barrier too, tracking the plan otherwise.
             Some(filter) => {
-                let f = filter.filter(m, v, nominal, None, self.bounds);
+                let f = filter.filter(m, nominal, None, self.bounds);
                 diag.safety_constraints = f.constraints.min(u8::MAX as usize) as u8;
                 diag.safety_braked = u8::from(f.braked);
                 diag.qp_solved = u8::from(f.constraints > 0);

@@ -129,12 +129,11 @@ impl SafetyFilter {
         p
     }
 
-    /// `nominal` made safe: the QP's minimiser, or braking at `alpha` against `velocity` when no
-    /// input in the limit meets the safety half-spaces.
+    /// `nominal` made safe: the QP's minimiser, or braking at `alpha` against the own velocity
+    /// when no input in the limit meets the safety half-spaces.
     pub fn filter<const D: usize>(
         &self,
         m: &Measurement,
-        velocity: Vector<D>,
         nominal: Vector<D>,
         reach: Option<HalfSpace<D>>,
         limit: Option<InputLimit<D>>,
@@ -166,7 +165,7 @@ impl SafetyFilter {
         let input = if solved {
             input
         } else {
-            self.brake(velocity, limit)
+            self.brake(from_wire::<D>(&m.own_velocity), limit)
         };
         Filtered {
             input,

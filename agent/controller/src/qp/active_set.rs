@@ -93,14 +93,6 @@ impl Polyhedron {
         self.len += 1;
     }
 
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
     /// `n_k . y - h_k`: how far `y` is inside half-space `k` (negative outside).
     fn margin(&self, k: usize, y: &Point) -> f64 {
         dot(&self.normals[k], y, self.vars) - self.offsets[k]
