@@ -4,6 +4,7 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use formation_controller::cbf::HalfSpace;
 use formation_controller::formation_controller;
+use formation_controller::qp::clarabel_safe::ClarabelSafeQp;
 use formation_controller::qp::safe::SafeProblem;
 use formation_controller::qp::{ClarabelQp, ProjectionSolver, QpProblem, QpSolver};
 use formation_controller::safety::SafetyFilter;
@@ -93,10 +94,10 @@ fn qp_solve(c: &mut Criterion) {
     group.finish();
 }
 
-/// The QP with collision avoidance alone ([`SafeProblem`]: the exact active-set solver): a
-/// robot in the middle of `k` neighbours spread around it at 0.5-0.9 m, closing at 1 m/s, with
-/// the reach-CBF half-space and the ball `|u| <= 2` (inside it, on it), or the box; every
-/// neighbour's half-space is in the QP.
+/// The QP with collision avoidance alone ([`SafeProblem`]: the exact active-set solver, and
+/// Clarabel updated in place): a robot in the middle of `k` neighbours spread around it at
+/// 0.5-0.9 m, closing at 1 m/s, with the reach-CBF half-space and the ball `|u| <= 2` (inside
+/// it, on it), or the box; every neighbour's half-space is in the QP.
 fn safe_qp(c: &mut Criterion) {
     let filter = SafetyFilter::new(SafetySpec {
         agent_radius: 0.15,
@@ -123,7 +124,8 @@ fn safe_qp(c: &mut Criterion) {
             offset: 0.5,
         };
         let limit = Some(InputLimit::Norm { radius: 2.0 });
-        let problem = filter.problem(&m, Vec2::new(1.0, 0.5), Some(reach), limit);
+        let identity = nalgebra::Matrix2::identity();
+        let problem = filter.problem(&m, &identity, Vec2::new(1.0, 0.5), Some(reach), limit);
         group.bench_function(format!("exact/{k}"), |b| {
             b.iter(|| black_box(black_box(&problem).solve()))
         });
@@ -144,6 +146,14 @@ fn safe_qp(c: &mut Criterion) {
         };
         group.bench_function(format!("exact-on-ball/{k}"), |b| {
             b.iter(|| black_box(black_box(&on_sphere).solve()))
+        });
+        let mut cone = ClarabelSafeQp::new(limit).expect("the structure");
+        group.bench_function(format!("clarabel/{k}"), |b| {
+            b.iter(|| black_box(cone.solve(black_box(&problem))))
+        });
+        let mut boxes = ClarabelSafeQp::new(boxed.limit).expect("the structure");
+        group.bench_function(format!("clarabel-box/{k}"), |b| {
+            b.iter(|| black_box(boxes.solve(black_box(&boxed))))
         });
     }
     group.finish();

@@ -16,6 +16,8 @@ fn swarm(agents: u32) -> Scenario {
         duration: 10.0,
         solver: "projection".into(),
         dimension: swarm_model::Dimension::Plane,
+        safety: false,
+        obstacles: 0,
     })
     .expect("generate a swarm");
     Scenario::from_toml(&text, "generated").expect("a valid swarm")

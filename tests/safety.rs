@@ -2,30 +2,61 @@
 //! radii with it, in the plane and in space; what loading refuses.
 
 use integration_tests::{orchestrator, scratch, shipped};
+use orchestrator::generate::{generate, SwarmSpec};
 use orchestrator::sim::{simulate, SimulationOutput};
-use swarm_model::Scenario;
+use swarm_model::{Dimension, Scenario};
 
 const RADIUS: f64 = 0.2;
 
-/// Leaders 1 and 2 hold still; each follower starts where another is meant to be, so their
-/// paths cross. `followers` are `(desired, initial)` pairs; `safety` adds the table.
-fn encounter(dimension: u32, followers: &[([f64; 3], [f64; 3])], safety: bool) -> Scenario {
-    among_obstacles(dimension, followers, safety, "")
+/// The followers' dynamics in an encounter (the leaders are double integrators), with the
+/// bounds table it needs.
+#[derive(Clone, Copy)]
+struct Fleet {
+    dynamics: &'static str,
+    bounds: &'static str,
 }
 
-/// [`encounter`] with `obstacles` (TOML `[[obstacles]]` tables) in the way.
+const DOUBLE_INTEGRATORS: Fleet = Fleet {
+    dynamics: "double-integrator",
+    bounds: "",
+};
+const DIFFERENTIAL_DRIVES: Fleet = Fleet {
+    dynamics: "differential-drive",
+    bounds: "differential_drive = { max_accel = 2.0, max_turn_rate = 3.0 }\n",
+};
+/// Crazyflie-class, as quadrotor-case-iii: 5.6 m/s^2 in every direction from hover.
+const QUADROTORS: Fleet = Fleet {
+    dynamics: "quadrotor",
+    bounds:
+        "quadrotor = { mass = 0.032, max_thrust = 0.6, min_thrust = 0.05, max_tilt_deg = 35.0 }\n",
+};
+
+/// An encounter of double integrators (see [`encounter_of`]) with `obstacles` (TOML `[[obstacles]]` tables) in the way.
 fn among_obstacles(
     dimension: u32,
     followers: &[([f64; 3], [f64; 3])],
     safety: bool,
     obstacles: &str,
 ) -> Scenario {
-    let text = scenario_text(dimension, followers, safety, obstacles);
+    encounter_of(DOUBLE_INTEGRATORS, dimension, followers, safety, obstacles)
+}
+
+/// Leaders 1 and 2 hold still; each follower (of `fleet`) starts where another is meant to be,
+/// so their paths cross. `followers` are `(desired, initial)` pairs; `safety` adds the table.
+fn encounter_of(
+    fleet: Fleet,
+    dimension: u32,
+    followers: &[([f64; 3], [f64; 3])],
+    safety: bool,
+    obstacles: &str,
+) -> Scenario {
+    let text = scenario_text(fleet, dimension, followers, safety, obstacles);
     Scenario::from_toml(&text, "encounter").unwrap_or_else(|e| panic!("{e}\n{text}"))
 }
 
-/// The text of [`among_obstacles`].
+/// The text of [`encounter_of`].
 fn scenario_text(
+    fleet: Fleet,
     dimension: u32,
     followers: &[([f64; 3], [f64; 3])],
     safety: bool,
@@ -46,22 +77,31 @@ fn scenario_text(
          [gains]\nkappa1 = 1.5\nkappa2 = 2.5\n\
          [reach_cbf]\ntau = 1.0\ngamma_deg = 5.0\n\
          [controller]\nqp_solver = \"projection\"\n\
-         [input_bounds]\ndouble_integrator = {{ max_accel = 2.0 }}\n\
+         [input_bounds]\ndouble_integrator = {{ max_accel = 2.0 }}\n{}\
          [plan]\nkind = \"constant-velocity\"\nvelocity = {}\n\
          [[agents]]\nid = 1\nrole = \"leader\"\ndesired = {}\n\
          [[agents]]\nid = 2\nrole = \"leader\"\ndesired = {}\n",
+        fleet.bounds,
         v(zero),
         v([-0.6, 0.0, 0.0]),
         v([0.6, 0.0, 0.0]),
     );
     for (k, (desired, initial)) in followers.iter().enumerate() {
         let offset = [0, 1, 2].map(|c| initial[c] - desired[c]);
+        // A differential drive needs a speed to steer: it starts towards its place.
+        let way = [0, 1, 2].map(|c| -offset[c]);
+        let length = way.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let velocity = match fleet.dynamics {
+            "differential-drive" => way.map(|x| 0.1 * x / length),
+            _ => zero,
+        };
         text += &format!(
-            "[[agents]]\nid = {}\nrole = \"follower\"\ndesired = {}\ninitial_offset = {}\ninitial_velocity = {}\n",
+            "[[agents]]\nid = {}\nrole = \"follower\"\ndynamics = \"{}\"\ndesired = {}\ninitial_offset = {}\ninitial_velocity = {}\n",
             k + 3,
+            fleet.dynamics,
             v(*desired),
             v(offset),
-            v(zero)
+            v(velocity)
         );
     }
     if safety {
@@ -81,10 +121,19 @@ fn collides_without_and_is_kept_apart_with(
     dimension: u32,
     followers: &[([f64; 3], [f64; 3])],
 ) -> SimulationOutput {
-    let off = run(&encounter(dimension, followers, false));
+    fleet_collides_without_and_is_kept_apart_with(DOUBLE_INTEGRATORS, dimension, followers)
+}
+
+/// [`collides_without_and_is_kept_apart_with`] for followers of `fleet`.
+fn fleet_collides_without_and_is_kept_apart_with(
+    fleet: Fleet,
+    dimension: u32,
+    followers: &[([f64; 3], [f64; 3])],
+) -> SimulationOutput {
+    let off = run(&encounter_of(fleet, dimension, followers, false, ""));
     let closest = off.summary.safety.min_distance.expect("the robots meet");
     assert!(closest < 2.0 * RADIUS, "without safety: {closest} m");
-    let on = run(&encounter(dimension, followers, true));
+    let on = run(&encounter_of(fleet, dimension, followers, true, ""));
     let s = &on.summary.safety;
     let closest = s.min_distance.expect("the robots meet");
     assert!(closest >= 2.0 * RADIUS, "with safety: {closest} m ({s:?})");
@@ -143,6 +192,39 @@ fn two_robots_head_on_in_space_pass_each_other_two_radii_apart_and_form() {
 }
 
 #[test]
+fn two_differential_drives_head_on_keep_two_radii() {
+    // The barrier on (a, omega) through the input map; they pass, slowly untangling after.
+    fleet_collides_without_and_is_kept_apart_with(
+        DIFFERENTIAL_DRIVES,
+        2,
+        &[
+            ([-0.9, 1.0, 0.0], [0.95, 1.0, 0.0]),
+            ([0.9, 1.0, 0.0], [-0.95, 1.03, 0.0]),
+        ],
+    );
+}
+
+#[test]
+fn two_quadrotors_head_on_keep_two_radii_and_form() {
+    let on = fleet_collides_without_and_is_kept_apart_with(
+        QUADROTORS,
+        3,
+        &[
+            ([0.0, 0.8, 0.6], [0.05, -0.8, 0.6]),
+            ([0.0, -0.8, 0.6], [-0.05, 0.8, 0.6]),
+        ],
+    );
+    // Through Clarabel with the thrust set; they pass keeping right and form.
+    let s = &on.summary;
+    assert_eq!(s.safety.brakes, 0);
+    assert!(
+        s.final_formation_error_mean < 1e-3,
+        "{}",
+        s.final_formation_error_mean
+    );
+}
+
+#[test]
 fn loading_refuses_what_safety_cannot_keep() {
     let text = |extra: &str, start: &str| {
         format!(
@@ -184,7 +266,7 @@ fn loading_refuses_what_safety_cannot_keep() {
         "[safety]\nagent_radius = 0.2\nbraking_accel = 3.0\n",
         "[0.0, 0.0]",
         "safety.braking_accel",
-        "input limit delivers in every direction (2 m/s^2)",
+        "input limit delivers against its velocity (2 m/s^2)",
     );
     refused(
         "[safety]\nagent_radius = -0.2\nbraking_accel = 1.0\n",
@@ -245,7 +327,7 @@ fn a_robot_goes_around_a_sphere_and_a_cylinder_in_space() {
 fn obstacles_that_overlap_or_sit_on_a_robot_or_a_leaders_path_are_refused() {
     let follower = [([0.0, 1.0, 0.0], [0.05, -1.0, 0.0])];
     let refused = |obstacles: &str, field: &str, words: &str| {
-        let text = scenario_text(2, &follower, true, obstacles);
+        let text = scenario_text(DOUBLE_INTEGRATORS, 2, &follower, true, obstacles);
         let message = Scenario::from_toml(&text, "t")
             .expect_err("refused")
             .to_string();
@@ -291,7 +373,11 @@ fn require_safe_passes_a_safe_run_and_needs_a_radius() {
     let follower = [([0.0, 1.3, 0.0], [0.05, 0.5, 0.0])];
     let disc = "[[obstacles]]\nkind = \"disc\"\ncentre = [0.0, 0.9]\nradius = 0.1\n";
     let safe = dir.join("safe.toml");
-    std::fs::write(&safe, scenario_text(2, &follower, true, disc)).unwrap();
+    std::fs::write(
+        &safe,
+        scenario_text(DOUBLE_INTEGRATORS, 2, &follower, true, disc),
+    )
+    .unwrap();
     let run = |path: &std::path::Path, out: &str| {
         orchestrator()
             .arg("sim")
@@ -308,7 +394,11 @@ fn require_safe_passes_a_safe_run_and_needs_a_radius() {
         String::from_utf8_lossy(&passed.stderr)
     );
     let bare = dir.join("bare.toml");
-    std::fs::write(&bare, scenario_text(2, &follower, false, disc)).unwrap();
+    std::fs::write(
+        &bare,
+        scenario_text(DOUBLE_INTEGRATORS, 2, &follower, false, disc),
+    )
+    .unwrap();
     let refused = run(&bare, "bare");
     let why = String::from_utf8_lossy(&refused.stderr);
     assert!(
@@ -345,4 +435,89 @@ fn case_iii_squeezes_through_a_gap_narrower_than_itself_and_recovers() {
         "{}",
         s.final_formation_error_mean
     );
+}
+
+/// A generated swarm among generated obstacles: the scenario with its `[safety]` and the same
+/// without it.
+fn generated_among_obstacles(agents: usize, seed: u64, dimension: Dimension) -> [Scenario; 2] {
+    let text = generate(&SwarmSpec {
+        agents,
+        leaders: 2,
+        seed,
+        duration: 20.0,
+        solver: "projection".into(),
+        dimension,
+        safety: false,
+        obstacles: agents / 3,
+    })
+    .unwrap_or_else(|e| panic!("generate {agents} agents, seed {seed}: {e}"));
+    let on = Scenario::from_toml(&text, "generated").expect("a valid scenario");
+    let off = Scenario {
+        safety: None,
+        ..on.clone()
+    };
+    [on, off]
+}
+
+#[test]
+fn generated_swarms_among_obstacles_collide_without_safety_and_never_with_it() {
+    for dimension in [Dimension::Plane, Dimension::Space] {
+        for (agents, seed) in [(12, 3), (16, 11), (24, 29), (32, 47), (48, 5), (64, 71)] {
+            let [on, off] = generated_among_obstacles(agents, seed, dimension);
+            let radius = on.safety.expect("[safety]").agent_radius;
+            let case = format!("{agents} agents, seed {seed}, {dimension:?}");
+            let bare = run(&off).summary.safety;
+            let hit = bare.min_obstacle_distance.expect("obstacles");
+            assert!(
+                hit < radius,
+                "{case}: without safety {hit} m from an obstacle"
+            );
+            let s = run(&on).summary.safety;
+            assert_eq!(s.violation_ticks, 0, "{case}: {s:?}");
+            assert_eq!(s.obstacle_violation_ticks, 0, "{case}: {s:?}");
+            assert!(
+                s.min_obstacle_distance.expect("obstacles") >= radius,
+                "{case}: {s:?}"
+            );
+            assert!(
+                s.min_distance.expect("pairs") >= 2.0 * radius,
+                "{case}: {s:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn sixty_four_quadrotors_fly_through_a_forest_and_close_the_formation_behind_it() {
+    let forest = shipped("aerial-forest.toml");
+    let out = run(&forest);
+    let s = &out.summary;
+    let safety = &s.safety;
+    assert_eq!(
+        (safety.violation_ticks, safety.obstacle_violation_ticks),
+        (0, 0),
+        "{safety:?}"
+    );
+    let radius = forest.safety.expect("[safety]").agent_radius;
+    assert!(safety.min_obstacle_distance.expect("trunks") >= radius);
+    // Followers gave way around the trunks (some links stretched past the range and came
+    // back), but the formation stayed rigid and closed again behind the forest.
+    assert!(
+        s.rigidity_lost_intervals.is_empty(),
+        "{:?}",
+        s.rigidity_lost_intervals
+    );
+    assert!(!s.reference_link_breaks.is_empty());
+    assert!(
+        s.final_formation_error_mean < 0.01,
+        "{}",
+        s.final_formation_error_mean
+    );
+    // Without [safety] the same flight goes through the trunks.
+    let bare = run(&Scenario {
+        safety: None,
+        ..forest
+    });
+    let hit = bare.summary.safety.min_obstacle_distance.expect("trunks");
+    assert!(hit < radius, "without safety: {hit} m");
 }

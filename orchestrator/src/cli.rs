@@ -341,6 +341,14 @@ pub struct GenerateArgs {
     /// 2: a planar swarm of mixed dynamics; 3: double integrators in space.
     #[arg(long, default_value = "2", value_parser = parse_dimension)]
     pub dimension: swarm_model::Dimension,
+    /// Collision avoidance on: a `[safety]` table (robots of radius 0.15 m, braking at 1 m/s^2).
+    #[arg(long)]
+    pub safety: bool,
+    /// Obstacles where the followers fly during the run (discs and boxes in the plane, spheres
+    /// and vertical cylinders in space), clear of every start and of the leaders' paths; turns
+    /// `--safety` on.
+    #[arg(long, default_value_t = 0)]
+    pub obstacles: usize,
     /// Where to write the scenario.
     #[arg(long)]
     pub out: PathBuf,

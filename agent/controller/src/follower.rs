@@ -13,6 +13,7 @@
 use crate::cbf::{CbfDemand, ReachCbf};
 use crate::config::{ControllerConfig, FollowerConfig};
 use crate::nominal::backstepping_eq17;
+use crate::qp::safe::SafeQp;
 use crate::qp::{best_in_bounds, is_feasible, solver_for, FollowerQp, QpProblem, QpSolver};
 use crate::safety::SafetyFilter;
 use crate::space::{Euclidean, Space};
@@ -99,8 +100,8 @@ where
     last_time: f64,
     last_velocity: Vector<D>,
     sightings: [Option<Sighting<D>>; 2],
-    /// Collision avoidance, when the scenario asks for it.
-    safety: Option<SafetyFilter>,
+    /// Collision avoidance, when the scenario asks for it, and its QP's solver.
+    safety: Option<(SafetyFilter, SafeQp<D>)>,
 }
 
 impl<const D: usize> FollowerController<D>
@@ -133,7 +134,17 @@ where
             last_time: 0.0,
             last_velocity: Vector::<D>::zeros(),
             sightings: [None; 2],
-            safety: config.safety.map(SafetyFilter::new),
+            safety: match config.safety {
+                Some(spec) => Some((
+                    SafetyFilter::new(spec),
+                    SafeQp::new(
+                        f.controller.qp_solver,
+                        config.bounds.map(|b| b.narrow::<D>()),
+                        config.id,
+                    )?,
+                )),
+                None => None,
+            },
         })
     }
 
@@ -321,7 +332,6 @@ where
     /// the limit alone would have met it.
     pub fn safe_reach_cbf_qp(
         &mut self,
-        filter: &SafetyFilter,
         m: &Measurement,
         target: &TargetChoice<D>,
         h: &SMatrix<f64, D, D>,
@@ -331,7 +341,11 @@ where
         let v = from_wire::<D>(&m.own_velocity);
         let demand = self.cbf.demand(v, target.position, target.velocity, h);
         let reach = demand.constraint;
-        let f = filter.filter(m, nominal, reach, self.bounds);
+        let Some((filter, solver)) = &mut self.safety else {
+            return self.reach_cbf_qp(v, target, h, nominal);
+        };
+        let inverse = Euclidean::inverse_input_map(h);
+        let f = filter.filter(solver, m, (h, &inverse), nominal, reach, self.bounds);
         let limit_allows = reach.is_some_and(|c| is_feasible(&c, self.bounds.as_ref()));
         diag.safety_constraints = f.constraints.min(u8::MAX as usize) as u8;
         diag.safety_braked = u8::from(f.braked);
@@ -392,7 +406,7 @@ where
             backstepping_eq17(target.position, target.velocity, v, &self.config.gains, &h);
         let c = match self.safety {
             None => self.reach_cbf_qp(v, &target, &h, nominal),
-            Some(filter) => self.safe_reach_cbf_qp(&filter, m, &target, &h, nominal, &mut diag),
+            Some(_) => self.safe_reach_cbf_qp(m, &target, &h, nominal, &mut diag),
         };
 
         diag.qp_solved = u8::from(c.qp_solved);

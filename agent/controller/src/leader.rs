@@ -3,10 +3,13 @@
 //! the plan, they follow it exactly.
 
 use crate::config::{ControllerConfig, LeaderConfig};
+use crate::qp::safe::SafeQp;
 use crate::safety::SafetyFilter;
 use crate::space::{Euclidean, Space};
 use crate::Controller;
+use crate::ControllerError;
 use swarm_types::config::DynamicsKind;
+use swarm_types::config::QpSolverKind;
 #[allow(unused_imports)]
 use swarm_types::float::*;
 use swarm_types::geometry::{from_wire, resized, to_wire};
@@ -21,20 +24,28 @@ pub struct LeaderController<const D: usize> {
     bounds: Option<InputLimit<D>>,
     plan: Plan,
     config: LeaderConfig,
-    /// Collision avoidance, when the scenario asks for it.
-    safety: Option<SafetyFilter>,
+    /// Collision avoidance, when the scenario asks for it, and its QP's solver.
+    safety: Option<(SafetyFilter, SafeQp<D>)>,
 }
 
 impl<const D: usize> LeaderController<D> {
-    pub fn new(config: &ControllerConfig, leader: &LeaderConfig) -> Self {
-        LeaderController {
+    /// A leader solves its safety QP exactly (Clarabel only for a quadrotor's thrust set).
+    pub fn new(config: &ControllerConfig, leader: &LeaderConfig) -> Result<Self, ControllerError> {
+        let bounds = config.bounds.map(|b| b.narrow::<D>());
+        Ok(LeaderController {
             id: config.id,
             dynamics: config.dynamics,
-            bounds: config.bounds.map(|b| b.narrow::<D>()),
+            bounds,
             plan: config.plan,
             config: leader.clone(),
-            safety: config.safety.map(SafetyFilter::new),
-        }
+            safety: match config.safety {
+                Some(spec) => Some((
+                    SafetyFilter::new(spec),
+                    SafeQp::new(QpSolverKind::Projection, bounds, config.id)?,
+                )),
+                None => None,
+            },
+        })
     }
 }
 
@@ -70,11 +81,12 @@ where
             self.config.min_speed,
         );
         let nominal = Euclidean::inverse_input_map(&h) * accel;
-        let input = match self.safety {
+        let input = match &mut self.safety {
             None => self.bounds.map_or(nominal, |b| b.clamp(nominal)),
             // A leader keeps its share of every pair's barrier too, tracking the plan otherwise.
-            Some(filter) => {
-                let f = filter.filter(m, nominal, None, self.bounds);
+            Some((filter, solver)) => {
+                let inverse = Euclidean::inverse_input_map(&h);
+                let f = filter.filter(solver, m, (&h, &inverse), nominal, None, self.bounds);
                 diag.safety_constraints = f.constraints.min(u8::MAX as usize) as u8;
                 diag.safety_braked = u8::from(f.braked);
                 diag.qp_solved = u8::from(f.constraints > 0);

@@ -64,6 +64,7 @@ impl core::fmt::Display for ControllerError {
                 write!(f, "agent {id}: cannot set up the Clarabel QP solver")
             }
             ControllerError::Dimension { id, rule } => write!(f, "agent {id}: {rule}"),
+
             ControllerError::SolverNotBuilt { id } => write!(
                 f,
                 "agent {id}: controller.qp_solver = \"clarabel\", but this build has no Clarabel \
@@ -100,7 +101,7 @@ where
     fn new(config: &ControllerConfig) -> Result<Self, ControllerError> {
         Ok(match &config.role {
             config::RoleConfig::Leader(l) => {
-                RoleController::Leader(LeaderController::new(config, l))
+                RoleController::Leader(LeaderController::new(config, l)?)
             }
             config::RoleConfig::Follower(f) => {
                 RoleController::Follower(FollowerController::new(config, f)?)

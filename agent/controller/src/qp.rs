@@ -5,6 +5,8 @@
 pub mod active_set;
 #[cfg(feature = "clarabel")]
 mod clarabel_qp;
+#[cfg(feature = "clarabel")]
+pub mod clarabel_safe;
 pub mod safe;
 
 #[cfg(feature = "clarabel")]

@@ -20,9 +20,14 @@
 //! input gains `alpha / 2` to the right of the line to that neighbour (in space, the right
 //! in the horizontal plane). Both robots of a pair turn to their own right and pass; the
 //! barriers, which do not change, still decide what is safe.
+//!
+//! The half-spaces are on the robot's acceleration `v' = h(v) q`; through the input map they
+//! become `(h^T n) . q >= b` on its input `q` (a differential drive's `(a, omega)`), and the
+//! braking and the nudge are mapped back by `h^-1`.
 
 use crate::cbf::HalfSpace;
-use crate::qp::safe::{SafeProblem, SafeSolution, MAX_SAFETY};
+use crate::qp::safe::{SafeProblem, SafeQp, SafeSolution, MAX_SAFETY};
+use nalgebra::SMatrix;
 #[allow(unused_imports)]
 use swarm_types::float::*;
 use swarm_types::geometry::from_wire;
@@ -67,6 +72,7 @@ impl SafetyFilter {
             -relative_position,
             -relative_velocity,
             contact,
+            Bend::Point,
             2.0 * alpha,
             0.5,
             self.spec.gamma,
@@ -85,17 +91,20 @@ impl SafetyFilter {
             -relative_position,
             velocity,
             self.spec.agent_radius + self.spec.margin(),
+            Bend::Flat,
             alpha,
             1.0,
             self.spec.gamma,
         )
     }
 
-    /// The QP of one tick: `nominal`, the reach half-space (if due), every sensed neighbour's
-    /// half-space that `limit` does not already satisfy.
+    /// The QP of one tick on the input `q` (acceleration `map q`): `nominal`, the reach
+    /// half-space (if due), every sensed neighbour's half-space that `limit` does not already
+    /// satisfy, every sensed obstacle's.
     pub fn problem<const D: usize>(
         &self,
         m: &Measurement,
+        map: &SMatrix<f64, D, D>,
         nominal: Vector<D>,
         reach: Option<HalfSpace<D>>,
         limit: Option<InputLimit<D>>,
@@ -103,12 +112,16 @@ impl SafetyFilter {
         let mut p = SafeProblem::new(nominal, limit);
         p.reach = reach;
         p.relaxation_weight = self.spec.relaxation_weight;
+        let on_input = |h: HalfSpace<D>| HalfSpace {
+            normal: map.transpose() * h.normal,
+            offset: h.offset,
+        };
         let count = (m.neighbour_count as usize).min(m.neighbours.len());
         for n in &m.neighbours[..count] {
-            let h = self.pair_half_space::<D>(
+            let h = on_input(self.pair_half_space::<D>(
                 from_wire(&n.relative_position),
                 from_wire(&n.relative_velocity),
-            );
+            ));
             // The limit's least value of `normal . q` already meets it: it cannot bind.
             let implied = limit.is_some_and(|l| {
                 let lowest = l.support(-h.normal, nominal);
@@ -121,7 +134,7 @@ impl SafetyFilter {
         let velocity = from_wire::<D>(&m.own_velocity);
         let obstacles = (m.obstacle_count as usize).min(m.obstacles.len());
         for o in &m.obstacles[..obstacles] {
-            let h = self.obstacle_half_space::<D>(from_wire(o), velocity);
+            let h = on_input(self.obstacle_half_space::<D>(from_wire(o), velocity));
             if !p.push_safety(h) {
                 break;
             }
@@ -129,18 +142,23 @@ impl SafetyFilter {
         p
     }
 
-    /// `nominal` made safe: the QP's minimiser, or braking at `alpha` against the own velocity
-    /// when no input in the limit meets the safety half-spaces.
+    /// `nominal` made safe by `solver`: the QP's minimiser, or braking at `alpha` against the
+    /// own velocity when no input in the limit meets the safety half-spaces. `map` is the input
+    /// map `h(v)` (the identity for a double integrator or a quadrotor) and `map_inverse` its
+    /// inverse.
+    #[allow(clippy::too_many_arguments)]
     pub fn filter<const D: usize>(
         &self,
+        solver: &mut SafeQp<D>,
         m: &Measurement,
+        (map, map_inverse): (&SMatrix<f64, D, D>, &SMatrix<f64, D, D>),
         nominal: Vector<D>,
         reach: Option<HalfSpace<D>>,
         limit: Option<InputLimit<D>>,
     ) -> Filtered<D> {
-        let nudge = self.keep_right(m);
-        let nominal = nominal + nudge;
-        let mut p = self.problem(m, nominal, reach, limit);
+        let nudge = self.keep_right::<D>(m);
+        let nominal = nominal + map_inverse * nudge;
+        let mut p = self.problem(m, map, nominal, reach, limit);
         if nudge != Vector::<D>::zeros() {
             // Passing a neighbour comes first: the reach half-space gives way at the slack's
             // quadratic cost alone, or it would steer back onto the line the nudge leaves.
@@ -160,12 +178,12 @@ impl SafetyFilter {
             input,
             relaxation,
             status,
-        } = p.solve();
+        } = solver.solve(&p);
         let solved = status == QpStatus::Optimal && input.iter().all(|x| x.is_finite());
         let input = if solved {
             input
         } else {
-            self.brake(from_wire::<D>(&m.own_velocity), limit)
+            self.brake(from_wire::<D>(&m.own_velocity), map_inverse, limit)
         };
         Filtered {
             input,
@@ -214,20 +232,32 @@ impl SafetyFilter {
         right_of(&ahead) * (0.5 * alpha)
     }
 
-    /// Braking at `alpha` against `velocity`, within `limit` (nothing to brake at rest).
+    /// The input that brakes at `alpha` against `velocity` (`map_inverse` of that
+    /// acceleration), within `limit` (nothing to brake at rest).
     pub fn brake<const D: usize>(
         &self,
         velocity: Vector<D>,
+        map_inverse: &SMatrix<f64, D, D>,
         limit: Option<InputLimit<D>>,
     ) -> Vector<D> {
         let speed = velocity.norm();
         let brake = if speed > 0.0 && speed.is_finite() {
-            velocity * (-self.spec.braking_accel / speed)
+            map_inverse * velocity * (-self.spec.braking_accel / speed)
         } else {
             Vector::<D>::zeros()
         };
         limit.map_or(brake, |l| l.clamp(brake))
     }
+}
+
+/// How the distance bends as the robot moves past what it avoids: about a point (another
+/// robot's centre: the distance grows with the tangential speed, `|dv_t|^2 / |dp|`), or not at
+/// all (an obstacle's face through its nearest point). A convex obstacle's distance bends
+/// between the two, so the flat reading is the conservative one there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Bend {
+    Point,
+    Flat,
 }
 
 /// `share` of the barrier `h = sqrt(2 A (|dp| - contact)) + dp . dv / |dp|` as a half-space on
@@ -238,6 +268,7 @@ fn barrier<const D: usize>(
     dp: Vector<D>,
     dv: Vector<D>,
     contact: f64,
+    bend: Bend,
     braking: f64,
     share: f64,
     gamma: f64,
@@ -259,8 +290,11 @@ fn barrier<const D: usize>(
     let root = (2.0 * braking * gap).sqrt();
     let closing = dp.dot(&dv);
     let h = root + closing / distance;
-    let b = gamma * h * h * h * distance + braking * closing / root + dv.norm_squared()
-        - closing * closing / (distance * distance);
+    let tangential = match bend {
+        Bend::Point => dv.norm_squared() - closing * closing / (distance * distance),
+        Bend::Flat => 0.0,
+    };
+    let b = gamma * h * h * h * distance + braking * closing / root + tangential;
     HalfSpace {
         normal: dp,
         offset: -share * b,
@@ -327,7 +361,8 @@ mod tests {
         let f = filter();
         let v = Vec2::new(3.0, 4.0);
         let limit = Some(InputLimit::Norm { radius: 0.5 });
-        assert!((f.brake(v, limit) - Vec2::new(-0.3, -0.4)).norm() < 1e-12);
-        assert_eq!(f.brake(Vec2::zeros(), limit), Vec2::zeros());
+        let identity = nalgebra::Matrix2::identity();
+        assert!((f.brake(v, &identity, limit) - Vec2::new(-0.3, -0.4)).norm() < 1e-12);
+        assert_eq!(f.brake(Vec2::zeros(), &identity, limit), Vec2::zeros());
     }
 }

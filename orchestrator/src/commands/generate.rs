@@ -20,6 +20,8 @@ pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
         duration: args.duration_s,
         solver: args.solver.clone(),
         dimension: args.dimension,
+        safety: args.safety,
+        obstacles: args.obstacles,
     })?;
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

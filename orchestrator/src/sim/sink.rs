@@ -277,6 +277,8 @@ mod tests {
             duration: 2.0,
             solver: "projection".into(),
             dimension: Dimension::Space,
+            safety: false,
+            obstacles: 0,
         };
         let swarm = generate(&spec).unwrap();
         for text in [DEFAULT_SCENARIO, swarm.as_str()] {

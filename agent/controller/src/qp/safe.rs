@@ -13,6 +13,8 @@
 
 use super::active_set::{Nearest, Point, Polyhedron, MAX_VARS};
 use crate::cbf::HalfSpace;
+use crate::ControllerError;
+use swarm_types::config::QpSolverKind;
 #[allow(unused_imports)]
 use swarm_types::float::*;
 use swarm_types::messages::QpStatus;
@@ -220,6 +222,55 @@ impl<const D: usize> SafeProblem<D> {
             last_moved_high = Some(moved_high);
         }
         at_high
+    }
+}
+
+/// The solver of a robot's safety QP: the exact one, or Clarabel; an enum so a controller
+/// without the heap holds one.
+pub enum SafeQp<const D: usize> {
+    Exact,
+    /// The exact solver, a quadrotor's thrust set (which it does not take) replaced by the ball
+    /// of accelerations the set delivers in every direction from hover: inside the set, so
+    /// every answer is admissible, and all the barriers' braking needs.
+    ExactInBall {
+        radius: f64,
+    },
+    #[cfg(feature = "clarabel")]
+    Clarabel(alloc::boxed::Box<super::clarabel_safe::ClarabelSafeQp<D>>),
+}
+
+impl<const D: usize> SafeQp<D> {
+    /// The solver for agent `id`'s problems under `limit`, of the kind the scenario asks for.
+    pub fn new(
+        kind: QpSolverKind,
+        limit: Option<InputLimit<D>>,
+        id: u32,
+    ) -> Result<SafeQp<D>, ControllerError> {
+        match (kind, limit) {
+            (QpSolverKind::Projection, Some(InputLimit::Thrust(t))) => Ok(SafeQp::ExactInBall {
+                radius: t.reach_from_hover(),
+            }),
+            (QpSolverKind::Projection, _) => Ok(SafeQp::Exact),
+            #[cfg(feature = "clarabel")]
+            (QpSolverKind::Clarabel, _) => super::clarabel_safe::ClarabelSafeQp::new(limit)
+                .map(|s| SafeQp::Clarabel(alloc::boxed::Box::new(s)))
+                .map_err(|source| ControllerError::Solver { id, source }),
+            #[cfg(not(feature = "clarabel"))]
+            (QpSolverKind::Clarabel, _) => Err(ControllerError::SolverNotBuilt { id }),
+        }
+    }
+
+    pub fn solve(&mut self, p: &SafeProblem<D>) -> SafeSolution<D> {
+        match self {
+            SafeQp::Exact => p.solve(),
+            SafeQp::ExactInBall { radius } => SafeProblem {
+                limit: Some(InputLimit::Norm { radius: *radius }),
+                ..*p
+            }
+            .solve(),
+            #[cfg(feature = "clarabel")]
+            SafeQp::Clarabel(s) => s.solve(p),
+        }
     }
 }
 

@@ -35,21 +35,13 @@ pub(super) fn check(r: &mut Rules, s: &Scenario) {
         ),
     );
     for (i, agent) in s.agents.iter().enumerate() {
-        if agent.dynamics != DynamicsKind::DoubleIntegrator {
-            r.fail(
-                format!("agents[{i}].dynamics"),
-                agent.dynamics,
-                "[safety] protects double integrators only (the barrier is written for an acceleration input)",
-            );
-            continue;
-        }
-        if let Some(reach) = s.input_limit(i).map(|l| braking_reach(&l)) {
+        if let Some(reach) = s.input_limit(i).map(|l| braking_reach(&l, agent.dynamics)) {
             r.check(
                 safety.braking_accel <= reach,
                 "safety.braking_accel",
                 safety.braking_accel,
                 &format!(
-                    "must be at most what agent {}'s input limit delivers in every direction ({reach} m/s^2)",
+                    "must be at most what agent {}'s input limit delivers against its velocity ({reach} m/s^2)",
                     agent.id
                 ),
             );
@@ -58,16 +50,19 @@ pub(super) fn check(r: &mut Rules, s: &Scenario) {
     check_distances(r, s, contact);
 }
 
-/// The largest acceleration a limit delivers in every direction: a box's nearest face, a ball's
-/// radius.
-fn braking_reach(limit: &InputLimit<3>) -> f64 {
-    match limit {
-        InputLimit::Box(b) => (0..3)
+/// The braking a limit delivers against any velocity the robot can have: for a double
+/// integrator in every direction (a box's nearest face, a ball's radius), for a quadrotor in
+/// every direction from hover (the thrust set's nearest boundary from `w = g e_z`: the ball's,
+/// the lift floor's or the tilt cone's), for a differential drive along its heading (its
+/// `max_accel`).
+fn braking_reach(limit: &InputLimit<3>, dynamics: DynamicsKind) -> f64 {
+    match (limit, dynamics) {
+        (InputLimit::Box(b), DynamicsKind::DifferentialDrive) => (-b.lower[0]).min(b.upper[0]),
+        (InputLimit::Box(b), _) => (0..3)
             .map(|k| (-b.lower[k]).min(b.upper[k]))
             .fold(f64::INFINITY, f64::min),
-        InputLimit::Norm { radius } => *radius,
-        // Not reached: quadrotors are refused above.
-        InputLimit::Thrust(_) => 0.0,
+        (InputLimit::Norm { radius }, _) => *radius,
+        (InputLimit::Thrust(t), _) => t.reach_from_hover(),
     }
 }
 

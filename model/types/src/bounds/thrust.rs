@@ -36,6 +36,16 @@ impl ThrustLimit {
         }
     }
 
+    /// The largest acceleration delivered in every direction from hover: the distance from
+    /// `w = g e_z` to the nearest of the set's boundaries (the ball's, the lift floor's, the tilt
+    /// cone's). The ball `|u| <=` this lies inside the set.
+    pub fn reach_from_hover(&self) -> f64 {
+        let cone = self.tan_tilt.atan().sin() * self.gravity;
+        (self.max_accel - self.gravity)
+            .min(self.gravity - self.min_accel)
+            .min(cone)
+    }
+
     /// `u + g e_z`.
     fn thrust(&self, u: Vec3) -> Vec3 {
         Vec3::new(u.x, u.y, u.z + self.gravity)

@@ -1,5 +1,6 @@
 use super::*;
-use crate::qp::{ProjectionSolver, QpProblem, QpSolver};
+use crate::qp::clarabel_safe::ClarabelSafeQp;
+use crate::qp::{is_feasible, ProjectionSolver, QpProblem, QpSolver};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus,
@@ -391,4 +392,189 @@ fn eight_neighbours_around_a_robot_leave_it_the_point_they_all_allow() {
         "{}",
         s.input
     );
+}
+
+/// The production Clarabel path ([`ClarabelSafeQp`], updated in place with unused rows) gives
+/// the exact solver's answer to 1e-6 wherever it reports Solved, and agrees on infeasibility.
+fn production_agrees<const D: usize>(
+    solver: &mut ClarabelSafeQp<D>,
+    p: &SafeProblem<D>,
+) -> Result<(), TestCaseError> {
+    let exact = p.solve();
+    let theirs = solver.solve(p);
+    if theirs.status == QpStatus::InfeasibleInBounds {
+        prop_assert_eq!(exact.status, QpStatus::InfeasibleInBounds);
+        return Ok(());
+    }
+    prop_assume!(theirs.status == QpStatus::Optimal);
+    prop_assert_eq!(exact.status, QpStatus::Optimal);
+    let size = 1.0 + exact.input.norm() + exact.relaxation;
+    let cone = matches!(p.limit, Some(InputLimit::Norm { .. }));
+    let tolerance = if cone { 1e-5 } else { 1e-6 } * size;
+    prop_assert!(
+        (theirs.input - exact.input).norm() <= tolerance,
+        "{} against {}",
+        theirs.input,
+        exact.input
+    );
+    prop_assert!((theirs.relaxation - exact.relaxation).abs() <= tolerance);
+    Ok(())
+}
+
+/// A quadrotor's thrust set with safety half-spaces (Clarabel only): the answer meets every
+/// half-space and the thrust set, no point sampled in the feasible set costs less, and without
+/// safety half-spaces it is the paper's QP (the exact projection onto the thrust set).
+fn thrust_answer_is_feasible_and_least(
+    solver: &mut ClarabelSafeQp<3>,
+    p: &SafeProblem<3>,
+    samples: &[Vec<f64>],
+) -> Result<(), TestCaseError> {
+    let Some(InputLimit::Thrust(t)) = p.limit else {
+        unreachable!("built with a thrust set")
+    };
+    let theirs = solver.solve(p);
+    let holds = |h: &HalfSpace<3>, q: &Vector<3>, slack: f64| {
+        h.normal.dot(q) >= h.offset - slack * (1.0 + h.offset.abs())
+    };
+    let feasible = |x: &Vector<3>| {
+        t.admits(*x, |_| 0.0) && p.safety[..p.safety_len].iter().all(|h| holds(h, x, 0.0))
+    };
+    let scaled =
+        |sample: &Vec<f64>| vector::<3>(sample).component_mul(&Vector::<3>::new(8.0, 8.0, 12.0));
+    if theirs.status == QpStatus::InfeasibleInBounds {
+        prop_assert!(
+            !samples.iter().map(scaled).any(|x| feasible(&x)),
+            "infeasible?"
+        );
+        return Ok(());
+    }
+    if theirs.status != QpStatus::Optimal {
+        return Ok(());
+    }
+    let q = theirs.input;
+    for h in &p.safety[..p.safety_len] {
+        prop_assert!(holds(h, &q, 1e-7), "{q} breaks {h:?}");
+    }
+    prop_assert!(
+        t.admits(q, |b| 1e-7 * (1.0 + b.abs())),
+        "{q} outside the thrust set"
+    );
+    let cost = |q: &Vector<3>, s: f64| {
+        0.5 * (q - p.nominal).norm_squared() + p.relaxation_weight * s + 0.5 * s * s
+    };
+    let ours = cost(&q, theirs.relaxation);
+    for x in samples.iter().map(scaled).filter(feasible) {
+        let s = p
+            .reach
+            .map_or(0.0, |h| (h.offset - h.normal.dot(&x)).max(0.0));
+        prop_assert!(
+            cost(&x, s) >= ours - 1e-6 * (1.0 + ours.abs()),
+            "{x} costs less than {q}"
+        );
+    }
+    if p.safety_len == 0 {
+        if let Some(reach) = p.reach.filter(|r| is_feasible(r, p.limit.as_ref())) {
+            let paper = ProjectionSolver.solve(&QpProblem {
+                nominal: p.nominal,
+                constraint: reach,
+                bounds: p.limit,
+            });
+            // Only where the paper's multiplier stays below the weight, as there it must.
+            if theirs.relaxation == 0.0 {
+                prop_assert!((paper.input - q).norm() <= 1e-5 * (1.0 + q.norm()));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn thrust(mass: f64, ratio: f64, tilt: f64) -> InputLimit<3> {
+    use swarm_types::bounds::ThrustLimit;
+    use swarm_types::parameters::{QuadrotorBounds, GRAVITY};
+    InputLimit::Thrust(ThrustLimit::new(&QuadrotorBounds {
+        mass,
+        max_thrust: ratio * mass * GRAVITY,
+        min_thrust: 0.2 * mass * GRAVITY,
+        max_tilt_deg: tilt,
+    }))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn clarabel_in_place_agrees_with_the_exact_solver(i in instance(3), planar in any::<bool>()) {
+        if planar {
+            let p = problem::<2>(&i);
+            let mut solver = ClarabelSafeQp::new(p.limit).expect("the structure");
+            production_agrees(&mut solver, &p)?;
+        } else {
+            let p = problem::<3>(&i);
+            let mut solver = ClarabelSafeQp::new(p.limit).expect("the structure");
+            production_agrees(&mut solver, &p)?;
+        }
+    }
+
+    #[test]
+    fn with_a_thrust_set_clarabel_is_feasible_and_least(
+        i in instance(3),
+        ratio in 1.3..3.0f64,
+        tilt in 15.0..60.0f64,
+        samples in proptest::collection::vec(proptest::collection::vec(-1.0..1.0f64, 3), 300),
+    ) {
+        let mut p = problem::<3>(&Instance { limit: 0, ..i });
+        p.limit = Some(thrust(0.05, ratio, tilt));
+        let mut solver = ClarabelSafeQp::new(p.limit).expect("the structure");
+        thrust_answer_is_feasible_and_least(&mut solver, &p, &samples)?;
+    }
+}
+
+/// One solver updated through problems of every size keeps answering each as if new.
+#[test]
+fn one_clarabel_solver_serves_problems_of_every_size_in_turn() {
+    let limit = Some(InputLimit::Norm { radius: 2.0 });
+    let mut solver = ClarabelSafeQp::<2>::new(limit).expect("the structure");
+    for k in [8usize, 0, 3, 40, 1] {
+        let mut p = SafeProblem::<2>::new(Vector::<2>::new(3.0, 0.2), limit);
+        for j in 0..k {
+            let angle = j as f64 * 2.399;
+            p.push_safety(HalfSpace {
+                normal: -Vector::<2>::new(angle.cos(), angle.sin()),
+                offset: -0.5,
+            });
+        }
+        let (exact, theirs) = (p.solve(), solver.solve(&p));
+        assert_eq!(theirs.status, QpStatus::Optimal, "{k} half-spaces");
+        assert!(
+            (exact.input - theirs.input).norm() < 1e-5,
+            "{k}: {} vs {}",
+            exact.input,
+            theirs.input
+        );
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    /// The exact path on a quadrotor holds it to the ball its thrust set delivers from hover:
+    /// every answer is inside the thrust set and is the exact minimiser over that ball.
+    #[test]
+    fn the_exact_path_keeps_a_quadrotor_inside_its_thrust_set(
+        i in instance(3),
+        ratio in 1.3..3.0f64,
+        tilt in 15.0..60.0f64,
+    ) {
+        let mut p = problem::<3>(&Instance { limit: 0, ..i });
+        let limit = thrust(0.05, ratio, tilt);
+        p.limit = Some(limit);
+        let InputLimit::Thrust(t) = limit else { unreachable!() };
+        let mut solver = SafeQp::new(QpSolverKind::Projection, p.limit, 1).expect("exact");
+        let ours = solver.solve(&p);
+        let in_ball = SafeProblem { limit: Some(InputLimit::Norm { radius: t.reach_from_hover() }), ..p };
+        prop_assert_eq!(ours, in_ball.solve());
+        if ours.status == QpStatus::Optimal {
+            prop_assert!(t.admits(ours.input, |b| 1e-9 * (1.0 + b.abs())), "{} outside", ours.input);
+        }
+    }
 }
