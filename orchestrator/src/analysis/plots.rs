@@ -214,6 +214,49 @@ fn row_at(series: &TimeSeries, tcol: usize, t: f64) -> usize {
     best
 }
 
+/// The obstacles, grey, as the view sees them: from above a ball or a cylinder is a disc and a
+/// box its rectangle; from the side a ball is a disc, a box its rectangle and a cylinder (of
+/// unbounded height) a band over the plot's whole height `vertical`.
+fn draw_obstacles(
+    chart: &mut Chart<'_>,
+    obstacles: &[swarm_model::obstacles::Obstacle],
+    view: View,
+    vertical: (f64, f64),
+) -> Result<(), PlotError> {
+    use swarm_model::obstacles::Obstacle;
+    let grey = RGBColor(150, 150, 150).mix(0.6).filled();
+    let v = view.vertical();
+    let disc = |x: f64, y: f64, r: f64| {
+        (0..48).map(move |k| {
+            let a = k as f64 * std::f64::consts::TAU / 48.0;
+            (x + r * a.cos(), y + r * a.sin())
+        })
+    };
+    for o in obstacles {
+        match *o {
+            Obstacle::Ball { centre, radius } => {
+                let points: Vec<(f64, f64)> = disc(centre.x, centre[v], radius).collect();
+                chart.draw_series([Polygon::new(points, grey)])?;
+            }
+            Obstacle::Cylinder { axis, radius } if view == View::Top => {
+                let points: Vec<(f64, f64)> = disc(axis[0], axis[1], radius).collect();
+                chart.draw_series([Polygon::new(points, grey)])?;
+            }
+            Obstacle::Cylinder { axis, radius } => {
+                let corners = [
+                    (axis[0] - radius, vertical.0),
+                    (axis[0] + radius, vertical.1),
+                ];
+                chart.draw_series([Rectangle::new(corners, grey)])?;
+            }
+            Obstacle::Box { min, max } => {
+                chart.draw_series([Rectangle::new([(min.x, min[v]), (max.x, max[v])], grey)])?;
+            }
+        }
+    }
+    Ok(())
+}
+
 pub fn plot_trajectories(
     scenario: &Scenario,
     series: &TimeSeries,
@@ -264,6 +307,8 @@ pub fn plot_trajectories(
             .y_desc(format!("{} (m)", AXES[view.vertical()]))
             .label_style((FONT, 16))
             .draw()?;
+
+        draw_obstacles(&mut chart, &scenario.obstacles, view, (y0, y1))?;
 
         // Instants: start, thirds, end, and the first reference-link break if there was one.
         let mut instants = vec![0.0, end / 3.0, 2.0 * end / 3.0, end];

@@ -75,6 +75,8 @@ pub struct Observed<'a> {
     pub min_log10_det: f64,
     pub lost: bool,
     pub edges: &'a [(usize, usize)],
+    /// The radius broken this tick after holding on the last.
+    pub breaches: [Option<swarm_world::recorder::Breach>; 2],
 }
 
 impl Observed<'_> {
@@ -86,6 +88,7 @@ impl Observed<'_> {
             min_log10_det,
             lost: recorder.rigidity_lost(),
             edges: recorder.edges(),
+            breaches: *recorder.safety_breaches(),
         }
     }
 }
@@ -180,7 +183,7 @@ impl FlightRecorder {
     }
 
     /// Records one frame; `rigidity` is the time-series recorder's view of the same tick.
-    pub fn observe(&mut self, frame: &Frame, rigidity: Observed<'_>) {
+    pub fn observe(&mut self, frame: &Frame, observed: Observed<'_>) {
         if let Some(last) = self.last_tick {
             let expected = last + 1;
             self.stats.ticks_missing += frame.tick.saturating_sub(expected);
@@ -192,7 +195,7 @@ impl FlightRecorder {
             None => std::mem::take(&mut self.block),
         };
         block.clear(frame.tick);
-        let fault = self.encode(frame, rigidity, &mut block);
+        let fault = self.encode(frame, observed, &mut block);
         match self.blackbox.as_mut() {
             None => {
                 self.write_block(&block);
@@ -224,7 +227,7 @@ impl FlightRecorder {
     }
 
     /// Encodes the frame's messages into `block`; true when the tick holds a fault.
-    fn encode(&mut self, frame: &Frame, rigidity: Observed<'_>, block: &mut Block) -> bool {
+    fn encode(&mut self, frame: &Frame, observed: Observed<'_>, block: &mut Block) -> bool {
         let log_time = frame.tick * self.period_ns;
         let ids = &self.facts.ids;
         let is_row = frame.is_final || frame.tick.is_multiple_of(self.record_every);
@@ -283,12 +286,15 @@ impl FlightRecorder {
             block.close(self.channels.tick, log_time, log_time, start);
             self.track_misses(frame, &mut faults);
         }
-        if rigidity.lost && self.was_rigid {
+        if observed.lost && self.was_rigid {
             faults.push((Level::Error, "rigidity lost: B_ff is singular".into()));
         }
-        self.was_rigid = !rigidity.lost;
+        self.was_rigid = !observed.lost;
+        for breach in observed.breaches.iter().flatten() {
+            faults.push((Level::Error, breach.to_string()));
+        }
         if is_row {
-            self.encode_foxglove(frame, rigidity, log_time, block);
+            self.encode_foxglove(frame, observed, log_time, block);
         }
         for (level, message) in &faults {
             let start = block.bytes.len();
@@ -349,7 +355,10 @@ impl FlightRecorder {
             let _ = serde_json::to_writer(&mut block.bytes, value);
             block.close(channel, log_time, log_time, start);
         }
-        let scene = foxglove::scene(&self.facts, frame, r.edges);
+        // Obstacles do not move: with the first row of every second, and the last.
+        let ticks_per_second = (1_000_000_000 / self.period_ns.max(1)).max(1);
+        let with_obstacles = frame.is_final || frame.tick % ticks_per_second < self.record_every;
+        let scene = foxglove::scene(&self.facts, frame, r.edges, with_obstacles);
         json(self.channels.scene, &scene, log_time, block);
         let rigidity = foxglove::Rigidity {
             timestamp: foxglove::timestamp(log_time),

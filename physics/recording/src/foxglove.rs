@@ -24,6 +24,7 @@ pub const LOG_SCHEMA: &str = "foxglove.Log";
 pub const AGENT_STATE_SCHEMA: &str = "swarm.AgentState";
 pub const RIGIDITY_SCHEMA: &str = "swarm.Rigidity";
 
+mod obstacles;
 mod schemas;
 
 /// JSON Schemas of the topics: Foxglove's own in full, and the runtime's.
@@ -111,6 +112,10 @@ pub struct SwarmFacts {
     desired: Vec<Vec3>,
     plan: Plan,
     pub range: SensingRange,
+    obstacles: Vec<swarm_model::obstacles::Obstacle>,
+    planar: bool,
+    /// Where a vertical cylinder's drawing ends (m): 2 m above the highest desired position.
+    ceiling: f64,
 }
 
 impl SwarmFacts {
@@ -126,6 +131,14 @@ impl SwarmFacts {
             desired: scenario.desired_positions(),
             plan: scenario.plan,
             range: SensingRange::new(scenario.sensing.lambda),
+            obstacles: scenario.obstacles.clone(),
+            planar: scenario.dimension == swarm_model::Dimension::Plane,
+            ceiling: scenario
+                .agents
+                .iter()
+                .map(|a| a.desired.z)
+                .fold(0.0, f64::max)
+                + 2.0,
         }
     }
 
@@ -214,20 +227,42 @@ struct SceneEntity {
     frame_locked: bool,
     metadata: [u8; 0],
     arrows: [u8; 0],
-    cubes: [u8; 0],
+    cubes: Vec<obstacles::CubePrimitive>,
     spheres: Vec<SpherePrimitive>,
-    cylinders: [u8; 0],
-    lines: [LinePrimitive; 3],
+    cylinders: Vec<obstacles::CylinderPrimitive>,
+    lines: Vec<LinePrimitive>,
     triangles: [u8; 0],
     texts: Vec<TextPrimitive>,
     models: [u8; 0],
+}
+
+impl SceneEntity {
+    /// Entity `id` at `ns` with nothing in it yet, kept until replaced.
+    fn empty(id: &'static str, ns: u64) -> SceneEntity {
+        SceneEntity {
+            timestamp: timestamp(ns),
+            frame_id: "world",
+            id,
+            lifetime: Duration { sec: 0, nsec: 0 },
+            frame_locked: false,
+            metadata: [],
+            arrows: [],
+            cubes: Vec::new(),
+            spheres: Vec::new(),
+            cylinders: Vec::new(),
+            lines: Vec::new(),
+            triangles: [],
+            texts: Vec::new(),
+            models: [],
+        }
+    }
 }
 
 /// `foxglove.SceneUpdate`.
 #[derive(Debug, Serialize)]
 pub struct SceneUpdate {
     deletions: [u8; 0],
-    entities: [SceneEntity; 1],
+    entities: Vec<SceneEntity>,
 }
 
 fn point(p: Vec3) -> Vector3 {
@@ -267,12 +302,20 @@ fn line_list(points: Vec<Vector3>, thickness: f64, color: Color) -> LinePrimitiv
     }
 }
 
-/// The swarm at `frame` as one scene entity: a sphere per robot (leaders blue, followers
-/// orange), sensing links thin grey, reference links green, or red once out of range.
-pub fn scene(facts: &SwarmFacts, frame: &Frame, edges: &[(usize, usize)]) -> SceneUpdate {
+/// The swarm at `frame` as the scene entity `swarm`: a sphere per robot (leaders blue,
+/// followers orange), sensing links thin grey, reference links green, or red once out of range;
+/// `with_obstacles` adds the entity `obstacles` (grey; static, so the recorder sends it once a
+/// second rather than with every row).
+pub fn scene(
+    facts: &SwarmFacts,
+    frame: &Frame,
+    edges: &[(usize, usize)],
+    with_obstacles: bool,
+) -> SceneUpdate {
     let ns = (frame.time * 1e9).round() as u64;
     let p = &frame.positions;
-    let spheres = p
+    let mut swarm = SceneEntity::empty("swarm", ns);
+    swarm.spheres = p
         .iter()
         .enumerate()
         .map(|(i, &q)| SpherePrimitive {
@@ -289,7 +332,7 @@ pub fn scene(facts: &SwarmFacts, frame: &Frame, edges: &[(usize, usize)]) -> Sce
             },
         })
         .collect();
-    let texts = p
+    swarm.texts = p
         .iter()
         .enumerate()
         .map(|(i, &q)| TextPrimitive {
@@ -316,28 +359,23 @@ pub fn scene(facts: &SwarmFacts, frame: &Frame, edges: &[(usize, usize)]) -> Sce
             list.extend([point(p[f]), point(p[r])]);
         }
     }
+    swarm.lines = vec![
+        line_list(sensing, 1.0, color(0.6, 0.6, 0.6, 0.5)),
+        line_list(up, 3.0, color(0.1, 0.8, 0.2, 1.0)),
+        line_list(broken, 4.0, color(0.95, 0.1, 0.1, 1.0)),
+    ];
+    let mut entities = vec![swarm];
+    if with_obstacles && !facts.obstacles.is_empty() {
+        let drawn = obstacles::draw(&facts.obstacles, facts.planar, facts.ceiling);
+        let mut entity = SceneEntity::empty("obstacles", ns);
+        entity.spheres = drawn.spheres;
+        entity.cubes = drawn.cubes;
+        entity.cylinders = drawn.cylinders;
+        entities.push(entity);
+    }
     SceneUpdate {
         deletions: [],
-        entities: [SceneEntity {
-            timestamp: timestamp(ns),
-            frame_id: "world",
-            id: "swarm",
-            lifetime: Duration { sec: 0, nsec: 0 },
-            frame_locked: false,
-            metadata: [],
-            arrows: [],
-            cubes: [],
-            spheres,
-            cylinders: [],
-            lines: [
-                line_list(sensing, 1.0, color(0.6, 0.6, 0.6, 0.5)),
-                line_list(up, 3.0, color(0.1, 0.8, 0.2, 1.0)),
-                line_list(broken, 4.0, color(0.95, 0.1, 0.1, 1.0)),
-            ],
-            triangles: [],
-            texts,
-            models: [],
-        }],
+        entities,
     }
 }
 
@@ -444,7 +482,7 @@ mod tests {
     fn the_scene_draws_every_robot_and_paints_broken_reference_links_red() {
         let (s, facts, mut frame, edges) = case_iii_at_start();
         let n = s.agents.len();
-        let v = serde_json::to_value(scene(&facts, &frame, &edges)).unwrap();
+        let v = serde_json::to_value(scene(&facts, &frame, &edges, true)).unwrap();
         let e = &v["entities"][0];
         assert_eq!(e["spheres"].as_array().unwrap().len(), n);
         assert_eq!(
@@ -460,7 +498,7 @@ mod tests {
         // Move a follower far away: its two reference links break.
         let f = s.follower_indices()[0];
         frame.positions[f] += Vec3::new(1e3, 0.0, 0.0);
-        let v = serde_json::to_value(scene(&facts, &frame, &[])).unwrap();
+        let v = serde_json::to_value(scene(&facts, &frame, &[], true)).unwrap();
         let red = v["entities"][0]["lines"][2]["points"]
             .as_array()
             .unwrap()
@@ -541,7 +579,7 @@ mod tests {
         );
 
         let (_, facts, frame, edges) = case_iii_at_start();
-        let scene = serde_json::to_value(scene(&facts, &frame, &edges)).unwrap();
+        let scene = serde_json::to_value(scene(&facts, &frame, &edges, true)).unwrap();
         conforms(&scene, &scene_schema, "scene").unwrap();
         let log = serde_json::to_value(log(7, Level::Error, "physics", "agent 3 down")).unwrap();
         conforms(&log, &log_schema, "log").unwrap();

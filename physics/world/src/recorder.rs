@@ -19,8 +19,8 @@ use swarm_model::sensing::RESERVED_MEAN_DEGREE;
 use swarm_model::{InputLimit, SensingGraph, SensingRange};
 
 mod safety;
-pub use safety::SafetySummary;
 use safety::SafetyTracker;
+pub use safety::{Breach, SafetySummary};
 
 /// An input within this relative distance of its limit's edge counts as at the limit.
 const LIMIT_EDGE: f64 = 1e-6;
@@ -523,6 +523,11 @@ impl Recorder {
     /// The sensed edges of the last tick observed, `(i, j)`, `i < j`, in lexicographic order.
     pub fn edges(&self) -> &[(usize, usize)] {
         &self.edges
+    }
+
+    /// Where the radius was broken this tick after holding on the last.
+    pub fn safety_breaches(&self) -> &[Option<Breach>; 2] {
+        &self.safety.breaches
     }
 
     /// Whether `B_ff` is numerically singular now.

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::reader::{Recorded, Recording};
+use swarm_model::Vec3;
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("swarm-recording-{}", std::process::id()));
@@ -86,4 +87,45 @@ fn a_footer_pointing_outside_the_file_is_refused_not_followed() {
     bytes.truncate(n - 3);
     std::fs::write(&path, &bytes).unwrap();
     assert!(Recording::open(&path).is_err());
+}
+
+#[test]
+fn a_broken_radius_is_logged_once_when_it_begins_and_triggers_the_black_box() {
+    let text = format!(
+        "{}\n[safety]\nagent_radius = 0.05\nbraking_accel = 0.5\n",
+        swarm_model::DEFAULT_SCENARIO
+    );
+    let scenario = Scenario::from_toml(&text, "t").unwrap();
+    let path = temp("breach.mcap");
+    let mode = RecordMode::Blackbox { window_s: 0.01 };
+    let mut flight = FlightRecorder::create(&path, &scenario, &text, mode, "test").unwrap();
+    let mut recorder = Recorder::new(&scenario);
+    let mut frame = Frame::new(scenario.agents.len());
+    frame.bodies = World::new(&scenario).bodies().to_vec();
+    let start: Vec<Vec3> = frame.bodies.iter().map(|b| b.position()).collect();
+    let range = swarm_model::SensingRange::new(scenario.sensing.lambda);
+    // Agent 2 flies onto leader 1 and back out: inside 0.1 m on ticks 40-59 only.
+    for tick in 0..100u64 {
+        frame.tick = tick;
+        frame.time = tick as f64 * scenario.simulation.dt;
+        frame.positions = start.clone();
+        let inside = (40..60).contains(&tick);
+        let offset = if inside { 0.05 } else { 0.5 };
+        frame.positions[1] = start[0] + Vec3::new(offset, 0.0, 0.0);
+        frame.edges = range.edges(&frame.positions);
+        recorder.observe(&frame);
+        flight.observe(&frame, Observed::of(&recorder));
+    }
+    let (stats, error) = flight.finish();
+    assert!(error.is_none());
+    assert_eq!(stats.faults, 1, "{:?}", stats.triggers);
+    let trigger = &stats.triggers[0];
+    assert_eq!(trigger.tick, 40, "{:?}", stats.triggers);
+    assert!(
+        trigger
+            .reason
+            .contains("agents 1 and 2 0.0500 m apart, inside two radii (0.1 m)"),
+        "{}",
+        trigger.reason
+    );
 }

@@ -64,14 +64,64 @@ impl SafetySummary {
     }
 }
 
+/// The radius broken on a tick after one on which it held: the event a recording logs and
+/// keeps a black box of.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Breach {
+    /// Two robots closer than two radii.
+    Pair {
+        ids: [u32; 2],
+        distance: f64,
+        contact: f64,
+    },
+    /// A robot closer than its radius to obstacle `obstacle` (its index in the scenario).
+    Obstacle {
+        agent: u32,
+        obstacle: usize,
+        kind: &'static str,
+        distance: f64,
+        radius: f64,
+    },
+}
+
+impl core::fmt::Display for Breach {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Breach::Pair {
+                ids,
+                distance,
+                contact,
+            } => write!(
+                f,
+                "safety: agents {} and {} {distance:.4} m apart, inside two radii ({contact} m)",
+                ids[0], ids[1]
+            ),
+            Breach::Obstacle {
+                agent,
+                obstacle,
+                kind,
+                distance,
+                radius,
+            } => write!(
+                f,
+                "safety: agent {agent} {distance:.4} m from obstacles[{obstacle}] ({kind}), inside its radius ({radius} m)"
+            ),
+        }
+    }
+}
+
 /// Tracks the figures of [`SafetySummary`] tick by tick.
 #[derive(Clone, Debug)]
 pub struct SafetyTracker {
     pub summary: SafetySummary,
     /// Each agent's distance to its nearest sensed neighbour this tick (infinite with none).
     pub nearest: Vec<f64>,
+    /// What began this tick: a pair inside two radii, a robot inside an obstacle's margin.
+    pub breaches: [Option<Breach>; 2],
     obstacles: Vec<Obstacle>,
     radius: Option<f64>,
+    pair_violated: bool,
+    obstacle_violated: bool,
 }
 
 impl SafetyTracker {
@@ -83,8 +133,11 @@ impl SafetyTracker {
                 ..SafetySummary::default()
             },
             nearest: vec![f64::INFINITY; agents],
+            breaches: [None; 2],
             obstacles: obstacles.to_vec(),
             radius,
+            pair_violated: false,
+            obstacle_violated: false,
         }
     }
 
@@ -108,9 +161,19 @@ impl SafetyTracker {
             s.min_distance_pair = [ids[pair.0], ids[pair.1]];
             s.min_distance_time = t;
         }
-        if s.contact_distance.is_some_and(|c| closest < c) {
+        let violated = s.contact_distance.filter(|&c| closest < c);
+        if violated.is_some() {
             s.violation_ticks += 1;
         }
+        self.breaches[0] = match violated {
+            Some(contact) if !self.pair_violated => Some(Breach::Pair {
+                ids: [ids[pair.0], ids[pair.1]],
+                distance: closest,
+                contact,
+            }),
+            _ => None,
+        };
+        self.pair_violated = violated.is_some();
         self.observe_obstacles(t, ids, positions);
     }
 
@@ -135,9 +198,21 @@ impl SafetyTracker {
             s.min_obstacle = k;
             s.min_obstacle_time = t;
         }
-        if self.radius.is_some_and(|r| d < r) {
+        let violated = self.radius.filter(|&r| d < r);
+        if violated.is_some() {
             s.obstacle_violation_ticks += 1;
         }
+        self.breaches[1] = match violated {
+            Some(radius) if !self.obstacle_violated => Some(Breach::Obstacle {
+                agent: ids[i],
+                obstacle: k,
+                kind: self.obstacles[k].kind(),
+                distance: d,
+                radius,
+            }),
+            _ => None,
+        };
+        self.obstacle_violated = violated.is_some();
     }
 
     /// What the robots' filters did this tick.
