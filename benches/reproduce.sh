@@ -57,6 +57,39 @@ PY
   done
 done
 
+# Collision avoidance: the safety QP alone (criterion), then the simulator with [safety] on and
+# off, back to back.
+cargo bench -p benchmarks --bench controller --quiet -- safe_qp --warm-up-time 1 \
+  --measurement-time 2 >/dev/null 2>&1
+python3 - target/criterion/safe_qp <<'PY'
+import json, os, sys
+def ns(name):
+    e = json.load(open(os.path.join(sys.argv[1], name, "new", "estimates.json")))
+    return e["mean"]["point_estimate"]
+def fmt(v):
+    return f"{v:.0f} ns" if v < 1e3 else f"{v / 1e3:.1f} us"
+for solver, label in [("exact", "exact active set"), ("clarabel", "Clarabel, updated in place")]:
+    cells = ", ".join(f"{k}: {fmt(ns(f'{solver}_{k}'))}" for k in [0, 4, 8, 32])
+    print(f"| safety QP, {label}, in the ball: 0, 4, 8, 32 neighbour half-spaces | {cells} "
+          f"| goal under 1 us at 8 (exact) | `cargo bench -p benchmarks --bench controller -- safe_qp` |")
+PY
+for dim in 2 3; do
+  n=1024
+  "$bin" generate --agents "$n" --seed 1 --duration-s "$sim_s" --solver projection --safety \
+    --dimension "$dim" --out "$work/safe-$dim-$n.toml" >/dev/null
+  "$bin" sim "$work/safe-$dim-$n.toml" --out "$work/safe-$dim-$n" --no-plots -q >/dev/null
+  "$bin" sim "$work/swarm-$dim-$n.toml" --out "$work/bare-$dim-$n" --no-plots -q >/dev/null
+  python3 - "$work/safe-$dim-$n/report.json" "$work/bare-$dim-$n/report.json" "$sim_s" "$dim" <<'PY'
+import json, sys
+on, off = (json.load(open(f)) for f in sys.argv[1:3]); d, dim = float(sys.argv[3]), sys.argv[4]
+where, flag = ("", "") if dim == "2" else (" in space", " --dimension 3")
+s = on["safety"]
+print(f"| sim{where}, 1024 agents at 1 kHz, collision avoidance on | {on['wall_time_s'] / d:.3f} s per simulated s; "
+      f"closest pair {s['min_distance']:.2f} m, {s['brakes']} braking agent-ticks | off, same swarm, back to back: "
+      f"{off['wall_time_s'] / d:.3f} s | `orchestrator generate --agents 1024 --seed 1 --safety{flag}`, then `sim` |")
+PY
+done
+
 # Processes at 1 kHz, 8 agents (case iii), each QP variant, beside the floor of the same run.
 "$bin" bench scenarios/paper-case-iii.toml --duration-s "$bench_s" --out "$work/bench" >/dev/null 2>&1
 python3 - "$work/bench/bench.json" "$bench_s" <<'PY'

@@ -417,9 +417,10 @@ fn case_iii_squeezes_through_a_gap_narrower_than_itself_and_recovers() {
         (0, 0),
         "{safety:?}"
     );
-    // The outer followers gave way: they passed within a radius of the discs' margin.
+    // The outer followers gave way: their straight paths cross the discs, and they passed
+    // beside them, between one and two and a half radii from them.
     let nearest = safety.min_obstacle_distance.expect("discs");
-    assert!((0.1..0.15).contains(&nearest), "{nearest} m ({safety:?})");
+    assert!((0.1..0.25).contains(&nearest), "{nearest} m ({safety:?})");
     assert!(
         s.rigidity_lost_intervals.is_empty(),
         "{:?}",
@@ -500,14 +501,18 @@ fn sixty_four_quadrotors_fly_through_a_forest_and_close_the_formation_behind_it(
     );
     let radius = forest.safety.expect("[safety]").agent_radius;
     assert!(safety.min_obstacle_distance.expect("trunks") >= radius);
-    // Followers gave way around the trunks (some links stretched past the range and came
-    // back), but the formation stayed rigid and closed again behind the forest.
+    // Followers gave way around the trunks (tens of centimetres off their places), but the
+    // formation stayed rigid and closed again behind the forest.
     assert!(
         s.rigidity_lost_intervals.is_empty(),
         "{:?}",
         s.rigidity_lost_intervals
     );
-    assert!(!s.reference_link_breaks.is_empty());
+    assert!(
+        s.max_agent_formation_error > 0.3,
+        "{}",
+        s.max_agent_formation_error
+    );
     assert!(
         s.final_formation_error_mean < 0.01,
         "{}",

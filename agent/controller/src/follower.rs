@@ -275,6 +275,11 @@ where
         nominal: Vector<D>,
     ) -> Correction<D> {
         let demand = self.cbf.demand(v, target.position, target.velocity, h);
+        self.papers_qp(demand, nominal)
+    }
+
+    /// The paper's QP (eq. 17) on this tick's reach-CBF demand.
+    fn papers_qp(&mut self, demand: CbfDemand<D>, nominal: Vector<D>) -> Correction<D> {
         let clamp = |u: Vector<D>| self.bounds.map_or(u, |b| b.clamp(u));
         let mut out = Correction {
             input: clamp(nominal),
@@ -327,9 +332,10 @@ where
     Euclidean: Space<D>,
 {
     /// Stage 4 with collision avoidance: the reach-CBF half-space softened, every sensed
-    /// neighbour's barrier half-space hard, in one QP ([`crate::qp::safe`]); braking when the
-    /// limit cannot meet the barriers. The reach half-space counts as relaxed for safety when
-    /// the limit alone would have met it.
+    /// barrier half-space that can bind hard, in one QP ([`crate::qp::safe`]); the input that
+    /// falls least short of the barriers when the limit cannot meet them; the paper's QP when
+    /// none binds. The reach half-space counts as relaxed for safety when the limit alone would
+    /// have met it.
     pub fn safe_reach_cbf_qp(
         &mut self,
         m: &Measurement,
@@ -342,10 +348,14 @@ where
         let demand = self.cbf.demand(v, target.position, target.velocity, h);
         let reach = demand.constraint;
         let Some((filter, solver)) = &mut self.safety else {
-            return self.reach_cbf_qp(v, target, h, nominal);
+            return self.papers_qp(demand, nominal);
         };
         let inverse = Euclidean::inverse_input_map(h);
         let f = filter.filter(solver, m, (h, &inverse), nominal, reach, self.bounds);
+        if f.unconstrained {
+            // No barrier binds: the paper's QP, as without [safety].
+            return self.papers_qp(demand, nominal);
+        }
         let limit_allows = reach.is_some_and(|c| is_feasible(&c, self.bounds.as_ref()));
         diag.safety_constraints = f.constraints.min(u8::MAX as usize) as u8;
         diag.safety_braked = u8::from(f.braked);

@@ -12,8 +12,9 @@
 //! `i` takes half, `dp . a_i >= -b / 2`, and `j` the other half from its own measurement of the
 //! same pair (the measurement is symmetric), so the pair's constraint holds when both hold
 //! theirs. A robot already inside `2 r` is asked to move apart at `alpha`. The half-spaces are
-//! hard in the QP ([`crate::qp::safe`]); when no input in the limit meets them the robot
-//! brakes at `alpha` against its own velocity.
+//! hard in the QP ([`crate::qp::safe`]); when no input in the limit meets them all (several
+//! neighbours and obstacles at once), the robot takes the input that falls least short of
+//! them: the largest shortfall as small as the limit allows, nearest braking at `alpha`.
 //!
 //! Barriers alone deadlock robots that meet head on: each stops the other on the line between
 //! them. So a robot closing on a neighbour within its braking horizon keeps right: its nominal
@@ -52,6 +53,9 @@ pub struct Filtered<const D: usize> {
     pub relaxation: f64,
     /// No input in the limit met the half-spaces: the robot brakes.
     pub braked: bool,
+    /// No barrier binds within the limit and no neighbour is to be passed: the robot's own QP
+    /// (the paper's, without the filter) decides, and `input` is only `nominal` in the limit.
+    pub unconstrained: bool,
 }
 
 impl SafetyFilter {
@@ -99,8 +103,9 @@ impl SafetyFilter {
     }
 
     /// The QP of one tick on the input `q` (acceleration `map q`): `nominal`, the reach
-    /// half-space (if due), every sensed neighbour's half-space that `limit` does not already
-    /// satisfy, every sensed obstacle's.
+    /// half-space (if due), and every sensed obstacle's and then neighbour's half-space that
+    /// `limit` does not already satisfy (obstacles first: the robot alone answers for those),
+    /// as many as the problem holds.
     pub fn problem<const D: usize>(
         &self,
         m: &Measurement,
@@ -112,40 +117,46 @@ impl SafetyFilter {
         let mut p = SafeProblem::new(nominal, limit);
         p.reach = reach;
         p.relaxation_weight = self.spec.relaxation_weight;
-        let on_input = |h: HalfSpace<D>| HalfSpace {
-            normal: map.transpose() * h.normal,
-            offset: h.offset,
-        };
-        let count = (m.neighbour_count as usize).min(m.neighbours.len());
-        for n in &m.neighbours[..count] {
-            let h = on_input(self.pair_half_space::<D>(
-                from_wire(&n.relative_position),
-                from_wire(&n.relative_velocity),
-            ));
+        let add = |p: &mut SafeProblem<D>, h: HalfSpace<D>| {
+            let h = HalfSpace {
+                normal: map.transpose() * h.normal,
+                offset: h.offset,
+            };
             // The limit's least value of `normal . q` already meets it: it cannot bind.
             let implied = limit.is_some_and(|l| {
                 let lowest = l.support(-h.normal, nominal);
                 h.normal.dot(&lowest) >= h.offset
             });
-            if !implied && p.safety_len < MAX_SAFETY {
+            if !implied {
                 p.push_safety(h);
             }
-        }
+        };
         let velocity = from_wire::<D>(&m.own_velocity);
         let obstacles = (m.obstacle_count as usize).min(m.obstacles.len());
         for o in &m.obstacles[..obstacles] {
-            let h = on_input(self.obstacle_half_space::<D>(from_wire(o), velocity));
-            if !p.push_safety(h) {
+            add(
+                &mut p,
+                self.obstacle_half_space::<D>(from_wire(o), velocity),
+            );
+        }
+        let count = (m.neighbour_count as usize).min(m.neighbours.len());
+        for n in &m.neighbours[..count] {
+            if p.safety_len == MAX_SAFETY {
                 break;
             }
+            let h = self.pair_half_space::<D>(
+                from_wire(&n.relative_position),
+                from_wire(&n.relative_velocity),
+            );
+            add(&mut p, h);
         }
         p
     }
 
-    /// `nominal` made safe by `solver`: the QP's minimiser, or braking at `alpha` against the
-    /// own velocity when no input in the limit meets the safety half-spaces. `map` is the input
-    /// map `h(v)` (the identity for a double integrator or a quadrotor) and `map_inverse` its
-    /// inverse.
+    /// `nominal` made safe by `solver`: the QP's minimiser, or the input that falls least short
+    /// of the barriers when no input in the limit meets them; `unconstrained` when none binds.
+    /// `map` is the input map `h(v)` (the identity for a double integrator or a quadrotor) and
+    /// `map_inverse` its inverse.
     #[allow(clippy::too_many_arguments)]
     pub fn filter<const D: usize>(
         &self,
@@ -164,14 +175,15 @@ impl SafetyFilter {
             // quadratic cost alone, or it would steer back onto the line the nudge leaves.
             p.relaxation_weight = 0.0;
         }
-        if p.safety_len == 0 && reach.is_none() {
-            // Nothing to solve: the input in the limit, as without the filter.
+        if p.safety_len == 0 && nudge == Vector::<D>::zeros() {
+            // No barrier binds: the robot's own QP, as without the filter.
             return Filtered {
                 input: limit.map_or(nominal, |l| l.clamp(nominal)),
                 status: QpStatus::NotRun,
                 constraints: 0,
                 relaxation: 0.0,
                 braked: false,
+                unconstrained: true,
             };
         }
         let SafeSolution {
@@ -183,7 +195,7 @@ impl SafetyFilter {
         let input = if solved {
             input
         } else {
-            self.brake(from_wire::<D>(&m.own_velocity), map_inverse, limit)
+            self.fallback(solver, &p, from_wire::<D>(&m.own_velocity), map_inverse)
         };
         Filtered {
             input,
@@ -191,28 +203,36 @@ impl SafetyFilter {
             constraints: p.safety_len,
             relaxation: if solved { relaxation } else { 0.0 },
             braked: !solved,
+            unconstrained: false,
         }
     }
 
-    /// The nudge to the right of the neighbour or obstacle closing fastest within its braking
-    /// horizon (the gap within twice the contact distance plus the distance braking at `alpha`
-    /// needs at the closing speed), zero when none is.
+    /// The nudge past the neighbour or obstacle closing fastest within its braking horizon
+    /// (the gap within twice the contact distance plus the distance braking at `alpha` needs at
+    /// the closing speed), zero when none is: to the right of a neighbour (both robots of a pair
+    /// turn the same way), and past an obstacle on the side the robot already moves to (it
+    /// does not move out of the way; straight at it, to the right).
     pub fn keep_right<const D: usize>(&self, m: &Measurement) -> Vector<D> {
         let alpha = self.spec.braking_accel;
         let r = self.spec.agent_radius;
         let own: Vector<D> = from_wire(&m.own_velocity);
         let count = (m.neighbour_count as usize).min(m.neighbours.len());
         let obstacles = (m.obstacle_count as usize).min(m.obstacles.len());
-        // (towards it, its velocity relative to the robot, the contact distance).
+        // (towards it, its velocity relative to the robot, the contact distance, a robot).
         let neighbours = m.neighbours[..count].iter().map(|n| {
             let relative: Vector<D> = from_wire(&n.relative_velocity);
-            (from_wire::<D>(&n.relative_position), relative, 2.0 * r)
+            (
+                from_wire::<D>(&n.relative_position),
+                relative,
+                2.0 * r,
+                true,
+            )
         });
         let walls = m.obstacles[..obstacles]
             .iter()
-            .map(|o| (from_wire::<D>(o), -own, r));
-        let mut most: Option<(f64, Vector<D>)> = None;
-        for (towards, relative, contact) in neighbours.chain(walls) {
+            .map(|o| (from_wire::<D>(o), -own, r, false));
+        let mut most: Option<(f64, Vector<D>, bool)> = None;
+        for (towards, relative, contact, robot) in neighbours.chain(walls) {
             let distance = towards.norm();
             if distance == 0.0 {
                 continue;
@@ -221,15 +241,55 @@ impl SafetyFilter {
             let horizon = 2.0 * contact + closing * closing / alpha;
             if closing > 0.0
                 && distance - contact < horizon
-                && most.is_none_or(|(c, _)| closing > c)
+                && most.is_none_or(|(c, _, _)| closing > c)
             {
-                most = Some((closing, towards / distance));
+                most = Some((closing, towards / distance, robot));
             }
         }
-        let Some((_, ahead)) = most else {
+        let Some((_, ahead, robot)) = most else {
             return Vector::<D>::zeros();
         };
-        right_of(&ahead) * (0.5 * alpha)
+        let right = right_of(&ahead);
+        let sideways = own - ahead * own.dot(&ahead);
+        let past = if robot || sideways.norm() <= 1e-3 * own.norm() {
+            right
+        } else {
+            sideways / sideways.norm()
+        };
+        past * (0.5 * alpha)
+    }
+
+    /// When no input in the limit meets every barrier: the input that falls least short of them
+    /// (their largest shortfall as small as it can be, then nearest braking at `alpha`), or,
+    /// should that fail too, braking.
+    fn fallback<const D: usize>(
+        &self,
+        solver: &mut SafeQp<D>,
+        p: &SafeProblem<D>,
+        velocity: Vector<D>,
+        map_inverse: &SMatrix<f64, D, D>,
+    ) -> Vector<D> {
+        let brake = self.brake(velocity, map_inverse, p.limit);
+        let mut least_short = SafeProblem {
+            nominal: brake,
+            soft_safety: true,
+            ..*p
+        };
+        // Shortfalls in one unit (of acceleration along each normal), so none counts for more
+        // because its robot is farther away.
+        for h in &mut least_short.safety[..p.safety_len] {
+            let length = h.normal.norm();
+            if length > 0.0 {
+                h.normal /= length;
+                h.offset /= length;
+            }
+        }
+        let s = solver.solve(&least_short);
+        if s.status == QpStatus::Optimal && s.input.iter().all(|x| x.is_finite()) {
+            s.input
+        } else {
+            brake
+        }
     }
 
     /// The input that brakes at `alpha` against `velocity` (`map_inverse` of that

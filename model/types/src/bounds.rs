@@ -132,6 +132,18 @@ impl<const D: usize> InputLimit<D> {
         }
     }
 
+    /// The largest `|u|` inside the limit.
+    pub fn largest_norm(&self) -> f64 {
+        match self {
+            InputLimit::Box(b) => {
+                Vector::<D>::from_fn(|k, _| b.lower[k].abs().max(b.upper[k].abs())).norm()
+            }
+            InputLimit::Norm { radius } => *radius,
+            // |u| = |w - g e_z| <= |w| + g.
+            InputLimit::Thrust(t) => t.max_accel + t.gravity,
+        }
+    }
+
     /// The nearest input inside the limit.
     pub fn clamp(&self, u: Vector<D>) -> Vector<D> {
         match self {

@@ -18,7 +18,7 @@
 //!
 //! The bound and its assumptions are in `docs/METHOD.md`, "The margin latency needs".
 
-pub use crate::contract::margin::{transport, AgentMargin, MarginReport};
+pub use crate::contract::margin::{transport, AgentMargin, CollisionMargin, MarginReport};
 
 use crate::analysis::latency::LatencySet;
 use crate::analysis::misses::Cause;
@@ -26,6 +26,7 @@ use hdrhistogram::Histogram;
 use physics::misses::MissRecord;
 use swarm_model::scenario::Actuation;
 use swarm_model::Scenario;
+use swarm_world::recorder::SafetySummary;
 use swarm_world::RunSummary;
 
 /// The quantiles reported, by name.
@@ -39,9 +40,68 @@ pub fn staleness(latency_s: f64, period_s: f64, actuation: Actuation) -> f64 {
     }
 }
 
+/// One agent's command staleness over the run: its accepted commands' control-loop latency and
+/// the staleness of the command in force (misses included) at each quantile, its missed ticks
+/// and the longest run of them.
+struct Staleness {
+    latency_s: [f64; 3],
+    staleness_s: [f64; 3],
+    missed_ticks: u64,
+    longest_miss_run: u64,
+}
+
+fn staleness_of(
+    id: u32,
+    set: &LatencySet,
+    runs: &[(u32, f64, u64)],
+    period_s: f64,
+    actuation: Actuation,
+) -> Staleness {
+    let accepted = set
+        .per_agent
+        .iter()
+        .find(|(kind, agent, _)| kind == "control_loop" && *agent == id)
+        .map(|(_, _, h)| h)
+        .filter(|h| !h.is_empty());
+    let latency_s =
+        QUANTILES.map(|(_, q)| accepted.map_or(0.0, |h| h.value_at_quantile(q) as f64 * 1e-9));
+    let mut stale = Histogram::<u64>::new(3).expect("3 significant digits");
+    let ns = |s: f64| (s * 1e9).round().max(1.0) as u64;
+    for v in accepted.iter().flat_map(|h| h.iter_recorded()) {
+        let l = v.value_iterated_to() as f64 * 1e-9;
+        let _ = stale.record_n(
+            ns(staleness(l, period_s, actuation)),
+            v.count_at_value() as u64,
+        );
+    }
+    let (mut missed_ticks, mut longest_miss_run) = (0, 0);
+    for &(_, deadline_s, n) in runs.iter().filter(|(agent, _, _)| *agent == id) {
+        longest_miss_run = longest_miss_run.max(n);
+        let at_deadline = staleness(deadline_s, period_s, actuation);
+        for j in 1..=n {
+            missed_ticks += 1;
+            let _ = stale.record(ns(at_deadline + j as f64 * period_s));
+        }
+    }
+    let staleness_s = QUANTILES.map(|(_, q)| {
+        if stale.is_empty() {
+            0.0
+        } else {
+            stale.value_at_quantile(q) as f64 * 1e-9
+        }
+    });
+    Staleness {
+        latency_s,
+        staleness_s,
+        missed_ticks,
+        longest_miss_run,
+    }
+}
+
 impl MarginReport {
     /// The margin of every follower of a run, from its control-loop histograms, its misses
-    /// and its summary. `remote` lists the agents served over Zenoh.
+    /// and its summary, and with `[safety]` the collision barrier's. `remote` lists the agents
+    /// served over Zenoh.
     pub fn of_run(
         scenario: &Scenario,
         summary: &RunSummary,
@@ -58,41 +118,8 @@ impl MarginReport {
             .followers
             .iter()
             .map(|f| {
-                let accepted = set
-                    .per_agent
-                    .iter()
-                    .find(|(kind, id, _)| kind == "control_loop" && *id == f.id)
-                    .map(|(_, _, h)| h)
-                    .filter(|h| !h.is_empty());
-                let latency_s = QUANTILES
-                    .map(|(_, q)| accepted.map_or(0.0, |h| h.value_at_quantile(q) as f64 * 1e-9));
-                let mut stale = Histogram::<u64>::new(3).expect("3 significant digits");
-                let ns = |s: f64| (s * 1e9).round().max(1.0) as u64;
-                for v in accepted.iter().flat_map(|h| h.iter_recorded()) {
-                    let l = v.value_iterated_to() as f64 * 1e-9;
-                    let _ = stale.record_n(
-                        ns(staleness(l, period_s, actuation)),
-                        v.count_at_value() as u64,
-                    );
-                }
-                let mut missed_ticks = 0;
-                let mut longest = 0;
-                for &(_, deadline_s, n) in runs.iter().filter(|(id, _, _)| *id == f.id) {
-                    longest = longest.max(n);
-                    let at_deadline = staleness(deadline_s, period_s, actuation);
-                    for j in 1..=n {
-                        missed_ticks += 1;
-                        let _ = stale.record(ns(at_deadline + j as f64 * period_s));
-                    }
-                }
-                let staleness_s = QUANTILES.map(|(_, q)| {
-                    if stale.is_empty() {
-                        0.0
-                    } else {
-                        stale.value_at_quantile(q) as f64 * 1e-9
-                    }
-                });
-                let need_m = staleness_s.map(|s| f.max_reference_speed * s);
+                let s = staleness_of(f.id, set, &runs, period_s, actuation);
+                let need_m = s.staleness_s.map(|s| f.max_reference_speed * s);
                 for (k, need) in need_m.iter().enumerate() {
                     if *need > delta_safe {
                         exceeded[k].push(f.id);
@@ -102,14 +129,25 @@ impl MarginReport {
                     id: f.id,
                     transport: transport(remote, f.id).to_string(),
                     max_reference_speed: f.max_reference_speed,
-                    latency_s,
-                    staleness_s,
-                    missed_ticks,
-                    longest_miss_run: longest,
+                    latency_s: s.latency_s,
+                    staleness_s: s.staleness_s,
+                    missed_ticks: s.missed_ticks,
+                    longest_miss_run: s.longest_miss_run,
                     need_m,
                 }
             })
             .collect();
+        let collision = scenario.safety.map(|spec| {
+            // The stalest command of any robot: a barrier is every robot's, leaders' too.
+            let mut stalest = [0.0f64; 3];
+            for a in &scenario.agents {
+                let s = staleness_of(a.id, set, &runs, period_s, actuation);
+                for (w, v) in stalest.iter_mut().zip(s.staleness_s) {
+                    *w = w.max(v);
+                }
+            }
+            CollisionMargin::new(scenario, &summary.safety, spec.margin(), stalest)
+        });
         MarginReport {
             delta_safe,
             lambda: scenario.sensing.lambda,
@@ -118,6 +156,7 @@ impl MarginReport {
             quantiles: QUANTILES.map(|(name, _)| name.to_string()),
             agents,
             exceeded,
+            collision,
         }
     }
 
@@ -132,9 +171,12 @@ impl MarginReport {
         worst
     }
 
-    /// A warning line when a need exceeds `delta_safe`, naming the quantile and the agents.
+    /// A warning line when a need exceeds `delta_safe` (naming the quantile and the agents) or
+    /// the collision barrier's margin.
     pub fn warning(&self) -> Option<String> {
-        let k = self.exceeded.iter().position(|e| !e.is_empty())?;
+        let Some(k) = self.exceeded.iter().position(|e| !e.is_empty()) else {
+            return self.collision.as_ref().and_then(CollisionMargin::warning);
+        };
         Some(format!(
             "margin: at {} control-loop latency, reference links of agents {:?} can open by up to {:.4} m while a command is stale, more than delta_safe = {} m",
             self.quantiles[k],
@@ -144,19 +186,64 @@ impl MarginReport {
         ))
     }
 
-    /// Whether the worst latency seen needs more than `delta_safe` (what `--require-margin`
-    /// fails on).
+    /// Whether the worst latency seen needs more than `delta_safe`, or more than the collision
+    /// barrier's margin (what `--require-margin` fails on).
     pub fn max_exceeded(&self) -> bool {
-        !self.exceeded[2].is_empty()
+        !self.exceeded[2].is_empty() || self.collision.as_ref().is_some_and(|c| c.exceeded[2])
     }
 
-    /// One summary line.
+    /// One summary line (two with `[safety]`).
     pub fn line(&self) -> String {
         let [p99, p9999, max] = self.worst();
-        format!(
+        let mut line = format!(
             "margin needed by latency (worst follower): {p99:.2e} m at p99, {p9999:.2e} m at p99.99, {max:.2e} m at max, against delta_safe = {} m",
             self.delta_safe
-        )
+        );
+        if let Some(c) = &self.collision {
+            let [p99, p9999, max] = c.need_m;
+            line += &format!(
+                "\n  collision margin needed by latency: {p99:.2e} m at p99, {p9999:.2e} m at p99.99, {max:.2e} m at max, against safety.margin = {:.2e} m",
+                c.margin_m
+            );
+        }
+        line
+    }
+}
+
+impl CollisionMargin {
+    fn new(
+        scenario: &Scenario,
+        seen: &SafetySummary,
+        margin_m: f64,
+        staleness_s: [f64; 3],
+    ) -> CollisionMargin {
+        let limits: Option<Vec<f64>> = (0..scenario.agents.len())
+            .map(|i| scenario.input_limit(i).map(|l| l.largest_norm()))
+            .collect();
+        let max_accel = limits.map(|l| l.into_iter().fold(0.0, f64::max));
+        let a = max_accel.unwrap_or(0.0);
+        let need_m = staleness_s.map(|tau| {
+            let pair = seen.max_closing_speed * tau + a * tau * tau;
+            let obstacle = seen.max_obstacle_closing_speed * tau + 0.5 * a * tau * tau;
+            pair.max(obstacle)
+        });
+        CollisionMargin {
+            margin_m,
+            max_closing_speed: seen.max_closing_speed,
+            max_obstacle_closing_speed: seen.max_obstacle_closing_speed,
+            max_accel,
+            staleness_s,
+            need_m,
+            exceeded: need_m.map(|n| n > margin_m),
+        }
+    }
+
+    fn warning(&self) -> Option<String> {
+        let k = self.exceeded.iter().position(|&e| e)?;
+        Some(format!(
+            "margin: at {} staleness ({:.2e} s) robots can close by up to {:.4} m more than the collision barrier planned, more than safety.margin = {:.2e} m",
+            QUANTILES[k].0, self.staleness_s[k], self.need_m[k], self.margin_m
+        ))
     }
 }
 
@@ -223,5 +310,29 @@ mod tests {
         // 2.5 periods late: acts from the third release after its tick.
         assert!((staleness(0.0025, dt, Actuation::NextTick) - 0.004).abs() < 1e-12);
         assert!((staleness(0.0, dt, Actuation::NextTick) - 0.002).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_collision_margin_is_the_closing_over_the_staleness_against_safety_margin() {
+        // Case (iii) through a gap: |u| <= 2, robots of radius 0.1 m.
+        let text = include_str!("../../../scenarios/gap-case-iii.toml");
+        let scenario = Scenario::from_toml(text, "t").unwrap();
+        let seen = SafetySummary {
+            max_closing_speed: 1.0,
+            max_obstacle_closing_speed: 2.0,
+            ..SafetySummary::default()
+        };
+        // margin 5 % of 0.1 m = 5 mm.
+        let c = CollisionMargin::new(&scenario, &seen, 0.005, [0.0012, 0.002, 0.05]);
+        let a = c.max_accel.expect("bounds");
+        assert_eq!(a, 2.0);
+        for (k, tau) in [0.0012f64, 0.002, 0.05].into_iter().enumerate() {
+            let pair = tau + a * tau * tau;
+            let obstacle = 2.0 * tau + 0.5 * a * tau * tau;
+            assert!((c.need_m[k] - pair.max(obstacle)).abs() < 1e-15, "{k}");
+        }
+        // 2.4 mm and 4 mm fit in 5 mm; a 50 ms stall does not.
+        assert_eq!(c.exceeded, [false, false, true]);
+        assert!(c.warning().unwrap().contains("at max staleness"));
     }
 }

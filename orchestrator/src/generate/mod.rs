@@ -22,7 +22,7 @@ pub struct SwarmSpec {
     pub duration: f64,
     pub solver: String,
     /// In space every follower is a double integrator; in the plane a third are differential
-    /// drives (none with `safety`).
+    /// drives.
     pub dimension: Dimension,
     /// Collision avoidance on (`[safety]`, robots of radius 0.15 m).
     pub safety: bool,
@@ -101,7 +101,6 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
         })
         .fold(0.0, f64::max);
     let space = spec.dimension == Dimension::Space;
-    let protected = spec.safety || spec.obstacles > 0;
     let radius = (4.0 * extent).max(10.0);
     let mut t = String::new();
     let _ = writeln!(
@@ -116,16 +115,13 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
         if spec.obstacles > 0 { format!(" --obstacles {}", spec.obstacles) } else { String::new() },
     );
     let _ = writeln!(t, "name = \"swarm-{}-seed{}\"", spec.agents, spec.seed);
-    let _ = writeln!(
+    let _ =
+        writeln!(
         t,
         "description = \"{} agents ({} leaders), {}, circle of radius {radius:.1} m at 0.2 m/s.\"",
         spec.agents,
         spec.leaders,
-        match (space, protected) {
-            (true, _) => "double integrators in space",
-            (false, true) => "double integrators",
-            (false, false) => "mixed dynamics",
-        }
+        if space { "double integrators in space" } else { "mixed dynamics" }
     );
     if space {
         let _ = writeln!(t, "dimension = 3");
@@ -158,10 +154,7 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
             vector(&p[..components])
         );
         if !leader {
-            // With collision avoidance every follower is a double integrator: a differential
-            // drive cannot brake sideways, and its barrier's guarantee is the weaker one
-            // (docs/METHOD.md, "Collision avoidance").
-            let dynamics = if space || rng.below(3) != 0 || protected {
+            let dynamics = if space || rng.below(3) != 0 {
                 "double-integrator"
             } else {
                 "differential-drive"

@@ -222,6 +222,7 @@ pub struct Recorder {
     /// Position components a row holds: 2 in the plane, 3 in space.
     components: usize,
     positions: Vec<Vec3>,
+    velocities: Vec<Vec3>,
     edges: Vec<(usize, usize)>,
     /// Neighbours of each agent this tick.
     degree: Vec<u32>,
@@ -286,6 +287,7 @@ impl Recorder {
             record_every: scenario.record_every(),
             components: scenario.dimension.components(),
             positions: vec![Vec3::zeros(); n],
+            velocities: vec![Vec3::zeros(); n],
             edges: Vec::new(),
             degree: vec![0; n],
             limits: scenario.input_limits(),
@@ -301,7 +303,7 @@ impl Recorder {
                     .map(|a| a.references.map(|r| r.level))
                     .collect::<Vec<_>>(),
             ),
-            safety: SafetyTracker::new(n, &scenario.obstacles, radius),
+            safety: SafetyTracker::new(n, &scenario.obstacles, scenario.sensing.lambda, radius),
             nearest_columns,
             last_log10_det: 0.0,
             last_lambda_min: 0.0,
@@ -348,8 +350,11 @@ impl Recorder {
             self.count_commands(cmds);
             self.safety.count_commands(cmds);
         }
-        self.safety
-            .observe(t, &self.ids, &self.positions, &self.edges);
+        for (v, b) in self.velocities.iter_mut().zip(&frame.bodies) {
+            *v = b.velocity();
+        }
+        let state = (self.positions.as_slice(), self.velocities.as_slice());
+        self.safety.observe(t, &self.ids, state, &self.edges);
         let is_row = commands.is_none() || frame.tick.is_multiple_of(self.record_every);
         // Between rows, the graph is re-evaluated when its topology changes in a way that can
         // take rigidity away, or while rigidity is lost (it may come back). Adding edges adds

@@ -174,17 +174,15 @@ impl<const D: usize> Fixed<D> {
     ) -> Result<Self, clarabel::solver::SolverError> {
         let n = D + 1;
         let polyhedral = capacity + 2;
-        let (reach_row, slack_row) = (capacity, capacity + 1);
         let bounds = bound_rows(limit.as_ref());
         let rows = polyhedral + bounds.entries.len();
         let mut structural = vec![false; rows * n];
+        // Every polyhedral row has the slack's column too: soft safety rows share it.
         for row in 0..polyhedral {
-            for k in 0..D {
+            for k in 0..=D {
                 structural[row * n + k] = true;
             }
         }
-        structural[reach_row * n + D] = true;
-        structural[slack_row * n + D] = true;
         for (i, entries) in bounds.entries.iter().enumerate() {
             for &(k, _) in entries {
                 structural[(polyhedral + i) * n + k] = true;
@@ -257,13 +255,14 @@ impl<const D: usize> Fixed<D> {
             self.dense[r * n + D] = slack;
             self.b[r] = b;
         };
+        let shared = if p.soft_safety { -1.0 } else { 0.0 };
         for (r, h) in p.safety[..p.safety_len].iter().enumerate() {
-            row(r, Some(&h.normal), 0.0, -h.offset);
+            row(r, Some(&h.normal), shared, -h.offset);
         }
         for r in p.safety_len..capacity {
             row(r, None, 0.0, 1.0);
         }
-        match &p.reach {
+        match p.reach.as_ref().filter(|_| !p.soft_safety) {
             Some(h) => row(reach_row, Some(&h.normal), -1.0, -h.offset),
             None => row(reach_row, None, -1.0, 1.0),
         }

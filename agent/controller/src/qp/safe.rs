@@ -44,6 +44,10 @@ pub struct SafeProblem<const D: usize> {
     pub safety: [HalfSpace<D>; MAX_SAFETY],
     pub safety_len: usize,
     pub limit: Option<InputLimit<D>>,
+    /// The safety half-spaces share the slack and the reach half-space is left out: the
+    /// problem of the input that falls least short of every barrier (the largest shortfall,
+    /// at the cost `w s + s^2 / 2`), for when no input meets them all.
+    pub soft_safety: bool,
 }
 
 /// A solve's answer.
@@ -71,6 +75,7 @@ impl<const D: usize> SafeProblem<D> {
             }; MAX_SAFETY],
             safety_len: 0,
             limit,
+            soft_safety: false,
         }
     }
 
@@ -97,10 +102,11 @@ impl<const D: usize> SafeProblem<D> {
             n[slack] = slack_coefficient;
             poly.push(n, offset);
         };
+        let shared = if self.soft_safety { 1.0 } else { 0.0 };
         for h in &self.safety[..self.safety_len] {
-            row(&h.normal, 0.0, h.offset);
+            row(&h.normal, shared, h.offset);
         }
-        if let Some(h) = &self.reach {
+        if let Some(h) = self.reach.as_ref().filter(|_| !self.soft_safety) {
             row(&h.normal, 1.0, h.offset);
         }
         if let Some(InputLimit::Box(b)) = &self.limit {

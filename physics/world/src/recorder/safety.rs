@@ -33,6 +33,13 @@ pub struct SafetySummary {
     pub min_obstacle_time: f64,
     /// With `[safety]`: ticks on which a robot was within its radius of an obstacle.
     pub obstacle_violation_ticks: u64,
+    /// The fastest two sensing neighbours closed on each other (m/s, along the line between
+    /// them), and a robot on an obstacle in its sensing range (towards its nearest point): what
+    /// a stale command can cost in distance (`runtime.margin.collision`).
+    #[serde(default)]
+    pub max_closing_speed: f64,
+    #[serde(default)]
+    pub max_obstacle_closing_speed: f64,
 }
 
 impl SafetySummary {
@@ -120,13 +127,21 @@ pub struct SafetyTracker {
     pub breaches: [Option<Breach>; 2],
     obstacles: Vec<Obstacle>,
     radius: Option<f64>,
+    /// Obstacles farther than this (the sensing range) are not closed on.
+    range: f64,
     pair_violated: bool,
     obstacle_violated: bool,
 }
 
 impl SafetyTracker {
-    /// For `agents` among `obstacles`, robots of `radius` when `[safety]` gives one.
-    pub fn new(agents: usize, obstacles: &[Obstacle], radius: Option<f64>) -> SafetyTracker {
+    /// For `agents` among `obstacles` sensed within `range`, robots of `radius` when `[safety]`
+    /// gives one.
+    pub fn new(
+        agents: usize,
+        obstacles: &[Obstacle],
+        range: f64,
+        radius: Option<f64>,
+    ) -> SafetyTracker {
         SafetyTracker {
             summary: SafetySummary {
                 contact_distance: radius.map(|r| 2.0 * r),
@@ -136,25 +151,39 @@ impl SafetyTracker {
             breaches: [None; 2],
             obstacles: obstacles.to_vec(),
             radius,
+            range,
             pair_violated: false,
             obstacle_violated: false,
         }
     }
 
-    /// One tick's positions and sensed edges (every pair closer than the range is an edge).
-    pub fn observe(&mut self, t: f64, ids: &[u32], positions: &[Vec3], edges: &[(usize, usize)]) {
+    /// One tick's positions, velocities and sensed edges (every pair closer than the range is
+    /// an edge).
+    pub fn observe(
+        &mut self,
+        t: f64,
+        ids: &[u32],
+        (positions, velocities): (&[Vec3], &[Vec3]),
+        edges: &[(usize, usize)],
+    ) {
         self.nearest.fill(f64::INFINITY);
         let mut closest = f64::INFINITY;
         let mut pair = (0, 0);
+        let mut closing = self.summary.max_closing_speed;
         for &(i, j) in edges {
-            let d = (positions[i] - positions[j]).norm();
+            let dp = positions[i] - positions[j];
+            let d = dp.norm();
             self.nearest[i] = self.nearest[i].min(d);
             self.nearest[j] = self.nearest[j].min(d);
             if d < closest {
                 closest = d;
                 pair = (i, j);
             }
+            if d > 0.0 {
+                closing = closing.max(-dp.dot(&(velocities[i] - velocities[j])) / d);
+            }
         }
+        self.summary.max_closing_speed = closing;
         let s = &mut self.summary;
         if closest.is_finite() && s.min_distance.is_none_or(|m| closest < m) {
             s.min_distance = Some(closest);
@@ -174,22 +203,28 @@ impl SafetyTracker {
             _ => None,
         };
         self.pair_violated = violated.is_some();
-        self.observe_obstacles(t, ids, positions);
+        self.observe_obstacles(t, ids, positions, velocities);
     }
 
-    fn observe_obstacles(&mut self, t: f64, ids: &[u32], positions: &[Vec3]) {
+    fn observe_obstacles(&mut self, t: f64, ids: &[u32], positions: &[Vec3], velocities: &[Vec3]) {
         if self.obstacles.is_empty() {
             return;
         }
         let mut closest = (f64::INFINITY, 0, 0);
+        let mut closing = self.summary.max_obstacle_closing_speed;
         for (i, &p) in positions.iter().enumerate() {
             for (k, o) in self.obstacles.iter().enumerate() {
-                let d = o.distance(p);
+                let towards = o.nearest_point(p) - p;
+                let d = towards.norm();
                 if d < closest.0 {
                     closest = (d, i, k);
                 }
+                if d > 0.0 && d < self.range {
+                    closing = closing.max(velocities[i].dot(&towards) / d);
+                }
             }
         }
+        self.summary.max_obstacle_closing_speed = closing;
         let s = &mut self.summary;
         let (d, i, k) = closest;
         if s.min_obstacle_distance.is_none_or(|m| d < m) {
@@ -237,11 +272,16 @@ mod tests {
             centre: Vec3::new(0.0, 1.0, 0.0),
             radius: 0.1,
         };
-        let mut t = SafetyTracker::new(2, &[ball], Some(0.2));
+        let mut t = SafetyTracker::new(2, &[ball], 1.9, Some(0.2));
         let ids = [7, 9];
-        // 0.3 m apart (within two radii, 0.4) and agent 9 0.05 m from the ball.
+        // 0.3 m apart (within two radii, 0.4) and agent 9 0.05 m from the ball; they close on
+        // each other at 1 m/s (sideways motion does not count), 7 on the ball at 1.5 m/s.
         let positions = [Vec3::new(0.0, 0.55, 0.0), Vec3::new(0.0, 0.85, 0.0)];
-        t.observe(1.5, &ids, &positions, &[(0, 1)]);
+        let velocities = [Vec3::new(0.3, 1.5, 0.0), Vec3::new(0.0, 0.5, 0.0)];
+        let state = (&positions[..], &velocities[..]);
+        t.observe(1.5, &ids, state, &[(0, 1)]);
+        assert!((t.summary.max_closing_speed - 1.0).abs() < 1e-12);
+        assert!((t.summary.max_obstacle_closing_speed - 1.5).abs() < 1e-12);
         let why = t.summary.violation().expect("violated");
         assert!(
             why.contains("on 1 ticks, closest 0.3000 m (7 and 9 at t = 1.500 s)"),
@@ -257,8 +297,8 @@ mod tests {
             t.nearest
         );
         // Without [safety] there is no radius, so nothing to violate.
-        let mut free = SafetyTracker::new(2, &[ball], None);
-        free.observe(1.5, &ids, &positions, &[(0, 1)]);
+        let mut free = SafetyTracker::new(2, &[ball], 1.9, None);
+        free.observe(1.5, &ids, state, &[(0, 1)]);
         assert_eq!(free.summary.violation(), None);
         assert_eq!(free.summary.min_obstacle_agent, 9);
     }

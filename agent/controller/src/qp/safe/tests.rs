@@ -578,3 +578,32 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn the_softened_problem_falls_least_short_of_half_spaces_no_input_meets() {
+    // q_x >= 1 and q_x <= -1 exclude each other: one shared shortfall of 1 meets both at
+    // q_x = 0, the other component at the nominal input's; the reach half-space is left out.
+    let mut p = SafeProblem::<2>::new(Vector::<2>::new(0.3, 0.5), None);
+    for x in [1.0, -1.0] {
+        p.push_safety(HalfSpace {
+            normal: Vector::<2>::new(x, 0.0),
+            offset: 1.0,
+        });
+    }
+    p.reach = Some(HalfSpace {
+        normal: Vector::<2>::new(0.0, 1.0),
+        offset: 5.0,
+    });
+    assert_eq!(p.solve().status, QpStatus::InfeasibleInBounds);
+    p.soft_safety = true;
+    let mut clarabel = ClarabelSafeQp::new(None).expect("the structure");
+    for s in [p.solve(), clarabel.solve(&p)] {
+        assert_eq!(s.status, QpStatus::Optimal);
+        assert!(
+            (s.input - Vector::<2>::new(0.0, 0.5)).norm() < 1e-6,
+            "{}",
+            s.input
+        );
+        assert!((s.relaxation - 1.0).abs() < 1e-6, "{}", s.relaxation);
+    }
+}
