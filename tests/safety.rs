@@ -172,9 +172,11 @@ fn four_robots_crossing_in_the_plane_keep_two_radii() {
     );
 }
 
-#[test]
-fn two_robots_head_on_in_space_pass_each_other_two_radii_apart_and_form() {
-    let on = collides_without_and_is_kept_apart_with(
+/// Two followers of `fleet` head on in space: they collide without `[safety]`; with it they pass
+/// (keeping right) instead of stopping nose to nose, never brake, and the formation forms.
+fn head_on_in_space_pass_and_form(fleet: Fleet) {
+    let on = fleet_collides_without_and_is_kept_apart_with(
+        fleet,
         3,
         &[
             ([0.0, 0.8, 0.6], [0.05, -0.8, 0.6]),
@@ -182,13 +184,17 @@ fn two_robots_head_on_in_space_pass_each_other_two_radii_apart_and_form() {
         ],
     );
     let s = &on.summary;
-    // They pass (keeping right) instead of stopping nose to nose, and the formation forms.
     assert_eq!(s.safety.brakes, 0);
     assert!(
         s.final_formation_error_mean < 1e-3,
         "{}",
         s.final_formation_error_mean
     );
+}
+
+#[test]
+fn two_robots_head_on_in_space_pass_each_other_two_radii_apart_and_form() {
+    head_on_in_space_pass_and_form(DOUBLE_INTEGRATORS);
 }
 
 #[test]
@@ -206,22 +212,8 @@ fn two_differential_drives_head_on_keep_two_radii() {
 
 #[test]
 fn two_quadrotors_head_on_keep_two_radii_and_form() {
-    let on = fleet_collides_without_and_is_kept_apart_with(
-        QUADROTORS,
-        3,
-        &[
-            ([0.0, 0.8, 0.6], [0.05, -0.8, 0.6]),
-            ([0.0, -0.8, 0.6], [-0.05, 0.8, 0.6]),
-        ],
-    );
-    // Through Clarabel with the thrust set; they pass keeping right and form.
-    let s = &on.summary;
-    assert_eq!(s.safety.brakes, 0);
-    assert!(
-        s.final_formation_error_mean < 1e-3,
-        "{}",
-        s.final_formation_error_mean
-    );
+    // The exact solver in the ball the thrust set delivers from hover.
+    head_on_in_space_pass_and_form(QUADROTORS);
 }
 
 #[test]

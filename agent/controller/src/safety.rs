@@ -208,7 +208,7 @@ impl SafetyFilter {
     }
 
     /// The nudge past the neighbour or obstacle closing fastest within its braking horizon
-    /// (the gap within twice the contact distance plus the distance braking at `alpha` needs at
+    /// (the gap within the contact distance plus the distance braking at `alpha` needs at
     /// the closing speed), zero when none is: to the right of a neighbour (both robots of a pair
     /// turn the same way), and past an obstacle on the side the robot already moves to (it
     /// does not move out of the way; straight at it, to the right).
@@ -238,7 +238,7 @@ impl SafetyFilter {
                 continue;
             }
             let closing = -towards.dot(&relative) / distance;
-            let horizon = 2.0 * contact + closing * closing / alpha;
+            let horizon = contact + closing * closing / alpha;
             if closing > 0.0
                 && distance - contact < horizon
                 && most.is_none_or(|(c, _, _)| closing > c)

@@ -171,6 +171,24 @@ impl<const D: usize> ClarabelQp<D> {
     }
 }
 
+/// Writes a problem's new numbers (`q`, `A`'s values, `b`) into a solver set up once and
+/// solves it; `None` when Clarabel refuses them.
+#[allow(clippy::ptr_arg)] // Clarabel's update API takes Vecs
+pub(super) fn solve_updated(
+    solver: &mut DefaultSolver<f64>,
+    q: &Vec<f64>,
+    a_values: &Vec<f64>,
+    b: &Vec<f64>,
+) -> Option<SolverStatus> {
+    solver
+        .update_q(q)
+        .and_then(|_| solver.update_A(a_values))
+        .and_then(|_| solver.update_b(b))
+        .ok()?;
+    solver.solve();
+    Some(solver.solution.status)
+}
+
 impl<const D: usize> QpSolver<D> for ClarabelQp<D> {
     fn solve(&mut self, p: &QpProblem<D>) -> QpSolution<D> {
         let rejected = QpSolution {
@@ -180,19 +198,13 @@ impl<const D: usize> QpSolver<D> for ClarabelQp<D> {
         if !self.write(p) {
             return rejected;
         }
-        let updated = self
-            .solver
-            .update_q(&self.q)
-            .and_then(|_| self.solver.update_A(&self.a_values))
-            .and_then(|_| self.solver.update_b(&self.b));
-        if updated.is_err() {
+        let Some(status) = solve_updated(&mut self.solver, &self.q, &self.a_values, &self.b) else {
             return rejected;
-        }
-        self.solver.solve();
+        };
         let x = &self.solver.solution.x;
         QpSolution {
             input: Vector::<D>::from_fn(|k, _| x[k]),
-            status: match self.solver.solution.status {
+            status: match status {
                 SolverStatus::Solved => QpStatus::Optimal,
                 SolverStatus::AlmostSolved
                     if matches!(self.shape, Some(LimitKind::Norm | LimitKind::Thrust)) =>

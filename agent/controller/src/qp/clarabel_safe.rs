@@ -3,12 +3,13 @@
 //! takes boxes and balls; this one also takes a quadrotor's whole thrust set (two second-order
 //! cones).
 
+use super::clarabel_qp::solve_updated;
 use super::safe::{SafeProblem, SafeSolution, MAX_SAFETY};
 use alloc::vec;
 use alloc::vec::Vec;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus,
+    DefaultSettings, DefaultSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus,
     SupportedConeT,
 };
 use swarm_types::bounds::LimitKind;
@@ -289,18 +290,13 @@ impl<const D: usize> Fixed<D> {
         if !self.write(p) {
             return rejected;
         }
-        let updated = self
-            .solver
-            .update_q(&self.linear)
-            .and_then(|_| self.solver.update_A(&self.a_values))
-            .and_then(|_| self.solver.update_b(&self.b));
-        if updated.is_err() {
+        let Some(status) = solve_updated(&mut self.solver, &self.linear, &self.a_values, &self.b)
+        else {
             return rejected;
-        }
-        self.solver.solve();
+        };
         let x = &self.solver.solution.x;
         let cone = matches!(self.shape, Some(LimitKind::Norm | LimitKind::Thrust));
-        let status = match self.solver.solution.status {
+        let status = match status {
             SolverStatus::Solved => QpStatus::Optimal,
             SolverStatus::AlmostSolved if cone => QpStatus::Optimal,
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
