@@ -88,6 +88,78 @@ impl Obstacle {
     }
 }
 
+/// The obstacles within `reach` of a point, found through a grid of square columns in the
+/// horizontal plane (cylinders are unbounded in height, and a swarm is a few layers deep): each
+/// obstacle is listed in every column its box, grown by `reach`, touches, so one column holds
+/// every obstacle within `reach` of a point in it, in the scenario's order. Built once; a query
+/// allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct ObstacleGrid {
+    cell: f64,
+    /// Each column's slice of `indices`.
+    columns: std::collections::HashMap<(i64, i64), (u32, u32)>,
+    indices: Vec<u32>,
+}
+
+impl ObstacleGrid {
+    /// The grid of `obstacles` for queries within `reach` (m, positive).
+    pub fn new(obstacles: &[Obstacle], reach: f64) -> ObstacleGrid {
+        let cell = reach.max(1e-3);
+        let column = |x: f64| (x / cell).floor() as i64;
+        let mut lists: std::collections::BTreeMap<(i64, i64), Vec<u32>> = Default::default();
+        for (k, o) in obstacles.iter().enumerate() {
+            let (lo, hi) = o.horizontal_bounds();
+            let (x0, x1) = (column(lo[0] - reach), column(hi[0] + reach));
+            let (y0, y1) = (column(lo[1] - reach), column(hi[1] + reach));
+            for cx in x0..=x1 {
+                for cy in y0..=y1 {
+                    lists.entry((cx, cy)).or_default().push(k as u32);
+                }
+            }
+        }
+        let mut columns = std::collections::HashMap::with_capacity(lists.len());
+        let mut indices = Vec::new();
+        for (key, list) in lists {
+            columns.insert(key, (indices.len() as u32, list.len() as u32));
+            indices.extend(list);
+        }
+        ObstacleGrid {
+            cell,
+            columns,
+            indices,
+        }
+    }
+
+    /// Indices of the obstacles that may lie within `reach` of `p` (a superset), ascending.
+    pub fn near(&self, p: Vec3) -> &[u32] {
+        let key = (
+            (p.x / self.cell).floor() as i64,
+            (p.y / self.cell).floor() as i64,
+        );
+        match self.columns.get(&key) {
+            Some(&(start, len)) => &self.indices[start as usize..(start + len) as usize],
+            None => &[],
+        }
+    }
+}
+
+impl Obstacle {
+    /// The corners of the obstacle's box in the horizontal plane.
+    fn horizontal_bounds(&self) -> ([f64; 2], [f64; 2]) {
+        match *self {
+            Obstacle::Ball { centre, radius } => (
+                [centre.x - radius, centre.y - radius],
+                [centre.x + radius, centre.y + radius],
+            ),
+            Obstacle::Cylinder { axis, radius } => (
+                [axis[0] - radius, axis[1] - radius],
+                [axis[0] + radius, axis[1] + radius],
+            ),
+            Obstacle::Box { min, max } => ([min.x, min.y], [max.x, max.y]),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,5 +208,50 @@ mod tests {
         assert!(cylinder(0.0).overlaps(&cylinder(0.9)) && !cylinder(0.0).overlaps(&cylinder(1.1)));
         assert!(cylinder(0.0).overlaps(&cube(0.4)) && !cube(0.6).overlaps(&cylinder(0.0)));
         assert!(cube(0.0).overlaps(&cube(0.9)) && !cube(0.0).overlaps(&cube(1.1)));
+    }
+
+    #[test]
+    fn the_grid_finds_every_obstacle_within_reach_in_the_scenarios_order() {
+        // A field of mixed obstacles, points all over it: what the grid lists holds every
+        // obstacle within reach, in ascending order.
+        let mut obstacles = Vec::new();
+        for k in 0..60 {
+            let (x, y) = ((k % 10) as f64 * 1.3 - 4.0, (k / 10) as f64 * 1.7 - 5.0);
+            obstacles.push(match k % 3 {
+                0 => Obstacle::Ball {
+                    centre: Vec3::new(x, y, 1.0),
+                    radius: 0.3,
+                },
+                1 => Obstacle::Cylinder {
+                    axis: [x, y],
+                    radius: 0.2,
+                },
+                _ => Obstacle::Box {
+                    min: Vec3::new(x, y, 0.0),
+                    max: Vec3::new(x + 0.8, y + 0.2, 2.0),
+                },
+            });
+        }
+        obstacles.push(Obstacle::Box {
+            min: Vec3::new(-20.0, -20.0, 0.0),
+            max: Vec3::new(-19.0, 20.0, 1.0),
+        });
+        let reach = 1.9;
+        let grid = ObstacleGrid::new(&obstacles, reach);
+        for i in 0..2000 {
+            let t = i as f64;
+            let p = Vec3::new(
+                (t * 0.7391).sin() * 22.0,
+                (t * 1.3117).cos() * 22.0,
+                (t * 0.31).sin() * 3.0,
+            );
+            let near = grid.near(p);
+            assert!(near.windows(2).all(|w| w[0] < w[1]));
+            for (k, o) in obstacles.iter().enumerate() {
+                if o.distance(p) <= reach {
+                    assert!(near.contains(&(k as u32)), "obstacle {k} at {p}");
+                }
+            }
+        }
     }
 }

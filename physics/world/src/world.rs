@@ -5,7 +5,7 @@ use crate::dynamics::BodyState;
 use swarm_model::messages::{
     Measurement, NeighbourMeasurement, MAX_NEIGHBOURS, MAX_OBSTACLES, MESSAGE_FORMAT_VERSION,
 };
-use swarm_model::obstacles::Obstacle;
+use swarm_model::obstacles::{Obstacle, ObstacleGrid};
 use swarm_model::scenario::Scenario;
 use swarm_model::{SensingGraph, SensingRange, Vec3};
 
@@ -35,6 +35,8 @@ pub struct World {
     last_inputs: Vec<Vec3>,
     disturbances: Vec<Disturbance>,
     obstacles: Vec<Obstacle>,
+    /// The obstacles near each point, within the sensing range.
+    obstacle_grid: ObstacleGrid,
 }
 
 impl World {
@@ -56,6 +58,7 @@ impl World {
                 .collect(),
             last_inputs: vec![Vec3::zeros(); scenario.agents.len()],
             obstacles: scenario.obstacles.clone(),
+            obstacle_grid: ObstacleGrid::new(&scenario.obstacles, scenario.sensing.lambda),
             // Validation guarantees every disturbance names an agent of the swarm.
             disturbances: scenario
                 .disturbances
@@ -193,8 +196,8 @@ impl World {
         let range = self.graph.range();
         let mut kept = [(f64::INFINITY, Vec3::zeros()); MAX_OBSTACLES];
         let mut count = 0;
-        for o in &self.obstacles {
-            let q = o.nearest_point(p);
+        for &k in self.obstacle_grid.near(p) {
+            let q = self.obstacles[k as usize].nearest_point(p);
             let d = (q - p).norm();
             if !range.reaches(d) {
                 continue;

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 use swarm_model::messages::Command;
-use swarm_model::obstacles::Obstacle;
+use swarm_model::obstacles::{Obstacle, ObstacleGrid};
 use swarm_model::Vec3;
 
 /// `report.json`'s `safety`.
@@ -25,8 +25,9 @@ pub struct SafetySummary {
     pub brakes: u64,
     /// Most barrier half-spaces one QP held.
     pub max_constraints: u32,
-    /// Smallest distance from a robot's centre to an obstacle over the run (m), which robot,
-    /// which obstacle (its index in the scenario) and when; none without obstacles.
+    /// Smallest distance from a robot's centre to an obstacle within its sensing range over the
+    /// run (m), which robot, which obstacle (its index in the scenario) and when; none when no
+    /// robot ever came within range of one.
     pub min_obstacle_distance: Option<f64>,
     pub min_obstacle_agent: u32,
     pub min_obstacle: usize,
@@ -126,8 +127,10 @@ pub struct SafetyTracker {
     /// What began this tick: a pair inside two radii, a robot inside an obstacle's margin.
     pub breaches: [Option<Breach>; 2],
     obstacles: Vec<Obstacle>,
+    /// The obstacles within the sensing range of each point: farther ones are neither closed
+    /// on nor the closest.
+    grid: ObstacleGrid,
     radius: Option<f64>,
-    /// Obstacles farther than this (the sensing range) are not closed on.
     range: f64,
     pair_violated: bool,
     obstacle_violated: bool,
@@ -150,6 +153,7 @@ impl SafetyTracker {
             nearest: vec![f64::INFINITY; agents],
             breaches: [None; 2],
             obstacles: obstacles.to_vec(),
+            grid: ObstacleGrid::new(obstacles, range),
             radius,
             range,
             pair_violated: false,
@@ -213,13 +217,17 @@ impl SafetyTracker {
         let mut closest = (f64::INFINITY, 0, 0);
         let mut closing = self.summary.max_obstacle_closing_speed;
         for (i, &p) in positions.iter().enumerate() {
-            for (k, o) in self.obstacles.iter().enumerate() {
-                let towards = o.nearest_point(p) - p;
+            for &k in self.grid.near(p) {
+                let k = k as usize;
+                let towards = self.obstacles[k].nearest_point(p) - p;
                 let d = towards.norm();
+                if d > self.range {
+                    continue;
+                }
                 if d < closest.0 {
                     closest = (d, i, k);
                 }
-                if d > 0.0 && d < self.range {
+                if d > 0.0 {
                     closing = closing.max(velocities[i].dot(&towards) / d);
                 }
             }
@@ -227,7 +235,7 @@ impl SafetyTracker {
         self.summary.max_obstacle_closing_speed = closing;
         let s = &mut self.summary;
         let (d, i, k) = closest;
-        if s.min_obstacle_distance.is_none_or(|m| d < m) {
+        if d.is_finite() && s.min_obstacle_distance.is_none_or(|m| d < m) {
             s.min_obstacle_distance = Some(d);
             s.min_obstacle_agent = ids[i];
             s.min_obstacle = k;
