@@ -8,7 +8,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus,
     SupportedConeT,
 };
-use swarm_types::bounds::LimitKind;
+use swarm_types::bounds::{LimitKind, ThrustLimit};
 use swarm_types::messages::QpStatus;
 use swarm_types::{InputLimit, Vector};
 
@@ -81,6 +81,22 @@ fn column_start(shape: Option<LimitKind>, k: usize) -> usize {
     }
 }
 
+/// `b` of the thrust set's eight rows (`s = b - A q`, `w = q + g e_z`): the lift
+/// `w_z >= a_min`, the cone `(a_max, w)`, the tilt cone `(tan(theta) w_z, w_x, w_y)`.
+pub(super) fn thrust_rows_b(t: &ThrustLimit) -> [f64; 8] {
+    let g = t.gravity;
+    [
+        g - t.min_accel,
+        t.max_accel,
+        0.0,
+        0.0,
+        g,
+        t.tan_tilt * g,
+        0.0,
+        0.0,
+    ]
+}
+
 /// The index of the thrust set's `-tan(theta)` in `A`'s values (column 2's last).
 const TILT_ENTRY: usize = 9;
 
@@ -147,17 +163,7 @@ impl<const D: usize> ClarabelQp<D> {
             }
             (Some(LimitKind::Norm), Some(InputLimit::Norm { radius })) => self.b[1] = radius,
             (Some(LimitKind::Thrust), Some(InputLimit::Thrust(t))) if D == 3 => {
-                let g = t.gravity;
-                self.b[1..].copy_from_slice(&[
-                    g - t.min_accel,
-                    t.max_accel,
-                    0.0,
-                    0.0,
-                    g,
-                    t.tan_tilt * g,
-                    0.0,
-                    0.0,
-                ]);
+                self.b[1..].copy_from_slice(&thrust_rows_b(&t));
                 self.a_values[TILT_ENTRY] = -t.tan_tilt;
             }
             (None, None) => {}

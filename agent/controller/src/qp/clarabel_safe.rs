@@ -3,7 +3,7 @@
 //! takes boxes and balls; this one also takes a quadrotor's whole thrust set (two second-order
 //! cones).
 
-use super::clarabel_qp::solve_updated;
+use super::clarabel_qp::{solve_updated, thrust_rows_b};
 use super::safe::{SafeProblem, SafeSolution, MAX_SAFETY};
 use alloc::vec;
 use alloc::vec::Vec;
@@ -87,7 +87,7 @@ fn bound_rows<const D: usize>(limit: Option<&InputLimit<D>>) -> BoundRows {
             }
         }
         Some(InputLimit::Thrust(t)) => {
-            let (g, z) = (t.gravity, D - 1);
+            let z = D - 1;
             BoundRows {
                 cones: vec![
                     NonnegativeConeT(1),
@@ -104,16 +104,7 @@ fn bound_rows<const D: usize>(limit: Option<&InputLimit<D>>) -> BoundRows {
                     axis(0, -1.0),
                     axis(1, -1.0),
                 ],
-                b: vec![
-                    g - t.min_accel,
-                    t.max_accel,
-                    0.0,
-                    0.0,
-                    g,
-                    t.tan_tilt * g,
-                    0.0,
-                    0.0,
-                ],
+                b: thrust_rows_b(t).to_vec(),
             }
         }
     }
