@@ -20,7 +20,7 @@ use swarm_types::{InputLimit, Vector};
 /// the same (tested on 40 000 random instances): on the cone AlmostSolved counts as solved.
 const TOL_CONE: f64 = 1e-10;
 
-fn settings(shape: Option<LimitKind>) -> DefaultSettings<f64> {
+pub(super) fn settings(shape: Option<LimitKind>) -> DefaultSettings<f64> {
     let cone = matches!(shape, Some(LimitKind::Norm | LimitKind::Thrust));
     let tol = if cone { TOL_CONE } else { 1e-12 };
     DefaultSettings {

@@ -3,14 +3,15 @@
 //! takes boxes and balls; this one also takes a quadrotor's whole thrust set (two second-order
 //! cones).
 
-use super::clarabel_qp::{solve_updated, thrust_rows_b};
+// The paper's Clarabel settings: they agree with the exact solver to 1e-6 here too (at 1e-9 they
+// do not, and are no faster).
+use super::clarabel_qp::{settings, solve_updated, thrust_rows_b};
 use super::safe::{SafeProblem, SafeSolution, MAX_SAFETY};
 use alloc::vec;
 use alloc::vec::Vec;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus,
-    SupportedConeT,
+    DefaultSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus, SupportedConeT,
 };
 use swarm_types::bounds::LimitKind;
 use swarm_types::messages::QpStatus;
@@ -19,25 +20,6 @@ use swarm_types::{InputLimit, Vector};
 /// How many safety half-spaces each of a robot's solvers has room for: a problem goes to the
 /// smallest that holds it, since every row costs Clarabel time even when it is `0 >= -1`.
 const CAPACITIES: [usize; 5] = [0, 4, 8, 16, MAX_SAFETY];
-
-/// Tolerances as the paper's Clarabel QP takes them on a cone (1e-12 is out of reach there),
-/// tight enough on the polyhedral part to agree with the exact solver to 1e-6 (at 1e-9 it
-/// does not, and is no faster).
-fn settings(shape: Option<LimitKind>) -> DefaultSettings<f64> {
-    let cone = matches!(shape, Some(LimitKind::Norm | LimitKind::Thrust));
-    let tol = if cone { 1e-10 } else { 1e-12 };
-    DefaultSettings {
-        verbose: false,
-        presolve_enable: false, // updates need the structure untouched
-        input_sparse_dropzeros: false,
-        tol_gap_abs: tol,
-        tol_gap_rel: tol,
-        tol_feas: tol,
-        tol_ktratio: 1e-10,
-        max_step_fraction: 0.9,
-        ..DefaultSettings::default()
-    }
-}
 
 /// The bound rows after the polyhedral ones, in `s = b - A x` form with `x = (q, slack)`: how
 /// many, their cones, and each row's entries on `q` (column, value) with its `b` for a limit of
