@@ -399,16 +399,21 @@ fn require_safe_passes_a_safe_run_and_needs_a_radius() {
     );
 }
 
-#[test]
-fn case_iii_squeezes_through_a_gap_narrower_than_itself_and_recovers() {
-    let out = run(&shipped("gap-case-iii.toml"));
-    let s = &out.summary;
-    let safety = &s.safety;
+/// No tick with two robots inside two radii or a robot inside its radius of an obstacle.
+fn assert_never_inside_a_radius(safety: &swarm_world::recorder::SafetySummary) {
     assert_eq!(
         (safety.violation_ticks, safety.obstacle_violation_ticks),
         (0, 0),
         "{safety:?}"
     );
+}
+
+#[test]
+fn case_iii_squeezes_through_a_gap_narrower_than_itself_and_recovers() {
+    let out = run(&shipped("gap-case-iii.toml"));
+    let s = &out.summary;
+    let safety = &s.safety;
+    assert_never_inside_a_radius(safety);
     // The outer followers gave way: their straight paths cross the discs, and they passed
     // beside them, between one and two and a half radii from them.
     let nearest = safety.min_obstacle_distance.expect("discs");
@@ -486,11 +491,7 @@ fn sixty_four_quadrotors_fly_through_a_forest_and_close_the_formation_behind_it(
     let out = run(&forest);
     let s = &out.summary;
     let safety = &s.safety;
-    assert_eq!(
-        (safety.violation_ticks, safety.obstacle_violation_ticks),
-        (0, 0),
-        "{safety:?}"
-    );
+    assert_never_inside_a_radius(safety);
     let radius = forest.safety.expect("[safety]").agent_radius;
     assert!(safety.min_obstacle_distance.expect("trunks") >= radius);
     // Followers gave way around the trunks (tens of centimetres off their places), but the

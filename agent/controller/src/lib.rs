@@ -64,7 +64,6 @@ impl core::fmt::Display for ControllerError {
                 write!(f, "agent {id}: cannot set up the Clarabel QP solver")
             }
             ControllerError::Dimension { id, rule } => write!(f, "agent {id}: {rule}"),
-
             ControllerError::SolverNotBuilt { id } => write!(
                 f,
                 "agent {id}: controller.qp_solver = \"clarabel\", but this build has no Clarabel \

@@ -51,7 +51,8 @@ pub struct Filtered<const D: usize> {
     pub constraints: usize,
     /// How much of the reach-CBF half-space was given up.
     pub relaxation: f64,
-    /// No input in the limit met the half-spaces: the robot brakes.
+    /// No input in the limit met the half-spaces: the robot took the input that falls least
+    /// short of them, nearest braking (counted as braking).
     pub braked: bool,
     /// No barrier binds within the limit and no neighbour is to be passed: the robot's own QP
     /// (the paper's, without the filter) decides, and `input` is only `nominal` in the limit.

@@ -43,6 +43,7 @@ pub fn staleness(latency_s: f64, period_s: f64, actuation: Actuation) -> f64 {
 /// One agent's command staleness over the run: its accepted commands' control-loop latency and
 /// the staleness of the command in force (misses included) at each quantile, its missed ticks
 /// and the longest run of them.
+#[derive(Clone, Copy)]
 struct Staleness {
     latency_s: [f64; 3],
     staleness_s: [f64; 3],
@@ -113,12 +114,22 @@ impl MarginReport {
         let actuation = scenario.simulation.actuation;
         let delta_safe = scenario.sensing.delta_safe;
         let runs = miss_runs(misses);
+        // Every robot's once: the followers' margins read theirs, the collision barrier (every
+        // robot's, leaders' too) the stalest.
+        let stale: std::collections::BTreeMap<u32, Staleness> = scenario
+            .agents
+            .iter()
+            .map(|a| (a.id, staleness_of(a.id, set, &runs, period_s, actuation)))
+            .collect();
         let mut exceeded: [Vec<u32>; 3] = Default::default();
         let agents = summary
             .followers
             .iter()
             .map(|f| {
-                let s = staleness_of(f.id, set, &runs, period_s, actuation);
+                let s = stale
+                    .get(&f.id)
+                    .copied()
+                    .unwrap_or_else(|| staleness_of(f.id, set, &runs, period_s, actuation));
                 let need_m = s.staleness_s.map(|s| f.max_reference_speed * s);
                 for (k, need) in need_m.iter().enumerate() {
                     if *need > delta_safe {
@@ -138,10 +149,8 @@ impl MarginReport {
             })
             .collect();
         let collision = scenario.safety.map(|spec| {
-            // The stalest command of any robot: a barrier is every robot's, leaders' too.
             let mut stalest = [0.0f64; 3];
-            for a in &scenario.agents {
-                let s = staleness_of(a.id, set, &runs, period_s, actuation);
+            for s in stale.values() {
                 for (w, v) in stalest.iter_mut().zip(s.staleness_s) {
                     *w = w.max(v);
                 }

@@ -176,11 +176,12 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
     if spec.safety || spec.obstacles > 0 {
         t += &obstacles::safety_table();
         t.push('\n');
+        if spec.obstacles > 0 {
+            t += &obstacles::place(&swarm, spec.obstacles, &mut rng)?;
+        }
+        // The tables added pass the same validation.
+        Scenario::from_toml(&t, "generated scenario")?;
     }
-    if spec.obstacles > 0 {
-        t += &obstacles::place(&swarm, spec.obstacles, &mut rng)?;
-    }
-    Scenario::from_toml(&t, "generated scenario")?;
     Ok(t)
 }
 
