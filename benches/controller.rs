@@ -99,13 +99,17 @@ fn qp_solve(c: &mut Criterion) {
 /// 0.5-0.9 m, closing at 1 m/s, with the reach-CBF half-space and the ball `|u| <= 2` (inside
 /// it, on it), or the box; every neighbour's half-space is in the QP.
 fn safe_qp(c: &mut Criterion) {
-    let filter = SafetyFilter::new(SafetySpec {
-        agent_radius: 0.15,
-        braking_accel: 1.5,
-        gamma: 1.0,
-        relaxation_weight: 1.0e3,
-        margin: None,
-    });
+    let limit = Some(InputLimit::Norm { radius: 2.0 });
+    let filter = SafetyFilter::new(
+        SafetySpec {
+            agent_radius: 0.15,
+            braking_accel: 1.5,
+            gamma: 1.0,
+            relaxation_weight: 1.0e3,
+            margin: None,
+        },
+        limit.map(|l: InputLimit<2>| l.largest_norm()),
+    );
     let mut group = c.benchmark_group("safe_qp");
     for k in [0usize, 4, 8, 32] {
         let mut m = Measurement {
@@ -123,7 +127,6 @@ fn safe_qp(c: &mut Criterion) {
             normal: Vec2::new(1.0, 0.2),
             offset: 0.5,
         };
-        let limit = Some(InputLimit::Norm { radius: 2.0 });
         let identity = nalgebra::Matrix2::identity();
         let problem = filter.problem(&m, &identity, Vec2::new(1.0, 0.5), Some(reach), limit);
         group.bench_function(format!("exact/{k}"), |b| {

@@ -136,7 +136,7 @@ where
             sightings: [None; 2],
             safety: match config.safety {
                 Some(spec) => Some((
-                    SafetyFilter::new(spec),
+                    SafetyFilter::new(spec, config.bounds.map(|b| b.narrow::<D>().largest_norm())),
                     SafeQp::new(
                         f.controller.qp_solver,
                         config.bounds.map(|b| b.narrow::<D>()),

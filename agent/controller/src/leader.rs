@@ -40,7 +40,7 @@ impl<const D: usize> LeaderController<D> {
             config: leader.clone(),
             safety: match config.safety {
                 Some(spec) => Some((
-                    SafetyFilter::new(spec),
+                    SafetyFilter::new(spec, bounds.map(|b| b.largest_norm())),
                     SafeQp::new(QpSolverKind::Projection, bounds, config.id)?,
                 )),
                 None => None,

@@ -40,6 +40,8 @@ use swarm_types::{InputLimit, Vector};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SafetyFilter {
     spec: SafetySpec,
+    /// The far tests for the limit the filter was made for, on the identity input map.
+    far: Option<(f64, FarTests)>,
 }
 
 /// What the filter made of an input.
@@ -60,8 +62,29 @@ pub struct Filtered<const D: usize> {
 }
 
 impl SafetyFilter {
-    pub fn new(spec: SafetySpec) -> SafetyFilter {
-        SafetyFilter { spec }
+    /// The filter of a robot whose inputs all have norm at most `largest_input`
+    /// ([`InputLimit::largest_norm`]; `None` without a limit).
+    pub fn new(spec: SafetySpec, largest_input: Option<f64>) -> SafetyFilter {
+        SafetyFilter {
+            spec,
+            far: largest_input.and_then(|l| Some((l, FarTests::new(&spec, l)?))),
+        }
+    }
+
+    /// The far tests for `limit` through the input map `map`: cached for the identity map,
+    /// else through the bound `|map^T n| <= |map|_F |n|`.
+    fn far_tests<const D: usize>(
+        &self,
+        map: &SMatrix<f64, D, D>,
+        limit: Option<InputLimit<D>>,
+    ) -> Option<FarTests> {
+        let largest = limit?.largest_norm();
+        let identity = *map == SMatrix::<f64, D, D>::identity();
+        match self.far {
+            Some((cached, tests)) if identity && cached == largest => Some(tests),
+            _ if identity => FarTests::new(&self.spec, largest),
+            _ => FarTests::new(&self.spec, largest * map.norm()),
+        }
     }
 
     /// Robot `i`'s share of the barrier with a neighbour at `relative_position = p_j - p_i`
@@ -115,6 +138,20 @@ impl SafetyFilter {
         reach: Option<HalfSpace<D>>,
         limit: Option<InputLimit<D>>,
     ) -> SafeProblem<D> {
+        let far = self.far_tests(map, limit);
+        self.problem_with(m, map, nominal, (reach, limit), far)
+    }
+
+    /// [`SafetyFilter::problem`], passing over what `far` says the limit meets (`None`: each
+    /// half-space tested in full).
+    fn problem_with<const D: usize>(
+        &self,
+        m: &Measurement,
+        map: &SMatrix<f64, D, D>,
+        nominal: Vector<D>,
+        (reach, limit): (Option<HalfSpace<D>>, Option<InputLimit<D>>),
+        far: Option<FarTests>,
+    ) -> SafeProblem<D> {
         let mut p = SafeProblem::new(nominal, limit);
         p.reach = reach;
         p.relaxation_weight = self.spec.relaxation_weight;
@@ -134,22 +171,30 @@ impl SafetyFilter {
         };
         let velocity = from_wire::<D>(&m.own_velocity);
         let obstacles = (m.obstacle_count as usize).min(m.obstacles.len());
+        let speed_squared = velocity.norm_squared();
         for o in &m.obstacles[..obstacles] {
-            add(
-                &mut p,
-                self.obstacle_half_space::<D>(from_wire(o), velocity),
-            );
+            let towards = from_wire::<D>(o);
+            if far.is_some_and(|f| f.obstacle.implied(towards.norm_squared(), speed_squared)) {
+                continue;
+            }
+            add(&mut p, self.obstacle_half_space::<D>(towards, velocity));
         }
         let count = (m.neighbour_count as usize).min(m.neighbours.len());
         for n in &m.neighbours[..count] {
             if p.safety_len == MAX_SAFETY {
                 break;
             }
-            let h = self.pair_half_space::<D>(
-                from_wire(&n.relative_position),
-                from_wire(&n.relative_velocity),
+            let (towards, relative) = (
+                from_wire::<D>(&n.relative_position),
+                from_wire::<D>(&n.relative_velocity),
             );
-            add(&mut p, h);
+            if far.is_some_and(|f| {
+                f.pair
+                    .implied(towards.norm_squared(), relative.norm_squared())
+            }) {
+                continue;
+            }
+            add(&mut p, self.pair_half_space::<D>(towards, relative));
         }
         p
     }
@@ -215,6 +260,7 @@ impl SafetyFilter {
     /// does not move out of the way; straight at it, to the right).
     pub fn keep_right<const D: usize>(&self, m: &Measurement) -> Vector<D> {
         let alpha = self.spec.braking_accel;
+        let inverse_alpha = 1.0 / alpha;
         let r = self.spec.agent_radius;
         let own: Vector<D> = from_wire(&m.own_velocity);
         let count = (m.neighbour_count as usize).min(m.neighbours.len());
@@ -234,6 +280,12 @@ impl SafetyFilter {
             .map(|o| (from_wire::<D>(o), -own, r, false));
         let mut most: Option<(f64, Vector<D>, bool)> = None;
         for (towards, relative, contact, robot) in neighbours.chain(walls) {
+            // Closing at most at `|relative|`: beyond `2 contact + |relative|^2 / alpha` it is
+            // outside the horizon, told without a square root (with round-off in hand).
+            let reach = (2.0 * contact + relative.norm_squared() * inverse_alpha) * (1.0 + 1e-9);
+            if towards.norm_squared() >= reach * reach {
+                continue;
+            }
             let distance = towards.norm();
             if distance == 0.0 {
                 continue;
@@ -311,6 +363,72 @@ impl SafetyFilter {
     }
 }
 
+/// Which barriers the limit already meets, told before the barrier's own square roots and
+/// divisions, so that a crowd of distant neighbours costs little. A half-space `n . q >= -s b`
+/// is dropped when `min over the limit of n . q >= -s b`; every admitted input has `|q| <= L`,
+/// so it is when `s b >= L |n|`, with `|n| = d` (the identity input map; `L` grown by the map's
+/// norm otherwise). Write `w = |dv|` and `root = sqrt(2 A gap)`: `h >= root - w`,
+/// `dp . dv >= -w d` and the tangential term is not negative, so
+/// `b >= d (gamma (root - w)^3 - A w / root)`. Take `gamma K0^3 = L / s` and
+/// `root >= w + K0 + D` with `D = A s w / (3 L)`: then `gamma (root - w)^3 >= L / s + A w / K0`
+/// (as `(K0 + D)^3 >= K0^3 + 3 K0^2 D`) and `A w / root <= A w / K0`, so `s b >= L d`. At rest
+/// this is the exact threshold.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FarTests {
+    pair: FarTest,
+    obstacle: FarTest,
+}
+
+impl FarTests {
+    fn new(spec: &SafetySpec, largest_input: f64) -> Option<FarTests> {
+        if !(largest_input > 0.0 && largest_input.is_finite()) {
+            return None;
+        }
+        let alpha = spec.braking_accel;
+        Some(FarTests {
+            pair: FarTest::new(
+                spec,
+                2.0 * spec.agent_radius,
+                2.0 * alpha,
+                0.5,
+                largest_input,
+            ),
+            obstacle: FarTest::new(spec, spec.agent_radius, alpha, 1.0, largest_input),
+        })
+    }
+}
+
+/// [`FarTests`] for one kind of barrier: `root >= grow w + k0` beyond `contact`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FarTest {
+    contact: f64,
+    /// `1 / 2 A`.
+    inverse_twice_braking: f64,
+    k0: f64,
+    /// `1 + A s / (3 L)`.
+    grow: f64,
+}
+
+impl FarTest {
+    fn new(spec: &SafetySpec, contact: f64, braking: f64, share: f64, largest: f64) -> FarTest {
+        FarTest {
+            contact: contact + spec.margin(),
+            inverse_twice_braking: 0.5 / braking,
+            k0: (largest / (share * spec.gamma)).cbrt(),
+            grow: 1.0 + braking * share / (3.0 * largest),
+        }
+    }
+
+    /// Whether the limit meets the barrier at squared distance `distance_squared` and squared
+    /// relative speed `speed_squared` for certain; false on NaN. One part in 1e9 is kept in
+    /// hand so that round-off never drops what the exact test keeps.
+    fn implied(&self, distance_squared: f64, speed_squared: f64) -> bool {
+        let root = self.grow * speed_squared.sqrt() + self.k0;
+        let beyond = (self.contact + root * root * self.inverse_twice_braking) * (1.0 + 1e-9);
+        distance_squared >= beyond * beyond
+    }
+}
+
 /// How the distance bends as the robot moves past what it avoids: about a point (another
 /// robot's centre: the distance grows with the tangential speed, `|dv_t|^2 / |dp|`), or not at
 /// all (an obstacle's face through its nearest point). A convex obstacle's distance bends
@@ -384,14 +502,17 @@ mod tests {
     use swarm_types::Vec2;
 
     fn filter() -> SafetyFilter {
-        SafetyFilter::new(SafetySpec {
-            agent_radius: 0.15,
-            braking_accel: 1.0,
-            gamma: 1.0,
-            relaxation_weight: 1.0e3,
-            // The barrier exactly at two radii, as the formulas below are worked out.
-            margin: Some(0.0),
-        })
+        SafetyFilter::new(
+            SafetySpec {
+                agent_radius: 0.15,
+                braking_accel: 1.0,
+                gamma: 1.0,
+                relaxation_weight: 1.0e3,
+                // The barrier exactly at two radii, as the formulas below are worked out.
+                margin: Some(0.0),
+            },
+            None,
+        )
     }
 
     /// Two robots closing head on: braking at the last moment the barrier allows, each at
@@ -415,6 +536,75 @@ mod tests {
         let limit = InputLimit::Norm { radius: 1.0 };
         let lowest = limit.support(-h.normal, Vec2::zeros());
         assert!(h.normal.dot(&lowest) >= h.offset, "{h:?}");
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(3000))]
+
+        /// What the far tests pass over is what the full test drops: the same problem with and
+        /// without them, for robots and obstacles at any distance and speed, each kind of
+        /// limit, in the plane through a differential drive's input map and in space.
+        #[test]
+        fn the_far_tests_drop_only_what_the_limit_already_meets(
+            seed in proptest::collection::vec((-4.0f64..4.0, -4.0f64..4.0, -2.0f64..2.0), 12),
+            speed in (-2.0f64..2.0, -2.0f64..2.0, -1.0f64..1.0),
+            scale in 0.02f64..1.5,
+            radius in 0.3f64..4.0,
+            shape in 0usize..3,
+            heading in -3.2f64..3.2,
+        ) {
+            let f = filter();
+            let mut m = Measurement {
+                neighbour_count: 8,
+                obstacle_count: 4,
+                own_velocity: [speed.0, speed.1, speed.2],
+                ..Measurement::default()
+            };
+            for (k, &(x, y, z)) in seed.iter().enumerate() {
+                let at = [x * scale, y * scale, z * scale];
+                if k < 8 {
+                    m.neighbours[k].relative_position = at;
+                    m.neighbours[k].relative_velocity = [y - z, x, 0.5 * z];
+                } else {
+                    m.obstacles[k - 8] = at;
+                }
+            }
+            let nominal2 = nalgebra::Vector2::new(speed.1, speed.0);
+            let limit2 = match shape {
+                0 => InputLimit::Norm { radius },
+                1 => InputLimit::Box(swarm_types::bounds::InputBox::symmetric(
+                    nalgebra::Vector2::new(radius, 0.5 * radius),
+                )),
+                _ => InputLimit::Norm { radius: 0.5 * radius },
+            };
+            let drive = crate::input_map::input_map(
+                swarm_types::config::DynamicsKind::DifferentialDrive, heading, speed.0, 0.05,
+            );
+            for map in [nalgebra::Matrix2::identity(), drive] {
+                let far = f.far_tests(&map, Some(limit2));
+                let fast = f.problem_with(&m, &map, nominal2, (None, Some(limit2)), far);
+                let full = f.problem_with(&m, &map, nominal2, (None, Some(limit2)), None);
+                proptest::prop_assert_eq!(fast, full);
+            }
+            let limit3 = InputLimit::<3>::Norm { radius };
+            let nominal3 = nalgebra::Vector3::new(speed.1, speed.0, speed.2);
+            let identity3 = nalgebra::Matrix3::identity();
+            let far = f.far_tests(&identity3, Some(limit3));
+            let fast = f.problem_with(&m, &identity3, nominal3, (None, Some(limit3)), far);
+            let full = f.problem_with(&m, &identity3, nominal3, (None, Some(limit3)), None);
+            proptest::prop_assert_eq!(fast, full);
+        }
+    }
+
+    /// The far tests must pass over most of a calm lattice, or they cost without saving: at
+    /// rest, a neighbour 1 m away with the limit 1.5 (the exact threshold, 0.83 m, is met).
+    #[test]
+    fn a_neighbour_a_spacing_away_at_rest_is_passed_over() {
+        let f = filter();
+        let tests = FarTests::new(&f.spec, 1.5).unwrap();
+        assert!(tests.pair.implied(1.0, 0.0));
+        assert!(!tests.pair.implied(0.8 * 0.8, 0.0));
+        assert!(!tests.pair.implied(f64::NAN, 0.0));
     }
 
     #[test]
