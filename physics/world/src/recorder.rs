@@ -345,13 +345,14 @@ impl Recorder {
         let s = &mut self.summary;
         s.max_formation_error = s.max_formation_error.max(fe_mean);
         s.max_agent_formation_error = s.max_agent_formation_error.max(fe_max);
-        self.track_links(t, &frame.bodies);
+        // Once per body: a differential drive's velocity costs a sine and a cosine.
+        for (v, b) in self.velocities.iter_mut().zip(&frame.bodies) {
+            *v = b.velocity();
+        }
+        self.track_links(t);
         if let Some(cmds) = commands {
             self.count_commands(cmds);
             self.safety.count_commands(cmds);
-        }
-        for (v, b) in self.velocities.iter_mut().zip(&frame.bodies) {
-            *v = b.velocity();
         }
         let state = (self.positions.as_slice(), self.velocities.as_slice());
         self.safety.observe(t, &self.ids, state, &self.edges);
@@ -449,7 +450,7 @@ impl Recorder {
         }
     }
 
-    fn track_links(&mut self, t: f64, bodies: &[BodyState]) {
+    fn track_links(&mut self, t: f64) {
         let range = self.geometry.range();
         for (k, &(f, refs)) in self.references.iter().enumerate() {
             for (r, &j) in refs.iter().enumerate() {
@@ -457,7 +458,7 @@ impl Recorder {
                 let d = offset.norm();
                 if d > 0.0 {
                     // The link's length changes at the relative velocity along it.
-                    let rate = (bodies[j].velocity() - bodies[f].velocity()).dot(&offset) / d;
+                    let rate = (self.velocities[j] - self.velocities[f]).dot(&offset) / d;
                     let c = &mut self.summary.followers[k];
                     c.max_reference_speed = c.max_reference_speed.max(rate.abs());
                 }

@@ -170,24 +170,38 @@ impl SafetyTracker {
         (positions, velocities): (&[Vec3], &[Vec3]),
         edges: &[(usize, usize)],
     ) {
+        // Squared distances along the edges, one square root per robot after: the order of
+        // `min` does not change under the (monotone) root, nor does a closing speed's
+        // comparison under squaring when both sides are positive.
         self.nearest.fill(f64::INFINITY);
         let mut closest = f64::INFINITY;
         let mut pair = (0, 0);
-        let mut closing = self.summary.max_closing_speed;
+        let mut fastest = self.summary.max_closing_speed;
+        let mut fastest_squared = fastest * fastest;
+        let mut fastest_edge = None;
         for &(i, j) in edges {
             let dp = positions[i] - positions[j];
-            let d = dp.norm();
-            self.nearest[i] = self.nearest[i].min(d);
-            self.nearest[j] = self.nearest[j].min(d);
-            if d < closest {
-                closest = d;
+            let d2 = dp.norm_squared();
+            self.nearest[i] = self.nearest[i].min(d2);
+            self.nearest[j] = self.nearest[j].min(d2);
+            if d2 < closest {
+                closest = d2;
                 pair = (i, j);
             }
-            if d > 0.0 {
-                closing = closing.max(-dp.dot(&(velocities[i] - velocities[j])) / d);
+            let approach = -dp.dot(&(velocities[i] - velocities[j]));
+            if d2 > 0.0 && approach > 0.0 && approach * approach > fastest_squared * d2 {
+                fastest_squared = approach * approach / d2;
+                fastest_edge = Some(approach / d2.sqrt());
             }
         }
-        self.summary.max_closing_speed = closing;
+        if let Some(speed) = fastest_edge {
+            fastest = fastest.max(speed);
+        }
+        self.summary.max_closing_speed = fastest;
+        for d in &mut self.nearest {
+            *d = d.sqrt();
+        }
+        let closest = closest.sqrt();
         let s = &mut self.summary;
         if closest.is_finite() && s.min_distance.is_none_or(|m| closest < m) {
             s.min_distance = Some(closest);
