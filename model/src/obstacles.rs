@@ -132,6 +132,10 @@ impl ObstacleGrid {
 
     /// Indices of the obstacles that may lie within `reach` of `p` (a superset), ascending.
     pub fn near(&self, p: Vec3) -> &[u32] {
+        // Most swarms have no obstacles: no hash to compute for them on every sensing.
+        if self.indices.is_empty() {
+            return &[];
+        }
         let key = (
             (p.x / self.cell).floor() as i64,
             (p.y / self.cell).floor() as i64,
