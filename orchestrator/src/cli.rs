@@ -42,6 +42,9 @@ pub enum Command {
     /// Make a run's link keys beforehand: a file for the physics host and one per remote
     /// agent process, to hand to the host that serves it (then `run --link-keys DIR`).
     LinkKeys(LinkKeysArgs),
+    /// Run a scenario over a grid (or random draws) of field values, in process on the
+    /// machine's cores: sweep.csv (one row per run, failed runs with their error) and sweep.png.
+    Sweep(SweepArgs),
     /// Check a scenario against every rule and print its reference assignment.
     Validate {
         /// Scenario TOML file.
@@ -122,6 +125,37 @@ pub struct SimArgs {
     /// `[safety]` radius on any tick (the scenario must have `[safety]`).
     #[arg(long)]
     pub require_safe: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    /// Scenario TOML file; default: the paper's case (iii), embedded. Leave it out too when
+    /// sweeping generated swarms (`--set generate.agents=16,64 --set seed=1..20`).
+    pub scenario: Option<PathBuf>,
+    /// FIELD=VALUES, repeatable: a dotted field of the scenario (`sensing.eta`,
+    /// `agents.3.dynamics`) or of the generator (`generate.agents`, `seed`), and its values:
+    /// `from:to:points` (evenly spaced, ends included), `from..to` (every integer), or `a,b,c`.
+    #[arg(long = "set", value_name = "FIELD=VALUES", required = true)]
+    pub set: Vec<String>,
+    /// Runs at once (default: the machine's cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// This many random draws instead of the grid: uniform in from:to, one of from..to or of
+    /// a list.
+    #[arg(long)]
+    pub draws: Option<usize>,
+    /// The draws' seed: the same seed, the same runs.
+    #[arg(long, default_value_t = 1)]
+    pub draw_seed: u64,
+    /// The figure sweep.png shows (a column of sweep.csv).
+    #[arg(long, default_value = "final.formation_error_mean")]
+    pub plot: String,
+    /// Output folder; default: out/sweep-<scenario name>.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No progress or summary on the terminal.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 #[derive(clap::Args, Debug, Clone)]

@@ -18,4 +18,5 @@ pub mod replay;
 pub mod runner;
 pub mod sim;
 pub mod swarms;
+pub mod sweep;
 pub mod units;

@@ -19,6 +19,7 @@ fn main() -> ExitCode {
         Some(Command::Replay(args)) => commands::replay::run(args),
         Some(Command::Agents(args)) => commands::agents::run(args),
         Some(Command::LinkKeys(args)) => commands::link_keys::run(args),
+        Some(Command::Sweep(args)) => commands::sweep::run(args),
         Some(Command::Validate { scenario }) => commands::validate::run(scenario),
     };
     // A run's results are its files: a closed or full terminal does not fail it. `validate`'s

@@ -6,3 +6,4 @@ pub mod latency;
 pub(crate) mod margin;
 pub(crate) mod misses;
 pub mod plots;
+pub mod sweep_plot;

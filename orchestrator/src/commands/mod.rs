@@ -6,6 +6,7 @@ pub mod replay;
 pub mod run;
 pub mod sim;
 pub mod soak;
+pub mod sweep;
 pub mod validate;
 
 use anyhow::Result;

@@ -1,0 +1,204 @@
+//! `orchestrator sweep` end to end: each row is the `sim` of its scenario, the rows do not
+//! depend on how many runs go at once, a refused value is a row, a field no scenario has
+//! refuses the sweep, random draws repeat with their seed.
+
+use integration_tests::{orchestrator, scratch, with_duration};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// sweep.csv as rows of (column, cell); cells may be quoted and span lines.
+fn read_sweep(dir: &Path) -> Vec<BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(dir.join("sweep.csv")).expect("sweep.csv");
+    let mut records: Vec<Vec<String>> = Vec::new();
+    let (mut record, mut cell, mut quoted) = (Vec::new(), String::new(), false);
+    let mut chars = text.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                chars.next();
+                cell.push('"');
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => record.push(std::mem::take(&mut cell)),
+            ('\n', false) => {
+                record.push(std::mem::take(&mut cell));
+                records.push(std::mem::take(&mut record));
+            }
+            (c, _) => cell.push(c),
+        }
+    }
+    let header = records.remove(0);
+    records
+        .into_iter()
+        .map(|r| header.iter().cloned().zip(r).collect())
+        .collect()
+}
+
+fn sweep(args: &[&str], out: &Path) -> std::process::Output {
+    orchestrator()
+        .arg("sweep")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .arg("-q")
+        .output()
+        .expect("run orchestrator sweep")
+}
+
+#[test]
+fn each_row_is_the_sim_of_its_scenario() {
+    let dir = scratch("sweep-equals-sim");
+    let out = sweep(
+        &[
+            "--set",
+            "sensing.eta=1.3,1.45",
+            "--set",
+            "simulation.duration=4",
+            "--jobs",
+            "2",
+        ],
+        &dir.join("sweep"),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = read_sweep(&dir.join("sweep"));
+    assert_eq!(rows.len(), 2);
+    assert!(dir.join("sweep/sweep.png").is_file());
+    // The second run by hand: the embedded case (iii) with eta 1.45 for 4 s.
+    let mut table: toml::Table = with_duration("paper-case-iii.toml", 4.0).parse().unwrap();
+    table["sensing"]
+        .as_table_mut()
+        .unwrap()
+        .insert("eta".into(), toml::Value::Float(1.45));
+    let file = dir.join("eta.toml");
+    std::fs::write(&file, toml::to_string(&table).unwrap()).unwrap();
+    let sim = orchestrator()
+        .args(["sim", "--no-plots", "-q", "--out"])
+        .arg(dir.join("sim"))
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sim/report.json")).unwrap())
+            .unwrap();
+    let row = &rows[1];
+    assert_eq!(row["sensing.eta"], "1.45");
+    assert_eq!(row["status"], "ok");
+    for (column, value) in [
+        (
+            "final.formation_error_mean",
+            &report["final"]["formation_error_mean"],
+        ),
+        ("min_log10_det_bff", &report["min_log10_det_bff"]),
+        ("qp.solves", &report["qp"]["solves"]),
+        ("completion.ticks", &report["completion"]["ticks"]),
+    ] {
+        assert_eq!(row[column], value.to_string(), "{column}");
+    }
+}
+
+#[test]
+fn the_rows_do_not_depend_on_how_many_runs_go_at_once() {
+    let dir = scratch("sweep-jobs");
+    let args = [
+        "--set",
+        "seed=1..3",
+        "--set",
+        "generate.agents=16",
+        "--set",
+        "simulation.duration=3",
+    ];
+    let mut tables = Vec::new();
+    for jobs in ["1", "3"] {
+        let out = sweep(&[&args[..], &["--jobs", jobs]].concat(), &dir.join(jobs));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mut rows = read_sweep(&dir.join(jobs));
+        for r in &mut rows {
+            r.remove("wall_time_s");
+        }
+        tables.push(rows);
+    }
+    assert_eq!(tables[0].len(), 3);
+    assert!(tables[0].iter().all(|r| r["status"] == "ok"));
+    // Different seeds, different swarms; the same seed, the same figures.
+    assert_ne!(
+        tables[0][0]["final.formation_error_mean"],
+        tables[0][1]["final.formation_error_mean"]
+    );
+    assert_eq!(tables[0], tables[1]);
+}
+
+#[test]
+fn a_refused_value_is_a_row_and_a_missing_field_refuses_the_sweep() {
+    let dir = scratch("sweep-faults");
+    let out = sweep(
+        &[
+            "--set",
+            "sensing.eta=-1,1.4",
+            "--set",
+            "simulation.duration=2",
+        ],
+        &dir.join("refused"),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = read_sweep(&dir.join("refused"));
+    assert_eq!(rows[0]["status"], "failed");
+    assert!(
+        rows[0]["error"].contains("sensing.eta = -1"),
+        "{}",
+        rows[0]["error"]
+    );
+    assert_eq!(rows[1]["status"], "ok");
+
+    let out = sweep(&["--set", "sensing.etta=1.4"], &dir.join("typo"));
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("unknown field `etta`"), "{stderr}");
+    assert!(!dir.join("typo/sweep.csv").exists());
+
+    // Random draws: in their ranges, the same with the same seed.
+    let draws = [
+        "--set",
+        "sensing.eta=1.3:1.5:2",
+        "--set",
+        "simulation.duration=1..2",
+    ];
+    let mut seen = Vec::new();
+    for k in ["a", "b"] {
+        let args = [&draws[..], &["--draws", "3", "--draw-seed", "5"]].concat();
+        let out = sweep(&args, &dir.join(k));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let rows = read_sweep(&dir.join(k));
+        let values: Vec<(String, String)> = rows
+            .iter()
+            .map(|r| (r["sensing.eta"].clone(), r["simulation.duration"].clone()))
+            .collect();
+        for (eta, duration) in &values {
+            let eta: f64 = eta.parse().unwrap();
+            assert!((1.3..=1.5).contains(&eta), "{eta}");
+            assert!(duration == "1" || duration == "2", "{duration}");
+        }
+        seen.push(values);
+    }
+    assert_eq!(seen[0], seen[1]);
+}
