@@ -90,6 +90,28 @@ print(f"| sim{where}, 1024 agents at 1 kHz, collision avoidance on | {on['wall_t
 PY
 done
 
+# Parameter sweeps: 20 runs of case (iii) (embedded, 30 s each) with one job, then with one per
+# core, back to back; the sum of the runs' own sim times beside it (the sweep's overhead).
+for jobs in 1 2; do
+  start=$(date +%s.%N)
+  "$bin" sweep --set sensing.eta=1.2:1.6:10 --set reach_cbf.gamma_deg=10,20 --jobs "$jobs" \
+    --out "$work/sweep-$jobs" -q >/dev/null
+  end=$(date +%s.%N)
+  echo "$start $end" > "$work/sweep-$jobs/wall"
+done
+python3 - "$work/sweep-1" "$work/sweep-2" <<'PY'
+import csv, sys
+def read(d):
+    rows = list(csv.DictReader(open(f"{d}/sweep.csv")))
+    start, end = map(float, open(f"{d}/wall").read().split())
+    return rows, end - start
+(one, w1), (two, w2) = read(sys.argv[1]), read(sys.argv[2])
+sims = sum(float(r["wall_time_s"]) for r in one)
+print(f"| sweep of case (iii), 20 runs of 30 simulated s: 1 job, 2 jobs | {len(one) / w1:.1f} runs/s, "
+      f"{len(two) / w2:.1f} runs/s ({w1 / w2:.2f}x) | the runs' own sim time, 1 job: {sims:.1f} s of {w1:.1f} s "
+      f"| `orchestrator sweep --set sensing.eta=1.2:1.6:10 --set reach_cbf.gamma_deg=10,20 --jobs 2` |")
+PY
+
 # Processes at 1 kHz, 8 agents (case iii), each QP variant, beside the floor of the same run.
 "$bin" bench scenarios/paper-case-iii.toml --duration-s "$bench_s" --out "$work/bench" >/dev/null 2>&1
 python3 - "$work/bench/bench.json" "$bench_s" <<'PY'
