@@ -117,6 +117,7 @@ fn simulate_with_progress(
             flight,
             csv: Some(csv_path.to_path_buf()),
             placement: sim::RecorderPlacement::Auto,
+            velocities: false,
         },
         |fraction| {
             // Long runs show progress: in place on a terminal, every 5 s in a log.

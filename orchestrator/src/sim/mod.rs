@@ -76,6 +76,9 @@ pub struct SimulationOutput {
     pub series: TimeSeries,
     /// Why the streamed file is incomplete, if it is.
     pub csv_error: Option<CsvError>,
+    /// Each row's velocities (agent after agent, the scenario's components), when
+    /// [`SimRecording::velocities`] asked for them.
+    pub velocities: Vec<Vec<f64>>,
     /// Wall-clock time of the loop.
     pub elapsed: Duration,
     /// How the flight recording went, when there was one.
@@ -104,6 +107,8 @@ pub struct SimRecording {
     /// [`SimulationOutput::series`] holds only the rows the plots need).
     pub csv: Option<PathBuf>,
     pub placement: RecorderPlacement,
+    /// Keep every agent's velocity at each row of the time series.
+    pub velocities: bool,
 }
 
 /// [`simulate`] with the controllers `factory` builds, recording as `recording` says.
@@ -119,8 +124,9 @@ pub fn simulate_recorded(
         flight,
         csv,
         placement,
+        velocities,
     } = recording;
-    let mut recording = SimSink::new(scenario, flight, csv, placement);
+    let mut recording = SimSink::new(scenario, flight, csv, (placement, velocities));
     let steps = scenario.steps();
     let report_every = (steps / 100).max(1);
     let start = Instant::now();
@@ -135,6 +141,7 @@ pub fn simulate_recorded(
     Ok(SimulationOutput {
         summary: recorded.summary,
         series: recorded.series,
+        velocities: recorded.velocities,
         csv_error: recorded.csv_error,
         // The loop and, on a thread, the recording's last frames.
         elapsed: start.elapsed(),

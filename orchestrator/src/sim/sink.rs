@@ -55,6 +55,7 @@ impl RecorderPlacement {
 pub(super) struct Recorded {
     pub summary: RunSummary,
     pub series: TimeSeries,
+    pub velocities: Vec<Vec<f64>>,
     pub csv_error: Option<CsvError>,
     pub flight: Option<(RecordingStats, Option<FlightError>)>,
 }
@@ -69,8 +70,18 @@ struct Recording {
 }
 
 impl Recording {
-    fn new(scenario: &Scenario, flight: Option<FlightRecorder>, csv: Option<PathBuf>) -> Self {
+    fn new(
+        scenario: &Scenario,
+        flight: Option<FlightRecorder>,
+        csv: Option<PathBuf>,
+        velocities: bool,
+    ) -> Self {
         let recorder = Recorder::new(scenario);
+        let recorder = if velocities {
+            recorder.keeping_velocities()
+        } else {
+            recorder
+        };
         let columns = recorder.columns().to_vec();
         let stream = csv.map(|path| {
             let thinned = Thinned::new(columns.clone(), plot_rows(columns.len()));
@@ -96,8 +107,9 @@ impl Recording {
         }
     }
 
-    fn finish(self) -> Recorded {
+    fn finish(mut self) -> Recorded {
         let flight = self.flight.map(FlightRecorder::finish);
+        let velocities = self.recorder.take_velocity_rows();
         let (summary, series) = self.recorder.finish();
         let (series, csv_error) = match self.stream {
             // The rows since the last flush, the final state's among them.
@@ -111,6 +123,7 @@ impl Recording {
         Recorded {
             summary,
             series,
+            velocities,
             csv_error,
             flight,
         }
@@ -185,10 +198,10 @@ impl SimSink {
         scenario: &Scenario,
         flight: Option<FlightRecorder>,
         csv: Option<PathBuf>,
-        placement: RecorderPlacement,
+        (placement, velocities): (RecorderPlacement, bool),
     ) -> SimSink {
         let agents = scenario.agents.len();
-        let recording = Box::new(Recording::new(scenario, flight, csv));
+        let recording = Box::new(Recording::new(scenario, flight, csv, velocities));
         // Without a thread (the system refused one) the recording runs inline.
         let recording = if placement.threaded(agents) {
             match RecorderThread::start(agents, recording) {
@@ -260,6 +273,7 @@ mod tests {
             flight: None,
             csv: Some(path.clone()),
             placement,
+            velocities: false,
         };
         let out = simulate_recorded(scenario, &PaperControllers, recording, |_| {}).unwrap();
         assert!(out.csv_error.is_none());

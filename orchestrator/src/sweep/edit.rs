@@ -84,7 +84,11 @@ pub fn set_generator(spec: &mut SwarmSpec, name: &str, value: &Scalar) -> Result
 /// `table` with `value` at the dotted `field`: table keys, and array positions from 0
 /// (`agents.3.dynamics`). A missing key is added (the scenario's own rules then judge it); a
 /// float field keeps its type when given a whole number.
-pub fn set_field(table: &mut toml::Table, field: &str, value: &Scalar) -> Result<(), SweepError> {
+pub fn set_field(
+    table: &mut toml::Table,
+    field: &str,
+    value: &toml::Value,
+) -> Result<(), SweepError> {
     let parts: Vec<&str> = field.split('.').collect();
     let mut root = toml::Value::Table(std::mem::take(table));
     let result = set_in(&mut root, &parts, 0, value, field);
@@ -98,7 +102,7 @@ fn set_in(
     node: &mut toml::Value,
     parts: &[&str],
     depth: usize,
-    value: &Scalar,
+    value: &toml::Value,
     field: &str,
 ) -> Result<(), SweepError> {
     let refuse = |rule: String| SweepError::Field {
@@ -144,9 +148,9 @@ fn set_in(
 }
 
 /// `value` in the type of what it replaces: a whole number written into a float stays a float.
-fn typed_like(old: Option<&toml::Value>, value: &Scalar) -> toml::Value {
+fn typed_like(old: Option<&toml::Value>, value: &toml::Value) -> toml::Value {
     match (old, value) {
-        (Some(toml::Value::Float(_)), Scalar::Integer(i)) => toml::Value::Float(*i as f64),
-        _ => value.to_toml(),
+        (Some(toml::Value::Float(_)), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
+        _ => value.clone(),
     }
 }

@@ -156,7 +156,7 @@ impl Sweep {
             RunFailure::Refused(format!("{origin}: {}", e.message()))
         })?;
         for (a, v) in scenario_fields {
-            edit::set_field(&mut table, &a.field, v)
+            edit::set_field(&mut table, &a.field, &v.to_toml())
                 .map_err(|e| RunFailure::NoSuchField(e.to_string()))?;
         }
         let text = toml::to_string(&table).map_err(|e| RunFailure::Refused(e.to_string()))?;

@@ -223,6 +223,9 @@ pub struct Recorder {
     components: usize,
     positions: Vec<Vec3>,
     velocities: Vec<Vec3>,
+    /// Every agent's velocity at each row (its components), when asked for
+    /// ([`Recorder::keeping_velocities`]): not a column of the time series.
+    velocity_rows: Option<Vec<Vec<f64>>>,
     edges: Vec<(usize, usize)>,
     /// Neighbours of each agent this tick.
     degree: Vec<u32>,
@@ -288,6 +291,7 @@ impl Recorder {
             components: scenario.dimension.components(),
             positions: vec![Vec3::zeros(); n],
             velocities: vec![Vec3::zeros(); n],
+            velocity_rows: None,
             edges: Vec::new(),
             degree: vec![0; n],
             limits: scenario.input_limits(),
@@ -386,6 +390,15 @@ impl Recorder {
                 row.extend_from_slice(&self.safety.nearest);
             }
             self.series.rows.push(row);
+            if let Some(rows) = self.velocity_rows.as_mut() {
+                let components = self.components;
+                rows.push(
+                    self.velocities
+                        .iter()
+                        .flat_map(|v| v.as_slice()[..components].to_vec())
+                        .collect(),
+                );
+            }
         }
         if commands.is_none() {
             let s = &mut self.summary;
@@ -514,6 +527,21 @@ impl Recorder {
     /// The latest `log10|det B_ff|` evaluated (the rigidity margin) and the smallest so far.
     pub fn rigidity_margin(&self) -> (f64, f64) {
         (self.last_log10_det, self.summary.min_log10_det_bff)
+    }
+
+    /// Also keeps every agent's velocity at each row, for [`Recorder::take_velocity_rows`].
+    pub fn keeping_velocities(mut self) -> Recorder {
+        self.velocity_rows = Some(Vec::new());
+        self
+    }
+
+    /// The velocities kept at each row so far (agent after agent, each in the scenario's
+    /// components); empty unless [`Recorder::keeping_velocities`].
+    pub fn take_velocity_rows(&mut self) -> Vec<Vec<f64>> {
+        self.velocity_rows
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
 
     /// Hands over the rows recorded so far, so a long run can stream them to disk instead of
