@@ -9,6 +9,7 @@ mod controller;
 mod convert;
 mod scenario;
 mod simulation;
+mod sweep;
 
 pyo3::create_exception!(
     swarm_formation,
@@ -24,6 +25,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulation::Simulation>()?;
     m.add_class::<controller::Controller>()?;
     m.add_function(wrap_pyfunction!(simulation::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_size, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_rows, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_run, m)?)?;
     Ok(())
 }
 

@@ -11,5 +11,6 @@ agent's controller, stepped on measurements you write.
 """
 
 from ._native import Controller, Scenario, ScenarioError, Simulation, simulate
+from .sweeps import sweep
 
-__all__ = ["Controller", "Scenario", "ScenarioError", "Simulation", "simulate"]
+__all__ = ["Controller", "Scenario", "ScenarioError", "Simulation", "simulate", "sweep"]

@@ -72,3 +72,18 @@ class Controller:
         ``relative_position``, ``relative_velocity``, optional ``last_input``) and
         ``obstacles``. Returns ``input``, ``mode``, ``target``, ``nominal_input``,
         ``barrier``, ``qp_status``, ``qp_active`` and the other diagnostics."""
+
+def sweep_size(
+    base: str | None, sets: list[str], draws: int | None = None, draw_seed: int = 1
+) -> int:
+    """How many runs the sweep of ``sets`` (``FIELD=VALUES``) from the TOML ``base`` has."""
+
+def sweep_rows(
+    base: str | None, sets: list[str], jobs: int, draws: int | None = None, draw_seed: int = 1
+) -> list[dict[str, Any]]:
+    """Every run of the sweep on ``jobs`` threads; see ``swarm_formation.sweep``."""
+
+def sweep_run(
+    base: str | None, sets: list[str], index: int, draws: int | None = None, draw_seed: int = 1
+) -> dict[str, Any]:
+    """Run ``index`` of the sweep alone (a distributed worker's task)."""

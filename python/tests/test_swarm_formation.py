@@ -136,3 +136,41 @@ def test_the_example_draws_the_papers_case_iii(tmp_path):
     out = tmp_path / "case-iii.png"
     subprocess.run(["python3", ROOT / "python/examples/case_iii.py", out], check=True)
     assert out.stat().st_size > 10_000
+
+
+def test_a_sweep_from_python_has_the_cli_rows(tmp_path):
+    fields = {"sensing.eta": [1.3, 1.45], "simulation.duration": "3..4"}
+    rows = sf.sweep(None, fields, jobs=2)
+    assert [r["run"] for r in rows] == [0, 1, 2, 3]
+    assert all(r["status"] == "ok" for r in rows)
+    out = tmp_path / "cli"
+    subprocess.run(
+        [orchestrator(), "sweep", "--set", "sensing.eta=1.3,1.45", "--set",
+         "simulation.duration=3..4", "--out", out, "-q"],
+        check=True,
+    )
+    import csv
+
+    cli = list(csv.DictReader(open(out / "sweep.csv")))
+    for mine, theirs in zip(rows, cli):
+        for figure in ("final.formation_error_mean", "min_log10_det_bff", "qp.solves"):
+            assert repr(mine[figure]) == theirs[figure] or str(mine[figure]) == theirs[figure]
+    refused = sf.sweep(SCENARIOS / "paper-case-iii.toml", {"sensing.eta": [-1.0]})
+    assert refused[0]["status"] == "failed" and "sensing.eta" in refused[0]["error"]
+    with pytest.raises(sf.ScenarioError, match="unknown field `etta`"):
+        sf.sweep(None, {"sensing.etta": [1.0]})
+
+
+def test_a_sweep_on_a_dask_cluster_equals_the_local_one():
+    distributed = pytest.importorskip("dask.distributed")
+    fields = {"seed": range(1, 5), "generate.agents": [12], "simulation.duration": [2.0]}
+    local = sf.sweep(None, fields, jobs=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            remote = sf.sweep(None, fields, client=client)
+    for rows in (local, remote):
+        for r in rows:
+            r.pop("wall_time_s")
+    assert remote == local
+    assert len({r["final.formation_error_mean"] for r in local}) == 4

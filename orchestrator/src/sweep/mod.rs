@@ -176,14 +176,10 @@ impl Sweep {
                 let next = &next;
                 scope.spawn(move || loop {
                     let index = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(values) = self.runs.get(index) else {
+                    if index >= self.runs.len() {
                         break;
-                    };
-                    let row = RunRow {
-                        index,
-                        values: values.clone(),
-                        outcome: self.run_one(values),
-                    };
+                    }
+                    let row = self.run_at(index);
                     if send.send(row).is_err() {
                         break;
                     }
@@ -209,6 +205,21 @@ impl Sweep {
             }
         });
         rows.into_iter().flatten().collect()
+    }
+
+    /// Run `index` alone (as a worker of a distributed sweep runs it).
+    pub fn run_at(&self, index: usize) -> RunRow {
+        let values = self.runs.get(index).cloned().unwrap_or_default();
+        let outcome = if index < self.runs.len() {
+            self.run_one(&values)
+        } else {
+            Err(format!("the sweep has {} runs: there is no run {index}", self.runs.len()))
+        };
+        RunRow {
+            index,
+            values,
+            outcome,
+        }
     }
 
     /// One run, in process; a panic is its error.
