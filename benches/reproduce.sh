@@ -112,6 +112,28 @@ print(f"| sweep of case (iii), 20 runs of 30 simulated s: 1 job, 2 jobs | {len(o
       f"| `orchestrator sweep --set sensing.eta=1.2:1.6:10 --set reach_cbf.gamma_deg=10,20 --jobs 2` |")
 PY
 
+# The Python package's simulate against `orchestrator sim` of the same scenario, alternating,
+# median of 3 each (needs `pip install ./python`; the row is left out without it).
+if python3 -c "import swarm_formation" 2>/dev/null; then
+  "$bin" generate --agents 256 --seed 1 --duration-s 10 --out "$work/py-256.toml" >/dev/null
+  python3 - "$work/py-256.toml" "$bin" "$work/py-sim" <<'PY'
+import json, statistics, subprocess, sys, time
+import swarm_formation as sf
+path, cli, out = sys.argv[1:4]
+py, sh, loop = [], [], []
+for _ in range(3):
+    t = time.perf_counter(); run = sf.simulate(path); py.append(time.perf_counter() - t)
+    loop.append(py[-1] - run.report["wall_time_s"])
+    t = time.perf_counter()
+    subprocess.run([cli, "sim", path, "--no-plots", "-q", "--out", out], check=True)
+    sh.append(time.perf_counter() - t)
+m = statistics.median
+print(f"| Python `simulate` against `orchestrator sim`, 256 agents, 10 simulated s | {m(py):.2f} s against "
+      f"{m(sh):.2f} s ({100 * (m(py) / m(sh) - 1):+.1f} %); the binding's own {1000 * m(loop):.0f} ms "
+      f"| goal under 5 % | `sf.simulate(path)` beside `orchestrator sim path --no-plots` |")
+PY
+fi
+
 # Processes at 1 kHz, 8 agents (case iii), each QP variant, beside the floor of the same run.
 "$bin" bench scenarios/paper-case-iii.toml --duration-s "$bench_s" --out "$work/bench" >/dev/null 2>&1
 python3 - "$work/bench/bench.json" "$bench_s" <<'PY'

@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 
 mod controller;
 mod convert;
+mod recording;
 mod scenario;
 mod simulation;
 mod sweep;
@@ -25,6 +26,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulation::Simulation>()?;
     m.add_class::<controller::Controller>()?;
     m.add_function(wrap_pyfunction!(simulation::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(recording::read_recording, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_size, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_rows, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_run, m)?)?;

@@ -10,7 +10,15 @@ agent's controller, stepped on measurements you write.
 >>> run.positions.shape                       # (rows, agents, 2)
 """
 
-from ._native import Controller, Scenario, ScenarioError, Simulation, simulate
+from ._native import Controller, Scenario, ScenarioError, Simulation, read_recording, simulate
 from .sweeps import sweep
 
-__all__ = ["Controller", "Scenario", "ScenarioError", "Simulation", "simulate", "sweep"]
+__all__ = [
+    "Controller",
+    "Scenario",
+    "ScenarioError",
+    "Simulation",
+    "read_recording",
+    "simulate",
+    "sweep",
+]

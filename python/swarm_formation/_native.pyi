@@ -87,3 +87,10 @@ def sweep_run(
     base: str | None, sets: list[str], index: int, draws: int | None = None, draw_seed: int = 1
 ) -> dict[str, Any]:
     """Run ``index`` of the sweep alone (a distributed worker's task)."""
+
+def read_recording(path: Union[str, PathLike[str]]) -> dict[str, Any]:
+    """A recording.mcap as arrays: ``agent_ids``; the world's states ``state_tick``, ``state_t``
+    (S,), ``positions``, ``velocities`` (S, N, 3); every command physics received
+    ``command_tick``, ``command_agent``, ``command_accepted`` (C,), ``command_input`` (C, 3);
+    ``measurements``, how many it holds. A cut or corrupt file raises ValueError naming the
+    byte."""

@@ -174,3 +174,24 @@ def test_a_sweep_on_a_dask_cluster_equals_the_local_one():
             r.pop("wall_time_s")
     assert remote == local
     assert len({r["final.formation_error_mean"] for r in local}) == 4
+
+
+def test_a_recording_reads_into_the_arrays_of_the_same_run(tmp_path):
+    path = SCENARIOS / "paper-case-iii.toml"
+    subprocess.run(
+        [orchestrator(), "sim", path, "--out", tmp_path, "--no-plots", "-q", "--record", "full"],
+        check=True,
+    )
+    rec = sf.read_recording(tmp_path / "recording.mcap")
+    run = sf.simulate(path)
+    assert rec["agent_ids"] == run.agent_ids
+    # The states are recorded at the time series' rows: the same positions and velocities, to
+    # the bit.
+    assert rec["positions"].shape == (len(run.t), 8, 3)
+    assert np.array_equal(rec["state_t"], run.t)
+    assert np.array_equal(rec["positions"][:, :, :2], run.positions)
+    assert np.array_equal(rec["velocities"][:, :, :2], run.velocities)
+    assert rec["command_accepted"].all() and len(rec["command_tick"]) == 8 * 30_000
+    (tmp_path / "cut.mcap").write_bytes((tmp_path / "recording.mcap").read_bytes()[:5000])
+    with pytest.raises(ValueError):
+        sf.read_recording(tmp_path / "cut.mcap")

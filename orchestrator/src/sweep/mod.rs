@@ -213,7 +213,10 @@ impl Sweep {
         let outcome = if index < self.runs.len() {
             self.run_one(&values)
         } else {
-            Err(format!("the sweep has {} runs: there is no run {index}", self.runs.len()))
+            Err(format!(
+                "the sweep has {} runs: there is no run {index}",
+                self.runs.len()
+            ))
         };
         RunRow {
             index,
