@@ -125,6 +125,33 @@ pub struct SimArgs {
     /// `[safety]` radius on any tick (the scenario must have `[safety]`).
     #[arg(long)]
     pub require_safe: bool,
+    #[command(flatten)]
+    pub live: LiveArgs,
+    /// Simulated seconds per second of wall time (1: real time, to watch it live); default: as
+    /// fast as it goes.
+    #[arg(long)]
+    pub pace: Option<f64>,
+}
+
+/// The live view's flags.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LiveArgs {
+    /// Serve the run live over the Foxglove WebSocket protocol at ADDR (default
+    /// 127.0.0.1:8765; loopback only): in Foxglove, Open connection, ws://ADDR.
+    #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_name = "ADDR")]
+    pub live: Option<std::net::SocketAddr>,
+    /// Frames per second of wall time the live view sends.
+    #[arg(long, default_value_t = 30.0)]
+    pub live_rate_hz: f64,
+}
+
+impl Default for LiveArgs {
+    fn default() -> LiveArgs {
+        LiveArgs {
+            live: None,
+            live_rate_hz: 30.0,
+        }
+    }
 }
 
 #[derive(clap::Args, Debug)]

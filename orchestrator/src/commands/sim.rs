@@ -38,7 +38,12 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
         None => None,
     };
     let csv_path = out.join("timeseries.csv");
-    let mut output = simulate_with_progress(&scenario, flight, &csv_path, args.quiet)?;
+    if let Some(pace) = args.pace.filter(|p| !(p.is_finite() && *p > 0.0)) {
+        bail!("--pace {pace}: it must be a positive number of simulated seconds per second");
+    }
+    let live = start_live(&args.live, &scenario, args.quiet)?;
+    let mut output =
+        simulate_with_progress(&scenario, (flight, live, args.pace), &csv_path, args.quiet)?;
     let wall = output.elapsed.as_secs_f64();
 
     // The time series was streamed during the run. If it failed (a full disk), the incomplete
@@ -102,7 +107,11 @@ pub fn run(args: &SimArgs) -> Result<ExitCode> {
 /// standard error unless `quiet`: in place on a terminal, every 5 s in a log.
 fn simulate_with_progress(
     scenario: &Scenario,
-    flight: Option<FlightRecorder>,
+    (flight, live, pace): (
+        Option<FlightRecorder>,
+        Option<swarm_live::LiveView>,
+        Option<f64>,
+    ),
     csv_path: &Path,
     quiet: bool,
 ) -> Result<sim::SimulationOutput> {
@@ -118,6 +127,8 @@ fn simulate_with_progress(
             csv: Some(csv_path.to_path_buf()),
             placement: sim::RecorderPlacement::Auto,
             velocities: false,
+            live,
+            pace,
         },
         |fraction| {
             // Long runs show progress: in place on a terminal, every 5 s in a log.
@@ -200,4 +211,29 @@ fn write_sim_files(
             }
         }
     }
+}
+
+/// The live view `args` ask for, started, its address on the terminal.
+pub fn start_live(
+    args: &crate::cli::LiveArgs,
+    scenario: &Scenario,
+    quiet: bool,
+) -> Result<Option<swarm_live::LiveView>> {
+    let Some(address) = args.live else {
+        return Ok(None);
+    };
+    let options = swarm_live::LiveOptions {
+        address,
+        rate_hz: args.live_rate_hz,
+    };
+    let live = swarm_live::LiveView::start(scenario, &options)?;
+    if !quiet {
+        outln!(
+            "live view: ws://{}:{} (Foxglove: Open connection), {} frames/s",
+            address.ip(),
+            live.port(),
+            args.live_rate_hz
+        );
+    }
+    Ok(Some(live))
 }

@@ -79,6 +79,8 @@ pub struct SimulationOutput {
     /// Each row's velocities (agent after agent, the scenario's components), when
     /// [`SimRecording::velocities`] asked for them.
     pub velocities: Vec<Vec<f64>>,
+    /// Frames the live view sent, when there was one.
+    pub live_frames: Option<u64>,
     /// Wall-clock time of the loop.
     pub elapsed: Duration,
     /// How the flight recording went, when there was one.
@@ -109,6 +111,11 @@ pub struct SimRecording {
     pub placement: RecorderPlacement,
     /// Keep every agent's velocity at each row of the time series.
     pub velocities: bool,
+    /// Serve the run live as it goes.
+    pub live: Option<swarm_live::LiveView>,
+    /// Simulated seconds per second of wall time (`1.0`: real time); as fast as it goes
+    /// without.
+    pub pace: Option<f64>,
 }
 
 /// [`simulate`] with the controllers `factory` builds, recording as `recording` says.
@@ -125,13 +132,27 @@ pub fn simulate_recorded(
         csv,
         placement,
         velocities,
+        live,
+        pace,
     } = recording;
-    let mut recording = SimSink::new(scenario, flight, csv, (placement, velocities));
+    let outputs = sink::Outputs {
+        flight,
+        csv,
+        velocities,
+        live,
+    };
+    let mut recording = SimSink::new(scenario, outputs, placement);
     let steps = scenario.steps();
     let report_every = (steps / 100).max(1);
     let start = Instant::now();
+    let pace = pace.filter(|p| *p > 0.0 && p.is_finite());
     for step in 0..steps {
         pipeline.tick(&mut source, &mut recording, 0);
+        if let Some(pace) = pace {
+            let due =
+                start + Duration::from_secs_f64((step + 1) as f64 * scenario.simulation.dt / pace);
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        }
         if (step + 1).is_multiple_of(report_every) {
             progress((step + 1) as f64 / steps as f64);
         }
@@ -142,6 +163,7 @@ pub fn simulate_recorded(
         summary: recorded.summary,
         series: recorded.series,
         velocities: recorded.velocities,
+        live_frames: recorded.live_frames,
         csv_error: recorded.csv_error,
         // The loop and, on a thread, the recording's last frames.
         elapsed: start.elapsed(),

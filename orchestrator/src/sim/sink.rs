@@ -9,6 +9,7 @@
 use crossbeam::channel::{bounded, Receiver, Sender};
 use std::path::PathBuf;
 use std::thread::JoinHandle;
+use swarm_live::LiveView;
 use swarm_model::Scenario;
 use swarm_recording::{CsvError, CsvStream, FlightError, FlightRecorder, Observed, RecordingStats};
 use swarm_world::timeseries::plot_rows;
@@ -56,8 +57,18 @@ pub(super) struct Recorded {
     pub summary: RunSummary,
     pub series: TimeSeries,
     pub velocities: Vec<Vec<f64>>,
+    /// Frames the live view sent, when there was one.
+    pub live_frames: Option<u64>,
     pub csv_error: Option<CsvError>,
     pub flight: Option<(RecordingStats, Option<FlightError>)>,
+}
+
+/// What the recording writes or serves beside the recorder's summary and rows.
+pub(super) struct Outputs {
+    pub flight: Option<FlightRecorder>,
+    pub csv: Option<PathBuf>,
+    pub velocities: bool,
+    pub live: Option<LiveView>,
 }
 
 /// The recorder, and the flight recorder after it on the same frame; with a stream, the rows go
@@ -65,17 +76,19 @@ pub(super) struct Recorded {
 struct Recording {
     recorder: Recorder,
     flight: Option<FlightRecorder>,
+    live: Option<LiveView>,
     stream: Option<(CsvStream, Thinned)>,
     flush_every: u64,
 }
 
 impl Recording {
-    fn new(
-        scenario: &Scenario,
-        flight: Option<FlightRecorder>,
-        csv: Option<PathBuf>,
-        velocities: bool,
-    ) -> Self {
+    fn new(scenario: &Scenario, outputs: Outputs) -> Self {
+        let Outputs {
+            flight,
+            csv,
+            velocities,
+            live,
+        } = outputs;
         let recorder = Recorder::new(scenario);
         let recorder = if velocities {
             recorder.keeping_velocities()
@@ -90,6 +103,7 @@ impl Recording {
         Recording {
             recorder,
             flight,
+            live,
             stream,
             flush_every: scenario.ticks_per_second(),
         }
@@ -100,6 +114,9 @@ impl Recording {
         if let Some(flight) = self.flight.as_mut() {
             flight.observe(frame, Observed::of(&self.recorder));
         }
+        if let Some(live) = self.live.as_mut() {
+            live.observe(frame, &Observed::of(&self.recorder));
+        }
         if (frame.tick + 1).is_multiple_of(self.flush_every) {
             if let Some(stream) = self.stream.as_mut() {
                 append(stream, self.recorder.take_rows());
@@ -109,6 +126,11 @@ impl Recording {
 
     fn finish(mut self) -> Recorded {
         let flight = self.flight.map(FlightRecorder::finish);
+        let live_frames = self.live.map(|live| {
+            let sent = live.frames_sent;
+            live.stop();
+            sent
+        });
         let velocities = self.recorder.take_velocity_rows();
         let (summary, series) = self.recorder.finish();
         let (series, csv_error) = match self.stream {
@@ -124,6 +146,7 @@ impl Recording {
             summary,
             series,
             velocities,
+            live_frames,
             csv_error,
             flight,
         }
@@ -194,14 +217,9 @@ enum Placed {
 }
 
 impl SimSink {
-    pub fn new(
-        scenario: &Scenario,
-        flight: Option<FlightRecorder>,
-        csv: Option<PathBuf>,
-        (placement, velocities): (RecorderPlacement, bool),
-    ) -> SimSink {
+    pub fn new(scenario: &Scenario, outputs: Outputs, placement: RecorderPlacement) -> SimSink {
         let agents = scenario.agents.len();
-        let recording = Box::new(Recording::new(scenario, flight, csv, velocities));
+        let recording = Box::new(Recording::new(scenario, outputs));
         // Without a thread (the system refused one) the recording runs inline.
         let recording = if placement.threaded(agents) {
             match RecorderThread::start(agents, recording) {
@@ -273,7 +291,7 @@ mod tests {
             flight: None,
             csv: Some(path.clone()),
             placement,
-            velocities: false,
+            ..SimRecording::default()
         };
         let out = simulate_recorded(scenario, &PaperControllers, recording, |_| {}).unwrap();
         assert!(out.csv_error.is_none());
