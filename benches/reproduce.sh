@@ -134,6 +134,11 @@ print(f"| Python `simulate` against `orchestrator sim`, 256 agents, 10 simulated
 PY
 fi
 
+# The live view's cost on the tick: no view, a reading client, a stuck client (needs websockets).
+if python3 -c "import websockets" 2>/dev/null; then
+  python3 benches/live-view.py 3 2>/dev/null
+fi
+
 # Processes at 1 kHz, 8 agents (case iii), each QP variant, beside the floor of the same run.
 "$bin" bench scenarios/paper-case-iii.toml --duration-s "$bench_s" --out "$work/bench" >/dev/null 2>&1
 python3 - "$work/bench/bench.json" "$bench_s" <<'PY'

@@ -253,6 +253,8 @@ pub struct ProcessArgs {
     /// fault), off physics's tick on its recorder thread.
     #[arg(long)]
     pub record: Option<RecordMode>,
+    #[command(flatten)]
+    pub live: LiveArgs,
     /// Agents served on other hosts over Zenoh, by scenario id, comma-separated (whole agent
     /// processes); each needs `orchestrator agents --connect <the link>` running there.
     #[arg(long, value_delimiter = ',')]

@@ -55,6 +55,12 @@ struct Args {
     /// each fault.
     #[arg(long)]
     record: Option<RecordMode>,
+    /// Serve the run live over the Foxglove WebSocket protocol at this loopback address.
+    #[arg(long)]
+    live: Option<std::net::SocketAddr>,
+    /// Frames per second of wall time the live view sends.
+    #[arg(long, default_value_t = 30.0)]
+    live_rate_hz: f64,
     /// Milliseconds between rewrites of `.run/liveness.json`, which the supervisor reads to
     /// find hung agent processes (1 to 1000).
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=1000))]
@@ -122,6 +128,16 @@ fn run(args: &Args) -> Result<RunStatus> {
             csv: Some(args.out.join("timeseries.csv")),
             flight,
             misses: Some(p.status_dir.join(MISSES_FILE)),
+            live: match args.live {
+                Some(address) => Some(swarm_live::LiveView::start(
+                    &scenario,
+                    &swarm_live::LiveOptions {
+                        address,
+                        rate_hz: args.live_rate_hz,
+                    },
+                )?),
+                None => None,
+            },
         },
     )?;
     let rt = realtime::apply("physics", &p.realtime.request());

@@ -43,6 +43,8 @@ pub struct LoopOutputs {
     pub flight: Option<FlightRecorder>,
     /// `misses.csv`: every missed agent-tick with the timestamps that explain it.
     pub misses: Option<PathBuf>,
+    /// The live view, served from the recorder thread.
+    pub live: Option<swarm_live::LiveView>,
 }
 
 pub struct PhysicsLoop {
@@ -95,6 +97,7 @@ impl PhysicsLoop {
                 outputs.telemetry,
                 outputs.csv,
                 outputs.flight,
+                outputs.live,
                 wait,
                 liveness.clone(),
             )?,

@@ -76,6 +76,7 @@ impl RecordingLink {
         telemetry: Option<TelemetryConfig>,
         csv: Option<PathBuf>,
         mut flight: Option<FlightRecorder>,
+        mut live: Option<swarm_live::LiveView>,
         wait: bool,
         liveness: Arc<LivenessBoard>,
     ) -> Result<Self, RecordingError> {
@@ -103,6 +104,9 @@ impl RecordingLink {
                     if let Some(f) = flight.as_mut() {
                         f.observe(&frame, Observed::of(&recorder));
                     }
+                    if let Some(l) = live.as_mut() {
+                        l.observe(&frame, &Observed::of(&recorder));
+                    }
                     if let Some(t) = telemetry.as_mut() {
                         t.observe(&frame, &recorder);
                     }
@@ -115,6 +119,9 @@ impl RecordingLink {
                     let _ = free_tx.send(frame);
                 }
                 let flight = flight.map(FlightRecorder::finish);
+                if let Some(l) = live {
+                    l.stop();
+                }
                 let (summary, mut series) = recorder.finish();
                 let csv_error = stream.and_then(|mut s| {
                     s.append(&std::mem::take(&mut series.rows));

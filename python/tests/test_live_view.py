@@ -96,3 +96,23 @@ def test_a_live_simulation_serves_the_recordings_topics(tmp_path):
     assert json.loads((tmp_path / "out/report.json").read_text())["completion"]["complete"]
     with pytest.raises(OSError):
         socket.create_connection(("127.0.0.1", port), timeout=1).close()
+
+
+def test_a_run_of_processes_is_served_live_from_physics(tmp_path):
+    scenario = tmp_path / "case-iii.toml"
+    text = (SCENARIOS / "paper-case-iii.toml").read_text()
+    scenario.write_text(text.replace("duration = 30.0", "duration = 4.0"))
+    port = free_port()
+    run = subprocess.Popen(
+        [orchestrator(), "run", scenario, "--out", tmp_path / "out", "-q", "--no-plots",
+         "--live", f"127.0.0.1:{port}"],
+        stdout=subprocess.DEVNULL,
+    )
+    try:
+        seen = asyncio.run(watch(port))
+        assert run.wait(timeout=60) == 0
+    finally:
+        run.kill()
+    assert len(seen["got"]["/foxglove/scene"]) >= 5
+    report = json.loads((tmp_path / "out/report.json").read_text())
+    assert report["completion"]["complete"]

@@ -65,6 +65,18 @@ impl ProcessArgs {
                 agents: self.agent_cores.clone().unwrap_or(agents),
             }
         };
+        let live = self.live.live.map(|address| swarm_live::LiveOptions {
+            address,
+            rate_hz: self.live.live_rate_hz,
+        });
+        if let Some(l) = &live {
+            l.check()?;
+            outln!(
+                "live view: ws://{} (Foxglove: Open connection), {} frames/s",
+                l.address,
+                l.rate_hz
+            );
+        }
         Ok(RunOptions {
             agents_per_process: match self.agents_per_process {
                 AgentsPerProcess::Auto => None,
@@ -86,6 +98,7 @@ impl ProcessArgs {
             fifo_priority: self.fifo_priority,
             lock_memory: self.lock_memory,
             record: self.record,
+            live,
             remote: self.remote_agents.as_ref().map(|agents| RemoteRun {
                 agents: agents.clone(),
                 link: self.link.clone(),

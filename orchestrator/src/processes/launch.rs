@@ -69,6 +69,7 @@ pub struct LaunchPlan {
     pub period_ns: u64,
     /// Whether physics writes `recording.mcap`.
     pub record: Option<RecordMode>,
+    pub live: Option<swarm_live::LiveOptions>,
     /// Agent processes served on other hosts: a gateway stands in for each, connected to the
     /// run's Zenoh router at `link` (as this host reaches it).
     pub remote_processes: Vec<usize>,
@@ -198,6 +199,10 @@ pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
     }
     if let Some(mode) = plan.record {
         cmd.args(["--record", &mode.to_string()]);
+    }
+    if let Some(live) = plan.live {
+        cmd.args(["--live", &live.address.to_string()])
+            .args(["--live-rate-hz", &live.rate_hz.to_string()]);
     }
     spawn(cmd, "the physics process")
 }

@@ -160,6 +160,8 @@ pub struct RunOptions {
     pub chaos: Option<ChaosSpec>,
     /// Write `recording.mcap`.
     pub record: Option<RecordMode>,
+    /// Serve the run live (from physics's recorder thread).
+    pub live: Option<swarm_live::LiveOptions>,
     /// Agents served on other hosts over Zenoh.
     pub remote: Option<RemoteRun>,
 }
@@ -183,6 +185,7 @@ impl Default for RunOptions {
             restart: RestartPolicy::default(),
             chaos: None,
             record: None,
+            live: None,
             remote: None,
         }
     }
@@ -617,6 +620,7 @@ fn launch_plan(
         },
         period_ns: scenario.period_ns(),
         record: opts.record,
+        live: opts.live,
         link: opts
             .remote
             .as_ref()
