@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates the summary table at the top of docs/BENCHMARKS.md on this machine.
-#   benches/reproduce.sh quick   # about 4 minutes after the build: short runs, 8 and 1 024 agents, the link secured and not
+#   benches/reproduce.sh quick   # about 7 minutes after the build: short runs, 8 and 1 024 agents, the link secured and not
 #   benches/reproduce.sh full    # about 15 minutes: longer runs, up to 10 000 agents
 # Needs a release build (it runs `cargo build --release` first) and python3 to read the JSON.
 # Every latency figure stands beside the platform floor measured in the same run.
