@@ -76,15 +76,7 @@ impl Controller {
         if let Some(s) = measurement.get_item("own_speed")? {
             m.own_speed = s.extract()?;
         }
-        if let Some(list) = measurement.get_item("neighbours")? {
-            let list = list.cast_into::<PyList>()?;
-            if list.len() > m.neighbours.len() {
-                return Err(PyValueError::new_err(format!(
-                    "neighbours: {} given, a measurement holds at most {}",
-                    list.len(),
-                    m.neighbours.len()
-                )));
-            }
+        if let Some(list) = bounded_list(measurement, "neighbours", m.neighbours.len())? {
             for (slot, n) in m.neighbours.iter_mut().zip(list.iter()) {
                 let n = n.cast_into::<PyDict>()?;
                 *slot = NeighbourMeasurement {
@@ -106,15 +98,7 @@ impl Controller {
             }
             m.neighbour_count = list.len() as u32;
         }
-        if let Some(list) = measurement.get_item("obstacles")? {
-            let list = list.cast_into::<PyList>()?;
-            if list.len() > m.obstacles.len() {
-                return Err(PyValueError::new_err(format!(
-                    "obstacles: {} given, a measurement holds at most {}",
-                    list.len(),
-                    m.obstacles.len()
-                )));
-            }
+        if let Some(list) = bounded_list(measurement, "obstacles", m.obstacles.len())? {
             for (slot, o) in m.obstacles.iter_mut().zip(list.iter()) {
                 *slot = vector(&o, "obstacles")?;
             }
@@ -125,6 +109,25 @@ impl Controller {
         self.command.sequence = sequence;
         command_dict(py, &self.command)
     }
+}
+
+/// The list at `key`, if given, of at most `capacity` entries (what a measurement holds).
+fn bounded_list<'py>(
+    dict: &Bound<'py, PyDict>,
+    key: &str,
+    capacity: usize,
+) -> PyResult<Option<Bound<'py, PyList>>> {
+    let Some(list) = dict.get_item(key)? else {
+        return Ok(None);
+    };
+    let list = list.cast_into::<PyList>()?;
+    if list.len() > capacity {
+        return Err(PyValueError::new_err(format!(
+            "{key}: {} given, a measurement holds at most {capacity}",
+            list.len()
+        )));
+    }
+    Ok(Some(list))
 }
 
 fn required<'py>(dict: &Bound<'py, PyDict>, key: &str) -> PyResult<Bound<'py, PyAny>> {

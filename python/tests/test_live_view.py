@@ -4,7 +4,6 @@ messages; a client that stops reading does not hold the run up."""
 
 import asyncio
 import json
-import pathlib
 import socket
 import struct
 import subprocess
@@ -12,7 +11,7 @@ import time
 
 import pytest
 
-from test_swarm_formation import ROOT, SCENARIOS, orchestrator
+from test_swarm_formation import SCENARIOS, orchestrator
 
 websockets = pytest.importorskip("websockets")
 
@@ -64,20 +63,29 @@ async def watch(port: int) -> dict:
     return {"info": info, "channels": channels, "got": got}
 
 
-def test_a_live_simulation_serves_the_recordings_topics(tmp_path):
+def serve(tmp_path, command, duration, extra=()):
+    """Runs `orchestrator <command>` of case (iii) cut to `duration` s with `--live` and watches
+    it; what the client saw, after the run ended (successfully)."""
     scenario = tmp_path / "case-iii.toml"
     text = (SCENARIOS / "paper-case-iii.toml").read_text()
-    scenario.write_text(text.replace("duration = 30.0", "duration = 8.0"))
+    scenario.write_text(text.replace("duration = 30.0", f"duration = {duration}"))
     port = free_port()
     run = subprocess.Popen(
-        [orchestrator(), "sim", scenario, "--out", tmp_path / "out", "--no-plots", "-q",
-         "--live", f"127.0.0.1:{port}", "--pace", "2"],
+        [orchestrator(), command, scenario, "--out", tmp_path / "out", "--no-plots", "-q",
+         "--live", f"127.0.0.1:{port}", *extra],
+        stdout=subprocess.DEVNULL,
     )
     try:
         seen = asyncio.run(watch(port))
         assert run.wait(timeout=60) == 0
     finally:
         run.kill()
+    seen["port"] = port
+    return seen
+
+
+def test_a_live_simulation_serves_the_recordings_topics(tmp_path):
+    seen = serve(tmp_path, "sim", 8.0, ["--pace", "2"])
     assert "paper-case-iii" in seen["info"]["name"]
     scene = seen["channels"]["/foxglove/scene"]
     assert scene["encoding"] == "json" and scene["schemaName"] == "foxglove.SceneUpdate"
@@ -95,24 +103,11 @@ def test_a_live_simulation_serves_the_recordings_topics(tmp_path):
     # The run ended whole though one client stopped reading, and the port is closed.
     assert json.loads((tmp_path / "out/report.json").read_text())["completion"]["complete"]
     with pytest.raises(OSError):
-        socket.create_connection(("127.0.0.1", port), timeout=1).close()
+        socket.create_connection(("127.0.0.1", seen["port"]), timeout=1).close()
 
 
 def test_a_run_of_processes_is_served_live_from_physics(tmp_path):
-    scenario = tmp_path / "case-iii.toml"
-    text = (SCENARIOS / "paper-case-iii.toml").read_text()
-    scenario.write_text(text.replace("duration = 30.0", "duration = 4.0"))
-    port = free_port()
-    run = subprocess.Popen(
-        [orchestrator(), "run", scenario, "--out", tmp_path / "out", "-q", "--no-plots",
-         "--live", f"127.0.0.1:{port}"],
-        stdout=subprocess.DEVNULL,
-    )
-    try:
-        seen = asyncio.run(watch(port))
-        assert run.wait(timeout=60) == 0
-    finally:
-        run.kill()
+    seen = serve(tmp_path, "run", 4.0)
     assert len(seen["got"]["/foxglove/scene"]) >= 5
     report = json.loads((tmp_path / "out/report.json").read_text())
     assert report["completion"]["complete"]
