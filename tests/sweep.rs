@@ -202,3 +202,70 @@ fn a_refused_value_is_a_row_and_a_missing_field_refuses_the_sweep() {
     }
     assert_eq!(seen[0], seen[1]);
 }
+
+#[test]
+fn seeds_sweep_a_generated_file_with_its_own_flags() {
+    let dir = scratch("sweep-generated-file");
+    let file = dir.join("swarm.toml");
+    let made = orchestrator()
+        .args([
+            "generate",
+            "--agents",
+            "12",
+            "--seed",
+            "3",
+            "--duration-s",
+            "2",
+            "--out",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let out = orchestrator()
+        .arg("sweep")
+        .arg(&file)
+        .args(["--set", "seed=3,4", "--out"])
+        .arg(dir.join("sweep"))
+        .arg("-q")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = read_sweep(&dir.join("sweep"));
+    let sim = orchestrator()
+        .args(["sim", "--no-plots", "-q", "--out"])
+        .arg(dir.join("sim"))
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(sim.status.success());
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sim/report.json")).unwrap())
+            .unwrap();
+    // Seed 3 is the file itself; seed 4 another swarm of the same flags.
+    let fe = report["final"]["formation_error_mean"].to_string();
+    assert_eq!(rows[0]["final.formation_error_mean"], fe);
+    assert_ne!(rows[1]["final.formation_error_mean"], fe);
+    assert_eq!(
+        rows[1]["completion.ticks"],
+        report["completion"]["ticks"].to_string()
+    );
+    // A file `generate` did not write has no seed to vary.
+    let hand = orchestrator()
+        .args(["sweep", "--set", "seed=1,2", "-q", "--out"])
+        .arg(dir.join("hand"))
+        .arg(integration_tests::shipped_path("paper-case-iii.toml"))
+        .output()
+        .unwrap();
+    assert!(!hand.status.success());
+    assert!(String::from_utf8_lossy(&hand.stderr)
+        .contains("was not written by `orchestrator generate`"));
+}

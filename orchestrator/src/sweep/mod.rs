@@ -86,11 +86,20 @@ impl Sweep {
         let generated = axes
             .iter()
             .any(|a| edit::generator_parameter(&a.field).is_some());
-        if generated && matches!(base, Base::Scenario { .. }) {
-            return Err(SweepError::Base(
-                "generator parameters (generate.*, seed) sweep generated swarms: give no scenario file".into(),
-            ));
-        }
+        // Generator parameters over a generated file: it is generated again with its own
+        // flags, the swept ones changed.
+        let base = match base {
+            Base::Scenario { text, origin } if generated => match edit::generator_of(&text) {
+                Some(spec) => Base::Generated(spec),
+                None => {
+                    return Err(SweepError::Base(format!(
+                        "generator parameters (generate.*, seed) sweep generated swarms: {origin} \
+                         was not written by `orchestrator generate`, so it has none to vary"
+                    )))
+                }
+            },
+            base => base,
+        };
         let runs = match draws {
             Some((n, seed)) => axis::random(&axes, n, seed)?,
             None => axis::grid(&axes)?,
