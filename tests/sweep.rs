@@ -269,3 +269,28 @@ fn seeds_sweep_a_generated_file_with_its_own_flags() {
     assert!(String::from_utf8_lossy(&hand.stderr)
         .contains("was not written by `orchestrator generate`"));
 }
+
+#[test]
+fn a_signal_stops_the_sweep_between_runs_and_the_rows_done_are_written() {
+    let dir = scratch("sweep-signal");
+    let child = orchestrator()
+        .args(["sweep", "--set", "sensing.eta=1.2:1.6:40", "--jobs", "1", "-q", "--out"])
+        .arg(dir.join("sweep"))
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // SAFETY: signalling a child of this process that has not been waited for.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("sweep stopped by a signal"), "{stderr}");
+    let rows = read_sweep(&dir.join("sweep"));
+    assert_eq!(rows.len(), 40);
+    let not_run = rows.iter().filter(|r| r["status"] == "not run").count();
+    assert!(not_run >= 1);
+    assert!(rows.iter().all(|r| r["status"] == "ok" || r["status"] == "not run"));
+    // The runs done come first: one job takes them in order.
+    assert!(rows[40 - not_run..].iter().all(|r| r["status"] == "not run"));
+}

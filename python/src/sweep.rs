@@ -62,7 +62,7 @@ pub fn sweep_rows<'py>(
     draw_seed: u64,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let sweep = plan(base, &sets, draws, draw_seed)?;
-    let rows = py.detach(|| sweep.run(jobs.max(1), |_| {}));
+    let rows = py.detach(|| sweep.run(jobs.max(1), &|| false, |_| {}));
     rows.iter().map(|r| row_dict(py, &sweep, r)).collect()
 }
 
@@ -110,7 +110,7 @@ fn row_dict<'py>(py: Python<'py>, sweep: &Sweep, row: &RunRow) -> PyResult<Bound
             }
         }
         Err(e) => {
-            d.set_item("status", "failed")?;
+            d.set_item("status", if row.ran { "failed" } else { "not run" })?;
             d.set_item("error", e)?;
         }
     }

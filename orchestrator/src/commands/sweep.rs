@@ -64,8 +64,14 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
             jobs.min(sweep.runs.len())
         );
     }
+    // A signal stops the sweep between runs: the rows done are written, and say so.
+    swarm_runtime::signals::install_stop_handler();
     let started = Instant::now();
-    let rows = sweep.run(jobs, progress_printer(args.quiet));
+    let rows = sweep.run(
+        jobs,
+        &swarm_runtime::signals::stop_requested,
+        progress_printer(args.quiet),
+    );
     let wall = started.elapsed();
     let csv_path = out.join("sweep.csv");
     let mut file = std::io::BufWriter::new(
@@ -80,7 +86,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
         Ok(()) => written.push("sweep.png"),
         Err(e) => errln!("warning: no sweep.png: {e}"),
     }
-    let failed = rows.iter().filter(|r| r.outcome.is_err()).count();
+    let failed = rows.iter().filter(|r| r.ran && r.outcome.is_err()).count();
     if !args.quiet {
         outln!(
             "{} runs ({} failed) in {:.1} s; wrote {} in {}",
@@ -93,6 +99,15 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
         if let Some(first) = rows.iter().find_map(|r| r.outcome.as_ref().err()) {
             outln!("  first failure: {first}");
         }
+    }
+    let not_run = rows.iter().filter(|r| !r.ran).count();
+    if not_run > 0 {
+        errln!(
+            "sweep stopped by a signal: {} of {} runs done, {not_run} not run (sweep.csv lists them)",
+            rows.len() - not_run,
+            rows.len()
+        );
+        return Ok(ExitCode::from(130));
     }
     if failed == rows.len() && !rows.is_empty() {
         bail!("every run failed; sweep.csv has each error");

@@ -62,6 +62,8 @@ pub struct RunRow {
     pub values: Vec<Scalar>,
     /// The report's figures (name, value), or why there are none.
     pub outcome: Result<Vec<(String, serde_json::Value)>, String>,
+    /// False for a run the sweep stopped before it began.
+    pub ran: bool,
 }
 
 /// Where a sweep is: runs done, failed, the time since it began and an estimate of what is left.
@@ -172,48 +174,76 @@ impl Sweep {
         Ok((text, format!("{origin} (swept)")))
     }
 
-    /// Runs every run on `jobs` threads, calling `progress` after each; the rows in run order.
-    pub fn run(&self, jobs: usize, mut progress: impl FnMut(Progress)) -> Vec<RunRow> {
+    /// Runs every run on `jobs` threads, calling `progress` after each, until `stop` says to
+    /// stop (no run is cut short: those not begun are rows that did not run); the rows in run
+    /// order.
+    pub fn run(
+        &self,
+        jobs: usize,
+        stop: &(dyn Fn() -> bool + Sync),
+        mut progress: impl FnMut(Progress),
+    ) -> Vec<RunRow> {
         let total = self.runs.len();
         let next = AtomicUsize::new(0);
-        let (send, receive) = mpsc::channel::<RunRow>();
         let started = Instant::now();
         let mut rows: Vec<Option<RunRow>> = vec![None; total];
+        let (mut done, mut failed) = (0, 0);
+        let mut take = |row: RunRow, rows: &mut Vec<Option<RunRow>>| {
+            done += 1;
+            failed += usize::from(row.outcome.is_err());
+            let index = row.index;
+            rows[index] = Some(row);
+            let elapsed = started.elapsed();
+            let left = (done < total).then(|| elapsed.mul_f64((total - done) as f64 / done as f64));
+            progress(Progress {
+                done,
+                failed,
+                total,
+                elapsed,
+                left,
+            });
+        };
+        let mut workers = 0;
         std::thread::scope(|scope| {
+            let (send, receive) = mpsc::channel::<RunRow>();
             for _ in 0..jobs.clamp(1, total.max(1)) {
-                let send = send.clone();
-                let next = &next;
-                scope.spawn(move || loop {
+                let (send, next) = (send.clone(), &next);
+                let worker = move || loop {
                     let index = next.fetch_add(1, Ordering::Relaxed);
-                    if index >= self.runs.len() {
+                    if index >= total || stop() || send.send(self.run_at(index)).is_err() {
                         break;
                     }
-                    let row = self.run_at(index);
-                    if send.send(row).is_err() {
-                        break;
-                    }
-                });
+                };
+                let spawned = std::thread::Builder::new()
+                    .name("sweep".into())
+                    .spawn_scoped(scope, worker);
+                workers += usize::from(spawned.is_ok());
             }
             drop(send);
-            let (mut done, mut failed) = (0, 0);
             for row in receive {
-                done += 1;
-                failed += usize::from(row.outcome.is_err());
-                let index = row.index;
-                rows[index] = Some(row);
-                let elapsed = started.elapsed();
-                let left =
-                    (done < total).then(|| elapsed.mul_f64((total - done) as f64 / done as f64));
-                progress(Progress {
-                    done,
-                    failed,
-                    total,
-                    elapsed,
-                    left,
-                });
+                take(row, &mut rows);
             }
         });
-        rows.into_iter().flatten().collect()
+        // No thread to be had: the runs one after the other here.
+        if workers == 0 {
+            for index in 0..total {
+                if stop() {
+                    break;
+                }
+                take(self.run_at(index), &mut rows);
+            }
+        }
+        rows.into_iter()
+            .enumerate()
+            .map(|(index, row)| {
+                row.unwrap_or_else(|| RunRow {
+                    index,
+                    values: self.runs[index].clone(),
+                    outcome: Err("not run: the sweep was stopped first".into()),
+                    ran: false,
+                })
+            })
+            .collect()
     }
 
     /// Run `index` alone (as a worker of a distributed sweep runs it).
@@ -231,6 +261,7 @@ impl Sweep {
             index,
             values,
             outcome,
+            ran: true,
         }
     }
 

@@ -106,7 +106,8 @@ pub fn figure_columns(rows: &[RunRow]) -> Vec<String> {
     columns
 }
 
-/// `sweep.csv`: `run`, the swept fields, `status` (`ok` or `failed`), `error`, the figures.
+/// `sweep.csv`: `run`, the swept fields, `status` (`ok`, `failed`, or `not run` when the sweep
+/// was stopped first), `error`, the figures.
 pub fn write_csv(out: &mut impl Write, sweep: &Sweep, rows: &[RunRow]) -> std::io::Result<()> {
     let columns = figure_columns(rows);
     let mut header = vec!["run".to_string()];
@@ -138,7 +139,8 @@ pub fn write_csv(out: &mut impl Write, sweep: &Sweep, rows: &[RunRow]) -> std::i
                 }
             }
             Err(e) => {
-                cells.extend(["failed".to_string(), quoted(e)]);
+                let status = if row.ran { "failed" } else { "not run" };
+                cells.extend([status.to_string(), quoted(e)]);
                 cells.extend(columns.iter().map(|_| String::new()));
             }
         }
