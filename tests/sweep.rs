@@ -274,7 +274,15 @@ fn seeds_sweep_a_generated_file_with_its_own_flags() {
 fn a_signal_stops_the_sweep_between_runs_and_the_rows_done_are_written() {
     let dir = scratch("sweep-signal");
     let child = orchestrator()
-        .args(["sweep", "--set", "sensing.eta=1.2:1.6:40", "--jobs", "1", "-q", "--out"])
+        .args([
+            "sweep",
+            "--set",
+            "sensing.eta=1.2:1.6:40",
+            "--jobs",
+            "1",
+            "-q",
+            "--out",
+        ])
         .arg(dir.join("sweep"))
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -290,7 +298,11 @@ fn a_signal_stops_the_sweep_between_runs_and_the_rows_done_are_written() {
     assert_eq!(rows.len(), 40);
     let not_run = rows.iter().filter(|r| r["status"] == "not run").count();
     assert!(not_run >= 1);
-    assert!(rows.iter().all(|r| r["status"] == "ok" || r["status"] == "not run"));
+    assert!(rows
+        .iter()
+        .all(|r| r["status"] == "ok" || r["status"] == "not run"));
     // The runs done come first: one job takes them in order.
-    assert!(rows[40 - not_run..].iter().all(|r| r["status"] == "not run"));
+    assert!(rows[40 - not_run..]
+        .iter()
+        .all(|r| r["status"] == "not run"));
 }
