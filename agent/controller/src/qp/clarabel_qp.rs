@@ -16,8 +16,10 @@ use swarm_types::{InputLimit, Vector};
 /// (the defaults, 1e-8, miss it on ~0.1 % of problems near the boundary).
 /// Clarabel's interior point cannot certify 1e-12 on the second-order cone (it stops at
 /// AlmostSolved) and, on about one random instance in ten thousand, not 1e-10 either, stopping
-/// at AlmostSolved after a dozen iterations with the answer within 5e-6 of the closed form all
-/// the same (tested on 40 000 random instances): on the cone AlmostSolved counts as solved.
+/// at AlmostSolved after a dozen iterations with the answer near the closed form all the same:
+/// within 5e-6 on most, and on about one in 10^5 1e-5 to 3e-5 off (1.4e-5 and 2.8e-5 seen in
+/// some 500 000 random instances, the acceleration's units): on the cone AlmostSolved counts
+/// as solved.
 const TOL_CONE: f64 = 1e-10;
 
 pub(super) fn settings(shape: Option<LimitKind>) -> DefaultSettings<f64> {

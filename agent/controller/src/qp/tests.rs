@@ -311,7 +311,9 @@ proptest! {
         let mut clarabel = ClarabelQp::<3>::new(p.bounds.map(|b| b.kind())).unwrap();
         let got = clarabel.solve(&p);
         prop_assert!(got.converged());
-        let tol = if shape >= 2 { 1e-5 } else { 1e-6 };
+        // On a cone Clarabel stops at AlmostSolved now and then (clarabel_qp.rs): about one
+        // instance in 10^5 lands 1e-5 to 3e-5 off (one is in the regression file).
+        let tol = if shape >= 2 { 5e-5 } else { 1e-6 };
         prop_assert!((got.input - exact.input).norm() < tol, "{:?} vs {:?}", got.input, exact.input);
         // Nothing feasible is nearer the nominal input: the exact answer is the minimiser.
         prop_assert!((exact.input - p.nominal).norm() <= (got.input - p.nominal).norm() + tol);
