@@ -2,7 +2,7 @@
 //! depend on how many runs go at once, a refused value is a row, a field no scenario has
 //! refuses the sweep, random draws repeat with their seed.
 
-use integration_tests::{orchestrator, scratch, with_duration};
+use integration_tests::{json, orchestrator, scratch, signal, stderr, with_duration};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -34,6 +34,23 @@ fn read_sweep(dir: &Path) -> Vec<BTreeMap<String, String>> {
         .collect()
 }
 
+/// Fails with the command's standard error unless it succeeded.
+fn assert_ok(out: &std::process::Output) {
+    assert!(out.status.success(), "{}", stderr(out));
+}
+
+/// `orchestrator sim` of `scenario` into `out`; its report.
+fn sim_report(scenario: &Path, out: &Path) -> serde_json::Value {
+    let sim = orchestrator()
+        .args(["sim", "--no-plots", "-q", "--out"])
+        .arg(out)
+        .arg(scenario)
+        .output()
+        .unwrap();
+    assert_ok(&sim);
+    json(&out.join("report.json"))
+}
+
 fn sweep(args: &[&str], out: &Path) -> std::process::Output {
     orchestrator()
         .arg("sweep")
@@ -59,11 +76,7 @@ fn each_row_is_the_sim_of_its_scenario() {
         ],
         &dir.join("sweep"),
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let rows = read_sweep(&dir.join("sweep"));
     assert_eq!(rows.len(), 2);
     assert!(dir.join("sweep/sweep.png").is_file());
@@ -75,20 +88,7 @@ fn each_row_is_the_sim_of_its_scenario() {
         .insert("eta".into(), toml::Value::Float(1.45));
     let file = dir.join("eta.toml");
     std::fs::write(&file, toml::to_string(&table).unwrap()).unwrap();
-    let sim = orchestrator()
-        .args(["sim", "--no-plots", "-q", "--out"])
-        .arg(dir.join("sim"))
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
-    );
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("sim/report.json")).unwrap())
-            .unwrap();
+    let report = sim_report(&file, &dir.join("sim"));
     let row = &rows[1];
     assert_eq!(row["sensing.eta"], "1.45");
     assert_eq!(row["status"], "ok");
@@ -119,11 +119,7 @@ fn the_rows_do_not_depend_on_how_many_runs_go_at_once() {
     let mut tables = Vec::new();
     for jobs in ["1", "3"] {
         let out = sweep(&[&args[..], &["--jobs", jobs]].concat(), &dir.join(jobs));
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_ok(&out);
         let mut rows = read_sweep(&dir.join(jobs));
         for r in &mut rows {
             r.remove("wall_time_s");
@@ -152,11 +148,7 @@ fn a_refused_value_is_a_row_and_a_missing_field_refuses_the_sweep() {
         ],
         &dir.join("refused"),
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let rows = read_sweep(&dir.join("refused"));
     assert_eq!(rows[0]["status"], "failed");
     assert!(
@@ -168,8 +160,8 @@ fn a_refused_value_is_a_row_and_a_missing_field_refuses_the_sweep() {
 
     let out = sweep(&["--set", "sensing.etta=1.4"], &dir.join("typo"));
     assert!(!out.status.success());
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("unknown field `etta`"), "{stderr}");
+    let message = stderr(&out);
+    assert!(message.contains("unknown field `etta`"), "{message}");
     assert!(!dir.join("typo/sweep.csv").exists());
 
     // Random draws: in their ranges, the same with the same seed.
@@ -183,11 +175,7 @@ fn a_refused_value_is_a_row_and_a_missing_field_refuses_the_sweep() {
     for k in ["a", "b"] {
         let args = [&draws[..], &["--draws", "3", "--draw-seed", "5"]].concat();
         let out = sweep(&args, &dir.join(k));
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_ok(&out);
         let rows = read_sweep(&dir.join(k));
         let values: Vec<(String, String)> = rows
             .iter()
@@ -221,11 +209,7 @@ fn seeds_sweep_a_generated_file_with_its_own_flags() {
         .arg(&file)
         .output()
         .unwrap();
-    assert!(
-        made.status.success(),
-        "{}",
-        String::from_utf8_lossy(&made.stderr)
-    );
+    assert_ok(&made);
     let out = orchestrator()
         .arg("sweep")
         .arg(&file)
@@ -234,22 +218,9 @@ fn seeds_sweep_a_generated_file_with_its_own_flags() {
         .arg("-q")
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let rows = read_sweep(&dir.join("sweep"));
-    let sim = orchestrator()
-        .args(["sim", "--no-plots", "-q", "--out"])
-        .arg(dir.join("sim"))
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert!(sim.status.success());
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("sim/report.json")).unwrap())
-            .unwrap();
+    let report = sim_report(&file, &dir.join("sim"));
     // Seed 3 is the file itself; seed 4 another swarm of the same flags.
     let fe = report["final"]["formation_error_mean"].to_string();
     assert_eq!(rows[0]["final.formation_error_mean"], fe);
@@ -266,8 +237,7 @@ fn seeds_sweep_a_generated_file_with_its_own_flags() {
         .output()
         .unwrap();
     assert!(!hand.status.success());
-    assert!(String::from_utf8_lossy(&hand.stderr)
-        .contains("was not written by `orchestrator generate`"));
+    assert!(stderr(&hand).contains("was not written by `orchestrator generate`"));
 }
 
 #[test]
@@ -288,12 +258,11 @@ fn a_signal_stops_the_sweep_between_runs_and_the_rows_done_are_written() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    // SAFETY: signalling a child of this process that has not been waited for.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    signal(child.id(), libc::SIGINT);
     let out = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{stderr}");
-    assert!(stderr.contains("sweep stopped by a signal"), "{stderr}");
+    let message = stderr(&out);
+    assert_eq!(out.status.code(), Some(130), "{message}");
+    assert!(message.contains("sweep stopped by a signal"), "{message}");
     let rows = read_sweep(&dir.join("sweep"));
     assert_eq!(rows.len(), 40);
     let not_run = rows.iter().filter(|r| r["status"] == "not run").count();

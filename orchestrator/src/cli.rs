@@ -145,6 +145,21 @@ pub struct LiveArgs {
     pub live_rate_hz: f64,
 }
 
+impl LiveArgs {
+    /// The live view asked for, if any, checked (loopback, a display rate in range).
+    pub fn options(&self) -> Result<Option<swarm_live::LiveOptions>, swarm_live::LiveError> {
+        let Some(address) = self.live else {
+            return Ok(None);
+        };
+        let options = swarm_live::LiveOptions {
+            address,
+            rate_hz: self.live_rate_hz,
+        };
+        options.check()?;
+        Ok(Some(options))
+    }
+}
+
 impl Default for LiveArgs {
     fn default() -> LiveArgs {
         LiveArgs {

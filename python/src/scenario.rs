@@ -126,18 +126,20 @@ impl Scenario {
 
     /// The value at the dotted `field`.
     fn get<'py>(&self, py: Python<'py>, field: &str) -> PyResult<Bound<'py, PyAny>> {
-        let mut at = toml::Value::Table(self.table.clone());
-        for part in field.split('.') {
-            let next = match &at {
-                toml::Value::Table(t) => t.get(part).cloned(),
-                toml::Value::Array(a) => part.parse::<usize>().ok().and_then(|k| a.get(k).cloned()),
+        let missing =
+            || pyo3::exceptions::PyKeyError::new_err(format!("the scenario has no {field}"));
+        let mut parts = field.split('.');
+        let first = parts.next().unwrap_or_default();
+        let mut at = self.table.get(first).ok_or_else(missing)?;
+        for part in parts {
+            at = match at {
+                toml::Value::Table(t) => t.get(part),
+                toml::Value::Array(a) => part.parse::<usize>().ok().and_then(|k| a.get(k)),
                 _ => None,
-            };
-            at = next.ok_or_else(|| {
-                pyo3::exceptions::PyKeyError::new_err(format!("the scenario has no {field}"))
-            })?;
+            }
+            .ok_or_else(missing)?;
         }
-        crate::convert::to_python(py, &at)
+        crate::convert::to_python(py, at)
     }
 
     fn to_toml(&self) -> PyResult<String> {

@@ -2,10 +2,9 @@
 //! or, one run per call, by a distributed engine's workers.
 
 use crate::ScenarioError;
-use orchestrator::sweep::{edit, Axis, Base, RunRow, Scalar, Sweep};
+use orchestrator::sweep::{Axis, Base, RunRow, Scalar, Sweep};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use swarm_model::{DEFAULT_SCENARIO, DEFAULT_SCENARIO_ORIGIN};
 
 /// The sweep of `sets` (`FIELD=VALUES`, as `--set` takes them) from the scenario `base` (TOML
 /// text; `None`: the paper's case (iii), or generated swarms when a generator field is set).
@@ -21,20 +20,7 @@ fn plan(
         .map(|s| Axis::parse(s))
         .collect::<Result<Vec<_>, _>>()
         .map_err(fail)?;
-    let generated = axes
-        .iter()
-        .any(|a| edit::generator_parameter(&a.field).is_some());
-    let base = match (base, generated) {
-        (Some(text), _) => Base::Scenario {
-            text,
-            origin: "<python>".into(),
-        },
-        (None, true) => Base::Generated(edit::default_swarm()),
-        (None, false) => Base::Scenario {
-            text: DEFAULT_SCENARIO.into(),
-            origin: DEFAULT_SCENARIO_ORIGIN.into(),
-        },
-    };
+    let base = Base::of(base.map(|text| (text, "<python>".into())), &axes);
     Sweep::new(base, axes, draws.map(|n| (n, draw_seed))).map_err(fail)
 }
 

@@ -117,3 +117,12 @@ pub fn require_safety_table(require_safe: bool, scenario: &swarm_model::Scenario
     }
     Ok(())
 }
+
+/// The line that tells where a live view listens (on `port`, the one bound for port 0).
+pub fn live_line(options: &swarm_live::LiveOptions, port: u16) -> String {
+    let address = std::net::SocketAddr::new(options.address.ip(), port);
+    format!(
+        "live view: ws://{address} (Foxglove: Open connection), {} frames/s",
+        options.rate_hz
+    )
+}

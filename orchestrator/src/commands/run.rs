@@ -65,17 +65,9 @@ impl ProcessArgs {
                 agents: self.agent_cores.clone().unwrap_or(agents),
             }
         };
-        let live = self.live.live.map(|address| swarm_live::LiveOptions {
-            address,
-            rate_hz: self.live.live_rate_hz,
-        });
+        let live = self.live.options()?;
         if let Some(l) = &live {
-            l.check()?;
-            outln!(
-                "live view: ws://{} (Foxglove: Open connection), {} frames/s",
-                l.address,
-                l.rate_hz
-            );
+            outln!("{}", super::live_line(l, l.address.port()));
         }
         Ok(RunOptions {
             agents_per_process: match self.agents_per_process {

@@ -219,21 +219,12 @@ pub fn start_live(
     scenario: &Scenario,
     quiet: bool,
 ) -> Result<Option<swarm_live::LiveView>> {
-    let Some(address) = args.live else {
+    let Some(options) = args.options()? else {
         return Ok(None);
-    };
-    let options = swarm_live::LiveOptions {
-        address,
-        rate_hz: args.live_rate_hz,
     };
     let live = swarm_live::LiveView::start(scenario, &options)?;
     if !quiet {
-        outln!(
-            "live view: ws://{}:{} (Foxglove: Open connection), {} frames/s",
-            address.ip(),
-            live.port(),
-            args.live_rate_hz
-        );
+        outln!("{}", super::live_line(&options, live.port()));
     }
     Ok(Some(live))
 }

@@ -4,13 +4,12 @@
 use crate::cli::SweepArgs;
 use anyhow::{bail, Context, Result};
 use orchestrator::analysis::sweep_plot::{plot_sweep, SweepLabels, SweepPoint};
-use orchestrator::sweep::{edit, table, Axis, Base, Progress, RunRow, Scalar, Sweep};
+use orchestrator::sweep::{table, Axis, Base, Progress, RunRow, Scalar, Sweep};
 use orchestrator::{err, errln, outln};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
-use swarm_model::{DEFAULT_SCENARIO, DEFAULT_SCENARIO_ORIGIN};
 
 pub fn run(args: &SweepArgs) -> Result<ExitCode> {
     let axes = args
@@ -18,30 +17,24 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode> {
         .iter()
         .map(|s| Axis::parse(s))
         .collect::<Result<Vec<_>, _>>()?;
-    let generated = axes
-        .iter()
-        .any(|a| edit::generator_parameter(&a.field).is_some());
-    let (base, name) = match (&args.scenario, generated) {
-        (Some(path), _) => {
+    let (given, name) = match &args.scenario {
+        Some(path) => {
             // Read and checked as `sim` would, so a bad base file is refused as there.
             let scenario = swarm_runtime::files::read_scenario(path)?;
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
-            let origin = path.display().to_string();
-            (Base::Scenario { text, origin }, scenario.name)
+            (
+                Some((text, path.display().to_string())),
+                Some(scenario.name),
+            )
         }
-        (None, true) => (
-            Base::Generated(edit::default_swarm()),
-            "generated".to_string(),
-        ),
-        (None, false) => (
-            Base::Scenario {
-                text: DEFAULT_SCENARIO.to_string(),
-                origin: DEFAULT_SCENARIO_ORIGIN.to_string(),
-            },
-            "paper-case-iii".to_string(),
-        ),
+        None => (None, None),
     };
+    let base = Base::of(given, &axes);
+    let name = name.unwrap_or_else(|| match base {
+        Base::Generated(_) => "generated".to_string(),
+        Base::Scenario { .. } => "paper-case-iii".to_string(),
+    });
     if args.draws == Some(0) {
         bail!("--draws is 0: a random sweep needs at least one draw");
     }
@@ -169,16 +162,17 @@ fn plot(
     };
     let second = sweep.axes.get(1);
     // A field of words (solvers, dynamics) is placed by the order its values first appear.
-    let position = |axis: usize, v: &Scalar| -> f64 {
-        v.number().unwrap_or_else(|| {
-            let mut seen: Vec<&Scalar> = Vec::new();
-            for r in rows {
-                if !seen.contains(&&r.values[axis]) {
-                    seen.push(&r.values[axis]);
-                }
+    let mut seen: [Vec<&Scalar>; 2] = [Vec::new(), Vec::new()];
+    for r in rows {
+        for (axis, order) in seen.iter_mut().enumerate() {
+            if let Some(v) = r.values.get(axis).filter(|v| !order.contains(v)) {
+                order.push(v);
             }
-            seen.iter().position(|s| *s == v).unwrap_or(0) as f64
-        })
+        }
+    }
+    let position = |axis: usize, v: &Scalar| -> f64 {
+        v.number()
+            .unwrap_or_else(|| seen[axis].iter().position(|s| *s == v).unwrap_or(0) as f64)
     };
     let mut points: Vec<SweepPoint> = Vec::new();
     for r in rows {

@@ -127,25 +127,11 @@ pub fn simulate_recorded(
 ) -> Result<SimulationOutput, BuildError> {
     let mut source = InProcessControllers::new(scenario, factory)?;
     let mut pipeline = TickPipeline::new(scenario, SAFE_STOP_AFTER);
-    let SimRecording {
-        flight,
-        csv,
-        placement,
-        velocities,
-        live,
-        pace,
-    } = recording;
-    let outputs = sink::Outputs {
-        flight,
-        csv,
-        velocities,
-        live,
-    };
-    let mut recording = SimSink::new(scenario, outputs, placement);
+    let pace = recording.pace.filter(|p| *p > 0.0 && p.is_finite());
+    let mut recording = SimSink::new(scenario, recording);
     let steps = scenario.steps();
     let report_every = (steps / 100).max(1);
     let start = Instant::now();
-    let pace = pace.filter(|p| *p > 0.0 && p.is_finite());
     for step in 0..steps {
         pipeline.tick(&mut source, &mut recording, 0);
         if let Some(pace) = pace {

@@ -6,8 +6,8 @@
 //! all the rigidity monitor, whose factorization grows faster than the swarm) run beside the
 //! loop instead of after each tick.
 
+use super::SimRecording;
 use crossbeam::channel::{bounded, Receiver, Sender};
-use std::path::PathBuf;
 use std::thread::JoinHandle;
 use swarm_live::LiveView;
 use swarm_model::Scenario;
@@ -63,14 +63,6 @@ pub(super) struct Recorded {
     pub flight: Option<(RecordingStats, Option<FlightError>)>,
 }
 
-/// What the recording writes or serves beside the recorder's summary and rows.
-pub(super) struct Outputs {
-    pub flight: Option<FlightRecorder>,
-    pub csv: Option<PathBuf>,
-    pub velocities: bool,
-    pub live: Option<LiveView>,
-}
-
 /// The recorder, and the flight recorder after it on the same frame; with a stream, the rows go
 /// to the file every simulated second and only a thinned copy stays.
 struct Recording {
@@ -82,13 +74,16 @@ struct Recording {
 }
 
 impl Recording {
-    fn new(scenario: &Scenario, outputs: Outputs) -> Self {
-        let Outputs {
+    /// What `recording` asks for, but where it runs and at what pace (the loop's matters).
+    fn new(scenario: &Scenario, recording: SimRecording) -> Self {
+        let SimRecording {
             flight,
             csv,
             velocities,
             live,
-        } = outputs;
+            placement: _,
+            pace: _,
+        } = recording;
         let recorder = Recorder::new(scenario);
         let recorder = if velocities {
             recorder.keeping_velocities()
@@ -217,9 +212,10 @@ enum Placed {
 }
 
 impl SimSink {
-    pub fn new(scenario: &Scenario, outputs: Outputs, placement: RecorderPlacement) -> SimSink {
+    pub fn new(scenario: &Scenario, recording: SimRecording) -> SimSink {
         let agents = scenario.agents.len();
-        let recording = Box::new(Recording::new(scenario, outputs));
+        let placement = recording.placement;
+        let recording = Box::new(Recording::new(scenario, recording));
         // Without a thread (the system refused one) the recording runs inline.
         let recording = if placement.threaded(agents) {
             match RecorderThread::start(agents, recording) {

@@ -39,6 +39,25 @@ pub enum Base {
     Generated(SwarmSpec),
 }
 
+impl Base {
+    /// What a sweep over `axes` starts from: the scenario `given` (its TOML and where it came
+    /// from); without one, generated swarms when a generator parameter is swept, else the
+    /// paper's case (iii).
+    pub fn of(given: Option<(String, String)>, axes: &[Axis]) -> Base {
+        let generated = axes
+            .iter()
+            .any(|a| edit::generator_parameter(&a.field).is_some());
+        match given {
+            Some((text, origin)) => Base::Scenario { text, origin },
+            None if generated => Base::Generated(edit::default_swarm()),
+            None => Base::Scenario {
+                text: swarm_model::DEFAULT_SCENARIO.into(),
+                origin: swarm_model::DEFAULT_SCENARIO_ORIGIN.into(),
+            },
+        }
+    }
+}
+
 /// A sweep: the base, the fields it varies and their values, run by run.
 #[derive(Clone, Debug)]
 pub struct Sweep {
@@ -248,14 +267,15 @@ impl Sweep {
 
     /// Run `index` alone (as a worker of a distributed sweep runs it).
     pub fn run_at(&self, index: usize) -> RunRow {
-        let values = self.runs.get(index).cloned().unwrap_or_default();
-        let outcome = if index < self.runs.len() {
-            self.run_one(&values)
-        } else {
-            Err(format!(
-                "the sweep has {} runs: there is no run {index}",
-                self.runs.len()
-            ))
+        let (values, outcome) = match self.runs.get(index) {
+            Some(values) => (values.clone(), self.run_one(values)),
+            None => (
+                Vec::new(),
+                Err(format!(
+                    "the sweep has {} runs: there is no run {index}",
+                    self.runs.len()
+                )),
+            ),
         };
         RunRow {
             index,

@@ -391,13 +391,11 @@ impl Recorder {
             }
             self.series.rows.push(row);
             if let Some(rows) = self.velocity_rows.as_mut() {
-                let components = self.components;
-                rows.push(
-                    self.velocities
-                        .iter()
-                        .flat_map(|v| v.as_slice()[..components].to_vec())
-                        .collect(),
-                );
+                let mut row = Vec::with_capacity(self.velocities.len() * self.components);
+                for v in &self.velocities {
+                    row.extend_from_slice(&v.as_slice()[..self.components]);
+                }
+                rows.push(row);
             }
         }
         if commands.is_none() {
