@@ -2,6 +2,23 @@
 
 use swarm_model::Scenario;
 
+/// `orchestrator generate --agents <agents> --seed 1` in the plane (projection solver, 10 s),
+/// loaded.
+pub fn generated(agents: usize) -> Scenario {
+    let text = orchestrator::generate::generate(&orchestrator::generate::SwarmSpec {
+        agents,
+        leaders: 2,
+        seed: 1,
+        duration: 10.0,
+        solver: "projection".into(),
+        dimension: swarm_model::Dimension::Plane,
+        safety: false,
+        obstacles: 0,
+    })
+    .expect("generate a swarm");
+    Scenario::from_toml(&text, "generated").expect("a valid swarm")
+}
+
 /// The lattice of [`orchestrator::swarms::lattice_toml`], loaded.
 pub fn lattice(n: usize, duration: f64, solver: &str) -> Scenario {
     let text = orchestrator::swarms::lattice_toml(n, duration, solver);

@@ -6,22 +6,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::time::Duration;
 use swarm_model::geometry::follower_determinant;
 use swarm_model::rigidity::RigidityMonitor;
-use swarm_model::{Scenario, SensingRange};
-
-fn swarm(agents: u32) -> Scenario {
-    let text = orchestrator::generate::generate(&orchestrator::generate::SwarmSpec {
-        agents: agents as usize,
-        leaders: 2,
-        seed: 1,
-        duration: 10.0,
-        solver: "projection".into(),
-        dimension: swarm_model::Dimension::Plane,
-        safety: false,
-        obstacles: 0,
-    })
-    .expect("generate a swarm");
-    Scenario::from_toml(&text, "generated").expect("a valid swarm")
-}
+use swarm_model::SensingRange;
 
 fn monitor(c: &mut Criterion) {
     let mut group = c.benchmark_group("rigidity_per_evaluation");
@@ -29,7 +14,7 @@ fn monitor(c: &mut Criterion) {
         .sample_size(10)
         .measurement_time(Duration::from_secs(3));
     for agents in [64u32, 256, 1024, 4096] {
-        let s = swarm(agents);
+        let s = benchmarks::generated(agents as usize);
         let positions = s.desired_positions();
         let followers = s.follower_indices();
         let edges = SensingRange::new(s.sensing.lambda).edges(&positions);

@@ -63,6 +63,24 @@ impl SensingRange {
         }
     }
 
+    /// [`SensingRange::senses`] for many pairs at once, from their squared distances: the same
+    /// answers (NaN included), without a branch per pair. Whether a pair is in range is a coin
+    /// toss for a third of a swarm's candidate pairs, so a branch on it is mispredicted that
+    /// often; here the answer is a comparison written as a value, and only the pairs in the thin
+    /// band around the range (almost never one) are decided again by the square root.
+    pub fn senses_squared(&self, squared: &[f64], sensed: &mut Vec<bool>) {
+        sensed.clear();
+        sensed.extend(squared.iter().map(|&s| s < self.inside));
+        let in_band = |s: f64| (s >= self.inside) & (s <= self.outside);
+        if squared.iter().fold(false, |any, &s| any | in_band(s)) {
+            for (answer, &s) in sensed.iter_mut().zip(squared) {
+                if in_band(s) {
+                    *answer = self.reaches(s.sqrt());
+                }
+            }
+        }
+    }
+
     /// The edges `(i, j)`, `i < j`, of the sensing graph on `positions`, in lexicographic order
     /// (a grid built for the call; a caller that asks every tick keeps a [`SensingGrid`]).
     pub fn edges(&self, positions: &[Vec3]) -> Vec<(usize, usize)> {
@@ -442,8 +460,23 @@ mod tests {
 
     #[test]
     fn the_square_root_free_test_agrees_with_the_norm_at_the_range_itself() {
+        let mut answers = Vec::new();
         for lambda in [0.3, 1.0, 1.9, 2.0, 7.77] {
             let range = SensingRange::new(lambda);
+            let odd = [
+                f64::NAN,
+                f64::INFINITY,
+                0.0,
+                -0.0,
+                f64::MAX,
+                0.25 * lambda * lambda,
+            ];
+            range.senses_squared(&odd, &mut answers);
+            let one_by_one: Vec<bool> = odd
+                .iter()
+                .map(|&s| range.senses(Vec3::zeros(), Vec3::new(s.sqrt(), 0.0, 0.0)))
+                .collect();
+            assert_eq!(answers, one_by_one, "lambda {lambda}");
             for angle in [0.0, 0.3, 1.1, 2.5] {
                 let dir = p2(f64::cos(angle), f64::sin(angle));
                 let mut d = lambda * (1.0 - 1e-8);
@@ -455,6 +488,9 @@ mod tests {
                         range.reaches((to - from).norm()),
                         "lambda {lambda}, distance {d}"
                     );
+                    let v = to - from;
+                    range.senses_squared(&[v.x * v.x + v.y * v.y + v.z * v.z], &mut answers);
+                    assert_eq!(answers, [range.senses(from, to)], "lambda {lambda}, {d}");
                     let step = if (d - lambda).abs() < 1e-12 * lambda {
                         1
                     } else {

@@ -1,12 +1,16 @@
 //! The control-loop latency histograms (HdrHistogram, nanoseconds of the shared monotonic
-//! clock), recorded by physics, which sees every timestamp of a tick. Recording into a
-//! histogram of fixed range does not allocate.
+//! clock), recorded by physics, which sees every timestamp of a tick: stamped on the tick,
+//! binned by a thread of its own ([`LatencyStamps`]). Recording into a histogram of fixed range
+//! does not allocate.
 //!
 //! Each kind is recorded twice: once over the whole swarm at 3 significant digits (the figures
 //! every table and plot reports), once per agent at 2 (1 % resolution, `u32` counts). A
 //! 3-digit histogram from 1 ns to 60 s is 221 KB; three per agent were 0.7 GB of histograms at
 //! 1 024 agents and made every record a cache miss. Per agent at 2 digits they are 15 KB each.
 
+mod binning;
+
+pub use binning::LatencyStamps;
 use hdrhistogram::{Counter, Histogram};
 use serde::{Deserialize, Serialize};
 use swarm_model::messages::Command;
@@ -98,9 +102,13 @@ impl LatencyRecorder {
         let control_loop = received_ns.saturating_sub(published);
         let wake = command.woke_ns.saturating_sub(published);
         let compute = command.sent_ns.saturating_sub(command.woke_ns);
+        self.record_latencies(agent, control_loop, wake, compute);
+        control_loop
+    }
+
+    fn record_latencies(&mut self, agent: usize, control_loop: u64, wake: u64, compute: u64) {
         self.agents[agent].record(control_loop, wake, compute);
         self.swarm.record(control_loop, wake, compute);
-        control_loop
     }
 
     pub fn record_tick(&mut self, release_ns: u64, started_ns: u64, complete_ns: u64) {

@@ -148,6 +148,35 @@ impl Liveness {
     }
 }
 
+/// The liveness file for a reader that looks more often than it is written (the supervisor,
+/// every 5 ms; physics rewrites it every 20 ms): parsed only when physics has renamed a new one
+/// over it, which at a thousand agents is most of what supervision costs.
+#[derive(Debug, Default)]
+pub struct LivenessReader {
+    /// The inode and modification time of the file last parsed: a rename puts a new inode in
+    /// place, one that cannot be the current one's.
+    version: Option<(u64, i64, i64)>,
+    last: Option<Liveness>,
+}
+
+impl LivenessReader {
+    /// The file's latest complete state, or `None` while there is no readable one.
+    pub fn read(&mut self, path: &Path) -> Option<&Liveness> {
+        use std::os::unix::fs::MetadataExt;
+        let Ok(meta) = std::fs::metadata(path) else {
+            self.version = None;
+            self.last = None;
+            return None;
+        };
+        let version = Some((meta.ino(), meta.mtime(), meta.mtime_nsec()));
+        if version != self.version || self.last.is_none() {
+            self.last = Liveness::read(path).ok();
+            self.version = version;
+        }
+        self.last.as_ref()
+    }
+}
+
 /// Rewrites the file from the board every `every` of wall time, on its own thread
 /// ([`LivenessTracker::spawn`]), and once more at the end.
 pub struct LivenessTracker {
@@ -307,6 +336,30 @@ mod tests {
             "a new run after the misses"
         );
         assert_eq!(state.last_accepted_ns, vec![600]);
+    }
+
+    #[test]
+    fn the_reader_parses_a_new_file_only() {
+        let dir = std::env::temp_dir().join(format!("liveness-reader-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("liveness.json");
+        let mut reader = LivenessReader::default();
+        assert!(reader.read(&path).is_none(), "no file yet");
+        let mut state = Liveness::for_agents(vec![4, 9]);
+        state.tick = 7;
+        write_json_line(&path, "liveness", &state).unwrap();
+        assert_eq!(reader.read(&path).map(|l| l.tick), Some(7));
+        // The same file, its bytes spoiled but its time kept: not parsed again.
+        let modified = std::fs::metadata(&path).unwrap().modified().unwrap();
+        std::fs::write(&path, b"not json").unwrap();
+        let file = std::fs::File::options().write(true).open(&path).unwrap();
+        file.set_modified(modified).unwrap();
+        assert_eq!(reader.read(&path).map(|l| l.tick), Some(7));
+        // A new file renamed over it is.
+        state.tick = 8;
+        write_json_line(&path, "liveness", &state).unwrap();
+        assert_eq!(reader.read(&path).map(|l| l.tick), Some(8));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -91,4 +91,8 @@ pub struct LoopCounts {
     /// counted as misses, but cannot be explained).
     #[serde(default)]
     pub miss_records_dropped: u64,
+    /// Control-loop timestamps the latency histograms' queue could not take (its binning
+    /// thread starved): the histograms hold every other value.
+    #[serde(default)]
+    pub latency_stamps_dropped: u64,
 }

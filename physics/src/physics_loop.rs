@@ -91,7 +91,8 @@ impl PhysicsLoop {
                 pacing,
                 period_ns,
                 misses,
-            ),
+            )
+            .map_err(|source| RecordingError::Spawn { source })?,
             recording: RecordingLink::start(
                 scenario,
                 outputs.telemetry,
@@ -223,10 +224,11 @@ impl PhysicsLoop {
                 unnotified_commands: self.source.counts.unnotified_commands,
                 frames_dropped,
                 miss_records_dropped: self.source.misses.dropped,
+                latency_stamps_dropped: self.source.latency.dropped,
                 ..self.counts
             },
             book,
-            latency: self.source.latency,
+            latency: self.source.latency.finish(),
         })
     }
 }

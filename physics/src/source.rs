@@ -4,14 +4,15 @@
 //! is in or the deadline passes. Every timestamp of the control loop is taken here, on physics's
 //! clock. The per-tick path does not allocate.
 
-use crate::latency::LatencyRecorder;
+use crate::latency::LatencyStamps;
 use crate::misses::{MissRecord, MissTracker};
 use crate::pacing::Pacing;
 use crate::ports::PhysicsPorts;
 use std::ops::Range;
-use swarm_model::messages::WARM_UP_TICK;
+use swarm_model::messages::{Measurement, WARM_UP_TICK};
 use swarm_runtime::clock::now_ns;
 use swarm_runtime::ipc::{listener_timeout, process_agents, wait_for_notifications};
+use swarm_runtime::payload::MeasurementPayload;
 use swarm_world::{CommandSource, Inbox, Rejection, TickTiming, World};
 
 /// Counters of the transport.
@@ -27,7 +28,8 @@ pub struct SourceCounts {
 
 pub struct IpcCommandSource {
     ports: PhysicsPorts,
-    pub latency: LatencyRecorder,
+    /// The control loop's timestamps, binned off the tick.
+    pub latency: LatencyStamps,
     /// Agent index ranges of each agent process.
     processes: Vec<Range<usize>>,
     woken_processes: Vec<bool>,
@@ -39,6 +41,8 @@ pub struct IpcCommandSource {
     published_ns: Vec<u64>,
     /// Whether an IPC call for each agent process failed this tick.
     process_ipc_error: Vec<bool>,
+    /// Where each measurement is sensed before it is copied into its loaned slot.
+    scratch: Measurement,
     /// Every missed agent-tick, until its answer explains it.
     pub misses: MissTracker,
     pub counts: SourceCounts,
@@ -52,15 +56,16 @@ impl IpcCommandSource {
         pacing: Pacing,
         period_ns: u64,
         misses: Option<crossbeam::channel::Sender<MissRecord>>,
-    ) -> IpcCommandSource {
+    ) -> std::io::Result<IpcCommandSource> {
         let processes: Vec<Range<usize>> = (0..ports.wake.len())
             .map(|h| process_agents(ids.len(), agents_per_process, h))
             .collect();
-        IpcCommandSource {
+        Ok(IpcCommandSource {
             ports,
-            latency: LatencyRecorder::new(ids),
+            latency: LatencyStamps::start(ids)?,
             woken_processes: vec![false; processes.len()],
             process_ipc_error: vec![false; processes.len()],
+            scratch: Measurement::default(),
             processes,
             pacing,
             period_ns,
@@ -69,7 +74,7 @@ impl IpcCommandSource {
             published_ns: vec![0; ids.len()],
             misses: MissTracker::new(ids, misses),
             counts: SourceCounts::default(),
-        }
+        })
     }
 
     pub fn ports(&self) -> &PhysicsPorts {
@@ -130,14 +135,16 @@ impl IpcCommandSource {
     pub fn warm_up(&mut self, world: &World, timeout_ns: u64) -> bool {
         let mut answered = vec![false; self.processes.len()];
         for (h, range) in self.processes.iter().enumerate() {
-            let Ok(mut batch) = self.ports.measurements[h].loan_slice(range.len()) else {
+            let Ok(batch) = self.ports.measurements[h].loan_slice_uninit(range.len()) else {
                 answered[h] = true;
                 continue;
             };
-            for (slot, a) in batch.payload_mut().iter_mut().zip(range.clone()) {
-                world.sense(a, slot);
-                slot.tick = WARM_UP_TICK;
-            }
+            let batch = batch.write_from_fn(|k| {
+                let mut m = Measurement::default();
+                world.sense(range.start + k, &mut m);
+                m.tick = WARM_UP_TICK;
+                MeasurementPayload(m)
+            });
             if batch.send().is_err() || self.ports.wake[h].notify().is_err() {
                 answered[h] = true;
             }
@@ -187,17 +194,21 @@ impl CommandSource for IpcCommandSource {
         self.started_ns = started;
         self.process_ipc_error.fill(false);
         for (h, range) in self.processes.iter().enumerate() {
-            let Ok(mut batch) = self.ports.measurements[h].loan_slice(range.len()) else {
+            let Ok(batch) = self.ports.measurements[h].loan_slice_uninit(range.len()) else {
                 self.counts.ipc_errors += 1;
                 self.process_ipc_error[h] = true;
                 self.published_ns[range.clone()].fill(0);
                 continue;
             };
+            // Sensed into a buffer that stays in the cache, then copied in whole: one pass of
+            // writes over the shared memory, where a loan of defaults to sense into is two.
+            let scratch = &mut self.scratch;
+            let mut batch = batch.write_from_fn(|k| {
+                world.sense(range.start + k, scratch);
+                scratch.release_ns = release_ns;
+                MeasurementPayload(*scratch)
+            });
             let slots = batch.payload_mut();
-            for (slot, a) in slots.iter_mut().zip(range.clone()) {
-                world.sense(a, slot);
-                slot.release_ns = release_ns;
-            }
             // The batch goes out at once: every measurement in it is published now.
             let published = now_ns();
             for slot in slots.iter_mut() {

@@ -28,6 +28,12 @@ pub struct SensingGraph {
     /// Pairs `(i, j)`, `i < j`, within the range plus the skin at `anchors`, in lexicographic
     /// order; `anchors` are the positions of the last search.
     candidates: Vec<(usize, usize)>,
+    /// Whether each candidate was in range at the last step, and this step's answers while
+    /// they are worked out: the edges and neighbour lists are rebuilt only when one changed.
+    in_range: Vec<bool>,
+    in_range_now: Vec<bool>,
+    /// The candidates' squared distances this step.
+    squared: Vec<f64>,
     anchors: Vec<Vec3>,
     /// The squared distance an agent may move from its anchor before the next search.
     drift_squared: f64,
@@ -55,6 +61,9 @@ impl SensingGraph {
             grid: SensingGrid::for_dimension(SensingRange::new(range.lambda() + skin), dimension),
             // The skin's share more pairs than edges, in space.
             candidates: Vec::with_capacity(ends / 2 + ends / 6),
+            in_range: Vec::with_capacity(ends / 2 + ends / 6),
+            in_range_now: Vec::with_capacity(ends / 2 + ends / 6),
+            squared: Vec::with_capacity(ends / 2 + ends / 6),
             anchors: Vec::with_capacity(agents),
             drift_squared: drift * drift,
             searches: 0,
@@ -75,20 +84,32 @@ impl SensingGraph {
 
     /// The graph on `positions` (by agent index), anew.
     pub fn rebuild(&mut self, positions: &[Vec3]) {
-        if self.drifted(positions) {
+        let searched = self.drifted(positions);
+        if searched {
             self.grid.rebuild(positions);
             self.grid.edges_into(positions, &mut self.candidates);
             self.anchors.clear();
             self.anchors.extend_from_slice(positions);
             self.searches += 1;
         }
-        let range = self.range;
+        self.squared.clear();
+        self.squared.extend(self.candidates.iter().map(|&(i, j)| {
+            let d = positions[j] - positions[i];
+            d.x * d.x + d.y * d.y + d.z * d.z
+        }));
+        self.range
+            .senses_squared(&self.squared, &mut self.in_range_now);
+        // Pairs cross the range rarely: most steps keep every edge, and the lists stand.
+        if !searched && self.in_range_now == self.in_range {
+            return;
+        }
+        std::mem::swap(&mut self.in_range, &mut self.in_range_now);
         self.edges.clear();
         self.edges.extend(
             self.candidates
                 .iter()
-                .copied()
-                .filter(|&(i, j)| range.senses(positions[i], positions[j])),
+                .zip(&self.in_range)
+                .filter_map(|(&pair, &sensed)| sensed.then_some(pair)),
         );
         self.rebuild_adjacency(positions.len());
     }

@@ -223,6 +223,17 @@ fn counts_lines(s: &mut String, o: &RunOutcome) {
         r.counts.overruns,
         r.counts.frames_dropped,
     );
+    let lost = (
+        r.counts.latency_stamps_dropped,
+        r.counts.miss_records_dropped,
+    );
+    if lost != (0, 0) {
+        let _ = writeln!(
+            s,
+            "  not recorded: {} control-loop timestamps (the histograms have the rest), {} miss records (counted, not in misses.csv)",
+            lost.0, lost.1
+        );
+    }
     let rejected = o
         .report
         .runtime

@@ -17,7 +17,7 @@ use crate::processes::launch::{
 };
 use crate::processes::starvation::{cpu_wait_ns, hang_limit, sched_state, CpuWaitMark};
 use agent::status::ProcessStatus;
-use physics::liveness::Liveness;
+use physics::liveness::{Liveness, LivenessReader};
 use std::process::{Child, ExitStatus};
 use std::time::{Duration, Instant};
 use swarm_runtime::clock::now_ns;
@@ -178,6 +178,7 @@ struct Supervisor<'a> {
     /// The last liveness tick seen and since when it has not moved.
     physics_progress: Option<(u64, u64)>,
     physics_hung_since_ns: Option<u64>,
+    liveness: LivenessReader,
     last_sweep: Instant,
     unsized_segments_removed: usize,
     starved_silences: u64,
@@ -245,6 +246,7 @@ impl<'a> Supervisor<'a> {
             aborted_startup: false,
             running_since: None,
             physics_progress: None,
+            liveness: LivenessReader::default(),
             physics_hung_since_ns: None,
             last_sweep: Instant::now(),
             unsized_segments_removed: 0,
@@ -275,7 +277,10 @@ impl<'a> Supervisor<'a> {
             self.running_since = Some(now_ns());
         }
         let since = self.running_since?;
-        let liveness = Liveness::read(&status_dir.join("liveness.json")).ok();
+        let liveness = self
+            .liveness
+            .read(&status_dir.join("liveness.json"))
+            .cloned();
         let now = now_ns();
         let tick = liveness.as_ref().map(|l| l.tick);
         match (self.physics_progress, tick) {

@@ -136,8 +136,14 @@ impl World {
 
     /// Writes into `out` what agent `i` senses now: its own odometry (and GPS for leaders) and
     /// every neighbour within range, in index order; past [`MAX_NEIGHBOURS`] the nearest are kept
-    /// (of neighbours exactly as far as the farthest kept, the lowest index).
+    /// (of neighbours exactly as far as the farthest kept, the lowest index). Every field but
+    /// the two publishing stamps is written; entries past the counts stay zero in a buffer
+    /// where they were (a default one), so a buffer reused for another agent carries nothing
+    /// of the last one: only the entries the last measurement used beyond this one's are
+    /// cleared, which for an agent's own buffer, tick after tick, is almost never one.
     pub fn sense(&self, i: usize, out: &mut Measurement) {
+        let used = (out.neighbour_count as usize).min(MAX_NEIGHBOURS);
+        let obstacles_used = (out.obstacle_count as usize).min(MAX_OBSTACLES);
         let me = &self.bodies[i];
         let (p, v) = (self.positions[i], self.velocities[i]);
         out.format_version = MESSAGE_FORMAT_VERSION;
@@ -185,14 +191,17 @@ impl World {
                 last_input: self.last_inputs[j].into(),
             };
         }
+        if used > count {
+            out.neighbours[count..used].fill(NeighbourMeasurement::default());
+        }
         out.neighbour_count = count as u32;
         out.neighbours_dropped = dropped;
-        self.sense_obstacles(p, out);
+        self.sense_obstacles(p, out, obstacles_used);
     }
 
     /// The nearest points of the obstacles in range of `p`, nearest first, at most
     /// [`MAX_OBSTACLES`] (an insertion into a fixed array: no allocation).
-    fn sense_obstacles(&self, p: Vec3, out: &mut Measurement) {
+    fn sense_obstacles(&self, p: Vec3, out: &mut Measurement, used: usize) {
         let range = self.graph.range();
         let mut kept = [(f64::INFINITY, Vec3::zeros()); MAX_OBSTACLES];
         let mut count = 0;
@@ -215,6 +224,9 @@ impl World {
         }
         for (slot, &(_, q)) in out.obstacles.iter_mut().zip(&kept[..count]) {
             *slot = (q - p).into();
+        }
+        if used > count {
+            out.obstacles[count..used].fill([0.0; 3]);
         }
         out.obstacle_count = count as u32;
     }
@@ -258,6 +270,20 @@ mod tests {
         assert_eq!(Vec3::from(n3.relative_position), expected);
         w.sense(0, &mut m);
         assert_eq!(m.has_own_position, 1);
+    }
+
+    #[test]
+    fn a_buffer_sensed_into_for_every_agent_in_turn_equals_a_fresh_one_each_time() {
+        let s = Scenario::from_toml(CASE_III, "t").unwrap();
+        let w = World::new(&s);
+        let mut reused = Measurement::default();
+        // Each agent after every other, so that counts rise and fall.
+        for i in (0..w.len()).chain((0..w.len()).rev()) {
+            let mut fresh = Measurement::default();
+            w.sense(i, &mut fresh);
+            w.sense(i, &mut reused);
+            assert_eq!(reused, fresh, "agent index {i}");
+        }
     }
 
     #[test]
