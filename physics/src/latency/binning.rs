@@ -44,6 +44,7 @@ pub struct LatencyStamps {
     queue: Arc<ArrayQueue<Stamp>>,
     stop: Arc<AtomicBool>,
     binner: JoinHandle<LatencyRecorder>,
+    ids: Vec<u32>,
     /// Stamps the full queue could not take.
     pub dropped: u64,
 }
@@ -76,6 +77,7 @@ impl LatencyStamps {
             queue,
             stop,
             binner,
+            ids: ids.to_vec(),
             dropped: 0,
         })
     }
@@ -107,12 +109,14 @@ impl LatencyStamps {
         }
     }
 
-    /// Every stamp binned: the run's histograms.
+    /// Every stamp binned: the run's histograms. A binning thread that panicked (a defect: it
+    /// only bins numbers) is said on stderr and leaves empty histograms; the run's other
+    /// outputs stand.
     pub fn finish(self) -> LatencyRecorder {
         self.stop.store(true, Ordering::Release);
-        self.binner.join().unwrap_or_else(|panic| {
-            // The thread only bins numbers; a panic there is a defect, shown as it was.
-            std::panic::resume_unwind(panic)
+        self.binner.join().unwrap_or_else(|_| {
+            eprintln!("physics: the latency binning thread panicked; the histograms are empty");
+            LatencyRecorder::new(&self.ids)
         })
     }
 }
@@ -176,6 +180,7 @@ mod tests {
             queue,
             stop,
             binner,
+            ids: vec![1],
             dropped: 0,
         };
         for k in 0..5 {
