@@ -52,15 +52,21 @@ impl SensingRange {
     /// the square root away from the range itself.
     pub fn senses(&self, from: Vec3, to: Vec3) -> bool {
         let d = to - from;
-        let squared = d.x * d.x + d.y * d.y + d.z * d.z;
-        if squared < self.inside {
-            true
-        } else if squared > self.outside {
-            false
+        self.senses_at(d.x * d.x + d.y * d.y + d.z * d.z)
+    }
+
+    /// The rule on a squared distance: only the thin band around the range needs the square
+    /// root (also NaN, which is in no band and below nothing: not sensed).
+    fn senses_at(&self, squared: f64) -> bool {
+        if self.in_band(squared) {
+            self.reaches(squared.sqrt())
         } else {
-            // Also NaN, which `reaches` refuses.
-            self.reaches(d.norm())
+            squared < self.inside
         }
+    }
+
+    fn in_band(&self, squared: f64) -> bool {
+        (squared >= self.inside) & (squared <= self.outside)
     }
 
     /// [`SensingRange::senses`] for many pairs at once, from their squared distances: the same
@@ -71,12 +77,9 @@ impl SensingRange {
     pub fn senses_squared(&self, squared: &[f64], sensed: &mut Vec<bool>) {
         sensed.clear();
         sensed.extend(squared.iter().map(|&s| s < self.inside));
-        let in_band = |s: f64| (s >= self.inside) & (s <= self.outside);
-        if squared.iter().fold(false, |any, &s| any | in_band(s)) {
+        if squared.iter().fold(false, |any, &s| any | self.in_band(s)) {
             for (answer, &s) in sensed.iter_mut().zip(squared) {
-                if in_band(s) {
-                    *answer = self.reaches(s.sqrt());
-                }
+                *answer = self.senses_at(s);
             }
         }
     }

@@ -69,6 +69,28 @@ impl<T: Counter> AgentHistograms<T> {
     }
 }
 
+/// A command's latencies, from its own timestamps and when physics received it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct CommandLatencies {
+    /// Physics publish -> command received by physics.
+    control_loop: u64,
+    /// Physics publish -> agent wakes.
+    wake: u64,
+    /// Agent wakes -> command published.
+    compute: u64,
+}
+
+impl CommandLatencies {
+    fn of(command: &Command, received_ns: u64) -> CommandLatencies {
+        let published = command.measurement_published_ns;
+        CommandLatencies {
+            control_loop: received_ns.saturating_sub(published),
+            wake: command.woke_ns.saturating_sub(published),
+            compute: command.sent_ns.saturating_sub(command.woke_ns),
+        }
+    }
+}
+
 /// Every histogram of a run.
 pub struct LatencyRecorder {
     ids: Vec<u32>,
@@ -95,20 +117,19 @@ impl LatencyRecorder {
         }
     }
 
-    /// Records the timestamps of a command received at `received_ns`; returns its
-    /// control-loop latency.
+    /// Records the timestamps of a command received at `received_ns` straight into the
+    /// histograms (a run stamps them through [`LatencyStamps`]); returns its control-loop
+    /// latency.
+    #[cfg(test)]
     pub fn record_command(&mut self, agent: usize, command: &Command, received_ns: u64) -> u64 {
-        let published = command.measurement_published_ns;
-        let control_loop = received_ns.saturating_sub(published);
-        let wake = command.woke_ns.saturating_sub(published);
-        let compute = command.sent_ns.saturating_sub(command.woke_ns);
-        self.record_latencies(agent, control_loop, wake, compute);
-        control_loop
+        let latencies = CommandLatencies::of(command, received_ns);
+        self.record_latencies(agent, latencies);
+        latencies.control_loop
     }
 
-    fn record_latencies(&mut self, agent: usize, control_loop: u64, wake: u64, compute: u64) {
-        self.agents[agent].record(control_loop, wake, compute);
-        self.swarm.record(control_loop, wake, compute);
+    fn record_latencies(&mut self, agent: usize, l: CommandLatencies) {
+        self.agents[agent].record(l.control_loop, l.wake, l.compute);
+        self.swarm.record(l.control_loop, l.wake, l.compute);
     }
 
     pub fn record_tick(&mut self, release_ns: u64, started_ns: u64, complete_ns: u64) {

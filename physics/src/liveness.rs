@@ -156,12 +156,13 @@ pub struct LivenessReader {
     /// The inode and modification time of the file last parsed: a rename puts a new inode in
     /// place, one that cannot be the current one's.
     version: Option<(u64, i64, i64)>,
-    last: Option<Liveness>,
+    /// Shared with the caller, who reads it every poll: the state is copied only when new.
+    last: Option<Arc<Liveness>>,
 }
 
 impl LivenessReader {
     /// The file's latest complete state, or `None` while there is no readable one.
-    pub fn read(&mut self, path: &Path) -> Option<&Liveness> {
+    pub fn read(&mut self, path: &Path) -> Option<Arc<Liveness>> {
         use std::os::unix::fs::MetadataExt;
         let Ok(meta) = std::fs::metadata(path) else {
             self.version = None;
@@ -170,10 +171,10 @@ impl LivenessReader {
         };
         let version = Some((meta.ino(), meta.mtime(), meta.mtime_nsec()));
         if version != self.version || self.last.is_none() {
-            self.last = Liveness::read(path).ok();
+            self.last = Liveness::read(path).ok().map(Arc::new);
             self.version = version;
         }
-        self.last.as_ref()
+        self.last.clone()
     }
 }
 

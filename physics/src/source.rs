@@ -8,10 +8,14 @@ use crate::latency::LatencyStamps;
 use crate::misses::{MissRecord, MissTracker};
 use crate::pacing::Pacing;
 use crate::ports::PhysicsPorts;
+use iceoryx2::port::LoanError;
+use iceoryx2::sample_mut::SampleMut;
 use std::ops::Range;
 use swarm_model::messages::{Measurement, WARM_UP_TICK};
 use swarm_runtime::clock::now_ns;
-use swarm_runtime::ipc::{listener_timeout, process_agents, wait_for_notifications};
+use swarm_runtime::ipc::{
+    listener_timeout, process_agents, wait_for_notifications, Ipc, MeasurementPublisher,
+};
 use swarm_runtime::payload::MeasurementPayload;
 use swarm_world::{CommandSource, Inbox, Rejection, TickTiming, World};
 
@@ -135,16 +139,14 @@ impl IpcCommandSource {
     pub fn warm_up(&mut self, world: &World, timeout_ns: u64) -> bool {
         let mut answered = vec![false; self.processes.len()];
         for (h, range) in self.processes.iter().enumerate() {
-            let Ok(batch) = self.ports.measurements[h].loan_slice_uninit(range.len()) else {
+            let publisher = &self.ports.measurements[h];
+            let sensed = sensed_batch(publisher, &mut self.scratch, world, range, |m| {
+                m.tick = WARM_UP_TICK;
+            });
+            let Ok(batch) = sensed else {
                 answered[h] = true;
                 continue;
             };
-            let batch = batch.write_from_fn(|k| {
-                let mut m = Measurement::default();
-                world.sense(range.start + k, &mut m);
-                m.tick = WARM_UP_TICK;
-                MeasurementPayload(m)
-            });
             if batch.send().is_err() || self.ports.wake[h].notify().is_err() {
                 answered[h] = true;
             }
@@ -184,6 +186,24 @@ impl IpcCommandSource {
     }
 }
 
+/// The measurements of the agents `range` in one batch loaned from `publisher`, each finished
+/// by `finish`. Each is sensed into `scratch`, which stays in the cache, and copied in whole: one
+/// pass of writes over the shared memory, where a loan of defaults to sense into is two.
+fn sensed_batch(
+    publisher: &MeasurementPublisher,
+    scratch: &mut Measurement,
+    world: &World,
+    range: &Range<usize>,
+    finish: impl Fn(&mut Measurement),
+) -> Result<SampleMut<Ipc, [MeasurementPayload], ()>, LoanError> {
+    let batch = publisher.loan_slice_uninit(range.len())?;
+    Ok(batch.write_from_fn(|k| {
+        world.sense(range.start + k, scratch);
+        finish(scratch);
+        MeasurementPayload(*scratch)
+    }))
+}
+
 impl CommandSource for IpcCommandSource {
     fn deliver(&mut self, world: &World, release_ns: u64) {
         let started = now_ns();
@@ -194,20 +214,16 @@ impl CommandSource for IpcCommandSource {
         self.started_ns = started;
         self.process_ipc_error.fill(false);
         for (h, range) in self.processes.iter().enumerate() {
-            let Ok(batch) = self.ports.measurements[h].loan_slice_uninit(range.len()) else {
+            let publisher = &self.ports.measurements[h];
+            let sensed = sensed_batch(publisher, &mut self.scratch, world, range, |m| {
+                m.release_ns = release_ns;
+            });
+            let Ok(mut batch) = sensed else {
                 self.counts.ipc_errors += 1;
                 self.process_ipc_error[h] = true;
                 self.published_ns[range.clone()].fill(0);
                 continue;
             };
-            // Sensed into a buffer that stays in the cache, then copied in whole: one pass of
-            // writes over the shared memory, where a loan of defaults to sense into is two.
-            let scratch = &mut self.scratch;
-            let mut batch = batch.write_from_fn(|k| {
-                world.sense(range.start + k, scratch);
-                scratch.release_ns = release_ns;
-                MeasurementPayload(*scratch)
-            });
             let slots = batch.payload_mut();
             // The batch goes out at once: every measurement in it is published now.
             let published = now_ns();

@@ -54,16 +54,17 @@ impl SensingGraph {
     /// An empty graph with room for `agents` at [`RESERVED_MEAN_DEGREE`].
     pub fn with_capacity(range: SensingRange, agents: usize, dimension: Dimension) -> SensingGraph {
         let ends = agents * RESERVED_MEAN_DEGREE;
+        // The skin's share more pairs than edges, in space.
+        let pairs = ends / 2 + ends / 6;
         let skin = SKIN * range.lambda();
         let drift = REBUILD_AFTER * skin;
         SensingGraph {
             range,
             grid: SensingGrid::for_dimension(SensingRange::new(range.lambda() + skin), dimension),
-            // The skin's share more pairs than edges, in space.
-            candidates: Vec::with_capacity(ends / 2 + ends / 6),
-            in_range: Vec::with_capacity(ends / 2 + ends / 6),
-            in_range_now: Vec::with_capacity(ends / 2 + ends / 6),
-            squared: Vec::with_capacity(ends / 2 + ends / 6),
+            candidates: Vec::with_capacity(pairs),
+            in_range: Vec::with_capacity(pairs),
+            in_range_now: Vec::with_capacity(pairs),
+            squared: Vec::with_capacity(pairs),
             anchors: Vec::with_capacity(agents),
             drift_squared: drift * drift,
             searches: 0,

@@ -19,6 +19,7 @@ use crate::processes::starvation::{cpu_wait_ns, hang_limit, sched_state, CpuWait
 use agent::status::ProcessStatus;
 use physics::liveness::{Liveness, LivenessReader};
 use std::process::{Child, ExitStatus};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use swarm_runtime::clock::now_ns;
 use swarm_runtime::{ipc, signals};
@@ -147,11 +148,11 @@ pub fn launch_and_supervise(
             inject(c, &mut s.slots, now.saturating_sub(since), tick);
         }
         for h in 0..s.slots.len() {
-            s.check_agent(h, liveness.as_ref(), now);
+            s.check_agent(h, liveness.as_deref(), now);
         }
         for h in 0..s.slots.len() {
-            s.respawn_if_due(h, liveness.as_ref());
-            s.note_rejoin(h, liveness.as_ref());
+            s.respawn_if_due(h, liveness.as_deref());
+            s.note_rejoin(h, liveness.as_deref());
         }
         s.sweep_unsized_segments();
         s.report_to(monitor);
@@ -267,7 +268,7 @@ impl<'a> Supervisor<'a> {
 
     /// Passes a stop request on to physics, notes when it started running, reads its liveness
     /// and kills it when it has recorded no tick for [`PHYSICS_SILENT`].
-    fn watch_physics(&mut self) -> Option<Liveness> {
+    fn watch_physics(&mut self) -> Option<Arc<Liveness>> {
         if signals::stop_requested() && !self.interrupted {
             self.interrupted = true;
             signal(&self.physics, libc::SIGTERM);
@@ -277,10 +278,7 @@ impl<'a> Supervisor<'a> {
             self.running_since = Some(now_ns());
         }
         let since = self.running_since?;
-        let liveness = self
-            .liveness
-            .read(&status_dir.join("liveness.json"))
-            .cloned();
+        let liveness = self.liveness.read(&status_dir.join("liveness.json"));
         let now = now_ns();
         let tick = liveness.as_ref().map(|l| l.tick);
         match (self.physics_progress, tick) {

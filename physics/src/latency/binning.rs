@@ -6,7 +6,7 @@
 //! longer than the queue's slack) drops the stamp and counts it: the histograms then hold every
 //! value but those, and the run says how many.
 
-use super::LatencyRecorder;
+use super::{CommandLatencies, LatencyRecorder};
 use crossbeam::queue::ArrayQueue;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -19,9 +19,7 @@ use swarm_model::messages::Command;
 enum Stamp {
     Command {
         agent: u32,
-        control_loop: u64,
-        wake: u64,
-        compute: u64,
+        latencies: CommandLatencies,
     },
     Tick {
         release_ns: u64,
@@ -84,15 +82,12 @@ impl LatencyStamps {
 
     /// Stamps a command received at `received_ns`; returns its control-loop latency.
     pub fn record_command(&mut self, agent: usize, command: &Command, received_ns: u64) -> u64 {
-        let published = command.measurement_published_ns;
-        let control_loop = received_ns.saturating_sub(published);
+        let latencies = CommandLatencies::of(command, received_ns);
         self.push(Stamp::Command {
             agent: agent as u32,
-            control_loop,
-            wake: command.woke_ns.saturating_sub(published),
-            compute: command.sent_ns.saturating_sub(command.woke_ns),
+            latencies,
         });
-        control_loop
+        latencies.control_loop
     }
 
     pub fn record_tick(&mut self, release_ns: u64, started_ns: u64, complete_ns: u64) {
@@ -124,12 +119,7 @@ impl LatencyStamps {
 impl LatencyRecorder {
     fn bin(&mut self, stamp: Stamp) {
         match stamp {
-            Stamp::Command {
-                agent,
-                control_loop,
-                wake,
-                compute,
-            } => self.record_latencies(agent as usize, control_loop, wake, compute),
+            Stamp::Command { agent, latencies } => self.record_latencies(agent as usize, latencies),
             Stamp::Tick {
                 release_ns,
                 started_ns,
