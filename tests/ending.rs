@@ -145,16 +145,49 @@ fn physics_stopped_from_outside_is_no_success_and_its_stall_is_its_own() {
     assert!(lp["max_stall_ns"].as_u64().unwrap() >= 250_000_000);
     assert!(
         rt["restarts"].as_array().unwrap().is_empty(),
-        "no agent was hung"
+        "no agent was hung: {}",
+        rt["restarts"]
     );
     for a in rt["agents"].as_array().unwrap() {
         assert_eq!(a["coasted_ticks"].as_u64().unwrap(), coasted);
+    }
+    // Charged to an agent, the stall would be a run of ~300 unanswered ticks in misses.csv; a
+    // loaded machine's own misses come in runs far shorter than the stall.
+    let misses = std::fs::read_to_string(out.join("misses.csv")).unwrap();
+    let mut rows = misses.lines();
+    let header: Vec<&str> = rows.next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (agent, ticks) = (column("agent_id"), column("ticks"));
+    for row in rows {
+        let fields: Vec<&str> = row.split(',').collect();
+        let run: u64 = fields[ticks].parse().unwrap();
         assert!(
-            a["deadline_misses"].as_u64().unwrap() < coasted,
-            "agent {} was charged the stall: {a}",
-            a["id"]
+            run < 250,
+            "agent {} was charged the stall: {row}",
+            fields[agent]
         );
     }
+    t.assert_no_files_left();
+}
+
+#[test]
+fn a_run_that_coasted_more_than_allowed_fails_by_its_limit() {
+    let t = Isolated::new("coasting-limit");
+    let out = t.dir.join("out");
+    let child = start_run(&case_iii(&t.dir, 3.0), &out, &["--max-coasted-pct", "20"]);
+    std::thread::sleep(Duration::from_millis(1000));
+    let physics = child_with(child.id(), "physics --scenario").expect("physics runs");
+    // Physics stopped for 900 ms of a 3 s run: it coasts about 30 % of the ticks.
+    signal(physics, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(900));
+    signal(physics, libc::SIGCONT);
+    let o = child.wait_with_output().unwrap();
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(err.contains("more than --max-coasted-pct 20"), "{err}");
+    let report = json(&out.join("report.json"));
+    let coasted = report["runtime"]["loop"]["stalled_ticks"].as_u64().unwrap();
+    assert!(coasted >= 800, "the 900 ms stall coasted {coasted} ticks");
     t.assert_no_files_left();
 }
 
@@ -421,6 +454,10 @@ fn values_that_cannot_be_meant_are_refused_with_their_rule() {
         (
             vec!["run", s, "--out", o, "--hang-after", "1ms"],
             "--hang-after is 1ms: it must be at least 20ms",
+        ),
+        (
+            vec!["run", s, "--out", o, "--max-coasted-pct", "120"],
+            "--max-coasted-pct is 120: it must be a percentage from 0 to 100",
         ),
         (
             vec!["run", s, "--out", o, "--physics-core", "99"],

@@ -62,9 +62,17 @@ fn remote_host(endpoint: &str, file: &std::path::Path) -> Child {
 
 /// The swarm ended as the in-process simulator ends the same scenario: rigid, with no
 /// reference link lost, and in the same formation to within a few centimetres (the remote
-/// agents' commands arrive later in the tick than the simulator's).
-fn assert_unaffected(iso: &Isolated, report: &serde_json::Value) {
-    assert_eq!(report["reference_link_breaks"], serde_json::json!([]));
+/// agents' commands arrive later in the tick than the simulator's). An insider holds the keys
+/// of `insiders`' process: it may disturb those agents (as their rightful remote could, by
+/// serving them badly), so a reference link they lost is not the attack's success.
+fn assert_unaffected(iso: &Isolated, report: &serde_json::Value, insiders: &[u64]) {
+    let breaks = report["reference_link_breaks"].as_array().unwrap();
+    assert!(
+        breaks
+            .iter()
+            .all(|b| insiders.contains(&b["follower"].as_u64().unwrap())),
+        "{breaks:?}"
+    );
     assert_eq!(
         report["rigidity_lost_intervals"],
         serde_json::json!([]),
@@ -131,7 +139,7 @@ fn strangers_can_neither_claim_forge_block_nor_listen() {
     }
     assert!(o.status.success(), "{}", stderr(&o));
     let report = json(&out.join("report.json"));
-    assert_unaffected(&iso, &report);
+    assert_unaffected(&iso, &report, &[]);
     let remote = &report["runtime"]["remote"];
     assert_eq!(remote["security"]["tls"], true);
     assert_eq!(remote["security"]["forged_batches"], 0);
@@ -224,7 +232,8 @@ fn a_remotes_own_keys_open_nothing_of_another_process_and_forge_no_command() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("forged"), "{}", stderr(&o));
     let report = json(&out.join("report.json"));
-    assert_unaffected(&iso, &report);
+    // The insider holds process 6's keys; process 6 serves agent 7.
+    assert_unaffected(&iso, &report, &[7]);
     let remote = &report["runtime"]["remote"];
     let by_process = |p: u64| {
         remote["processes"]

@@ -221,6 +221,16 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
     let report = json(&out.join("report.json"));
     let rt = &report["runtime"];
     let ticks = rt["ticks"].as_u64().unwrap();
+    // What physics used, from the kernel's accounting: it ran a loop, so it took CPU and memory,
+    // and it started after its launch.
+    let usage = &rt["physics_usage"];
+    let figure = |k: &str| usage[k].as_f64().unwrap();
+    assert!(
+        figure("startup_s") > 0.0 && figure("startup_s") < 60.0,
+        "{usage}"
+    );
+    assert!(figure("loop_cpu_pct_of_one_core") > 0.0, "{usage}");
+    assert!(figure("peak_rss_mib") > 1.0, "{usage}");
     assert_eq!(ticks, 3000);
     assert_eq!(
         report["rigidity_lost_intervals"].as_array().unwrap().len(),

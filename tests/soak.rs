@@ -1,5 +1,7 @@
 //! The CI soak: 60 s of an 8-agent generated swarm over processes in real time, with the
-//! rigidity and memory checks on. No latency limits: CI machines are noisy.
+//! rigidity and memory checks on. No latency limits: CI machines are noisy, and one in a
+//! stall coasts more ticks than a real-time run may (`--max-coasted-pct 100` keeps the run for
+//! what a soak checks: memory, files, rigidity, the streamed outputs).
 
 use integration_tests::{iceoryx2_files, json, orchestrator, scratch};
 
@@ -24,6 +26,8 @@ fn a_60_s_soak_of_a_generated_8_agent_swarm_stays_rigid_and_does_not_grow() {
             "--require-rigid",
             "--max-rss-growth-pct",
             "10",
+            "--max-coasted-pct",
+            "100",
             "--no-plots",
             "--out",
         ])

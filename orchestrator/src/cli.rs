@@ -453,6 +453,11 @@ pub struct LimitArgs {
     /// `[safety]` radius on any tick (the scenario must have `[safety]`).
     #[arg(long)]
     pub require_safe: bool,
+    /// Fail a real-time run in which physics itself woke a period or more late, and so
+    /// coasted (served no agent), on more than this percentage of its ticks: such a run did
+    /// not run at its rate. 100 keeps a run on a loaded machine for its other checks.
+    #[arg(long, default_value_t = orchestrator::contract::soak::DEFAULT_MAX_COASTED_PCT)]
+    pub max_coasted_pct: f64,
 }
 
 #[derive(clap::Args, Debug)]

@@ -23,6 +23,7 @@ const NEVER: u64 = u64::MAX;
 #[derive(Debug)]
 pub struct LivenessBoard {
     tick: AtomicU64,
+    work: AtomicU64,
     last_tick: Vec<AtomicU64>,
     last_ns: Vec<AtomicU64>,
     heard_ns: Vec<AtomicU64>,
@@ -37,6 +38,7 @@ impl LivenessBoard {
         let fill = |v: u64| (0..agents).map(|_| AtomicU64::new(v)).collect();
         LivenessBoard {
             tick: AtomicU64::new(0),
+            work: AtomicU64::new(0),
             last_tick: fill(NEVER),
             last_ns: fill(0),
             heard_ns: fill(0),
@@ -82,8 +84,14 @@ impl LivenessBoard {
         }
     }
 
+    /// One step of physics's own work besides a tick: a frame recorded, a stage of finishing.
+    pub fn advance(&self) {
+        self.work.fetch_add(1, Ordering::Relaxed);
+    }
+
     fn copy_into(&self, state: &mut Liveness) {
         state.tick = self.tick.load(Ordering::Relaxed);
+        state.work = self.work.load(Ordering::Relaxed);
         for a in 0..self.last_tick.len() {
             let t = self.last_tick[a].load(Ordering::Relaxed);
             state.last_accepted_tick[a] = (t != NEVER).then_some(t);
@@ -105,6 +113,10 @@ pub struct Liveness {
     pub schema_version: u32,
     /// The last tick recorded.
     pub tick: u64,
+    /// Steps of physics's own work besides ticks (frames recorded, stages of finishing): a
+    /// physics whose tick stands still while this moves is busy, draining its recorder at the
+    /// end of a large run, not hung.
+    pub work: u64,
     /// Agent ids, by index.
     pub ids: Vec<u32>,
     /// By agent index: the last tick whose command was accepted, if any.
@@ -133,6 +145,7 @@ impl Liveness {
         Liveness {
             schema_version: LIVENESS_SCHEMA_VERSION,
             tick: 0,
+            work: 0,
             ids,
             last_accepted_tick: vec![None; n],
             last_accepted_ns: vec![0; n],
@@ -178,25 +191,29 @@ impl LivenessReader {
     }
 }
 
+/// Where the liveness file goes and how often it is rewritten.
+#[derive(Clone, Debug)]
+pub struct LivenessConfig {
+    pub path: PathBuf,
+    pub every: Duration,
+}
+
 /// Rewrites the file from the board every `every` of wall time, on its own thread
 /// ([`LivenessTracker::spawn`]), and once more at the end.
 pub struct LivenessTracker {
-    path: PathBuf,
-    every: Duration,
+    config: LivenessConfig,
     board: Arc<LivenessBoard>,
     state: Liveness,
 }
 
 impl LivenessTracker {
     pub fn new(
-        path: PathBuf,
+        config: LivenessConfig,
         ids: Vec<u32>,
-        every: Duration,
         board: Arc<LivenessBoard>,
     ) -> LivenessTracker {
         LivenessTracker {
-            path,
-            every,
+            config,
             board,
             state: Liveness::for_agents(ids),
         }
@@ -206,7 +223,7 @@ impl LivenessTracker {
         self.board.copy_into(&mut self.state);
         // Best effort: supervision reads the last complete file; a full disk must not stop the
         // run.
-        let _ = write_json_line(&self.path, "liveness", &self.state);
+        let _ = write_json_line(&self.config.path, "liveness", &self.state);
     }
 
     /// Starts the thread that rewrites the file every `every` until [`LivenessWriter::finish`].
@@ -223,7 +240,7 @@ impl LivenessTracker {
                 if last {
                     return;
                 }
-                std::thread::park_timeout(self.every);
+                std::thread::park_timeout(self.config.every);
             })?;
         Ok(LivenessWriter {
             stop,
@@ -369,12 +386,11 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("liveness.json");
         let board = Arc::new(LivenessBoard::new(1));
-        let tracker = LivenessTracker::new(
-            path.clone(),
-            vec![4],
-            Duration::from_millis(1),
-            board.clone(),
-        );
+        let config = LivenessConfig {
+            path: path.clone(),
+            every: Duration::from_millis(1),
+        };
+        let tracker = LivenessTracker::new(config, vec![4], board.clone());
         let mut writer = tracker.spawn().unwrap();
         let mut timing = TickTiming::new(1);
         timing.accepted_ns = vec![900];
@@ -395,12 +411,15 @@ mod tests {
         }
         assert_eq!(seen, Some(41));
         board.record(42, &timing);
+        board.advance();
         writer.finish();
         assert_eq!(
             read(),
             Some(42),
             "the final state is written before finish returns"
         );
+        let last = read_json::<Liveness>(&path, "liveness").unwrap();
+        assert_eq!(last.work, 1, "work besides ticks is published too");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

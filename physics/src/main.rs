@@ -4,21 +4,24 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use physics::liveness::LivenessConfig;
 use physics::misses::MISSES_FILE;
 
 /// Warm-up exchanges before the first release: the first pays the cold start, the rest settle.
 const WARM_UP_ROUNDS: u32 = 3;
 use physics::physics_loop::LoopOutputs;
 use physics::ports::PhysicsPorts;
-use physics::result::PHYSICS_RESULT_SCHEMA_VERSION;
+use physics::result::{LoopUsage, PHYSICS_RESULT_SCHEMA_VERSION};
 use physics::telemetry::TelemetryConfig;
 use physics::DEFAULT_LOCKSTEP_TIMEOUT_MS;
 use physics::{Pacing, PhysicsLoop, PhysicsResult, RunStatus};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use swarm_recording::{FlightRecorder, RecordMode, RECORDING_FILE};
+use swarm_runtime::clock::now_ns;
 use swarm_runtime::ipc::{self, process_agents, RunServices};
 use swarm_runtime::process::ProcessArgs;
+use swarm_runtime::usage::ResourceUsage;
 use swarm_runtime::{realtime, signals};
 
 #[derive(Parser, Debug)]
@@ -125,6 +128,10 @@ fn run(args: &Args) -> Result<RunStatus> {
         args.safe_stop_after,
         LoopOutputs {
             telemetry: Some(telemetry),
+            liveness: Some(LivenessConfig {
+                path: p.status_dir.join("liveness.json"),
+                every: Duration::from_millis(args.liveness_every_ms),
+            }),
             csv: Some(args.out.join("timeseries.csv")),
             flight,
             misses: Some(p.status_dir.join(MISSES_FILE)),
@@ -161,15 +168,25 @@ fn run(args: &Args) -> Result<RunStatus> {
     std::fs::write(&marker, b"").with_context(|| format!("cannot write {}", marker.display()))?;
 
     let started = Instant::now();
+    let (loop_start_ns, before) = (now_ns(), ResourceUsage::of_self());
     let status = physics.run(steps);
     let loop_wall_time_s = started.elapsed().as_secs_f64();
-    let done = physics.finish()?;
-
+    let loop_cpu_s = ResourceUsage::of_self().cpu_s - before.cpu_s;
+    let mut done = physics.finish()?;
+    // Published until physics.json is written: the supervisor sees each stage's progress.
+    let (board, liveness) = (done.liveness.clone(), done.liveness_writer.take());
     if let Some(e) = done.recording_error {
         return Err(e.into());
     }
-    finished_result(done, status, pacing, period_ns, steps, rt, loop_wall_time_s)
-        .write(&result_path)?;
+    let mut result = finished_result(done, status, pacing, period_ns, steps, rt, loop_wall_time_s);
+    result.usage = Some(LoopUsage {
+        loop_start_ns,
+        loop_cpu_s,
+        peak_rss_kib: ResourceUsage::of_self().peak_rss_kib,
+    });
+    board.advance();
+    result.write(&result_path)?;
+    drop(liveness);
     Ok(status)
 }
 
@@ -179,9 +196,6 @@ fn telemetry_config(args: &Args, scenario: &swarm_model::Scenario) -> TelemetryC
     let dt = scenario.simulation.dt;
     TelemetryConfig {
         status_path: p.status_dir.join("status.json"),
-        liveness_path: p.status_dir.join("liveness.json"),
-        liveness_every: Duration::from_millis(args.liveness_every_ms),
-        ids: scenario.ids(),
         log_path: args.out.join("latency-intervals.hlog"),
         status_every_ticks: scenario.ticks_per_second(),
         interval_ticks: ((args.interval_s / dt).round() as u64).max(1),
@@ -248,5 +262,6 @@ fn finished_result(
             eprintln!("physics: misses.csv is incomplete: {e}");
             e.to_string()
         }),
+        usage: None,
     }
 }

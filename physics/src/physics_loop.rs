@@ -4,7 +4,7 @@
 //! [`swarm_world::TickPipeline`], the same code the in-process simulator runs.
 
 use crate::latency::LatencyRecorder;
-use crate::liveness::LivenessBoard;
+use crate::liveness::{LivenessBoard, LivenessConfig, LivenessTracker, LivenessWriter};
 use crate::misses::MissLog;
 use crate::pacing::{LoopCounts, Pacing};
 use crate::ports::PhysicsPorts;
@@ -35,8 +35,10 @@ fn wait_for_release(release: u64, spin_ns: u64) {
 /// What the recorder thread writes besides the run's summary.
 #[derive(Default)]
 pub struct LoopOutputs {
-    /// Live telemetry and liveness files.
+    /// Live telemetry files.
     pub telemetry: Option<TelemetryConfig>,
+    /// The liveness file the supervisor reads.
+    pub liveness: Option<LivenessConfig>,
     /// `timeseries.csv`, streamed.
     pub csv: Option<PathBuf>,
     /// `recording.mcap`.
@@ -51,8 +53,12 @@ pub struct PhysicsLoop {
     pipeline: TickPipeline,
     source: IpcCommandSource,
     recording: RecordingLink,
-    /// Who answered lately, for the supervisor (written here, published by the recorder).
+    /// Who answered lately and what physics is doing, for the supervisor (written here and by
+    /// the recorder thread, published by the liveness thread).
     liveness: Arc<LivenessBoard>,
+    /// `None` when its thread could not start: the supervisor then sees no liveness and says
+    /// so, and the run goes on.
+    liveness_writer: Option<LivenessWriter>,
     pacing: Pacing,
     period_ns: u64,
     /// Ticks and stalls; the transport's and the recorder's counts join them at the end.
@@ -74,6 +80,11 @@ impl PhysicsLoop {
         // Lockstep must record every tick; real time drops a frame rather than wait.
         let wait = matches!(pacing, Pacing::Lockstep { .. });
         let liveness = Arc::new(LivenessBoard::new(scenario.agents.len()));
+        let liveness_writer = outputs.liveness.and_then(|config| {
+            LivenessTracker::new(config, scenario.ids(), liveness.clone())
+                .spawn()
+                .ok()
+        });
         let (miss_log, misses) = match &outputs.misses {
             Some(path) => {
                 let (log, sender) =
@@ -103,6 +114,7 @@ impl PhysicsLoop {
                 liveness.clone(),
             )?,
             liveness,
+            liveness_writer,
             pacing,
             period_ns,
             counts: LoopCounts::default(),
@@ -207,11 +219,17 @@ impl PhysicsLoop {
         let book = self.pipeline.finish(&mut self.recording);
         let frames_dropped = self.recording.dropped;
         let recorded = self.recording.finish()?;
+        let board = self.liveness;
+        board.advance();
         if let Pacing::Realtime { deadline_ns, .. } = self.pacing {
             self.source.collect_stragglers(deadline_ns.max(20_000_000));
         }
         self.source.misses.finish();
         let misses_error = self.miss_log.map(MissLog::finish).and_then(Result::err);
+        board.advance();
+        let latency_stamps_dropped = self.source.latency.dropped;
+        let latency = self.source.latency.finish();
+        board.advance();
         Ok(Finished {
             summary: recorded.summary,
             series: recorded.series,
@@ -224,11 +242,13 @@ impl PhysicsLoop {
                 unnotified_commands: self.source.counts.unnotified_commands,
                 frames_dropped,
                 miss_records_dropped: self.source.misses.dropped,
-                latency_stamps_dropped: self.source.latency.dropped,
+                latency_stamps_dropped,
                 ..self.counts
             },
             book,
-            latency: self.source.latency.finish(),
+            latency,
+            liveness: board,
+            liveness_writer: self.liveness_writer,
         })
     }
 }
@@ -246,6 +266,9 @@ pub struct Finished {
     pub counts: LoopCounts,
     pub book: CommandBook,
     pub latency: LatencyRecorder,
+    /// Still published, so the supervisor sees the last stages of finishing move.
+    pub liveness: Arc<LivenessBoard>,
+    pub liveness_writer: Option<LivenessWriter>,
 }
 
 #[cfg(test)]

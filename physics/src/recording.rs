@@ -91,7 +91,7 @@ impl RecordingLink {
             let _ = free_tx.send(Frame::new(n));
         }
         let mut recorder = Recorder::new(scenario);
-        let mut telemetry = telemetry.map(|t| Telemetry::new(t, liveness));
+        let mut telemetry = telemetry.map(Telemetry::new);
         let flush_every = scenario.ticks_per_second();
         let thread = std::thread::Builder::new()
             .name("recorder".into())
@@ -115,6 +115,7 @@ impl RecordingLink {
                             s.append(&recorder.take_rows());
                         }
                     }
+                    liveness.advance();
                     // The loop may already be gone at the end of the run.
                     let _ = free_tx.send(frame);
                 }

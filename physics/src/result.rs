@@ -52,6 +52,21 @@ pub struct PhysicsResult {
     /// Why `misses.csv` is incomplete, if it is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub misses_error: Option<String>,
+    /// What the physics process used over its loop, when it ran one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub usage: Option<LoopUsage>,
+}
+
+/// The physics process's own use of the machine over its loop.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LoopUsage {
+    /// When the loop began (`CLOCK_MONOTONIC` ns): the end of start-up.
+    pub loop_start_ns: u64,
+    /// CPU time of all its threads (tick, recorder, latency binning, liveness) during the
+    /// loop (s).
+    pub loop_cpu_s: f64,
+    /// Its peak resident memory over the whole run (KiB).
+    pub peak_rss_kib: u64,
 }
 
 impl PhysicsResult {
@@ -88,6 +103,7 @@ impl PhysicsResult {
             loop_wall_time_s: 0.0,
             recording: None,
             misses_error: None,
+            usage: None,
         }
     }
 

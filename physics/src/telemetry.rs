@@ -4,14 +4,12 @@
 //! entry per histogram in an HdrHistogram interval log (`latency-intervals.hlog`).
 
 use crate::latency::empty_histogram;
-use crate::liveness::{LivenessBoard, LivenessTracker, LivenessWriter};
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 use swarm_world::{Frame, Recorder};
 
@@ -20,11 +18,6 @@ use swarm_world::{Frame, Recorder};
 pub struct TelemetryConfig {
     /// Status file, rewritten atomically.
     pub status_path: PathBuf,
-    /// Liveness file for supervision, rewritten atomically every `liveness_every`.
-    pub liveness_path: PathBuf,
-    pub liveness_every: Duration,
-    /// Agent ids, by index.
-    pub ids: Vec<u32>,
     /// HdrHistogram interval log.
     pub log_path: PathBuf,
     pub status_every_ticks: u64,
@@ -63,23 +56,12 @@ pub struct Telemetry {
     interval_start: u64,
     serializer: V2DeflateSerializer,
     started: SystemTime,
-    /// `None` when its thread could not start: the supervisor then sees no liveness and says
-    /// so, and the run goes on.
-    liveness: Option<LivenessWriter>,
 }
 
 impl Telemetry {
-    pub fn new(config: TelemetryConfig, board: Arc<LivenessBoard>) -> Self {
+    pub fn new(config: TelemetryConfig) -> Self {
         let _ = std::fs::remove_file(&config.log_path);
         Telemetry {
-            liveness: LivenessTracker::new(
-                config.liveness_path.clone(),
-                config.ids.clone(),
-                config.liveness_every,
-                board,
-            )
-            .spawn()
-            .ok(),
             config,
             status: LiveStatus {
                 schema_version: LIVE_STATUS_SCHEMA_VERSION,
@@ -97,9 +79,6 @@ impl Telemetry {
     /// Takes one frame (after the recorder observed it).
     pub fn observe(&mut self, frame: &Frame, recorder: &Recorder) {
         if frame.is_final {
-            if let Some(l) = self.liveness.as_mut() {
-                l.finish();
-            }
             self.write_interval(frame.tick);
             self.write_status(frame, recorder);
             return;

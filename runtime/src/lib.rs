@@ -10,5 +10,6 @@ pub mod payload;
 pub mod process;
 pub mod realtime;
 pub mod signals;
+pub mod usage;
 
 pub use ipc::IpcError;

@@ -96,7 +96,12 @@ pub fn limits(
             anyhow::bail!("--max-rss-growth-pct is {p}: it must be a percentage of at least 0");
         }
     }
+    let coasted = args.max_coasted_pct;
+    if !(coasted.is_finite() && (0.0..=100.0).contains(&coasted)) {
+        anyhow::bail!("--max-coasted-pct is {coasted}: it must be a percentage from 0 to 100");
+    }
     Ok(Limits {
+        max_coasted_pct: coasted,
         max_deadline_misses: args.max_deadline_misses,
         max_runtime_misses: args.max_runtime_misses,
         max_rejoin_ms: args.max_rejoin_ms,

@@ -7,7 +7,7 @@ use orchestrator::contract::report;
 use orchestrator::contract::restart::auto_hang_after;
 use orchestrator::processes::remote::RemoteRun;
 use orchestrator::processes::supervise::{FailureKind, RestartPolicy};
-use orchestrator::runner::limits::violations;
+use orchestrator::runner::limits::{violations, Limits};
 use orchestrator::runner::{run_swarm, Pinning, RunOptions, RunOutcome};
 use orchestrator::units::{parse_duration_flag, seconds};
 use orchestrator::{errln, out, outln};
@@ -106,6 +106,7 @@ impl ProcessArgs {
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let (scenario, text) = super::load_with_text(args.scenario.as_deref(), args.process.actuation)?;
     super::require_safety_table(args.limits.require_safe, &scenario)?;
+    let limits = super::limits(&args.limits, args.process.require_margin, None)?;
     let out = args
         .out
         .clone()
@@ -136,14 +137,13 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             out.display()
         );
     }
-    verdict(args, &outcome)
+    verdict(&limits, &outcome)
 }
 
 /// What the run's exit code says: faults and limits first, then Ctrl-C.
-fn verdict(args: &RunArgs, outcome: &RunOutcome) -> Result<ExitCode> {
+fn verdict(limits: &Limits, outcome: &RunOutcome) -> Result<ExitCode> {
     super::margin_warning(&outcome.report);
-    let limits = super::limits(&args.limits, args.process.require_margin, None)?;
-    let failures = violations(&limits, outcome, None);
+    let failures = violations(limits, outcome, None);
     if let [only] = failures.as_slice() {
         bail!("{only}");
     }
@@ -169,12 +169,18 @@ fn misses_lines(o: &RunOutcome) -> Option<String> {
     let rt = o.report.runtime.as_ref()?;
     let ticks = rt.ticks;
     let m = &rt.misses;
-    let agent_ticks = ticks.saturating_mul(rt.agents.len() as u64).max(1);
+    let agent_ticks = ticks.saturating_mul(rt.agents.len() as u64);
+    // Without physics's counts (it was killed before writing them) there is no share to give.
+    let of = match agent_ticks {
+        0 => "of agent-ticks physics did not live to count".to_string(),
+        n => format!(
+            "of {n} agent-ticks ({:.4} %)",
+            100.0 * m.runtime as f64 / n as f64
+        ),
+    };
     let mut s = format!(
-        "  misses caused by the runtime: {} of {} agent-ticks ({:.4} %); all {} misses: {} (misses.csv)",
+        "  misses caused by the runtime: {} {of}; all {} misses: {} (misses.csv)",
         m.runtime,
-        agent_ticks,
-        100.0 * m.runtime as f64 / agent_ticks as f64,
         m.total,
         m.brief()
     );
@@ -223,6 +229,14 @@ fn counts_lines(s: &mut String, o: &RunOutcome) {
         r.counts.overruns,
         r.counts.frames_dropped,
     );
+    let usage = o.report.runtime.as_ref().and_then(|rt| rt.physics_usage);
+    if let Some(u) = usage {
+        let _ = writeln!(
+            s,
+            "  physics: started in {:.2} s, {:.0} % of a core over the loop, peak memory {:.0} MiB",
+            u.startup_s, u.loop_cpu_pct_of_one_core, u.peak_rss_mib
+        );
+    }
     let lost = (
         r.counts.latency_stamps_dropped,
         r.counts.miss_records_dropped,

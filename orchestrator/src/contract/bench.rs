@@ -63,6 +63,18 @@ pub struct BenchRow {
     pub jitter_p99_us: f64,
     /// CPU time of every process of the run over its wall time, in % of one core.
     pub cpu_pct_of_one_core: f64,
+    /// The physics process alone over its loop, in % of one core.
+    #[serde(default)]
+    pub physics_cpu_pct_of_one_core: f64,
+    /// From launch to the first tick (s).
+    #[serde(default)]
+    pub startup_s: f64,
+    /// The physics process's peak resident memory (MiB).
+    #[serde(default)]
+    pub physics_peak_rss_mib: f64,
+    /// Ticks the recorder thread did not see (its pool was empty).
+    #[serde(default)]
+    pub frames_not_recorded: u64,
     /// The platform's floor probed during this variant's run: lateness percentiles and the
     /// share of wake-ups later than the deadline (%).
     #[serde(default)]

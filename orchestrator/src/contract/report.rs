@@ -162,6 +162,18 @@ pub struct FollowerReport {
     pub qp: QpCounts,
 }
 
+/// Start-up, CPU and memory of the physics process.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhysicsUsage {
+    /// From the launch of the run's processes to physics's first tick (s): connecting every
+    /// agent process and the warm-up rounds.
+    pub startup_s: f64,
+    /// CPU time of all of physics's threads over its loop, in % of one core of wall time.
+    pub loop_cpu_pct_of_one_core: f64,
+    /// Its peak resident memory (MiB).
+    pub peak_rss_mib: f64,
+}
+
 /// `report.json`'s `runtime`: how a run over processes went.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RuntimeReport {
@@ -177,6 +189,9 @@ pub struct RuntimeReport {
     #[serde(rename = "loop")]
     pub loop_counts: LoopCounts,
     pub loop_wall_time_s: f64,
+    /// What the physics process used; absent when it did not live to say.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics_usage: Option<PhysicsUsage>,
     /// Agent-ticks without a valid command by the deadline, over every agent.
     pub deadline_misses: u64,
     /// The same misses by whom they are charged to (`runtime` is the headline) and why.

@@ -92,7 +92,7 @@ pub struct SharedMemoryFiles {
 }
 
 /// The pass/fail limits a `run` or a `soak` is held to (`soak.json` `limits`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Limits {
     pub max_deadline_misses: Option<u64>,
     #[serde(default)]
@@ -108,6 +108,33 @@ pub struct Limits {
     /// Fail when two robots, or a robot and an obstacle, came within the `[safety]` radius.
     #[serde(default)]
     pub require_safe: bool,
+    /// Fail a real-time run whose physics coasted more than this share of its ticks (%).
+    #[serde(default = "default_max_coasted_pct")]
+    pub max_coasted_pct: f64,
+}
+
+/// A real-time run that coasted more of its ticks than this (physics itself late by a period
+/// or more) did not run at its rate.
+pub const DEFAULT_MAX_COASTED_PCT: f64 = 10.0;
+
+fn default_max_coasted_pct() -> f64 {
+    DEFAULT_MAX_COASTED_PCT
+}
+
+impl Default for Limits {
+    /// No limit but the coasting one, which every real-time run is held to.
+    fn default() -> Self {
+        Limits {
+            max_deadline_misses: None,
+            max_runtime_misses: None,
+            max_rejoin_ms: None,
+            max_rss_growth_pct: None,
+            require_rigid: false,
+            require_margin: false,
+            require_safe: false,
+            max_coasted_pct: DEFAULT_MAX_COASTED_PCT,
+        }
+    }
 }
 
 /// The schedule as given on the command line.

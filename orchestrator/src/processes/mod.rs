@@ -8,6 +8,7 @@ pub mod chaos;
 pub mod cyclictest;
 pub(crate) mod floor;
 pub(crate) mod launch;
+pub(crate) mod progress;
 pub mod remote;
 pub(crate) mod starvation;
 pub mod supervise;

@@ -15,6 +15,7 @@ use crate::processes::launch::{
     check_binaries, describe, signal, spawn_agent, spawn_physics, stop_agents, AgentDeath,
     LaunchError, LaunchPlan,
 };
+use crate::processes::progress::PhysicsProgress;
 use crate::processes::starvation::{cpu_wait_ns, hang_limit, sched_state, CpuWaitMark};
 use agent::status::ProcessStatus;
 use physics::liveness::{Liveness, LivenessReader};
@@ -74,6 +75,8 @@ pub struct Supervision {
     /// The start-up was aborted because an agent process ended first.
     pub aborted_startup: bool,
     pub wall_time_s: f64,
+    /// When the processes were launched (ns of `CLOCK_MONOTONIC`).
+    pub started_ns: u64,
     /// When physics was seen to exit (ns of `CLOCK_MONOTONIC`).
     pub ended_ns: u64,
     /// Physics recorded no tick for [`PHYSICS_SILENT`] and was killed: when it went silent.
@@ -169,6 +172,7 @@ struct Supervisor<'a> {
     physics: Child,
     slots: Vec<Slot>,
     started: Instant,
+    started_ns: u64,
     /// Ticks physics must serve without an agent's answer before it counts as hung.
     silent_ticks: u64,
     deaths: Vec<AgentDeath>,
@@ -176,8 +180,7 @@ struct Supervisor<'a> {
     interrupted: bool,
     aborted_startup: bool,
     running_since: Option<u64>,
-    /// The last liveness tick seen and since when it has not moved.
-    physics_progress: Option<(u64, u64)>,
+    physics_progress: PhysicsProgress,
     physics_hung_since_ns: Option<u64>,
     liveness: LivenessReader,
     last_sweep: Instant,
@@ -193,7 +196,7 @@ impl<'a> Supervisor<'a> {
         chaos: Option<Chaos>,
     ) -> Result<Supervisor<'a>, LaunchError> {
         check_binaries(plan)?;
-        let started = Instant::now();
+        let (started, started_ns) = (Instant::now(), now_ns());
         let mut physics = spawn_physics(plan)?;
         let mut slots: Vec<Slot> = Vec::with_capacity(plan.processes());
         for h in 0..plan.processes() {
@@ -240,13 +243,14 @@ impl<'a> Supervisor<'a> {
             physics,
             slots,
             started,
+            started_ns,
             silent_ticks,
             deaths: Vec::new(),
             restarts: Vec::new(),
             interrupted: false,
             aborted_startup: false,
             running_since: None,
-            physics_progress: None,
+            physics_progress: PhysicsProgress::default(),
             liveness: LivenessReader::default(),
             physics_hung_since_ns: None,
             last_sweep: Instant::now(),
@@ -280,13 +284,8 @@ impl<'a> Supervisor<'a> {
         let since = self.running_since?;
         let liveness = self.liveness.read(&status_dir.join("liveness.json"));
         let now = now_ns();
-        let tick = liveness.as_ref().map(|l| l.tick);
-        match (self.physics_progress, tick) {
-            (Some((seen, _)), Some(t)) if t == seen => {}
-            (None, None) => self.physics_progress = Some((u64::MAX, since)),
-            (_, t) => self.physics_progress = Some((t.unwrap_or(u64::MAX), now)),
-        }
-        let stuck_since = self.physics_progress.map_or(now, |(_, at)| at);
+        let progress = liveness.as_ref().map(|l| (l.tick, l.work));
+        let stuck_since = self.physics_progress.observe(progress, since, now);
         let stuck = now.saturating_sub(stuck_since) > PHYSICS_SILENT.as_nanos() as u64;
         if stuck && self.physics_hung_since_ns.is_none() && !self.interrupted {
             self.physics_hung_since_ns = Some(stuck_since);
@@ -543,6 +542,7 @@ impl<'a> Supervisor<'a> {
             interrupted: self.interrupted,
             aborted_startup: self.aborted_startup,
             wall_time_s: self.started.elapsed().as_secs_f64(),
+            started_ns: self.started_ns,
             ended_ns,
             physics_hung_since_ns: self.physics_hung_since_ns,
             unsized_segments_removed: self.unsized_segments_removed,

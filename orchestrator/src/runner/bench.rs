@@ -102,11 +102,7 @@ pub fn variant_text(
 }
 
 fn children_cpu_s() -> f64 {
-    // SAFETY: getrusage fills the struct we pass.
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut u) };
-    let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
-    t(u.ru_utime) + t(u.ru_stime)
+    swarm_runtime::usage::ResourceUsage::of_children().cpu_s
 }
 
 fn us(h: Option<&hdrhistogram::Histogram<u64>>, p: f64) -> f64 {
@@ -126,6 +122,12 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
     failures.dedup();
     let split = l.misses.clone().unwrap_or_default();
     let margin = o.report.runtime.as_ref().and_then(|rt| rt.margin.as_ref());
+    let usage = o
+        .report
+        .runtime
+        .as_ref()
+        .and_then(|rt| rt.physics_usage)
+        .unwrap_or_default();
     BenchRow {
         variant,
         agents: r.agents.len(),
@@ -150,6 +152,10 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
         compute_p99_us: us(l.overall("agent_compute"), 99.0),
         jitter_p99_us: us(l.overall("release_jitter"), 99.0),
         cpu_pct_of_one_core: 100.0 * cpu_s / r.loop_wall_time_s.max(1e-9),
+        physics_cpu_pct_of_one_core: usage.loop_cpu_pct_of_one_core,
+        startup_s: usage.startup_s,
+        physics_peak_rss_mib: usage.peak_rss_mib,
+        frames_not_recorded: r.counts.frames_dropped,
         floor_p50_us: us(l.overall(FLOOR_KIND), 50.0),
         floor_p99_us: us(l.overall(FLOOR_KIND), 99.0),
         floor_max_us: l

@@ -6,10 +6,6 @@ use crate::contract::ending::RunKind;
 use crate::contract::soak::ProcessTrend;
 use crate::runner::RunOutcome;
 
-/// A real-time run that coasted more of its ticks than this (physics itself late by a period
-/// or more) did not run at its rate, and fails.
-pub const MAX_COASTED_SHARE: f64 = 0.1;
-
 /// Every limit `outcome` breaks, in words naming the flag; empty when it passed. `trends` are
 /// a soak's memory samples (`None` for a run, which takes none).
 pub fn violations(
@@ -22,14 +18,13 @@ pub fn violations(
         failures.push(format!("{why}; report.json says what was recorded"));
     }
     let counts = &outcome.result.counts;
-    let share = counts.stalled_ticks as f64 / counts.ticks.max(1) as f64;
-    if outcome.report.run == RunKind::RunRealtime && share > MAX_COASTED_SHARE {
+    let pct = 100.0 * counts.stalled_ticks as f64 / counts.ticks.max(1) as f64;
+    if outcome.report.run == RunKind::RunRealtime && pct > limits.max_coasted_pct {
         failures.push(format!(
-            "physics coasted {} of {} ticks ({:.1} %, more than {} %): this machine could not keep the tick of {} us, so the run is not the real-time run it claims; run it with --mode lockstep, or at a longer dt",
+            "physics coasted {} of {} ticks ({pct:.1} %, more than --max-coasted-pct {}): this machine could not keep the tick of {} us, so the run is not the real-time run it claims; run it with --mode lockstep, or at a longer dt",
             counts.stalled_ticks,
             counts.ticks,
-            100.0 * share,
-            100.0 * MAX_COASTED_SHARE,
+            limits.max_coasted_pct,
             outcome.result.period_ns / 1000
         ));
     }

@@ -17,8 +17,8 @@ use crate::contract::floor::CoreFloor;
 use crate::contract::misses::MissSplit;
 use crate::contract::remote::RemoteReport;
 use crate::contract::report::{
-    Completion, FaultReport, ProcessCounts, RealtimeSection, RestartPolicyReport, RunReport,
-    RuntimeReport,
+    Completion, FaultReport, PhysicsUsage, ProcessCounts, RealtimeSection, RestartPolicyReport,
+    RunReport, RuntimeReport,
 };
 use crate::processes::chaos::{Chaos, ChaosSpec};
 use crate::processes::floor::{run_cores, FloorProbe, ProbeWindow};
@@ -775,6 +775,11 @@ fn run_report(
         ticks_planned: result.steps_planned,
         loop_counts: result.counts,
         loop_wall_time_s: result.loop_wall_time_s,
+        physics_usage: result.usage.map(|u| PhysicsUsage {
+            startup_s: u.loop_start_ns.saturating_sub(supervision.started_ns) as f64 * 1e-9,
+            loop_cpu_pct_of_one_core: 100.0 * u.loop_cpu_s / result.loop_wall_time_s.max(1e-9),
+            peak_rss_mib: u.peak_rss_kib as f64 / 1024.0,
+        }),
         deadline_misses: result.agents.iter().map(|a| a.deadline_misses).sum(),
         misses: extras.misses,
         rejections: swarm_world::commands::RejectionCounts::total(&result.agents),

@@ -145,6 +145,13 @@ mod tests {
                 sent_ns: 20_000 + 7 * k,
                 ..Command::default()
             };
+            // The binning thread is let catch up: a starved one drops (the next test), and
+            // this one is about what is binned.
+            if stamps.queue.len() > stamps.queue.capacity() / 2 {
+                while !stamps.queue.is_empty() {
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+            }
             let agent = (k % 3) as usize;
             let received = 40_000 + 11 * k;
             assert_eq!(
