@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # Regenerates the summary table at the top of docs/BENCHMARKS.md on this machine.
-#   benches/reproduce.sh quick   # about 7 minutes after the build: short runs, 8 and 1 024 agents, the link secured and not
-#   benches/reproduce.sh full    # about 15 minutes: longer runs, up to 10 000 agents
+#   benches/reproduce.sh quick   # about 8 minutes after the build: short runs, 8 and 1 024 agents, the link secured and not
+#   benches/reproduce.sh full    # about 22 minutes: longer runs, up to 10 000 agents
+# Then the table of real time by swarm size and rate (benches/scale-table.sh).
 # Needs a release build (it runs `cargo build --release` first) and python3 to read the JSON.
 # Every latency figure stands beside the platform floor measured in the same run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mode="${1:-quick}"
 case "$mode" in
-  quick) bench_s=10; sizes="64 1024"; sim_s=2 ;;
-  full) bench_s=30; sizes="64 1024 10000"; sim_s=10 ;;
+  quick) bench_s=10; sizes="64 1024"; sim_s=2; scale="5 8 1024" ;;
+  full) bench_s=30; sizes="64 1024 10000"; sim_s=10; scale="10 8 64 256 1024 4096 10000" ;;
   *) echo "usage: $0 [quick|full]" >&2; exit 2 ;;
 esac
 cargo build --release --workspace --quiet
@@ -170,3 +171,8 @@ print(f"| remote agents, 2 of 8 at 100 Hz over loopback, {what}: Zenoh loop p50 
       f"| `orchestrator bench scenarios/paper-case-iii.toml --variants projection --rate-hz 100 --remote-counts 2 --link {link}` |")
 PY
 done
+
+# Real time over processes by swarm size and rate.
+echo
+# shellcheck disable=SC2086
+benches/scale-table.sh $scale

@@ -31,14 +31,15 @@ for n in sizes:
     for rate in ["100", "1000"]:
         path = os.path.join(work, f"bench-{n}-{rate}", "bench.json")
         if not os.path.exists(path):
-            rows.append(f"| {n} | {rate} Hz | (the run did not finish: no bench.json) | | | | | | | |")
+            rows.append(f"| {n} | {rate} Hz | (the run did not finish: no bench.json) | | | | | | | | |")
             continue
         b = json.load(open(path))
         first = first or b
         r = b["rows"][-1]
-        agent_ticks = r["ticks"] * r["agents"]
+        served = r["ticks"] - r["coasted_ticks"]
+        agent_ticks = served * r["agents"]
         rows.append(
-            f"| {n} | {rate} Hz | {r['agent_processes']} "
+            f"| {n} | {rate} Hz | {r['agent_processes']} | {served} of {r['ticks']} "
             f"| {r['deadline_misses']} of {agent_ticks}: runtime {r['runtime_misses']}, platform {r['platform_misses']}, controller {r['controller_misses']} "
             f"| {r['ticks_missed_pct']:.2f} % / {r['floor_late_pct']:.2f} % "
             f"| {r['tick_p50_us']:.0f} / {r['tick_p99_us']:.0f} "
@@ -51,7 +52,7 @@ if first:
     print(f"Machine: {m['cpu']}, {m['cores']} cores, Linux {m['kernel']}; {seconds} s per run; "
           f"`benches/scale-table.sh {seconds} {' '.join(sizes)}`.")
     print()
-print("| agents | rate | agent processes | agent-ticks missed: by cause | ticks with a miss / floor's late periods | tick p50 / p99 (us) | floor p50 / p99 (us) | physics CPU (all processes) | start-up | physics peak memory | frames not recorded |")
-print("|---|---|---|---|---|---|---|---|---|---|---|")
+print("| agents | rate | agent processes | ticks served (not coasted) | agent-ticks missed: by cause | ticks with a miss / floor's late periods | tick p50 / p99 (us) | floor p50 / p99 (us) | physics CPU (all processes) | start-up | physics peak memory | frames not recorded |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|")
 print("\n".join(rows))
 PY

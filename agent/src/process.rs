@@ -70,7 +70,7 @@ pub struct AgentProcess {
 impl AgentProcess {
     /// Reads the scenario and checks that the run has an agent process `process`.
     pub fn open(p: &ProcessArgs, process: usize) -> Result<AgentProcess, ProcessError> {
-        let scenario = swarm_runtime::files::read_scenario(&p.scenario)?;
+        let scenario = swarm_runtime::files::read_validated_scenario(&p.scenario)?;
         let n = scenario.agents.len();
         let shape = p.shape(n);
         if process >= shape.processes {

@@ -89,7 +89,7 @@ fn main() {
 
 fn run(args: &Args) -> Result<RunStatus> {
     let p = &args.process;
-    let scenario = swarm_runtime::files::read_scenario(&p.scenario)?;
+    let scenario = swarm_runtime::files::read_validated_scenario(&p.scenario)?;
     let n = scenario.agents.len();
     let per_process = p.agents_per_process();
     let shape = p.shape(n);

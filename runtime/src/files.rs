@@ -137,11 +137,22 @@ pub fn read_json<T: DeserializeOwned>(path: &Path, what: &'static str) -> Result
 
 /// Reads, parses and validates a scenario file.
 pub fn read_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+    let text = read_scenario_text(path)?;
+    Scenario::from_toml(&text, &path.display().to_string())
+}
+
+/// The scenario file the orchestrator validated in full and handed to a process of its run
+/// ([`Scenario::from_validated_toml`]: the numerical rigidity checks are not run again).
+pub fn read_validated_scenario(path: &Path) -> Result<Scenario, ScenarioError> {
+    let text = read_scenario_text(path)?;
+    Scenario::from_validated_toml(&text, &path.display().to_string())
+}
+
+fn read_scenario_text(path: &Path) -> Result<String, ScenarioError> {
+    std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
         path: path.display().to_string(),
         source,
-    })?;
-    Scenario::from_toml(&text, &path.display().to_string())
+    })
 }
 
 #[cfg(test)]

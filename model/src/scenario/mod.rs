@@ -125,12 +125,29 @@ pub struct Scenario {
 impl Scenario {
     /// Parses and validates scenario text; `origin` names it in messages.
     pub fn from_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        Self::parse(text, origin, validate::Checks::All)
+    }
+
+    /// [`Scenario::from_toml`] for text that was validated in full before it was handed over
+    /// (the run's processes read the file the orchestrator validated): the same scenario, with
+    /// every rule checked again but the numerical rigidity of the desired formation, whose two
+    /// sparse factorizations are most of the time a large swarm's validation takes and which
+    /// only accept or refuse.
+    pub fn from_validated_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        Self::parse(text, origin, validate::Checks::AllButRigidity)
+    }
+
+    fn parse(
+        text: &str,
+        origin: &str,
+        checks: validate::Checks,
+    ) -> Result<Scenario, ScenarioError> {
         let file: ScenarioFile = toml::from_str(text).map_err(|source| ScenarioError::Parse {
             origin: origin.to_string(),
             message: source.to_string().trim_end().to_string(),
             source: Box::new(source),
         })?;
-        validate::resolve(file).map_err(|violations| ScenarioError::Invalid {
+        validate::resolve(file, checks).map_err(|violations| ScenarioError::Invalid {
             origin: origin.to_string(),
             violations,
         })

@@ -15,6 +15,18 @@ mod safety;
 
 struct Rules {
     violations: Vec<Violation>,
+    checks: Checks,
+}
+
+/// Which rules a scenario is held to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Checks {
+    /// Every rule.
+    All,
+    /// Every rule but the numerical rigidity of the desired formation and of its reference
+    /// pairs: a sparse factorization each (seconds at 10 000 agents), which accept or refuse
+    /// and build nothing. For a file validated in full by whoever handed it over.
+    AllButRigidity,
 }
 
 impl Rules {
@@ -72,9 +84,10 @@ pub(crate) fn is_planar(dynamics: DynamicsKind, dimension: Dimension) -> bool {
     dimension == Dimension::Plane || dynamics == DynamicsKind::DifferentialDrive
 }
 
-pub(super) fn resolve(file: ScenarioFile) -> Result<Scenario, Vec<Violation>> {
+pub(super) fn resolve(file: ScenarioFile, checks: Checks) -> Result<Scenario, Vec<Violation>> {
     let mut r = Rules {
         violations: Vec::new(),
+        checks,
     };
     check_parameters(&mut r, &file);
     check_agents(&mut r, &file);
@@ -646,6 +659,9 @@ fn check_rigidity(
     range: SensingRange,
     dimension: Dimension,
 ) {
+    if r.checks == Checks::AllButRigidity {
+        return;
+    }
     let mut monitor = RigidityMonitor::new(desired.len(), followers, dimension);
     let full = monitor.evaluate(desired, &range.edges(desired));
     if full.lost {

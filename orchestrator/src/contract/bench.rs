@@ -72,6 +72,9 @@ pub struct BenchRow {
     /// The physics process's peak resident memory (MiB).
     #[serde(default)]
     pub physics_peak_rss_mib: f64,
+    /// Ticks physics itself could not serve (it woke a period or more late) and coasted.
+    #[serde(default)]
+    pub coasted_ticks: u64,
     /// Ticks the recorder thread did not see (its pool was empty).
     #[serde(default)]
     pub frames_not_recorded: u64,

@@ -155,6 +155,7 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
         physics_cpu_pct_of_one_core: usage.loop_cpu_pct_of_one_core,
         startup_s: usage.startup_s,
         physics_peak_rss_mib: usage.peak_rss_mib,
+        coasted_ticks: r.counts.stalled_ticks,
         frames_not_recorded: r.counts.frames_dropped,
         floor_p50_us: us(l.overall(FLOOR_KIND), 50.0),
         floor_p99_us: us(l.overall(FLOOR_KIND), 99.0),

@@ -164,3 +164,24 @@ fn a_name_that_would_leave_the_output_folder_is_refused() {
     let ok = CASE_III.replacen("name = \"paper-case-iii\"", "name = \"case-3_v1.2\"", 1);
     assert!(Scenario::from_toml(&ok, "t").is_ok());
 }
+
+#[test]
+fn a_validated_file_read_again_is_the_same_scenario() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios");
+    let mut read = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let full = Scenario::from_toml(&text, "full").unwrap();
+        let again = Scenario::from_validated_toml(&text, "full").unwrap();
+        // Debug prints every float exactly (shortest round-trip form).
+        assert_eq!(
+            format!("{full:?}"),
+            format!("{again:?}"),
+            "{}",
+            path.display()
+        );
+        read += 1;
+    }
+    assert!(read >= 8, "the shipped scenarios");
+}
