@@ -175,8 +175,9 @@ impl Scenario {
         ((period / self.simulation.dt).round() as u64).max(1)
     }
 
+    /// The index of agent `id` (agents are sorted by id).
     pub fn index_of(&self, id: u32) -> Option<usize> {
-        self.agents.iter().position(|a| a.id == id)
+        self.agents.binary_search_by_key(&id, |a| a.id).ok()
     }
 
     /// Indices of the followers, in id order.

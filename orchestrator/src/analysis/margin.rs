@@ -23,6 +23,7 @@ pub use crate::contract::margin::{transport, AgentMargin, CollisionMargin, Margi
 use crate::analysis::latency::LatencySet;
 use crate::analysis::misses::Cause;
 use hdrhistogram::Histogram;
+use physics::latency::AgentHistogram;
 use physics::misses::MissRecord;
 use swarm_model::scenario::Actuation;
 use swarm_model::Scenario;
@@ -51,19 +52,15 @@ struct Staleness {
     longest_miss_run: u64,
 }
 
+/// One agent's staleness from its control-loop histogram (`accepted`) and its runs of misses
+/// (`runs`: this agent's only).
 fn staleness_of(
-    id: u32,
-    set: &LatencySet,
+    accepted: Option<&AgentHistogram>,
     runs: &[(u32, f64, u64)],
     period_s: f64,
     actuation: Actuation,
 ) -> Staleness {
-    let accepted = set
-        .per_agent
-        .iter()
-        .find(|(kind, agent, _)| kind == "control_loop" && *agent == id)
-        .map(|(_, _, h)| h)
-        .filter(|h| !h.is_empty());
+    let accepted = accepted.filter(|h| !h.is_empty());
     let latency_s =
         QUANTILES.map(|(_, q)| accepted.map_or(0.0, |h| h.value_at_quantile(q) as f64 * 1e-9));
     let mut stale = Histogram::<u64>::new(3).expect("3 significant digits");
@@ -76,7 +73,7 @@ fn staleness_of(
         );
     }
     let (mut missed_ticks, mut longest_miss_run) = (0, 0);
-    for &(_, deadline_s, n) in runs.iter().filter(|(agent, _, _)| *agent == id) {
+    for &(_, deadline_s, n) in runs {
         longest_miss_run = longest_miss_run.max(n);
         let at_deadline = staleness(deadline_s, period_s, actuation);
         for j in 1..=n {
@@ -114,22 +111,35 @@ impl MarginReport {
         let actuation = scenario.simulation.actuation;
         let delta_safe = scenario.sensing.delta_safe;
         let runs = miss_runs(misses);
+        // Looked up by agent once, not searched for each agent (10 000 agents have 10 000
+        // histograms and as many runs of misses).
+        let loops: std::collections::HashMap<u32, &AgentHistogram> = set
+            .per_agent
+            .iter()
+            .filter(|(kind, _, _)| kind == "control_loop")
+            .map(|(_, agent, h)| (*agent, h))
+            .collect();
+        let of = |id: u32| {
+            // `runs` is sorted by agent.
+            let from = runs.partition_point(|r| r.0 < id);
+            let to = from + runs[from..].partition_point(|r| r.0 == id);
+            staleness_of(
+                loops.get(&id).copied(),
+                &runs[from..to],
+                period_s,
+                actuation,
+            )
+        };
         // Every robot's once: the followers' margins read theirs, the collision barrier (every
         // robot's, leaders' too) the stalest.
-        let stale: std::collections::BTreeMap<u32, Staleness> = scenario
-            .agents
-            .iter()
-            .map(|a| (a.id, staleness_of(a.id, set, &runs, period_s, actuation)))
-            .collect();
+        let stale: std::collections::BTreeMap<u32, Staleness> =
+            scenario.agents.iter().map(|a| (a.id, of(a.id))).collect();
         let mut exceeded: [Vec<u32>; 3] = Default::default();
         let agents = summary
             .followers
             .iter()
             .map(|f| {
-                let s = stale
-                    .get(&f.id)
-                    .copied()
-                    .unwrap_or_else(|| staleness_of(f.id, set, &runs, period_s, actuation));
+                let s = stale.get(&f.id).copied().unwrap_or_else(|| of(f.id));
                 let need_m = s.staleness_s.map(|s| f.max_reference_speed * s);
                 for (k, need) in need_m.iter().enumerate() {
                     if *need > delta_safe {
@@ -297,6 +307,45 @@ mod tests {
             ipc_error: false,
         };
         (r, Cause::ReadLate)
+    }
+
+    #[test]
+    fn each_follower_is_charged_its_own_latency_and_misses_only() {
+        let scenario = Scenario::from_toml(swarm_model::DEFAULT_SCENARIO, "t").unwrap();
+        let summary = crate::sim::simulate(&scenario, |_| {}).unwrap().summary;
+        let histogram = |ns: u64| {
+            let mut h = AgentHistogram::new(2).unwrap();
+            h.record(ns).unwrap();
+            h
+        };
+        let set = LatencySet {
+            per_agent: vec![
+                ("control_loop".into(), 3, histogram(100_000)),
+                ("agent_wake".into(), 7, histogram(900_000)),
+                ("control_loop".into(), 7, histogram(300_000)),
+            ],
+            overall: Vec::new(),
+            floor: Vec::new(),
+            misses: None,
+        };
+        let misses = [miss(7, 10, 5), miss(3, 100, 1), miss(7, 50, 2)];
+        let report = MarginReport::of_run(&scenario, &summary, &set, &misses, &[]);
+        let of = |id: u32| report.agents.iter().find(|a| a.id == id).unwrap();
+        assert_eq!((of(7).missed_ticks, of(7).longest_miss_run), (7, 5));
+        assert_eq!((of(3).missed_ticks, of(3).longest_miss_run), (1, 1));
+        assert_eq!((of(4).missed_ticks, of(4).longest_miss_run), (0, 0));
+        // Its own control loop, not another kind's or another agent's.
+        assert!(
+            (of(7).latency_s[2] - 300e-6).abs() < 3e-6,
+            "{:?}",
+            of(7).latency_s
+        );
+        assert!(
+            (of(3).latency_s[2] - 100e-6).abs() < 1e-6,
+            "{:?}",
+            of(3).latency_s
+        );
+        assert_eq!(of(4).latency_s, [0.0; 3]);
     }
 
     #[test]
