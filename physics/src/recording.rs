@@ -29,6 +29,9 @@ fn pool_size(frame_bytes: usize) -> usize {
 }
 /// Nice value of the recorder thread.
 const RECORDER_NICE: i32 = 10;
+/// Rows of the time series written in one `write` (whole rows only, so a file cut short by a
+/// crash ends on a row), each a step of progress for the supervisor.
+const ROWS_PER_STEP: usize = 10;
 
 /// Why the recording is incomplete or could not start.
 #[derive(Debug, thiserror::Error)]
@@ -112,7 +115,12 @@ impl RecordingLink {
                     }
                     if let Some(s) = stream.as_mut() {
                         if (frame.tick + 1).is_multiple_of(flush_every) {
-                            s.append(&recorder.take_rows());
+                            // A second of a large swarm's rows is seconds of formatting on a
+                            // busy machine: each chunk written is progress the supervisor sees.
+                            for rows in recorder.take_rows().chunks(ROWS_PER_STEP) {
+                                s.append(rows);
+                                liveness.advance();
+                            }
                         }
                     }
                     liveness.advance();

@@ -151,7 +151,12 @@ fn row(variant: Variant, o: &RunOutcome, cpu_s: f64) -> BenchRow {
         loop_p99_us: us(l.overall("control_loop"), 99.0),
         compute_p99_us: us(l.overall("agent_compute"), 99.0),
         jitter_p99_us: us(l.overall("release_jitter"), 99.0),
-        cpu_pct_of_one_core: 100.0 * cpu_s / r.loop_wall_time_s.max(1e-9),
+        // No loop (physics died before its result): no share to give.
+        cpu_pct_of_one_core: if r.loop_wall_time_s > 0.0 {
+            100.0 * cpu_s / r.loop_wall_time_s
+        } else {
+            0.0
+        },
         physics_cpu_pct_of_one_core: usage.loop_cpu_pct_of_one_core,
         startup_s: usage.startup_s,
         physics_peak_rss_mib: usage.peak_rss_mib,
