@@ -218,10 +218,11 @@ fn a_remotes_own_keys_open_nothing_of_another_process_and_forge_no_command() {
     let prefix = format!("swarm/{}", args[at + 1]);
     let (heard, claimed) = insider(&endpoint, &file6, &prefix);
     let o = run.wait_with_output().unwrap();
-    for r in remotes {
-        let r = r.wait_with_output().unwrap();
-        assert!(r.status.success(), "{}", stderr(&r));
-    }
+    let [_insiders_own, other] = remotes.map(|r| r.wait_with_output().unwrap());
+    // The insider holds process 6's keys, as its rightful remote does: on a loaded machine its
+    // sessions can keep that remote off the link long enough for it to give up. The other
+    // process's remote must not notice it.
+    assert!(other.status.success(), "{}", stderr(&other));
     assert!(
         heard.is_empty(),
         "the insider heard more than its own measurements: {heard:?}"
