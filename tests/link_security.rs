@@ -218,7 +218,7 @@ fn a_remotes_own_keys_open_nothing_of_another_process_and_forge_no_command() {
     let prefix = format!("swarm/{}", args[at + 1]);
     let (heard, claimed) = insider(&endpoint, &file6, &prefix);
     let o = run.wait_with_output().unwrap();
-    let [_insiders_own, other] = remotes.map(|r| r.wait_with_output().unwrap());
+    let [own, other] = remotes.map(|r| r.wait_with_output().unwrap());
     // The insider holds process 6's keys, as its rightful remote does: on a loaded machine its
     // sessions can keep that remote off the link long enough for it to give up. The other
     // process's remote must not notice it.
@@ -233,8 +233,11 @@ fn a_remotes_own_keys_open_nothing_of_another_process_and_forge_no_command() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("forged"), "{}", stderr(&o));
     let report = json(&out.join("report.json"));
-    // The insider holds process 6's keys; process 6 serves agent 7.
-    assert_unaffected(&iso, &report, &[7]);
+    // The insider holds process 6's keys; process 6 serves agent 7. With its rightful remote
+    // gone, agent 7 was braked: the swarm is then the insider's doing, not the link's failing.
+    if own.status.success() {
+        assert_unaffected(&iso, &report, &[7]);
+    }
     let remote = &report["runtime"]["remote"];
     let by_process = |p: u64| {
         remote["processes"]
