@@ -84,14 +84,16 @@ impl RecordingLink {
         liveness: Arc<LivenessBoard>,
     ) -> Result<Self, RecordingError> {
         let n = scenario.agents.len();
-        let first = Frame::new(n);
+        let offers = flight.is_some();
+        let frame = || Frame::for_recording(n, offers);
+        let first = frame();
         let pool = pool_size(first.heap_bytes());
         let (free_tx, free_rx) = bounded::<Frame>(pool);
         let (full_tx, full_rx) = bounded::<Frame>(pool);
         // Room for `pool` frames was just made, and the receiver is alive.
         let _ = free_tx.send(first);
         for _ in 1..pool {
-            let _ = free_tx.send(Frame::new(n));
+            let _ = free_tx.send(frame());
         }
         let mut recorder = Recorder::new(scenario);
         let mut telemetry = telemetry.map(Telemetry::new);

@@ -175,6 +175,17 @@ impl Scenario {
         ((period / self.simulation.dt).round() as u64).max(1)
     }
 
+    /// Steps between evaluations of the rigidity monitor: a whole multiple of
+    /// [`Scenario::record_every`], so every evaluation falls on a row.
+    pub fn rigidity_every(&self) -> u64 {
+        let every = self.record_every();
+        let rows = self
+            .simulation
+            .rigidity_period
+            .map_or(1.0, |p| (p / (every as f64 * self.simulation.dt)).round());
+        every * (rows as u64).max(1)
+    }
+
     /// The index of agent `id` (agents are sorted by id).
     pub fn index_of(&self, id: u32) -> Option<usize> {
         self.agents.binary_search_by_key(&id, |a| a.id).ok()

@@ -66,6 +66,12 @@ pub struct SimulationSpec {
     /// Time between rows of the time series (s); default 10 ms (or `dt` if larger).
     #[serde(default)]
     pub record_period: Option<f64>,
+    /// Time between evaluations of the rigidity monitor (s), a whole multiple of the record
+    /// period; default: the record period (every row). Rows between evaluations hold the last
+    /// one. A large swarm's `B_ff` costs milliseconds to factor (tens at 4 096 agents), so its
+    /// real-time runs measure the margin less often than they record the states.
+    #[serde(default)]
+    pub rigidity_period: Option<f64>,
     /// When a tick's command acts on the world.
     #[serde(default)]
     pub actuation: Actuation,

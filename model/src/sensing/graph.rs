@@ -39,6 +39,8 @@ pub struct SensingGraph {
     drift_squared: f64,
     /// Searches of the grid so far.
     searches: u64,
+    /// Times the edges were rebuilt: equal revisions, equal edges.
+    revision: u64,
     /// `(i, j)`, `i < j`, in lexicographic order (that of the all-pairs loop).
     edges: Vec<(usize, usize)>,
     /// Agent `i`'s neighbours are `adjacent[offsets[i]..offsets[i + 1]]`, ascending.
@@ -68,6 +70,7 @@ impl SensingGraph {
             anchors: Vec::with_capacity(agents),
             drift_squared: drift * drift,
             searches: 0,
+            revision: 0,
             edges: Vec::with_capacity(ends / 2),
             offsets: Vec::with_capacity(agents + 1),
             adjacent: Vec::with_capacity(ends),
@@ -105,6 +108,7 @@ impl SensingGraph {
             return;
         }
         std::mem::swap(&mut self.in_range, &mut self.in_range_now);
+        self.revision += 1;
         self.edges.clear();
         self.edges.extend(
             self.candidates
@@ -155,6 +159,12 @@ impl SensingGraph {
         if let Some(first) = self.offsets.first_mut() {
             *first = 0;
         }
+    }
+
+    /// Counts the rebuilds of the edges: while it stands, so do they (a copy of them made at
+    /// one revision needs no update until the next).
+    pub fn revision(&self) -> u64 {
+        self.revision
     }
 
     /// The edges `(i, j)`, `i < j`, in lexicographic order.

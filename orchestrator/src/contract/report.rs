@@ -57,6 +57,9 @@ pub struct RunReport {
     #[serde(default)]
     pub min_lambda_min_bff: f64,
     pub log10_det_floor: f64,
+    /// Time between the rigidity monitor's evaluations (s): `simulation.rigidity_period`.
+    #[serde(default)]
+    pub rigidity_period_s: f64,
     pub rigidity_lost_intervals: Vec<[f64; 2]>,
     pub reference_link_breaks: Vec<LinkBreak>,
     pub max_reference_distance: f64,
@@ -347,6 +350,7 @@ impl RunReport {
             min_log10_det_bff: summary.min_log10_det_bff,
             min_lambda_min_bff: summary.min_lambda_min_bff,
             log10_det_floor: LOG10_DET_FLOOR,
+            rigidity_period_s: scenario.rigidity_every() as f64 * scenario.simulation.dt,
             rigidity_lost_intervals: summary.rigidity_lost_intervals.clone(),
             reference_link_breaks: summary.reference_link_breaks.clone(),
             max_reference_distance: summary.max_reference_distance,

@@ -78,6 +78,20 @@ fn vector(components: &[f64]) -> String {
     format!("[{}]", parts.join(", "))
 }
 
+/// Seconds between the rigidity monitor's evaluations in a generated swarm of `agents`. One
+/// evaluation took 0.17 ms at 64 agents, 2 ms at 256, 6 ms at 1 024, 44 ms at 4 096 and 181 ms
+/// at 10 000 in the plane (`benches/rigidity.rs`, 2 GHz Xeon): each period keeps it under a tenth
+/// of a core.
+fn rigidity_period(agents: usize) -> f64 {
+    match agents {
+        0..=128 => 0.01,
+        129..=512 => 0.05,
+        513..=2048 => 0.1,
+        2049..=5000 => 0.5,
+        _ => 2.0,
+    }
+}
+
 /// The scenario text. It passes the same validation as a hand-written scenario.
 pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
     if spec.agents < 3 {
@@ -129,14 +143,19 @@ pub fn generate(spec: &SwarmSpec) -> Result<String, GenerateError> {
     t.push('\n');
     let _ = writeln!(
         t,
-        "[simulation]\ndt = 0.001\nduration = {:?}\nrecord_period = 0.01\n\n\
+        "[simulation]\ndt = 0.001\nduration = {:?}\nrecord_period = 0.01\n\
+         # The monitor factors B_ff (milliseconds from a few hundred agents on): measured less often\n\
+         # than the states are recorded, it stays near a tenth of a core on a 2 GHz machine.\n\
+         rigidity_period = {:?}\n\n\
          [sensing]\nlambda = 1.9\ndelta_safe = 0.15\neta = 1.45\nnu_safe_deg = 15.0\nhysteresis = 0.05\n\n\
          [gains]\nkappa1 = 1.5\nkappa2 = 2.5\n\n[reach_cbf]\ntau = 1.0\ngamma_deg = 5.0\n\n\
          [controller]\nrigidity_maintenance = true\nqp_solver = \"{}\"\n\n\
          [input_bounds]\ndouble_integrator = {{ max_accel = 1.5, shape = \"norm\" }}\n\
          differential_drive = {{ max_accel = 1.5, max_turn_rate = 4.0 }}\n\n\
          [plan]\nkind = \"circle\"\nradius = {radius:.1}\nspeed = 0.2\nstart_heading_deg = 0.0\n",
-        spec.duration, spec.solver
+        spec.duration,
+        rigidity_period(spec.agents),
+        spec.solver
     );
     let components = spec.dimension.components();
     for (k, &(site, pair)) in sites.iter().enumerate() {

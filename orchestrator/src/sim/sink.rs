@@ -74,6 +74,11 @@ struct Recording {
 }
 
 impl Recording {
+    /// Whether it reads the offers of a frame: only the flight recording logs them.
+    fn logs_offers(&self) -> bool {
+        self.flight.is_some()
+    }
+
     /// What `recording` asks for, but where it runs and at what pace (the loop's matters).
     fn new(scenario: &Scenario, recording: SimRecording) -> Self {
         let SimRecording {
@@ -164,7 +169,9 @@ struct RecorderThread {
 impl RecorderThread {
     /// The thread, or the recording back when the system refuses a thread.
     fn start(agents: usize, recording: Box<Recording>) -> Result<RecorderThread, Box<Recording>> {
-        let first = Frame::new(agents);
+        let offers = recording.logs_offers();
+        let frame = move || Frame::for_recording(agents, offers);
+        let first = frame();
         let pool = (POOL_BYTES / first.heap_bytes().max(1)).clamp(2, POOL);
         let (free_tx, free_rx) = bounded::<Frame>(pool);
         let (full_tx, full_rx) = bounded::<Frame>(pool);
@@ -190,7 +197,7 @@ impl RecorderThread {
         let _ = handover_tx.send(recording);
         let _ = free_tx.send(first);
         for _ in 1..pool {
-            let _ = free_tx.send(Frame::new(agents));
+            let _ = free_tx.send(frame());
         }
         Ok(RecorderThread {
             free: free_rx,
@@ -226,7 +233,7 @@ impl SimSink {
             recording
         };
         SimSink(Placed::Inline {
-            frame: Box::new(Frame::new(agents)),
+            frame: Box::new(Frame::for_recording(agents, recording.logs_offers())),
             recording,
         })
     }
@@ -317,6 +324,50 @@ mod tests {
             assert_eq!(inline_csv, thread_csv);
             assert!(inline_csv.lines().count() > 100);
         }
+    }
+
+    /// The monitor every fifth row: those rows measure what every row's monitor measures there,
+    /// the others hold the last evaluation, and nothing else in the run changes.
+    #[test]
+    fn a_longer_rigidity_period_measures_on_its_rows_and_holds_between() {
+        let every_row = Scenario::from_toml(DEFAULT_SCENARIO, "t").unwrap();
+        let text = DEFAULT_SCENARIO.replace(
+            "record_period = 0.01",
+            "record_period = 0.01\nrigidity_period = 0.05",
+        );
+        let sparse = Scenario::from_toml(&text, "t").unwrap();
+        assert_eq!(
+            (every_row.rigidity_every(), sparse.rigidity_every()),
+            (10, 50)
+        );
+        let a = crate::sim::simulate(&every_row, |_| {}).unwrap();
+        let b = crate::sim::simulate(&sparse, |_| {}).unwrap();
+        let column = |name| a.series.column(name).unwrap();
+        let (det, lambda) = (column("log10_det_bff"), column("lambda_min_bff"));
+        assert_eq!(a.series.rows.len(), b.series.rows.len());
+        let mut held = 0;
+        for (k, (ra, rb)) in a.series.rows.iter().zip(&b.series.rows).enumerate() {
+            for c in (0..ra.len()).filter(|&c| c != det && c != lambda) {
+                assert_eq!(ra[c].to_bits(), rb[c].to_bits(), "row {k} column {c}");
+            }
+            if k % 5 == 0 || k + 1 == a.series.rows.len() {
+                assert!((ra[det] - rb[det]).abs() <= 1e-9, "row {k}");
+                assert!(
+                    (ra[lambda] - rb[lambda]).abs() <= 1e-6 * ra[lambda],
+                    "row {k}"
+                );
+            } else {
+                let before = &b.series.rows[k - 1];
+                held += usize::from(rb[det] == before[det] && rb[lambda] == before[lambda]);
+            }
+        }
+        let between = a.series.rows.len() * 4 / 5;
+        assert!(held * 10 >= between * 9, "{held} of {between} rows held");
+        assert!(b.summary.min_log10_det_bff >= a.summary.min_log10_det_bff - 1e-9);
+        assert_eq!(
+            a.summary.rigidity_lost_intervals,
+            b.summary.rigidity_lost_intervals
+        );
     }
 
     #[test]

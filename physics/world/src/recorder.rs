@@ -133,6 +133,9 @@ pub struct Frame {
     pub positions: Vec<Vec3>,
     /// The sensing graph's edges at `positions`, `(i, j)`, `i < j`, in lexicographic order.
     pub edges: Vec<(usize, usize)>,
+    /// The sensing graph's revision `edges` copy ([`SensingGraph::revision`]); `None` when
+    /// they were set some other way. A frame reused while the graph stands skips the copy.
+    pub edges_revision: Option<u64>,
     /// The whole true state, by agent index.
     pub bodies: Vec<BodyState>,
     /// The inputs applied on the tick before (what neighbours sense as `last_input`).
@@ -142,8 +145,9 @@ pub struct Frame {
     /// The inputs applied this tick and which they were; meaningless when `is_final`.
     pub inputs: Vec<Vec3>,
     pub applied: Vec<Applied>,
-    /// Every command received this tick.
+    /// Every command received this tick (empty in a frame made [`Frame::for_recording`] without them).
     pub offers: OfferLog,
+    keeps_offers: bool,
     /// The state after the last step: no commands, always a time-series row.
     pub is_final: bool,
     /// How the tick went in the real-time runtime (zero in the simulator).
@@ -157,6 +161,7 @@ impl Frame {
             time: 0.0,
             positions: vec![Vec3::zeros(); agents],
             edges: Vec::with_capacity(agents * RESERVED_MEAN_DEGREE / 2),
+            edges_revision: None,
             bodies: vec![
                 BodyState::DoubleIntegrator {
                     position: Vec3::zeros(),
@@ -169,8 +174,22 @@ impl Frame {
             inputs: vec![Vec3::zeros(); agents],
             applied: vec![Applied::Fresh; agents],
             offers: OfferLog::for_swarm(agents),
+            keeps_offers: true,
             is_final: false,
             timing: TickTiming::new(agents),
+        }
+    }
+
+    /// A frame for recorders that read the offers (a flight recording logs them) or not: a
+    /// tick's capture without them copies two commands' worth less per agent.
+    pub fn for_recording(agents: usize, offers: bool) -> Frame {
+        if offers {
+            return Frame::new(agents);
+        }
+        Frame {
+            offers: OfferLog::for_swarm(0),
+            keeps_offers: false,
+            ..Frame::new(agents)
         }
     }
 
@@ -201,14 +220,20 @@ impl Frame {
         for (p, b) in self.positions.iter_mut().zip(world.bodies()) {
             *p = b.position();
         }
-        self.edges.clear();
-        self.edges.extend_from_slice(world.sensing().edges());
+        let graph = world.sensing();
+        if self.edges_revision != Some(graph.revision()) {
+            self.edges.clear();
+            self.edges.extend_from_slice(graph.edges());
+            self.edges_revision = Some(graph.revision());
+        }
         self.last_inputs.copy_from_slice(world.last_inputs());
         self.is_final = tick.is_final;
         self.commands.copy_from_slice(tick.book.held());
         self.inputs.copy_from_slice(tick.book.inputs());
         self.applied.copy_from_slice(tick.book.applied());
-        self.offers.copy_from(tick.offers);
+        if self.keeps_offers {
+            self.offers.copy_from(tick.offers);
+        }
         self.timing.copy_from(tick.timing);
     }
 }
@@ -219,6 +244,8 @@ pub struct Recorder {
     ids: Vec<u32>,
     references: Vec<(usize, [usize; 2])>,
     record_every: u64,
+    /// Ticks between the rigidity monitor's evaluations on rows (a multiple of `record_every`).
+    rigidity_every: u64,
     /// Position components a row holds: 2 in the plane, 3 in space.
     components: usize,
     positions: Vec<Vec3>,
@@ -233,6 +260,12 @@ pub struct Recorder {
     limits: Vec<Option<InputLimit<3>>>,
     /// The previous tick's edges, to see topology changes.
     previous_edges: Vec<(usize, usize)>,
+    /// The sensing graph's revision `edges` are of, when the frames said.
+    edges_revision: Option<u64>,
+    /// In the current graph: agents with more neighbours than a measurement holds, and the
+    /// most neighbours of any agent.
+    crowded: u64,
+    most_neighbours: u32,
     links_up: Vec<[bool; 2]>,
     modes: Vec<Mode>,
     monitor: RigidityMonitor,
@@ -288,6 +321,7 @@ impl Recorder {
                 .filter_map(|&f| Some((f, scenario.agents[f].references?.indices)))
                 .collect(),
             record_every: scenario.record_every(),
+            rigidity_every: scenario.rigidity_every(),
             components: scenario.dimension.components(),
             positions: vec![Vec3::zeros(); n],
             velocities: vec![Vec3::zeros(); n],
@@ -296,6 +330,9 @@ impl Recorder {
             degree: vec![0; n],
             limits: scenario.input_limits(),
             previous_edges: Vec::new(),
+            edges_revision: None,
+            crowded: 0,
+            most_neighbours: 0,
             links_up: vec![[true; 2]; followers.len()],
             modes: vec![Mode::Bearing; followers.len()],
             monitor: RigidityMonitor::new(n, &followers, scenario.dimension)
@@ -337,12 +374,17 @@ impl Recorder {
         let t = frame.time;
         self.positions.copy_from_slice(&frame.positions);
         let commands = (!frame.is_final).then_some(frame.commands.as_slice());
-        let (topology_changed, edge_lost) = self.update_edges(&frame.edges);
-        if !frame.is_final {
+        let (topology_changed, edge_lost) = self.update_edges(&frame.edges, frame.edges_revision);
+        let topology_changed = topology_changed || self.observed == 0;
+        if topology_changed {
             self.count_neighbours();
+        }
+        if !frame.is_final {
+            let s = &mut self.summary;
+            s.crowded_agent_ticks += self.crowded;
+            s.max_neighbours = s.max_neighbours.max(self.most_neighbours);
             self.count_limits(&frame.inputs);
         }
-        let topology_changed = topology_changed || self.observed == 0;
         let (fe_mean, fe_max) = self
             .geometry
             .formation_error(&self.positions, self.plan.sample(t).offset);
@@ -361,18 +403,20 @@ impl Recorder {
         let state = (self.positions.as_slice(), self.velocities.as_slice());
         self.safety.observe(t, &self.ids, state, &self.edges);
         let is_row = commands.is_none() || frame.tick.is_multiple_of(self.record_every);
-        // Between rows, the graph is re-evaluated when its topology changes in a way that can
+        let is_evaluation_row =
+            commands.is_none() || frame.tick.is_multiple_of(self.rigidity_every);
+        // Between evaluation rows, the graph is re-evaluated when its topology changes in a way that can
         // take rigidity away, or while rigidity is lost (it may come back). Adding edges adds
         // positive semi-definite terms to B_ff: lambda_min and det can only rise. A graph that
         // loses edges but still contains a Henneberg construction of the followers (every
         // follower senses two agents before it in the reference order, as its references are:
         // `ConstructionOrder`) keeps B_ff non-singular, so only a loss that breaks every such
         // construction is evaluated at once. A configuration that degenerates continuously
-        // (two bearings turning parallel) is seen at the next row, as any motion is.
+        // (two bearings turning parallel) is seen at the next evaluation row, as any motion is.
         let may_change = (edge_lost && !self.construction.certifies(&self.edges))
             || self.lost_since.is_some()
             || self.observed == 0;
-        if is_row || (topology_changed && may_change) {
+        if is_evaluation_row || (topology_changed && may_change) {
             self.evaluate_rigidity(t);
         }
         // The final observation is always a row, so its bearing error is computed here.
@@ -414,16 +458,21 @@ impl Recorder {
             self.degree[i] += 1;
             self.degree[j] += 1;
         }
-        let s = &mut self.summary;
+        self.crowded = 0;
+        self.most_neighbours = 0;
         for &d in &self.degree {
-            s.max_neighbours = s.max_neighbours.max(d);
-            s.crowded_agent_ticks += u64::from(d as usize > MAX_NEIGHBOURS);
+            self.most_neighbours = self.most_neighbours.max(d);
+            self.crowded += u64::from(d as usize > MAX_NEIGHBOURS);
         }
     }
 
-    /// Takes this tick's sensed edges: whether the edge set changed, and whether an edge of the
-    /// previous tick is gone.
-    fn update_edges(&mut self, edges: &[(usize, usize)]) -> (bool, bool) {
+    /// Takes this tick's sensed edges, of the graph's `revision` if known: whether the edge set
+    /// changed, and whether an edge of the previous tick is gone.
+    fn update_edges(&mut self, edges: &[(usize, usize)], revision: Option<u64>) -> (bool, bool) {
+        if revision.is_some() && revision == self.edges_revision {
+            return (false, false);
+        }
+        self.edges_revision = revision;
         std::mem::swap(&mut self.edges, &mut self.previous_edges);
         self.edges.clear();
         self.edges.extend_from_slice(edges);

@@ -185,3 +185,28 @@ fn a_validated_file_read_again_is_the_same_scenario() {
     }
     assert!(read >= 8, "the shipped scenarios");
 }
+
+#[test]
+fn the_rigidity_period_is_a_whole_number_of_rows() {
+    let with = |period: &str| {
+        CASE_III.replace(
+            "record_period = 0.01",
+            &format!("record_period = 0.01\nrigidity_period = {period}"),
+        )
+    };
+    for bad in ["0.015", "0.005", "-0.1", "inf", "nan"] {
+        let v = violations(&with(bad));
+        assert!(
+            has(
+                &v,
+                "simulation.rigidity_period",
+                "whole multiple of the record period (0.01 s)"
+            ),
+            "{bad}: {v:?}"
+        );
+    }
+    let s = Scenario::from_toml(&with("0.1"), "test").unwrap();
+    assert_eq!((s.record_every(), s.rigidity_every()), (10, 100));
+    let s = Scenario::from_toml(CASE_III, "test").unwrap();
+    assert_eq!(s.rigidity_every(), s.record_every());
+}

@@ -179,20 +179,28 @@ impl SafetyTracker {
         let mut fastest = self.summary.max_closing_speed;
         let mut fastest_squared = fastest * fastest;
         let mut fastest_edge = None;
-        for &(i, j) in edges {
-            let dp = positions[i] - positions[j];
-            let d2 = dp.norm_squared();
-            self.nearest[i] = self.nearest[i].min(d2);
-            self.nearest[j] = self.nearest[j].min(d2);
-            if d2 < closest {
-                closest = d2;
-                pair = (i, j);
+        // The edges come sorted by their first end: its nearest distance is kept in a register
+        // over its run of edges rather than stored and reloaded at each.
+        for run in edges.chunk_by(|a, b| a.0 == b.0) {
+            let i = run[0].0;
+            let (pi, vi) = (positions[i], velocities[i]);
+            let mut nearest_i = self.nearest[i];
+            for &(_, j) in run {
+                let dp = pi - positions[j];
+                let d2 = dp.norm_squared();
+                nearest_i = nearest_i.min(d2);
+                self.nearest[j] = self.nearest[j].min(d2);
+                if d2 < closest {
+                    closest = d2;
+                    pair = (i, j);
+                }
+                let approach = -dp.dot(&(vi - velocities[j]));
+                if d2 > 0.0 && approach > 0.0 && approach * approach > fastest_squared * d2 {
+                    fastest_squared = approach * approach / d2;
+                    fastest_edge = Some(approach / d2.sqrt());
+                }
             }
-            let approach = -dp.dot(&(velocities[i] - velocities[j]));
-            if d2 > 0.0 && approach > 0.0 && approach * approach > fastest_squared * d2 {
-                fastest_squared = approach * approach / d2;
-                fastest_edge = Some(approach / d2.sqrt());
-            }
+            self.nearest[i] = nearest_i;
         }
         if let Some(speed) = fastest_edge {
             fastest = fastest.max(speed);
