@@ -58,6 +58,10 @@ struct Args {
     /// each fault.
     #[arg(long)]
     record: Option<RecordMode>,
+    /// The scenario file as its author wrote it, which a recording attaches; default:
+    /// `--scenario` (the orchestrator hands over a JSON copy there, quicker to parse).
+    #[arg(long)]
+    scenario_text: Option<std::path::PathBuf>,
     /// Serve the run live over the Foxglove WebSocket protocol at this loopback address.
     #[arg(long)]
     live: Option<std::net::SocketAddr>,
@@ -211,8 +215,9 @@ fn flight_recorder(
     let p = &args.process;
     Ok(match args.record {
         Some(mode) => {
-            let text = std::fs::read_to_string(&p.scenario)
-                .with_context(|| format!("cannot read {}", p.scenario.display()))?;
+            let file = args.scenario_text.as_ref().unwrap_or(&p.scenario);
+            let text = std::fs::read_to_string(file)
+                .with_context(|| format!("cannot read {}", file.display()))?;
             let run = if args.lockstep {
                 "lockstep"
             } else {

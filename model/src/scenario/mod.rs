@@ -46,6 +46,10 @@ pub enum ScenarioError {
         #[source]
         source: Box<toml::de::Error>,
     },
+    /// A run's hand-over copy of its scenario (JSON, written by the orchestrator) does not
+    /// parse: the run's own files are damaged.
+    #[error("the run's copy of scenario {origin} does not parse: {message}")]
+    HandOver { origin: String, message: String },
     /// Parsed, but breaks one or more rules; every violation is listed.
     #[error("scenario {origin} is invalid ({} problem{}):\n{}", .violations.len(),
         if .violations.len() == 1 { "" } else { "s" },
@@ -135,6 +139,20 @@ impl Scenario {
     /// only accept or refuse.
     pub fn from_validated_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
         Self::parse(text, origin, validate::Checks::AllButRigidity)
+    }
+
+    /// A scenario file the orchestrator validated in full, as its parsed tables (the hand-over
+    /// copy a run's processes read, [`Scenario::from_validated_toml`] otherwise).
+    pub fn from_validated_file(
+        file: ScenarioFile,
+        origin: &str,
+    ) -> Result<Scenario, ScenarioError> {
+        validate::resolve(file, validate::Checks::AllButRigidity).map_err(|violations| {
+            ScenarioError::Invalid {
+                origin: origin.to_string(),
+                violations,
+            }
+        })
     }
 
     fn parse(

@@ -42,7 +42,11 @@ pub enum LaunchError {
 /// How a run is launched.
 #[derive(Clone, Debug)]
 pub struct LaunchPlan {
+    /// The run's scenario file, which a recording attaches.
     pub scenario_path: PathBuf,
+    /// What the run's processes read: the same scenario as JSON
+    /// ([`swarm_runtime::files::write_scenario_handover`]), or the file itself.
+    pub handover_path: PathBuf,
     pub run_id: String,
     pub out: PathBuf,
     pub status_dir: PathBuf,
@@ -102,9 +106,9 @@ impl LaunchPlan {
     }
 
     /// The flags every process of the run shares, for a process pinned to `core`.
-    fn process_args(&self, core: Option<usize>) -> ProcessArgs {
+    fn process_args(&self, scenario: &Path, core: Option<usize>) -> ProcessArgs {
         ProcessArgs {
-            scenario: self.scenario_path.clone(),
+            scenario: scenario.to_path_buf(),
             run_id: self.run_id.clone(),
             status_dir: self.status_dir.clone(),
             agents_per_process: self.agents_per_process as u32,
@@ -180,14 +184,19 @@ fn spawn(mut cmd: Command, what: &str) -> Result<Child, LaunchError> {
 /// Starts the physics process.
 pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
     let mut cmd = Command::new(binary(&plan.bin_dir, "physics")?);
-    cmd.args(plan.process_args(plan.physics_core).to_args())
-        .arg("--out")
-        .arg(&plan.out)
-        .args(["--safe-stop-after", &plan.safe_stop_after.to_string()])
-        .args([
-            "--liveness-every-ms",
-            &liveness_every(plan.hang_after).as_millis().to_string(),
-        ]);
+    cmd.args(
+        plan.process_args(&plan.handover_path, plan.physics_core)
+            .to_args(),
+    )
+    .arg("--scenario-text")
+    .arg(&plan.scenario_path)
+    .arg("--out")
+    .arg(&plan.out)
+    .args(["--safe-stop-after", &plan.safe_stop_after.to_string()])
+    .args([
+        "--liveness-every-ms",
+        &liveness_every(plan.hang_after).as_millis().to_string(),
+    ]);
     if plan.lockstep {
         cmd.arg("--lockstep");
     }
@@ -213,8 +222,11 @@ pub(crate) fn spawn_agent(plan: &LaunchPlan, process: usize) -> Result<Child, La
     if let (true, Some(link)) = (plan.remote_processes.contains(&process), &plan.link) {
         let mut cmd = Command::new(binary(&plan.bin_dir, "gateway")?);
         cmd.args(
-            plan.process_args(plan.agent_cores.get(process).copied().flatten())
-                .to_args(),
+            plan.process_args(
+                &plan.handover_path,
+                plan.agent_cores.get(process).copied().flatten(),
+            )
+            .to_args(),
         )
         .args(["--process", &process.to_string(), "--link", link])
         .arg("--link-secrets")
@@ -229,8 +241,11 @@ pub(crate) fn spawn_agent(plan: &LaunchPlan, process: usize) -> Result<Child, La
     }
     let mut cmd = Command::new(agent_binary(plan)?);
     cmd.args(
-        plan.process_args(plan.agent_cores.get(process).copied().flatten())
-            .to_args(),
+        plan.process_args(
+            &plan.handover_path,
+            plan.agent_cores.get(process).copied().flatten(),
+        )
+        .to_args(),
     )
     .args(["--process", &process.to_string()]);
     if plan.null_controller {

@@ -36,7 +36,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 use swarm_model::Scenario;
 use swarm_recording::RecordMode;
-use swarm_runtime::files::{FileError, Reservation};
+use swarm_runtime::files::{write_scenario_handover, FileError, Reservation};
 use swarm_runtime::ipc;
 use swarm_runtime::ipc::domain::{self, RunDomain};
 use swarm_runtime::ipc::IpcError;
@@ -501,6 +501,8 @@ pub enum RunError {
 struct RunFolder {
     status_dir: PathBuf,
     scenario_path: PathBuf,
+    /// What the run's processes read: the scenario as JSON in the hand-over folder, or the file.
+    handover_path: PathBuf,
     physics_json: PathBuf,
 }
 
@@ -568,11 +570,19 @@ impl RunFolder {
         std::fs::create_dir_all(&status_dir).map_err(folder("create", &status_dir))?;
         let scenario_path = out.join("scenario.toml");
         std::fs::write(&scenario_path, scenario_text).map_err(folder("write", &scenario_path))?;
+        let json = status_dir.join("scenario.json");
+        let handover_path =
+            if write_scenario_handover(scenario_text, &json).map_err(folder("write", &json))? {
+                json
+            } else {
+                scenario_path.clone()
+            };
         let physics_json = out.join("physics.json");
         let _ = std::fs::remove_file(&physics_json);
         Ok(RunFolder {
             status_dir,
             scenario_path,
+            handover_path,
             physics_json,
         })
     }
@@ -592,11 +602,10 @@ fn launch_plan(
         Some(r) => remote_processes_of(scenario, opts.agents_per_process, &r.agents)?,
         None => Vec::new(),
     };
+    let absolute = |path: &PathBuf| path.canonicalize().unwrap_or(path.clone());
     Ok(LaunchPlan {
-        scenario_path: folder
-            .scenario_path
-            .canonicalize()
-            .unwrap_or(folder.scenario_path.clone()),
+        scenario_path: absolute(&folder.scenario_path),
+        handover_path: absolute(&folder.handover_path),
         run_id: ipc::new_run_id(),
         out: out.to_path_buf(),
         status_dir: folder.status_dir.clone(),
