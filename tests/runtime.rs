@@ -4,7 +4,7 @@
 
 use integration_tests::{
     iceoryx2_files, json, orchestrator, run, run_args, run_swarm, scratch, serial, shipped_path,
-    stderr, with_duration, QUIET_LOCKSTEP,
+    stderr, with_duration, ANY_PACE, QUIET_LOCKSTEP,
 };
 use orchestrator::contract::misses::MissSplit;
 use orchestrator::contract::report::{RunReport, RuntimeReport};
@@ -175,7 +175,7 @@ fn next_tick_actuation_in_lockstep_reproduces_sim_and_runs_in_real_time() {
     let r = run_swarm(
         &scenario,
         &realtime,
-        &[&["--quiet", "--no-plots"], next_tick.as_slice()].concat(),
+        &[&["--quiet", "--no-plots"], next_tick.as_slice(), &ANY_PACE].concat(),
     );
     assert!(r.status.success(), "{}", stderr(&r));
     let rt = runtime_of(&realtime.join("report.json"));
@@ -196,7 +196,7 @@ fn realtime_run_keeps_rigidity_and_writes_consistent_outputs() {
     let scenario = dir.join("case-iii-3s.toml");
     std::fs::write(&scenario, with_duration("paper-case-iii.toml", 3.0)).unwrap();
     let out = dir.join("out");
-    let r = run_swarm(&scenario, &out, &[]);
+    let r = run_swarm(&scenario, &out, &ANY_PACE);
     assert!(r.status.success(), "{}", stderr(&r));
     let text = String::from_utf8_lossy(&r.stdout);
     assert!(

@@ -5,6 +5,7 @@
 
 use integration_tests::{
     case_iii, child_with, json, orchestrator, signal, start_run, stderr, wait_for, Isolated,
+    ANY_PACE,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Output};
@@ -13,7 +14,8 @@ use std::time::Duration;
 /// Case (iii) cut to `seconds`, run over processes in real time into `dir/out` with `extra`.
 fn start(dir: &Path, seconds: f64, extra: &[&str]) -> (Child, PathBuf) {
     let out = dir.join("out");
-    (start_run(&case_iii(dir, seconds), &out, extra), out)
+    let flags = [ANY_PACE.as_slice(), extra].concat();
+    (start_run(&case_iii(dir, seconds), &out, &flags), out)
 }
 
 /// The pid of agent process `process` of the run whose orchestrator is `parent`.
@@ -202,6 +204,8 @@ fn a_short_chaos_soak_survives_a_kill_every_two_seconds_and_keeps_rigidity() {
             "2000",
             "--status-every-s",
             "5",
+            "--max-coasted-pct",
+            "100",
             "--no-plots",
             "--out",
         ])

@@ -171,6 +171,9 @@ pub fn signal(pid: u32, sig: i32) {
 
 /// Flags of a run whose terminal output and plots a test does not look at.
 pub const QUIET: [&str; 2] = ["--quiet", "--no-plots"];
+/// For a real-time run whose test is about what the run does, not its pace: ticks physics
+/// coasted through a stall of the machine do not fail it (`ending.rs` tests that rule itself).
+pub const ANY_PACE: [&str; 2] = ["--max-coasted-pct", "100"];
 /// [`QUIET`] in lockstep.
 pub const QUIET_LOCKSTEP: [&str; 4] = ["--mode", "lockstep", "--quiet", "--no-plots"];
 
