@@ -1,7 +1,9 @@
 //! The flight recording end to end: `recording.mcap` of real runs read back with the crate's
-//! reader, replayed bit for bit, refused when cut short, and the black box's windows.
+//! reader, replayed bit for bit, refused when cut short, and the black box's windows. Every
+//! test holds [`serial`]: the real-time run, which must record every frame, does not share the
+//! two cores with another test's simulation.
 
-use integration_tests::{case_iii, run, run_swarm, scratch, stderr, Isolated, QUIET};
+use integration_tests::{case_iii, run, run_swarm, scratch, serial, stderr, Isolated, QUIET};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use swarm_model::messages::Mode;
@@ -110,6 +112,7 @@ fn real_time_and_lockstep_runs_are_recorded_without_loss_and_replay_bit_for_bit(
 
 #[test]
 fn a_run_in_space_replays_bit_for_bit_world_included() {
+    let _alone = serial();
     let dir = scratch("recording-space");
     let scenario = dir.join("aerial.toml");
     let text = integration_tests::with_duration("aerial-case-iii.toml", 2.0);
@@ -143,6 +146,7 @@ fn a_run_in_space_replays_bit_for_bit_world_included() {
 
 #[test]
 fn every_tick_of_every_agent_is_in_the_recording_exactly_once() {
+    let _alone = serial();
     let dir = scratch("recording-every-tick");
     let scenario = case_iii(&dir, 2.0);
     let out = dir.join("sim");
@@ -234,6 +238,7 @@ fn every_tick_of_every_agent_is_in_the_recording_exactly_once() {
 
 #[test]
 fn a_changed_controller_parameter_diverges_at_the_first_tick_it_matters() {
+    let _alone = serial();
     let dir = scratch("recording-divergence");
     let scenario = case_iii(&dir, 3.0);
     let out = dir.join("sim");
@@ -282,6 +287,7 @@ fn a_changed_controller_parameter_diverges_at_the_first_tick_it_matters() {
 
 #[test]
 fn a_truncated_or_foreign_recording_is_refused_naming_the_file_and_the_byte() {
+    let _alone = serial();
     let dir = scratch("recording-truncated");
     let scenario = case_iii(&dir, 0.5);
     let out = dir.join("sim");
@@ -340,6 +346,7 @@ fn a_truncated_or_foreign_recording_is_refused_naming_the_file_and_the_byte() {
 
 #[test]
 fn the_black_box_keeps_the_windows_around_each_fault_and_nothing_else() {
+    let _alone = serial();
     let dir = scratch("recording-blackbox");
     let scenario = integration_tests::shipped_path("paper-case-ii.toml");
     let out = dir.join("sim");
@@ -401,6 +408,7 @@ fn the_black_box_keeps_the_windows_around_each_fault_and_nothing_else() {
 
 #[test]
 fn a_folder_used_again_holds_only_the_new_runs_outputs() {
+    let _alone = serial();
     let dir = scratch("recording-reused-out");
     let scenario = case_iii(&dir, 1.0);
     let out = dir.join("out");
