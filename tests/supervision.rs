@@ -204,12 +204,11 @@ fn a_short_chaos_soak_survives_a_kill_every_two_seconds_and_keeps_rigidity() {
             "2000",
             "--status-every-s",
             "5",
-            "--max-coasted-pct",
-            "100",
             "--no-plots",
             "--out",
         ])
         .arg(&out)
+        .args(ANY_PACE)
         .output()
         .unwrap();
     let err = stderr(&o);

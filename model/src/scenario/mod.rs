@@ -189,8 +189,7 @@ impl Scenario {
 
     /// Steps between rows of the time series.
     pub fn record_every(&self) -> u64 {
-        let period = self.simulation.record_period.unwrap_or(0.01);
-        ((period / self.simulation.dt).round() as u64).max(1)
+        self.simulation.record_every()
     }
 
     /// Steps between evaluations of the rigidity monitor: a whole multiple of

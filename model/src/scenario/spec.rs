@@ -77,6 +77,14 @@ pub struct SimulationSpec {
     pub actuation: Actuation,
 }
 
+impl SimulationSpec {
+    /// Steps between rows of the time series: the record period in whole steps, at least one.
+    pub fn record_every(&self) -> u64 {
+        let period = self.record_period.unwrap_or(0.01);
+        ((period / self.dt).round() as u64).max(1)
+    }
+}
+
 /// When the command answering tick `k`'s measurement acts on the world.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]

@@ -175,11 +175,7 @@ fn check_simulation(r: &mut Rules, sim: &SimulationSpec) {
         );
     }
     if let Some(p) = sim.rigidity_period {
-        // The record period as `Scenario::record_every` rounds it to whole steps.
-        let steps = (sim.record_period.unwrap_or(0.01) / sim.dt)
-            .round()
-            .max(1.0);
-        let row = steps * sim.dt;
+        let row = sim.record_every() as f64 * sim.dt;
         let rows = p / row;
         r.check(
             p.is_finite() && rows >= 1.0 - 1e-9 && (rows - rows.round()).abs() <= 1e-6 * rows,

@@ -106,9 +106,9 @@ impl LaunchPlan {
     }
 
     /// The flags every process of the run shares, for a process pinned to `core`.
-    fn process_args(&self, scenario: &Path, core: Option<usize>) -> ProcessArgs {
+    fn process_args(&self, core: Option<usize>) -> ProcessArgs {
         ProcessArgs {
-            scenario: scenario.to_path_buf(),
+            scenario: self.handover_path.clone(),
             run_id: self.run_id.clone(),
             status_dir: self.status_dir.clone(),
             agents_per_process: self.agents_per_process as u32,
@@ -184,19 +184,16 @@ fn spawn(mut cmd: Command, what: &str) -> Result<Child, LaunchError> {
 /// Starts the physics process.
 pub(crate) fn spawn_physics(plan: &LaunchPlan) -> Result<Child, LaunchError> {
     let mut cmd = Command::new(binary(&plan.bin_dir, "physics")?);
-    cmd.args(
-        plan.process_args(&plan.handover_path, plan.physics_core)
-            .to_args(),
-    )
-    .arg("--scenario-text")
-    .arg(&plan.scenario_path)
-    .arg("--out")
-    .arg(&plan.out)
-    .args(["--safe-stop-after", &plan.safe_stop_after.to_string()])
-    .args([
-        "--liveness-every-ms",
-        &liveness_every(plan.hang_after).as_millis().to_string(),
-    ]);
+    cmd.args(plan.process_args(plan.physics_core).to_args())
+        .arg("--scenario-text")
+        .arg(&plan.scenario_path)
+        .arg("--out")
+        .arg(&plan.out)
+        .args(["--safe-stop-after", &plan.safe_stop_after.to_string()])
+        .args([
+            "--liveness-every-ms",
+            &liveness_every(plan.hang_after).as_millis().to_string(),
+        ]);
     if plan.lockstep {
         cmd.arg("--lockstep");
     }
@@ -222,11 +219,8 @@ pub(crate) fn spawn_agent(plan: &LaunchPlan, process: usize) -> Result<Child, La
     if let (true, Some(link)) = (plan.remote_processes.contains(&process), &plan.link) {
         let mut cmd = Command::new(binary(&plan.bin_dir, "gateway")?);
         cmd.args(
-            plan.process_args(
-                &plan.handover_path,
-                plan.agent_cores.get(process).copied().flatten(),
-            )
-            .to_args(),
+            plan.process_args(plan.agent_cores.get(process).copied().flatten())
+                .to_args(),
         )
         .args(["--process", &process.to_string(), "--link", link])
         .arg("--link-secrets")
@@ -241,11 +235,8 @@ pub(crate) fn spawn_agent(plan: &LaunchPlan, process: usize) -> Result<Child, La
     }
     let mut cmd = Command::new(agent_binary(plan)?);
     cmd.args(
-        plan.process_args(
-            &plan.handover_path,
-            plan.agent_cores.get(process).copied().flatten(),
-        )
-        .to_args(),
+        plan.process_args(plan.agent_cores.get(process).copied().flatten())
+            .to_args(),
     )
     .args(["--process", &process.to_string()]);
     if plan.null_controller {

@@ -145,7 +145,8 @@ pub struct Frame {
     /// The inputs applied this tick and which they were; meaningless when `is_final`.
     pub inputs: Vec<Vec3>,
     pub applied: Vec<Applied>,
-    /// Every command received this tick (empty in a frame made [`Frame::for_recording`] without them).
+    /// Every command received this tick (empty in a frame made [`Frame::for_recording`]
+    /// without them).
     pub offers: OfferLog,
     keeps_offers: bool,
     /// The state after the last step: no commands, always a time-series row.
@@ -156,6 +157,12 @@ pub struct Frame {
 
 impl Frame {
     pub fn new(agents: usize) -> Frame {
+        Frame::for_recording(agents, true)
+    }
+
+    /// A frame for recorders that read the offers (a flight recording logs them) or not: a
+    /// tick's capture without them copies two commands' worth less per agent.
+    pub fn for_recording(agents: usize, offers: bool) -> Frame {
         Frame {
             tick: 0,
             time: 0.0,
@@ -173,23 +180,10 @@ impl Frame {
             commands: vec![Command::default(); agents],
             inputs: vec![Vec3::zeros(); agents],
             applied: vec![Applied::Fresh; agents],
-            offers: OfferLog::for_swarm(agents),
-            keeps_offers: true,
+            offers: OfferLog::for_swarm(if offers { agents } else { 0 }),
+            keeps_offers: offers,
             is_final: false,
             timing: TickTiming::new(agents),
-        }
-    }
-
-    /// A frame for recorders that read the offers (a flight recording logs them) or not: a
-    /// tick's capture without them copies two commands' worth less per agent.
-    pub fn for_recording(agents: usize, offers: bool) -> Frame {
-        if offers {
-            return Frame::new(agents);
-        }
-        Frame {
-            offers: OfferLog::for_swarm(0),
-            keeps_offers: false,
-            ..Frame::new(agents)
         }
     }
 
@@ -405,14 +399,15 @@ impl Recorder {
         let is_row = commands.is_none() || frame.tick.is_multiple_of(self.record_every);
         let is_evaluation_row =
             commands.is_none() || frame.tick.is_multiple_of(self.rigidity_every);
-        // Between evaluation rows, the graph is re-evaluated when its topology changes in a way that can
-        // take rigidity away, or while rigidity is lost (it may come back). Adding edges adds
-        // positive semi-definite terms to B_ff: lambda_min and det can only rise. A graph that
-        // loses edges but still contains a Henneberg construction of the followers (every
-        // follower senses two agents before it in the reference order, as its references are:
-        // `ConstructionOrder`) keeps B_ff non-singular, so only a loss that breaks every such
-        // construction is evaluated at once. A configuration that degenerates continuously
-        // (two bearings turning parallel) is seen at the next evaluation row, as any motion is.
+        // Between evaluation rows, the graph is re-evaluated when its topology changes in a way
+        // that can take rigidity away, or while rigidity is lost (it may come back). Adding
+        // edges adds positive semi-definite terms to B_ff: lambda_min and det can only rise. A
+        // graph that loses edges but still contains a Henneberg construction of the followers
+        // (every follower senses two agents before it in the reference order, as its
+        // references are: `ConstructionOrder`) keeps B_ff non-singular, so only a loss that
+        // breaks every such construction is evaluated at once. A configuration that
+        // degenerates continuously (two bearings turning parallel) is seen at the next
+        // evaluation row, as any motion is.
         let may_change = (edge_lost && !self.construction.certifies(&self.edges))
             || self.lost_since.is_some()
             || self.observed == 0;
