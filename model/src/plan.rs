@@ -213,6 +213,40 @@ mod tests {
     }
 
     #[test]
+    fn the_velocity_alone_is_the_samples_bit_for_bit() {
+        let plans = [
+            PlanSpec::Circle {
+                radius: 69.4,
+                speed: 0.2,
+                start_heading_deg: -37.0,
+                clockwise: true,
+            },
+            PlanSpec::Circle {
+                radius: 2.0,
+                speed: 0.5,
+                start_heading_deg: 30.0,
+                clockwise: false,
+            },
+            PlanSpec::Waypoints {
+                points: vec![vec![1.0, 0.0], vec![1.0, 1.0]],
+                speed: 0.5,
+                repeat: true,
+            },
+        ];
+        for spec in plans {
+            let plan = plan_of(spec);
+            for t in [-1.0, 0.0, 1e-3, 0.7, 3.0, 11.0, 3600.0] {
+                let (alone, sampled) = (plan.velocity(t), plan.sample(t).velocity);
+                assert_eq!(
+                    alone.map(f64::to_bits),
+                    sampled.map(f64::to_bits),
+                    "t = {t}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn waypoints_move_at_speed_and_repeat() {
         let plan = plan_of(PlanSpec::Waypoints {
             points: vec![vec![1.0, 0.0], vec![1.0, 1.0]],

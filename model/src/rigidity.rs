@@ -249,6 +249,16 @@ impl RigidityMonitor {
         }
     }
 
+    /// `log10 |det B_ff|` of the graph `edges` on `positions` alone (`-inf` when singular): the
+    /// factorization without the smallest eigenvalue, for a check of rank rather than margin.
+    pub fn log10_det(&mut self, positions: &[Vec3], edges: &[(usize, usize)]) -> f64 {
+        if self.n == 0 {
+            return 0.0;
+        }
+        self.assemble(positions, edges);
+        self.factorize().unwrap_or(f64::NEG_INFINITY)
+    }
+
     /// The lower triangle of `B_ff` in compressed columns, on the pattern: every follower's
     /// diagonal block and the blocks of every pair in `pattern_pairs`. The structure (and
     /// where each block's entries sit in `values`) is built when the pattern changes; each

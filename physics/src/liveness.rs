@@ -1,4 +1,4 @@
-//! `.run/liveness.json`: when physics last accepted a command of each agent. The loop keeps the
+//! `.run/liveness.bin`: when physics last accepted a command of each agent. The loop keeps the
 //! figures in a [`LivenessBoard`] of atomics as it ticks (no lock, no allocation); a thread of
 //! its own copies them out every `--liveness-every-ms` (the orchestrator passes a quarter of its
 //! hang threshold) and rewrites the file. The board, not the frames, and not
@@ -8,12 +8,11 @@
 //! supervisor reads the file to tell a hung agent process (alive, answering nothing) and to time
 //! a restarted one's first accepted command.
 
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use swarm_runtime::files::{read_json, write_json_line, FileError};
+
 use swarm_world::TickTiming;
 
 /// No command accepted yet.
@@ -105,10 +104,10 @@ impl LivenessBoard {
 }
 
 /// Raised whenever a field of [`Liveness`] changes meaning or is removed.
-pub const LIVENESS_SCHEMA_VERSION: u32 = 3;
+pub const LIVENESS_SCHEMA_VERSION: u32 = 4;
 
 /// The file's content.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Liveness {
     pub schema_version: u32,
     /// The last tick recorded.
@@ -156,9 +155,110 @@ impl Liveness {
         }
     }
 
-    pub fn read(path: &Path) -> Result<Liveness, FileError> {
-        read_json(path, "liveness")
+    pub fn read(path: &Path) -> Result<Liveness, LivenessError> {
+        let bytes = std::fs::read(path).map_err(|source| LivenessError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Liveness::decode(&bytes).map_err(|reason| LivenessError::Format {
+            path: path.to_path_buf(),
+            reason,
+        })
     }
+
+    /// The file's bytes, into `out` (cleared first): [`LIVENESS_MAGIC`], the schema version and
+    /// the agent count as two `u32`, `tick` and `work`, then one column per field of eight
+    /// bytes per agent (ids widened, a tick never accepted as `u64::MAX`), all little-endian.
+    /// A fixed layout a reader takes in with one read and no parsing: at 4 096 agents the JSON
+    /// it replaced took a tenth of the machine to write and parse 200 times a second.
+    pub fn encode(&self, out: &mut Vec<u8>) {
+        out.clear();
+        out.extend_from_slice(LIVENESS_MAGIC);
+        out.extend_from_slice(&self.schema_version.to_le_bytes());
+        out.extend_from_slice(&(self.ids.len() as u32).to_le_bytes());
+        for word in [self.tick, self.work] {
+            out.extend_from_slice(&word.to_le_bytes());
+        }
+        let mut column = |values: &mut dyn Iterator<Item = u64>| {
+            for v in values {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        };
+        column(&mut self.ids.iter().map(|&id| u64::from(id)));
+        column(&mut self.last_accepted_tick.iter().map(|t| t.unwrap_or(NEVER)));
+        for field in [
+            &self.last_accepted_ns,
+            &self.answering_since_ns,
+            &self.answering_since_tick,
+            &self.silent_ticks,
+            &self.last_heard_ns,
+        ] {
+            column(&mut field.iter().copied());
+        }
+    }
+
+    /// The state [`Liveness::encode`] wrote, or what is wrong with `bytes`.
+    pub fn decode(bytes: &[u8]) -> Result<Liveness, String> {
+        let header = LIVENESS_MAGIC.len() + 8 + 16;
+        if bytes.len() < header || &bytes[..LIVENESS_MAGIC.len()] != LIVENESS_MAGIC {
+            return Err("not a liveness file (no magic number)".into());
+        }
+        let u32_at = |k: usize| u32::from_le_bytes(bytes[k..k + 4].try_into().unwrap_or_default());
+        let u64_at = |k: usize| u64::from_le_bytes(bytes[k..k + 8].try_into().unwrap_or_default());
+        let m = LIVENESS_MAGIC.len();
+        let (schema, n) = (u32_at(m), u32_at(m + 4) as usize);
+        if schema != LIVENESS_SCHEMA_VERSION {
+            return Err(format!(
+                "schema version {schema}, this build reads {LIVENESS_SCHEMA_VERSION}"
+            ));
+        }
+        let expected = header + LIVENESS_COLUMNS * 8 * n;
+        if bytes.len() != expected {
+            return Err(format!(
+                "{} bytes for {n} agents, which take {expected}",
+                bytes.len()
+            ));
+        }
+        let column =
+            |c: usize| -> Vec<u64> { (0..n).map(|a| u64_at(header + 8 * (c * n + a))).collect() };
+        Ok(Liveness {
+            schema_version: schema,
+            tick: u64_at(m + 8),
+            work: u64_at(m + 16),
+            ids: column(0).into_iter().map(|id| id as u32).collect(),
+            last_accepted_tick: column(1)
+                .into_iter()
+                .map(|t| (t != NEVER).then_some(t))
+                .collect(),
+            last_accepted_ns: column(2),
+            answering_since_ns: column(3),
+            answering_since_tick: column(4),
+            silent_ticks: column(5),
+            last_heard_ns: column(6),
+        })
+    }
+}
+
+/// The first bytes of the liveness file.
+pub const LIVENESS_MAGIC: &[u8; 8] = b"SWLIVE\0\0";
+
+/// The per-agent columns of the file: ids, then the six figures.
+const LIVENESS_COLUMNS: usize = 7;
+
+/// The liveness file in the run's status folder.
+pub const LIVENESS_FILE: &str = "liveness.bin";
+
+/// The liveness file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum LivenessError {
+    #[error("cannot read {}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: {reason}", path.display())]
+    Format { path: PathBuf, reason: String },
 }
 
 /// The liveness file for a reader that looks more often than it is written (the supervisor,
@@ -204,6 +304,8 @@ pub struct LivenessTracker {
     config: LivenessConfig,
     board: Arc<LivenessBoard>,
     state: Liveness,
+    /// The encoded state, reused from one write to the next.
+    bytes: Vec<u8>,
 }
 
 impl LivenessTracker {
@@ -216,14 +318,19 @@ impl LivenessTracker {
             config,
             board,
             state: Liveness::for_agents(ids),
+            bytes: Vec::new(),
         }
     }
 
     fn write(&mut self) {
         self.board.copy_into(&mut self.state);
+        self.state.encode(&mut self.bytes);
         // Best effort: supervision reads the last complete file; a full disk must not stop the
-        // run.
-        let _ = write_json_line(&self.config.path, "liveness", &self.state);
+        // run. Written beside and renamed over, so a reader sees one whole file or the other.
+        let tmp = self.config.path.with_extension("tmp");
+        if std::fs::write(&tmp, &self.bytes).is_ok() {
+            let _ = std::fs::rename(&tmp, &self.config.path);
+        }
     }
 
     /// Starts the thread that rewrites the file every `every` until [`LivenessWriter::finish`].
@@ -275,6 +382,44 @@ impl Drop for LivenessWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn write_state(path: &Path, state: &Liveness) {
+        let mut bytes = Vec::new();
+        state.encode(&mut bytes);
+        let tmp = path.with_extension("tmp");
+        std::fs::write(&tmp, bytes).unwrap();
+        std::fs::rename(&tmp, path).unwrap();
+    }
+
+    #[test]
+    fn the_file_reads_back_what_was_written_and_names_what_is_wrong() {
+        let mut state = Liveness::for_agents(vec![4, 9, 70_000]);
+        state.tick = 12;
+        state.work = 3;
+        state.last_accepted_tick = vec![Some(11), None, Some(0)];
+        state.last_accepted_ns = vec![1, 2, u64::MAX - 1];
+        state.answering_since_ns = vec![5, 0, 7];
+        state.answering_since_tick = vec![8, 0, 9];
+        state.silent_ticks = vec![0, 12, 1];
+        state.last_heard_ns = vec![10, 0, 20];
+        let mut bytes = Vec::new();
+        state.encode(&mut bytes);
+        assert_eq!(bytes.len(), 8 + 8 + 16 + 7 * 8 * 3);
+        assert_eq!(Liveness::decode(&bytes), Ok(state.clone()));
+        let empty = Liveness::for_agents(Vec::new());
+        empty.encode(&mut bytes);
+        assert_eq!(Liveness::decode(&bytes), Ok(empty));
+
+        state.encode(&mut bytes);
+        let cut = Liveness::decode(&bytes[..bytes.len() - 8]).unwrap_err();
+        assert!(cut.contains("for 3 agents"), "{cut}");
+        let mut other = bytes.clone();
+        other[8] = 99;
+        let version = Liveness::decode(&other).unwrap_err();
+        assert!(version.contains("schema version 99"), "{version}");
+        let json = Liveness::decode(b"{\"schema_version\":3}").unwrap_err();
+        assert!(json.contains("magic"), "{json}");
+    }
 
     #[test]
     fn the_board_keeps_the_last_answer_and_counts_served_silence_only() {
@@ -360,22 +505,22 @@ mod tests {
     fn the_reader_parses_a_new_file_only() {
         let dir = std::env::temp_dir().join(format!("liveness-reader-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("liveness.json");
+        let path = dir.join(LIVENESS_FILE);
         let mut reader = LivenessReader::default();
         assert!(reader.read(&path).is_none(), "no file yet");
         let mut state = Liveness::for_agents(vec![4, 9]);
         state.tick = 7;
-        write_json_line(&path, "liveness", &state).unwrap();
+        write_state(&path, &state);
         assert_eq!(reader.read(&path).map(|l| l.tick), Some(7));
         // The same file, its bytes spoiled but its time kept: not parsed again.
         let modified = std::fs::metadata(&path).unwrap().modified().unwrap();
-        std::fs::write(&path, b"not json").unwrap();
+        std::fs::write(&path, b"not liveness").unwrap();
         let file = std::fs::File::options().write(true).open(&path).unwrap();
         file.set_modified(modified).unwrap();
         assert_eq!(reader.read(&path).map(|l| l.tick), Some(7));
         // A new file renamed over it is.
         state.tick = 8;
-        write_json_line(&path, "liveness", &state).unwrap();
+        write_state(&path, &state);
         assert_eq!(reader.read(&path).map(|l| l.tick), Some(8));
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -384,7 +529,7 @@ mod tests {
     fn the_writer_keeps_the_file_current_on_its_own_and_writes_the_end() {
         let dir = std::env::temp_dir().join(format!("liveness-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("liveness.json");
+        let path = dir.join(LIVENESS_FILE);
         let board = Arc::new(LivenessBoard::new(1));
         let config = LivenessConfig {
             path: path.clone(),
@@ -396,11 +541,7 @@ mod tests {
         timing.accepted_ns = vec![900];
         board.record(41, &timing);
         // No frame, no recorder: the file still follows the board.
-        let read = || {
-            read_json::<Liveness>(&path, "liveness")
-                .map(|l| l.tick)
-                .ok()
-        };
+        let read = || Liveness::read(&path).map(|l| l.tick).ok();
         let mut seen = None;
         for _ in 0..5000 {
             seen = read();
@@ -418,7 +559,7 @@ mod tests {
             Some(42),
             "the final state is written before finish returns"
         );
-        let last = read_json::<Liveness>(&path, "liveness").unwrap();
+        let last = Liveness::read(&path).unwrap();
         assert_eq!(last.work, 1, "work besides ticks is published too");
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -68,7 +68,7 @@ struct Args {
     /// Frames per second of wall time the live view sends.
     #[arg(long, default_value_t = 30.0)]
     live_rate_hz: f64,
-    /// Milliseconds between rewrites of `.run/liveness.json`, which the supervisor reads to
+    /// Milliseconds between rewrites of `.run/liveness.bin`, which the supervisor reads to
     /// find hung agent processes (1 to 1000).
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=1000))]
     liveness_every_ms: u64,
@@ -133,7 +133,7 @@ fn run(args: &Args) -> Result<RunStatus> {
         LoopOutputs {
             telemetry: Some(telemetry),
             liveness: Some(LivenessConfig {
-                path: p.status_dir.join("liveness.json"),
+                path: p.status_dir.join(physics::liveness::LIVENESS_FILE),
                 every: Duration::from_millis(args.liveness_every_ms),
             }),
             csv: Some(args.out.join("timeseries.csv")),

@@ -86,7 +86,8 @@ pub fn simulate(py: Python<'_>, scenario: &Bound<'_, PyAny>) -> PyResult<Simulat
         .collect();
     let d = resolved.dimension.components();
     let series = &run.series;
-    let column = |name: &str| series.column(name);
+    let index = series.index();
+    let column = |name: &str| index.get(name);
     let rows = series.rows.len();
     let scalar = |name: &str| -> PyResult<Array1<f64>> {
         let c = column(name).ok_or_else(|| missing(name))?;
@@ -122,11 +123,12 @@ pub fn simulate(py: Python<'_>, scenario: &Bound<'_, PyAny>) -> PyResult<Simulat
 
 /// `(T, N, d)` from the `x_<id>`, `y_<id>` (and `z_<id>`) columns.
 fn positions(series: &TimeSeries, ids: &[u32], d: usize) -> PyResult<Array3<f64>> {
+    let index = series.index();
     let mut columns = Vec::with_capacity(ids.len() * d);
     for id in ids {
         for axis in ["x", "y", "z"].iter().take(d) {
             let name = format!("{axis}_{id}");
-            columns.push(series.column(&name).ok_or_else(|| missing(&name))?);
+            columns.push(index.get(&name).ok_or_else(|| missing(&name))?);
         }
     }
     Ok(Array3::from_shape_fn(

@@ -380,7 +380,7 @@ where
         let v = from_wire::<D>(&m.own_velocity);
         self.integrate_odometry(m, v);
         let mut diag = Diagnostics::default();
-        let plan_velocity = resized(&self.plan.sample(m.time).velocity);
+        let plan_velocity = resized(&self.plan.velocity(m.time));
 
         let target = match self.reference_views(m, v) {
             [Some(r1), Some(r2)] => {

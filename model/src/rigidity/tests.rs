@@ -82,6 +82,9 @@ proptest! {
                     "lambda_min {} against {} and {}", sparse.min_eigenvalue, lambda_min, second);
             }
             prop_assert!(sparse.max_eigenvalue_bound >= lambda_max * (1.0 - 1e-12));
+            // The rank check alone factorizes the same matrix.
+            let det_only = RigidityMonitor::new(n, &followers, PLANE).log10_det(&positions, &edges);
+            prop_assert_eq!(det_only.to_bits(), sparse.log10_det.to_bits());
         }
         if clearly_singular {
             prop_assert!(sparse.lost, "lambda_min {lambda_min}: {sparse:?}");
@@ -194,6 +197,8 @@ fn a_follower_with_one_bearing_is_singular_and_no_follower_is_rigid() {
     );
     let sin2 = (g1.x * g2.y - g1.y * g2.x).powi(2);
     assert!((r.log10_det - sin2.log10()).abs() < 1e-12);
+    assert_eq!(monitor.log10_det(&positions, &[(0, 2)]), f64::NEG_INFINITY);
+    assert!((monitor.log10_det(&positions, &[(0, 2), (1, 2)]) - sin2.log10()).abs() < 1e-12);
     let mut none = RigidityMonitor::new(2, &[], PLANE);
     assert!(!none.evaluate(&positions[..2], &[(0, 1)]).lost);
 }

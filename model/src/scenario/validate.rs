@@ -694,11 +694,11 @@ fn check_rigidity(
         }
         // The reference graph is minimally rigid (two bearings per follower): its rank is what
         // counts, not its margin, which a deep chain of thousands of followers makes small.
-        let refs = monitor.evaluate(desired, &edges);
-        if !refs.log10_det.is_finite() {
+        let refs = monitor.log10_det(desired, &edges);
+        if !refs.is_finite() {
             r.fail(
                 "agents (reference pairs)",
-                format!("log10|det B^_ff(0)| = {:.2}", refs.log10_det),
+                format!("log10|det B^_ff(0)| = {refs:.2}"),
                 "the reference subgraph must be bearing rigid on its own",
             );
         }

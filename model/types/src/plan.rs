@@ -123,6 +123,24 @@ impl Plan {
         }
     }
 
+    /// The plan's velocity at time `t`: [`Plan::sample`]'s, bit for bit, without its offset and
+    /// acceleration (a follower reads only this, every step: two sines and cosines fewer).
+    pub fn velocity(&self, t: f64) -> Vec3 {
+        match self {
+            Plan::Circle {
+                radius,
+                speed,
+                start_heading_deg,
+                clockwise,
+            } => {
+                let sign = if *clockwise { -1.0 } else { 1.0 };
+                let heading = start_heading_deg.to_radians() + sign * speed / radius * t.max(0.0);
+                Vec3::new(heading.cos(), heading.sin(), 0.0) * *speed
+            }
+            _ => self.sample(t).velocity,
+        }
+    }
+
     /// The time after which the plan repeats itself, if it does (for endless soak runs).
     pub fn period(&self) -> Option<f64> {
         match self {

@@ -345,8 +345,13 @@ pub fn rejoin_histogram(restarts: &[crate::contract::restart::Restart]) -> Histo
     h
 }
 
-/// Writes every `.hgrm` file into `dir`; returns their names.
-pub fn write_all_hgrm(set: &LatencySet, dir: &Path) -> Result<Vec<String>, HgrmError> {
+/// Writes every `.hgrm` file into `dir` (and a large swarm's [`AGENTS_LOG`], its entries over
+/// `run`, the loop's length); returns their names.
+pub fn write_all_hgrm(
+    set: &LatencySet,
+    run: std::time::Duration,
+    dir: &Path,
+) -> Result<Vec<String>, HgrmError> {
     std::fs::create_dir_all(dir).map_err(|source| HgrmError {
         action: "create",
         path: dir.to_path_buf(),
@@ -363,12 +368,62 @@ pub fn write_all_hgrm(set: &LatencySet, dir: &Path) -> Result<Vec<String>, HgrmE
         write_hgrm(&f.lateness, &dir.join(&name))?;
         names.push(name);
     }
-    for (kind, id, h) in &set.per_agent {
-        let name = format!("{kind}-agent{id}.hgrm");
-        write_hgrm(h, &dir.join(&name))?;
-        names.push(name);
+    let agents = set
+        .per_agent
+        .iter()
+        .map(|(_, id, _)| id)
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
+    if agents <= AGENT_HGRM_MAX {
+        for (kind, id, h) in &set.per_agent {
+            let name = format!("{kind}-agent{id}.hgrm");
+            write_hgrm(h, &dir.join(&name))?;
+            names.push(name);
+        }
+    } else {
+        write_agents_log(&set.per_agent, run, &dir.join(AGENTS_LOG))?;
+        names.push(AGENTS_LOG.to_string());
     }
     Ok(names)
+}
+
+/// Swarms of up to this many agents get a `.hgrm` file per agent and histogram; a larger
+/// swarm's per-agent histograms all go into [`AGENTS_LOG`] (else 30 000 files at 10 000 agents,
+/// whose writing and removal took seconds).
+pub const AGENT_HGRM_MAX: usize = 64;
+
+/// The per-agent histograms of a large swarm: an HdrHistogram V2 log, one entry per agent and
+/// histogram, tagged `<histogram>-agent<id>` (the `.hgrm` file's name without its extension),
+/// values in ns.
+pub const AGENTS_LOG: &str = "agents.hlog";
+
+fn write_agents_log(
+    per_agent: &[(String, u32, AgentHistogram)],
+    run: std::time::Duration,
+    path: &Path,
+) -> Result<(), HgrmError> {
+    use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+    use hdrhistogram::serialization::V2DeflateSerializer;
+    let failed = |source| HgrmError {
+        action: "write",
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut text = Vec::new();
+    let mut serializer = V2DeflateSerializer::new();
+    let mut builder = IntervalLogWriterBuilder::new();
+    builder
+        .add_comment(" swarm runtime: every agent's histograms over the whole run, values in ns");
+    let mut log = builder
+        .begin_log_with(&mut text, &mut serializer)
+        .map_err(failed)?;
+    for (kind, id, h) in per_agent {
+        let tag = format!("{kind}-agent{id}");
+        log.write_histogram(h, std::time::Duration::ZERO, run, Tag::new(&tag))
+            .map_err(|e| failed(std::io::Error::other(format!("{tag}: {e:?}"))))?;
+    }
+    drop(log);
+    std::fs::write(path, text).map_err(failed)
 }
 
 /// `latency.png`: the overall percentile curves, x as 1/(1-p) on a log scale.
@@ -460,4 +515,72 @@ pub fn plot_latency(
             .draw()?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+    use hdrhistogram::serialization::Deserializer;
+
+    fn set_of(agents: u32) -> LatencySet {
+        let per_agent = (1..=agents)
+            .flat_map(|id| {
+                ["agent_wake", "agent_compute"].map(|kind| {
+                    let mut h = physics::latency::agent_histogram();
+                    h.saturating_record_n(1_000 * u64::from(id), id);
+                    (kind.to_string(), id, h)
+                })
+            })
+            .collect();
+        LatencySet {
+            per_agent,
+            overall: vec![("tick_latency".into(), empty_histogram())],
+            floor: Vec::new(),
+            misses: None,
+        }
+    }
+
+    #[test]
+    fn a_small_swarm_gets_a_file_per_agent_and_a_large_one_a_tagged_log() {
+        let dir = std::env::temp_dir().join(format!("hgrm-{}", std::process::id()));
+        let run = std::time::Duration::from_secs(3);
+        let small = write_all_hgrm(&set_of(2), run, &dir.join("small")).unwrap();
+        assert_eq!(small.len(), 1 + 2 * 2);
+        assert!(small.contains(&"agent_compute-agent2.hgrm".to_string()));
+
+        let agents = AGENT_HGRM_MAX as u32 + 1;
+        let large = write_all_hgrm(&set_of(agents), run, &dir.join("large")).unwrap();
+        assert_eq!(large, ["tick_latency.hgrm", AGENTS_LOG]);
+        let text = std::fs::read(dir.join("large").join(AGENTS_LOG)).unwrap();
+        let mut seen = 0;
+        let mut deserializer = Deserializer::new();
+        for entry in IntervalLogIterator::new(&text) {
+            let LogEntry::Interval(h) = entry.unwrap() else {
+                continue;
+            };
+            let tag = h.tag().unwrap().as_str().to_string();
+            let id: u32 = tag.rsplit_once("-agent").unwrap().1.parse().unwrap();
+            assert_eq!(h.duration(), run, "{tag}");
+            let decoded: Histogram<u64> = deserializer
+                .deserialize(&mut decoded_bytes(h.encoded_histogram()).as_slice())
+                .unwrap();
+            assert_eq!(decoded.len(), u64::from(id), "{tag}");
+            assert_eq!(
+                decoded.highest_equivalent(decoded.max()),
+                decoded.highest_equivalent(1_000 * u64::from(id)),
+                "{tag}"
+            );
+            seen += 1;
+        }
+        assert_eq!(seen, 2 * agents);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn decoded_bytes(text: &str) -> Vec<u8> {
+        use base64::Engine;
+        base64::engine::general_purpose::STANDARD
+            .decode(text)
+            .unwrap()
+    }
 }

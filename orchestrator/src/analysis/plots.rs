@@ -177,10 +177,11 @@ impl View {
 }
 
 fn columns(scenario: &Scenario, series: &TimeSeries, view: View) -> Result<Columns, PlotError> {
+    let index = series.index();
     let position: Vec<[Option<usize>; 3]> = scenario
         .agents
         .iter()
-        .map(|a| AXES.map(|axis| series.column(&format!("{axis}_{}", a.id))))
+        .map(|a| AXES.map(|axis| index.get(&format!("{axis}_{}", a.id))))
         .collect();
     // The plotted pair, x and the view's vertical axis, must be in the file.
     let missing = |k: usize, id: u32| PlotError::NoColumn(format!("{}_{id}", AXES[k]));
@@ -192,8 +193,8 @@ fn columns(scenario: &Scenario, series: &TimeSeries, view: View) -> Result<Colum
             p[v].ok_or_else(|| missing(v, a.id))?,
         ));
     }
-    let t = series
-        .column("t")
+    let t = index
+        .get("t")
         .ok_or_else(|| PlotError::NoColumn("t".to_string()))?;
     Ok(Columns { t, xy, position })
 }

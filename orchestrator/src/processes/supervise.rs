@@ -18,7 +18,7 @@ use crate::processes::launch::{
 use crate::processes::progress::PhysicsProgress;
 use crate::processes::starvation::{cpu_wait_ns, hang_limit, sched_state, CpuWaitMark};
 use agent::status::ProcessStatus;
-use physics::liveness::{Liveness, LivenessReader};
+use physics::liveness::{Liveness, LivenessReader, LIVENESS_FILE};
 use std::process::{Child, ExitStatus};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -282,7 +282,7 @@ impl<'a> Supervisor<'a> {
             self.running_since = Some(now_ns());
         }
         let since = self.running_since?;
-        let liveness = self.liveness.read(&status_dir.join("liveness.json"));
+        let liveness = self.liveness.read(&status_dir.join(LIVENESS_FILE));
         let now = now_ns();
         let progress = liveness.as_ref().map(|l| (l.tick, l.work));
         let stuck_since = self.physics_progress.observe(progress, since, now);

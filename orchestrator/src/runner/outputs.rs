@@ -99,7 +99,8 @@ pub(crate) fn write_outputs(
         .map(|()| vec!["latency.json".to_string()])
         .map_err(OutputError::from);
     attempt("latency.json", &mut files, latency_json);
-    let hgrm = latency::write_all_hgrm(set, &out.join("hgrm"))
+    let run = std::time::Duration::try_from_secs_f64(result.loop_wall_time_s).unwrap_or_default();
+    let hgrm = latency::write_all_hgrm(set, run, &out.join("hgrm"))
         .and_then(|mut names| {
             if !supervision.restarts.is_empty() {
                 latency::write_hgrm(

@@ -15,6 +15,6 @@ pub mod world;
 pub use commands::{Applied, CommandBook, Rejection};
 pub use pipeline::{CommandSource, FrameSink, Inbox, Offer, OfferLog, Settled, TickPipeline};
 pub use recorder::{Frame, Recorder, RunSummary};
-pub use timeseries::{SeriesError, Thinned, TimeSeries};
+pub use timeseries::{ColumnIndex, SeriesError, Thinned, TimeSeries};
 pub use timing::TickTiming;
 pub use world::World;

@@ -641,7 +641,8 @@ pub fn summary_from_series(scenario: &Scenario, series: &TimeSeries) -> RunSumma
     let n = scenario.agents.len();
     let mut recorder = Recorder::new(scenario);
     let every = recorder.record_every;
-    let column = |name: String| series.column(&name);
+    let index = series.index();
+    let column = |name: String| index.get(&name);
     let xyz: Vec<[Option<usize>; 3]> = scenario
         .agents
         .iter()
@@ -652,7 +653,7 @@ pub fn summary_from_series(scenario: &Scenario, series: &TimeSeries) -> RunSumma
         .iter()
         .map(|a| column(format!("mode_{}", a.id)))
         .collect();
-    let t = series.column("t");
+    let t = index.get("t");
     let mut frame = Frame::new(n);
     let range = SensingRange::new(scenario.sensing.lambda);
     let mut graph = SensingGraph::with_capacity(range, n, scenario.dimension);

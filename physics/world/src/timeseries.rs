@@ -2,6 +2,7 @@
 //! copy, a bounded number of rows evenly spread over the run, for the plots. The files
 //! themselves are written and read by `swarm-recording` (`csv.rs`).
 
+use std::collections::HashMap;
 use std::io::{self, Write};
 
 /// Why CSV text is not a time series.
@@ -31,9 +32,33 @@ pub struct TimeSeries {
     pub rows: Vec<Vec<f64>>,
 }
 
+/// A time series' columns by name, for lookups by the thousand (a column per agent).
+pub struct ColumnIndex<'a> {
+    by_name: HashMap<&'a str, usize>,
+}
+
+impl ColumnIndex<'_> {
+    /// The index of the column `name`.
+    pub fn get(&self, name: &str) -> Option<usize> {
+        self.by_name.get(name).copied()
+    }
+}
+
 impl TimeSeries {
+    /// The index of the column `name`: a search of every column, so a caller that looks up a
+    /// column per agent builds [`TimeSeries::index`] once instead.
     pub fn column(&self, name: &str) -> Option<usize> {
         self.columns.iter().position(|c| c == name)
+    }
+
+    /// Every column's index by name (the first, where a name repeats, as [`TimeSeries::column`]
+    /// finds it).
+    pub fn index(&self) -> ColumnIndex<'_> {
+        let mut by_name = HashMap::with_capacity(self.columns.len());
+        for (k, name) in self.columns.iter().enumerate() {
+            by_name.entry(name.as_str()).or_insert(k);
+        }
+        ColumnIndex { by_name }
     }
 
     /// Reads `timeseries.csv` text back. A last line cut short (a process killed mid-write, a
@@ -182,6 +207,20 @@ mod tests {
 
     fn rows(n: u64) -> impl Iterator<Item = Vec<f64>> {
         (0..n).map(|k| vec![k as f64, 2.0 * k as f64])
+    }
+
+    #[test]
+    fn the_index_finds_what_the_search_finds() {
+        let names = ["t", "x_1", "y_1", "x_2", "y_1", "mode_2"];
+        let series = TimeSeries {
+            columns: names.iter().map(|n| n.to_string()).collect(),
+            rows: Vec::new(),
+        };
+        let index = series.index();
+        for name in names.iter().chain(&["z_1", "", "x_"]) {
+            assert_eq!(index.get(name), series.column(name), "{name:?}");
+        }
+        assert_eq!(index.get("y_1"), Some(2));
     }
 
     #[test]
