@@ -53,11 +53,14 @@ impl LatencyStamps {
         let capacity = (ids.len() * TICKS_OF_SLACK).clamp(MIN_CAPACITY, MAX_CAPACITY);
         let queue = Arc::new(ArrayQueue::new(capacity));
         let stop = Arc::new(AtomicBool::new(false));
-        let mut recorder = LatencyRecorder::new(ids);
-        let (q, s) = (queue.clone(), stop.clone());
+        let (q, s, agents) = (queue.clone(), stop.clone(), ids.to_vec());
         let binner = std::thread::Builder::new()
             .name("latency".into())
             .spawn(move || {
+                // Built here, not before the spawn: three histograms per agent are 460 MB to
+                // zero at 10 000 agents, most of physics's start-up when it did it in line. The
+                // queue holds the first ticks' stamps meanwhile.
+                let mut recorder = LatencyRecorder::new(&agents);
                 loop {
                     // Read before the queue is emptied: a stamp pushed before the stop was
                     // asked for is binned in this round or the last.
