@@ -67,6 +67,35 @@ impl core::fmt::Display for TooManyWaypoints {
 
 impl core::error::Error for TooManyWaypoints {}
 
+/// A circle's turn at one instant: `+1` anticlockwise or `-1` clockwise, the rate (rad/s), the
+/// start heading and the heading now (rad).
+struct Turn {
+    sign: f64,
+    omega: f64,
+    start: f64,
+    heading: f64,
+}
+
+impl Turn {
+    /// The turn of a circle of `radius` at `speed` from `start_heading_deg`, `t` s in (`t >= 0`).
+    fn at(radius: f64, speed: f64, start_heading_deg: f64, clockwise: bool, t: f64) -> Turn {
+        let sign = if clockwise { -1.0 } else { 1.0 };
+        let omega = sign * speed / radius;
+        let start = start_heading_deg.to_radians();
+        Turn {
+            sign,
+            omega,
+            start,
+            heading: start + omega * t,
+        }
+    }
+}
+
+/// The unit vector of `heading` in the horizontal plane.
+fn direction(heading: f64) -> Vec3 {
+    Vec3::new(heading.cos(), heading.sin(), 0.0)
+}
+
 impl Plan {
     /// Straight segments from the origin through `points` (offsets from the start, metres) at
     /// `speed` (m/s); with `repeat`, the path closes back to the start and runs again,
@@ -106,18 +135,14 @@ impl Plan {
                 start_heading_deg,
                 clockwise,
             } => {
-                let sign = if *clockwise { -1.0 } else { 1.0 };
-                let omega = sign * speed / radius;
-                let h0 = start_heading_deg.to_radians();
-                let heading = h0 + omega * t;
-                let dir = |a: f64| Vec3::new(a.cos(), a.sin(), 0.0);
+                let turn = Turn::at(*radius, *speed, *start_heading_deg, *clockwise, t);
                 // Centre sits a quarter turn from the start heading, towards the turn.
-                let to_centre = dir(h0 + sign * FRAC_PI_2) * *radius;
-                let radial = dir(heading - sign * FRAC_PI_2) * *radius;
+                let to_centre = direction(turn.start + turn.sign * FRAC_PI_2) * *radius;
+                let radial = direction(turn.heading - turn.sign * FRAC_PI_2) * *radius;
                 PlanSample {
                     offset: to_centre + radial,
-                    velocity: dir(heading) * *speed,
-                    acceleration: -radial * omega * omega,
+                    velocity: direction(turn.heading) * *speed,
+                    acceleration: -radial * turn.omega * turn.omega,
                 }
             }
         }
@@ -126,19 +151,17 @@ impl Plan {
     /// The plan's velocity at time `t`: [`Plan::sample`]'s, bit for bit, without its offset and
     /// acceleration (a follower reads only this, every step: two sines and cosines fewer).
     pub fn velocity(&self, t: f64) -> Vec3 {
-        match self {
-            Plan::Circle {
-                radius,
-                speed,
-                start_heading_deg,
-                clockwise,
-            } => {
-                let sign = if *clockwise { -1.0 } else { 1.0 };
-                let heading = start_heading_deg.to_radians() + sign * speed / radius * t.max(0.0);
-                Vec3::new(heading.cos(), heading.sin(), 0.0) * *speed
-            }
-            _ => self.sample(t).velocity,
+        if let Plan::Circle {
+            radius,
+            speed,
+            start_heading_deg,
+            clockwise,
+        } = *self
+        {
+            let turn = Turn::at(radius, speed, start_heading_deg, clockwise, t.max(0.0));
+            return direction(turn.heading) * speed;
         }
+        self.sample(t).velocity
     }
 
     /// The time after which the plan repeats itself, if it does (for endless soak runs).
