@@ -12,7 +12,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-
 use swarm_world::TickTiming;
 
 /// No command accepted yet.
@@ -169,8 +168,8 @@ impl Liveness {
     /// The file's bytes, into `out` (cleared first): [`LIVENESS_MAGIC`], the schema version and
     /// the agent count as two `u32`, `tick` and `work`, then one column per field of eight
     /// bytes per agent (ids widened, a tick never accepted as `u64::MAX`), all little-endian.
-    /// A fixed layout a reader takes in with one read and no parsing: at 4 096 agents the JSON
-    /// it replaced took a tenth of the machine to write and parse 200 times a second.
+    /// A fixed layout a reader takes in with one read and no parsing: as JSON, at 4 096 agents,
+    /// writing and parsing it 200 times a second took a tenth of the machine.
     pub fn encode(&self, out: &mut Vec<u8>) {
         out.clear();
         out.extend_from_slice(LIVENESS_MAGIC);
