@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
+use swarm_runtime::files::write_atomically;
 use swarm_world::TickTiming;
 
 /// No command accepted yet.
@@ -325,11 +326,8 @@ impl LivenessTracker {
         self.board.copy_into(&mut self.state);
         self.state.encode(&mut self.bytes);
         // Best effort: supervision reads the last complete file; a full disk must not stop the
-        // run. Written beside and renamed over, so a reader sees one whole file or the other.
-        let tmp = self.config.path.with_extension("tmp");
-        if std::fs::write(&tmp, &self.bytes).is_ok() {
-            let _ = std::fs::rename(&tmp, &self.config.path);
-        }
+        // run.
+        let _ = write_atomically(&self.config.path, &self.bytes);
     }
 
     /// Starts the thread that rewrites the file every `every` until [`LivenessWriter::finish`].
@@ -385,9 +383,7 @@ mod tests {
     fn write_state(path: &Path, state: &Liveness) {
         let mut bytes = Vec::new();
         state.encode(&mut bytes);
-        let tmp = path.with_extension("tmp");
-        std::fs::write(&tmp, bytes).unwrap();
-        std::fs::rename(&tmp, path).unwrap();
+        write_atomically(path, &bytes).unwrap();
     }
 
     #[test]

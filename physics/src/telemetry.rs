@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
+use swarm_runtime::files::write_json_line;
 use swarm_world::{Frame, Recorder};
 
 /// Where and how often telemetry is written.
@@ -109,13 +110,8 @@ impl Telemetry {
         s.log10_det_bff = now;
         s.min_log10_det_bff = min;
         s.rigidity_lost = recorder.rigidity_lost();
-        let tmp = self.config.status_path.with_extension("tmp");
         // Telemetry is best effort: a full disk must not stop the run.
-        if let Ok(text) = serde_json::to_string(&self.status) {
-            if std::fs::write(&tmp, text).is_ok() {
-                let _ = std::fs::rename(&tmp, &self.config.status_path);
-            }
-        }
+        let _ = write_json_line(&self.config.status_path, "live status", &self.status);
     }
 
     fn write_interval(&mut self, end_tick: u64) {

@@ -61,10 +61,17 @@ fn write(
         what,
         source,
     })?;
-    // Written beside and renamed over: a reader (another process) sees the old file or the new
-    // one, never half of one.
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text + "\n")
+    write_atomically(path, (text + "\n").as_bytes())
+}
+
+/// Writes `bytes` beside `path` (as `<name>.tmp`) and renames them over it: a reader in another
+/// process sees the old file or the new one, never half of one. A failed write leaves no
+/// temporary file.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes)
         .and_then(|()| std::fs::rename(&tmp, path))
         .map_err(|source| {
             let _ = std::fs::remove_file(&tmp);
@@ -220,6 +227,25 @@ mod tests {
         std::fs::write(&unwritten, "{\"name\": 3}").unwrap();
         let e = read_validated_scenario(&unwritten).unwrap_err();
         assert!(matches!(e, ScenarioError::HandOver { .. }), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn an_atomic_write_replaces_the_file_whole_and_leaves_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("atomic-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("board.bin");
+        write_atomically(&path, b"first").unwrap();
+        write_atomically(&path, b"second").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"second");
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["board.bin"]);
+        let nowhere = dir.join("missing").join("board.bin");
+        let e = write_atomically(&nowhere, b"x").unwrap_err();
+        assert!(e.to_string().contains("missing"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 
